@@ -1,0 +1,135 @@
+"""The in-process emulator: plant, DC motors, encoders and current sensors.
+
+Two fidelity profiles (``FIDELITY_PROFILES``):
+
+* ``paper``: ideal actuators (torque = command), ideal sensors (exact angles as
+  fractional counts, exact currents), the plant stepped once per control period with
+  ODE3, as paper 000's Simulink model. Optionally ``afc_algebraic``: measurements carry
+  the same-instant acceleration response so the AFC loop can be solved as an algebraic
+  loop (labelled idealisation; sampled AFC is the default).
+* ``realistic``: current-controlled brushed DC motors with voltage and current limits
+  and friction, quantised encoders, noisy offset current sensors with an ADC, the plant
+  integrated at ``substeps`` (>= 10) times the control rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from controller.models.wmr import WMRParams
+from drivers.interface import Command, Measurement
+from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
+from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
+from drivers.virtual.motor import DCMotor, IdealActuator, MotorParams
+from drivers.virtual.plant import WMRPlant
+
+FIDELITY_PROFILES = ("paper", "realistic")
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    """Everything the emulator needs; the robot here holds the *true* parameters."""
+
+    robot: WMRParams = field(default_factory=WMRParams)
+    motor: MotorParams = field(default_factory=MotorParams)
+    encoder: EncoderParams = field(default_factory=EncoderParams)
+    current_sensor: CurrentSensorParams = field(default_factory=CurrentSensorParams)
+    profile: str = "paper"
+    substeps: int = 10  #: plant steps per control period in the realistic profile
+    afc_algebraic: bool = False  #: paper profile only: same-instant acceleration response
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.profile not in FIDELITY_PROFILES:
+            raise ValueError(f"profile {self.profile!r}: expected one of {FIDELITY_PROFILES}")
+        if self.profile == "realistic" and self.substeps < 10:
+            raise ValueError(f"substeps {self.substeps}: the realistic profile integrates at >= 10x the control rate")
+        if self.afc_algebraic and self.profile != "paper":
+            raise ValueError("afc_algebraic is an idealisation of the 'paper' profile only")
+
+
+class VirtualWMR:
+    """Emulated robot behind the driver interface: ``read()``, ``write()``, ``advance()``."""
+
+    def __init__(self, config: EmulatorConfig, pose=(0.0, 0.0, 0.0), disturbance=None,
+                 control_period: float | None = None) -> None:
+        self.config = config
+        self.disturbance = disturbance
+        ideal = config.profile == "paper"
+        mp = config.motor
+        if ideal:
+            self.actuators = (IdealActuator(mp), IdealActuator(mp))
+            self.substeps = 1
+            extra_inertia = 0.0
+            visc = coul = 0.0
+        else:
+            self.actuators = (DCMotor(mp), DCMotor(mp))
+            self.substeps = config.substeps
+            extra_inertia = mp.reflected_inertia
+            visc, coul = mp.viscous_friction_nms_per_rad, mp.coulomb_friction_nm
+        self.plant = WMRPlant(config.robot, pose, extra_wheel_inertia=extra_inertia,
+                              viscous_friction=visc, coulomb_friction=coul,
+                              coulomb_smoothing=mp.coulomb_smoothing_rad_s)
+        ep = config.encoder
+        sp = config.current_sensor
+        if ideal:
+            ep = EncoderParams(**{**ep.__dict__, "ideal": True})
+            sp = CurrentSensorParams(**{**sp.__dict__, "ideal": True})
+        self.encoders = (QuadratureEncoder(ep), QuadratureEncoder(ep))
+        self.sensors = (CurrentSensor(sp, seed=config.seed), CurrentSensor(sp, seed=config.seed + 1))
+        self._period = control_period  # known up front so the first reading can carry it
+
+    # ------------------------------------------------------------ driver side
+    @property
+    def t(self) -> float:
+        return self.plant.t
+
+    @property
+    def wheel_rad_per_count(self) -> float:
+        return self.encoders[0].wheel_rad_per_count
+
+    def read(self) -> Measurement:
+        plant = self.plant
+        th_r, th_l = plant.wheel_angles
+        counts = (self.encoders[0].read(th_r), self.encoders[1].read(th_l))
+        current = (self.sensors[0].read(self.actuators[0].current),
+                   self.sensors[1].read(self.actuators[1].current))
+        response = None
+        if self.config.afc_algebraic and self._period is not None:
+            response = plant.acceleration_response(self._period, self.disturbance)
+        return Measurement(plant.t, counts, current, True, response)
+
+    def write(self, command: Command) -> None:
+        tau_r, tau_l = command.torque if command.enable else (0.0, 0.0)
+        self.actuators[0].set_torque_target(tau_r)
+        self.actuators[1].set_torque_target(tau_l)
+
+    def advance(self, period: float) -> None:
+        """Advance the emulated world by one control period (lockstep clock)."""
+        self._period = period
+        plant = self.plant
+        h = period / self.substeps
+        act_r, act_l = self.actuators
+        dist = self.disturbance
+        for _ in range(self.substeps):
+            tm_r = act_r.step(plant.w_r, h)
+            tm_l = act_l.step(plant.w_l, h)
+            plant.step(h, tm_r, tm_l, dist)
+
+    # ------------------------------------------------------------------ truth
+    def truth(self) -> tuple[float, float, float]:
+        """Pose of the tracked point C (never shown to the controller)."""
+        return self.plant.point_pose
+
+    def applied_torque(self) -> tuple[float, float]:
+        """Motor torque at the wheels (true, before slip), N m."""
+        kt = self.config.motor.wheel_torque_constant
+        return self.actuators[0].current * kt, self.actuators[1].current * kt
+
+    def disturbance_torque(self) -> tuple[float, float]:
+        return (0.0, 0.0) if self.disturbance is None else self.disturbance.torque(self.plant.t)
+
+    def state_is_finite(self) -> bool:
+        p = self.plant
+        return all(math.isfinite(v) for v in (p.X, p.Y, p.phi, p.w_r, p.w_l))

@@ -1,0 +1,112 @@
+"""The ``rig`` command line. Exit codes: 0 ok, 1 a run failed its checks or diverged,
+2 bad usage or a bad scenario file, 130 interrupted."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _cmd_run(args) -> int:
+    from rig.lockstep import run_lockstep
+    from rig.plots import plot_run
+    from rig.results import dumps, write_json
+    from rig.scenario import load_scenario
+
+    sc = load_scenario(args.scenario, profile=args.profile)
+    result = run_lockstep(sc, args.controller, disturbance=not args.no_disturbance,
+                          duration_s=args.duration, progress=not args.json)
+    out = Path(args.out)
+    summary = result.summary()
+    summary["figures"] = [str(p) for p in plot_run(result, out)]
+    write_json(out / "results.json", summary)
+    if args.json:
+        print(dumps(summary))
+    else:
+        m = result.metrics
+        print(f"{result.controller} on {sc.name} ({result.profile} profile, "
+              f"{'with' if result.disturbance else 'no'} disturbance): "
+              f"{summary['simulated_s']:.1f} s simulated in {result.wall_s:.1f} s wall")
+        print(f"  mean x {m['mean_x_mm']:+.4g} mm, mean y {m['mean_y_mm']:+.4g} mm, "
+              f"mean |e| {m['mean_abs_mm']:.4g} mm, max {m['max_mm']:.4g} mm, rms {m['rms_mm']:.4g} mm")
+        if result.diverged:
+            print(f"  DIVERGED at t = {result.t_diverged:.3f} s (state left the scenario's bounds)")
+        print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
+    return EXIT_FAILED if result.diverged else EXIT_OK
+
+
+def _cmd_reproduce(args) -> int:
+    from rig.reproduce import wmr
+
+    return wmr.main(args)
+
+
+def _cmd_demo(args) -> int:
+    from rig.demo import main
+
+    return main(args)
+
+
+def _cmd_bench(args) -> int:
+    from rig.bench import main
+
+    return main(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from controller.schemes import SCHEME_NAMES
+
+    p = argparse.ArgumentParser(prog="rig", description="afc-rig: PD-AFC-LS-QC test rig for wheeled robots")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")
+    r.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    r.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
+    r.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
+    r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
+    r.add_argument("--duration", type=float, help="override the run's duration, s")
+    r.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
+    r.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
+    r.set_defaults(func=_cmd_run)
+
+    rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
+    rp.add_argument("paper", choices=("wmr", "wmr-thesis"),
+                    help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10")
+    rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
+    rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
+    rp.add_argument("--algebraic", action="store_true",
+                    help="also run the idealised AFC solved as an algebraic loop (paper profile)")
+    rp.set_defaults(func=_cmd_reproduce)
+
+    d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
+    d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=_cmd_demo)
+
+    b = sub.add_parser("bench", help="controller step, inference and lockstep speed")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from rig.scenario import ScenarioError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"rig: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,251 @@
+"""Reproduce paper 000 (Tables 6-7) and the thesis 001 (Tables 5.5 and 5.10).
+
+Every scheme runs on each path of the paper, with and without its disturbance, in the
+'paper' fidelity profile; the rig's table is printed beside the paper's with a column
+saying whether the schemes come out in the same order. What the paper's numbers can
+and cannot be compared with is in docs/reproduction-wmr.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+from pathlib import Path
+
+from rig.lockstep import run_lockstep
+from rig.metrics import tracking_metrics
+from rig.plots import plot_comparison
+from rig.results import dumps, write_json
+from rig.scenario import load_scenario
+
+PAPER_SCHEMES = ("PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC")
+#: Paper 000, mean tracking errors in mm: {path: {disturbance: {axis: per scheme}}}
+PAPER_TABLES = {
+    "zigzag": {  # Table 6
+        False: {"x": (-125, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
+                "y": (-100, 0.115, 0.075, -0.05e-3, -0.55e-5, -0.5e-5)},
+        True: {"x": (-2.8e6, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
+               "y": (-4.25e6, 0.11, 0.075, -0.05e-3, -0.55e-5, -0.5e-5)},
+    },
+    "circle": {  # Table 7
+        False: {"x": (-0.65, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
+                "y": (-2, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5)},
+        True: {"x": (-2.8e6, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
+               "y": (-4.25e6, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5)},
+    },
+}
+PAPER_SCENARIOS = {"zigzag": "paper-zigzag", "circle": "paper-circle"}
+
+#: Thesis: PD, AFC, PD+AFC with fuzzy inertia; the rig's names for them.
+THESIS_SCHEMES = {"PD": "PD", "AFC": "AFC-FL", "PD+AFC": "PD-AFC-FL"}
+#: ATE % (Table 5.5 circle, 5.10 leaf): {path: {disturbance: {axis: (PD, AFC, PD+AFC)}}}
+THESIS_TABLES = {
+    "circle": {False: {"x": (0.42098, 0.42123, 0.41268), "y": (2.34, 1.3089, 1.3089),
+                       "avg": (1.38049, 0.865065, 0.86079)},
+               True: {"x": (3.2116, 0.364, 0.348), "y": (14.276, 1.7164, 0.6922),
+                      "avg": (8.7438, 1.0402, 0.5201)}},
+    "leaf": {False: {"x": (0.163, 0.364, 0.163), "y": (0.1108, 0.3807, 0.1107),
+                     "avg": (0.1369, 0.37235, 0.13685)},
+             True: {"x": (3.935, 0.348, 0.067), "y": (2.483, 0.3498, 0.1028),
+                    "avg": (3.209, 0.3489, 0.0849)}},
+}
+#: The windows (s) of Tables 5.1-5.4 and 5.6-5.9 over which each ATE is averaged.
+THESIS_WINDOWS = {
+    "circle": {False: ((7, 10), (46, 50)), True: ((6, 9), (41, 45))},
+    "leaf": {False: ((4, 7), (4, 7)), True: ((14, 17), (21, 24))},
+}
+THESIS_SCENARIOS = {"circle": "thesis-circle", "leaf": "thesis-leaf"}
+
+
+def _ranks(values) -> list[int]:
+    order = sorted(range(len(values)), key=lambda i: abs(values[i]))
+    ranks = [0] * len(values)
+    for r, i in enumerate(order):
+        ranks[i] = r
+    return ranks
+
+
+def ordering_agreement(rig_values, paper_values) -> str:
+    """'yes' if |rig| and |paper| put the schemes in the same order, else 'k/N pairs'."""
+    n = len(rig_values)
+    pairs = list(itertools.combinations(range(n), 2))
+    agree = 0
+    for i, j in pairs:
+        a = abs(rig_values[i]) - abs(rig_values[j])
+        b = abs(paper_values[i]) - abs(paper_values[j])
+        if (a > 0) == (b > 0) or a == b == 0:
+            agree += 1
+    return "yes" if agree == len(pairs) else f"{agree}/{len(pairs)} pairs"
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "n/a"
+    return f"{v:.3g}"
+
+
+def _entry(result, metrics) -> dict:
+    keys = ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm")
+    entry = {k: metrics[k] for k in keys}
+    entry["diverged"] = result.diverged
+    if result.diverged:
+        entry["t_diverged"] = result.t_diverged
+    return entry
+
+
+def _progress(msg: str, quiet: bool) -> None:
+    if not quiet:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) -> dict:
+    cases = []
+    modes = [False, True] if algebraic else [False]
+    for path, scen_name in PAPER_SCENARIOS.items():
+        for alg in modes:
+            base = load_scenario(scen_name)
+            if alg:
+                doc = {**base.document, "run": {**base.document.get("run", {}), "afc_algebraic": True}}
+                from rig.scenario import parse_scenario
+                base = parse_scenario(doc, base.source)
+            for dist in (False, True):
+                results, controllers = [], {}
+                for name in PAPER_SCHEMES:
+                    t0 = time.perf_counter()
+                    r = run_lockstep(base, name, disturbance=dist)
+                    _progress(f"  {path:7s} {'disturbed' if dist else 'nominal  '} "
+                              f"{'algebraic' if alg else 'sampled'} {name:13s} "
+                              f"mean|e| {r.metrics['mean_abs_mm']:.4g} mm  ({time.perf_counter() - t0:.1f} s)", quiet)
+                    controllers[name] = _entry(r, r.metrics)
+                    results.append(r)
+                tag = f"{path}-{'disturbed' if dist else 'nominal'}{'-algebraic' if alg else ''}"
+                figs = plot_comparison(results, out / "figures", tag,
+                                       f"paper 000, {path}, {'with' if dist else 'without'} disturbance"
+                                       f"{', AFC solved as algebraic loop' if alg else ''}")
+                table = PAPER_TABLES[path][dist]
+                case = {"path": path, "disturbance": dist, "profile": "paper",
+                        "afc": "algebraic" if alg else "sampled", "controllers": controllers,
+                        "paper": {"mean_x_mm": dict(zip(PAPER_SCHEMES, table["x"])),
+                                  "mean_y_mm": dict(zip(PAPER_SCHEMES, table["y"]))},
+                        "ordering_agrees": {
+                            ax: ordering_agreement([controllers[s][f"mean_{ax}_mm"] or 0.0 for s in PAPER_SCHEMES],
+                                                   table[ax]) for ax in ("x", "y")},
+                        "figures": [str(f) for f in figs]}
+                cases.append(case)
+    return {"paper": "000", "cases": cases}
+
+
+def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
+    cases = []
+    for path, scen_name in THESIS_SCENARIOS.items():
+        base = load_scenario(scen_name)
+        for dist in (False, True):
+            wx, wy = THESIS_WINDOWS[path][dist]
+            results, controllers = [], {}
+            for thesis_name, name in THESIS_SCHEMES.items():
+                t0 = time.perf_counter()
+                r = run_lockstep(base, name, disturbance=dist)
+                d = r.data
+                m = tracking_metrics(d["t"], d["x_ref"], d["y_ref"], d["x"], d["y"], window=wx, window_y=wy)
+                entry = _entry(r, r.metrics)
+                entry.update({"ate_x_pct": m["ate_x_pct"], "ate_y_pct": m["ate_y_pct"], "ate_pct": m["ate_pct"],
+                              "thesis_name": thesis_name})
+                controllers[name] = entry
+                results.append(r)
+                _progress(f"  {path:7s} {'disturbed' if dist else 'nominal  '} {name:10s} "
+                          f"ATE {_fmt(m['ate_pct'])} %  mean|e| {r.metrics['mean_abs_mm']:.4g} mm "
+                          f"({time.perf_counter() - t0:.1f} s)", quiet)
+            tag = f"thesis-{path}-{'disturbed' if dist else 'nominal'}"
+            figs = plot_comparison(results, out / "figures", tag,
+                                   f"thesis 001, {path}, {'with' if dist else 'without'} disturbance")
+            table = THESIS_TABLES[path][dist]
+            names = list(THESIS_SCHEMES.values())
+            case = {"path": path, "disturbance": dist, "profile": "paper", "afc": "sampled",
+                    "controllers": controllers,
+                    "paper": {f"ate_{ax}_pct": dict(zip(names, table[ax])) for ax in ("x", "y")}
+                    | {"ate_pct": dict(zip(names, table["avg"]))},
+                    "windows_s": {"x": wx, "y": wy},
+                    "ordering_agrees": {
+                        ax: ordering_agreement([controllers[s][key] or 0.0 for s in names], table[ax])
+                        for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct"))},
+                    "figures": [str(f) for f in figs]}
+            cases.append(case)
+    return {"paper": "001", "cases": cases}
+
+
+# ------------------------------------------------------------------- report
+def _paper_markdown(res: dict) -> str:
+    lines = ["# Paper 000, Tables 6-7: mean tracking error (mm), rig beside paper", "",
+             "Error = reference - actual of the tracked point C, against the emulator's truth, "
+             "'paper' profile (ideal sensors and actuators, ODE3 at the control rate).", ""]
+    for case in res["cases"]:
+        lines.append(f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance, "
+                     f"AFC {case['afc']}")
+        lines.append("")
+        lines.append("| axis | " + " | ".join(PAPER_SCHEMES) + " | ordering agrees |")
+        lines.append("|---|" + "---|" * (len(PAPER_SCHEMES) + 1))
+        for ax in ("x", "y"):
+            cells = []
+            for s in PAPER_SCHEMES:
+                c = case["controllers"][s]
+                flag = " (diverged)" if c["diverged"] else ""
+                cells.append(f"{_fmt(c[f'mean_{ax}_mm'])}{flag} / {_fmt(case['paper'][f'mean_{ax}_mm'][s])}")
+            lines.append(f"| {ax} rig / paper | " + " | ".join(cells) + f" | {case['ordering_agrees'][ax]} |")
+        cells = [_fmt(case["controllers"][s]["mean_abs_mm"]) for s in PAPER_SCHEMES]
+        lines.append("| mean abs (rig) | " + " | ".join(cells) + " | |")
+        lines.append("")
+        lines += [f"![{case['path']}]({Path(f).relative_to(Path(f).parent.parent)})" for f in case["figures"]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _thesis_markdown(res: dict) -> str:
+    names = list(THESIS_SCHEMES.values())
+    lines = ["# Thesis 001, Tables 5.5 and 5.10: average tracking error ATE %, rig beside thesis", "",
+             "ATE % = |mean(actual) - mean(reference)| / |mean(reference)| * 100, sampled at whole seconds "
+             "over the thesis's windows.", ""]
+    for case in res["cases"]:
+        lines.append(f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance "
+                     f"(windows x {case['windows_s']['x']} s, y {case['windows_s']['y']} s)")
+        lines.append("")
+        lines.append("| | " + " | ".join(f"{n} ({case['controllers'][n]['thesis_name']})" for n in names)
+                     + " | ordering agrees |")
+        lines.append("|---|" + "---|" * (len(names) + 1))
+        for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct")):
+            cells = [f"{_fmt(case['controllers'][n][key])} / {_fmt(case['paper'][key][n])}" for n in names]
+            lines.append(f"| {ax} rig / thesis | " + " | ".join(cells) + f" | {case['ordering_agrees'][ax]} |")
+        cells = [_fmt(case["controllers"][n]["mean_abs_mm"]) for n in names]
+        lines.append("| mean abs error, mm (rig) | " + " | ".join(cells) + " | |")
+        lines.append("")
+        lines += [f"![{case['path']}]({Path(f).relative_to(Path(f).parent.parent)})" for f in case["figures"]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _print_table(res: dict, thesis: bool) -> None:
+    if thesis:
+        print(_thesis_markdown(res))
+    else:
+        print(_paper_markdown(res))
+
+
+def main(args) -> int:
+    thesis = args.paper == "wmr-thesis"
+    out = Path(args.out or f"out/reproduce-{args.paper}")
+    t0 = time.perf_counter()
+    res = reproduce_thesis(out, quiet=args.json) if thesis else reproduce_paper(
+        out, algebraic=args.algebraic, quiet=args.json)
+    res["wall_s"] = time.perf_counter() - t0
+    write_json(out / "results.json", res)
+    notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
+    md = _thesis_markdown(res) if thesis else _paper_markdown(res)
+    if notes.exists():
+        md += "\n\n---\n\nWhy the numbers differ (docs/reproduction-wmr.md):\n\n" + notes.read_text()
+    (out / "report.md").write_text(md + "\n")
+    if args.json:
+        print(dumps(res))
+    else:
+        _print_table(res, thesis)
+        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and figures in {res['wall_s']:.0f} s")
+    return 0

@@ -1,0 +1,303 @@
+"""Scenario files (TOML): loaded and validated once, errors name file, field and value.
+
+A scenario holds the robot's true parameters (what the emulator runs), the nominal
+ones the controller designs with (default: the true ones), motors, sensors, the
+controller's gains and estimator, the trajectory, the disturbances and the run's
+settings. ``[profile_overrides.<profile>]`` is merged over the document when the run
+uses that fidelity profile (e.g. encoder filters that only the realistic one needs).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from controller.estimators.inertia import InertiaConfig, scale_variables
+from controller.estimators.wheel import FilterSpec
+from controller.models.wmr import WMRModel, WMRParams
+from controller.schemes import SCHEME_NAMES, ControllerConfig
+from controller.trajectories import make_trajectory
+from drivers.virtual import disturbances
+from drivers.virtual.current_sensor import CurrentSensorParams
+from drivers.virtual.emulator import FIDELITY_PROFILES, EmulatorConfig
+from drivers.virtual.encoder import EncoderParams
+from drivers.virtual.motor import MotorParams
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+#: Filters the realistic profile uses unless a scenario says otherwise (see docs).
+REALISTIC_SPEED_FILTER = FilterSpec(order=2, cutoff_hz=30.0)
+REALISTIC_ACCEL_FILTER = FilterSpec(order=4, cutoff_hz=15.0)
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names the file, field and value."""
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    duration_s: float = 20.0
+    rate_hz: float = 1000.0
+    profile: str = "paper"
+    controller: str = "PD-AFC-LS-QC"
+    seed: int = 0
+    substeps: int = 10
+    afc_algebraic: bool = False
+    max_position_error_m: float = 1.0e7  #: a run whose error exceeds this has diverged
+    max_wheel_speed_rad_s: float = 1.0e9
+
+
+@dataclass
+class Scenario:
+    name: str
+    source: str
+    description: str
+    run: RunSettings
+    emulator: EmulatorConfig
+    controller: ControllerConfig
+    trajectory_spec: dict
+    disturbance_specs: list
+    document: dict = field(repr=False, default_factory=dict)
+
+    def trajectory(self):
+        return make_trajectory(self.trajectory_spec, f"{self.source}: [trajectory]")
+
+    def disturbance(self, enabled: bool = True):
+        if not enabled or not self.disturbance_specs:
+            return None
+        return disturbances.from_mapping(self.disturbance_specs, f"{self.source}: [[disturbance]]")
+
+    def with_profile(self, profile: str) -> "Scenario":
+        """The same scenario file re-read for another fidelity profile."""
+        return parse_scenario(self.document, self.source, profile=profile)
+
+
+# ---------------------------------------------------------------- validation
+def _fail(source: str, path: str, value: Any, why: str) -> None:
+    raise ScenarioError(f"{source}: field {path!r}: bad value {value!r}: {why}")
+
+
+def _table(doc: dict, key: str, source: str, prefix: str = "") -> dict:
+    value = doc.get(key, {})
+    if not isinstance(value, dict):
+        _fail(source, prefix + key, value, "expected a table")
+    return value
+
+
+def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
+    """Build a frozen dataclass from a table: unknown keys and wrong types are errors."""
+    kwargs = {}
+    known = {f.name: f for f in fields(cls)}
+    for key, value in table.items():
+        if key in skip:
+            continue
+        if key not in known:
+            _fail(source, f"{path}.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
+        default = getattr(cls(), key) if key in known else None
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                _fail(source, f"{path}.{key}", value, "expected true or false")
+        elif isinstance(default, (int, float)) and not isinstance(default, bool):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                _fail(source, f"{path}.{key}", value, "expected a number")
+            if not math.isfinite(value):
+                _fail(source, f"{path}.{key}", value, "must be finite")
+            if isinstance(default, int) and not isinstance(value, int):
+                _fail(source, f"{path}.{key}", value, "expected an integer")
+            value = type(default)(value)
+        elif isinstance(default, str) and not isinstance(value, str):
+            _fail(source, f"{path}.{key}", value, "expected a string")
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        _fail(source, path, table, str(exc))
+
+
+def _triple(table: dict, key: str, default, source: str, path: str):
+    value = table.get(key, default)
+    if (not isinstance(value, (list, tuple)) or len(value) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+        _fail(source, f"{path}.{key}", value, "expected three finite numbers [x, y, phi]")
+    return tuple(float(v) for v in value)
+
+
+def _filter(table: dict, key: str, default: FilterSpec, source: str, path: str) -> FilterSpec:
+    if key not in table:
+        return default
+    value = table[key]
+    if not isinstance(value, dict):
+        _fail(source, f"{path}.{key}", value, "expected a table {order = N, cutoff_hz = F}")
+    return _dataclass_from(FilterSpec, value, source, f"{path}.{key}")
+
+
+def _deep_merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+TOP_LEVEL = {"name", "description", "run", "robot", "motor", "encoder", "current_sensor",
+             "controller", "trajectory", "disturbance", "profile_overrides"}
+CONTROLLER_KEYS = {"kp", "kd", "torque_constant", "qc_gain", "constant_inertia", "speed_filter",
+                   "accel_filter", "afc_mode", "inertia", "nominal_robot"}
+
+
+def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenario:
+    for key in doc:
+        if key not in TOP_LEVEL:
+            _fail(source, key, doc[key], f"unknown section (known: {', '.join(sorted(TOP_LEVEL))})")
+    original = doc
+    run_table = _table(doc, "run", source)
+    chosen = profile or run_table.get("profile", "paper")
+    if chosen not in FIDELITY_PROFILES:
+        _fail(source, "run.profile", chosen, f"expected one of {FIDELITY_PROFILES}")
+    overrides = _table(doc, "profile_overrides", source)
+    for key in overrides:
+        if key not in FIDELITY_PROFILES:
+            _fail(source, f"profile_overrides.{key}", overrides[key], f"expected one of {FIDELITY_PROFILES}")
+    if chosen in overrides:
+        doc = _deep_merge({k: v for k, v in doc.items() if k != "profile_overrides"}, overrides[chosen])
+    run = _dataclass_from(RunSettings, {**_table(doc, "run", source), "profile": chosen}, source, "run")
+    if run.controller not in SCHEME_NAMES:
+        _fail(source, "run.controller", run.controller, f"expected one of {', '.join(SCHEME_NAMES)}")
+    if run.duration_s <= 0 or run.rate_hz <= 0:
+        _fail(source, "run.duration_s", run.duration_s, "duration and rate must be > 0")
+
+    robot = _dataclass_from(WMRParams, _table(doc, "robot", source), source, "robot")
+    motor = _dataclass_from(MotorParams, _table(doc, "motor", source), source, "motor")
+    encoder = _dataclass_from(EncoderParams, _table(doc, "encoder", source), source, "encoder")
+    sensor = _dataclass_from(CurrentSensorParams, _table(doc, "current_sensor", source), source, "current_sensor")
+    try:
+        emulator = EmulatorConfig(robot=robot, motor=motor, encoder=encoder, current_sensor=sensor,
+                                  profile=run.profile, substeps=run.substeps,
+                                  afc_algebraic=run.afc_algebraic, seed=run.seed)
+    except ValueError as exc:
+        _fail(source, "run", run_table, str(exc))
+
+    ctl = _table(doc, "controller", source)
+    for key in ctl:
+        if key not in CONTROLLER_KEYS:
+            _fail(source, f"controller.{key}", ctl[key], f"unknown field (known: {', '.join(sorted(CONTROLLER_KEYS))})")
+    nominal = _dataclass_from(WMRParams, {**robot.__dict__, **_table(ctl, "nominal_robot", source, "controller.")},
+                              source, "controller.nominal_robot")
+    inertia = _inertia(ctl, nominal, motor, emulator, source)
+    realistic = run.profile == "realistic"
+    try:
+        controller = ControllerConfig(
+            rate_hz=run.rate_hz, robot=nominal,
+            kp=_triple(ctl, "kp", (1.0, 2.0, 1.0), source, "controller"),
+            kd=_triple(ctl, "kd", (1.0, 2.0, 1.0), source, "controller"),
+            torque_constant=float(ctl.get("torque_constant", motor.wheel_torque_constant)),
+            rad_per_count=_rad_per_count(encoder),
+            inertia=inertia,
+            constant_inertia=_pair(ctl, "constant_inertia", source),
+            qc_gain=float(ctl.get("qc_gain", 0.5)),
+            speed_filter=_filter(ctl, "speed_filter", REALISTIC_SPEED_FILTER if realistic else FilterSpec(), source, "controller"),
+            accel_filter=_filter(ctl, "accel_filter", REALISTIC_ACCEL_FILTER if realistic else FilterSpec(), source, "controller"),
+            afc_mode="algebraic" if run.afc_algebraic else ctl.get("afc_mode", "sampled"),
+        )
+    except (ValueError, TypeError) as exc:
+        _fail(source, "controller", ctl, str(exc))
+
+    traj = _table(doc, "trajectory", source)
+    if "kind" not in traj:
+        _fail(source, "trajectory.kind", None, "a scenario needs a [trajectory] with a kind")
+    try:
+        make_trajectory(traj, f"{source}: [trajectory]")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    dist = doc.get("disturbance", [])
+    if isinstance(dist, dict):
+        dist = [dist]
+    if not isinstance(dist, list):
+        _fail(source, "disturbance", dist, "expected [[disturbance]] tables")
+    if dist:
+        try:
+            disturbances.from_mapping(dist, f"{source}: [[disturbance]]")
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+    name = doc.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        _fail(source, "name", name, "expected a string")
+    return Scenario(name=name, source=source, description=str(doc.get("description", "")), run=run,
+                    emulator=emulator, controller=controller, trajectory_spec=traj,
+                    disturbance_specs=dist, document=original)
+
+
+def _pair(table: dict, key: str, source: str):
+    if key not in table:
+        return None
+    v = table[key]
+    if (not isinstance(v, list) or len(v) != 2
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in v)):
+        _fail(source, f"controller.{key}", v, "expected two positive numbers [IN_R, IN_L] in kg m^2")
+    return (float(v[0]), float(v[1]))
+
+
+def _rad_per_count(encoder: EncoderParams) -> float:
+    per_rev = encoder.counts_per_rev * (encoder.gear_ratio if encoder.on_motor_shaft else 1.0)
+    return 2.0 * math.pi / per_rev
+
+
+def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: EmulatorConfig,
+             source: str) -> InertiaConfig:
+    """The estimator's ranges: Tables 4-5 by default, or derived for this robot.
+
+    ``range = [lo, hi]`` (kg m^2) scales Table 5's layout onto that interval;
+    ``derive = [lo, hi]`` scales Table 5's layout onto [lo, hi] times this robot's
+    reduced inertia diagonal (Eq. 48 bounds it to 0.4 M <= IN <= 1.4 M).
+    """
+    table = dict(_table(ctl, "inertia", source, "controller."))
+    derive = table.pop("derive", None)
+    absolute = table.pop("range", None)
+    try:
+        cfg = InertiaConfig.from_mapping(table, f"{source}: controller.inertia")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if absolute is not None:
+        if derive is not None:
+            _fail(source, "controller.inertia.range", absolute, "give either range or derive, not both")
+        if (not isinstance(absolute, list) or len(absolute) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in absolute)
+                or not 0 < absolute[0] < absolute[1]):
+            _fail(source, "controller.inertia.range", absolute, "expected [lo, hi] in kg m^2 with 0 < lo < hi")
+        lo, hi = float(absolute[0]), float(absolute[1])
+        return replace(cfg, inr_variables=scale_variables(cfg.inr_variables, lo, hi),
+                       inl_variables=scale_variables(cfg.inl_variables, lo, hi))
+    if derive is None:
+        return cfg
+    if (not isinstance(derive, list) or len(derive) != 2 or not all(isinstance(v, (int, float)) for v in derive)
+            or not 0.4 <= derive[0] < derive[1] <= 1.4):
+        _fail(source, "controller.inertia.derive", derive, "expected [lo, hi] with 0.4 <= lo < hi <= 1.4 (Eq. 48)")
+    extra = motor.reflected_inertia if emulator.profile == "realistic" else 0.0
+    m_diag = WMRModel(nominal, extra).m11
+    lo, hi = derive[0] * m_diag, derive[1] * m_diag
+    return replace(cfg, inr_variables=scale_variables(cfg.inr_variables, lo, hi),
+                   inl_variables=scale_variables(cfg.inl_variables, lo, hi))
+
+
+def load_scenario(path: str | Path, profile: str | None = None) -> Scenario:
+    """Load a scenario by path, or by name from the repository's ``scenarios/``."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        candidate = SCENARIO_DIR / f"{path}.toml"
+        if candidate.exists():
+            p = candidate
+    if not p.exists():
+        known = ", ".join(sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")))
+        raise ScenarioError(f"{path}: no such scenario file (bundled: {known})")
+    try:
+        with open(p, "rb") as f:
+            doc = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    return parse_scenario(doc, str(p), profile=profile)
