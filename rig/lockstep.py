@@ -56,11 +56,12 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
     pose0 = (ref0.x, ref0.y, ref0.phi)
     period = 1.0 / scenario.run.rate_hz
     emu = VirtualWMR(scenario.emulator, pose0, dist, control_period=period)
+    emu.calibrate_current_offset(scenario.run.current_calibration_samples)
     ctrl = Controller(name, scenario.controller, pose0)
     duration = duration_s if duration_s is not None else scenario.run.duration_s
     n_steps = int(round(duration / period))
-    cols = {c: [] for c in CHANNELS}
-    app = [cols[c].append for c in CHANNELS]
+    rows = []
+    record = rows.append
     bound = scenario.run.max_position_error_m
     wbound = scenario.run.max_wheel_speed_rad_s
     diverged, t_div = False, None
@@ -78,12 +79,10 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
             d = ctrl.diag
             tr, tl = emu.applied_torque()
             dr, dl = emu.disturbance_torque()
-            row = (t, ref.x, ref.y, ref.phi, x, y, phi, d.pose[0], d.pose[1], d.pose[2],
+            record((t, ref.x, ref.y, ref.phi, x, y, phi, d.pose[0], d.pose[1], d.pose[2],
                    cmd.torque[0], cmd.torque[1], tr, tl, meas.current[0], meas.current[1],
                    d.inertia[0], d.inertia[1], d.disturbance[0], d.disturbance[1], dr, dl,
-                   d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1])
-            for a, v in zip(app, row):
-                a(v)
+                    d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1]))
             err = math.hypot(ref.x - x, ref.y - y)
             if not (err <= bound and abs(plant.w_r) <= wbound and abs(plant.w_l) <= wbound):
                 diverged, t_div = True, t
@@ -93,7 +92,8 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
             next_report = time.perf_counter() + 2.0
             print(f"  {name}: {t:7.1f} / {duration:.0f} s", file=sys.stderr, flush=True)
     wall = time.perf_counter() - wall0
-    data = {c: np.asarray(v, dtype=float) for c, v in cols.items()}
+    table = np.asarray(rows, dtype=float).reshape(-1, len(CHANNELS))
+    data = {c: table[:, i] for i, c in enumerate(CHANNELS)}
     metrics = tracking_metrics(data["t"], data["x_ref"], data["y_ref"], data["x"], data["y"],
                                window=ate_window)
     return RunResult(scenario.name, name, scenario.run.profile, dist is not None, data, metrics,

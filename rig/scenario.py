@@ -49,6 +49,7 @@ class RunSettings:
     afc_algebraic: bool = False
     max_position_error_m: float = 1.0e7  #: a run whose error exceeds this has diverged
     max_wheel_speed_rad_s: float = 1.0e9
+    current_calibration_samples: int = 500  #: zero-current readings averaged before the run
 
 
 @dataclass
@@ -69,7 +70,9 @@ class Scenario:
     def disturbance(self, enabled: bool = True):
         if not enabled or not self.disturbance_specs:
             return None
-        return disturbances.from_mapping(self.disturbance_specs, f"{self.source}: [[disturbance]]")
+        specs = self.disturbance_specs
+        return disturbances.from_mapping(specs[0] if len(specs) == 1 else specs,
+                                         f"{self.source}: [[disturbance]]")
 
     def with_profile(self, profile: str) -> "Scenario":
         """The same scenario file re-read for another fidelity profile."""
@@ -208,7 +211,7 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     except (ValueError, TypeError) as exc:
         _fail(source, "controller", ctl, str(exc))
 
-    traj = _table(doc, "trajectory", source)
+    traj = _waypoint_file(_table(doc, "trajectory", source), source)
     if "kind" not in traj:
         _fail(source, "trajectory.kind", None, "a scenario needs a [trajectory] with a kind")
     try:
@@ -231,6 +234,42 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     return Scenario(name=name, source=source, description=str(doc.get("description", "")), run=run,
                     emulator=emulator, controller=controller, trajectory_spec=traj,
                     disturbance_specs=dist, document=original)
+
+
+def _waypoint_file(traj: dict, source: str) -> dict:
+    """``kind = "waypoints"`` with ``file = "x.csv"``: read x, y rows (relative to the scenario)."""
+    if traj.get("kind") != "waypoints" or "file" not in traj:
+        return traj
+    import csv
+
+    from controller.trajectories import waypoints_from_rows
+
+    name = traj["file"]
+    if not isinstance(name, str):
+        _fail(source, "trajectory.file", name, "expected a path to a CSV file of x, y rows")
+    path = Path(name) if Path(name).is_absolute() else Path(source).resolve().parent / name
+    try:
+        with open(path, newline="") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        _fail(source, "trajectory.file", name, f"cannot read it: {exc.strerror}")
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]  # a header line
+    try:
+        points = waypoints_from_rows(rows)
+    except ValueError as exc:
+        _fail(source, "trajectory.file", name, f"{path}: {exc}")
+    out = {k: v for k, v in traj.items() if k != "file"}
+    out["points"] = [list(p) for p in points]
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _pair(table: dict, key: str, source: str):

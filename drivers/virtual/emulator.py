@@ -9,7 +9,8 @@ Two fidelity profiles (``FIDELITY_PROFILES``):
   loop (labelled idealisation; sampled AFC is the default).
 * ``realistic``: current-controlled brushed DC motors with voltage and current limits
   and friction, quantised encoders, noisy offset current sensors with an ADC, the plant
-  integrated at ``substeps`` (>= 10) times the control rate.
+  integrated at ``substeps`` (>= 10) times the control rate (explicit midpoint rule;
+  the motor's current loop runs faster still inside each substep).
 """
 
 from __future__ import annotations
@@ -61,11 +62,13 @@ class VirtualWMR:
         if ideal:
             self.actuators = (IdealActuator(mp), IdealActuator(mp))
             self.substeps = 1
+            self.order = 3  # ODE3 at the control rate, as the paper's Simulink model
             extra_inertia = 0.0
             visc = coul = 0.0
         else:
             self.actuators = (DCMotor(mp), DCMotor(mp))
             self.substeps = config.substeps
+            self.order = 2  # explicit midpoint at >= 10x the control rate
             extra_inertia = mp.reflected_inertia
             visc, coul = mp.viscous_friction_nms_per_rad, mp.coulomb_friction_nm
         self.plant = WMRPlant(config.robot, pose, extra_wheel_inertia=extra_inertia,
@@ -79,6 +82,7 @@ class VirtualWMR:
         self.encoders = (QuadratureEncoder(ep), QuadratureEncoder(ep))
         self.sensors = (CurrentSensor(sp, seed=config.seed), CurrentSensor(sp, seed=config.seed + 1))
         self._period = control_period  # known up front so the first reading can carry it
+        self.current_offset = (0.0, 0.0)
 
     # ------------------------------------------------------------ driver side
     @property
@@ -93,12 +97,30 @@ class VirtualWMR:
         plant = self.plant
         th_r, th_l = plant.wheel_angles
         counts = (self.encoders[0].read(th_r), self.encoders[1].read(th_l))
-        current = (self.sensors[0].read(self.actuators[0].current),
-                   self.sensors[1].read(self.actuators[1].current))
+        off = self.current_offset
+        current = (self.sensors[0].read(self.actuators[0].current) - off[0],
+                   self.sensors[1].read(self.actuators[1].current) - off[1])
         response = None
         if self.config.afc_algebraic and self._period is not None:
             response = plant.acceleration_response(self._period, self.disturbance)
         return Measurement(plant.t, counts, current, True, response)
+
+    def calibrate_current_offset(self, samples: int) -> tuple[float, float]:
+        """Zero-current calibration, as a drive does before it enables its bridge.
+
+        With the outputs off (no current flows) the mean of ``samples`` readings is the
+        sensors' offset, subtracted from every later reading. Returns the offset, A.
+        """
+        if samples <= 0:
+            return self.current_offset
+        if any(abs(a.current) > 0.0 for a in self.actuators):
+            raise RuntimeError("current offset calibration needs the motors off (zero current)")
+        s_r = s_l = 0.0
+        for _ in range(samples):
+            s_r += self.sensors[0].read(0.0)
+            s_l += self.sensors[1].read(0.0)
+        self.current_offset = (s_r / samples, s_l / samples)
+        return self.current_offset
 
     def write(self, command: Command) -> None:
         tau_r, tau_l = command.torque if command.enable else (0.0, 0.0)
@@ -112,10 +134,11 @@ class VirtualWMR:
         h = period / self.substeps
         act_r, act_l = self.actuators
         dist = self.disturbance
+        order = self.order
         for _ in range(self.substeps):
             tm_r = act_r.step(plant.w_r, h)
             tm_l = act_l.step(plant.w_l, h)
-            plant.step(h, tm_r, tm_l, dist)
+            plant.step(h, tm_r, tm_l, dist, order)
 
     # ------------------------------------------------------------------ truth
     def truth(self) -> tuple[float, float, float]:

@@ -70,51 +70,68 @@ class WMRPlant:
 
     # ---------------------------------------------------------------- dynamics
     def _accel(self, t, w_r, w_l, tm_r, tm_l, disturbance):
-        if disturbance is None:
-            d_r = d_l = 0.0
-        else:
+        """Wheel accelerations (Eq. 42) with motor torque, friction and disturbance."""
+        if disturbance is not None:
             d_r, d_l = disturbance.torque(t)
-        return self.model.wheel_accelerations(
-            w_r, w_l, tm_r - self.friction(w_r) + d_r, tm_l - self.friction(w_l) + d_l)
+            tm_r += d_r
+            tm_l += d_l
+        if self.visc or self.coul:
+            tm_r -= self.friction(w_r)
+            tm_l -= self.friction(w_l)
+        return self.model.wheel_accelerations(w_r, w_l, tm_r, tm_l)
 
-    def step(self, h: float, tm_r: float, tm_l: float, disturbance=None) -> None:
-        """Advance by h seconds (ODE3, Bogacki-Shampine) with motor torques held."""
+    def step(self, h: float, tm_r: float, tm_l: float, disturbance=None, order: int = 3) -> None:
+        """Advance by h seconds with motor torques held: ODE3 (Bogacki-Shampine, the
+        'paper' profile's Simulink solver) or, with ``order=2``, the explicit midpoint
+        rule (enough at the realistic profile's >= 10 kHz, and a third cheaper)."""
         t = self.t
-        k_r, k_l = (1.0, 1.0) if disturbance is None else disturbance.traction(t)
-        k_r = max(k_r, MIN_TRACTION)
-        k_l = max(k_l, MIN_TRACTION)
-        tm_r *= k_r
-        tm_l *= k_l
+        if disturbance is not None:
+            k_r, k_l = disturbance.traction(t)
+            k_r = max(k_r, MIN_TRACTION)
+            k_l = max(k_l, MIN_TRACTION)
+            tm_r *= k_r
+            tm_l *= k_l
+        else:
+            k_r = k_l = 1.0
         m = self.model
         hr, e = m.half_r, m.e
         phi0, w_r0, w_l0 = self.phi, self.w_r, self.w_l
-        # stage 1
         a1r, a1l = self._accel(t, w_r0, w_l0, tm_r, tm_l, disturbance)
         v1, o1 = hr * (w_r0 + w_l0), e * (w_r0 - w_l0)
-        # stage 2
-        p2 = phi0 + 0.5 * h * o1
-        w_r2, w_l2 = w_r0 + 0.5 * h * a1r, w_l0 + 0.5 * h * a1l
-        a2r, a2l = self._accel(t + 0.5 * h, w_r2, w_l2, tm_r, tm_l, disturbance)
-        v2, o2 = hr * (w_r2 + w_l2), e * (w_r2 - w_l2)
-        # stage 3
-        p3 = phi0 + 0.75 * h * o2
-        w_r3, w_l3 = w_r0 + 0.75 * h * a2r, w_l0 + 0.75 * h * a2l
-        a3r, a3l = self._accel(t + 0.75 * h, w_r3, w_l3, tm_r, tm_l, disturbance)
-        v3, o3 = hr * (w_r3 + w_l3), e * (w_r3 - w_l3)
-        c1, c2, c3 = BS3_W[0] * h, BS3_W[1] * h, BS3_W[2] * h
-        self.X += c1 * v1 * math.cos(phi0) + c2 * v2 * math.cos(p2) + c3 * v3 * math.cos(p3)
-        self.Y += c1 * v1 * math.sin(phi0) + c2 * v2 * math.sin(p2) + c3 * v3 * math.sin(p3)
-        self.phi = phi0 + c1 * o1 + c2 * o2 + c3 * o3
-        dpsi_r = c1 * w_r0 + c2 * w_r2 + c3 * w_r3
-        dpsi_l = c1 * w_l0 + c2 * w_l2 + c3 * w_l3
+        if order == 2:
+            p2 = phi0 + 0.5 * h * o1
+            w_r2, w_l2 = w_r0 + 0.5 * h * a1r, w_l0 + 0.5 * h * a1l
+            a2r, a2l = self._accel(t + 0.5 * h, w_r2, w_l2, tm_r, tm_l, disturbance)
+            v2 = h * hr * (w_r2 + w_l2)
+            self.X += v2 * math.cos(p2)
+            self.Y += v2 * math.sin(p2)
+            self.phi = phi0 + h * e * (w_r2 - w_l2)
+            dpsi_r, dpsi_l = h * w_r2, h * w_l2
+            self.w_r = w_r0 + h * a2r
+            self.w_l = w_l0 + h * a2l
+        else:
+            p2 = phi0 + 0.5 * h * o1
+            w_r2, w_l2 = w_r0 + 0.5 * h * a1r, w_l0 + 0.5 * h * a1l
+            a2r, a2l = self._accel(t + 0.5 * h, w_r2, w_l2, tm_r, tm_l, disturbance)
+            v2, o2 = hr * (w_r2 + w_l2), e * (w_r2 - w_l2)
+            p3 = phi0 + 0.75 * h * o2
+            w_r3, w_l3 = w_r0 + 0.75 * h * a2r, w_l0 + 0.75 * h * a2l
+            a3r, a3l = self._accel(t + 0.75 * h, w_r3, w_l3, tm_r, tm_l, disturbance)
+            v3, o3 = hr * (w_r3 + w_l3), e * (w_r3 - w_l3)
+            c1, c2, c3 = BS3_W[0] * h, BS3_W[1] * h, BS3_W[2] * h
+            self.X += c1 * v1 * math.cos(phi0) + c2 * v2 * math.cos(p2) + c3 * v3 * math.cos(p3)
+            self.Y += c1 * v1 * math.sin(phi0) + c2 * v2 * math.sin(p2) + c3 * v3 * math.sin(p3)
+            self.phi = phi0 + c1 * o1 + c2 * o2 + c3 * o3
+            dpsi_r = c1 * w_r0 + c2 * w_r2 + c3 * w_r3
+            dpsi_l = c1 * w_l0 + c2 * w_l2 + c3 * w_l3
+            self.w_r = w_r0 + c1 * a1r + c2 * a2r + c3 * a3r
+            self.w_l = w_l0 + c1 * a1l + c2 * a2l + c3 * a3l
         self.psi_r += dpsi_r
         self.psi_l += dpsi_l
         if k_r < 1.0:
             self.slip_r += dpsi_r * (1.0 / k_r - 1.0)
         if k_l < 1.0:
             self.slip_l += dpsi_l * (1.0 / k_l - 1.0)
-        self.w_r = w_r0 + c1 * a1r + c2 * a2r + c3 * a3r
-        self.w_l = w_l0 + c1 * a1l + c2 * a2l + c3 * a3l
         self.t = t + h
 
     def acceleration_response(self, h: float, disturbance=None):

@@ -9,15 +9,21 @@ and cannot be compared with is in docs/reproduction-wmr.md.
 from __future__ import annotations
 
 import itertools
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from rig.lockstep import run_lockstep
 from rig.metrics import tracking_metrics
 from rig.plots import plot_comparison
 from rig.results import dumps, write_json
-from rig.scenario import load_scenario
+from rig.scenario import load_scenario, parse_scenario
+
+#: Reproductions record every 5th period (200 Hz at 1 kHz control): metrics and plots
+#: come from those samples, which keeps 360 s runs light to move between processes.
+RECORD_EVERY = 5
 
 PAPER_SCHEMES = ("PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC")
 #: Paper 000, mean tracking errors in mm: {path: {disturbance: {axis: per scheme}}}
@@ -99,24 +105,52 @@ def _progress(msg: str, quiet: bool) -> None:
         print(msg, file=sys.stderr, flush=True)
 
 
+def _job(spec):
+    """One run of a reproduction (a module-level function, so a worker process can run it)."""
+    scen_name, controller, disturbance, algebraic = spec
+    sc = load_scenario(scen_name)
+    if algebraic:
+        doc = {**sc.document, "run": {**sc.document.get("run", {}), "afc_algebraic": True}}
+        sc = parse_scenario(doc, sc.source)
+    t0 = time.perf_counter()
+    r = run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY)
+    r.extra["wall_s"] = time.perf_counter() - t0
+    return r
+
+
+def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
+    """Run every spec, on all cores; returns {spec: RunResult}."""
+    workers = workers or min(len(specs), os.cpu_count() or 1)
+    out = {}
+    if workers <= 1:
+        results = map(_job, specs)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        results = pool.map(_job, specs)
+    try:
+        for spec, r in zip(specs, results):
+            out[spec] = r
+            _progress(f"  {spec[0]:13s} {'disturbed' if spec[2] else 'nominal  '} "
+                      f"{'algebraic ' if spec[3] else ''}{spec[1]:13s} mean|e| {r.metrics['mean_abs_mm']:.4g} mm"
+                      f"{' DIVERGED' if r.diverged else ''} ({r.extra['wall_s']:.1f} s)", quiet)
+    finally:
+        if workers > 1:
+            pool.shutdown(cancel_futures=True)
+    return out
+
+
 def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) -> dict:
     cases = []
     modes = [False, True] if algebraic else [False]
+    specs = [(scen, name, dist, alg) for scen in PAPER_SCENARIOS.values() for alg in modes
+             for dist in (False, True) for name in PAPER_SCHEMES]
+    runs = run_jobs(specs, quiet)
     for path, scen_name in PAPER_SCENARIOS.items():
         for alg in modes:
-            base = load_scenario(scen_name)
-            if alg:
-                doc = {**base.document, "run": {**base.document.get("run", {}), "afc_algebraic": True}}
-                from rig.scenario import parse_scenario
-                base = parse_scenario(doc, base.source)
             for dist in (False, True):
                 results, controllers = [], {}
                 for name in PAPER_SCHEMES:
-                    t0 = time.perf_counter()
-                    r = run_lockstep(base, name, disturbance=dist)
-                    _progress(f"  {path:7s} {'disturbed' if dist else 'nominal  '} "
-                              f"{'algebraic' if alg else 'sampled'} {name:13s} "
-                              f"mean|e| {r.metrics['mean_abs_mm']:.4g} mm  ({time.perf_counter() - t0:.1f} s)", quiet)
+                    r = runs[(scen_name, name, dist, alg)]
                     controllers[name] = _entry(r, r.metrics)
                     results.append(r)
                 tag = f"{path}-{'disturbed' if dist else 'nominal'}{'-algebraic' if alg else ''}"
@@ -138,14 +172,15 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
 
 def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
     cases = []
+    specs = [(scen, name, dist, False) for scen in THESIS_SCENARIOS.values()
+             for dist in (False, True) for name in THESIS_SCHEMES.values()]
+    runs = run_jobs(specs, quiet)
     for path, scen_name in THESIS_SCENARIOS.items():
-        base = load_scenario(scen_name)
         for dist in (False, True):
             wx, wy = THESIS_WINDOWS[path][dist]
             results, controllers = [], {}
             for thesis_name, name in THESIS_SCHEMES.items():
-                t0 = time.perf_counter()
-                r = run_lockstep(base, name, disturbance=dist)
+                r = runs[(scen_name, name, dist, False)]
                 d = r.data
                 m = tracking_metrics(d["t"], d["x_ref"], d["y_ref"], d["x"], d["y"], window=wx, window_y=wy)
                 entry = _entry(r, r.metrics)
@@ -153,9 +188,6 @@ def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
                               "thesis_name": thesis_name})
                 controllers[name] = entry
                 results.append(r)
-                _progress(f"  {path:7s} {'disturbed' if dist else 'nominal  '} {name:10s} "
-                          f"ATE {_fmt(m['ate_pct'])} %  mean|e| {r.metrics['mean_abs_mm']:.4g} mm "
-                          f"({time.perf_counter() - t0:.1f} s)", quiet)
             tag = f"thesis-{path}-{'disturbed' if dist else 'nominal'}"
             figs = plot_comparison(results, out / "figures", tag,
                                    f"thesis 001, {path}, {'with' if dist else 'without'} disturbance")

@@ -1,0 +1,48 @@
+"""``rig demo``: the realistic profile's zigzag, PD-AFC-LS-QC against PD, in lockstep.
+
+Runs on the embedded defaults (bundled scenario, in-process emulator): no router, no
+hardware. Prints the comparison and writes results.json and plots into ``--out``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from rig.lockstep import run_lockstep
+from rig.plots import plot_comparison, plot_run
+from rig.results import dumps, write_json
+from rig.scenario import load_scenario
+
+DEMO_SCENARIO = "demo-zigzag"
+DEMO_CONTROLLERS = ("PD", "PD-AFC-LS-QC")
+
+
+def main(args) -> int:
+    out = Path(args.out)
+    sc = load_scenario(DEMO_SCENARIO)
+    t0 = time.perf_counter()
+    results = [run_lockstep(sc, name) for name in DEMO_CONTROLLERS]
+    figures = []
+    for r in results:
+        figures += plot_run(r, out, prefix=f"{r.controller}-")
+    figures += plot_comparison(results, out, "comparison",
+                               f"{sc.name}: realistic profile, payload step at 12 s")
+    summary = {"scenario": sc.name, "profile": sc.run.profile,
+               "controllers": {r.controller: r.summary() for r in results},
+               "figures": [str(f) for f in figures], "wall_s": time.perf_counter() - t0}
+    write_json(out / "results.json", summary)
+    if args.json:
+        print(dumps(summary))
+        return 0
+    print(f"rig demo: {sc.name} ({sc.run.profile} profile: DC motors with friction, quantised "
+          f"encoders, noisy current sensors; a payload step at 12 s)")
+    print(f"{'controller':14s} {'mean x mm':>10s} {'mean y mm':>10s} {'mean |e| mm':>12s} {'max mm':>8s} {'rms mm':>8s}")
+    for r in results:
+        m = r.metrics
+        print(f"{r.controller:14s} {m['mean_x_mm']:10.3f} {m['mean_y_mm']:10.3f} {m['mean_abs_mm']:12.3f} "
+              f"{m['max_mm']:8.2f} {m['rms_mm']:8.2f}")
+    pd, qc = results[0].metrics["mean_abs_mm"], results[1].metrics["mean_abs_mm"]
+    print(f"PD-AFC-LS-QC's mean position error is {pd / qc:.0f} times smaller than PD's.")
+    print(f"wrote {out / 'results.json'} and {len(figures)} figures in {summary['wall_s']:.1f} s")
+    return 0

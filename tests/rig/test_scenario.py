@@ -1,0 +1,105 @@
+"""Scenario files: every bundled one loads; a malformed one names file, field, value."""
+
+import textwrap
+
+import pytest
+
+from rig.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+
+BUNDLED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def test_the_paper_cases_are_bundled():
+    for name in ("paper-zigzag", "paper-circle", "thesis-circle", "thesis-leaf", "robot-circle", "demo-zigzag"):
+        assert name in BUNDLED
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+@pytest.mark.parametrize("profile", ["paper", "realistic"])
+def test_bundled_scenarios_load_in_both_profiles(name, profile):
+    sc = load_scenario(name, profile=profile)
+    assert sc.run.profile == profile
+    traj = sc.trajectory()
+    assert traj.duration > 0
+    r = traj.sample(0.0)
+    assert all(map(lambda v: v == v, r))  # finite start
+
+
+def _write(tmp_path, body: str):
+    p = tmp_path / "bad.toml"
+    p.write_text(textwrap.dedent(body))
+    return p
+
+
+BASE = """
+[trajectory]
+kind = "circle"
+radius = 1.0
+speed = 0.1
+"""
+
+
+@pytest.mark.parametrize("body,field,value", [
+    ("[run]\nduration_s = 'long'\n" + BASE, "run.duration_s", "'long'"),
+    ("[run]\ncontroller = 'PID'\n" + BASE, "run.controller", "'PID'"),
+    ("[robot]\nr = -0.1\n" + BASE, "robot", "-0.1"),
+    ("[robot]\nwheel = 3\n" + BASE, "robot.wheel", "3"),
+    ("[motor]\nkt_nm_per_a = true\n" + BASE, "motor.kt_nm_per_a", "True"),
+    ("[controller]\nkp = [1, 2]\n" + BASE, "controller.kp", "[1, 2]"),
+    ("[controller]\ngain = 1\n" + BASE, "controller.gain", "1"),
+    ("[controller.inertia]\nderive = [0.1, 2.0]\n" + BASE, "controller.inertia.derive", "[0.1, 2.0]"),
+    ("[trajectory]\nkind = 'spiral'\n", "kind", "'spiral'"),
+    ("[trajectory]\nkind = 'circle'\nradius = 0\nspeed = 0.1\n", "radius", "0"),
+    (BASE + "[[disturbance]]\nkind = 'harmonic'\namplitude = 'big'\n", "amplitude", "'big'"),
+    ("[surprise]\nx = 1\n" + BASE, "surprise", "{'x': 1}"),
+])
+def test_malformed_scenarios_name_file_field_and_value(tmp_path, body, field, value):
+    path = _write(tmp_path, body)
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(path)
+    msg = str(exc.value)
+    assert str(path) in msg
+    assert repr(field) in msg or f"'{field}'" in msg
+    assert value in msg
+
+
+def test_not_toml_and_missing_files(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text("this is = = not toml")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="no such scenario"):
+        load_scenario("does-not-exist")
+
+
+def test_profile_overrides_apply_only_to_their_profile(tmp_path):
+    path = _write(tmp_path, BASE + "[profile_overrides.realistic.controller]\nqc_gain = 0.1\n")
+    assert load_scenario(path, profile="paper").controller.qc_gain == 0.5
+    assert load_scenario(path, profile="realistic").controller.qc_gain == 0.1
+
+
+def test_derived_inertia_ranges_follow_eq48():
+    sc = load_scenario("robot-circle")
+    lo = min(v.start for v in sc.controller.inertia.inr_variables)
+    hi = max(v.end for v in sc.controller.inertia.inr_variables)
+    from controller.models.wmr import WMRModel
+    m11 = WMRModel(sc.controller.robot, sc.emulator.motor.reflected_inertia).m11
+    assert lo == pytest.approx(1.0 * m11) and hi == pytest.approx(1.3 * m11)
+    assert 0.4 * m11 <= lo < hi <= 1.4 * m11
+
+
+def test_waypoint_file_is_read_relative_to_the_scenario():
+    sc = load_scenario("waypoints-lab")
+    pts = sc.trajectory_spec["points"]
+    assert pts[0] == [0.0, 0.0] and pts[1] == [2.0, 0.0] and len(pts) == 6
+
+
+def test_bad_waypoint_file_names_the_row(tmp_path):
+    (tmp_path / "p.csv").write_text("x,y\n0,0\n1,nan\n")
+    path = _write(tmp_path, "[trajectory]\nkind = 'waypoints'\nfile = 'p.csv'\nspeed = 0.1\n")
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(path)
+    assert "trajectory.file" in str(exc.value) and "row 1" in str(exc.value)
+    path = _write(tmp_path, "[trajectory]\nkind = 'waypoints'\nfile = 'missing.csv'\nspeed = 0.1\n")
+    with pytest.raises(ScenarioError, match="missing.csv"):
+        load_scenario(path)
