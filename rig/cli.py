@@ -77,8 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10")
     rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
     rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
-    rp.add_argument("--algebraic", action="store_true",
-                    help="also run the idealised AFC solved as an algebraic loop (paper profile)")
+    rp.add_argument("--no-algebraic", dest="algebraic", action="store_false",
+                    help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
+                         "beside the sampled AFC, labelled)")
     rp.set_defaults(func=_cmd_reproduce)
 
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")

@@ -172,8 +172,11 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     run = _dataclass_from(RunSettings, {**_table(doc, "run", source), "profile": chosen}, source, "run")
     if run.controller not in SCHEME_NAMES:
         _fail(source, "run.controller", run.controller, f"expected one of {', '.join(SCHEME_NAMES)}")
-    if run.duration_s <= 0 or run.rate_hz <= 0:
-        _fail(source, "run.duration_s", run.duration_s, "duration and rate must be > 0")
+    for key in ("duration_s", "rate_hz", "max_position_error_m", "max_wheel_speed_rad_s", "substeps"):
+        if getattr(run, key) <= 0:
+            _fail(source, f"run.{key}", getattr(run, key), "must be > 0")
+    if run.current_calibration_samples < 0:
+        _fail(source, "run.current_calibration_samples", run.current_calibration_samples, "must be >= 0")
 
     robot = _dataclass_from(WMRParams, _table(doc, "robot", source), source, "robot")
     motor = _dataclass_from(MotorParams, _table(doc, "motor", source), source, "motor")

@@ -1,0 +1,13 @@
+# afc-rig: the same set-up and commands as the README and CI.
+#   docker build -f docker/Dockerfile -t afc-rig .
+#   docker run --rm -v "$PWD/out:/rig/out" afc-rig                 # rig demo
+#   docker run --rm afc-rig python3 -m uv run pytest -q            # the test suite
+#   docker run --rm -v "$PWD/out:/rig/out" afc-rig python3 -m uv run rig reproduce wmr
+FROM python:3.11-slim
+WORKDIR /rig
+COPY pyproject.toml uv.lock README.md ./
+RUN python3 -m pip install --no-cache-dir uv==0.13.15 \
+ && python3 -m uv sync --frozen --no-install-project
+COPY . .
+RUN python3 -m uv sync --frozen
+CMD ["python3", "-m", "uv", "run", "rig", "demo"]

@@ -1,0 +1,81 @@
+"""The rig command line as a user runs it (subprocesses, real files)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def rig(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "rig", *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("sub", [[], ["run"], ["reproduce"], ["demo"], ["bench"]])
+def test_help_everywhere(sub):
+    r = rig(*sub, "--help")
+    assert r.returncode == 0 and "usage: rig" in r.stdout
+
+
+def test_run_writes_results_and_plots(tmp_path):
+    r = rig("run", "paper-circle", "--duration", "5", "--controller", "PD-AFC-LS", "--json", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["controller"] == "PD-AFC-LS" and out["profile"] == "paper" and out["diverged"] is False
+    assert out["simulated_s"] == pytest.approx(5.0, abs=0.002)
+    for key in ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm", "ate_pct"):
+        assert key in out["metrics"]
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["metrics"] == out["metrics"]
+    names = {p.name for p in tmp_path.glob("*.png")}
+    assert names == {"path.png", "errors.png", "torques.png", "inertia.png", "disturbance.png"}
+    for p in tmp_path.glob("*.png"):
+        assert p.read_bytes()[:8] == PNG and p.stat().st_size > 10_000
+
+
+def test_diverged_run_exits_1_with_finite_json(tmp_path):
+    bad = tmp_path / "s.toml"
+    bad.write_text((__import__("rig.scenario", fromlist=["x"]).SCENARIO_DIR / "paper-circle.toml").read_text()
+                   .replace("[run]", "[run]\nmax_position_error_m = 0.2"))
+    r = rig("run", str(bad), "--controller", "PD", "--json", "--out", str(tmp_path / "o"))
+    assert r.returncode == 1
+    out = json.loads(r.stdout)  # strict JSON: no NaN
+    assert out["diverged"] is True and out["t_diverged"] > 0
+
+
+def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[run]\nrate_hz = -5\n[trajectory]\nkind = 'circle'\nradius = 1\nspeed = 'fast'\n")
+    r = rig("run", str(bad), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert str(bad) in r.stderr and "'run.rate_hz'" in r.stderr and "-5" in r.stderr
+    assert "Traceback" not in r.stderr
+    bad.write_text("[trajectory]\nkind = 'circle'\nradius = 1\nspeed = 'fast'\n")
+    r = rig("run", str(bad), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert str(bad) in r.stderr and "'speed'" in r.stderr and "'fast'" in r.stderr
+
+
+def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
+    r = rig("demo", "--json", "--out", str(tmp_path), timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["profile"] == "realistic"
+    pd = out["controllers"]["PD"]["metrics"]["mean_abs_mm"]
+    qc = out["controllers"]["PD-AFC-LS-QC"]["metrics"]["mean_abs_mm"]
+    assert qc < pd / 10
+    assert (tmp_path / "comparison.png").read_bytes()[:8] == PNG
+
+
+def test_bench_reports_every_figure(tmp_path):
+    r = rig("bench", "--quick", "--json", timeout=240)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out["controller_step"]) == {"PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC"}
+    for s in out["controller_step"].values():
+        assert s["median_us"] > 0 and s["p99_us"] >= s["median_us"] and s["ratio_to_baseline"] > 0
+    assert {"ls", "type1_mamdani", "scikit_fuzzy"} <= set(out["inference"])
+    assert set(out["lockstep"]) == {"paper", "realistic"}
+    assert out["baseline_us"] > 0
