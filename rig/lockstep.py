@@ -16,7 +16,7 @@ import numpy as np
 
 from controller.schemes import Controller
 from drivers.virtual.emulator import VirtualWMR
-from rig.metrics import tracking_metrics
+from rig.metrics import quality_metrics, tracking_metrics
 from rig.scenario import Scenario
 
 CHANNELS = ("t", "x_ref", "y_ref", "phi_ref", "x", "y", "phi", "x_est", "y_est", "phi_est",
@@ -96,5 +96,7 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
     data = {c: table[:, i] for i, c in enumerate(CHANNELS)}
     metrics = tracking_metrics(data["t"], data["x_ref"], data["y_ref"], data["x"], data["y"],
                                window=ate_window)
+    # error integrals (SAE, SSE, STAE, STSE) of each axis, in m (pendulum paper Eq. 18-19)
+    metrics["quality"] = {ax: quality_metrics(data["t"], data[f"{ax}_ref"] - data[ax]) for ax in ("x", "y")}
     return RunResult(scenario.name, name, scenario.run.profile, dist is not None, data, metrics,
                      diverged, t_div, wall)

@@ -151,24 +151,7 @@ class CurrentSensor:
         return (code * self._lsb - self._nom_off) / self._nom_gain
 
     def read(self, i_true: float) -> float:
-        """Measured current (A) as the driver sees it; exactly ``i_true`` in ideal mode.
-
-        Equivalent to ``code_to_amps(read_code(i_true))`` (inlined for speed).
-        """
+        """Measured current (A) as the driver sees it; exactly ``i_true`` in ideal mode."""
         if self._ideal:
             return i_true
-        if self._std:
-            v = self._gain * (i_true + self._noise()) + self._offset
-        else:
-            v = self._gain * i_true + self._offset
-        r = self._range
-        if v > r:
-            v = r
-        elif v < -r:
-            v = -r
-        code = math.floor(v / self._lsb + 0.5)
-        if code > self._cmax:
-            code = self._cmax
-        elif code < self._cmin:
-            code = self._cmin
-        return (code * self._lsb - self._nom_off) / self._nom_gain
+        return (self.read_code(i_true) * self._lsb - self._nom_off) / self._nom_gain

@@ -96,20 +96,48 @@ class WMRPlant:
         m = self.model
         hr, e = m.half_r, m.e
         phi0, w_r0, w_l0 = self.phi, self.w_r, self.w_l
-        a1r, a1l = self._accel(t, w_r0, w_l0, tm_r, tm_l, disturbance)
         v1, o1 = hr * (w_r0 + w_l0), e * (w_r0 - w_l0)
         if order == 2:
+            # explicit midpoint, Eq. 42 written out (this runs ten times a period)
+            inv11, inv12, kd = m.inv11, m.inv12, m.k_mc_d
+            visc, coul, sm = self.visc, self.coul, self.smooth
+            tanh = math.tanh
+            fr_r, fr_l = tm_r, tm_l
+            if disturbance is not None:
+                d_r, d_l = disturbance.torque(t)
+                fr_r += d_r
+                fr_l += d_l
+            if visc or coul:
+                fr_r -= visc * w_r0 + coul * tanh(w_r0 / sm)
+                fr_l -= visc * w_l0 + coul * tanh(w_l0 / sm)
+            common = -hr * kd * o1 * o1
+            cross = e * kd * v1 * o1
+            fr_r -= common + cross
+            fr_l -= common - cross
+            w_r2 = w_r0 + 0.5 * h * (inv11 * fr_r + inv12 * fr_l)
+            w_l2 = w_l0 + 0.5 * h * (inv12 * fr_r + inv11 * fr_l)
             p2 = phi0 + 0.5 * h * o1
-            w_r2, w_l2 = w_r0 + 0.5 * h * a1r, w_l0 + 0.5 * h * a1l
-            a2r, a2l = self._accel(t + 0.5 * h, w_r2, w_l2, tm_r, tm_l, disturbance)
-            v2 = h * hr * (w_r2 + w_l2)
-            self.X += v2 * math.cos(p2)
-            self.Y += v2 * math.sin(p2)
-            self.phi = phi0 + h * e * (w_r2 - w_l2)
+            v2, o2 = hr * (w_r2 + w_l2), e * (w_r2 - w_l2)
+            fr_r, fr_l = tm_r, tm_l
+            if disturbance is not None:
+                d_r, d_l = disturbance.torque(t + 0.5 * h)
+                fr_r += d_r
+                fr_l += d_l
+            if visc or coul:
+                fr_r -= visc * w_r2 + coul * tanh(w_r2 / sm)
+                fr_l -= visc * w_l2 + coul * tanh(w_l2 / sm)
+            common = -hr * kd * o2 * o2
+            cross = e * kd * v2 * o2
+            fr_r -= common + cross
+            fr_l -= common - cross
+            self.X += h * v2 * math.cos(p2)
+            self.Y += h * v2 * math.sin(p2)
+            self.phi = phi0 + h * o2
             dpsi_r, dpsi_l = h * w_r2, h * w_l2
-            self.w_r = w_r0 + h * a2r
-            self.w_l = w_l0 + h * a2l
+            self.w_r = w_r0 + h * (inv11 * fr_r + inv12 * fr_l)
+            self.w_l = w_l0 + h * (inv12 * fr_r + inv11 * fr_l)
         else:
+            a1r, a1l = self._accel(t, w_r0, w_l0, tm_r, tm_l, disturbance)
             p2 = phi0 + 0.5 * h * o1
             w_r2, w_l2 = w_r0 + 0.5 * h * a1r, w_l0 + 0.5 * h * a1l
             a2r, a2l = self._accel(t + 0.5 * h, w_r2, w_l2, tm_r, tm_l, disturbance)

@@ -112,3 +112,18 @@ def test_point_velocity_and_bias_are_derivatives_of_the_point_pose():
     plant.step(h, 0.0, 0.0)
     p1 = np.array(plant.point_pose)
     assert (p1 - p0) / h == pytest.approx(v0, rel=1e-5)
+
+
+def test_midpoint_and_ode3_agree_on_a_driven_robot_with_friction():
+    """The realistic profile's written-out midpoint step against the generic ODE3 one."""
+    from drivers.virtual.disturbances import Harmonic
+
+    a = WMRPlant(PAPER, viscous_friction=0.05, coulomb_friction=0.3, coulomb_smoothing=0.01)
+    b = WMRPlant(PAPER, viscous_friction=0.05, coulomb_friction=0.3, coulomb_smoothing=0.01)
+    dist = Harmonic(amplitude=0.5)
+    for k in range(20000):
+        tau = (0.8 + 0.3 * math.sin(k * 1e-4), 0.6)
+        a.step(1e-4, *tau, dist, order=2)
+        b.step(1e-4, *tau, dist, order=3)
+    assert a.point_pose == pytest.approx(b.point_pose, abs=1e-6)
+    assert (a.w_r, a.w_l) == pytest.approx((b.w_r, b.w_l), rel=1e-6)

@@ -27,6 +27,8 @@ def test_run_writes_results_and_plots(tmp_path):
     assert out["simulated_s"] == pytest.approx(5.0, abs=0.002)
     for key in ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm", "ate_pct"):
         assert key in out["metrics"]
+    for key in ("SAE", "SSE", "STAE", "STSE"):
+        assert out["metrics"]["quality"]["x"][key] >= 0.0
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["metrics"] == out["metrics"]
     names = {p.name for p in tmp_path.glob("*.png")}
