@@ -24,6 +24,7 @@ Eq. 46]. Pure: a measurement and a reference in, a command out.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from math import isfinite
 from typing import NamedTuple
 
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
@@ -116,9 +117,18 @@ class Controller:
         self.afc = AFCLoop(config.torque_constant, config.accel_filter, config.rate_hz) if spec.afc else None
         self.algebraic = spec.afc and config.afc_mode == "algebraic"
         self.qc = QCLoop(config.qc_gain) if spec.qc else None
-        self.diag: Diagnostics | None = None
+        zero = (0.0, 0.0)
+        self.diag = Diagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
+        self.rejected = 0  #: readings or commands refused as invalid or non-finite
 
     def step(self, meas: Measurement, ref) -> Command:
+        """One period. A reading flagged invalid or holding NaN/Inf never reaches the
+        motors: the command is zero torque, motors disabled, and ``rejected`` counts it
+        (the runtime's watchdog decides what happens next)."""
+        c, i = meas.encoder_counts, meas.current
+        if not (meas.valid and isfinite(c[0]) and isfinite(c[1]) and isfinite(i[0]) and isfinite(i[1])):
+            self.rejected += 1
+            return Command.zero()
         ref = self.heading_ref.apply(ref)
         angles, speeds, accel = self.wheels.update(meas.encoder_counts)
         est = self.odometry.update(angles, speeds)
@@ -144,4 +154,7 @@ class Controller:
             tau_r += dist[0]
             tau_l += dist[1]
         self.diag = Diagnostics(est, speeds, accel, (a_r, a_l), inertia, dist, (tau_r, tau_l))
+        if not (isfinite(tau_r) and isfinite(tau_l)):
+            self.rejected += 1
+            return Command.zero()
         return Command((tau_r, tau_l))
