@@ -14,7 +14,7 @@ from controller.models.wmr import WMRModel
 
 
 class Odometry:
-    __slots__ = ("model", "phi0", "X", "Y", "prev", "started")
+    __slots__ = ("model", "phi0", "X", "Y", "prev", "origin", "started")
 
     def __init__(self, model: WMRModel, pose=(0.0, 0.0, 0.0)) -> None:
         self.model = model
@@ -23,13 +23,16 @@ class Odometry:
         self.X = x - model.d * math.cos(phi)
         self.Y = y - model.d * math.sin(phi)
         self.prev = (0.0, 0.0, phi)
+        self.origin = (0.0, 0.0)  # wheel angles at the first reading (encoders need not start at 0)
         self.started = False
 
     def update(self, angles, speeds):
         """Return the pose and velocity of C: (x, y, phi, dx, dy, dphi)."""
         m = self.model
         th_r, th_l = angles
-        phi = self.phi0 + m.e * (th_r - th_l)
+        if not self.started:
+            self.origin = (th_r, th_l)
+        phi = self.phi0 + m.e * ((th_r - self.origin[0]) - (th_l - self.origin[1]))
         if not self.started:
             self.prev = (th_r, th_l, phi)
             self.started = True

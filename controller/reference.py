@@ -22,26 +22,34 @@ import math
 
 
 class ConsistentHeading:
-    __slots__ = ("d", "period", "phi", "started")
+    __slots__ = ("d", "period", "phi", "dphi", "ddphi", "t", "started")
 
     def __init__(self, d: float, period: float) -> None:
         self.d = d
         self.period = period
-        self.phi = 0.0
+        self.phi = self.dphi = self.ddphi = self.t = 0.0
         self.started = False
 
-    def apply(self, ref):
-        """Return ``ref`` with (phi, dphi, ddphi) replaced by the consistent heading."""
+    def apply(self, ref, t: float | None = None):
+        """Return ``ref`` with (phi, dphi, ddphi) replaced by the consistent heading.
+
+        ``t`` is the time of the reading: the heading advances by the time elapsed since
+        the previous call (second-order Taylor step), by one period without it.
+        """
         if self.d <= 0.0:
             return ref
         if not self.started:
             self.phi = ref.phi
             self.started = True
+        else:
+            h = self.period if t is None or t <= self.t else t - self.t
+            self.phi += h * self.dphi + 0.5 * h * h * self.ddphi
+        if t is not None:
+            self.t = t
         phi = self.phi
         c, s = math.cos(phi), math.sin(phi)
         dx, dy = ref.dx, ref.dy
         dphi = (-s * dx + c * dy) / self.d
         ddphi = (-c * dphi * dx - s * ref.ddx - s * dphi * dy + c * ref.ddy) / self.d
-        # trapezoidal step with the derivative's own derivative (second-order accurate)
-        self.phi = phi + self.period * dphi + 0.5 * self.period * self.period * ddphi
+        self.dphi, self.ddphi = dphi, ddphi
         return ref._replace(phi=phi, dphi=dphi, ddphi=ddphi)

@@ -126,11 +126,12 @@ class Controller:
         motors: the command is zero torque, motors disabled, and ``rejected`` counts it
         (the runtime's watchdog decides what happens next)."""
         c, i = meas.encoder_counts, meas.current
-        if not (meas.valid and isfinite(c[0]) and isfinite(c[1]) and isfinite(i[0]) and isfinite(i[1])):
+        if not (meas.valid and isfinite(meas.t) and isfinite(c[0]) and isfinite(c[1])
+                and isfinite(i[0]) and isfinite(i[1])):
             self.rejected += 1
             return Command.zero()
-        ref = self.heading_ref.apply(ref)
-        angles, speeds, accel = self.wheels.update(meas.encoder_counts)
+        ref = self.heading_ref.apply(ref, meas.t)
+        angles, speeds, accel = self.wheels.update(meas.encoder_counts, meas.t)
         est = self.odometry.update(angles, speeds)
         phi = est[2]
         model = self.model

@@ -75,16 +75,16 @@ def inference_times(n: int, baseline: float) -> dict:
     rng = np.random.default_rng(0)
     headings = list(np.radians(rng.uniform(0.1, 359.9, n)))
     ls, fl = LaserSimulatorInertia(cfg), FuzzyInertia(cfg)
-    it = iter(headings * 2)
+    it = iter(headings)
     out = {"ls": _stats(_time_calls(lambda: ls.estimate(next(it)), n), baseline)}
-    it = iter(headings * 2)
+    it = iter(headings)
     out["type1_mamdani"] = _stats(_time_calls(lambda: fl.estimate(next(it)), n), baseline)
     try:
         sim = _skfuzzy_system(cfg)
     except ImportError as exc:
         out["scikit_fuzzy"] = {"error": f"scikit-fuzzy not installed ({exc})"}
         return out
-    degs = iter(list(np.degrees(headings)) * 2)
+    degs = iter(list(np.degrees(headings)))
 
     def sk():
         sim.input["phi"] = next(degs)
@@ -104,10 +104,9 @@ def _skfuzzy_system(cfg: InertiaConfig):
         import skfuzzy as fuzz
         from skfuzzy import control as ctrl
     phi = ctrl.Antecedent(np.arange(0.0, 360.0 + 1e-9, 0.5), "phi")
-    lo = min(v.start for v in cfg.inr_variables)
-    hi = max(v.end for v in cfg.inr_variables)
     outs = {}
     for name, lvs in (("inr", cfg.inr_variables), ("inl", cfg.inl_variables)):
+        lo, hi = min(v.start for v in lvs), max(v.end for v in lvs)
         c = ctrl.Consequent(np.arange(lo, hi + 1e-12, cfg.output_resolution), name)
         for v in lvs:
             c[v.name] = fuzz.trimf(c.universe, [v.start, v.mid, v.end])

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: exit 1: a run diverged, or the controller refused a reading or a command
 
 
 def _cmd_run(args) -> int:
@@ -26,16 +27,29 @@ def _cmd_run(args) -> int:
     if args.json:
         print(dumps(summary))
     else:
-        m = result.metrics
+        m = {k: ("n/a" if v is None else f"{v:.4g}") for k, v in result.metrics.items()
+             if not isinstance(v, dict)}
         print(f"{result.controller} on {sc.name} ({result.profile} profile, "
               f"{'with' if result.disturbance else 'no'} disturbance): "
               f"{summary['simulated_s']:.1f} s simulated in {result.wall_s:.1f} s wall")
-        print(f"  mean x {m['mean_x_mm']:+.4g} mm, mean y {m['mean_y_mm']:+.4g} mm, "
-              f"mean |e| {m['mean_abs_mm']:.4g} mm, max {m['max_mm']:.4g} mm, rms {m['rms_mm']:.4g} mm")
+        print(f"  mean x {m['mean_x_mm']} mm, mean y {m['mean_y_mm']} mm, "
+              f"mean |e| {m['mean_abs_mm']} mm, max {m['max_mm']} mm, rms {m['rms_mm']} mm")
         if result.diverged:
             print(f"  DIVERGED at t = {result.t_diverged:.3f} s (state left the scenario's bounds)")
+        if result.rejected:
+            print(f"  the controller refused {result.rejected} readings or commands (invalid or non-finite)")
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
-    return EXIT_FAILED if result.diverged else EXIT_OK
+    return EXIT_FAILED if result.diverged or result.rejected else EXIT_OK
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r}: the duration must be a positive, finite number of seconds")
+    return value
 
 
 def _cmd_reproduce(args) -> int:
@@ -67,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
     r.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
-    r.add_argument("--duration", type=float, help="override the run's duration, s")
+    r.add_argument("--duration", type=_positive_seconds, help="override the run's duration, s")
     r.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
     r.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     r.set_defaults(func=_cmd_run)

@@ -34,7 +34,7 @@ def main(args) -> int:
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
-        return 0
+        return 1 if any(r.diverged or r.rejected for r in results) else 0
     print(f"rig demo: {sc.name} ({sc.run.profile} profile: DC motors with friction, quantised "
           f"encoders, noisy current sensors; a payload step at 12 s)")
     print(f"{'controller':14s} {'mean x mm':>10s} {'mean y mm':>10s} {'mean |e| mm':>12s} {'max mm':>8s} {'rms mm':>8s}")
@@ -43,6 +43,10 @@ def main(args) -> int:
         print(f"{r.controller:14s} {m['mean_x_mm']:10.3f} {m['mean_y_mm']:10.3f} {m['mean_abs_mm']:12.3f} "
               f"{m['max_mm']:8.2f} {m['rms_mm']:8.2f}")
     pd, qc = results[0].metrics["mean_abs_mm"], results[1].metrics["mean_abs_mm"]
-    print(f"PD-AFC-LS-QC's mean position error is {pd / qc:.0f} times smaller than PD's.")
+    if pd and qc:
+        print(f"PD-AFC-LS-QC's mean position error is {pd / qc:.0f} times smaller than PD's.")
+    for r in results:
+        if r.diverged:
+            print(f"{r.controller} DIVERGED at t = {r.t_diverged:.3f} s")
     print(f"wrote {out / 'results.json'} and {len(figures)} figures in {summary['wall_s']:.1f} s")
-    return 0
+    return 1 if any(r.diverged or r.rejected for r in results) else 0

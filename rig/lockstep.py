@@ -35,12 +35,13 @@ class RunResult:
     diverged: bool = False
     t_diverged: float | None = None
     wall_s: float = 0.0
+    rejected: int = 0  #: readings or commands the controller refused (invalid, NaN, Inf)
     extra: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         return {"scenario": self.scenario, "controller": self.controller, "profile": self.profile,
                 "disturbance": self.disturbance, "diverged": self.diverged,
-                "t_diverged": self.t_diverged, "metrics": self.metrics,
+                "t_diverged": self.t_diverged, "rejected": self.rejected, "metrics": self.metrics,
                 "simulated_s": float(self.data["t"][-1]) if len(self.data["t"]) else 0.0,
                 "wall_s": self.wall_s}
 
@@ -59,7 +60,7 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
     emu.calibrate_current_offset(scenario.run.current_calibration_samples)
     ctrl = Controller(name, scenario.controller, pose0)
     duration = duration_s if duration_s is not None else scenario.run.duration_s
-    n_steps = int(round(duration / period))
+    n_steps = max(2, int(round(duration / period)))
     rows = []
     record = rows.append
     bound = scenario.run.max_position_error_m
@@ -99,4 +100,4 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
     # error integrals (SAE, SSE, STAE, STSE) of each axis, in m (pendulum paper Eq. 18-19)
     metrics["quality"] = {ax: quality_metrics(data["t"], data[f"{ax}_ref"] - data[ax]) for ax in ("x", "y")}
     return RunResult(scenario.name, name, scenario.run.profile, dist is not None, data, metrics,
-                     diverged, t_div, wall)
+                     diverged, t_div, wall, ctrl.rejected)

@@ -95,12 +95,13 @@ def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
     """Build a frozen dataclass from a table: unknown keys and wrong types are errors."""
     kwargs = {}
     known = {f.name: f for f in fields(cls)}
+    defaults = cls()
     for key, value in table.items():
         if key in skip:
             continue
         if key not in known:
             _fail(source, f"{path}.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
-        default = getattr(cls(), key) if key in known else None
+        default = getattr(defaults, key)
         if isinstance(default, bool):
             if not isinstance(value, bool):
                 _fail(source, f"{path}.{key}", value, "expected true or false")
@@ -121,21 +122,38 @@ def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
         _fail(source, path, table, str(exc))
 
 
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _number(table: dict, key: str, default: float, source: str, path: str, *, positive: bool = False) -> float:
+    """A finite number >= 0 (> 0 if ``positive``), or the default when absent."""
+    value = table.get(key, default)
+    if not _is_real(value) or value < 0 or (positive and value == 0):
+        _fail(source, f"{path}.{key}", value, f"expected a finite number {'> 0' if positive else '>= 0'}")
+    return float(value)
+
+
 def _triple(table: dict, key: str, default, source: str, path: str):
     value = table.get(key, default)
     if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
-        _fail(source, f"{path}.{key}", value, "expected three finite numbers [x, y, phi]")
+            or not all(_is_real(v) and v >= 0 for v in value)):
+        _fail(source, f"{path}.{key}", value, "expected three finite gains >= 0 [x, y, phi]")
     return tuple(float(v) for v in value)
 
 
-def _filter(table: dict, key: str, default: FilterSpec, source: str, path: str) -> FilterSpec:
-    if key not in table:
-        return default
-    value = table[key]
-    if not isinstance(value, dict):
+def _filter(table: dict, key: str, default: FilterSpec, source: str, path: str, rate_hz: float) -> FilterSpec:
+    value = table.get(key)
+    if value is None:
+        spec = default
+    elif not isinstance(value, dict):
         _fail(source, f"{path}.{key}", value, "expected a table {order = N, cutoff_hz = F}")
-    return _dataclass_from(FilterSpec, value, source, f"{path}.{key}")
+    else:
+        spec = _dataclass_from(FilterSpec, value, source, f"{path}.{key}")
+    if spec.order > 0 and spec.cutoff_hz >= 0.5 * rate_hz:
+        _fail(source, f"{path}.{key}.cutoff_hz", spec.cutoff_hz,
+              f"must be below half the control rate ({0.5 * rate_hz} Hz)")
+    return spec
 
 
 def _deep_merge(base: dict, over: dict) -> dict:
@@ -151,7 +169,7 @@ def _deep_merge(base: dict, over: dict) -> dict:
 TOP_LEVEL = {"name", "description", "run", "robot", "motor", "encoder", "current_sensor",
              "controller", "trajectory", "disturbance", "profile_overrides"}
 CONTROLLER_KEYS = {"kp", "kd", "torque_constant", "qc_gain", "constant_inertia", "speed_filter",
-                   "accel_filter", "afc_mode", "inertia", "nominal_robot"}
+                   "accel_filter", "inertia", "nominal_robot"}
 
 
 def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenario:
@@ -167,6 +185,8 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     for key in overrides:
         if key not in FIDELITY_PROFILES:
             _fail(source, f"profile_overrides.{key}", overrides[key], f"expected one of {FIDELITY_PROFILES}")
+        if not isinstance(overrides[key], dict):
+            _fail(source, f"profile_overrides.{key}", overrides[key], "expected a table of overrides")
     if chosen in overrides:
         doc = _deep_merge({k: v for k, v in doc.items() if k != "profile_overrides"}, overrides[chosen])
     run = _dataclass_from(RunSettings, {**_table(doc, "run", source), "profile": chosen}, source, "run")
@@ -175,8 +195,11 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     for key in ("duration_s", "rate_hz", "max_position_error_m", "max_wheel_speed_rad_s", "substeps"):
         if getattr(run, key) <= 0:
             _fail(source, f"run.{key}", getattr(run, key), "must be > 0")
-    if run.current_calibration_samples < 0:
-        _fail(source, "run.current_calibration_samples", run.current_calibration_samples, "must be >= 0")
+    if run.duration_s * run.rate_hz < 2:
+        _fail(source, "run.duration_s", run.duration_s, f"shorter than two control periods at {run.rate_hz} Hz")
+    for key in ("current_calibration_samples", "seed"):
+        if getattr(run, key) < 0:
+            _fail(source, f"run.{key}", getattr(run, key), "must be >= 0")
 
     robot = _dataclass_from(WMRParams, _table(doc, "robot", source), source, "robot")
     motor = _dataclass_from(MotorParams, _table(doc, "motor", source), source, "motor")
@@ -187,7 +210,7 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
                                   profile=run.profile, substeps=run.substeps,
                                   afc_algebraic=run.afc_algebraic, seed=run.seed)
     except ValueError as exc:
-        _fail(source, "run", run_table, str(exc))
+        _fail(source, "run", _table(doc, "run", source), str(exc))
 
     ctl = _table(doc, "controller", source)
     for key in ctl:
@@ -202,14 +225,17 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
             rate_hz=run.rate_hz, robot=nominal,
             kp=_triple(ctl, "kp", (1.0, 2.0, 1.0), source, "controller"),
             kd=_triple(ctl, "kd", (1.0, 2.0, 1.0), source, "controller"),
-            torque_constant=float(ctl.get("torque_constant", motor.wheel_torque_constant)),
+            torque_constant=_number(ctl, "torque_constant", motor.wheel_torque_constant, source,
+                                    "controller", positive=True),
             rad_per_count=_rad_per_count(encoder),
             inertia=inertia,
             constant_inertia=_pair(ctl, "constant_inertia", source),
-            qc_gain=float(ctl.get("qc_gain", 0.5)),
-            speed_filter=_filter(ctl, "speed_filter", REALISTIC_SPEED_FILTER if realistic else FilterSpec(), source, "controller"),
-            accel_filter=_filter(ctl, "accel_filter", REALISTIC_ACCEL_FILTER if realistic else FilterSpec(), source, "controller"),
-            afc_mode="algebraic" if run.afc_algebraic else ctl.get("afc_mode", "sampled"),
+            qc_gain=_number(ctl, "qc_gain", 0.5, source, "controller"),
+            speed_filter=_filter(ctl, "speed_filter", REALISTIC_SPEED_FILTER if realistic else FilterSpec(),
+                                 source, "controller", run.rate_hz),
+            accel_filter=_filter(ctl, "accel_filter", REALISTIC_ACCEL_FILTER if realistic else FilterSpec(),
+                                 source, "controller", run.rate_hz),
+            afc_mode="algebraic" if run.afc_algebraic else "sampled",
         )
     except (ValueError, TypeError) as exc:
         _fail(source, "controller", ctl, str(exc))
@@ -256,6 +282,8 @@ def _waypoint_file(traj: dict, source: str) -> dict:
             rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
     except OSError as exc:
         _fail(source, "trajectory.file", name, f"cannot read it: {exc.strerror}")
+    except UnicodeDecodeError:
+        _fail(source, "trajectory.file", name, "not a text (UTF-8) CSV file")
     if rows and not _is_number(rows[0][0]):
         rows = rows[1:]  # a header line
     try:

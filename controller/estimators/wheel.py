@@ -67,27 +67,38 @@ class LowPass:
 class WheelStateEstimator:
     """Angle, speed and acceleration of both wheels from their encoder counts."""
 
-    __slots__ = ("rad_per_count", "inv_t", "prev", "prev_speed", "n", "f_speed", "f_accel")
+    __slots__ = ("rad_per_count", "period", "prev", "prev_t", "prev_speed", "n", "f_speed", "f_accel")
 
     def __init__(self, rad_per_count: float, period: float, speed_filter: FilterSpec,
                  accel_filter: FilterSpec) -> None:
         rate = 1.0 / period
         self.rad_per_count = rad_per_count
-        self.inv_t = rate
+        self.period = period
         self.prev = (0.0, 0.0)
+        self.prev_t = 0.0
         self.prev_speed = (0.0, 0.0)
         self.n = 0
         self.f_speed = (LowPass(speed_filter, rate), LowPass(speed_filter, rate))
         self.f_accel = (LowPass(accel_filter, rate), LowPass(accel_filter, rate))
 
-    def update(self, counts: tuple[float, float]):
-        """Return (angles, speeds, accelerations), each a (right, left) pair."""
+    def update(self, counts: tuple[float, float], t: float | None = None):
+        """Return (angles, speeds, accelerations), each a (right, left) pair.
+
+        ``t`` is the reading's timestamp: the differences divide by the time since the
+        previous reading, so a reading refused in between does not double a speed.
+        """
         k = self.rad_per_count
         th_r, th_l = counts[0] * k, counts[1] * k
         if self.n == 0:
             self.prev = (th_r, th_l)
+            self.prev_t = t if t is not None else 0.0
         self.n += 1
-        inv_t = self.inv_t
+        dt = self.period
+        if t is not None:
+            if self.n > 1 and t > self.prev_t:
+                dt = t - self.prev_t
+            self.prev_t = t
+        inv_t = 1.0 / dt
         # Eq. 51: speed over the last period; Eq. 52: its difference.
         s_r = (th_r - self.prev[0]) * inv_t
         s_l = (th_l - self.prev[1]) * inv_t

@@ -32,12 +32,17 @@ class WMRPlant:
     __slots__ = ("model", "d", "t", "X", "Y", "phi", "psi_r", "psi_l", "w_r", "w_l",
                  "slip_r", "slip_l", "visc", "coul", "smooth")
 
+    #: smoothing used for Coulomb friction when the configured one is 0 ("hard sign"):
+    #: small enough to be a sign at any speed a wheel moves at, finite for the integrator
+    HARD_SIGN_SMOOTHING = 1e-9
+
     def __init__(self, params: WMRParams, pose=(0.0, 0.0, 0.0), *, extra_wheel_inertia: float = 0.0,
                  viscous_friction: float = 0.0, coulomb_friction: float = 0.0,
                  coulomb_smoothing: float = 1e-3) -> None:
         self.model = WMRModel(params, extra_wheel_inertia)
         self.d = params.d
-        self.visc, self.coul, self.smooth = viscous_friction, coulomb_friction, coulomb_smoothing
+        self.visc, self.coul = viscous_friction, coulomb_friction
+        self.smooth = coulomb_smoothing if coulomb_smoothing > 0.0 else self.HARD_SIGN_SMOOTHING
         self.t = 0.0
         self.set_point_pose(*pose)
         self.psi_r = self.psi_l = 0.0
@@ -62,7 +67,9 @@ class WMRPlant:
         return self.psi_r + self.slip_r, self.psi_l + self.slip_l
 
     def friction(self, w: float) -> float:
-        """Viscous plus smoothed Coulomb friction torque at a wheel (opposes motion)."""
+        """Viscous plus smoothed Coulomb friction torque at a wheel (opposes motion).
+
+        ``step``'s midpoint branch writes the same expression out for speed."""
         return self.visc * w + self.coul * math.tanh(w / self.smooth)
 
     def kinetic_energy(self) -> float:

@@ -72,16 +72,20 @@ def _ranks(values) -> list[int]:
     return ranks
 
 
+def _sign(v: float) -> int:
+    return (v > 0) - (v < 0)
+
+
 def ordering_agreement(rig_values, paper_values) -> str:
-    """'yes' if |rig| and |paper| put the schemes in the same order, else 'k/N pairs'."""
-    n = len(rig_values)
-    pairs = list(itertools.combinations(range(n), 2))
-    agree = 0
-    for i, j in pairs:
-        a = abs(rig_values[i]) - abs(rig_values[j])
-        b = abs(paper_values[i]) - abs(paper_values[j])
-        if (a > 0) == (b > 0) or a == b == 0:
-            agree += 1
+    """'yes' if |rig| and |paper| put the schemes in the same order, else 'k/N pairs'.
+
+    A pair agrees when both say the same of it: i worse, j worse, or a tie. An undefined
+    rig value (None: no finite sample) counts as the worst.
+    """
+    rig = [float("inf") if v is None else abs(v) for v in rig_values]
+    paper = [abs(v) for v in paper_values]
+    pairs = list(itertools.combinations(range(len(rig)), 2))
+    agree = sum(_sign(rig[i] - rig[j]) == _sign(paper[i] - paper[j]) for i, j in pairs)
     return "yes" if agree == len(pairs) else f"{agree}/{len(pairs)} pairs"
 
 
@@ -163,7 +167,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
                         "paper": {"mean_x_mm": dict(zip(PAPER_SCHEMES, table["x"])),
                                   "mean_y_mm": dict(zip(PAPER_SCHEMES, table["y"]))},
                         "ordering_agrees": {
-                            ax: ordering_agreement([controllers[s][f"mean_{ax}_mm"] or 0.0 for s in PAPER_SCHEMES],
+                            ax: ordering_agreement([controllers[s][f"mean_{ax}_mm"] for s in PAPER_SCHEMES],
                                                    table[ax]) for ax in ("x", "y")},
                         "figures": [str(f) for f in figs]}
                 cases.append(case)
@@ -199,7 +203,7 @@ def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
                     | {"ate_pct": dict(zip(names, table["avg"]))},
                     "windows_s": {"x": wx, "y": wy},
                     "ordering_agrees": {
-                        ax: ordering_agreement([controllers[s][key] or 0.0 for s in names], table[ax])
+                        ax: ordering_agreement([controllers[s][key] for s in names], table[ax])
                         for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct"))},
                     "figures": [str(f) for f in figs]}
             cases.append(case)
@@ -280,4 +284,5 @@ def main(args) -> int:
     else:
         _print_table(res, thesis)
         print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and figures in {res['wall_s']:.0f} s")
+    # a diverged PD under the paper's disturbance is part of the reproduction, not a failure
     return 0

@@ -68,6 +68,27 @@ def test_invalid_or_non_finite_readings_never_reach_the_motors(bad):
     assert c.rejected == 1
 
 
+def test_a_refused_reading_does_not_corrupt_the_next_speed():
+    """Wheels turning at a steady 1000 counts per period; the reading at k = 3 is lost."""
+    c = Controller("PD-AFC-LS", ControllerConfig())
+    speeds = []
+    for k in range(7):
+        valid = k != 3
+        c.step(Measurement(k * 1e-3, (1000.0 * k, 1000.0 * k), (0.0, 0.0), valid), REST)
+        if valid:
+            speeds.append(c.diag.wheel_speed[0])
+    expected = 1000 * ControllerConfig().rad_per_count / 1e-3
+    assert speeds[1:] == pytest.approx([expected] * 5)
+    assert abs(c.diag.wheel_accel[0]) < 1e-6
+    assert c.rejected == 1
+
+
+def test_odometry_heading_does_not_depend_on_where_the_encoders_started():
+    c = Controller("PD", ControllerConfig(), pose0=(0.0, 0.0, 0.7))
+    c.step(Measurement(0.0, (5000.0, -123.0), (0.0, 0.0)), REST)
+    assert c.diag.pose[2] == pytest.approx(0.7)
+
+
 def test_the_controller_sees_only_encoder_counts():
     """Odometry from counts alone: 1000 counts forward on both wheels moves C straight ahead."""
     cfg = ControllerConfig()

@@ -103,15 +103,25 @@ def test_pseudo_inverse_recovers_feasible_wheel_accelerations():
 
 
 def test_point_velocity_and_bias_are_derivatives_of_the_point_pose():
+    """dC/dt = J eta (Eq. 31) and d2C/dt2 = J deta + dJ/dt eta, by central differences."""
     m = WMRModel(PAPER)
     plant = WMRPlant(PAPER, pose=(0, 0, 0.2))
     plant.w_r, plant.w_l = 2.0, 1.0
-    h = 1e-6
-    p0 = np.array(plant.point_pose)
-    v0 = np.array(m.point_velocity(plant.phi, plant.w_r, plant.w_l))
-    plant.step(h, 0.0, 0.0)
-    p1 = np.array(plant.point_pose)
-    assert (p1 - p0) / h == pytest.approx(v0, rel=1e-5)
+    tau = (0.3, -0.1)
+    h = 1e-5
+    poses, vels = [], []
+    for _ in range(3):
+        poses.append(np.array(plant.point_pose))
+        vels.append(np.array(m.point_velocity(plant.phi, plant.w_r, plant.w_l)))
+        phi, w = plant.phi, (plant.w_r, plant.w_l)
+        if len(poses) == 2:
+            bias = np.array(m.point_acceleration_bias(phi, *w))
+            acc_w = m.wheel_accelerations(*w, *tau)
+            acc = np.array(m.jacobian(phi)) @ np.array(acc_w) + bias
+        plant.step(h, *tau)
+    assert (poses[2] - poses[0]) / (2 * h) == pytest.approx(vels[1], rel=1e-6, abs=1e-9)
+    assert (vels[2] - vels[0]) / (2 * h) == pytest.approx(acc, rel=1e-4, abs=1e-7)
+    assert np.linalg.norm(bias) > 0.2 * np.linalg.norm(acc[:2])  # the centripetal part matters here
 
 
 def test_midpoint_and_ode3_agree_on_a_driven_robot_with_friction():

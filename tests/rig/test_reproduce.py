@@ -78,11 +78,29 @@ def test_afc_without_disturbance_tracks_to_a_fraction_of_a_millimetre(wmr):
         assert c["PD"]["mean_abs_mm"] > 10 * c["PD-AFC-LS-QC"]["mean_abs_mm"]
 
 
-def test_wmr_report_and_figures_are_written(wmr, tmp_path_factory):
-    case = wmr["cases"][0]
-    for f in case["figures"]:
-        with open(f, "rb") as fh:
-            assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+def test_wmr_report_and_figures_are_written(wmr):
+    from pathlib import Path
+
+    for case in wmr["cases"]:
+        for f in case["figures"]:
+            with open(f, "rb") as fh:
+                assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    out = Path(wmr["cases"][0]["figures"][0]).parent.parent
+    report = (out / "report.md").read_text()
+    assert report.count("| x rig / paper |") == 8 and report.count("| y rig / paper |") == 8
+    assert "-2.8e+06" in report and "AFC algebraic" in report and "Why the numbers differ" in report
+    saved = json.loads((out / "results.json").read_text())
+    assert saved["cases"] == wmr["cases"]
+
+
+def test_ordering_agreement_counts_ties_and_undefined_values():
+    from rig.reproduce.wmr import ordering_agreement
+
+    assert ordering_agreement([1, 2, 3], [-10, 20, 30]) == "yes"
+    assert ordering_agreement([1, 1, 3], [1, 1, 30]) == "yes"
+    assert ordering_agreement([1, 1, 3], [1, 2, 30]) == "2/3 pairs"
+    assert ordering_agreement([None, 1.0], [5.0, 1.0]) == "yes"  # undefined ranks worst
+    assert ordering_agreement([3, 2, 1], [1, 2, 3]) == "0/3 pairs"
 
 
 def test_wmr_thesis(tmp_path):

@@ -1,5 +1,6 @@
 """Scenario files: every bundled one loads; a malformed one names file, field, value."""
 
+import math
 import textwrap
 
 import pytest
@@ -22,7 +23,7 @@ def test_bundled_scenarios_load_in_both_profiles(name, profile):
     traj = sc.trajectory()
     assert traj.duration > 0
     r = traj.sample(0.0)
-    assert all(map(lambda v: v == v, r))  # finite start
+    assert all(math.isfinite(v) for v in r)
 
 
 def _write(tmp_path, body: str):
@@ -52,6 +53,14 @@ speed = 0.1
     ("[trajectory]\nkind = 'circle'\nradius = 0\nspeed = 0.1\n", "radius", "0"),
     (BASE + "[[disturbance]]\nkind = 'harmonic'\namplitude = 'big'\n", "amplitude", "'big'"),
     ("[surprise]\nx = 1\n" + BASE, "surprise", "{'x': 1}"),
+    ("[controller]\ntorque_constant = nan\n" + BASE, "controller.torque_constant", "nan"),
+    ("[controller]\nqc_gain = -1\n" + BASE, "controller.qc_gain", "-1"),
+    ("[controller]\nkd = [1, -2, 1]\n" + BASE, "controller.kd", "[1, -2, 1]"),
+    ("[controller]\nafc_mode = 'algebraic'\n" + BASE, "controller.afc_mode", "'algebraic'"),
+    ("[profile_overrides]\npaper = 5\n" + BASE, "profile_overrides.paper", "5"),
+    ("[run]\nseed = -1\n" + BASE, "run.seed", "-1"),
+    ("[run]\nduration_s = 0.0001\n" + BASE, "run.duration_s", "0.0001"),
+    ("[run]\nrate_hz = 40.0\nprofile = 'realistic'\n" + BASE, "controller.speed_filter.cutoff_hz", "30.0"),
 ])
 def test_malformed_scenarios_name_file_field_and_value(tmp_path, body, field, value):
     path = _write(tmp_path, body)
