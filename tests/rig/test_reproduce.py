@@ -3,7 +3,7 @@
 What must hold (issue 2): under the paper's disturbance PD's mean error grows at least a
 thousandfold; the AFC schemes stay at least a hundred times below PD (PD-AFC-x with the
 default sampled AFC, every AFC scheme with the labelled algebraic-loop idealisation;
-AFC-x's P-only outer loop resonates with the sampled loop's residual, see
+AFC-x's P-only outer loop resonates with the sampled loop's residual (36-43 times below), see
 docs/reproduction-wmr.md, and is held to ten times).
 """
 
