@@ -15,7 +15,6 @@ Two fidelity profiles (``FIDELITY_PROFILES``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from controller.models.wmr import WMRParams
@@ -80,7 +79,8 @@ class VirtualWMR:
             ep = EncoderParams(**{**ep.__dict__, "ideal": True})
             sp = CurrentSensorParams(**{**sp.__dict__, "ideal": True})
         self.encoders = (QuadratureEncoder(ep), QuadratureEncoder(ep))
-        self.sensors = (CurrentSensor(sp, seed=config.seed), CurrentSensor(sp, seed=config.seed + 1))
+        # two independent streams per run seed (seeds 2s and 2s+1: no stream shared across runs)
+        self.sensors = (CurrentSensor(sp, seed=2 * config.seed), CurrentSensor(sp, seed=2 * config.seed + 1))
         self._period = control_period  # known up front so the first reading can carry it
         self.current_offset = (0.0, 0.0)
 
@@ -152,7 +152,3 @@ class VirtualWMR:
 
     def disturbance_torque(self) -> tuple[float, float]:
         return (0.0, 0.0) if self.disturbance is None else self.disturbance.torque(self.plant.t)
-
-    def state_is_finite(self) -> bool:
-        p = self.plant
-        return all(math.isfinite(v) for v in (p.X, p.Y, p.phi, p.w_r, p.w_l))
