@@ -32,10 +32,9 @@ class Odometry:
         th_r, th_l = angles
         if not self.started:
             self.origin = (th_r, th_l)
-        phi = self.phi0 + m.e * ((th_r - self.origin[0]) - (th_l - self.origin[1]))
-        if not self.started:
-            self.prev = (th_r, th_l, phi)
+            self.prev = (th_r, th_l, self.phi0)
             self.started = True
+        phi = self.phi0 + m.e * ((th_r - self.origin[0]) - (th_l - self.origin[1]))
         p_r, p_l, p_phi = self.prev
         ds = m.half_r * ((th_r - p_r) + (th_l - p_l))
         mid = 0.5 * (phi + p_phi)

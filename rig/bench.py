@@ -8,7 +8,6 @@ multiply-adds in a loop), timed the same way.
 from __future__ import annotations
 
 import platform
-import statistics
 import time
 import warnings
 

@@ -126,6 +126,11 @@ def _is_real(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _reals(v, n: int) -> bool:
+    """``v`` is a list of ``n`` finite numbers."""
+    return isinstance(v, (list, tuple)) and len(v) == n and all(_is_real(x) for x in v)
+
+
 def _number(table: dict, key: str, default: float, source: str, path: str, *, positive: bool = False) -> float:
     """A finite number >= 0 (> 0 if ``positive``), or the default when absent."""
     value = table.get(key, default)
@@ -136,8 +141,7 @@ def _number(table: dict, key: str, default: float, source: str, path: str, *, po
 
 def _triple(table: dict, key: str, default, source: str, path: str):
     value = table.get(key, default)
-    if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or not all(_is_real(v) and v >= 0 for v in value)):
+    if not _reals(value, 3) or min(value) < 0:
         _fail(source, f"{path}.{key}", value, "expected three finite gains >= 0 [x, y, phi]")
     return tuple(float(v) for v in value)
 
@@ -307,8 +311,7 @@ def _pair(table: dict, key: str, source: str):
     if key not in table:
         return None
     v = table[key]
-    if (not isinstance(v, list) or len(v) != 2
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in v)):
+    if not _reals(v, 2) or min(v) <= 0:
         _fail(source, f"controller.{key}", v, "expected two positive numbers [IN_R, IN_L] in kg m^2")
     return (float(v[0]), float(v[1]))
 
@@ -336,21 +339,17 @@ def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: Emulat
     if absolute is not None:
         if derive is not None:
             _fail(source, "controller.inertia.range", absolute, "give either range or derive, not both")
-        if (not isinstance(absolute, list) or len(absolute) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in absolute)
-                or not 0 < absolute[0] < absolute[1]):
+        if not _reals(absolute, 2) or not 0 < absolute[0] < absolute[1]:
             _fail(source, "controller.inertia.range", absolute, "expected [lo, hi] in kg m^2 with 0 < lo < hi")
         lo, hi = float(absolute[0]), float(absolute[1])
-        return replace(cfg, inr_variables=scale_variables(cfg.inr_variables, lo, hi),
-                       inl_variables=scale_variables(cfg.inl_variables, lo, hi))
-    if derive is None:
+    elif derive is not None:
+        if not _reals(derive, 2) or not 0.4 <= derive[0] < derive[1] <= 1.4:
+            _fail(source, "controller.inertia.derive", derive, "expected [lo, hi] with 0.4 <= lo < hi <= 1.4 (Eq. 48)")
+        extra = motor.reflected_inertia if emulator.profile == "realistic" else 0.0
+        m_diag = WMRModel(nominal, extra).m11
+        lo, hi = derive[0] * m_diag, derive[1] * m_diag
+    else:
         return cfg
-    if (not isinstance(derive, list) or len(derive) != 2 or not all(isinstance(v, (int, float)) for v in derive)
-            or not 0.4 <= derive[0] < derive[1] <= 1.4):
-        _fail(source, "controller.inertia.derive", derive, "expected [lo, hi] with 0.4 <= lo < hi <= 1.4 (Eq. 48)")
-    extra = motor.reflected_inertia if emulator.profile == "realistic" else 0.0
-    m_diag = WMRModel(nominal, extra).m11
-    lo, hi = derive[0] * m_diag, derive[1] * m_diag
     return replace(cfg, inr_variables=scale_variables(cfg.inr_variables, lo, hi),
                    inl_variables=scale_variables(cfg.inl_variables, lo, hi))
 

@@ -64,14 +64,6 @@ THESIS_WINDOWS = {
 THESIS_SCENARIOS = {"circle": "thesis-circle", "leaf": "thesis-leaf"}
 
 
-def _ranks(values) -> list[int]:
-    order = sorted(range(len(values)), key=lambda i: abs(values[i]))
-    ranks = [0] * len(values)
-    for r, i in enumerate(order):
-        ranks[i] = r
-    return ranks
-
-
 def _sign(v: float) -> int:
     return (v > 0) - (v < 0)
 
@@ -259,13 +251,6 @@ def _thesis_markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def _print_table(res: dict, thesis: bool) -> None:
-    if thesis:
-        print(_thesis_markdown(res))
-    else:
-        print(_paper_markdown(res))
-
-
 def main(args) -> int:
     thesis = args.paper == "wmr-thesis"
     out = Path(args.out or f"out/reproduce-{args.paper}")
@@ -275,14 +260,15 @@ def main(args) -> int:
     res["wall_s"] = time.perf_counter() - t0
     write_json(out / "results.json", res)
     notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
-    md = _thesis_markdown(res) if thesis else _paper_markdown(res)
+    tables = _thesis_markdown(res) if thesis else _paper_markdown(res)
+    md = tables
     if notes.exists():
         md += "\n\n---\n\nWhy the numbers differ (docs/reproduction-wmr.md):\n\n" + notes.read_text()
     (out / "report.md").write_text(md + "\n")
     if args.json:
         print(dumps(res))
     else:
-        _print_table(res, thesis)
+        print(tables)
         print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and figures in {res['wall_s']:.0f} s")
     # a diverged PD under the paper's disturbance is part of the reproduction, not a failure
     return 0
