@@ -24,6 +24,7 @@ Eq. 46]. Pure: a measurement and a reference in, a command out.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from math import isfinite
 from typing import NamedTuple
 
@@ -120,6 +121,9 @@ class Controller:
         zero = (0.0, 0.0)
         self.diag = Diagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
         self.rejected = 0  #: readings or commands refused as invalid or non-finite
+        self.repeated = 0  #: readings whose timestamp had not advanced (the command was held)
+        self._last_t = -math.inf
+        self._last_cmd = Command.zero()
 
     def step(self, meas: Measurement, ref) -> Command:
         """One period. A reading flagged invalid or holding NaN/Inf never reaches the
@@ -130,6 +134,12 @@ class Controller:
                 and isfinite(i[0]) and isfinite(i[1])):
             self.rejected += 1
             return Command.zero()
+        if meas.t <= self._last_t:
+            # the same sample again (a driver with nothing new): no new information, so
+            # the command holds and no estimator differentiates over zero time
+            self.repeated += 1
+            return self._last_cmd
+        self._last_t = meas.t
         ref = self.heading_ref.apply(ref, meas.t)
         angles, speeds, accel = self.wheels.update(meas.encoder_counts, meas.t)
         est = self.odometry.update(angles, speeds)
@@ -157,5 +167,7 @@ class Controller:
         self.diag = Diagnostics(est, speeds, accel, (a_r, a_l), inertia, dist, (tau_r, tau_l))
         if not (isfinite(tau_r) and isfinite(tau_l)):
             self.rejected += 1
-            return Command.zero()
-        return Command((tau_r, tau_l))
+            self._last_cmd = Command.zero()
+        else:
+            self._last_cmd = Command((tau_r, tau_l))
+        return self._last_cmd

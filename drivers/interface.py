@@ -1,24 +1,55 @@
-"""What crosses the boundary between the drivers and the controller.
+"""The one hardware interface, and what crosses the boundary to the controller.
 
 The controller sees only ``Measurement`` and returns only ``Command``; it never knows
 whether the hardware is the emulator or a robot (design.md, "one interface").
+
+``HardwareInterface`` is the base every backend derives from, in the spirit of
+python-can's ``BusABC`` and ros2_control's hardware interfaces: the base class owns
+what every backend must get right (validity of readings, the command limits in front
+of every write, the last command written, shutdown with zero torque, use as a context
+manager); a backend implements ``_read()`` and ``_write()`` and, where it has them,
+``_close()``, ``start()``, ``advance()`` and ``truth()``. Backends are chosen by name
+from configuration (``BACKENDS`` in ``drivers/__init__.py``).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
+
+_isfinite = math.isfinite
+_INF = math.inf
 
 
 class Measurement(NamedTuple):
     """One period's sensor readings, stamped with the time they were taken."""
 
-    t: float  #: time of the reading, s
+    t: float  #: time of the reading on the run's clock, s (the hardware stamps it)
     encoder_counts: tuple[float, float]  #: (right, left) counts since start
     current: tuple[float, float]  #: (right, left) measured motor currents, A
     valid: bool = True  #: False when the driver knows a reading is bad
     #: Idealised only (the 'paper' profile's algebraic-loop option): ((A), (b)) with
     #: ddtheta = A tau + b over the coming period. None for every real sensor set.
     accel_response: tuple | None = None
+
+    def finite(self) -> bool:
+        """Every number of the reading is finite (no NaN, no Inf)."""
+        c, i = self.encoder_counts, self.current
+        return (_isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1])
+                and _isfinite(i[0]) and _isfinite(i[1]))
+
+
+class Truth(NamedTuple):
+    """What only an emulator knows: the tracked point's true pose and wheel speeds at
+    plant time ``t``."""
+
+    t: float
+    x: float
+    y: float
+    phi: float
+    w_r: float
+    w_l: float
 
 
 class Command(NamedTuple):
@@ -29,4 +60,160 @@ class Command(NamedTuple):
 
     @classmethod
     def zero(cls) -> "Command":
-        return cls((0.0, 0.0), False)
+        return ZERO_COMMAND
+
+
+ZERO_COMMAND = Command((0.0, 0.0), False)  #: the safe state: zero torque, motors disabled
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits applied to every command before it reaches a backend.
+
+    Magnitude: ``|tau| <= min(torque_nm, current_a * torque_constant)``; rate of change
+    per write: ``|d tau| <= min(torque_rate_nm_per_s, current_rate_a_per_s *
+    torque_constant) * period``. ``inf`` means not limited. ``torque_constant`` (N m/A at
+    the wheel) expresses the drive's current limits as wheel torque.
+    """
+
+    torque_nm: float = _INF
+    torque_rate_nm_per_s: float = _INF
+    current_a: float = _INF
+    current_rate_a_per_s: float = _INF
+    torque_constant: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("torque_nm", "torque_rate_nm_per_s", "current_a", "current_rate_a_per_s",
+                     "torque_constant"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0):
+                raise ValueError(f"Limits: field {name!r}: bad value {v!r}: must be > 0 (inf: not limited)")
+        if not _isfinite(self.torque_constant):
+            raise ValueError(f"Limits: field 'torque_constant': bad value {self.torque_constant!r}: must be finite")
+
+    @property
+    def max_torque(self) -> float:
+        return min(self.torque_nm, self.current_a * self.torque_constant)
+
+    @property
+    def max_torque_rate(self) -> float:
+        return min(self.torque_rate_nm_per_s, self.current_rate_a_per_s * self.torque_constant)
+
+
+class CommandLimiter:
+    """Clamp and slew-limit commands (``Limits``), refusing non-finite ones.
+
+    A disabled command is zero torque at once (the safe state is never ramped); an
+    enabled one moves from the last applied torque by at most the rate limit times the
+    period. ``clamped`` counts the writes that a limit changed, ``refused`` the
+    non-finite commands replaced by the safe state.
+    """
+
+    __slots__ = ("limits", "max_tau", "max_step", "last", "clamped", "refused")
+
+    def __init__(self, limits: Limits, period: float) -> None:
+        self.limits = limits
+        self.max_tau = limits.max_torque
+        self.max_step = limits.max_torque_rate * period
+        self.last = (0.0, 0.0)
+        self.clamped = 0
+        self.refused = 0
+
+    def apply(self, cmd: Command) -> Command:
+        if not cmd.enable:
+            self.last = (0.0, 0.0)
+            return ZERO_COMMAND
+        r, l = cmd.torque
+        if not (_isfinite(r) and _isfinite(l)):
+            self.refused += 1
+            self.last = (0.0, 0.0)
+            return ZERO_COMMAND
+        m, s = self.max_tau, self.max_step
+        lr, ll = self.last
+        cr = min(max(r, -m, lr - s), m, lr + s)
+        cl = min(max(l, -m, ll - s), m, ll + s)
+        self.last = (cr, cl)
+        if cr != r or cl != l:
+            self.clamped += 1
+            return Command((cr, cl), True)
+        return cmd
+
+
+class HardwareInterface:
+    """Base of every backend: ``read()`` measurements, ``write()`` commands.
+
+    * ``read()`` returns the backend's reading, flagged invalid (and counted) when it
+      holds NaN or Inf;
+    * ``write(cmd)`` passes the command through the ``CommandLimiter`` and returns what
+      was sent; ``last_command`` is always the last command the backend was given;
+    * ``close()`` (also on leaving a ``with`` block, by any path) sends zero torque with
+      the motors disabled, then releases the backend; it is idempotent.
+
+    ``lockstep`` backends can be stepped by the run's clock with ``advance(period)``;
+    others run on their own time (``start(t0_ns)`` gives them the run's time origin
+    on ``time.perf_counter_ns``).
+    """
+
+    lockstep = False  #: True if ``advance(period)`` steps the hardware (emulators only)
+    name = "hardware"
+
+    def __init__(self, limits: Limits | None = None, period: float = 1e-3) -> None:
+        self.limiter = CommandLimiter(limits or Limits(), period)
+        self.period = period
+        self.last_command = ZERO_COMMAND
+        self.reads = self.writes = self.invalid = 0
+        self.closed = False
+
+    # ------------------------------------------------------------ backend API
+    def _read(self) -> Measurement:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _write(self, cmd: Command) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _close(self) -> None:
+        """Release the backend's resources (threads, buses); the base wrote zero first."""
+
+    def start(self, t0_ns: int) -> None:
+        """Begin running on the run's clock (``time.perf_counter_ns`` origin ``t0_ns``)."""
+
+    def advance(self, period: float) -> None:
+        raise NotImplementedError(f"{self.name}: not a lockstep backend (it runs on its own time)")
+
+    def truth(self):
+        """``Truth`` where the backend knows it (an emulator), else None. Never shown
+        to the controller."""
+        return None
+
+    # ------------------------------------------------------------- base logic
+    def read(self) -> Measurement:
+        m = self._read()
+        self.reads += 1
+        if m.valid and not m.finite():
+            self.invalid += 1
+            return m._replace(valid=False)
+        return m
+
+    def write(self, cmd: Command) -> Command:
+        applied = self.limiter.apply(cmd)
+        self._write(applied)
+        self.last_command = applied
+        self.writes += 1
+        return applied
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self.limiter.last = (0.0, 0.0)
+            self._write(ZERO_COMMAND)
+            self.last_command = ZERO_COMMAND
+        finally:
+            self._close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

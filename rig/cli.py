@@ -70,6 +70,28 @@ def _cmd_bench(args) -> int:
     return main(args)
 
 
+def _cmd_control(args) -> int:
+    from rig.control import main
+
+    return main(args)
+
+
+def _cmd_check(args) -> int:
+    from rig.check import main
+
+    return main(args)
+
+
+def _positive_hz(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a rate in Hz") from None
+    if not (0 < value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r}: the rate must be a positive, finite number of Hz")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from controller.schemes import SCHEME_NAMES
 
@@ -95,6 +117,28 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
                          "beside the sampled AFC, labelled)")
     rp.set_defaults(func=_cmd_reproduce)
+
+    c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
+    c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    c.add_argument("--rate", type=_positive_hz, help="control rate, Hz (default: the scenario's)")
+    c.add_argument("--duration", type=_positive_seconds, help="run length, s (default: the scenario's)")
+    c.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                   help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
+                        "lockstep: the emulator advances one period per tick (default: realtime)")
+    c.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
+    c.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
+    c.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
+    c.add_argument("--overrun", choices=("skip", "late"), help="overrun policy (default: the scenario's, skip)")
+    c.add_argument("--cpu", type=int, help="pin the process to this CPU")
+    c.add_argument("--fifo", type=int, metavar="PRIO", help="SCHED_FIFO priority 1-99, where the OS permits")
+    c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
+    c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    c.set_defaults(func=_cmd_control)
+
+    k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
+    k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")
+    k.add_argument("--junit", metavar="FILE", help="write the verdicts as JUnit XML")
+    k.set_defaults(func=_cmd_check)
 
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")

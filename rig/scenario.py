@@ -21,11 +21,15 @@ from controller.estimators.wheel import FilterSpec
 from controller.models.wmr import WMRModel, WMRParams
 from controller.schemes import SCHEME_NAMES, ControllerConfig
 from controller.trajectories import make_trajectory
-from drivers.virtual import disturbances
+from drivers import BACKENDS
+from drivers.virtual import disturbances, faults
 from drivers.virtual.current_sensor import CurrentSensorParams
 from drivers.virtual.emulator import FIDELITY_PROFILES, EmulatorConfig
 from drivers.virtual.encoder import EncoderParams
 from drivers.virtual.motor import MotorParams
+from rig import criteria
+from rig.runtime.clock import RealtimeSettings
+from rig.runtime.safety import SafetyConfig
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -62,6 +66,11 @@ class Scenario:
     controller: ControllerConfig
     trajectory_spec: dict
     disturbance_specs: list
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    realtime: RealtimeSettings = field(default_factory=RealtimeSettings)
+    backend: str = "emulator"
+    faults: tuple = ()
+    acceptance: tuple = ()
     document: dict = field(repr=False, default_factory=dict)
 
     def trajectory(self):
@@ -77,6 +86,13 @@ class Scenario:
     def with_profile(self, profile: str) -> "Scenario":
         """The same scenario file re-read for another fidelity profile."""
         return parse_scenario(self.document, self.source, profile=profile)
+
+    def with_run(self, **overrides) -> "Scenario":
+        """The same scenario with ``[run]`` fields replaced (e.g. ``rate_hz``), validated
+        again (filters are designed for the rate; cut-offs must stay below Nyquist)."""
+        doc = dict(self.document)
+        doc["run"] = {**_table(doc, "run", self.source), **overrides}
+        return parse_scenario(doc, self.source, profile=self.run.profile)
 
 
 # ---------------------------------------------------------------- validation
@@ -170,8 +186,9 @@ def _deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-TOP_LEVEL = {"name", "description", "run", "robot", "motor", "encoder", "current_sensor",
-             "controller", "trajectory", "disturbance", "profile_overrides"}
+TOP_LEVEL = {"name", "description", "extends", "run", "robot", "motor", "encoder", "current_sensor",
+             "controller", "trajectory", "disturbance", "profile_overrides", "safety", "realtime",
+             "hardware", "fault", "acceptance"}
 CONTROLLER_KEYS = {"kp", "kd", "torque_constant", "qc_gain", "constant_inertia", "speed_filter",
                    "accel_filter", "inertia", "nominal_robot"}
 
@@ -264,9 +281,70 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     name = doc.get("name", Path(source).stem)
     if not isinstance(name, str):
         _fail(source, "name", name, "expected a string")
+    realtime = _dataclass_from(RealtimeSettings, _table(doc, "realtime", source), source, "realtime")
+    hardware = _table(doc, "hardware", source)
+    for key in hardware:
+        if key != "backend":
+            _fail(source, f"hardware.{key}", hardware[key], "unknown field (known: backend)")
+    backend = hardware.get("backend", "emulator")
+    if backend not in BACKENDS or backend == "emulator-threaded":
+        _fail(source, "hardware.backend", backend,
+              "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock)")
+    try:
+        fault_list = faults.from_mappings(doc.get("fault", []), f"{source}: fault")
+        accept = criteria.parse(doc.get("acceptance", []), source)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     return Scenario(name=name, source=source, description=str(doc.get("description", "")), run=run,
                     emulator=emulator, controller=controller, trajectory_spec=traj,
-                    disturbance_specs=dist, document=original)
+                    disturbance_specs=dist, safety=_safety(doc, run, motor, source),
+                    realtime=realtime, backend=backend, faults=fault_list, acceptance=accept,
+                    document=original)
+
+
+#: realistic-profile safety defaults, as fractions of the motor's ratings
+FULL_SCALE_RAMP_S = 0.005  #: torque and current may sweep their full range in 5 ms
+OVERCURRENT_FRACTION = 1.5  #: a measured current beyond 1.5 x the drive's limit is a fault
+STALL_FRACTION = 0.8  #: a stall: above 0.8 x the current limit with the wheel at rest
+OVERSPEED_FRACTION = 1.5  #: an encoder moving faster than 1.5 x no-load speed has jumped
+
+
+def _safety(doc: dict, run: RunSettings, motor: MotorParams, source: str) -> SafetyConfig:
+    """``[safety]``: given values, else the motor's ratings (realistic) or off (paper).
+
+    The paper profile's actuators are ideal (torque = command, no current limit), so its
+    limits and motion checks are off unless given; the staleness, NaN, e-stop and
+    deadline checks are on in both.
+    """
+    table = _table(doc, "safety", source)
+    known = {f.name: f for f in fields(SafetyConfig)}
+    values: dict = {}
+    for key, value in table.items():
+        if key not in known:
+            _fail(source, f"safety.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
+        if key in ("stale_periods", "deadline_streak"):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                _fail(source, f"safety.{key}", value, "expected an integer >= 1")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value < 0 \
+                or (value == 0 and key != "stall_speed_rad_s"):
+            _fail(source, f"safety.{key}", value, "expected a number > 0 (inf: off)")
+        values[key] = value
+    if run.profile == "realistic":
+        i_max, kt = motor.current_limit_a, motor.wheel_torque_constant
+        derived = {
+            "current_limit_a": i_max,
+            "torque_limit_nm": i_max * kt,
+            "current_rate_limit_a_per_s": i_max / FULL_SCALE_RAMP_S,
+            "torque_rate_limit_nm_per_s": i_max * kt / FULL_SCALE_RAMP_S,
+            "current_fault_a": OVERCURRENT_FRACTION * i_max,
+            "stall_current_a": STALL_FRACTION * i_max,
+            "max_wheel_speed_rad_s": OVERSPEED_FRACTION * motor.supply_voltage_v / motor.back_emf_constant_wheel,
+        }
+        values = {**derived, **values}
+    try:
+        return SafetyConfig(**values)
+    except ValueError as exc:
+        _fail(source, "safety", table, str(exc))
 
 
 def _waypoint_file(traj: dict, source: str) -> dict:
@@ -354,9 +432,10 @@ def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: Emulat
                    inl_variables=scale_variables(cfg.inl_variables, lo, hi))
 
 
-def load_scenario(path: str | Path, profile: str | None = None) -> Scenario:
-    """Load a scenario by path, or by name from the repository's ``scenarios/``."""
+def _resolve(path: str | Path, relative_to: Path | None = None) -> Path:
     p = Path(path)
+    if relative_to is not None and not p.is_absolute():
+        p = relative_to / p
     if not p.exists() and not p.suffix:
         candidate = SCENARIO_DIR / f"{path}.toml"
         if candidate.exists():
@@ -364,9 +443,41 @@ def load_scenario(path: str | Path, profile: str | None = None) -> Scenario:
     if not p.exists():
         known = ", ".join(sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")))
         raise ScenarioError(f"{path}: no such scenario file (bundled: {known})")
+    return p
+
+
+def _read_document(p: Path, chain: tuple = ()) -> dict:
+    """A scenario's TOML document, with ``extends = "base.toml"`` merged under it (the
+    base's tables are overridden key by key; arrays of tables such as [[fault]] are
+    replaced). Relative paths are relative to the extending file."""
     try:
         with open(p, "rb") as f:
             doc = tomllib.load(f)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
-    return parse_scenario(doc, str(p), profile=profile)
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read it: {exc.strerror}") from None
+    base = doc.pop("extends", None)
+    if base is None:
+        return doc
+    if not isinstance(base, str):
+        _fail(str(p), "extends", base, "expected the path of a scenario file")
+    try:
+        base_path = _resolve(base, p.resolve().parent)
+    except ScenarioError as exc:
+        _fail(str(p), "extends", base, str(exc))
+    if base_path.resolve() in chain:
+        _fail(str(p), "extends", base, "a scenario cannot extend itself (a cycle of extends)")
+    parent = _read_document(base_path, chain + (p.resolve(),))
+    traj = parent.get("trajectory")
+    if "trajectory" in doc:
+        parent.pop("trajectory", None)  # a path is replaced whole, never mixed
+    elif isinstance(traj, dict) and isinstance(traj.get("file"), str) and not Path(traj["file"]).is_absolute():
+        traj["file"] = str(base_path.resolve().parent / traj["file"])
+    return _deep_merge(parent, doc)
+
+
+def load_scenario(path: str | Path, profile: str | None = None) -> Scenario:
+    """Load a scenario by path, or by name from the repository's ``scenarios/``."""
+    p = _resolve(path)
+    return parse_scenario(_read_document(p), str(p), profile=profile)

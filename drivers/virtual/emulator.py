@@ -83,6 +83,7 @@ class VirtualWMR:
         self.sensors = (CurrentSensor(sp, seed=2 * config.seed), CurrentSensor(sp, seed=2 * config.seed + 1))
         self._period = control_period  # known up front so the first reading can carry it
         self.current_offset = (0.0, 0.0)
+        self.jammed = (False, False)  #: wheels held at zero speed (a motor stall fault)
 
     # ------------------------------------------------------------ driver side
     @property
@@ -130,15 +131,27 @@ class VirtualWMR:
     def advance(self, period: float) -> None:
         """Advance the emulated world by one control period (lockstep clock)."""
         self._period = period
+        self.integrate(period / self.substeps, self.substeps)
+
+    def integrate(self, h: float, n: int) -> None:
+        """``n`` plant steps of ``h`` seconds, the drives' current loops inside each."""
         plant = self.plant
-        h = period / self.substeps
         act_r, act_l = self.actuators
         dist = self.disturbance
         order = self.order
-        for _ in range(self.substeps):
+        jam_r, jam_l = self.jammed
+        for _ in range(n):
             tm_r = act_r.step(plant.w_r, h)
             tm_l = act_l.step(plant.w_l, h)
-            plant.step(h, tm_r, tm_l, dist, order)
+            if jam_r or jam_l:
+                psi_r, psi_l = plant.psi_r, plant.psi_l
+                plant.step(h, tm_r, tm_l, dist, order)
+                if jam_r:  # a jammed wheel: held at rest while its motor drives into it
+                    plant.w_r, plant.psi_r = 0.0, psi_r
+                if jam_l:
+                    plant.w_l, plant.psi_l = 0.0, psi_l
+            else:
+                plant.step(h, tm_r, tm_l, dist, order)
 
     # ------------------------------------------------------------------ truth
     def truth(self) -> tuple[float, float, float]:

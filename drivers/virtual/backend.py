@@ -1,0 +1,150 @@
+"""The emulator behind the hardware interface, in two flavours.
+
+* ``EmulatorHardware``: stepped by the run's clock (lockstep): ``advance(period)``
+  moves the emulated world exactly one period; deterministic.
+* ``ThreadedEmulatorHardware``: the emulated world advances with the wall clock in its
+  own thread, as a robot does beside the controller. Its tick for period k runs at
+  (k + ``phase``) T, after the controller's write at k T (so the two rarely want the
+  interpreter at once): it integrates the plant over [k T, (k + 1) T] with the command
+  the drives hold and latches the readings at (k + 1) T, as drives latch encoders and
+  currents on a SYNC. ``read()`` returns the newest sample whose time has come, stamped
+  with its sample time. A command thus acts from the sample it answers, as in
+  lockstep; a late controller leaves the drives holding its last command, a late tick
+  makes the next reading stale. (Sampling at whatever instant a tick happens to run
+  would add its wake-up jitter to the sample times, which the acceleration estimate of
+  Eq. 52 turns into noise: 20 x the error on this machine kind.)
+
+Both apply the scenario's injected faults (``faults.FaultInjector``).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Sequence
+
+from drivers.interface import Command, HardwareInterface, Limits, Measurement, Truth
+from drivers.virtual.emulator import VirtualWMR
+from drivers.virtual.faults import Fault, FaultInjector
+
+
+class EmulatorHardware(HardwareInterface):
+    """The in-process emulator, stepped in lockstep with the control loop."""
+
+    lockstep = True
+    name = "emulator"
+
+    def __init__(self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3,
+                 faults: Sequence[Fault] = ()) -> None:
+        super().__init__(limits, period)
+        self.emulator = emulator
+        self.faults = FaultInjector(faults)
+
+    def _read(self) -> Measurement:
+        m = self.emulator.read()
+        return self.faults.on_read(m) if self.faults else m
+
+    def _write(self, cmd: Command) -> None:
+        self.emulator.write(cmd)
+
+    def _jam(self) -> None:
+        if self.faults.stalls:
+            self.emulator.jammed = self.faults.stalled(self.emulator.t)
+
+    def advance(self, period: float) -> None:
+        self._jam()
+        self.emulator.advance(period)
+
+    def truth(self) -> Truth:
+        p = self.emulator.plant
+        return Truth(p.t, *p.point_pose, p.w_r, p.w_l)
+
+    def hardware_torque_target(self) -> tuple[float, float]:
+        """The torques the emulated drives are holding (what the last write left there)."""
+        a = self.emulator.actuators
+        kt = self.emulator.config.motor.wheel_torque_constant
+        return a[0].current_target * kt, a[1].current_target * kt
+
+
+class ThreadedEmulatorHardware(EmulatorHardware):
+    """The emulator advancing with the wall clock in its own thread."""
+
+    lockstep = False
+    name = "emulator-threaded"
+
+    def __init__(self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3,
+                 faults: Sequence[Fault] = (), phase: float = 0.25) -> None:
+        super().__init__(emulator, limits, period, faults)
+        if not 0.0 < phase < 1.0:
+            raise ValueError(f"phase {phase!r}: expected 0 < phase < 1 (a fraction of a period)")
+        self.phase = phase
+        emulator._period = period
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0_ns = 0
+        self._period_ns = int(round(period * 1e9))
+        first = emulator.read()
+        self._samples = (first, first)  #: the samples latched at the last two boundaries
+        self.ticks = 0  #: periods integrated
+        self.late_ticks = 0  #: ticks that had to catch up more than one period
+        self.late_commands = 0  #: commands written after their period was integrated
+        self.error: BaseException | None = None
+
+    def start(self, t0_ns: int) -> None:
+        self._t0_ns = t0_ns
+        self._thread = threading.Thread(target=self._run, name="emulator", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        period, period_ns = self.period, self._period_ns
+        emu = self.emulator
+        k = 0  # the plant has been integrated up to k periods
+        try:
+            while not self._stop.is_set():
+                delay = (self._t0_ns + int((k + self.phase) * period_ns) - time.perf_counter_ns()) * 1e-9
+                if delay > 0 and self._stop.wait(delay):
+                    break
+                # the period now under way is [j T, (j+1) T]: integrate up to its end
+                j = (time.perf_counter_ns() - self._t0_ns) // period_ns
+                if j + 1 - k > 1:
+                    self.late_ticks += 1
+                while k <= j:
+                    with self._lock:
+                        self._jam()
+                        emu.advance(period)
+                        self._samples = (self._samples[1], emu.read())
+                    k += 1
+                    self.ticks += 1
+        except BaseException as exc:  # surfaced by read(): a dead emulator must not look alive
+            self.error = exc
+
+    def _read(self) -> Measurement:
+        if self.error is not None:
+            raise RuntimeError(f"the emulator thread failed: {self.error!r}") from self.error
+        now = (time.perf_counter_ns() - self._t0_ns) * 1e-9
+        with self._lock:
+            older, newest = self._samples
+            m = newest if newest.t <= now + 1e-9 else older
+            return self.faults.on_read(m) if self.faults else m
+
+    def _write(self, cmd: Command) -> None:
+        j = (time.perf_counter_ns() - self._t0_ns) // self._period_ns  # the period under way
+        with self._lock:
+            if self.ticks > j:  # its tick already ran with the previous command
+                self.late_commands += 1
+            self.emulator.write(cmd)
+
+    def advance(self, period: float) -> None:
+        raise NotImplementedError("emulator-threaded runs on the wall clock; use the lockstep clock's emulator")
+
+    def truth(self) -> Truth:
+        """The plant's state at the sample the controller last could read."""
+        with self._lock:
+            return super().truth()
+
+    def _close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)

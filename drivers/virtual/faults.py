@@ -1,0 +1,196 @@
+"""Faults the emulator injects at given times, so the rig's reactions can be tested
+the way users test their own (scenario ``[[fault]]`` tables).
+
+Sensor faults change what ``read()`` returns; the motor stall changes the physics:
+
+=================  ==========================================================  ==================
+kind               effect                                                      fields
+=================  ==========================================================  ==================
+``stale``          readings stop updating: the last one before ``t_start`` is   t_start, duration_s
+                   returned, with its old timestamp
+``nan``            the ``sensor`` ("encoder" or "current") of ``wheel`` reads    t_start, duration_s,
+                   NaN                                                         sensor, wheel
+``encoder_jump``   the encoder of ``wheel`` jumps by ``counts`` (and stays      t_start, counts, wheel
+                   offset), as after a lost connector or EMI
+``current_spike``  the current sensor of ``wheel`` reads ``current_a``           t_start, duration_s,
+                                                                               current_a, wheel
+``motor_stall``    the wheel is jammed: its speed is held at zero while the     t_start, duration_s,
+                   motor keeps driving current into it                         wheel
+=================  ==========================================================  ==================
+
+``wheel`` is "right", "left" or "both" (default "right"); ``duration_s`` defaults to
+``inf`` (until the end of the run). Windows are half-open, ``t_start <= t < t_start +
+duration_s``, on the emulator's time. The runtime's own faults are applied by the loop,
+not here: ``overrun`` (each period's work takes ``delay_ms`` longer, for
+``duration_s``) and ``estop`` (the emergency stop is pressed at ``t_start``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from drivers.interface import Measurement
+
+SENSOR_KINDS = ("stale", "nan", "encoder_jump", "current_spike")
+PLANT_KINDS = ("motor_stall",)
+RUNTIME_KINDS = ("overrun", "estop")
+KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS
+WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True)}
+_FIELDS = {
+    "stale": ("t_start", "duration_s"),
+    "nan": ("t_start", "duration_s", "sensor", "wheel"),
+    "encoder_jump": ("t_start", "counts", "wheel"),
+    "current_spike": ("t_start", "duration_s", "current_a", "wheel"),
+    "motor_stall": ("t_start", "duration_s", "wheel"),
+    "overrun": ("t_start", "duration_s", "delay_ms"),
+    "estop": ("t_start",),
+}
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    t_start: float
+    duration_s: float = math.inf
+    wheel: str = "right"
+    sensor: str = "encoder"  #: nan only
+    counts: float = 0.0  #: encoder_jump only
+    current_a: float = 0.0  #: current_spike only
+    delay_ms: float = 0.0  #: overrun only
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.duration_s
+
+    def active(self, t: float) -> bool:
+        return self.t_start <= t < self.t_end
+
+    def describe(self) -> str:
+        extra = {"nan": f" {self.wheel} {self.sensor}", "encoder_jump": f" {self.wheel} {self.counts:+g} counts",
+                 "current_spike": f" {self.wheel} {self.current_a:g} A", "motor_stall": f" {self.wheel}",
+                 "overrun": f" +{self.delay_ms:g} ms"}.get(self.kind, "")
+        until = "" if math.isinf(self.duration_s) else f" for {self.duration_s:g} s"
+        return f"{self.kind}{extra} at {self.t_start:g} s{until}"
+
+
+def _err(source: str, field: str, value: Any, why: str) -> ValueError:
+    return ValueError(f"{source}: field {field!r}: bad value {value!r}: {why}")
+
+
+def _number(d: Mapping, source: str, key: str, default=None, *, positive=False, allow_inf=False) -> float:
+    if key not in d:
+        if default is None:
+            raise _err(source, key, None, "required field is missing")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) \
+            or (math.isinf(v) and not allow_inf):
+        raise _err(source, key, v, "expected a finite number")
+    if v < 0 or (positive and v == 0):
+        raise _err(source, key, v, "must be > 0" if positive else "must be >= 0")
+    return float(v)
+
+
+def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
+    """One ``[[fault]]`` table; errors name the source, the field and the value."""
+    if not isinstance(d, Mapping):
+        raise _err(source, "fault", d, "expected a table")
+    kind = d.get("kind")
+    if kind not in KINDS:
+        raise _err(source, "kind", kind, f"expected one of {', '.join(KINDS)}")
+    allowed = ("kind",) + _FIELDS[kind]
+    for key, value in d.items():
+        if key not in allowed:
+            raise _err(source, key, value, f"unknown field for kind {kind!r} (allowed: {', '.join(allowed)})")
+    kw: dict[str, Any] = {"kind": kind, "t_start": _number(d, source, "t_start")}
+    if "duration_s" in _FIELDS[kind]:
+        kw["duration_s"] = _number(d, source, "duration_s", math.inf, positive=True, allow_inf=True)
+    if "wheel" in _FIELDS[kind]:
+        wheel = d.get("wheel", "right")
+        if wheel not in WHEELS:
+            raise _err(source, "wheel", wheel, "expected 'right', 'left' or 'both'")
+        kw["wheel"] = wheel
+    if kind == "nan":
+        sensor = d.get("sensor", "encoder")
+        if sensor not in ("encoder", "current"):
+            raise _err(source, "sensor", sensor, "expected 'encoder' or 'current'")
+        kw["sensor"] = sensor
+    elif kind == "encoder_jump":
+        v = d.get("counts")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v == 0:
+            raise _err(source, "counts", v, "expected a non-zero finite number of counts")
+        kw["counts"] = float(v)
+    elif kind == "current_spike":
+        v = d.get("current_a")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise _err(source, "current_a", v, "expected a finite current, A")
+        kw["current_a"] = float(v)
+    elif kind == "overrun":
+        kw["delay_ms"] = _number(d, source, "delay_ms", positive=True)
+        if "duration_s" not in d:
+            raise _err(source, "duration_s", None, "required for an overrun (how long the loop is slowed)")
+    return Fault(**kw)
+
+
+def from_mappings(tables: Sequence[Mapping[str, Any]], source: str) -> tuple[Fault, ...]:
+    if isinstance(tables, Mapping):
+        tables = [tables]
+    if not isinstance(tables, (list, tuple)):
+        raise _err(source, "fault", tables, "expected [[fault]] tables")
+    return tuple(from_mapping(t, f"{source}[{k}]") for k, t in enumerate(tables))
+
+
+class FaultInjector:
+    """Applies the sensor and plant faults of a run to the emulator."""
+
+    def __init__(self, faults: Sequence[Fault]) -> None:
+        self.sensor = tuple(f for f in faults if f.kind in SENSOR_KINDS)
+        self.stalls = tuple(f for f in faults if f.kind in PLANT_KINDS)
+        self._held: Measurement | None = None  # the last good reading before a stale fault
+        self._last: Measurement | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.sensor or self.stalls)
+
+    def on_read(self, m: Measurement) -> Measurement:
+        t = m.t
+        stale = False
+        (cr, cl), (ir, il) = m.encoder_counts, m.current
+        for f in self.sensor:
+            if f.kind == "encoder_jump":
+                if t >= f.t_start:
+                    r, l = WHEELS[f.wheel]
+                    cr += f.counts if r else 0.0
+                    cl += f.counts if l else 0.0
+                continue
+            if not f.active(t):
+                continue
+            r, l = WHEELS[f.wheel]
+            if f.kind == "stale":
+                stale = True
+            elif f.kind == "nan":
+                if f.sensor == "encoder":
+                    cr, cl = (math.nan if r else cr), (math.nan if l else cl)
+                else:
+                    ir, il = (math.nan if r else ir), (math.nan if l else il)
+            elif f.kind == "current_spike":
+                ir, il = (f.current_a if r else ir), (f.current_a if l else il)
+        if stale:
+            if self._held is None:
+                self._held = self._last or m
+            return self._held
+        self._held = None
+        out = m._replace(encoder_counts=(cr, cl), current=(ir, il))
+        self._last = out
+        return out
+
+    def stalled(self, t: float) -> tuple[bool, bool]:
+        """Which wheels are jammed at time t."""
+        r = l = False
+        for f in self.stalls:
+            if f.active(t):
+                fr, fl = WHEELS[f.wheel]
+                r, l = r or fr, l or fl
+        return r, l

@@ -1,0 +1,158 @@
+"""``rig control``: run a scenario's controller against its hardware on a chosen clock.
+
+Signals: SIGINT and SIGTERM end the run (the last command written is zero torque;
+exit 130 / 143); SIGUSR1 presses the emergency stop; SIGUSR2 re-arms the watchdog.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from contextlib import contextmanager
+from dataclasses import replace
+
+from rig.results import dumps
+from rig.runtime.runner import prepared
+
+SIGNAL_EXIT = {"SIGINT": 130, "SIGTERM": 143}
+
+
+class SignalRouter:
+    """Signal handlers installed before anything is built, routed to the loop once it
+    exists: SIGINT/SIGTERM stop it, SIGUSR1 presses its e-stop, SIGUSR2 re-arms. A stop
+    that arrives while the run is being set up ends it before its first period."""
+
+    def __init__(self) -> None:
+        self.loop = None
+        self.pending_stop: str | None = None
+        self.pending_estop = False
+
+    def attach(self, loop) -> None:
+        self.loop = loop
+        if self.pending_stop:
+            loop.stop(self.pending_stop)
+        if self.pending_estop:
+            loop.wd.estop.trigger("SIGUSR1")
+
+    def _stop(self, signum, _frame) -> None:
+        name = signal.Signals(signum).name
+        if self.loop is None:
+            self.pending_stop = name
+        else:
+            self.loop.stop(name)
+
+    def _estop(self, *_):
+        if self.loop is None:
+            self.pending_estop = True
+        else:
+            self.loop.wd.estop.trigger("SIGUSR1")
+
+    def _rearm(self, *_):
+        if self.loop is not None:
+            self.loop.wd.rearm()
+
+    @contextmanager
+    def installed(self):
+        handlers = {signal.SIGINT: self._stop, signal.SIGTERM: self._stop,
+                    signal.SIGUSR1: self._estop, signal.SIGUSR2: self._rearm}
+        old = {s: signal.signal(s, h) for s, h in handlers.items()}
+        try:
+            yield self
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+
+def summary(result, scenario, controller: str) -> dict:
+    """The ``--json`` document: loop statistics, faults, metrics, and what was in effect."""
+    out = result.loop_stats()
+    out.update({
+        "faults": result.faults,
+        "metrics": result.metrics,
+        "scenario": scenario.name, "controller": controller, "profile": scenario.run.profile,
+        "clock": result.clock, "rate_hz": result.rate_hz, "hardware": scenario.backend,
+        "safe_state": result.latched, "events": result.events, "metrics_from": result.metrics_source,
+        "diverged": result.diverged, "t_diverged": result.t_diverged, "rejected": result.rejected,
+        "clamped": result.clamped, "stopped_by": result.stopped_by, "error": result.error,
+        "last_command": {"torque": list(result.last_command.torque), "enable": result.last_command.enable},
+        "hardware_torque_target": None if result.hardware_torque is None else list(result.hardware_torque),
+        "rss_kb": result.rss_kb, "realtime": {"in_effect": result.in_effect, "notes": result.notes},
+        "simulated_s": result.simulated_s, "wall_s": result.wall_s,
+    })
+    return out
+
+
+def print_summary(s: dict) -> None:
+    m = s["metrics"]
+
+    def f(key):
+        v = m.get(key)
+        return "n/a" if v is None else f"{v:.4g}"
+    lat, comp = s["lateness_us"], s["compute_us"]
+    print(f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
+          f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall")
+    print(f"  tracking ({s['metrics_from']}): mean |e| {f('mean_abs_mm')} mm, max {f('max_mm')} mm, "
+          f"rms {f('rms_mm')} mm, mean x {f('mean_x_mm')} mm, mean y {f('mean_y_mm')} mm")
+    period_us = 1e6 / s["rate_hz"]
+    print(f"  loop: lateness p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p999']:.1f} us, "
+          f"max {lat['max']:.1f} us; compute p50 {comp['p50']:.1f} us, p99 {comp['p99']:.1f} us "
+          f"({100 * comp['p50'] / period_us:.1f} % of the period)")
+    if s["overruns"]:
+        print(f"  OVERRUNS: {s['overruns']} periods ended after their next deadline "
+              f"({s['missed']} deadlines missed)")
+    for note in s["realtime"]["notes"]:
+        print(f"  note: {note}")
+    for fault in s["faults"]:
+        print(f"  FAULT {fault['reason']} at t = {fault['t']:.4f} s (period {fault['period']}): {fault['detail']}")
+    if s["safe_state"]:
+        print(f"  ended in the safe state ({s['safe_state']}); zero torque, motors disabled")
+    if s["clamped"]:
+        print(f"  limits changed {s['clamped']} commands")
+    if s["diverged"]:
+        print(f"  DIVERGED at t = {s['t_diverged']:.3f} s (state left the scenario's bounds)")
+    if s["stopped_by"]:
+        print(f"  stopped by {s['stopped_by']}")
+    if s["error"]:
+        print(f"  ERROR: {s['error']}")
+    lc = s["last_command"]
+    print(f"  last command: torque {lc['torque']} N m, enable {lc['enable']}")
+
+
+def main(args) -> int:
+    with SignalRouter().installed() as router:
+        return _run(args, router)
+
+
+def _run(args, router) -> int:
+    from rig.cli import EXIT_FAILED, EXIT_OK
+    from rig.scenario import load_scenario
+
+    sc = load_scenario(args.scenario, profile=args.profile)
+    if args.rate is not None:
+        sc = sc.with_run(rate_hz=args.rate)
+    rt = sc.realtime
+    overrides = {k: v for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo),
+                                   ("overrun_policy", args.overrun)) if v is not None}
+    if args.mlock:
+        overrides["lock_memory"] = True
+    rt = replace(rt, **overrides)
+    name = args.controller or sc.run.controller
+    with prepared(sc, clock=args.clock, controller=name, disturbance=not args.no_disturbance,
+                  duration_s=args.duration, realtime=rt) as loop:
+        router.attach(loop)
+        print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
+              f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
+              file=sys.stderr, flush=True)
+        result = loop.run()
+    s = summary(result, sc, name)
+    if args.json:
+        print(dumps(s))
+    else:
+        print_summary(s)
+    if result.error:
+        print(f"rig control: the run failed: {result.error}", file=sys.stderr)
+    if result.stopped_by in SIGNAL_EXIT:
+        return SIGNAL_EXIT[result.stopped_by]
+    failed = result.error or result.faults or result.diverged or result.rejected
+    return EXIT_FAILED if failed else EXIT_OK

@@ -1,0 +1,245 @@
+"""Acceptance criteria of a scenario (``[[acceptance]]`` tables), for ``rig check``.
+
+=============  ====================================================================
+kind           passes when
+=============  ====================================================================
+``metric``     a tracking metric (``max_mm``, ``rms_mm``, ``mean_abs_mm``,
+               ``mean_x_mm``, ``mean_y_mm``, ``ate_pct``, ``quality.x.SAE``, ...) is
+               within ``[min, max]`` (either bound may be omitted)
+``settling``   after ``after_s``, the position error stays within ``band_mm`` from
+               ``max_s`` seconds on (settling time <= max_s)
+``no_fault``   the watchdog recorded no fault
+``fault``      a fault with ``reason`` was recorded between ``after_s`` and
+               ``after_s + within_s`` (or ``within_periods`` periods), and the safe
+               state held from then to the end of the run
+``loop``       a loop statistic (``overruns``, ``missed``, ``periods``, ``rejected``,
+               ``clamped``, ``lateness_p99_us``, ``lateness_max_us``,
+               ``compute_p99_us``, ...) is within ``[min, max]``
+=============  ====================================================================
+
+Every check also requires that the run completed (no divergence, no exception).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from rig.runtime.safety import REASONS
+
+KINDS = ("metric", "settling", "no_fault", "fault", "loop")
+LOOP_STATS = ("periods", "overruns", "missed", "rejected", "clamped", "lateness_p50_us", "lateness_p99_us",
+              "lateness_p999_us", "lateness_max_us", "compute_p50_us", "compute_p99_us", "compute_max_us")
+_FIELDS = {
+    "metric": ("metric", "min", "max"),
+    "settling": ("band_mm", "after_s", "max_s"),
+    "no_fault": (),
+    "fault": ("reason", "after_s", "within_s", "within_periods"),
+    "loop": ("stat", "min", "max"),
+}
+
+
+@dataclass(frozen=True)
+class Criterion:
+    kind: str
+    params: dict = field(default_factory=dict)
+
+    def describe(self) -> str:
+        p = self.params
+        if self.kind in ("metric", "loop"):
+            name = p["metric"] if self.kind == "metric" else p["stat"]
+            lo = f"{p['min']:g} <= " if "min" in p else ""
+            hi = f" <= {p['max']:g}" if "max" in p else ""
+            return f"{lo}{name}{hi}"
+        if self.kind == "settling":
+            return f"settles within {p['band_mm']:g} mm by {p['max_s']:g} s after t = {p.get('after_s', 0.0):g} s"
+        if self.kind == "no_fault":
+            return "no fault"
+        within = (f"{p['within_periods']} periods" if "within_periods" in p else f"{p['within_s']:g} s")
+        return f"fault {p['reason']} within {within} of t = {p.get('after_s', 0.0):g} s, safe state held"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    criterion: str
+    passed: bool
+    detail: str
+
+
+def _err(source: str, field: str, value: Any, why: str) -> ValueError:
+    return ValueError(f"{source}: field {field!r}: bad value {value!r}: {why}")
+
+
+def _real(d: dict, key: str, source: str, *, required: bool = False, positive: bool = False):
+    if key not in d:
+        if required:
+            raise _err(source, key, None, "required field is missing")
+        return None
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise _err(source, key, v, "expected a finite number")
+    if positive and v <= 0:
+        raise _err(source, key, v, "must be > 0")
+    return float(v)
+
+
+def parse(tables, source: str) -> tuple[Criterion, ...]:
+    """``[[acceptance]]`` tables; errors name the file, the field and the value."""
+    if isinstance(tables, dict):
+        tables = [tables]
+    if not isinstance(tables, list):
+        raise _err(source, "acceptance", tables, "expected [[acceptance]] tables")
+    out = []
+    for i, d in enumerate(tables):
+        src = f"{source}: acceptance[{i}]"
+        if not isinstance(d, dict):
+            raise _err(src, "acceptance", d, "expected a table")
+        kind = d.get("kind")
+        if kind not in KINDS:
+            raise _err(src, "kind", kind, f"expected one of {', '.join(KINDS)}")
+        allowed = ("kind", "name") + _FIELDS[kind]
+        for key, value in d.items():
+            if key not in allowed:
+                raise _err(src, key, value, f"unknown field for kind {kind!r} (allowed: {', '.join(allowed)})")
+        p: dict = {}
+        if kind in ("metric", "loop"):
+            key = "metric" if kind == "metric" else "stat"
+            name = d.get(key)
+            if not isinstance(name, str) or (kind == "loop" and name not in LOOP_STATS):
+                choices = "a metric name, e.g. max_mm or quality.x.SAE" if kind == "metric" else ", ".join(LOOP_STATS)
+                raise _err(src, key, name, f"expected {choices}")
+            p[key] = name
+            for bound in ("min", "max"):
+                v = _real(d, bound, src)
+                if v is not None:
+                    p[bound] = v
+            if "min" not in p and "max" not in p:
+                raise _err(src, "max", None, "give a min, a max or both")
+        elif kind == "settling":
+            p["band_mm"] = _real(d, "band_mm", src, required=True, positive=True)
+            p["max_s"] = _real(d, "max_s", src, required=True)
+            p["after_s"] = _real(d, "after_s", src) or 0.0
+        elif kind == "fault":
+            reason = d.get("reason")
+            if reason not in REASONS:
+                raise _err(src, "reason", reason, f"expected one of {', '.join(REASONS)}")
+            p["reason"] = reason
+            p["after_s"] = _real(d, "after_s", src) or 0.0
+            if ("within_s" in d) == ("within_periods" in d):
+                raise _err(src, "within_s", d.get("within_s"), "give exactly one of within_s, within_periods")
+            if "within_s" in d:
+                p["within_s"] = _real(d, "within_s", src, positive=True)
+            else:
+                v = d["within_periods"]
+                if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                    raise _err(src, "within_periods", v, "expected an integer >= 0")
+                p["within_periods"] = v
+        out.append(Criterion(kind, p))
+    return tuple(out)
+
+
+class SettlingMonitor:
+    """A loop sink: the last time after ``after_s`` the error left ``band_mm``."""
+
+    def __init__(self, band_mm: float, after_s: float) -> None:
+        self.band_m, self.after_s = band_mm * 1e-3, after_s
+        self.last_outside: float | None = None
+        self.seen = False
+
+    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+        if t >= self.after_s:
+            self.seen = True
+            if not math.hypot(ref.x - x, ref.y - y) <= self.band_m:
+                self.last_outside = t
+
+    def settling_time(self) -> float | None:
+        """Seconds after ``after_s`` until the error stayed in the band (0: it never
+        left); None if the run never reached ``after_s``."""
+        if not self.seen:
+            return None
+        return 0.0 if self.last_outside is None else self.last_outside - self.after_s
+
+
+def monitors(criteria) -> dict:
+    """The loop sinks the criteria need, keyed by criterion index."""
+    return {i: SettlingMonitor(c.params["band_mm"], c.params["after_s"])
+            for i, c in enumerate(criteria) if c.kind == "settling"}
+
+
+def _lookup(metrics: dict, name: str):
+    v: Any = metrics
+    for part in name.split("."):
+        if not isinstance(v, dict) or part not in v:
+            return None, f"no metric {name!r}"
+        v = v[part]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None, f"{name} is {v!r}"
+    return float(v), None
+
+
+def loop_stat(result, name: str) -> float:
+    if name in ("periods", "overruns", "missed", "rejected", "clamped"):
+        return float(getattr(result, name))
+    which, q, _ = name.split("_")
+    hist = result.lateness if which == "lateness" else result.compute
+    value = hist.max if q == "max" else hist.percentile(float(q[1:]) / (10.0 if q == "p999" else 1.0))
+    return (value or 0.0) * 1e-3
+
+
+def _bounds(value: float, p: dict) -> bool:
+    return ("min" not in p or value >= p["min"]) and ("max" not in p or value <= p["max"])
+
+
+def evaluate(criteria, result, sinks: dict) -> list[Verdict]:
+    """Verdicts of every criterion on a finished run (``LoopResult``)."""
+    period = 1.0 / result.rate_hz
+    out = []
+    completed = not result.diverged and result.error is None and result.stopped_by is None
+    why = ("ran to the end" if completed else
+           f"diverged at t = {result.t_diverged:.3f} s" if result.diverged else
+           f"stopped by {result.stopped_by}" if result.stopped_by else f"failed: {result.error}")
+    out.append(Verdict("run completes (no divergence, no exception)", completed, why))
+    for i, c in enumerate(criteria):
+        p, text = c.params, c.describe()
+        if c.kind == "metric":
+            value, missing = _lookup(result.metrics, p["metric"])
+            ok = value is not None and _bounds(value, p)
+            out.append(Verdict(text, ok, missing or f"{p['metric']} = {value:.6g}"))
+        elif c.kind == "loop":
+            value = loop_stat(result, p["stat"])
+            out.append(Verdict(text, _bounds(value, p), f"{p['stat']} = {value:.6g}"))
+        elif c.kind == "settling":
+            ts = sinks[i].settling_time()
+            ok = ts is not None and ts <= p["max_s"]
+            out.append(Verdict(text, ok, "the run never reached after_s" if ts is None
+                               else f"settling time {ts:.3f} s"))
+        elif c.kind == "no_fault":
+            faults = result.faults
+            out.append(Verdict(text, not faults, "none" if not faults else
+                               "; ".join(f"{f['reason']} at t = {f['t']:.4f} s ({f['detail']})" for f in faults[:3])))
+        else:
+            out.append(_fault_verdict(text, p, result, period))
+    return out
+
+
+def _fault_verdict(text: str, p: dict, result, period: float) -> Verdict:
+    t0 = p["after_s"]
+    limit = p["within_periods"] * period if "within_periods" in p else p["within_s"]
+    hits = [f for f in result.faults if f["reason"] == p["reason"] and f["t"] >= t0 - 1e-9]
+    if not hits:
+        seen = ", ".join(sorted({f["reason"] for f in result.faults})) or "none"
+        return Verdict(text, False, f"no {p['reason']} fault after t = {t0:g} s (faults seen: {seen})")
+    f = hits[0]
+    delay = f["t"] - t0
+    periods = round(delay / period)
+    if delay > limit + 1e-9:
+        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s: {delay * 1e3:.2f} ms "
+                                    f"({periods} periods) after t = {t0:g} s, limit {limit * 1e3:.2f} ms")
+    rearmed = [e for e in result.events if e.get("event") == "rearmed" and e["t"] > f["t"]]
+    if result.latched is None or rearmed:
+        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s but the safe state was left")
+    if result.last_command.enable or any(result.last_command.torque):
+        return Verdict(text, False, f"last command {result.last_command} is not zero torque, disabled")
+    return Verdict(text, True, f"{p['reason']} at t = {f['t']:.4f} s, {periods} periods after "
+                               f"t = {t0:g} s; safe state held to the end")

@@ -1,0 +1,1 @@
+"""The real-time runtime: the control loop, its clocks, safety and statistics."""

@@ -1,0 +1,190 @@
+"""The two clocks of a run: real time (absolute deadlines) and lockstep.
+
+Both answer the loop's two questions: ``wait(k)`` (when may period k start: returns
+the run's time and the wake-up lateness) and ``finish(k, ...)`` (which period comes
+next, and how many deadlines were missed).
+
+* ``RealtimeClock``: absolute deadlines t0 + k T on ``time.perf_counter_ns``
+  (CLOCK_MONOTONIC); it sleeps until ``spin_us`` before the deadline and spins the
+  rest. Optional CPU affinity, SCHED_FIFO and memory locking where the OS permits
+  (and a clear message where it does not); the garbage collector is off during the
+  run and collects its youngest generation only in slack time after a period's write.
+  An overrun (a period that ends after the next deadline) is counted and reported; the
+  policy is ``skip`` (resume on the next future deadline) or ``late`` (run the next
+  period at once, keeping the grid).
+* ``LockstepClock``: the emulator advances exactly one period per tick; nothing
+  sleeps; deterministic. An injected ``overrun`` fault of d ms misses floor(d / T)
+  deadlines: the world advances over them with the command held (the same under both
+  policies, since virtual time cannot wait for a late loop).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+OVERRUN_POLICIES = ("skip", "late")
+CLOCKS = ("realtime", "lockstep")
+
+
+@dataclass(frozen=True)
+class RealtimeSettings:
+    """Scenario ``[realtime]``; the command line overrides (``rig control --cpu ...``)."""
+
+    overrun_policy: str = "skip"
+    spin_us: float = 300.0  #: sleep until this long before a deadline, then spin
+    cpu: int = -1  #: pin the process to this CPU (-1: no affinity)
+    fifo_priority: int = 0  #: SCHED_FIFO priority 1-99 (0: the normal scheduler)
+    lock_memory: bool = False  #: mlockall(MCL_CURRENT | MCL_FUTURE)
+    gc_every: int = 100  #: collect the youngest GC generation every N periods, in slack
+    gc_slack_us: float = 200.0  #: only when at least this long remains before the deadline
+    switch_interval_us: float = 200.0  #: the interpreter's thread switch interval
+    emulator_phase: float = 0.25  #: the threaded emulator's tick offset after each deadline, in periods
+
+    def __post_init__(self) -> None:
+        if self.overrun_policy not in OVERRUN_POLICIES:
+            raise ValueError(f"overrun_policy {self.overrun_policy!r}: expected one of {OVERRUN_POLICIES}")
+        if not 0 <= self.fifo_priority <= 99:
+            raise ValueError(f"fifo_priority {self.fifo_priority!r}: expected 0 (off) or 1-99")
+        if self.spin_us < 0 or self.gc_every < 1 or self.gc_slack_us < 0 or self.switch_interval_us <= 0:
+            raise ValueError("spin_us and gc_slack_us must be >= 0, gc_every >= 1, switch_interval_us > 0")
+        if not 0 < self.emulator_phase < 1:
+            raise ValueError(f"emulator_phase {self.emulator_phase!r}: must be in (0, 1)")
+
+
+class LockstepClock:
+    name = "lockstep"
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.notes: list[str] = []
+
+    def start(self, hardware) -> None:
+        if not hardware.lockstep:
+            raise ValueError(f"the lockstep clock needs a lockstep backend; {hardware.name!r} runs on its own time")
+        self.hardware = hardware
+
+    def wait(self, k: int) -> tuple[float, int]:
+        return k * self.period, 0
+
+    def busy(self, delay_ns: int) -> None:
+        """An injected overrun costs no wall time here; ``finish`` accounts for it."""
+
+    def finish(self, k: int, delay_ns: int = 0) -> tuple[int, int]:
+        missed = int(delay_ns * 1e-9 / self.period) if delay_ns else 0
+        advance = self.hardware.advance
+        for _ in range(1 + missed):
+            advance(self.period)
+        return k + 1 + missed, missed
+
+    def stop(self) -> None:
+        pass
+
+
+def rss_kb() -> int:
+    """Resident memory of this process, kB (Linux /proc)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") // 1024)
+
+
+class RealtimeClock:
+    name = "realtime"
+
+    def __init__(self, period: float, settings: RealtimeSettings | None = None) -> None:
+        self.period = period
+        self.settings = settings or RealtimeSettings()
+        self.period_ns = int(round(period * 1e9))
+        self.spin_ns = int(self.settings.spin_us * 1e3)
+        self.skip = self.settings.overrun_policy == "skip"
+        self.notes: list[str] = []  #: what the OS granted or refused
+        self.in_effect: dict = {}
+        self.t0 = 0
+        self._restore: list = []
+
+    # ------------------------------------------------------------ set-up
+    def start(self, hardware) -> None:
+        s = self.settings
+        if s.cpu >= 0:
+            self._try("cpu", lambda: os.sched_setaffinity(0, {s.cpu}), s.cpu,
+                      "CPU affinity {} refused ({}); running unpinned")
+        if s.fifo_priority:
+            old = (os.sched_getscheduler(0), os.sched_getparam(0))
+            if self._try("fifo_priority", lambda: os.sched_setscheduler(0, os.SCHED_FIFO,
+                                                                         os.sched_param(s.fifo_priority)),
+                         s.fifo_priority, "SCHED_FIFO priority {} refused ({}); running on the normal "
+                         "scheduler (needs root or CAP_SYS_NICE / an rtprio limit)"):
+                self._restore.append(lambda: os.sched_setscheduler(0, old[0], old[1]))
+        if s.lock_memory:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+
+            def lock():
+                if libc.mlockall(3) != 0:  # MCL_CURRENT | MCL_FUTURE
+                    err = ctypes.get_errno()
+                    raise OSError(err, os.strerror(err))
+            if self._try("lock_memory", lock, True, "memory locking refused ({1}); pages may be swapped "
+                         "(raise RLIMIT_MEMLOCK, ulimit -l)"):
+                self._restore.append(lambda: libc.munlockall())
+        old_interval = sys.getswitchinterval()
+        sys.setswitchinterval(s.switch_interval_us * 1e-6)
+        self._restore.append(lambda: sys.setswitchinterval(old_interval))
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again
+        gc.disable()
+        self._restore.append(gc.unfreeze)
+        self._restore.append(gc.enable)
+        self.t0 = time.perf_counter_ns() + 2 * self.period_ns  # a clean first deadline
+        hardware.start(self.t0)
+
+    def _try(self, key, action, value, message) -> bool:
+        try:
+            action()
+        except (OSError, ValueError, AttributeError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            self.notes.append(message.format(value, why))
+            self.in_effect[key] = None
+            return False
+        self.in_effect[key] = value
+        return True
+
+    def stop(self) -> None:
+        while self._restore:
+            try:
+                self._restore.pop()()
+            except OSError:
+                pass
+
+    # ------------------------------------------------------------ the loop
+    def wait(self, k: int) -> tuple[float, int]:
+        """Sleep then spin until period k's deadline; (run time s, lateness ns)."""
+        deadline = self.t0 + k * self.period_ns
+        clock = time.perf_counter_ns
+        remaining = deadline - self.spin_ns - clock()
+        if remaining > 0:
+            time.sleep(remaining * 1e-9)
+        now = clock()
+        while now < deadline:
+            now = clock()
+        return (now - self.t0) * 1e-9, now - deadline
+
+    def finish(self, k: int, delay_ns: int = 0) -> tuple[int, int]:
+        """After period k's write: the next period and the deadlines missed."""
+        next_deadline = self.t0 + (k + 1) * self.period_ns
+        now = time.perf_counter_ns()
+        if now <= next_deadline:
+            if k % self.settings.gc_every == 0 and next_deadline - now > self.settings.gc_slack_us * 1e3:
+                gc.collect(0)
+            return k + 1, 0
+        missed = (now - next_deadline) // self.period_ns + 1
+        return (k + 1 + missed if self.skip else k + 1), int(missed)
+
+    def busy(self, delay_ns: int) -> None:
+        """An injected overrun: the period's work takes ``delay_ns`` longer."""
+        end = time.perf_counter_ns() + delay_ns
+        while time.perf_counter_ns() < end:
+            pass
+
+

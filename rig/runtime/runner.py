@@ -1,0 +1,71 @@
+"""From a scenario to a ready control loop: hardware, controller, clock, watchdog.
+
+``prepared(scenario, clock=...)`` is a context manager: inside it the hardware is open
+and the loop ready to ``run()``; leaving it, by any path, closes the hardware, which
+writes zero torque with the motors disabled.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+from controller.schemes import Controller
+from drivers import backend_class
+from drivers.interface import Limits
+from drivers.virtual.emulator import VirtualWMR
+from drivers.virtual.faults import RUNTIME_KINDS
+from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
+from rig.runtime.loop import ControlLoop
+from rig.runtime.safety import EStop, Watchdog
+from rig.scenario import Scenario
+
+
+def limits_of(scenario: Scenario) -> Limits:
+    s = scenario.safety
+    return Limits(torque_nm=s.torque_limit_nm, torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
+                  current_a=s.current_limit_a, current_rate_a_per_s=s.current_rate_limit_a_per_s,
+                  torque_constant=scenario.controller.torque_constant)
+
+
+def open_hardware(scenario: Scenario, clock: str, pose0, *, disturbance: bool = True,
+                  realtime: RealtimeSettings | None = None):
+    """The scenario's backend for this clock: the emulator is stepped by the lockstep
+    clock and runs in its own thread on the real-time one."""
+    period = 1.0 / scenario.run.rate_hz
+    sensor_faults = tuple(f for f in scenario.faults if f.kind not in RUNTIME_KINDS)
+    if scenario.backend == "emulator":
+        emu = VirtualWMR(scenario.emulator, pose0, scenario.disturbance(disturbance), control_period=period)
+        emu.calibrate_current_offset(scenario.run.current_calibration_samples)
+        if clock == "lockstep":
+            return backend_class("emulator")(emu, limits_of(scenario), period, sensor_faults)
+        rt = realtime or scenario.realtime
+        return backend_class("emulator-threaded")(emu, limits_of(scenario), period, sensor_faults,
+                                                  phase=rt.emulator_phase)
+    raise ValueError(f"hardware backend {scenario.backend!r} is not available here")
+
+
+@contextmanager
+def prepared(scenario: Scenario, *, clock: str = "lockstep", controller: str | None = None,
+             disturbance: bool = True, duration_s: float | None = None,
+             realtime: RealtimeSettings | None = None, sinks=(), estop: EStop | None = None,
+             ate_window=None):
+    """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after."""
+    if clock not in CLOCKS:
+        raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
+    run = scenario.run
+    period = 1.0 / run.rate_hz
+    traj = scenario.trajectory()
+    ref0 = traj.sample(0.0)
+    pose0 = (ref0.x, ref0.y, ref0.phi)
+    rt = realtime or scenario.realtime
+    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
+    ctrl = Controller(controller or run.controller, scenario.controller, pose0)
+    watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
+    duration = duration_s if duration_s is not None else run.duration_s
+    n_periods = max(2, int(round(duration / period)))
+    runtime_faults = tuple(f for f in scenario.faults if f.kind in RUNTIME_KINDS)
+    with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt) as hw:
+        yield ControlLoop(hw, ctrl, traj, clock=ticker, watchdog=watchdog, n_periods=n_periods,
+                          runtime_faults=runtime_faults, sinks=sinks,
+                          max_position_error_m=run.max_position_error_m,
+                          max_wheel_speed_rad_s=run.max_wheel_speed_rad_s, ate_window=ate_window)

@@ -1,0 +1,132 @@
+"""Every watchdog reason, injected the way users inject faults (scenario [[fault]]
+tables): the safe state, its reason, and the number of periods it took."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from drivers.interface import ZERO_COMMAND
+from rig.runtime.runner import prepared
+from rig.scenario import load_scenario
+
+CHECKS = Path(__file__).resolve().parents[2] / "scenarios" / "checks"
+T = 1e-3
+
+
+class Tape:
+    """A loop sink recording every period's written command and whether the controller
+    was fed the reading."""
+
+    def __init__(self):
+        self.rows = []
+
+    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y):
+        self.rows.append((k, t, cmd, meas))
+
+
+def run(name, sinks=(), **kw):
+    sc = load_scenario(CHECKS / f"{name}.toml")
+    tape = Tape()
+    with prepared(sc, clock="lockstep", sinks=(tape, *sinks), **kw) as loop:
+        res = loop.run()
+    return sc, res, tape
+
+
+def assert_safe_from(tape, k_latch):
+    after = [cmd for k, _, cmd, _ in tape.rows if k >= k_latch]
+    before = [cmd for k, _, cmd, _ in tape.rows if k < k_latch]
+    assert after and all(c == ZERO_COMMAND for c in after)
+    assert before[-1].enable and any(before[-1].torque)  # it was driving until then
+
+
+@pytest.mark.parametrize("name, reason, t_fault, periods", [
+    ("stale", "stale", 3.0, 3),           # the last reading (2.999 s) is 4 periods old at 3.003 s
+    ("nan", "non_finite", 3.0, 0),
+    ("encoder-jump", "encoder_jump", 3.0, 0),
+    ("current-spike", "overcurrent", 3.0, 0),
+    ("estop", "estop", 3.0, 0),
+    ("overrun", "deadline", 3.0, 20),     # 5 overrun periods, each missing 3 deadlines
+])
+def test_fault_latches_its_reason_in_the_expected_period(name, reason, t_fault, periods):
+    sc, res, tape = run(name)
+    k_fault = round(t_fault / T)
+    assert res.latched == reason
+    first = res.faults[0]
+    assert first["reason"] == reason and first["latched"]
+    assert first["period"] - k_fault == periods
+    assert_safe_from(tape, first["period"])
+    assert res.last_command == ZERO_COMMAND
+    assert res.hardware_torque == (0.0, 0.0)
+    assert not res.diverged and res.error is None
+
+
+def test_nan_reading_never_reaches_the_controller():
+    sc, res, tape = run("nan")
+    # the controller refused nothing: the watchdog kept the NaN readings away from it
+    assert res.rejected == 0
+    assert all(math.isfinite(cmd.torque[0]) for _, _, cmd, _ in tape.rows)
+
+
+def test_stall_is_detected_after_stall_s_of_current_with_the_wheel_at_rest():
+    sc, res, tape = run("motor-stall")
+    assert res.latched == "stall"
+    f = res.faults[0]
+    # the current must first build up beyond 0.8 x the limit; then stall_s must pass
+    assert 2.0 + sc.safety.stall_s <= f["t"] <= 3.5
+    i_r = [meas.current[0] for k, _, _, meas in tape.rows if k < f["period"]]
+    assert max(i_r) > sc.safety.stall_current_a
+    assert_safe_from(tape, f["period"])
+
+
+def test_estop_from_code_takes_effect_at_the_next_period_and_rearm_needs_asking():
+    events = {}
+
+    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+        if k == 1000:
+            loop.wd.estop.trigger("test")
+        if k == 1500:
+            loop.wd.rearm()
+        events[k] = cmd
+
+    sc = load_scenario(CHECKS / "stale.toml")  # only for its robot: drop the fault
+    sc.faults = ()
+    tape = Tape()
+    with prepared(sc, clock="lockstep", sinks=(tape, operator), duration_s=2.0) as loop:
+        res = loop.run()
+    assert res.faults[0]["reason"] == "estop" and res.faults[0]["period"] == 1001
+    assert all(events[k] == ZERO_COMMAND for k in range(1001, 1501))
+    assert events[1501].enable  # re-armed: the controller drives again
+    assert [e["event"] for e in res.events] == ["rearmed"] and res.latched is None
+
+
+def test_rearm_is_refused_while_the_fault_persists():
+    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+        if k == 3100:
+            loop.wd.rearm()
+
+    sc = load_scenario(CHECKS / "stale.toml")
+    with prepared(sc, clock="lockstep", sinks=(operator,)) as loop:
+        res = loop.run()
+    assert res.latched == "stale" and not res.events
+
+
+def test_an_exception_in_the_loop_ends_in_the_safe_state():
+    def broken(k, t, meas, ref, cmd, ctrl, x, y):
+        if k == 200:
+            raise ZeroDivisionError("a bug")
+
+    sc, res, tape = run("nan", sinks=(broken,))
+    assert res.latched == "exception" and "ZeroDivisionError" in res.error
+    assert res.last_command == ZERO_COMMAND and res.hardware_torque == (0.0, 0.0)
+
+
+def test_deadline_streak_in_real_time():
+    sc = load_scenario(CHECKS / "overrun.toml")
+    sc.faults = tuple(type(f)(**{**f.__dict__, "t_start": 0.3}) for f in sc.faults)
+    with prepared(sc, clock="realtime", duration_s=0.6) as loop:
+        res = loop.run()
+    assert res.latched == "deadline"
+    assert res.overruns >= sc.safety.deadline_streak
+    assert res.faults[0]["t"] >= 0.3
+    assert res.last_command == ZERO_COMMAND
