@@ -65,8 +65,10 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from rig.bench import main
-
+    if args.realtime:
+        from rig.bench_realtime import main
+    else:
+        from rig.bench import main
     return main(args)
 
 
@@ -147,7 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="controller step, inference and lockstep speed")
     b.add_argument("--json", action="store_true")
-    b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions (--realtime: 10 s runs)")
+    b.add_argument("--realtime", action="store_true",
+                   help="the real-time loop's lateness and compute against a bare loop (several minutes)")
+    b.add_argument("--duration", type=_positive_seconds, default=60.0,
+                   help="--realtime: seconds per run (default 60)")
+    b.add_argument("--long", action="store_true", help="--realtime: add a 10 minute run for resident memory")
     b.set_defaults(func=_cmd_bench)
     return p
 

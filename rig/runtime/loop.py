@@ -150,14 +150,16 @@ class ControlLoop:
                 compute.record(perf() - w0 + (delay if clock.name == "lockstep" else 0))
                 lateness.record(late_ns)
                 periods += 1
+                tm = t
                 if has_truth:
                     tr = hw.truth()
                     x, y = tr.x, tr.y
-                    if abs(tr.t - t) > half:  # a real-time emulator off its grid: compare like times
-                        ref = traj.sample(tr.t)
+                    if abs(tr.t - t) > half:  # a real-time emulator off its period: compare like times
+                        tm = round(tr.t / period) * period
+                        ref = traj.sample(tm)
                 else:
                     x, y = ctrl.diag.pose[0], ctrl.diag.pose[1]
-                add_metric(t, ref.x, ref.y, x, y)
+                add_metric(tm, ref.x, ref.y, x, y)
                 for sink in sinks:
                     sink(k, t, meas, ref, applied, ctrl, x, y)
                 if has_truth and not (math.hypot(ref.x - x, ref.y - y) <= max_err
