@@ -125,6 +125,14 @@ class Controller:
         self._last_t = -math.inf
         self._last_cmd = Command.zero()
 
+    def reset(self) -> None:
+        """Start afresh from the current pose estimate (the runtime calls it when the
+        safe state is re-armed): a new encoder baseline, the filters and loops cleared,
+        the counters kept."""
+        rejected, repeated = self.rejected, self.repeated
+        self.__init__(self.name, self.config, self.diag.pose[:3])
+        self.rejected, self.repeated = rejected, repeated
+
     def step(self, meas: Measurement, ref) -> Command:
         """One period. A reading flagged invalid or holding NaN/Inf never reaches the
         motors: the command is zero torque, motors disabled, and ``rejected`` counts it

@@ -7,16 +7,17 @@ whether the hardware is the emulator or a robot (design.md, "one interface").
 python-can's ``BusABC`` and ros2_control's hardware interfaces: the base class owns
 what every backend must get right (validity of readings, the command limits in front
 of every write, the last command written, shutdown with zero torque, use as a context
-manager); a backend implements ``_read()`` and ``_write()`` and, where it has them,
-``_close()``, ``start()``, ``advance()`` and ``truth()``. Backends are chosen by name
-from configuration (``BACKENDS`` in ``drivers/__init__.py``).
+manager); a backend implements ``_read()`` and ``_write()``, ``open(ctx)`` (build it from
+a ``HardwareContext``) and, where it has them, ``_close()``, ``start()``, ``advance()``
+and ``truth()``. Backends are chosen by name from configuration (``BACKENDS`` in
+``drivers/__init__.py``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 _isfinite = math.isfinite
 _INF = math.inf
@@ -139,6 +140,23 @@ class CommandLimiter:
         return cmd
 
 
+@dataclass(frozen=True)
+class HardwareContext:
+    """What a backend is opened with (``HardwareInterface.open``): the run's period and
+    limits, the scenario's ``[hardware]`` table for backend-specific settings (a bus, a
+    channel, node ids), and for an emulator what it emulates."""
+
+    period: float
+    limits: Limits = field(default_factory=Limits)
+    settings: dict = field(default_factory=dict)  #: the scenario's [hardware] table
+    emulator: Any = None  #: EmulatorConfig (emulator backends)
+    pose0: tuple = (0.0, 0.0, 0.0)
+    disturbance: Any = None
+    faults: tuple = ()
+    calibration_samples: int = 0
+    phase: float = 0.25  #: threaded emulator: its tick after each deadline, in periods
+
+
 class HardwareInterface:
     """Base of every backend: ``read()`` measurements, ``write()`` commands.
 
@@ -165,6 +183,11 @@ class HardwareInterface:
         self.closed = False
 
     # ------------------------------------------------------------ backend API
+    @classmethod
+    def open(cls, ctx: HardwareContext) -> "HardwareInterface":
+        """Build the backend a run's configuration describes."""
+        raise NotImplementedError(f"{cls.__name__} cannot be opened from a configuration")
+
     def _read(self) -> Measurement:  # pragma: no cover - abstract
         raise NotImplementedError
 

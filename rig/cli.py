@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-#: exit 1: a run diverged, or the controller refused a reading or a command
+#: exit 1: a run diverged or faulted, the controller refused a reading or a command, or
+#: (rig check) a criterion failed; rig control exits 128 + the signal that stopped it
 
 
 def _cmd_run(args) -> int:
@@ -38,8 +39,10 @@ def _cmd_run(args) -> int:
             print(f"  DIVERGED at t = {result.t_diverged:.3f} s (state left the scenario's bounds)")
         if result.rejected:
             print(f"  the controller refused {result.rejected} readings or commands (invalid or non-finite)")
+        for f in result.faults:
+            print(f"  FAULT {f['reason']} at t = {f['t']:.4f} s: {f['detail']}")
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
-    return EXIT_FAILED if result.diverged or result.rejected else EXIT_OK
+    return EXIT_FAILED if result.diverged or result.rejected or result.faults else EXIT_OK
 
 
 def _positive_seconds(text: str) -> float:

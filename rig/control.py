@@ -89,7 +89,9 @@ def print_summary(s: dict) -> None:
     def f(key):
         v = m.get(key)
         return "n/a" if v is None else f"{v:.4g}"
-    lat, comp = s["lateness_us"], s["compute_us"]
+    # no periods run (stopped during set-up): the statistics are None
+    lat = {k: v or 0.0 for k, v in s["lateness_us"].items()}
+    comp = {k: v or 0.0 for k, v in s["compute_us"].items()}
     print(f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
           f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall")
     print(f"  tracking ({s['metrics_from']}): mean |e| {f('mean_abs_mm')} mm, max {f('max_mm')} mm, "

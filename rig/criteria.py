@@ -161,10 +161,27 @@ class SettlingMonitor:
         return 0.0 if self.last_outside is None else self.last_outside - self.after_s
 
 
+class DriveMonitor:
+    """A loop sink: the last period whose written command drove the motors (enabled,
+    or any torque), to show the safe state held after a fault."""
+
+    def __init__(self) -> None:
+        self.last_drive: tuple[int, float] | None = None
+
+    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+        if cmd.enable or cmd.torque[0] or cmd.torque[1]:
+            self.last_drive = (k, t)
+
+
 def monitors(criteria) -> dict:
     """The loop sinks the criteria need, keyed by criterion index."""
-    return {i: SettlingMonitor(c.params["band_mm"], c.params["after_s"])
-            for i, c in enumerate(criteria) if c.kind == "settling"}
+    out = {}
+    for i, c in enumerate(criteria):
+        if c.kind == "settling":
+            out[i] = SettlingMonitor(c.params["band_mm"], c.params["after_s"])
+        elif c.kind == "fault":
+            out[i] = DriveMonitor()
+    return out
 
 
 def _lookup(metrics: dict, name: str):
@@ -219,11 +236,11 @@ def evaluate(criteria, result, sinks: dict) -> list[Verdict]:
             out.append(Verdict(text, not faults, "none" if not faults else
                                "; ".join(f"{f['reason']} at t = {f['t']:.4f} s ({f['detail']})" for f in faults[:3])))
         else:
-            out.append(_fault_verdict(text, p, result, period))
+            out.append(_fault_verdict(text, p, result, period, sinks[i]))
     return out
 
 
-def _fault_verdict(text: str, p: dict, result, period: float) -> Verdict:
+def _fault_verdict(text: str, p: dict, result, period: float, drive: DriveMonitor) -> Verdict:
     t0 = p["after_s"]
     limit = p["within_periods"] * period if "within_periods" in p else p["within_s"]
     hits = [f for f in result.faults if f["reason"] == p["reason"] and f["t"] >= t0 - 1e-9]
@@ -236,10 +253,9 @@ def _fault_verdict(text: str, p: dict, result, period: float) -> Verdict:
     if delay > limit + 1e-9:
         return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s: {delay * 1e3:.2f} ms "
                                     f"({periods} periods) after t = {t0:g} s, limit {limit * 1e3:.2f} ms")
-    rearmed = [e for e in result.events if e.get("event") == "rearmed" and e["t"] > f["t"]]
-    if result.latched is None or rearmed:
-        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s but the safe state was left")
-    if result.last_command.enable or any(result.last_command.torque):
-        return Verdict(text, False, f"last command {result.last_command} is not zero torque, disabled")
+    if drive.last_drive is not None and drive.last_drive[0] >= f["period"]:
+        k, t = drive.last_drive
+        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s (period {f['period']}) but the "
+                                    f"motors were driven until period {k} (t = {t:.4f} s)")
     return Verdict(text, True, f"{p['reason']} at t = {f['t']:.4f} s, {periods} periods after "
                                f"t = {t0:g} s; safe state held to the end")

@@ -33,12 +33,13 @@ class RunResult:
     t_diverged: float | None = None
     wall_s: float = 0.0
     rejected: int = 0  #: readings or commands the controller refused (invalid, NaN, Inf)
-    extra: dict = field(default_factory=dict)
+    faults: list = field(default_factory=list)  #: the watchdog's faults (see rig/runtime/safety.py)
 
     def summary(self) -> dict:
         return {"scenario": self.scenario, "controller": self.controller, "profile": self.profile,
                 "disturbance": self.disturbance, "diverged": self.diverged,
-                "t_diverged": self.t_diverged, "rejected": self.rejected, "metrics": self.metrics,
+                "t_diverged": self.t_diverged, "rejected": self.rejected, "faults": self.faults,
+                "metrics": self.metrics,
                 "simulated_s": float(self.data["t"][-1]) if len(self.data["t"]) else 0.0,
                 "wall_s": self.wall_s}
 
@@ -91,4 +92,4 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
         raise RuntimeError(f"{scenario.source}: the run failed: {res.error}")
     return RunResult(scenario.name, name, scenario.run.profile, disturbance and bool(scenario.disturbance_specs),
                      rec.data(), res.metrics, res.diverged, res.t_diverged, res.wall_s, res.rejected,
-                     extra={"loop": res})
+                     res.faults)

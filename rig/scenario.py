@@ -69,6 +69,7 @@ class Scenario:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     realtime: RealtimeSettings = field(default_factory=RealtimeSettings)
     backend: str = "emulator"
+    hardware: dict = field(default_factory=dict)  #: the [hardware] table (backend settings)
     faults: tuple = ()
     acceptance: tuple = ()
     document: dict = field(repr=False, default_factory=dict)
@@ -298,7 +299,8 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     return Scenario(name=name, source=source, description=str(doc.get("description", "")), run=run,
                     emulator=emulator, controller=controller, trajectory_spec=traj,
                     disturbance_specs=dist, safety=_safety(doc, run, motor, source),
-                    realtime=realtime, backend=backend, faults=fault_list, acceptance=accept,
+                    realtime=realtime, backend=backend, hardware=dict(hardware), faults=fault_list,
+                    acceptance=accept,
                     document=original)
 
 

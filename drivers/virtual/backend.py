@@ -24,9 +24,9 @@ import threading
 import time
 from typing import Sequence
 
-from drivers.interface import Command, HardwareInterface, Limits, Measurement, Truth
+from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement, Truth
 from drivers.virtual.emulator import VirtualWMR
-from drivers.virtual.faults import Fault, FaultInjector
+from drivers.virtual.faults import RUNTIME_KINDS, Fault, FaultInjector
 
 
 class EmulatorHardware(HardwareInterface):
@@ -40,6 +40,17 @@ class EmulatorHardware(HardwareInterface):
         super().__init__(limits, period)
         self.emulator = emulator
         self.faults = FaultInjector(faults)
+
+    @classmethod
+    def open(cls, ctx: HardwareContext) -> "EmulatorHardware":
+        """The emulator a run describes: the true robot, motors and sensors, the
+        disturbance and the sensor/plant faults, current sensors calibrated at zero
+        current before the run."""
+        emu = VirtualWMR(ctx.emulator, ctx.pose0, ctx.disturbance, control_period=ctx.period)
+        emu.calibrate_current_offset(ctx.calibration_samples)
+        faults = tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
+        extra = {} if cls.lockstep else {"phase": ctx.phase}
+        return cls(emu, ctx.limits, ctx.period, faults, **extra)
 
     def _read(self) -> Measurement:
         m = self.emulator.read()
@@ -115,8 +126,8 @@ class ThreadedEmulatorHardware(EmulatorHardware):
                         self._jam()
                         emu.advance(period)
                         self._samples = (self._samples[1], emu.read())
+                        self.ticks += 1
                     k += 1
-                    self.ticks += 1
         except BaseException as exc:  # surfaced by read(): a dead emulator must not look alive
             self.error = exc
 
@@ -126,7 +137,7 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         now = (time.perf_counter_ns() - self._t0_ns) * 1e-9
         with self._lock:
             older, newest = self._samples
-            m = newest if newest.t <= now + 1e-9 else older
+            m = newest if newest.t <= now + 1e-6 else older  # sample times are exact multiples of T
             return self.faults.on_read(m) if self.faults else m
 
     def _write(self, cmd: Command) -> None:

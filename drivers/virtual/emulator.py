@@ -84,6 +84,7 @@ class VirtualWMR:
         self._period = control_period  # known up front so the first reading can carry it
         self.current_offset = (0.0, 0.0)
         self.jammed = (False, False)  #: wheels held at zero speed (a motor stall fault)
+        self._periods = 0
 
     # ------------------------------------------------------------ driver side
     @property
@@ -129,9 +130,12 @@ class VirtualWMR:
         self.actuators[1].set_torque_target(tau_l)
 
     def advance(self, period: float) -> None:
-        """Advance the emulated world by one control period (lockstep clock)."""
+        """Advance the emulated world by one control period; the plant's clock is kept
+        at an exact multiple of the period (no drift from summing substeps over hours)."""
         self._period = period
         self.integrate(period / self.substeps, self.substeps)
+        self._periods += 1
+        self.plant.t = self._periods * period
 
     def integrate(self, h: float, n: int) -> None:
         """``n`` plant steps of ``h`` seconds, the drives' current loops inside each."""

@@ -61,6 +61,7 @@ class LockstepClock:
 
     def __init__(self, period: float) -> None:
         self.period = period
+        self.period_ns = int(round(period * 1e9))
         self.notes: list[str] = []
 
     def start(self, hardware) -> None:
@@ -75,7 +76,7 @@ class LockstepClock:
         """An injected overrun costs no wall time here; ``finish`` accounts for it."""
 
     def finish(self, k: int, delay_ns: int = 0) -> tuple[int, int]:
-        missed = int(delay_ns * 1e-9 / self.period) if delay_ns else 0
+        missed = delay_ns // self.period_ns if delay_ns else 0
         advance = self.hardware.advance
         for _ in range(1 + missed):
             advance(self.period)
@@ -103,14 +104,17 @@ class RealtimeClock:
         self.notes: list[str] = []  #: what the OS granted or refused
         self.in_effect: dict = {}
         self.t0 = 0
+        self._counted = 0  #: the last deadline index already counted as missed
         self._restore: list = []
 
     # ------------------------------------------------------------ set-up
     def start(self, hardware) -> None:
         s = self.settings
         if s.cpu >= 0:
-            self._try("cpu", lambda: os.sched_setaffinity(0, {s.cpu}), s.cpu,
-                      "CPU affinity {} refused ({}); running unpinned")
+            old_cpus = os.sched_getaffinity(0)
+            if self._try("cpu", lambda: os.sched_setaffinity(0, {s.cpu}), s.cpu,
+                         "CPU affinity {} refused ({}); running unpinned"):
+                self._restore.append(lambda: os.sched_setaffinity(0, old_cpus))
         if s.fifo_priority:
             old = (os.sched_getscheduler(0), os.sched_getparam(0))
             if self._try("fifo_priority", lambda: os.sched_setscheduler(0, os.SCHED_FIFO,
@@ -119,15 +123,18 @@ class RealtimeClock:
                          "scheduler (needs root or CAP_SYS_NICE / an rtprio limit)"):
                 self._restore.append(lambda: os.sched_setscheduler(0, old[0], old[1]))
         if s.lock_memory:
-            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc = []
 
             def lock():
-                if libc.mlockall(3) != 0:  # MCL_CURRENT | MCL_FUTURE
+                libc.append(ctypes.CDLL("libc.so.6", use_errno=True))
+                if libc[0].mlockall(3) != 0:  # MCL_CURRENT | MCL_FUTURE
                     err = ctypes.get_errno()
                     raise OSError(err, os.strerror(err))
             if self._try("lock_memory", lock, True, "memory locking refused ({1}); pages may be swapped "
                          "(raise RLIMIT_MEMLOCK, ulimit -l)"):
-                self._restore.append(lambda: libc.munlockall())
+                self._restore.append(lambda: libc[0].munlockall())
+        for note in self.notes:
+            print(f"rig: {note}", file=sys.stderr, flush=True)
         old_interval = sys.getswitchinterval()
         sys.setswitchinterval(s.switch_interval_us * 1e-6)
         self._restore.append(lambda: sys.setswitchinterval(old_interval))
@@ -171,15 +178,18 @@ class RealtimeClock:
         return (now - self.t0) * 1e-9, now - deadline
 
     def finish(self, k: int, delay_ns: int = 0) -> tuple[int, int]:
-        """After period k's write: the next period and the deadlines missed."""
+        """After period k's write: the next period, and the deadlines newly missed
+        (each counted once, also when the ``late`` policy runs behind for a while)."""
         next_deadline = self.t0 + (k + 1) * self.period_ns
         now = time.perf_counter_ns()
         if now <= next_deadline:
             if k % self.settings.gc_every == 0 and next_deadline - now > self.settings.gc_slack_us * 1e3:
-                gc.collect(0)
+                gc.collect(1)  # the young generations; what existed at the start is frozen
             return k + 1, 0
-        missed = (now - next_deadline) // self.period_ns + 1
-        return (k + 1 + missed if self.skip else k + 1), int(missed)
+        passed = (now - self.t0) // self.period_ns  # the last deadline already passed
+        missed = passed - max(k, self._counted)
+        self._counted = passed
+        return (passed + 1 if self.skip else k + 1), int(missed)
 
     def busy(self, delay_ns: int) -> None:
         """An injected overrun: the period's work takes ``delay_ns`` longer."""

@@ -7,7 +7,9 @@ runs it over its hardware interfaces:
 1. ``clock.wait(k)``: real time sleeps to the deadline; lockstep returns at once;
 2. ``hardware.read()``; the reference at t = k T;
 3. the watchdog checks the reading (``safety.Watchdog``); a reading that is stale,
-   non-finite, invalid or jumped never reaches the controller;
+   non-finite, invalid or jumped never reaches the controller (under an e-stop,
+   overcurrent, stall or deadline fault it does, so the odometry keeps up; after a
+   re-arm the controller starts afresh from its pose estimate);
 4. ``controller.step(measurement, reference)``; while the safe state is latched its
    command is replaced by zero torque with the motors disabled;
 5. ``hardware.write(command)`` (the interface applies its limits);
@@ -32,12 +34,9 @@ from dataclasses import dataclass, field
 from drivers.interface import ZERO_COMMAND
 from rig.metrics import TrackingAccumulator
 from rig.runtime.clock import rss_kb
-from rig.runtime.safety import MAX_RECORDED, Watchdog
+from rig.runtime.safety import Watchdog
 from rig.runtime.stats import LatencyHistogram
 
-#: watchdog reasons under which the reading is sound and the controller still runs
-#: (its odometry keeps up; its command is discarded while the safe state is latched)
-_STEP_ANYWAY = ("estop", "overcurrent", "stall", "deadline")
 #: run times (s) at which resident memory is sampled
 RSS_TIMES = (1.0, 10.0, 60.0, 600.0, 3600.0)
 
@@ -88,7 +87,7 @@ class ControlLoop:
         self.clock, self.wd = clock, watchdog
         self.period = clock.period
         self.n_periods = n_periods
-        self.delays = tuple((f.t_start, f.t_end, int(f.delay_ms * 1e6)) for f in runtime_faults
+        self.delays = tuple((f.t_start, f.t_end, int(round(f.delay_ms * 1e6))) for f in runtime_faults
                             if f.kind == "overrun")
         self.estops = sorted(f.t_start for f in runtime_faults if f.kind == "estop")
         self.sinks = tuple(sinks)
@@ -120,13 +119,12 @@ class ControlLoop:
         perf = time.perf_counter_ns
         rss, rss_times = {}, list(RSS_TIMES)
         overruns = missed_total = 0
-        events = wd.events
         diverged, t_div, error = False, None, None
         k = periods = 0
         t = 0.0
         wall0 = time.perf_counter()
-        clock.start(hw)
         try:
+            clock.start(hw)
             while k < n and self._stop is None:
                 now, late_ns = clock.wait(k)
                 w0 = perf()
@@ -136,8 +134,10 @@ class ControlLoop:
                     wd.estop.trigger(f"scenario fault at {t:g} s")
                 meas = hw.read()
                 ref = traj.sample(t)
-                reason = wd.check(meas, now, k)
-                if reason is None or reason in _STEP_ANYWAY:
+                wd.check(meas, now, k)
+                if wd.rearmed:
+                    ctrl.reset()  # afresh from its pose estimate: new encoder baseline, filters
+                if wd.reading_ok:
                     cmd = ctrl.step(meas, ref)
                     if wd.latched is not None:
                         cmd = ZERO_COMMAND
@@ -174,8 +174,7 @@ class ControlLoop:
                 if missed:
                     overruns += 1
                     missed_total += missed
-                    if len(events) < MAX_RECORDED:
-                        events.append({"event": "overrun", "t": t, "period": k_done, "missed": missed})
+                    wd.event({"event": "overrun", "t": t, "period": k_done, "missed": missed})
         except Exception as exc:  # the run ends in the safe state and says why
             error = f"{type(exc).__name__}: {exc}"
             wd.fail("exception", traceback.format_exc(limit=3).strip(), k, t)
@@ -188,7 +187,7 @@ class ControlLoop:
         hw_torque = hw.hardware_torque_target() if hasattr(hw, "hardware_torque_target") else None
         return LoopResult(
             clock=clock.name, rate_hz=1.0 / period, periods=periods, overruns=overruns,
-            missed=missed_total, lateness=lateness, compute=compute, faults=wd.faults, events=events,
+            missed=missed_total, lateness=lateness, compute=compute, faults=wd.faults, events=wd.events,
             latched=wd.latched, metrics=self.metrics.result(),
             metrics_source="truth" if has_truth else "estimate", diverged=diverged, t_diverged=t_div,
             rejected=ctrl.rejected, clamped=hw.limiter.clamped, stopped_by=self._stop, error=error,

@@ -11,8 +11,7 @@ from contextlib import contextmanager
 
 from controller.schemes import Controller
 from drivers import backend_class
-from drivers.interface import Limits
-from drivers.virtual.emulator import VirtualWMR
+from drivers.interface import HardwareContext, Limits
 from drivers.virtual.faults import RUNTIME_KINDS
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
 from rig.runtime.loop import ControlLoop
@@ -31,17 +30,18 @@ def open_hardware(scenario: Scenario, clock: str, pose0, *, disturbance: bool = 
                   realtime: RealtimeSettings | None = None):
     """The scenario's backend for this clock: the emulator is stepped by the lockstep
     clock and runs in its own thread on the real-time one."""
-    period = 1.0 / scenario.run.rate_hz
-    sensor_faults = tuple(f for f in scenario.faults if f.kind not in RUNTIME_KINDS)
-    if scenario.backend == "emulator":
-        emu = VirtualWMR(scenario.emulator, pose0, scenario.disturbance(disturbance), control_period=period)
-        emu.calibrate_current_offset(scenario.run.current_calibration_samples)
-        if clock == "lockstep":
-            return backend_class("emulator")(emu, limits_of(scenario), period, sensor_faults)
-        rt = realtime or scenario.realtime
-        return backend_class("emulator-threaded")(emu, limits_of(scenario), period, sensor_faults,
-                                                  phase=rt.emulator_phase)
-    raise ValueError(f"hardware backend {scenario.backend!r} is not available here")
+    name = scenario.backend
+    if name == "emulator" and clock == "realtime":
+        name = "emulator-threaded"
+    cls = backend_class(name)
+    if clock == "lockstep" and not cls.lockstep:
+        raise ValueError(f"hardware backend {name!r} runs on its own time: use the real-time clock")
+    ctx = HardwareContext(
+        period=1.0 / scenario.run.rate_hz, limits=limits_of(scenario), settings=scenario.hardware,
+        emulator=scenario.emulator, pose0=pose0, disturbance=scenario.disturbance(disturbance),
+        faults=scenario.faults, calibration_samples=scenario.run.current_calibration_samples,
+        phase=(realtime or scenario.realtime).emulator_phase)
+    return cls.open(ctx)
 
 
 @contextmanager

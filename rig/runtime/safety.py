@@ -15,19 +15,19 @@ Each period the watchdog checks the reading the loop is about to use. Any of
 ``overcurrent``    a measured current beyond ``current_fault_a``
 ``stall``          current above ``stall_current_a`` with the wheel below
                    ``stall_speed_rad_s`` for ``stall_s`` seconds
-``deadline``       ``deadline_streak`` periods in a row missed their deadline
+``deadline``       ``deadline_streak`` deadlines in a row missed
 ``exception``      the loop's own code raised
 =================  ===============================================================
 
 latches the safe state (zero torque, motors disabled) in the same period, with its
 reason; later faults are recorded too. Leaving the safe state takes an explicit
-``rearm()``, honoured at the next period whose reading passes every check.
+``rearm()``, judged at the next period: honoured if its reading passes every check,
+refused (and recorded) otherwise.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 
 from drivers.interface import Measurement
@@ -36,8 +36,6 @@ REASONS = ("estop", "stale", "non_finite", "invalid", "encoder_jump", "overcurre
            "deadline", "exception")
 _INF = math.inf
 _isfinite = math.isfinite
-#: reasons under which the reading itself is sound (it becomes the next comparison base)
-_READING_OK = (None, "estop", "overcurrent", "stall", "deadline")
 MAX_RECORDED = 1000  #: faults and events kept per run (counted beyond that)
 
 
@@ -61,12 +59,13 @@ class SafetyConfig:
     stall_speed_rad_s: float = 0.05
     stall_s: float = 0.3
     stale_periods: int = 3
-    deadline_streak: int = 5
+    deadline_streak: int = 5  #: deadlines missed in a row
+    encoder_slack_counts: float = 2.0  #: quantisation slack of the jump and stall checks
 
     def __post_init__(self) -> None:
         for name in ("torque_limit_nm", "torque_rate_limit_nm_per_s", "current_limit_a",
                      "current_rate_limit_a_per_s", "current_fault_a", "max_wheel_speed_rad_s",
-                     "stall_current_a", "stall_s"):
+                     "stall_current_a", "stall_s", "encoder_slack_counts"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ValueError(f"field {name!r}: bad value {v!r}: must be > 0 (inf: off)")
@@ -81,25 +80,22 @@ class SafetyConfig:
 class EStop:
     """The emergency stop input: ``trigger(source)`` from any thread or a signal handler.
 
-    The loop reads ``pressed`` at the top of every period; the stop latches the safe
-    state until the watchdog is re-armed (which releases the button).
+    Plain attributes only (no locks), so a signal handler can never block the loop. The
+    loop reads ``pressed`` at the top of every period; the watchdog latches the press
+    as an ``estop`` fault and releases the button, so the safe state stays until an
+    explicit re-arm.
     """
 
     def __init__(self) -> None:
-        self._flag = threading.Event()
+        self.pressed = False
         self.source = ""
 
     def trigger(self, source: str = "code") -> None:
         self.source = source
-        self._flag.set()
-
-    @property
-    def pressed(self) -> bool:
-        return self._flag.is_set()
+        self.pressed = True
 
     def release(self) -> None:
-        self._flag.clear()
-        self.source = ""
+        self.pressed = False
 
 
 class Watchdog:
@@ -111,92 +107,107 @@ class Watchdog:
         self.period = period
         self.estop = estop or EStop()
         self.stale_s = (config.stale_periods + 1e-6) * period  # exact multiples are not stale
-        #: counts a wheel at the speed limit can turn per second, plus quantisation slack
         self.max_counts_per_s = config.max_wheel_speed_rad_s / rad_per_count
         self.stall_counts_per_s = config.stall_speed_rad_s / rad_per_count
+        self.slack = config.encoder_slack_counts
         self.latched: str | None = None
         self.latched_detail = ""
         self.latched_at: tuple[int, float] | None = None  #: (period, t) of the latch
         self._reasons_in_latch: set[str] = set()
-        self.faults: list[dict] = []  #: every fault, in order (a bounded list)
-        self.events: list[dict] = []
+        self.faults: list[dict] = []  #: faults in order (bounded: MAX_RECORDED)
+        self.events: list[dict] = []  #: re-arms, refusals, overruns (bounded)
         self.fault_count = 0
-        self._rearm = threading.Event()
-        self._last: Measurement | None = None  #: the last reading that passed the checks
+        self.reading_ok = True  #: this period's reading may reach the controller
+        self.rearmed = False  #: this period left the safe state (the loop resets the controller)
+        self._rearm_requested = False  # a plain attribute: set from signal handlers
+        self._last: Measurement | None = None  #: the last sound reading (comparison base)
         self._stall_since: float | None = None
-        self.overrun_streak = 0
+        self.missed_streak = 0  #: deadlines missed in a row
 
     # ------------------------------------------------------------------ inputs
     def rearm(self) -> None:
-        """Ask to leave the safe state (honoured at the next period that passes)."""
-        self._rearm.set()
+        """Ask to leave the safe state: judged at the next period (honoured only if its
+        reading passes every check; refused and forgotten otherwise)."""
+        self._rearm_requested = True
 
     def overrun(self, missed: int) -> None:
-        """The clock reports a period that missed ``missed`` (>= 0) deadlines."""
-        self.overrun_streak = self.overrun_streak + 1 if missed else 0
+        """The clock reports the deadlines (>= 0) newly missed after a period."""
+        self.missed_streak = self.missed_streak + missed if missed else 0
+
+    def event(self, record: dict) -> None:
+        if len(self.events) < MAX_RECORDED:
+            self.events.append(record)
 
     # ------------------------------------------------------------------ check
     def check(self, m: Measurement, now: float, k: int) -> str | None:
-        """The fault reason of this period's reading (None: it may drive the motors).
+        """The fault found in this period (None: the controller may drive the motors).
 
-        ``now`` is the run's time when the reading is used; ``k`` the period index.
-        Returns the reason found this period; ``latched`` stays set until a re-arm.
+        Every reading check runs first (stale, non-finite, invalid, encoder jump,
+        overcurrent, stall: ``reading_ok`` says whether the reading is sound enough for
+        the controller to see it), then the e-stop and the deadline streak. ``now`` is
+        the run's time, ``k`` the period. ``latched`` stays set until a re-arm.
         """
-        reason = detail = None
         cfg = self.config
-        rearm = self._rearm.is_set()
+        rearm, self._rearm_requested = self._rearm_requested, False
+        self.rearmed = False
         if rearm and self.latched is not None:
             self._last = None  # an operator's re-arm accepts the encoders' new baseline
-        if self.estop.pressed:
-            reason, detail = "estop", f"emergency stop ({self.estop.source})"
-        elif now - m.t > self.stale_s:
-            reason, detail = "stale", f"reading {1e3 * (now - m.t):.2f} ms old (limit {cfg.stale_periods} periods)"
+        found = []
+        if now - m.t > self.stale_s:
+            found.append(("stale", f"reading {1e3 * (now - m.t):.2f} ms old (limit {cfg.stale_periods} periods)"))
         elif not m.finite():
-            reason, detail = "non_finite", f"counts {m.encoder_counts}, current {m.current}"
+            found.append(("non_finite", f"counts {m.encoder_counts}, current {m.current}"))
         elif not m.valid:
-            reason, detail = "invalid", "the driver flagged the reading invalid"
+            found.append(("invalid", "the driver flagged the reading invalid"))
         else:
-            reason, detail = self._motion(m)
-            if reason is None and self.overrun_streak >= cfg.deadline_streak:
-                reason, detail = "deadline", f"{self.overrun_streak} periods in a row missed their deadline"
-        if reason is not None:
+            found.extend(self._motion(m))
+        self.reading_ok = not found or found[0][0] in ("overcurrent", "stall")
+        if self.estop.pressed:
+            found.append(("estop", f"emergency stop ({self.estop.source})"))
+            self.estop.release()  # the press is latched below; a re-arm clears it
+        if self.missed_streak >= cfg.deadline_streak:
+            found.append(("deadline", f"{self.missed_streak} deadlines in a row missed"))
+        for reason, detail in found:
             self._fault(reason, detail, k, now)
-        elif rearm:
-            self._rearm.clear()
-            if self.latched is not None:
-                self.events.append({"event": "rearmed", "t": now, "period": k, "cleared": self.latched})
+        if rearm and self.latched is not None:
+            if found:
+                self.event({"event": "rearm refused", "t": now, "period": k, "reason": found[0][0]})
+            else:
+                self.event({"event": "rearmed", "t": now, "period": k, "cleared": self.latched})
                 self.latched = self.latched_at = None
-        if reason in _READING_OK and m.valid and m.finite():
+                self.rearmed = True
+        if self.reading_ok:
             self._last = m
-        return reason
+        return found[0][0] if found else None
 
-    def _motion(self, m: Measurement):
+    def _motion(self, m: Measurement) -> list:
+        """Encoder jump, overcurrent and stall checks of a finite, valid reading."""
         cfg = self.config
+        out = []
         ir, il = m.current
-        if abs(ir) > cfg.current_fault_a or abs(il) > cfg.current_fault_a:
-            return "overcurrent", f"current ({ir:.3g}, {il:.3g}) A beyond {cfg.current_fault_a:.3g} A"
         last = self._last
-        if last is None:
-            return None, None
-        dt = m.t - last.t
-        (cr, cl), (pr, pl) = m.encoder_counts, last.encoder_counts
-        dr, dl = abs(cr - pr), abs(cl - pl)
-        bound = self.max_counts_per_s * dt + 2.0  # two counts of quantisation slack
-        if dr > bound or dl > bound:
-            return "encoder_jump", (f"encoder moved ({cr - pr:+.0f}, {cl - pl:+.0f}) counts in "
-                                    f"{1e3 * dt:.2f} ms (limit {bound:.0f})")
-        if cfg.stall_current_a < _INF and dt > 0:
-            slow = self.stall_counts_per_s * dt + 1.0
-            stalled = ((abs(ir) > cfg.stall_current_a and dr <= slow)
-                       or (abs(il) > cfg.stall_current_a and dl <= slow))
+        dt = m.t - last.t if last is not None else 0.0
+        if last is not None:
+            (cr, cl), (pr, pl) = m.encoder_counts, last.encoder_counts
+            bound = self.max_counts_per_s * dt + self.slack
+            if abs(cr - pr) > bound or abs(cl - pl) > bound:
+                out.append(("encoder_jump", f"encoder moved ({cr - pr:+.0f}, {cl - pl:+.0f}) counts in "
+                                            f"{1e3 * dt:.2f} ms (limit {bound:.0f})"))
+                return out  # the counts are not to be trusted for the stall check
+        if abs(ir) > cfg.current_fault_a or abs(il) > cfg.current_fault_a:
+            out.append(("overcurrent", f"current ({ir:.3g}, {il:.3g}) A beyond {cfg.current_fault_a:.3g} A"))
+        if cfg.stall_current_a < _INF and last is not None and dt > 0:
+            slow = self.stall_counts_per_s * dt + self.slack
+            stalled = ((abs(ir) > cfg.stall_current_a and abs(cr - pr) <= slow)
+                       or (abs(il) > cfg.stall_current_a and abs(cl - pl) <= slow))
             if not stalled:
                 self._stall_since = None
             elif self._stall_since is None:
                 self._stall_since = last.t
             elif m.t - self._stall_since >= cfg.stall_s:
-                return "stall", (f"current ({ir:.3g}, {il:.3g}) A with the wheel at rest for "
-                                 f"{m.t - self._stall_since:.3f} s")
-        return None, None
+                out.append(("stall", f"current ({ir:.3g}, {il:.3g}) A with the wheel at rest for "
+                                     f"{m.t - self._stall_since:.3f} s"))
+        return out
 
     def _fault(self, reason: str, detail: str, k: int, now: float) -> None:
         """Record a fault: the first latches the safe state; while latched, each new
@@ -212,8 +223,6 @@ class Watchdog:
         if new and len(self.faults) < MAX_RECORDED:
             self.faults.append({"reason": reason, "t": now, "period": k, "detail": detail,
                                 "latched": reason == self.latched and self.latched_at == (k, now)})
-        if reason == "estop":
-            self.estop.release()  # the press is latched; re-arm clears it
 
     def fail(self, reason: str, detail: str, k: int, now: float) -> None:
         """Latch a fault found outside the reading checks (e.g. an exception)."""

@@ -123,15 +123,21 @@ def test_sigterm_mid_run_leaves_zero_torque(tolerant):
     assert s["hardware_torque_target"] == [0.0, 0.0]  # what the emulated drives hold
 
 
-def test_sigusr1_presses_the_emergency_stop(tolerant):
-    proc = _rig("control", tolerant, "--clock", "realtime", "--duration", "3", "--json")
+def test_sigusr1_presses_the_emergency_stop_and_sigusr2_rearms(tolerant):
+    proc = _rig("control", tolerant, "--clock", "realtime", "--duration", "4", "--json")
     _wait_running(proc)
     proc.send_signal(signal.SIGUSR1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGUSR2)
     out, err = proc.communicate(timeout=20)
     s = json.loads(out)
-    assert proc.returncode == 1
-    assert s["safe_state"] == "estop" and "SIGUSR1" in s["faults"][0]["detail"]
-    assert s["last_command"]["enable"] is False
+    assert proc.returncode == 1  # a fault happened, even though it was cleared
+    assert s["faults"][0]["reason"] == "estop" and "SIGUSR1" in s["faults"][0]["detail"]
+    rearmed = [e for e in s["events"] if e["event"] == "rearmed"]
+    assert len(rearmed) == 1 and rearmed[0]["cleared"] == "estop"
+    assert 0.3 < rearmed[0]["t"] - s["faults"][0]["t"] < 2.0
+    assert s["safe_state"] is None  # driving again after the re-arm, until the end
+    assert s["last_command"] == {"torque": [0.0, 0.0], "enable": False}
 
 
 def test_check_passes_on_the_fault_scenarios_and_writes_junit(tmp_path, capsys):

@@ -2,6 +2,7 @@
 tables): the safe state, its reason, and the number of periods it took."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -46,7 +47,7 @@ def assert_safe_from(tape, k_latch):
     ("encoder-jump", "encoder_jump", 3.0, 0),
     ("current-spike", "overcurrent", 3.0, 0),
     ("estop", "estop", 3.0, 0),
-    ("overrun", "deadline", 3.0, 20),     # 5 overrun periods, each missing 3 deadlines
+    ("overrun", "deadline", 3.0, 8),      # two slow periods miss 3 + 3 >= 5 deadlines
 ])
 def test_fault_latches_its_reason_in_the_expected_period(name, reason, t_fault, periods):
     sc, res, tape = run(name)
@@ -108,7 +109,8 @@ def test_rearm_is_refused_while_the_fault_persists():
     sc = load_scenario(CHECKS / "stale.toml")
     with prepared(sc, clock="lockstep", sinks=(operator,)) as loop:
         res = loop.run()
-    assert res.latched == "stale" and not res.events
+    assert res.latched == "stale"
+    assert [e["event"] for e in res.events] == ["rearm refused"]  # judged once, then forgotten
 
 
 def test_an_exception_in_the_loop_ends_in_the_safe_state():
@@ -123,10 +125,39 @@ def test_an_exception_in_the_loop_ends_in_the_safe_state():
 
 def test_deadline_streak_in_real_time():
     sc = load_scenario(CHECKS / "overrun.toml")
-    sc.faults = tuple(type(f)(**{**f.__dict__, "t_start": 0.3}) for f in sc.faults)
+    sc.faults = tuple(replace(f, t_start=0.3) for f in sc.faults)
+    sc.safety = replace(sc.safety, stale_periods=200)  # a pause of this shared VM is not the point
     with prepared(sc, clock="realtime", duration_s=0.6) as loop:
         res = loop.run()
-    assert res.latched == "deadline"
-    assert res.overruns >= sc.safety.deadline_streak
-    assert res.faults[0]["t"] >= 0.3
+    deadline = [f for f in res.faults if f["reason"] == "deadline"]
+    assert deadline and deadline[0]["t"] >= 0.3
+    assert res.missed >= sc.safety.deadline_streak
     assert res.last_command == ZERO_COMMAND
+
+
+def test_a_rearm_asked_during_a_fault_is_not_honoured_when_the_fault_ends():
+    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+        if k == 3004:  # while the encoder still reads NaN (3.000-3.010 s)
+            loop.wd.rearm()
+
+    sc = load_scenario(CHECKS / "nan.toml")
+    with prepared(sc, clock="lockstep", sinks=(operator,)) as loop:
+        res = loop.run()
+    assert res.latched == "non_finite"  # the readings recovered at 3.01 s; the latch did not
+    assert [e["event"] for e in res.events] == ["rearm refused"]
+
+
+def test_estop_and_an_encoder_jump_in_the_same_period_are_both_recorded():
+    def press(k, t, meas, ref, cmd, ctrl, x, y):
+        if k == 2999:
+            loop.wd.estop.trigger("test")
+
+    fed = []
+    sc = load_scenario(CHECKS / "encoder-jump.toml")
+    with prepared(sc, clock="lockstep", sinks=(press,)) as loop:
+        step = loop.ctrl.step
+        loop.ctrl.step = lambda m, r: (fed.append(m.t), step(m, r))[1]
+        res = loop.run()
+    reasons = [(f["reason"], f["period"]) for f in res.faults]
+    assert reasons == [("encoder_jump", 3000), ("estop", 3000)]
+    assert 3.0 not in fed  # the jumped reading never reached the controller
