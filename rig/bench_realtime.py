@@ -85,13 +85,23 @@ def main(args) -> int:
     from controller.schemes import SCHEME_NAMES
     from rig.results import dumps
 
+    from pathlib import Path
+
     d = 10.0 if args.quick else args.duration
-    res: dict = {"duration_s": d, "bare_1khz_before": bare_loop(1000.0, d)}
-    res["control"] = [control(1000.0, d), control(1000.0, d, hog=True), control(200.0, d), control(2000.0, d)]
-    res["bare_1khz_after"] = bare_loop(1000.0, d)
-    res["by_scheme"] = [control(1000.0, min(d, 10.0), name) for name in SCHEME_NAMES]
+    out = Path(args.out or "out/bench-realtime.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res: dict = {"duration_s": d}
+
+    def keep(key, value):  # written after every step: a long benchmark cut short keeps its figures
+        res[key] = value
+        out.write_text(dumps(res))
+
+    keep("bare_1khz_before", bare_loop(1000.0, d))
+    keep("control", [control(1000.0, d), control(1000.0, d, hog=True), control(200.0, d), control(2000.0, d)])
+    keep("bare_1khz_after", bare_loop(1000.0, d))
+    keep("by_scheme", [control(1000.0, min(d, 10.0), name) for name in SCHEME_NAMES])
     if args.long:
-        res["long"] = control(1000.0, 600.0)
+        keep("long", control(1000.0, 600.0))
     if args.json:
         print(dumps(res))
         return 0

@@ -158,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--duration", type=_positive_seconds, default=60.0,
                    help="--realtime: seconds per run (default 60)")
     b.add_argument("--long", action="store_true", help="--realtime: add a 10 minute run for resident memory")
+    b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_cmd_bench)
     return p
 

@@ -108,10 +108,7 @@ def _job(spec):
     if algebraic:
         doc = {**sc.document, "run": {**sc.document.get("run", {}), "afc_algebraic": True}}
         sc = parse_scenario(doc, sc.source)
-    t0 = time.perf_counter()
-    r = run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY)
-    r.extra["wall_s"] = time.perf_counter() - t0
-    return r
+    return run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY)
 
 
 def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
@@ -128,7 +125,7 @@ def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
             out[spec] = r
             _progress(f"  {spec[0]:13s} {'disturbed' if spec[2] else 'nominal  '} "
                       f"{'algebraic ' if spec[3] else ''}{spec[1]:13s} mean|e| {r.metrics['mean_abs_mm']:.4g} mm"
-                      f"{' DIVERGED' if r.diverged else ''} ({r.extra['wall_s']:.1f} s)", quiet)
+                      f"{' DIVERGED' if r.diverged else ''} ({r.wall_s:.1f} s)", quiet)
     finally:
         if workers > 1:
             pool.shutdown(cancel_futures=True)
