@@ -110,12 +110,13 @@ class CommandLimiter:
     non-finite commands replaced by the safe state.
     """
 
-    __slots__ = ("limits", "max_tau", "max_step", "last", "clamped", "refused")
+    __slots__ = ("limits", "max_tau", "max_step", "unlimited", "last", "clamped", "refused")
 
     def __init__(self, limits: Limits, period: float) -> None:
         self.limits = limits
         self.max_tau = limits.max_torque
         self.max_step = limits.max_torque_rate * period
+        self.unlimited = self.max_tau == _INF and self.max_step == _INF
         self.last = (0.0, 0.0)
         self.clamped = 0
         self.refused = 0
@@ -129,6 +130,8 @@ class CommandLimiter:
             self.refused += 1
             self.last = (0.0, 0.0)
             return ZERO_COMMAND
+        if self.unlimited:
+            return cmd
         m, s = self.max_tau, self.max_step
         lr, ll = self.last
         cr = min(max(r, -m, lr - s), m, lr + s)

@@ -76,10 +76,12 @@ class LockstepClock:
         """An injected overrun costs no wall time here; ``finish`` accounts for it."""
 
     def finish(self, k: int, delay_ns: int = 0) -> tuple[int, int]:
-        missed = delay_ns // self.period_ns if delay_ns else 0
-        advance = self.hardware.advance
+        if not delay_ns:
+            self.hardware.advance(self.period)
+            return k + 1, 0
+        missed = delay_ns // self.period_ns
         for _ in range(1 + missed):
-            advance(self.period)
+            self.hardware.advance(self.period)
         return k + 1 + missed, missed
 
     def stop(self) -> None:

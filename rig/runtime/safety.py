@@ -152,36 +152,41 @@ class Watchdog:
         self.rearmed = False
         if rearm and self.latched is not None:
             self._last = None  # an operator's re-arm accepts the encoders' new baseline
-        found = []
         if now - m.t > self.stale_s:
-            found.append(("stale", f"reading {1e3 * (now - m.t):.2f} ms old (limit {cfg.stale_periods} periods)"))
+            found = [("stale", f"reading {1e3 * (now - m.t):.2f} ms old (limit {cfg.stale_periods} periods)")]
         elif not m.finite():
-            found.append(("non_finite", f"counts {m.encoder_counts}, current {m.current}"))
+            found = [("non_finite", f"counts {m.encoder_counts}, current {m.current}")]
         elif not m.valid:
-            found.append(("invalid", "the driver flagged the reading invalid"))
+            found = [("invalid", "the driver flagged the reading invalid")]
         else:
-            found.extend(self._motion(m))
+            found = self._motion(m)
+        if not found and not self.estop.pressed and self.missed_streak < cfg.deadline_streak:
+            # the common case: nothing to record
+            self.reading_ok = True
+            self._last = m
+            if rearm and self.latched is not None:
+                self.event({"event": "rearmed", "t": now, "period": k, "cleared": self.latched})
+                self.latched = self.latched_at = None
+                self.rearmed = True
+            return None
         self.reading_ok = not found or found[0][0] in ("overcurrent", "stall")
         if self.estop.pressed:
             found.append(("estop", f"emergency stop ({self.estop.source})"))
             self.estop.release()  # the press is latched below; a re-arm clears it
         if self.missed_streak >= cfg.deadline_streak:
             found.append(("deadline", f"{self.missed_streak} deadlines in a row missed"))
+        was_latched = self.latched is not None
         for reason, detail in found:
             self._fault(reason, detail, k, now)
-        if rearm and self.latched is not None:
-            if found:
-                self.event({"event": "rearm refused", "t": now, "period": k, "reason": found[0][0]})
-            else:
-                self.event({"event": "rearmed", "t": now, "period": k, "cleared": self.latched})
-                self.latched = self.latched_at = None
-                self.rearmed = True
+        if rearm and was_latched:
+            self.event({"event": "rearm refused", "t": now, "period": k, "reason": found[0][0]})
         if self.reading_ok:
             self._last = m
-        return found[0][0] if found else None
+        return found[0][0]
 
     def _motion(self, m: Measurement) -> list:
-        """Encoder jump, overcurrent and stall checks of a finite, valid reading."""
+        """Encoder jump, overcurrent and stall checks of a finite, valid reading: the
+        faults found (an empty list in the common case)."""
         cfg = self.config
         out = []
         ir, il = m.current
