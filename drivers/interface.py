@@ -211,6 +211,11 @@ class HardwareInterface:
         to the controller."""
         return None
 
+    def stats(self) -> dict:
+        """Counters of the run so far (backends add their own)."""
+        return {"reads": self.reads, "writes": self.writes, "invalid_readings": self.invalid,
+                "clamped_commands": self.limiter.clamped, "refused_commands": self.limiter.refused}
+
     # ------------------------------------------------------------- base logic
     def read(self) -> Measurement:
         m = self._read()

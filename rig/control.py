@@ -74,7 +74,8 @@ def summary(result, scenario, controller: str) -> dict:
         "clock": result.clock, "rate_hz": result.rate_hz, "hardware": scenario.backend,
         "safe_state": result.latched, "events": result.events, "metrics_from": result.metrics_source,
         "diverged": result.diverged, "t_diverged": result.t_diverged, "rejected": result.rejected,
-        "clamped": result.clamped, "stopped_by": result.stopped_by, "error": result.error,
+        "clamped": result.clamped, "repeated_readings": result.repeated,
+        "hardware_stats": result.hardware_stats, "stopped_by": result.stopped_by, "error": result.error,
         "last_command": {"torque": list(result.last_command.torque), "enable": result.last_command.enable},
         "hardware_torque_target": None if result.hardware_torque is None else list(result.hardware_torque),
         "rss_kb": result.rss_kb, "realtime": {"in_effect": result.in_effect, "notes": result.notes},
@@ -111,6 +112,10 @@ def print_summary(s: dict) -> None:
         print(f"  ended in the safe state ({s['safe_state']}); zero torque, motors disabled")
     if s["clamped"]:
         print(f"  limits changed {s['clamped']} commands")
+    late = s["hardware_stats"].get("commands_after_their_period_began", 0)
+    if s["repeated_readings"] or late:
+        print(f"  timing upsets: {s['repeated_readings']} readings seen twice (command held), "
+              f"{late} commands reached the drives after their period began")
     if s["diverged"]:
         print(f"  DIVERGED at t = {s['t_diverged']:.3f} s (state left the scenario's bounds)")
     if s["stopped_by"]:

@@ -19,7 +19,6 @@ Both apply the scenario's injected faults (``faults.FaultInjector``).
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from typing import Sequence
@@ -146,6 +145,10 @@ class ThreadedEmulatorHardware(EmulatorHardware):
             if self.ticks > j:  # its tick already ran with the previous command
                 self.late_commands += 1
             self.emulator.write(cmd)
+
+    def stats(self) -> dict:
+        return {**super().stats(), "emulator_late_ticks": self.late_ticks,
+                "commands_after_their_period_began": self.late_commands}
 
     def advance(self, period: float) -> None:
         raise NotImplementedError("emulator-threaded runs on the wall clock; use the lockstep clock's emulator")

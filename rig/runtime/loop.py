@@ -63,6 +63,8 @@ class LoopResult:
     error: str | None = None
     last_command: tuple = ZERO_COMMAND
     hardware_torque: tuple | None = None
+    hardware_stats: dict = field(default_factory=dict)
+    repeated: int = 0  #: readings the controller saw twice (it held its command)
     rss_kb: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     in_effect: dict = field(default_factory=dict)
@@ -191,6 +193,7 @@ class ControlLoop:
             latched=wd.latched, metrics=self.metrics.result(),
             metrics_source="truth" if has_truth else "estimate", diverged=diverged, t_diverged=t_div,
             rejected=ctrl.rejected, clamped=hw.limiter.clamped, stopped_by=self._stop, error=error,
-            last_command=hw.last_command, hardware_torque=hw_torque, rss_kb=rss,
+            last_command=hw.last_command, hardware_torque=hw_torque, hardware_stats=hw.stats(),
+            repeated=ctrl.repeated, rss_kb=rss,
             notes=list(clock.notes), in_effect=dict(getattr(clock, "in_effect", {})),
             wall_s=time.perf_counter() - wall0, simulated_s=t)

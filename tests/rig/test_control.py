@@ -2,7 +2,6 @@
 signals, verdicts and JUnit XML."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
