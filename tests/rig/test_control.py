@@ -111,14 +111,15 @@ def _wait_running(proc, seconds=1.0):
     assert proc.poll() is None, proc.stderr.read()
 
 
-def test_sigterm_mid_run_leaves_zero_torque(tolerant):
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_mid_run_leaves_zero_torque(tolerant, sig, code):
     proc = _rig("control", tolerant, "--clock", "realtime", "--duration", "30", "--json")
-    _wait_running(proc, 2.0)
-    proc.send_signal(signal.SIGTERM)
+    _wait_running(proc, 1.5)
+    proc.send_signal(sig)
     out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 143, err
+    assert proc.returncode == code, err
     s = json.loads(out)
-    assert s["stopped_by"] == "SIGTERM" and 1000 < s["periods"] < 29000
+    assert s["stopped_by"] == sig.name and 1000 < s["periods"] < 29000
     assert s["last_command"] == {"torque": [0.0, 0.0], "enable": False}
     assert s["hardware_torque_target"] == [0.0, 0.0]  # what the emulated drives hold
 

@@ -161,3 +161,24 @@ def test_estop_and_an_encoder_jump_in_the_same_period_are_both_recorded():
     reasons = [(f["reason"], f["period"]) for f in res.faults]
     assert reasons == [("encoder_jump", 3000), ("estop", 3000)]
     assert 3.0 not in fed  # the jumped reading never reached the controller
+
+
+def test_a_reading_the_driver_flags_invalid_latches_invalid():
+    from drivers.interface import Measurement
+    from rig.runtime.safety import SafetyConfig, Watchdog
+
+    wd = Watchdog(SafetyConfig(), T, 1e-4)
+    good = [Measurement(k * T, (10.0 * k, 10.0 * k), (0.5, 0.5)) for k in range(5)]
+    for k, m in enumerate(good):
+        assert wd.check(m, k * T, k) is None and wd.reading_ok
+    bad = Measurement(5 * T, (50.0, 50.0), (0.5, 0.5), valid=False)
+    assert wd.check(bad, 5 * T, 5) == "invalid"
+    assert wd.latched == "invalid" and not wd.reading_ok
+    assert wd.faults[0]["period"] == 5
+    # the next good reading does not leave the safe state by itself ...
+    assert wd.check(Measurement(6 * T, (60.0, 60.0), (0.5, 0.5)), 6 * T, 6) is None
+    assert wd.latched == "invalid"
+    # ... a re-arm does, at the next period whose reading passes
+    wd.rearm()
+    assert wd.check(Measurement(7 * T, (70.0, 70.0), (0.5, 0.5)), 7 * T, 7) is None
+    assert wd.latched is None and wd.rearmed
