@@ -97,6 +97,15 @@ def _positive_hz(text: str) -> float:
     return value
 
 
+def _telemetry_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--telemetry", action="store_true",
+                   help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>")
+    p.add_argument("--robot", default="wmr", help="the robot's name in the key space (default: wmr)")
+    p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 "
+                   "(default: an embedded peer on loopback)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from controller.schemes import SCHEME_NAMES
 
@@ -138,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--fifo", type=int, metavar="PRIO", help="SCHED_FIFO priority 1-99, where the OS permits")
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    _telemetry_args(c)
     c.set_defaults(func=_cmd_control)
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import replace
 
 from rig.results import dumps
@@ -145,8 +145,20 @@ def _run(args, router) -> int:
         overrides["lock_memory"] = True
     rt = replace(rt, **overrides)
     name = args.controller or sc.run.controller
-    with prepared(sc, clock=args.clock, controller=name, disturbance=not args.no_disturbance,
-                  duration_s=args.duration, realtime=rt) as loop:
+    with ExitStack() as stack:
+        loop = stack.enter_context(prepared(sc, clock=args.clock, controller=name,
+                                            disturbance=not args.no_disturbance,
+                                            duration_s=args.duration, realtime=rt))
+        if args.telemetry:
+            from telemetry.publisher import TelemetryPublisher
+            from telemetry.session import open_session
+
+            session = stack.enter_context(open_session(args.connect, args.zenoh_config))
+            pub = stack.enter_context(TelemetryPublisher(session, args.robot,
+                                                         torque_constant=sc.controller.torque_constant,
+                                                         truth=loop.hw.truth))
+            pub.attach(loop, sc, name, args.clock)
+            loop.add_sink(pub)
         router.attach(loop)
         print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
               f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",

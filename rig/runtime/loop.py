@@ -79,6 +79,16 @@ class LoopResult:
                 "compute_us": {k: comp[k] for k in ("p50", "p99", "p999", "max", "mean")}}
 
 
+@dataclass
+class LiveStats:
+    """What the loop knows of its timing while it runs (read by telemetry's thread)."""
+
+    lateness: LatencyHistogram
+    compute: LatencyHistogram
+    overruns: int = 0
+    missed: int = 0
+
+
 class ControlLoop:
     """Owns one run: the hardware, the controller, the clock, the watchdog."""
 
@@ -96,6 +106,7 @@ class ControlLoop:
         self.max_err, self.max_w = max_position_error_m, max_wheel_speed_rad_s
         self.metrics = TrackingAccumulator(window=ate_window)
         self._stop: str | None = None
+        self.stats: LiveStats | None = None  #: set when the run starts
 
     def add_sink(self, sink) -> None:
         self.sinks += (sink,)
@@ -112,6 +123,7 @@ class ControlLoop:
         period, n = self.period, self.n_periods
         half = 0.5 * period
         lateness, compute = LatencyHistogram(), LatencyHistogram()
+        self.stats = live = LiveStats(lateness, compute)
         add_metric = self.metrics.add
         sinks = self.sinks
         delays = self.delays
@@ -176,6 +188,7 @@ class ControlLoop:
                 if missed:
                     overruns += 1
                     missed_total += missed
+                    live.overruns, live.missed = overruns, missed_total
                     wd.event({"event": "overrun", "t": t, "period": k_done, "missed": missed})
         except Exception as exc:  # the run ends in the safe state and says why
             error = f"{type(exc).__name__}: {exc}"

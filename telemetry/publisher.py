@@ -1,0 +1,140 @@
+"""Publishing the loop's samples over Zenoh without ever blocking the loop.
+
+``TelemetryPublisher`` is a loop sink (``rig.runtime.loop``): each period it appends one
+tuple of references to a bounded deque and returns (well under a microsecond). A worker
+thread wakes every ``flush_s``, drains the deque, builds the messages of
+``telemetry.schemas``, encodes them and ``put``s them on ``rig/<robot>/<stream>``. When
+the deque is full the oldest sample is dropped and counted; the counts go out on the
+``loop`` stream (about 10 Hz), with the loop's timing statistics. New watchdog faults
+and events are published on ``events`` as the worker finds them. ``close()`` (or leaving
+its ``with`` block) publishes what is left, stops the worker and undeclares.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+
+from telemetry.schemas import CONFIG, EVENT, LOOP, STATE
+from telemetry.session import Session, key
+
+
+class TelemetryPublisher:
+    def __init__(self, session: Session, robot: str, *, torque_constant: float, truth=None,
+                 queue_size: int = 8192, flush_s: float = 0.005, loop_rate_hz: float = 10.0) -> None:
+        if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
+            raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
+        self.robot = robot
+        self.kt = torque_constant
+        self.truth = truth  #: the hardware's truth() where it has one (an emulator)
+        self.queue: deque = deque(maxlen=queue_size)
+        self.maxlen = queue_size
+        self.dropped = 0
+        self.published = 0
+        self.flush_s, self.loop_every_s = flush_s, 1.0 / loop_rate_hz
+        self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
+        self._seq = {"state": 0, "loop": 0, "events": 0, "config": 0}
+        self.loop = None  #: the ControlLoop, for its statistics and the watchdog's records
+        self._seen = (0, 0)  # faults, events already published
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------ loop side (hot)
+    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+        q = self.queue
+        if len(q) == self.maxlen:
+            self.dropped += 1  # deque(maxlen) drops the oldest on append
+        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, self.truth() if self.truth else None))
+
+    # ------------------------------------------------------------ other streams
+    def attach(self, loop, scenario, controller: str, clock: str) -> None:
+        """Follow a loop's statistics and watchdog; publish the run's configuration."""
+        self.loop = loop
+        self._put("config", CONFIG.encode({
+            "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
+            "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
+            "document": scenario.document}))
+
+    def _put(self, stream: str, payload: bytes) -> None:
+        self.pubs[stream].put(payload)
+        self._seq[stream] += 1
+        self.published += 1
+
+    def _state(self, item) -> bytes:
+        t, ref, d, cur, cmd, x, y, tr = item
+        kt = self.kt
+        return STATE.encode((
+            self._seq["state"], t, ref.x, ref.y, ref.phi, d.pose[0], d.pose[1], d.pose[2],
+            tr.x if tr else None, tr.y if tr else None, tr.phi if tr else None,
+            ref.x - x, ref.y - y, d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1],
+            cur[0], cur[1], cmd.torque[0], cmd.torque[1], kt * cur[0], kt * cur[1],
+            d.inertia[0], d.inertia[1], d.disturbance[0], d.disturbance[1], cmd.enable))
+
+    def _events(self) -> None:
+        loop = self.loop
+        if loop is None:
+            return
+        wd = loop.wd
+        nf, ne = self._seen
+        for f in wd.faults[nf:]:
+            self._put("events", EVENT.encode({"seq": self._seq["events"], "t": f["t"], "kind": "fault",
+                                              "reason": f["reason"], "detail": f["detail"],
+                                              "period": f["period"]}))
+        for e in wd.events[ne:]:
+            self._put("events", EVENT.encode({"seq": self._seq["events"], "t": e["t"], "kind": e["event"],
+                                              "reason": str(e.get("cleared") or e.get("reason") or ""),
+                                              "detail": str(e), "period": e["period"]}))
+        self._seen = (len(wd.faults), len(wd.events))
+
+    def _loop_stats(self, t: float) -> None:
+        loop = self.loop
+        if loop is None or loop.stats is None:
+            return
+        lat, comp = loop.stats.lateness.summary_us(), loop.stats.compute.summary_us()
+        self._put("loop", LOOP.encode({
+            "seq": self._seq["loop"], "t": t, "periods": lat["count"], "overruns": loop.stats.overruns,
+            "missed": loop.stats.missed, "lateness_p50_us": lat["p50"], "lateness_p99_us": lat["p99"],
+            "lateness_p999_us": lat["p999"], "lateness_max_us": lat["max"], "compute_p50_us": comp["p50"],
+            "compute_p99_us": comp["p99"], "queued": len(self.queue), "dropped": self.dropped,
+            "published": self.published}))
+
+    # ------------------------------------------------------------ worker
+    def _drain(self) -> float:
+        q = self.queue
+        put = self.pubs["state"].put
+        t = None
+        while q:
+            item = q.popleft()
+            put(self._state(item))
+            self._seq["state"] += 1
+            self.published += 1
+            t = item[0]
+        return t
+
+    def _run(self) -> None:
+        next_loop = time.monotonic()
+        last_t = 0.0
+        while not self._stop.wait(self.flush_s):
+            t = self._drain()
+            last_t = last_t if t is None else t
+            self._events()
+            if time.monotonic() >= next_loop:
+                next_loop += self.loop_every_s
+                self._loop_stats(last_t)
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        t = self._drain()
+        self._events()
+        self._loop_stats(t or 0.0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

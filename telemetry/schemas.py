@@ -1,0 +1,154 @@
+"""The telemetry messages, each defined once: publisher, recorder, replay and readers
+all use these definitions.
+
+Encoding: JSON, described by a JSON Schema (draft 2020-12) per message type, the pair
+Foxglove decodes natively (MCAP ``message_encoding = "json"``, ``schema_encoding =
+"jsonschema"``); docs/decisions.md says why. Encoding uses orjson (about 1.6 us for a
+state message here, against 37 us for the standard library).
+
+Every message carries ``seq`` (a per-stream counter from 0, so a reader can count what
+it missed) and ``t`` (the sample's own time on the run's clock, s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import orjson
+
+_JSON = {"number": "number", "integer": "integer", "string": "string", "boolean": "boolean",
+         "object": "object", "array": "array"}
+_PY = {"number": (int, float), "integer": (int,), "string": (str,), "boolean": (bool,),
+       "object": (dict,), "array": (list,)}
+
+
+class MalformedPayload(ValueError):
+    """A payload that is not a valid message of the expected type."""
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    kind: str  #: number, integer, string, boolean, object, array
+    description: str
+    nullable: bool = False  #: may be null (e.g. the truth, absent on a real robot)
+
+
+@dataclass(frozen=True)
+class MessageType:
+    name: str  #: schema name, e.g. "afc_rig.State"
+    stream: str  #: the key's last part: rig/<robot>/<stream>
+    description: str
+    fields: tuple[Field, ...]
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in self.fields)
+
+    def json_schema(self) -> dict:
+        props = {}
+        for f in self.fields:
+            kind = _JSON[f.kind]
+            props[f.name] = {"type": [kind, "null"] if f.nullable else kind, "description": f.description}
+        return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": self.name,
+                "description": self.description, "type": "object", "properties": props,
+                "required": list(self.field_names)}
+
+    def schema_bytes(self) -> bytes:
+        return orjson.dumps(self.json_schema())
+
+    def encode(self, values) -> bytes:
+        """A dict, or a sequence in ``fields`` order, as JSON bytes (orjson writes NaN and
+        Inf as null: JSON has neither)."""
+        if not isinstance(values, dict):
+            values = dict(zip(self.field_names, values))
+        return orjson.dumps(values)
+
+    def decode(self, payload: bytes) -> dict:
+        """The message in ``payload``; ``MalformedPayload`` if it is not one (not JSON, not
+        an object, a field missing or of the wrong type)."""
+        try:
+            msg = orjson.loads(payload)
+        except (orjson.JSONDecodeError, TypeError) as exc:
+            raise MalformedPayload(f"{self.name}: not JSON ({exc})") from None
+        if not isinstance(msg, dict):
+            raise MalformedPayload(f"{self.name}: expected a JSON object, got {type(msg).__name__}")
+        for f in self.fields:
+            if f.name not in msg:
+                raise MalformedPayload(f"{self.name}: field {f.name!r} missing")
+            v = msg[f.name]
+            if v is None:
+                if not f.nullable and f.kind != "number":  # NaN/Inf numbers are encoded as null
+                    raise MalformedPayload(f"{self.name}: field {f.name!r} is null")
+                continue
+            ok = isinstance(v, _PY[f.kind]) and not (f.kind in ("number", "integer") and isinstance(v, bool))
+            if not ok:
+                raise MalformedPayload(f"{self.name}: field {f.name!r}: expected {f.kind}, got {v!r:.40}")
+        return msg
+
+
+def _numbers(*pairs: tuple[str, str]) -> tuple[Field, ...]:
+    return tuple(Field(n, "number", d) for n, d in pairs)
+
+
+STATE = MessageType(
+    "afc_rig.State", "state", "One control period: reference, estimate, truth, wheels, torques, estimators.",
+    (Field("seq", "integer", "per-stream counter from 0"),
+     Field("t", "number", "the period's time on the run's clock, s"),
+     *_numbers(("x_ref", "reference x of C, m"), ("y_ref", "reference y of C, m"),
+               ("phi_ref", "reference heading, rad"),
+               ("x_est", "controller's estimate of x (odometry), m"), ("y_est", "estimated y, m"),
+               ("phi_est", "estimated heading, rad")),
+     Field("x_true", "number", "the emulator's true x of C, m (null on a real robot)", nullable=True),
+     Field("y_true", "number", "true y, m", nullable=True),
+     Field("phi_true", "number", "true heading, rad", nullable=True),
+     *_numbers(("e_x", "x_ref - x (truth where known, else estimate), m"), ("e_y", "y_ref - y, m"),
+               ("w_r", "right wheel speed (Eq. 51, filtered), rad/s"), ("w_l", "left wheel speed, rad/s"),
+               ("a_r", "right wheel acceleration (Eq. 52, filtered), rad/s^2"),
+               ("a_l", "left wheel acceleration, rad/s^2"),
+               ("i_r", "measured right motor current, A"), ("i_l", "measured left motor current, A"),
+               ("tau_cmd_r", "commanded right wheel torque (after limits), N m"),
+               ("tau_cmd_l", "commanded left wheel torque, N m"),
+               ("tau_meas_r", "measured right torque Kt I, N m"), ("tau_meas_l", "measured left torque, N m"),
+               ("in_r", "right inertia estimate IN (Eq. 50), kg m^2"), ("in_l", "left inertia estimate, kg m^2"),
+               ("td_r", "AFC's estimated disturbance torque (Eq. 46), right, N m"),
+               ("td_l", "estimated disturbance torque, left, N m")),
+     Field("enable", "boolean", "the motors were enabled by this period's command")))
+
+LOOP = MessageType(
+    "afc_rig.Loop", "loop", "Loop timing statistics since the start of the run, at about 10 Hz.",
+    (Field("seq", "integer", "per-stream counter from 0"),
+     Field("t", "number", "run time of the snapshot, s"),
+     Field("periods", "integer", "periods run"),
+     Field("overruns", "integer", "periods that ended after their next deadline"),
+     Field("missed", "integer", "deadlines missed"),
+     *_numbers(("lateness_p50_us", "wake-up lateness p50, us"), ("lateness_p99_us", "p99, us"),
+               ("lateness_p999_us", "p99.9, us"), ("lateness_max_us", "max, us"),
+               ("compute_p50_us", "compute per period p50, us"), ("compute_p99_us", "p99, us")),
+     Field("queued", "integer", "telemetry samples waiting to be published"),
+     Field("dropped", "integer", "telemetry samples dropped (oldest first) because the queue was full"),
+     Field("published", "integer", "telemetry messages published")))
+
+EVENT = MessageType(
+    "afc_rig.Event", "events", "A fault, a mode change, an arm/disarm, an overrun.",
+    (Field("seq", "integer", "per-stream counter from 0"),
+     Field("t", "number", "run time, s"),
+     Field("kind", "string", "fault, rearmed, rearm refused, overrun, started, stopped"),
+     Field("reason", "string", "the fault reason or the event's subject"),
+     Field("detail", "string", "a readable explanation"),
+     Field("period", "integer", "the period it happened in")))
+
+CONFIG = MessageType(
+    "afc_rig.Config", "config", "The run: scenario, controller, profile, rate and the scenario document.",
+    (Field("seq", "integer", "always 0"),
+     Field("t", "number", "run time it was taken, s"),
+     Field("scenario", "string", "scenario name"),
+     Field("source", "string", "scenario file"),
+     Field("controller", "string", "scheme"),
+     Field("profile", "string", "fidelity profile"),
+     Field("clock", "string", "realtime or lockstep"),
+     Field("rate_hz", "number", "control rate, Hz"),
+     Field("document", "object", "the scenario document as loaded (extends merged)")))
+
+MESSAGE_TYPES = {m.stream: m for m in (STATE, LOOP, EVENT, CONFIG)}
+

@@ -1,0 +1,120 @@
+"""Zenoh sessions for the rig: the key space and a session that always closes.
+
+Keys are ``rig/<robot>/<stream>`` (``key(robot, stream)``); a subscriber to every
+robot's state uses ``rig/*/state``.
+
+``open_session()`` is a context manager. Its default is embedded: a peer on loopback
+that listens on ``DEFAULT_ENDPOINT`` if that port is free (so other local processes can
+connect to it, nothing to install) and otherwise connects to it; multicast and gossip
+scouting are off in every configuration it builds, as this network is loopback only.
+``connect=`` joins a router or another peer; ``config_file=`` takes a Zenoh JSON5
+configuration as is (scouting is still switched off). Leaving the ``with`` block
+undeclares what was declared through the session wrapper and closes the session, so no
+process hangs at exit.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+from contextlib import contextmanager
+from pathlib import Path
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+_NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
+
+
+def key(robot: str, stream: str) -> str:
+    """``rig/<robot>/<stream>``; robot and stream are plain names (no / * $ #)."""
+    for what, v in (("robot", robot), ("stream", stream)):
+        if not _NAME.match(v):
+            raise ValueError(f"{what} name {v!r}: letters, digits, '-' and '_' only")
+    return f"rig/{robot}/{stream}"
+
+
+def _port_free(endpoint: str) -> bool:
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, int(port)))
+        except OSError:
+            return False
+    return True
+
+
+def make_config(connect: str | None = None, config_file: str | Path | None = None,
+                listen: str | None = None, mode: str = "peer") -> zenoh.Config:
+    """A Zenoh configuration with scouting off. Without ``connect``/``config_file`` it is
+    the embedded default: listen on ``DEFAULT_ENDPOINT`` if free, else connect to it."""
+    if config_file is not None:
+        try:
+            cfg = zenoh.Config.from_file(str(config_file))
+        except Exception as exc:  # zenoh raises its own error type for a bad file
+            raise ValueError(f"{config_file}: not a usable Zenoh configuration ({exc})") from None
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps(mode))
+        if connect is None and listen is None:
+            if _port_free(DEFAULT_ENDPOINT):
+                listen = DEFAULT_ENDPOINT
+            else:
+                connect = DEFAULT_ENDPOINT
+        cfg.insert_json5("listen/endpoints", json.dumps([listen] if listen else []))
+        cfg.insert_json5("connect/endpoints", json.dumps([connect] if connect else []))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("scouting/gossip/enabled", "false")
+    return cfg
+
+
+class Session:
+    """A Zenoh session whose publishers, subscribers and queryables are undeclared, and
+    the session closed, when it is closed (``with open_session() as s``)."""
+
+    def __init__(self, z: zenoh.Session) -> None:
+        self.z = z
+        self._declared: list = []
+
+    def publisher(self, key_expr: str):
+        p = self.z.declare_publisher(key_expr)
+        self._declared.append(p)
+        return p
+
+    def subscriber(self, key_expr: str, handler):
+        s = self.z.declare_subscriber(key_expr, handler)
+        self._declared.append(s)
+        return s
+
+    def queryable(self, key_expr: str, handler):
+        q = self.z.declare_queryable(key_expr, handler)
+        self._declared.append(q)
+        return q
+
+    def get(self, selector: str, timeout_s: float = 2.0) -> list:
+        """The replies' payloads (bytes) to a query."""
+        out = []
+        for reply in self.z.get(selector, timeout=timeout_s):
+            if reply.ok is not None:
+                out.append((str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+        return out
+
+    def close(self) -> None:
+        while self._declared:
+            try:
+                self._declared.pop().undeclare()
+            except Exception:  # already undeclared, or the session is going anyway
+                pass
+        self.z.close()
+
+
+@contextmanager
+def open_session(connect: str | None = None, config_file: str | Path | None = None,
+                 listen: str | None = None, mode: str = "peer"):
+    s = Session(zenoh.open(make_config(connect, config_file, listen, mode)))
+    try:
+        yield s
+    finally:
+        s.close()

@@ -1,0 +1,153 @@
+"""Telemetry: schemas defined once, malformed payloads refused, and the publisher on a
+real Zenoh session over loopback (scouting off) that never blocks the loop and counts
+what it drops."""
+
+import json
+import math
+import os
+import socket
+import time
+
+import orjson
+import pytest
+
+from rig.runtime.runner import prepared
+from rig.scenario import load_scenario
+from telemetry.publisher import TelemetryPublisher
+from telemetry.schemas import EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
+from telemetry.session import key, make_config, open_session
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def test_every_schema_describes_every_field():
+    for stream, mt in MESSAGE_TYPES.items():
+        schema = mt.json_schema()
+        assert schema["title"] == mt.name and mt.stream == stream
+        assert schema["required"] == list(mt.field_names) == list(schema["properties"])
+        assert all(p["description"] for p in schema["properties"].values())
+        json.loads(mt.schema_bytes())
+
+
+def test_roundtrip_and_nan_becomes_null():
+    values = [0, 1.5] + [0.25] * (len(STATE.fields) - 3) + [True]
+    values[8] = None  # no truth on a real robot
+    values[12] = math.nan
+    msg = STATE.decode(STATE.encode(values))
+    assert msg["seq"] == 0 and msg["t"] == 1.5 and msg["x_true"] is None and msg["e_y"] is None
+    assert msg["enable"] is True
+
+
+@pytest.mark.parametrize("payload", [b"", b"\x00\xff garbage", b"[1, 2]", b'{"seq": 1}',
+                                     orjson.dumps({"seq": "one", "t": 0.0}), os.urandom(64)])
+def test_malformed_payloads_are_refused(payload):
+    with pytest.raises(MalformedPayload):
+        STATE.decode(payload)
+
+
+def test_wrong_type_and_truncation_are_refused():
+    good = EVENT.encode({"seq": 0, "t": 1.0, "kind": "fault", "reason": "stale", "detail": "x", "period": 3})
+    assert EVENT.decode(good)["reason"] == "stale"
+    with pytest.raises(MalformedPayload):
+        EVENT.decode(good[:-5])
+    with pytest.raises(MalformedPayload, match="period"):
+        EVENT.decode(good.replace(b'"period":3', b'"period":"3"'))
+    with pytest.raises(MalformedPayload, match="seq"):
+        LOOP.decode(orjson.dumps({**{f: 1 for f in LOOP.field_names}, "seq": True}))
+
+
+def test_keys_and_configs():
+    assert key("wmr", "state") == "rig/wmr/state"
+    with pytest.raises(ValueError, match="robot name"):
+        key("a/b", "state")
+    cfg = json.loads(make_config(connect="tcp/127.0.0.1:1").get_json("scouting/multicast/enabled"))
+    assert cfg is False
+
+
+def test_a_run_published_over_loopback_arrives_whole():
+    """A lockstep run publishes every period's state; a second session subscribed over
+    loopback receives every message, in order, decodable."""
+    endpoint = free_endpoint()
+    sc = load_scenario("robot-circle")
+    got = {"state": [], "events": [], "config": [], "loop": []}
+    bad = []
+
+    def on_sample(sample):
+        stream = str(sample.key_expr).rsplit("/", 1)[1]
+        try:
+            got[stream].append(MESSAGE_TYPES[stream].decode(sample.payload.to_bytes()))
+        except MalformedPayload as exc:
+            bad.append(exc)
+
+    with open_session(listen=endpoint) as a, open_session(connect=endpoint) as b:
+        b.subscriber("rig/test-bot/*", on_sample)
+        time.sleep(0.3)
+        sc.faults = ()
+        with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
+            with TelemetryPublisher(a, "test-bot", torque_constant=sc.controller.torque_constant,
+                                    truth=loop.hw.truth, queue_size=2000) as pub:
+                pub.attach(loop, sc, sc.run.controller, "lockstep")
+                loop.add_sink(pub)
+                res = loop.run()
+                loop.wd.estop.trigger("test")  # an event after the run, published on close
+                loop.wd.check(loop.hw.read(), res.simulated_s + 1e-3, res.periods)
+        deadline = time.monotonic() + 5.0
+        while len(got["state"]) < res.periods and time.monotonic() < deadline:
+            time.sleep(0.05)
+    assert not bad and pub.dropped == 0
+    states = got["state"]
+    assert [m["seq"] for m in states] == list(range(res.periods))
+    assert states[500]["t"] == pytest.approx(0.5) and states[500]["x_true"] is not None
+    s = states[500]
+    assert s["e_x"] == pytest.approx(s["x_ref"] - s["x_true"]) and s["enable"]
+    assert s["tau_meas_r"] == pytest.approx(sc.controller.torque_constant * s["i_r"])
+    assert got["config"][0]["scenario"] == "robot-circle"
+    assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
+    assert [e["reason"] for e in got["events"]] == ["estop"]
+    assert got["loop"] and got["loop"][-1]["periods"] == res.periods
+
+
+def test_a_full_queue_drops_the_oldest_and_counts_it():
+    endpoint = free_endpoint()
+    with open_session(listen=endpoint) as a:
+        pub = TelemetryPublisher(a, "q", torque_constant=1.0, queue_size=10, flush_s=10.0)
+        try:
+            class D:  # the controller's diagnostics, as the loop hands them over
+                pose = (0.0, 0.0, 0.0)
+                wheel_speed = wheel_accel = inertia = disturbance = (0.0, 0.0)
+
+            class C:
+                diag = D()
+
+            from controller.trajectories import Reference
+            from drivers.interface import Command, Measurement
+            ref = Reference(*([0.0] * len(Reference._fields)))
+            m = Measurement(0.0, (0.0, 0.0), (0.0, 0.0))
+            t0 = time.perf_counter()
+            for k in range(25):
+                pub(k, k * 1e-3, m, ref, Command((0.0, 0.0)), C, 0.0, 0.0)
+            per_call_us = (time.perf_counter() - t0) / 25 * 1e6
+            assert pub.dropped == 15 and len(pub.queue) == 10
+            assert pub.queue[0][0] == pytest.approx(15e-3)  # the oldest went first
+            assert per_call_us < 1000  # returns at once (the worker is asleep for 10 s)
+        finally:
+            start = time.monotonic()
+            pub.close()
+            assert time.monotonic() - start < 6.0
+    assert pub.published >= 10
+
+
+def test_sessions_close_and_the_process_exits():
+    """A process that opens a session, subscribes and publishes exits promptly."""
+    import subprocess
+    import sys
+    code = ("from telemetry.session import open_session\n"
+            "with open_session(listen='" + free_endpoint() + "') as s:\n"
+            "    s.subscriber('rig/x/state', lambda x: None)\n"
+            "    s.publisher('rig/x/state').put(b'{}')\n")
+    r = subprocess.run([sys.executable, "-c", code], timeout=20, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
