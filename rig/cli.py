@@ -81,6 +81,12 @@ def _cmd_control(args) -> int:
     return main(args)
 
 
+def _cmd_record(args) -> int:
+    from rig.record import main
+
+    return main(args)
+
+
 def _cmd_check(args) -> int:
     from rig.check import main
 
@@ -104,6 +110,9 @@ def _telemetry_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 "
                    "(default: an embedded peer on loopback)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
+    p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers (default: the embedded peer)")
+    p.add_argument("--wait-subscribers", type=float, default=1.0, metavar="S",
+                   help="wait up to S seconds for a subscriber before the run starts (default 1)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -149,6 +158,22 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     _telemetry_args(c)
     c.set_defaults(func=_cmd_control)
+
+    rc = sub.add_parser("record", help="record the rig's telemetry to MCAP (its own process); "
+                                       "'record recover FILE' repairs a cut file")
+    rc.add_argument("action", nargs="?", choices=("recover",), help="recover: repair a truncated recording")
+    rc.add_argument("file", nargs="?", help="recover: the file")
+    rc.add_argument("--key", default="rig/**", help="key expression to record (default rig/**)")
+    rc.add_argument("--out", default="out/recordings", help="folder (default out/recordings)")
+    rc.add_argument("--rotate-mb", type=float, default=0.0, help="start a new file after this many MB (0: never)")
+    rc.add_argument("--rotate-s", type=float, default=0.0, help="start a new file after this many s (0: never)")
+    rc.add_argument("--flush-ms", type=float, default=100.0,
+                    help="close the chunk and fsync at least this often (the most a crash loses)")
+    rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
+    rc.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: the embedded peer)")
+    rc.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
+    rc.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
+    rc.set_defaults(func=_cmd_record)
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")

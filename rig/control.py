@@ -153,10 +153,13 @@ def _run(args, router) -> int:
             from telemetry.publisher import TelemetryPublisher
             from telemetry.session import open_session
 
-            session = stack.enter_context(open_session(args.connect, args.zenoh_config))
+            session = stack.enter_context(open_session(args.connect, args.zenoh_config, args.listen))
             pub = stack.enter_context(TelemetryPublisher(session, args.robot,
                                                          torque_constant=sc.controller.torque_constant,
                                                          truth=loop.hw.truth))
+            if args.wait_subscribers > 0 and not pub.wait_for_subscribers(args.wait_subscribers):
+                print(f"rig control: nobody subscribes to rig/{args.robot}/state yet; publishing anyway",
+                      file=sys.stderr)
             pub.attach(loop, sc, name, args.clock)
             loop.add_sink(pub)
         router.attach(loop)

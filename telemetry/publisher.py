@@ -49,6 +49,16 @@ class TelemetryPublisher:
         q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, self.truth() if self.truth else None))
 
     # ------------------------------------------------------------ other streams
+    def wait_for_subscribers(self, timeout_s: float) -> bool:
+        """Wait (before a run) until someone subscribes to the state stream, so a
+        recorder started first misses nothing; False if nobody came in time."""
+        end = time.monotonic() + timeout_s
+        while not self.pubs["state"].matching_status.matching:
+            if time.monotonic() >= end:
+                return False
+            time.sleep(0.01)
+        return True
+
     def attach(self, loop, scenario, controller: str, clock: str) -> None:
         """Follow a loop's statistics and watchdog; publish the run's configuration."""
         self.loop = loop

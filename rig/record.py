@@ -1,0 +1,48 @@
+"""``rig record``: the MCAP recorder as its own process; ``rig record recover FILE``.
+
+SIGINT and SIGTERM end the recording cleanly (the file is finished); a SIGKILL leaves a
+file whose closed chunks ``rig record recover`` keeps.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+
+def main(args) -> int:
+    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+    from telemetry.recorder import Recorder, RecorderError, recover
+
+    if args.action == "recover":
+        if not args.file:
+            print("rig record recover: give the FILE to recover", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            dst, n = recover(args.file)
+        except (OSError, RecorderError) as exc:
+            print(f"rig record recover: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"wrote {dst}: {n} messages recovered")
+        return EXIT_OK
+    from telemetry.session import open_session
+
+    try:
+        with open_session(args.connect, args.zenoh_config, args.listen) as session:
+            rec = Recorder(session, args.out, args.key, flush_ms=args.flush_ms, rotate_mb=args.rotate_mb,
+                           rotate_s=args.rotate_s)
+            old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
+            print(f"rig record: recording {args.key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
+                  f"SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
+            try:
+                rec.run(args.duration)
+            finally:
+                for s, h in old.items():
+                    signal.signal(s, h)
+    except RecorderError as exc:
+        print(f"rig record: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    bad = sum(rec.malformed.values())
+    print(f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped) "
+          f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}")
+    return EXIT_OK

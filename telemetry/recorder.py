@@ -1,0 +1,203 @@
+"""The MCAP recorder: a Zenoh subscriber that streams the rig's messages to disk.
+
+Each key becomes an MCAP channel (topic = the key, message encoding ``json``) with the
+JSON Schema of its stream (``telemetry.schemas``), so Foxglove opens the file as is.
+Chunks are zstd-compressed and closed at least every ``flush_ms`` (then the file is
+flushed and fsynced): a SIGKILL or a power cut loses at most that window, and
+``recover()`` turns the truncated file into a valid one. A message's log time is its own
+timestamp ``t`` (the run's clock, in ns) and its publish time the receive time (Unix
+ns). Payloads that are not a valid message of their stream are counted and skipped.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.writer import CompressionType, Writer
+
+from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+
+LIBRARY = "afc-rig"
+
+
+class RecorderError(RuntimeError):
+    """The recorder cannot go on (an unwritable folder, a full disk)."""
+
+
+class McapSink:
+    """Writes messages to one MCAP file; ``flush()`` closes the chunk and fsyncs."""
+
+    def __init__(self, path: Path, metadata: dict[str, str]) -> None:
+        self.path = path
+        try:
+            self.f = open(path, "wb")
+        except OSError as exc:
+            raise RecorderError(f"cannot write {path}: {exc.strerror}") from None
+        self.w = Writer(self.f, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        self.w.start(library=LIBRARY)
+        self.w.add_metadata("afc-rig", metadata)
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.messages = 0
+        self.opened = time.monotonic()
+
+    def channel(self, key: str, stream: str) -> int:
+        cid = self.channels.get(key)
+        if cid is None:
+            mt = MESSAGE_TYPES[stream]
+            sid = self.schemas.get(stream)
+            if sid is None:
+                sid = self.schemas[stream] = self.w.register_schema(mt.name, "jsonschema", mt.schema_bytes())
+            cid = self.channels[key] = self.w.register_channel(key, "json", sid)
+        return cid
+
+    def write(self, cid: int, seq: int, log_ns: int, publish_ns: int, payload: bytes) -> None:
+        self.w.add_message(cid, log_time=log_ns, data=payload, publish_time=publish_ns, sequence=seq)
+        self.messages += 1
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self.w.add_metadata(name, data)
+
+    def flush(self) -> None:
+        self.w.flush()
+        os.fsync(self.f.fileno())
+
+    def size(self) -> int:
+        return self.f.tell()
+
+    def close(self) -> None:
+        try:
+            self.w.finish()
+            self.f.flush()
+            os.fsync(self.f.fileno())
+        finally:
+            self.f.close()
+
+
+class Recorder:
+    """Subscribes to ``key_expr`` and records to ``out_dir`` until ``stop()``."""
+
+    def __init__(self, session, out_dir: str | Path, key_expr: str = "rig/**", *, flush_ms: float = 100.0,
+                 rotate_mb: float = 0.0, rotate_s: float = 0.0, metadata: dict[str, str] | None = None) -> None:
+        self.out = Path(out_dir)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RecorderError(f"cannot create {self.out}: {exc.strerror}") from None
+        self.key_expr, self.flush_s = key_expr, flush_ms * 1e-3
+        self.rotate_bytes, self.rotate_s = rotate_mb * 1e6, rotate_s
+        self.meta = {"library": LIBRARY, "key_expr": key_expr,
+                     "start_unix_ns": str(time.time_ns()), **(metadata or {})}
+        self.inbox: deque = deque()
+        self.received = self.recorded = 0
+        self.malformed: dict[str, int] = {}
+        self.files: list[Path] = []
+        self.sink: McapSink | None = None
+        self._stop = threading.Event()
+        self.session = session
+        session.subscriber(key_expr, self._on_sample)
+
+    def _on_sample(self, sample) -> None:  # Zenoh's thread: hand over, return
+        self.inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+
+    def _open(self) -> McapSink:
+        path = self.out / f"rig-{time.strftime('%Y%m%d-%H%M%S')}-{len(self.files):03d}.mcap"
+        self.files.append(path)
+        return McapSink(path, self.meta)
+
+    def _write_pending(self) -> None:
+        inbox = self.inbox
+        while inbox:
+            key_expr, payload, rx_ns = inbox.popleft()
+            self.received += 1
+            stream = key_expr.rsplit("/", 1)[-1]
+            mt = MESSAGE_TYPES.get(stream)
+            try:
+                if mt is None:
+                    raise MalformedPayload(f"no message type for stream {stream!r}")
+                msg = mt.decode(payload)
+            except MalformedPayload:
+                self.malformed[key_expr] = self.malformed.get(key_expr, 0) + 1
+                continue
+            if self.sink is None:
+                self.sink = self._open()
+            if stream == "config":
+                self.sink.metadata("config", {k: str(v) for k, v in msg.items()})
+            t = msg["t"]
+            log_ns = int(round(t * 1e9)) if t is not None and t >= 0 else 0
+            self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
+            self.recorded += 1
+
+    def _maybe_rotate(self) -> None:
+        s = self.sink
+        if s is None:
+            return
+        if (self.rotate_bytes and s.size() >= self.rotate_bytes) or \
+                (self.rotate_s and time.monotonic() - s.opened >= self.rotate_s):
+            s.close()
+            self.sink = None
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Record until ``stop()`` (or ``duration_s``); always leaves readable files."""
+        end = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while not self._stop.wait(self.flush_s):
+                self._write_pending()
+                if self.sink is not None:
+                    self.sink.flush()
+                self._maybe_rotate()
+                if end is not None and time.monotonic() >= end:
+                    break
+            self._write_pending()
+        except OSError as exc:
+            raise RecorderError(f"recording to {self.out} failed: {exc.strerror or exc}") from None
+        finally:
+            if self.sink is not None:
+                try:
+                    self.sink.close()
+                except OSError:
+                    pass  # a full disk: what was flushed before is readable (recover() it)
+                self.sink = None
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+def recover(src: str | Path, dst: str | Path | None = None) -> tuple[Path, int]:
+    """Copy every complete record of a (possibly truncated) MCAP file into a valid one.
+
+    Returns the new file and the number of messages it holds: those of every chunk that
+    was closed before the file was cut.
+    """
+    src = Path(src)
+    dst = Path(dst) if dst else src.with_name(src.stem + "-recovered.mcap")
+    n = 0
+    with open(src, "rb") as fin, open(dst, "wb") as fout:
+        w = Writer(fout, compression=CompressionType.ZSTD)
+        w.start(library=LIBRARY)
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        try:
+            for rec in StreamReader(fin, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                elif isinstance(rec, Channel):
+                    channel_ids[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
+                                                             schema_ids.get(rec.schema_id, 0), rec.metadata)
+                elif isinstance(rec, Message) and rec.channel_id in channel_ids:
+                    w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
+                                  rec.sequence)
+                    n += 1
+                elif isinstance(rec, Metadata):
+                    w.add_metadata(rec.name, rec.metadata)
+        except Exception as exc:  # the cut: an incomplete record or chunk ends the copy
+            if not schema_ids:  # not even a schema: not an MCAP file of the rig's
+                raise RecorderError(f"{src}: nothing to recover ({exc})") from None
+        w.finish()
+    return dst, n

@@ -1,0 +1,127 @@
+"""The MCAP recorder: every message of a run, Foxglove-readable schemas, malformed
+payloads counted and skipped, recovery of a file cut mid-chunk."""
+
+import os
+import socket
+import threading
+import time
+
+import pytest
+from mcap.reader import make_reader
+
+from rig.runtime.runner import prepared
+from rig.scenario import load_scenario
+from telemetry.publisher import TelemetryPublisher
+from telemetry.recorder import Recorder, RecorderError, recover
+from telemetry.session import open_session
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def read_all(path):
+    with open(path, "rb") as f:
+        r = make_reader(f, validate_crcs=True)
+        return [(ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data)
+                for sch, ch, msg in r.iter_messages()]
+
+
+def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
+    endpoint = free_endpoint()
+    sc = load_scenario("robot-circle")
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=50)
+        worker = threading.Thread(target=rec.run)
+        worker.start()
+        time.sleep(0.3)
+        junk = pub_s.publisher("rig/rec-bot/state")
+        for payload in (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40)):
+            junk.put(payload)
+        with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
+            with TelemetryPublisher(pub_s, "rec-bot", torque_constant=sc.controller.torque_constant,
+                                    truth=loop.hw.truth) as pub:
+                pub.attach(loop, sc, sc.run.controller, "lockstep")
+                loop.add_sink(pub)
+                res = loop.run()
+        deadline = time.monotonic() + 5
+        while rec.recorded < res.periods + 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)
+        rec.stop()
+        worker.join()
+    assert rec.malformed == {"rig/rec-bot/state": 4}
+    msgs = read_all(rec.files[0])
+    states = [m for m in msgs if m[0] == "rig/rec-bot/state"]
+    assert [m[2] for m in states] == list(range(res.periods))  # every one, in order
+    assert states[100][3] == 100_000_000  # log time = the sample's own t, ns
+    assert {m[1] for m in msgs} == {"jsonschema"}
+    assert any(m[0] == "rig/rec-bot/config" for m in msgs)
+
+
+def test_an_unwritable_folder_is_a_clear_error(tmp_path):
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    with open_session(listen=free_endpoint()) as s:
+        with pytest.raises(RecorderError, match="cannot create"):
+            Recorder(s, blocked / "out")
+
+
+def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
+    from telemetry.recorder import McapSink
+    from telemetry.schemas import STATE
+
+    path = tmp_path / "cut.mcap"
+    sink = McapSink(path, {"scenario": "test"})
+    cid = sink.channel("rig/x/state", "state")
+    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    for k in range(300):
+        row[0], row[1] = k, k * 1e-3
+        sink.write(cid, k, k * 1_000_000, time.time_ns(), STATE.encode(row))
+        if k in (99, 199):
+            sink.flush()  # chunks closed at 100 and 200 messages
+    sink.f.flush()
+    size = os.path.getsize(path)
+    sink.f.close()  # as a SIGKILL would leave it: no summary, no footer
+    with open(path, "r+b") as f:
+        f.truncate(size - 10)
+    with pytest.raises(Exception):
+        read_all(path)
+    fixed, n = recover(path)
+    assert n == 200
+    assert [m[2] for m in read_all(fixed)] == list(range(200))
+
+
+def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
+    """rig record and rig control --telemetry, two processes through a loopback peer:
+    the recording holds every state message the controller published."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    endpoint = free_endpoint()
+    rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", str(tmp_path), "--flush-ms", "50",
+                            "--listen", endpoint], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        assert "recording" in rec.stderr.readline()
+        ctl = subprocess.run([sys.executable, "-m", "rig", "control", "robot-circle", "--clock", "lockstep",
+                              "--duration", "2", "--telemetry", "--robot", "proc-bot", "--connect", endpoint,
+                              "--wait-subscribers", "10", "--json"],
+                             cwd=root, capture_output=True, text=True, timeout=60)
+        assert ctl.returncode == 0, ctl.stderr
+        summary = json.loads(ctl.stdout)
+        time.sleep(1.0)
+    finally:
+        rec.send_signal(signal.SIGTERM)
+        out, err = rec.communicate(timeout=20)
+    assert rec.returncode == 0, err
+    files = sorted(tmp_path.glob("*.mcap"))
+    states = [m for f in files for m in read_all(f) if m[0] == "rig/proc-bot/state"]
+    assert len(states) == summary["periods"] == 2000
+    assert [m[2] for m in states] == list(range(2000))
