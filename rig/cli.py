@@ -87,6 +87,18 @@ def _cmd_record(args) -> int:
     return main(args)
 
 
+def _cmd_report(args) -> int:
+    from rig.report import report
+
+    return report(args)
+
+
+def _cmd_replay(args) -> int:
+    from rig.report import replay
+
+    return replay(args)
+
+
 def _cmd_check(args) -> int:
     from rig.check import main
 
@@ -174,6 +186,24 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
     rc.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
     rc.set_defaults(func=_cmd_record)
+
+    rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
+    rr.add_argument("file", help="an MCAP recording (rig record)")
+    rr.add_argument("--robot", help="the robot, if several published state")
+    rr.add_argument("--out", default="out/report", help="output folder (default out/report)")
+    rr.add_argument("--json", action="store_true")
+    rr.set_defaults(func=_cmd_report)
+
+    ry = sub.add_parser("replay", help="republish a recording on its keys with its original timing")
+    ry.add_argument("file", help="an MCAP recording")
+    ry.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: the original timing)")
+    ry.add_argument("--max", action="store_true", help="as fast as possible")
+    ry.add_argument("--loop", action="store_true", help="start again at the end, until a signal")
+    ry.add_argument("--key", help="only the keys matching this expression")
+    ry.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer")
+    ry.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
+    ry.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
+    ry.set_defaults(func=_cmd_replay)
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")

@@ -96,6 +96,7 @@ class Recorder:
                      "start_unix_ns": str(time.time_ns()), **(metadata or {})}
         self.inbox: deque = deque()
         self.received = self.recorded = 0
+        self.counts: dict[str, int] = {}  #: messages recorded per key
         self.malformed: dict[str, int] = {}
         self.files: list[Path] = []
         self.sink: McapSink | None = None
@@ -133,6 +134,7 @@ class Recorder:
             log_ns = int(round(t * 1e9)) if t is not None and t >= 0 else 0
             self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
             self.recorded += 1
+            self.counts[key_expr] = self.counts.get(key_expr, 0) + 1
 
     def _maybe_rotate(self) -> None:
         s = self.sink

@@ -79,7 +79,11 @@ class Session:
         self._declared: list = []
 
     def publisher(self, key_expr: str):
-        p = self.z.declare_publisher(key_expr)
+        """Reliable, and blocking rather than dropping under congestion: only telemetry's
+        worker thread ever puts, never the control loop, and a recording must hold every
+        message (the worker's own queue is where drops happen, counted)."""
+        p = self.z.declare_publisher(key_expr, congestion_control=zenoh.CongestionControl.BLOCK,
+                                     reliability=zenoh.Reliability.RELIABLE)
         self._declared.append(p)
         return p
 

@@ -90,6 +90,7 @@ def test_a_run_published_over_loopback_arrives_whole():
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
             with TelemetryPublisher(a, "test-bot", torque_constant=sc.controller.torque_constant,
                                     truth=loop.hw.truth, queue_size=2000) as pub:
+                assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
                 res = loop.run()

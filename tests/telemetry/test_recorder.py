@@ -47,7 +47,7 @@ def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
                 loop.add_sink(pub)
                 res = loop.run()
         deadline = time.monotonic() + 5
-        while rec.recorded < res.periods + 1 and time.monotonic() < deadline:
+        while rec.counts.get("rig/rec-bot/state", 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)
         rec.stop()
@@ -125,3 +125,60 @@ def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
     states = [m for f in files for m in read_all(f) if m[0] == "rig/proc-bot/state"]
     assert len(states) == summary["periods"] == 2000
     assert [m[2] for m in states] == list(range(2000))
+
+
+def _record_run(tmp_path, sc, seconds=1.0):
+    endpoint = free_endpoint()
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        rec = Recorder(rec_s, tmp_path / "rec", "rig/**", flush_ms=50)
+        worker = threading.Thread(target=rec.run)
+        worker.start()
+        with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
+            with TelemetryPublisher(pub_s, "rep-bot", torque_constant=sc.controller.torque_constant,
+                                    truth=loop.hw.truth) as pub:
+                assert pub.wait_for_subscribers(5.0)
+                pub.attach(loop, sc, sc.run.controller, "lockstep")
+                loop.add_sink(pub)
+                res = loop.run()
+        deadline = time.monotonic() + 5
+        while rec.counts.get("rig/rep-bot/state", 0) < res.periods and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)  # the events and loop messages of the publisher's close
+        rec.stop()
+        worker.join()
+    return res, rec.files[0]
+
+
+def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
+    import json
+
+    from rig.cli import main
+    sc = load_scenario("robot-circle")
+    res, path = _record_run(tmp_path, sc, 2.0)
+    assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["metrics"] == json.loads(json.dumps(res.metrics))  # exactly the run's numbers
+    assert out["counts"]["sequence_gaps"] == 0 and out["counts"]["messages"] == res.periods
+    assert out["scenario"] == "robot-circle" and len(out["figures"]) >= 3
+
+
+def test_replay_into_a_second_recorder_gives_the_same_messages(tmp_path):
+    from telemetry.replay import replay
+
+    sc = load_scenario("robot-circle")
+    _, first = _record_run(tmp_path, sc, 0.5)
+    endpoint = free_endpoint()
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        rec = Recorder(rec_s, tmp_path / "second", "rig/**", flush_ms=50)
+        worker = threading.Thread(target=rec.run)
+        worker.start()
+        time.sleep(0.5)
+        n = replay(pub_s, first, speed=4.0)
+        deadline = time.monotonic() + 5
+        while rec.recorded < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+        rec.stop()
+        worker.join()
+    a = [(m[0], m[2], m[3], m[4]) for m in read_all(first)]
+    b = [(m[0], m[2], m[3], m[4]) for m in read_all(rec.files[0])]
+    assert len(a) == n and sorted(a) == sorted(b)  # same keys, sequence numbers, log times, payloads

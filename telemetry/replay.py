@@ -1,0 +1,95 @@
+"""Reading recordings back: replay onto Zenoh with the original timing, and the state
+stream as arrays for reports.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import zenoh
+from mcap.reader import make_reader
+
+from telemetry.schemas import STATE, MalformedPayload
+
+
+def messages(path: str | Path, key_expr: str | None = None):
+    """(topic, log_time_ns, payload) of every message, in log-time order."""
+    want = zenoh.KeyExpr(key_expr) if key_expr else None
+    with open(path, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=True):
+            if want is None or want.intersects(zenoh.KeyExpr(channel.topic)):
+                yield channel.topic, msg.log_time, msg.data
+
+
+def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool = False,
+           key_expr: str | None = None, stop=lambda: False) -> int:
+    """Republish a recording on its own keys. ``speed`` scales the original spacing of
+    the messages (log times); ``None`` publishes as fast as possible. Returns the number
+    of messages published."""
+    pubs: dict[str, object] = {}
+    n = 0
+    while True:
+        t_first = wall0 = None
+        for topic, log_ns, payload in messages(path, key_expr):
+            if stop():
+                return n
+            if speed is not None:
+                if t_first is None:
+                    t_first, wall0 = log_ns, time.perf_counter()
+                delay = (log_ns - t_first) * 1e-9 / speed - (time.perf_counter() - wall0)
+                if delay > 0:
+                    time.sleep(delay)
+            pub = pubs.get(topic)
+            if pub is None:
+                pub = pubs[topic] = session.publisher(topic)
+            pub.put(payload)
+            n += 1
+        if not loop:
+            return n
+
+
+#: how ``rig run``'s channels (rig.lockstep.CHANNELS) come from a recorded state message
+_FROM_STATE = {"t": "t", "x_ref": "x_ref", "y_ref": "y_ref", "phi_ref": "phi_ref", "x_est": "x_est",
+               "y_est": "y_est", "phi_est": "phi_est", "tau_cmd_r": "tau_cmd_r", "tau_cmd_l": "tau_cmd_l",
+               "tau_r": "tau_meas_r", "tau_l": "tau_meas_l", "i_r": "i_r", "i_l": "i_l", "in_r": "in_r",
+               "in_l": "in_l", "td_est_r": "td_r", "td_est_l": "td_l", "w_r": "w_r", "w_l": "w_l",
+               "a_r": "a_r", "a_l": "a_l"}
+
+
+def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
+    """The state stream of one robot as arrays named like ``rig run``'s channels, and
+    counts: messages, malformed ones skipped, and gaps in the sequence numbers.
+
+    x, y, phi are the truth where the recording has it, else the controller's estimate:
+    what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
+    are not published and come back as NaN."""
+    rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
+    for topic, _, payload in messages(path, f"rig/{robot or '*'}/state"):
+        if topic_seen is None:
+            topic_seen = topic
+        elif topic != topic_seen:
+            raise ValueError(f"{path}: several robots publish state ({topic_seen}, {topic}): name one")
+        try:
+            m = STATE.decode(payload)
+        except MalformedPayload:
+            bad += 1
+            continue
+        if last_seq is not None and m["seq"] != last_seq + 1:
+            gaps += 1
+        last_seq = m["seq"]
+        rows.append(m)
+    if not rows:
+        raise ValueError(f"{path}: no state messages" + (f" for robot {robot!r}" if robot else ""))
+    nan = float("nan")
+
+    def col(name):
+        return np.array([nan if r[name] is None else r[name] for r in rows], dtype=float)
+    data = {c: col(f) for c, f in _FROM_STATE.items()}
+    truth = rows[0]["x_true"] is not None
+    for ax in ("x", "y", "phi"):
+        data[ax] = col(f"{ax}_true") if truth else data[f"{ax}_est"]
+    data["td_r"] = data["td_l"] = np.full(len(rows), nan)
+    return data, {"messages": len(rows), "malformed": bad, "sequence_gaps": gaps, "topic": topic_seen,
+                  "truth": truth}
