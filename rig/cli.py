@@ -20,7 +20,7 @@ def _cmd_run(args) -> int:
 
     sc = load_scenario(args.scenario, profile=args.profile)
     result = run_lockstep(sc, args.controller, disturbance=not args.no_disturbance,
-                          duration_s=args.duration, progress=not args.json)
+                          duration_s=args.duration, progress=not args.json, telemetry=telemetry_options(args))
     out = Path(args.out)
     summary = result.summary()
     summary["figures"] = [str(p) for p in plot_run(result, out)]
@@ -87,6 +87,12 @@ def _cmd_record(args) -> int:
     return main(args)
 
 
+def _cmd_router(args) -> int:
+    from rig.record import router
+
+    return router(args)
+
+
 def _cmd_report(args) -> int:
     from rig.report import report
 
@@ -115,16 +121,28 @@ def _positive_hz(text: str) -> float:
     return value
 
 
-def _telemetry_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--telemetry", action="store_true",
-                   help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>")
+def telemetry_options(args) -> dict | None:
+    """``publish_run``'s keyword arguments from the command line, or None (no telemetry)."""
+    if not args.telemetry:
+        return None
+    return {"robot": args.robot, "connect": args.connect, "config_file": args.zenoh_config,
+            "listen": args.listen, "wait_subscribers_s": args.wait_subscribers}
+
+
+def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
+    if default:
+        p.add_argument("--no-telemetry", dest="telemetry", action="store_false",
+                       help="do not publish over Zenoh (published by default)")
+    else:
+        p.add_argument("--telemetry", action="store_true",
+                       help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>")
     p.add_argument("--robot", default="wmr", help="the robot's name in the key space (default: wmr)")
     p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 "
                    "(default: an embedded peer on loopback)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
     p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers (default: the embedded peer)")
-    p.add_argument("--wait-subscribers", type=float, default=1.0, metavar="S",
-                   help="wait up to S seconds for a subscriber before the run starts (default 1)")
+    p.add_argument("--wait-subscribers", type=float, default=0.0 if default else 1.0, metavar="S",
+                   help=f"wait up to S seconds for a subscriber before the run starts (default {0 if default else 1})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=_positive_seconds, help="override the run's duration, s")
     r.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
     r.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
+    _telemetry_args(r)
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
@@ -187,6 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
     rc.set_defaults(func=_cmd_record)
 
+    ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
+    ro.add_argument("--listen", default="tcp/127.0.0.1:7447", help="endpoint (default tcp/127.0.0.1:7447)")
+    ro.set_defaults(func=_cmd_router)
+
     rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
     rr.add_argument("file", help="an MCAP recording (rig record)")
     rr.add_argument("--robot", help="the robot, if several published state")
@@ -213,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--json", action="store_true")
+    _telemetry_args(d, default=True)
     d.set_defaults(func=_cmd_demo)
 
     b = sub.add_parser("bench", help="controller step, inference and lockstep speed")

@@ -150,18 +150,11 @@ def _run(args, router) -> int:
                                             disturbance=not args.no_disturbance,
                                             duration_s=args.duration, realtime=rt))
         if args.telemetry:
-            from telemetry.publisher import TelemetryPublisher
-            from telemetry.session import open_session
+            from telemetry.publisher import publish_run
 
-            session = stack.enter_context(open_session(args.connect, args.zenoh_config, args.listen))
-            pub = stack.enter_context(TelemetryPublisher(session, args.robot,
-                                                         torque_constant=sc.controller.torque_constant,
-                                                         truth=loop.hw.truth))
-            if args.wait_subscribers > 0 and not pub.wait_for_subscribers(args.wait_subscribers):
-                print(f"rig control: nobody subscribes to rig/{args.robot}/state yet; publishing anyway",
-                      file=sys.stderr)
-            pub.attach(loop, sc, name, args.clock)
-            loop.add_sink(pub)
+            publish_run(stack, loop, sc, name, args.clock, robot=args.robot, connect=args.connect,
+                        config_file=args.zenoh_config, listen=args.listen,
+                        wait_subscribers_s=args.wait_subscribers)
         router.attach(loop)
         print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
               f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",

@@ -1,7 +1,9 @@
 """``rig demo``: the realistic profile's zigzag, PD-AFC-LS-QC against PD, in lockstep.
 
 Runs on the embedded defaults (bundled scenario, in-process emulator): no router, no
-hardware. Prints the comparison and writes results.json and plots into ``--out``.
+hardware. Prints the comparison and writes results.json and plots into ``--out``, and
+publishes both runs over Zenoh on ``rig/wmr/*`` from an embedded loopback peer (a
+``rig record`` or dashboard started before it sees them; ``--no-telemetry`` to skip).
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ def main(args) -> int:
     out = Path(args.out)
     sc = load_scenario(DEMO_SCENARIO)
     t0 = time.perf_counter()
-    results = [run_lockstep(sc, name) for name in DEMO_CONTROLLERS]
+    from rig.cli import telemetry_options
+
+    telemetry = telemetry_options(args) if hasattr(args, "telemetry") else None
+    results = [run_lockstep(sc, name, telemetry=telemetry) for name in DEMO_CONTROLLERS]
     figures = []
     for r in results:
         figures += plot_run(r, out, prefix=f"{r.controller}-")

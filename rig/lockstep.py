@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,15 +79,22 @@ class Recorder:
 
 def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturbance: bool = True,
                  duration_s: float | None = None, record_every: int = 1, progress: bool = False,
-                 ate_window=None) -> RunResult:
+                 ate_window=None, telemetry: dict | None = None) -> RunResult:
     """Run one controller on one scenario in lockstep, recording ``CHANNELS``; the
-    profile is the scenario's own. The loop is the runtime's (``rig.runtime.loop``)."""
+    profile is the scenario's own. The loop is the runtime's (``rig.runtime.loop``).
+    ``telemetry``: the keyword arguments of ``telemetry.publisher.publish_run`` to
+    publish the run over Zenoh as well."""
     name = controller or scenario.run.controller
     duration = duration_s if duration_s is not None else scenario.run.duration_s
-    with prepared(scenario, clock="lockstep", controller=name, disturbance=disturbance,
-                  duration_s=duration, ate_window=ate_window) as loop:
+    with ExitStack() as stack:
+        loop = stack.enter_context(prepared(scenario, clock="lockstep", controller=name, disturbance=disturbance,
+                                            duration_s=duration, ate_window=ate_window))
         rec = Recorder(loop.hw, record_every, name if progress else None, duration)
         loop.add_sink(rec)
+        if telemetry is not None:
+            from telemetry.publisher import publish_run
+
+            publish_run(stack, loop, scenario, name, "lockstep", **telemetry)
         res = loop.run()
     if res.error is not None:
         raise RuntimeError(f"{scenario.source}: the run failed: {res.error}")

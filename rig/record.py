@@ -46,3 +46,24 @@ def main(args) -> int:
     print(f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped) "
           f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}")
     return EXIT_OK
+
+
+def router(args) -> int:
+    """``rig router``: a Zenoh router on loopback (zenoh-python in router mode), for runs
+    whose controller, recorders and dashboards are separate processes."""
+    import time
+
+    from rig.cli import EXIT_OK
+    from telemetry.session import open_session
+
+    stop = []
+    old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with open_session(listen=args.listen, mode="router"):
+            print(f"rig router: listening on {args.listen}; SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
+            while not stop:
+                time.sleep(0.1)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return EXIT_OK

@@ -148,3 +148,22 @@ class TelemetryPublisher:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def publish_run(stack, loop, scenario, controller: str, clock: str, *, robot: str = "wmr",
+                connect: str | None = None, config_file=None, listen: str | None = None,
+                wait_subscribers_s: float = 1.0) -> TelemetryPublisher:
+    """Open a session and a publisher on ``stack`` (an ``ExitStack``: both close with it)
+    and make the publisher a sink of ``loop``: what ``--telemetry`` does."""
+    import sys
+
+    from telemetry.session import open_session
+
+    session = stack.enter_context(open_session(connect, config_file, listen))
+    pub = stack.enter_context(TelemetryPublisher(session, robot, torque_constant=scenario.controller.torque_constant,
+                                                 truth=loop.hw.truth))
+    if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
+        print(f"rig: nobody subscribes to rig/{robot}/state yet; publishing anyway", file=sys.stderr)
+    pub.attach(loop, scenario, controller, clock)
+    loop.add_sink(pub)
+    return pub

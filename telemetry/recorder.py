@@ -17,6 +17,7 @@ import time
 from collections import deque
 from pathlib import Path
 
+import orjson
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
@@ -24,6 +25,15 @@ from mcap.writer import CompressionType, Writer
 from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
 
 LIBRARY = "afc-rig"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("afc-rig")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 class RecorderError(RuntimeError):
@@ -92,7 +102,7 @@ class Recorder:
             raise RecorderError(f"cannot create {self.out}: {exc.strerror}") from None
         self.key_expr, self.flush_s = key_expr, flush_ms * 1e-3
         self.rotate_bytes, self.rotate_s = rotate_mb * 1e6, rotate_s
-        self.meta = {"library": LIBRARY, "key_expr": key_expr,
+        self.meta = {"library": LIBRARY, "version": _version(), "key_expr": key_expr,
                      "start_unix_ns": str(time.time_ns()), **(metadata or {})}
         self.inbox: deque = deque()
         self.received = self.recorded = 0
@@ -128,8 +138,9 @@ class Recorder:
                 continue
             if self.sink is None:
                 self.sink = self._open()
-            if stream == "config":
-                self.sink.metadata("config", {k: str(v) for k, v in msg.items()})
+            if stream == "config":  # the run's scenario and parameters, as MCAP metadata too
+                self.sink.metadata("config", {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v)
+                                              for k, v in msg.items()})
             t = msg["t"]
             log_ns = int(round(t * 1e9)) if t is not None and t >= 0 else 0
             self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)

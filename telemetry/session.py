@@ -5,7 +5,7 @@ robot's state uses ``rig/*/state``.
 
 ``open_session()`` is a context manager. Its default is embedded: a peer on loopback
 that listens on ``DEFAULT_ENDPOINT`` if that port is free (so other local processes can
-connect to it, nothing to install) and otherwise connects to it; multicast and gossip
+connect to it, nothing to install) and otherwise a client that connects to it; multicast and gossip
 scouting are off in every configuration it builds, as this network is loopback only.
 ``connect=`` joins a router or another peer; ``config_file=`` takes a Zenoh JSON5
 configuration as is (scouting is still switched off). Leaving the ``with`` block
@@ -57,12 +57,14 @@ def make_config(connect: str | None = None, config_file: str | Path | None = Non
             raise ValueError(f"{config_file}: not a usable Zenoh configuration ({exc})") from None
     else:
         cfg = zenoh.Config()
-        cfg.insert_json5("mode", json.dumps(mode))
         if connect is None and listen is None:
             if _port_free(DEFAULT_ENDPOINT):
                 listen = DEFAULT_ENDPOINT
             else:
                 connect = DEFAULT_ENDPOINT
+        if mode == "peer" and connect and not listen:
+            mode = "client"  # joining someone (a router, or the peer that listens): a client of it
+        cfg.insert_json5("mode", json.dumps(mode))
         cfg.insert_json5("listen/endpoints", json.dumps([listen] if listen else []))
         cfg.insert_json5("connect/endpoints", json.dumps([connect] if connect else []))
     cfg.insert_json5("scouting/multicast/enabled", "false")

@@ -182,3 +182,46 @@ def test_replay_into_a_second_recorder_gives_the_same_messages(tmp_path):
     a = [(m[0], m[2], m[3], m[4]) for m in read_all(first)]
     b = [(m[0], m[2], m[3], m[4]) for m in read_all(rec.files[0])]
     assert len(a) == n and sorted(a) == sorted(b)  # same keys, sequence numbers, log times, payloads
+
+
+def _proc(*args, root=None):
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = root or Path(__file__).resolve().parents[2]
+    return subprocess.Popen([sys.executable, "-m", "rig", *args], cwd=root, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_path):
+    """Controller, router and recorder in three processes. The recorder is SIGKILLed
+    mid-run: `rig record recover` gives a valid file (CRCs checked) holding every state
+    message up to its last closed chunk, in sequence."""
+    import signal
+    endpoint = free_endpoint()
+    router = _proc("router", "--listen", endpoint)
+    rec = ctl = None
+    try:
+        assert "listening" in router.stderr.readline()
+        rec = _proc("record", "--out", str(tmp_path), "--flush-ms", "50", "--connect", endpoint)
+        assert "recording" in rec.stderr.readline()
+        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "20", "--telemetry",
+                    "--robot", "kill-bot", "--connect", endpoint, "--wait-subscribers", "10",
+                    "--no-disturbance", "--json")
+        assert "running" in ctl.stderr.readline()
+        time.sleep(2.0)
+        rec.send_signal(signal.SIGKILL)
+        rec.wait(timeout=10)
+    finally:
+        for p in (ctl, router):
+            if p is not None:
+                p.send_signal(signal.SIGTERM)
+                p.communicate(timeout=20)
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    with pytest.raises(Exception):
+        read_all(files[0])  # cut: no summary, no footer
+    fixed, n = recover(files[0])
+    states = [m for m in read_all(fixed) if m[0] == "rig/kill-bot/state"]  # validates CRCs
+    assert n > 0 and len(states) > 500  # about 2 s at 1 kHz, less the last 50 ms window
+    assert [m[2] for m in states] == list(range(len(states)))
