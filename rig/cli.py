@@ -68,7 +68,9 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    if args.realtime:
+    if args.telemetry:
+        from rig.bench_telemetry import main
+    elif args.realtime:
         from rig.bench_realtime import main
     else:
         from rig.bench import main
@@ -247,6 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--duration", type=_positive_seconds, default=60.0,
                    help="--realtime: seconds per run (default 60)")
     b.add_argument("--long", action="store_true", help="--realtime: add a 10 minute run for resident memory")
+    b.add_argument("--telemetry", action="store_true",
+                   help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry")
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_cmd_bench)
     return p

@@ -1,0 +1,198 @@
+"""``rig bench --telemetry``: what publishing costs, measured against raw Zenoh in the
+same run.
+
+* raw ``put``: a zenoh-python publisher to a subscriber in a second session over
+  loopback, payloads the size of a state message;
+* the publisher: ``TelemetryPublisher`` fed as fast as Python can, to the same kind of
+  subscriber (messages/s leaving its worker), as a ratio to raw ``put``;
+* the recorder: state payloads through ``Recorder``'s decode-and-write path into an MCAP
+  file (messages/s), as a ratio to raw ``put``;
+* end-to-end latency on loopback: from a state sample's deadline (the run's clock,
+  CLOCK_MONOTONIC) to its arrival at a subscriber in another session;
+* the loop with and without telemetry, side by side: ``rig control --clock realtime``
+  twice, the second with ``--telemetry`` and a recorder process subscribed.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from telemetry.schemas import STATE
+from telemetry.session import open_session
+
+N_MESSAGES = 100_000
+
+
+def _endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def _state_payload(k: int) -> bytes:
+    row = [k, k * 1e-3] + [0.123456789] * (len(STATE.fields) - 3) + [True]
+    return STATE.encode(row)
+
+
+def raw_put(n: int) -> dict:
+    ep = _endpoint()
+    payload = _state_payload(1)
+    got = [0]
+    with open_session(listen=ep) as a, open_session(connect=ep) as b:
+        b.subscriber("bench/raw", lambda s: got.__setitem__(0, got[0] + 1))
+        pub = a.publisher("bench/raw")
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            pub.put(payload)
+        sent = time.perf_counter() - t0
+        deadline = time.monotonic() + 10
+        while got[0] < n and time.monotonic() < deadline:
+            time.sleep(0.01)
+        total = time.perf_counter() - t0
+    return {"messages": n, "bytes": len(payload), "put_per_s": n / sent, "received": got[0],
+            "received_per_s": got[0] / total}
+
+
+def publisher_rate(n: int) -> dict:
+    from controller.trajectories import Reference
+    from drivers.interface import Command, Measurement
+    from telemetry.publisher import TelemetryPublisher
+
+    class Diag:
+        pose = (0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+        wheel_speed = wheel_accel = inertia = disturbance = (0.5, 0.5)
+
+    class Ctrl:
+        diag = Diag()
+
+    ref = Reference(*([0.25] * len(Reference._fields)))
+    meas = Measurement(0.0, (0.0, 0.0), (1.0, 1.0))
+    cmd = Command((0.1, 0.1))
+    ep = _endpoint()
+    got = [0]
+    with open_session(listen=ep) as a, open_session(connect=ep) as b:
+        b.subscriber("rig/bench/state", lambda s: got.__setitem__(0, got[0] + 1))
+        pub = TelemetryPublisher(a, "bench", torque_constant=1.0, queue_size=n + 1, flush_s=0.001)
+        try:
+            pub.wait_for_subscribers(5.0)
+            t0 = time.perf_counter()
+            for k in range(n):
+                pub(k, k * 1e-3, meas, ref, cmd, Ctrl, 0.0, 0.0)
+            handed = time.perf_counter() - t0
+            while pub.queue and time.perf_counter() - t0 < 60:
+                time.sleep(0.005)
+            total = time.perf_counter() - t0
+        finally:
+            pub.close()
+    return {"messages": n, "sink_call_us": handed / n * 1e6, "published_per_s": n / total,
+            "dropped": pub.dropped, "received": got[0]}
+
+
+def recorder_rate(n: int) -> dict:
+    from telemetry.recorder import Recorder
+
+    with tempfile.TemporaryDirectory() as tmp, open_session(listen=_endpoint()) as s:
+        rec = Recorder(s, tmp, "bench/none")
+        now = time.time_ns()
+        for k in range(n):
+            rec.inbox.append(("rig/bench/state", _state_payload(k), now))
+        t0 = time.perf_counter()
+        rec._write_pending()
+        rec.sink.flush()
+        dt = time.perf_counter() - t0
+        rec.sink.close()
+        rec.sink = None
+    return {"messages": n, "recorded": rec.recorded, "recorded_per_s": n / dt}
+
+
+def latency(duration_s: float) -> dict:
+    """A real-time run publishing; a second session in this process timestamps arrivals."""
+    from rig.runtime.runner import prepared
+    from rig.runtime.stats import LatencyHistogram
+    from rig.scenario import load_scenario
+    from telemetry.publisher import TelemetryPublisher
+
+    sc = load_scenario(SCENARIO)
+    ep = _endpoint()
+    arrivals: list = []
+    with open_session(listen=ep) as a, open_session(connect=ep) as b:
+        b.subscriber("rig/lat/state", lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())))
+        with prepared(sc, clock="realtime", duration_s=duration_s) as loop:
+            with TelemetryPublisher(a, "lat", torque_constant=sc.controller.torque_constant,
+                                    truth=loop.hw.truth) as pub:
+                pub.wait_for_subscribers(5.0)
+                pub.attach(loop, sc, sc.run.controller, "realtime")
+                loop.add_sink(pub)
+                loop.run()
+                t0 = loop.clock.t0
+        time.sleep(0.5)
+    hist = LatencyHistogram()
+    for rx, payload in arrivals:
+        hist.record(rx - (t0 + int(round(STATE.decode(payload)["t"] * 1e9))))
+    s = hist.summary_us()
+    return {"messages": hist.count, "p50_us": s["p50"], "p99_us": s["p99"], "max_us": s["max"]}
+
+
+SCENARIO = "robot-circle"
+
+
+def loop_side_by_side(duration_s: float) -> dict:
+    base = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
+            f"{duration_s:g}", "--json"]
+    off = json.loads(subprocess.run(base, capture_output=True, text=True, timeout=duration_s * 3 + 60).stdout)
+    ep = _endpoint()
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            rec.stderr.readline()
+            on = json.loads(subprocess.run(base + ["--telemetry", "--connect", ep, "--wait-subscribers", "10"],
+                                           capture_output=True, text=True, timeout=duration_s * 3 + 60).stdout)
+        finally:
+            rec.terminate()
+            rec.communicate(timeout=30)
+
+    def pick(s):
+        return {"lateness_us": s["lateness_us"], "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")},
+                "missed": s["missed"]}
+    return {"off": pick(off), "on": pick(on),
+            "added_compute_p50_us": on["compute_us"]["p50"] - off["compute_us"]["p50"]}
+
+
+def main(args) -> int:
+    from rig.results import dumps
+
+    n = 20_000 if args.quick else N_MESSAGES
+    d = 10.0 if args.quick else min(args.duration, 60.0)
+    res = {"raw_put": raw_put(n)}
+    res["publisher"] = publisher_rate(n)
+    res["recorder"] = recorder_rate(n)
+    raw = res["raw_put"]["put_per_s"]
+    res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
+    res["recorder"]["ratio_to_raw_put"] = res["recorder"]["recorded_per_s"] / raw
+    res["latency"] = latency(min(d, 10.0))
+    res["loop"] = loop_side_by_side(d)
+    if args.json:
+        print(dumps(res))
+        return 0
+    print(f"raw put ({res['raw_put']['bytes']} B): {raw:,.0f}/s")
+    p, r = res["publisher"], res["recorder"]
+    print(f"publisher: {p['published_per_s']:,.0f}/s ({p['ratio_to_raw_put']:.2f} x raw), "
+          f"sink call {p['sink_call_us']:.2f} us, dropped {p['dropped']}")
+    print(f"recorder: {r['recorded_per_s']:,.0f}/s ({r['ratio_to_raw_put']:.2f} x raw)")
+    lat = res["latency"]
+    print(f"latency deadline -> subscriber: p50 {lat['p50_us']:.0f} us, p99 {lat['p99_us']:.0f} us")
+    lo = res["loop"]
+    for k in ("off", "on"):
+        print(f"loop telemetry {k:3s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
+              f"missed {lo[k]['missed']}")
+    print(f"added compute p50: {lo['added_compute_p50_us']:.1f} us")
+    return 0
