@@ -46,7 +46,9 @@ class TelemetryPublisher:
         q = self.queue
         if len(q) == self.maxlen:
             self.dropped += 1  # deque(maxlen) drops the oldest on append
-        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, self.truth() if self.truth else None))
+        # x, y are what the loop's metrics used (the truth where there is one); the truth's
+        # heading is read here (a real-time emulator may have ticked since: phi only)
+        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, self.truth().phi if self.truth else None))
 
     # ------------------------------------------------------------ other streams
     def wait_for_subscribers(self, timeout_s: float) -> bool:
@@ -73,11 +75,12 @@ class TelemetryPublisher:
         self.published += 1
 
     def _state(self, item) -> bytes:
-        t, ref, d, cur, cmd, x, y, tr = item
+        t, ref, d, cur, cmd, x, y, phi_true = item
         kt = self.kt
+        truth = phi_true is not None
         return STATE.encode((
             self._seq["state"], t, ref.x, ref.y, ref.phi, d.pose[0], d.pose[1], d.pose[2],
-            tr.x if tr else None, tr.y if tr else None, tr.phi if tr else None,
+            x if truth else None, y if truth else None, phi_true,
             ref.x - x, ref.y - y, d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1],
             cur[0], cur[1], cmd.torque[0], cmd.torque[1], kt * cur[0], kt * cur[1],
             d.inertia[0], d.inertia[1], d.disturbance[0], d.disturbance[1], cmd.enable))

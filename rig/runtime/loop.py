@@ -16,7 +16,8 @@ runs it over its hardware interfaces:
 6. statistics (wake-up lateness, compute time), tracking metrics against the
    emulator's truth where there is one (else the controller's estimate), then each
    sink as ``sink(k, t, measurement, reference, command, controller, x, y)`` with
-   the (x, y) the metrics used;
+   the time, reference and (x, y) the metrics used (t = k T but for a real-time
+   emulator sample off its period, whose own time it is);
 7. ``clock.finish(k)``: the next period, and overruns (never silent: counted, kept as
    events, fed to the watchdog's deadline streak).
 
@@ -175,7 +176,7 @@ class ControlLoop:
                     x, y = ctrl.diag.pose[0], ctrl.diag.pose[1]
                 add_metric(tm, ref.x, ref.y, x, y)
                 for sink in sinks:
-                    sink(k, t, meas, ref, applied, ctrl, x, y)
+                    sink(k, tm, meas, ref, applied, ctrl, x, y)
                 if has_truth and not (math.hypot(ref.x - x, ref.y - y) <= max_err
                                       and abs(tr.w_r) <= max_w and abs(tr.w_l) <= max_w):
                     diverged, t_div = True, t

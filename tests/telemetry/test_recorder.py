@@ -225,3 +225,39 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
     states = [m for m in read_all(fixed) if m[0] == "rig/kill-bot/state"]  # validates CRCs
     assert n > 0 and len(states) > 500  # about 2 s at 1 kHz, less the last 50 ms window
     assert [m[2] for m in states] == list(range(len(states)))
+
+
+def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same_metrics(tmp_path, capsys):
+    """Router, recorder and a 1 kHz real-time controller in three processes: the
+    recording holds every message published (by count and sequence number) and
+    `rig report` on it gives the metrics the run printed."""
+    import json
+    import signal
+
+    from rig.cli import main
+    endpoint = free_endpoint()
+    router = _proc("router", "--listen", endpoint)
+    rec = None
+    try:
+        assert "listening" in router.stderr.readline()
+        rec = _proc("record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--connect", endpoint)
+        assert "recording" in rec.stderr.readline()
+        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "4", "--telemetry",
+                    "--robot", "rt-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
+        out, err = ctl.communicate(timeout=60)
+        run = json.loads(out)
+        time.sleep(1.0)
+        rec.send_signal(signal.SIGTERM)
+        rec.communicate(timeout=20)
+        assert rec.returncode == 0
+    finally:
+        for p in (rec, router):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                p.communicate(timeout=20)
+    (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
+    states = [m for m in read_all(path) if m[0] == "rig/rt-bot/state"]
+    assert [m[2] for m in states] == list(range(run["periods"]))
+    assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["metrics"] == run["metrics"]
