@@ -6,7 +6,9 @@ thread wakes every ``flush_s``, drains the deque, builds the messages of
 ``telemetry.schemas``, encodes them and ``put``s them on ``rig/<robot>/<stream>``. When
 the deque is full the oldest sample is dropped and counted; the counts go out on the
 ``loop`` stream (about 10 Hz), with the loop's timing statistics. New watchdog faults
-and events are published on ``events`` as the worker finds them. ``close()`` (or leaving
+and events are published on ``events`` as the worker finds them. The run's
+configuration is published once on ``config`` and answered to queries on the same key
+(``session.get("rig/<robot>/config")``) for whoever starts later. ``close()`` (or leaving
 its ``with`` block) publishes what is left, stops the worker and undeclares.
 """
 
@@ -36,6 +38,9 @@ class TelemetryPublisher:
         self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
         self._seq = {"state": 0, "loop": 0, "events": 0, "config": 0}
         self.loop = None  #: the ControlLoop, for its statistics and the watchdog's records
+        self.session = session
+        self.config_payload = b""
+        self._config_queryable = None
         self._seen = (0, 0)  # faults, events already published
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
@@ -64,10 +69,15 @@ class TelemetryPublisher:
     def attach(self, loop, scenario, controller: str, clock: str) -> None:
         """Follow a loop's statistics and watchdog; publish the run's configuration."""
         self.loop = loop
-        self._put("config", CONFIG.encode({
+        self.config_payload = CONFIG.encode({
             "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
             "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
-            "document": scenario.document}))
+            "document": scenario.document})
+        self._put("config", self.config_payload)
+        if self._config_queryable is None:  # a dashboard started later asks for it
+            config_key = key(self.robot, "config")
+            self._config_queryable = self.session.queryable(
+                config_key, lambda query: query.reply(config_key, self.config_payload))
 
     def _put(self, stream: str, payload: bytes) -> None:
         self.pubs[stream].put(payload)

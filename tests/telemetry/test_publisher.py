@@ -14,7 +14,7 @@ import pytest
 from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
-from telemetry.schemas import EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
+from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
 from telemetry.session import key, make_config, open_session
 
 
@@ -96,6 +96,7 @@ def test_a_run_published_over_loopback_arrives_whole():
                 res = loop.run()
                 loop.wd.estop.trigger("test")  # an event after the run, published on close
                 loop.wd.check(loop.hw.read(), res.simulated_s + 1e-3, res.periods)
+            replies = b.get("rig/test-bot/config")  # asked after the run: the queryable answers
         deadline = time.monotonic() + 5.0
         while len(got["state"]) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -107,6 +108,7 @@ def test_a_run_published_over_loopback_arrives_whole():
     assert s["e_x"] == pytest.approx(s["x_ref"] - s["x_true"]) and s["enable"]
     assert s["tau_meas_r"] == pytest.approx(sc.controller.torque_constant * s["i_r"])
     assert got["config"][0]["scenario"] == "robot-circle"
+    assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [("rig/test-bot/config", sc.run.controller)]
     assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
     assert [e["reason"] for e in got["events"]] == ["estop"]
     assert got["loop"] and got["loop"][-1]["periods"] == res.periods
