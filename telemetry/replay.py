@@ -17,10 +17,15 @@ from telemetry.schemas import STATE, MalformedPayload
 def messages(path: str | Path, key_expr: str | None = None):
     """(topic, log_time_ns, payload) of every message, in log-time order."""
     want = zenoh.KeyExpr(key_expr) if key_expr else None
+    wanted: dict[str, bool] = {}  # per topic, decided once
     with open(path, "rb") as f:
         for _, channel, msg in make_reader(f).iter_messages(log_time_order=True):
-            if want is None or want.intersects(zenoh.KeyExpr(channel.topic)):
-                yield channel.topic, msg.log_time, msg.data
+            topic = channel.topic
+            ok = wanted.get(topic)
+            if ok is None:
+                ok = wanted[topic] = want is None or want.intersects(zenoh.KeyExpr(topic))
+            if ok:
+                yield topic, msg.log_time, msg.data
 
 
 def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool = False,
