@@ -5,13 +5,30 @@ services:
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "demo", "--out", "out/demo"]
     volumes: ["../out:/rig/out"]
+  # The bench: a Zenoh router, a recorder and the real-time controller, all on the host's
+  # loopback (network_mode: host), as the tests run them.
+  router:
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "router", "--listen", "tcp/127.0.0.1:7447"]
+    network_mode: host
+  record:
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "record", "--out", "out/recordings",
+              "--connect", "tcp/127.0.0.1:7447"]
+    network_mode: host
+    volumes: ["../out:/rig/out"]
+    depends_on: [router]
+    stop_grace_period: 10s   # SIGTERM finishes the file
   control:
-    # 1 kHz real time against the threaded emulator; SCHED_FIFO and mlock need these
-    # capabilities (without them the run says so and goes on without). `docker compose
-    # stop` sends SIGTERM: the controller writes zero torque and exits 143.
+    # 1 kHz real time against the threaded emulator, published over the router; SCHED_FIFO
+    # and mlock need these capabilities (without them the run says so and goes on
+    # without). `docker compose stop` sends SIGTERM: zero torque, exit 143.
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "control", "robot-circle", "--clock", "realtime",
-              "--fifo", "50", "--mlock", "--json"]
+              "--fifo", "50", "--mlock", "--telemetry", "--connect", "tcp/127.0.0.1:7447",
+              "--wait-subscribers", "10", "--json"]
+    network_mode: host
+    depends_on: [router, record]
     cap_add: [SYS_NICE, IPC_LOCK]
     ulimits: {rtprio: 99, memlock: -1}
     stop_grace_period: 10s
