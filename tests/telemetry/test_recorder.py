@@ -261,3 +261,77 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
     assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["metrics"] == run["metrics"]
+
+
+def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
+    from telemetry.schemas import STATE
+
+    endpoint = free_endpoint()
+    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20, rotate_s=0.3)
+        worker = threading.Thread(target=rec.run)
+        worker.start()
+        pub = pub_s.publisher("rig/rot-bot/state")
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        for k in range(400):
+            row[0], row[1] = k, k * 1e-3
+            pub.put(STATE.encode(row))
+            time.sleep(0.0025)  # one second in all
+        deadline = time.monotonic() + 5
+        while rec.recorded < 400 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        rec.stop()
+        worker.join()
+    assert len(rec.files) >= 3
+    seqs = [m[2] for f in rec.files for m in read_all(f)]
+    assert seqs == list(range(400))  # every message once, in order, across the files
+
+
+def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file(tmp_path, monkeypatch):
+    import errno
+    import io
+
+    import telemetry.recorder as recorder_mod
+    from telemetry.schemas import STATE
+
+    class SmallDisk(io.FileIO):
+        """A file on a disk with room for 60 kB."""
+
+        def write(self, b):
+            if self.tell() + len(b) > 60_000:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            return super().write(b)
+
+    monkeypatch.setattr(recorder_mod, "open", lambda p, mode: SmallDisk(p, "w"), raising=False)
+    endpoint = free_endpoint()
+    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20)
+        errors = []
+
+        def run():
+            try:
+                rec.run()
+            except RecorderError as exc:
+                errors.append(str(exc))
+        worker = threading.Thread(target=run)
+        worker.start()
+        pub = pub_s.publisher("rig/disk-bot/state")
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        for k in range(3000):
+            row[0], row[1] = k, k * 1e-3
+            pub.put(STATE.encode(row))
+            if k % 100 == 0:
+                time.sleep(0.03)
+            if errors:
+                break
+        worker.join(timeout=10)
+        rec.stop()
+    assert errors and "No space left on device" in errors[0]
+    monkeypatch.undo()
+    fixed, n = recover(rec.files[0])
+    seqs = [m[2] for m in read_all(fixed)]
+    assert n > 0 and seqs == list(range(n))  # what reached the disk before it filled
