@@ -38,6 +38,7 @@ class TelemetryPublisher:
         self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
         self._seq = {"state": 0, "loop": 0, "events": 0, "config": 0}
         self.loop = None  #: the ControlLoop, for its statistics and the watchdog's records
+        self.yield_gil = False  #: beside a real-time loop: give the interpreter back after each message
         self.session = session
         self.config_payload = b""
         self._config_queryable = None
@@ -69,6 +70,9 @@ class TelemetryPublisher:
     def attach(self, loop, scenario, controller: str, clock: str) -> None:
         """Follow a loop's statistics and watchdog; publish the run's configuration."""
         self.loop = loop
+        # a waking real-time loop must not wait for a whole batch (p99 lateness +30 us without
+        # this); in lockstep or a benchmark, yielding to a busy producer would starve the worker
+        self.yield_gil = loop.clock.name == "realtime"
         self.config_payload = CONFIG.encode({
             "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
             "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
@@ -128,12 +132,16 @@ class TelemetryPublisher:
         q = self.queue
         put = self.pubs["state"].put
         t = None
+        yield_gil = self.yield_gil
+        sleep = time.sleep
         while q:
             item = q.popleft()
             put(self._state(item))
             self._seq["state"] += 1
             self.published += 1
             t = item[0]
+            if yield_gil:
+                sleep(0)  # let a waking real-time loop take the interpreter now, not after the batch
         return t
 
     def _run(self) -> None:
