@@ -95,6 +95,9 @@ class Recorder:
 
     def __init__(self, session, out_dir: str | Path, key_expr: str = "rig/**", *, flush_ms: float = 100.0,
                  rotate_mb: float = 0.0, rotate_s: float = 0.0, metadata: dict[str, str] | None = None) -> None:
+        if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0:
+            raise RecorderError(f"flush_ms {flush_ms!r} must be > 0, rotate_mb {rotate_mb!r} and rotate_s "
+                                f"{rotate_s!r} >= 0 (0: never rotate)")
         self.out = Path(out_dir)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
