@@ -43,6 +43,7 @@ class TelemetryPublisher:
         self.config_payload = b""
         self._config_queryable = None
         self._seen = (0, 0)  # faults, events already published
+        self._last_t = 0.0  # the newest state's time: the loop messages' stamp
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
         self._thread.start()
@@ -146,14 +147,13 @@ class TelemetryPublisher:
 
     def _run(self) -> None:
         next_loop = time.monotonic()
-        last_t = 0.0
         while not self._stop.wait(self.flush_s):
             t = self._drain()
-            last_t = last_t if t is None else t
+            self._last_t = self._last_t if t is None else t
             self._events()
             if time.monotonic() >= next_loop:
                 next_loop += self.loop_every_s
-                self._loop_stats(last_t)
+                self._loop_stats(self._last_t)
 
     def close(self) -> None:
         if self._stop.is_set():
@@ -162,7 +162,7 @@ class TelemetryPublisher:
         self._thread.join(timeout=5.0)
         t = self._drain()
         self._events()
-        self._loop_stats(t or 0.0)
+        self._loop_stats(self._last_t if t is None else t)
 
     def __enter__(self):
         return self
