@@ -46,6 +46,13 @@ def _port_free(endpoint: str) -> bool:
     return True
 
 
+def free_endpoint() -> str:
+    """A loopback TCP endpoint whose port is free now (for tests and benchmarks)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
 def make_config(connect: str | None = None, config_file: str | Path | None = None,
                 listen: str | None = None, mode: str = "peer") -> zenoh.Config:
     """A Zenoh configuration with scouting off. Without ``connect``/``config_file`` it is
