@@ -55,62 +55,21 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
-def _cmd_reproduce(args) -> int:
-    from rig.reproduce import wmr
+def _lazy(target: str):
+    """A subcommand's entry point ``module:function``, imported only when it runs (so
+    ``rig --help`` and one command do not load every library)."""
+    module, name = target.split(":")
 
-    return wmr.main(args)
+    def run(args) -> int:
+        import importlib
 
-
-def _cmd_demo(args) -> int:
-    from rig.demo import main
-
-    return main(args)
+        return getattr(importlib.import_module(module), name)(args)
+    return run
 
 
 def _cmd_bench(args) -> int:
-    if args.telemetry:
-        from rig.bench_telemetry import main
-    elif args.realtime:
-        from rig.bench_realtime import main
-    else:
-        from rig.bench import main
-    return main(args)
-
-
-def _cmd_control(args) -> int:
-    from rig.control import main
-
-    return main(args)
-
-
-def _cmd_record(args) -> int:
-    from rig.record import main
-
-    return main(args)
-
-
-def _cmd_router(args) -> int:
-    from rig.record import router
-
-    return router(args)
-
-
-def _cmd_report(args) -> int:
-    from rig.report import report
-
-    return report(args)
-
-
-def _cmd_replay(args) -> int:
-    from rig.report import replay
-
-    return replay(args)
-
-
-def _cmd_check(args) -> int:
-    from rig.check import main
-
-    return main(args)
+    module = "rig.bench_telemetry" if args.telemetry else "rig.bench_realtime" if args.realtime else "rig.bench"
+    return _lazy(f"{module}:main")(args)
 
 
 def _positive_hz(text: str) -> float:
@@ -172,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-algebraic", dest="algebraic", action="store_false",
                     help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
                          "beside the sampled AFC, labelled)")
-    rp.set_defaults(func=_cmd_reproduce)
+    rp.set_defaults(func=_lazy("rig.reproduce.wmr:main"))
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
     c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
@@ -190,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     _telemetry_args(c)
-    c.set_defaults(func=_cmd_control)
+    c.set_defaults(func=_lazy("rig.control:main"))
 
     rc = sub.add_parser("record", help="record the rig's telemetry to MCAP (its own process); "
                                        "'record recover FILE' repairs a cut file")
@@ -206,18 +165,18 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: the embedded peer)")
     rc.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
     rc.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
-    rc.set_defaults(func=_cmd_record)
+    rc.set_defaults(func=_lazy("rig.record:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
     ro.add_argument("--listen", default="tcp/127.0.0.1:7447", help="endpoint (default tcp/127.0.0.1:7447)")
-    ro.set_defaults(func=_cmd_router)
+    ro.set_defaults(func=_lazy("rig.record:router"))
 
     rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
     rr.add_argument("file", help="an MCAP recording (rig record)")
     rr.add_argument("--robot", help="the robot, if several published state")
     rr.add_argument("--out", default="out/report", help="output folder (default out/report)")
     rr.add_argument("--json", action="store_true")
-    rr.set_defaults(func=_cmd_report)
+    rr.set_defaults(func=_lazy("rig.report:report"))
 
     ry = sub.add_parser("replay", help="republish a recording on its keys with its original timing")
     ry.add_argument("file", help="an MCAP recording")
@@ -228,18 +187,18 @@ def build_parser() -> argparse.ArgumentParser:
     ry.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer")
     ry.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
     ry.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
-    ry.set_defaults(func=_cmd_replay)
+    ry.set_defaults(func=_lazy("rig.report:replay"))
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")
     k.add_argument("--junit", metavar="FILE", help="write the verdicts as JUnit XML")
-    k.set_defaults(func=_cmd_check)
+    k.set_defaults(func=_lazy("rig.check:main"))
 
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--json", action="store_true")
     _telemetry_args(d, default=True)
-    d.set_defaults(func=_cmd_demo)
+    d.set_defaults(func=_lazy("rig.demo:main"))
 
     b = sub.add_parser("bench", help="controller step, inference and lockstep speed")
     b.add_argument("--json", action="store_true")
