@@ -16,7 +16,6 @@ same run.
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,15 +23,9 @@ import threading
 import time
 
 from telemetry.schemas import STATE
-from telemetry.session import open_session
+from telemetry.session import free_endpoint, open_session
 
 N_MESSAGES = 100_000
-
-
-def _endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def _state_payload(k: int) -> bytes:
@@ -41,7 +34,7 @@ def _state_payload(k: int) -> bytes:
 
 
 def raw_put(n: int) -> dict:
-    ep = _endpoint()
+    ep = free_endpoint()
     payload = _state_payload(1)
     got = [0]
     with open_session(listen=ep) as a, open_session(connect=ep) as b:
@@ -76,7 +69,7 @@ def publisher_rate(n: int) -> dict:
     ref = Reference(*([0.25] * len(Reference._fields)))
     meas = Measurement(0.0, (0.0, 0.0), (1.0, 1.0))
     cmd = Command((0.1, 0.1))
-    ep = _endpoint()
+    ep = free_endpoint()
     got = [0]
     with open_session(listen=ep) as a, open_session(connect=ep) as b:
         b.subscriber("rig/bench/state", lambda s: got.__setitem__(0, got[0] + 1))
@@ -99,7 +92,7 @@ def publisher_rate(n: int) -> dict:
 def recorder_rate(n: int) -> dict:
     from telemetry.recorder import Recorder
 
-    with tempfile.TemporaryDirectory() as tmp, open_session(listen=_endpoint()) as s:
+    with tempfile.TemporaryDirectory() as tmp, open_session(listen=free_endpoint()) as s:
         rec = Recorder(s, tmp, "bench/none")
         now = time.time_ns()
         for k in range(n):
@@ -121,13 +114,12 @@ def latency(duration_s: float) -> dict:
     from telemetry.publisher import TelemetryPublisher
 
     sc = load_scenario(SCENARIO)
-    ep = _endpoint()
+    ep = free_endpoint()
     arrivals: list = []
     with open_session(listen=ep) as a, open_session(connect=ep) as b:
         b.subscriber("rig/lat/state", lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())))
         with prepared(sc, clock="realtime", duration_s=duration_s) as loop:
-            with TelemetryPublisher(a, "lat", torque_constant=sc.controller.torque_constant,
-                                    truth=loop.hw.truth) as pub:
+            with TelemetryPublisher(a, "lat", torque_constant=sc.controller.torque_constant) as pub:
                 pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "realtime")
                 loop.add_sink(pub)
@@ -148,7 +140,7 @@ def loop_side_by_side(duration_s: float) -> dict:
     base = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
             f"{duration_s:g}", "--json"]
     off = json.loads(subprocess.run(base, capture_output=True, text=True, timeout=duration_s * 3 + 60).stdout)
-    ep = _endpoint()
+    ep = free_endpoint()
     with tempfile.TemporaryDirectory() as tmp:
         rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -23,13 +23,12 @@ from telemetry.session import Session, key
 
 
 class TelemetryPublisher:
-    def __init__(self, session: Session, robot: str, *, torque_constant: float, truth=None,
+    def __init__(self, session: Session, robot: str, *, torque_constant: float,
                  queue_size: int = 8192, flush_s: float = 0.005, loop_rate_hz: float = 10.0) -> None:
         if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
             raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
         self.robot = robot
         self.kt = torque_constant
-        self.truth = truth  #: the hardware's truth() where it has one (an emulator)
         self.queue: deque = deque(maxlen=queue_size)
         self.maxlen = queue_size
         self.dropped = 0
@@ -53,9 +52,10 @@ class TelemetryPublisher:
         q = self.queue
         if len(q) == self.maxlen:
             self.dropped += 1  # deque(maxlen) drops the oldest on append
-        # x, y are what the loop's metrics used (the truth where there is one); the truth's
-        # heading is read here (a real-time emulator may have ticked since: phi only)
-        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, self.truth().phi if self.truth else None))
+        # x, y are what the loop's metrics used: the truth the loop read this period, where
+        # there is one (its heading comes from the same sample)
+        tr = self.loop.truth_sample if self.loop is not None else None
+        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, None if tr is None else tr.phi))
 
     # ------------------------------------------------------------ other streams
     def wait_for_subscribers(self, timeout_s: float) -> bool:
@@ -181,8 +181,7 @@ def publish_run(stack, loop, scenario, controller: str, clock: str, *, robot: st
     from telemetry.session import open_session
 
     session = stack.enter_context(open_session(connect, config_file, listen))
-    pub = stack.enter_context(TelemetryPublisher(session, robot, torque_constant=scenario.controller.torque_constant,
-                                                 truth=loop.hw.truth))
+    pub = stack.enter_context(TelemetryPublisher(session, robot, torque_constant=scenario.controller.torque_constant))
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
         print(f"rig: nobody subscribes to rig/{robot}/state yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)

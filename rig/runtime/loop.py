@@ -108,6 +108,7 @@ class ControlLoop:
         self.metrics = TrackingAccumulator(window=ate_window)
         self._stop: str | None = None
         self.stats: LiveStats | None = None  #: set when the run starts
+        self.truth_sample = None  #: this period's emulator truth, for sinks (None without one)
 
     def add_sink(self, sink) -> None:
         self.sinks += (sink,)
@@ -167,7 +168,7 @@ class ControlLoop:
                 periods += 1
                 tm = t
                 if has_truth:
-                    tr = hw.truth()
+                    self.truth_sample = tr = hw.truth()
                     x, y = tr.x, tr.y
                     if abs(tr.t - t) > half:  # a real-time emulator off its period: compare like times
                         tm = round(tr.t / period) * period

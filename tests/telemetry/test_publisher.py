@@ -5,7 +5,6 @@ what it drops."""
 import json
 import math
 import os
-import socket
 import time
 
 import orjson
@@ -15,13 +14,7 @@ from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
-from telemetry.session import key, make_config, open_session
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+from telemetry.session import free_endpoint, key, make_config, open_session
 
 
 def test_every_schema_describes_every_field():
@@ -88,8 +81,7 @@ def test_a_run_published_over_loopback_arrives_whole():
         time.sleep(0.3)
         sc.faults = ()
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher(a, "test-bot", torque_constant=sc.controller.torque_constant,
-                                    truth=loop.hw.truth, queue_size=2000) as pub:
+            with TelemetryPublisher(a, "test-bot", torque_constant=sc.controller.torque_constant, queue_size=2000) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
@@ -148,7 +140,7 @@ def test_sessions_close_and_the_process_exits():
     """A process that opens a session, subscribes and publishes exits promptly."""
     import subprocess
     import sys
-    code = ("from telemetry.session import open_session\n"
+    code = ("from telemetry.session import free_endpoint, open_session\n"
             "with open_session(listen='" + free_endpoint() + "') as s:\n"
             "    s.subscriber('rig/x/state', lambda x: None)\n"
             "    s.publisher('rig/x/state').put(b'{}')\n")

@@ -2,7 +2,6 @@
 payloads counted and skipped, recovery of a file cut mid-chunk."""
 
 import os
-import socket
 import threading
 import time
 
@@ -13,13 +12,7 @@ from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
-from telemetry.session import open_session
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+from telemetry.session import free_endpoint, open_session
 
 
 def read_all(path):
@@ -41,8 +34,7 @@ def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
         for payload in (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40)):
             junk.put(payload)
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher(pub_s, "rec-bot", torque_constant=sc.controller.torque_constant,
-                                    truth=loop.hw.truth) as pub:
+            with TelemetryPublisher(pub_s, "rec-bot", torque_constant=sc.controller.torque_constant) as pub:
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
                 res = loop.run()
@@ -134,8 +126,7 @@ def _record_run(tmp_path, sc, seconds=1.0):
         worker = threading.Thread(target=rec.run)
         worker.start()
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
-            with TelemetryPublisher(pub_s, "rep-bot", torque_constant=sc.controller.torque_constant,
-                                    truth=loop.hw.truth) as pub:
+            with TelemetryPublisher(pub_s, "rep-bot", torque_constant=sc.controller.torque_constant) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
