@@ -10,7 +10,8 @@ same run.
 * end-to-end latency on loopback: from a state sample's deadline (the run's clock,
   CLOCK_MONOTONIC) to its arrival at a subscriber in another session;
 * the loop with and without telemetry, side by side: ``rig control --clock realtime``
-  twice, the second with ``--telemetry`` and a recorder process subscribed.
+  alternately without and with ``--telemetry`` and a recorder process subscribed, the
+  loop pinned to CPU 0, the medians over the rounds.
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ def raw_put(n: int) -> dict:
 
 
 def publisher_rate(n: int) -> dict:
+    """``TelemetryPublisher`` fed as fast as Python can: the loop side's cost per sample,
+    and messages/s from the first hand-over to the last arrival at a subscriber."""
     from controller.trajectories import Reference
     from drivers.interface import Command, Measurement
     from telemetry.publisher import TelemetryPublisher
@@ -71,21 +74,18 @@ def publisher_rate(n: int) -> dict:
     cmd = Command((0.1, 0.1))
     ep = free_endpoint()
     got = [0]
-    with open_session(listen=ep) as a, open_session(connect=ep) as b:
+    with open_session(listen=ep) as b:
         b.subscriber("rig/bench/state", lambda s: got.__setitem__(0, got[0] + 1))
-        pub = TelemetryPublisher(a, "bench", torque_constant=1.0, queue_size=n + 1, flush_s=0.001)
-        try:
+        with TelemetryPublisher("bench", torque_constant=1.0, connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
             pub.wait_for_subscribers(5.0)
             t0 = time.perf_counter()
             for k in range(n):
                 pub(k, k * 1e-3, meas, ref, cmd, Ctrl, 0.0, 0.0)
             handed = time.perf_counter() - t0
-            while pub.queue and time.perf_counter() - t0 < 60:
-                time.sleep(0.005)
+            while got[0] < n and time.perf_counter() - t0 < 60:
+                time.sleep(0.001)
             total = time.perf_counter() - t0
-        finally:
-            pub.close()
-    return {"messages": n, "sink_call_us": handed / n * 1e6, "published_per_s": n / total,
+    return {"messages": n, "sink_call_us": handed / n * 1e6, "published_per_s": got[0] / total,
             "dropped": pub.dropped, "received": got[0]}
 
 
@@ -116,10 +116,10 @@ def latency(duration_s: float) -> dict:
     sc = load_scenario(SCENARIO)
     ep = free_endpoint()
     arrivals: list = []
-    with open_session(listen=ep) as a, open_session(connect=ep) as b:
+    with open_session(listen=ep) as b:
         b.subscriber("rig/lat/state", lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())))
         with prepared(sc, clock="realtime", duration_s=duration_s) as loop:
-            with TelemetryPublisher(a, "lat", torque_constant=sc.controller.torque_constant) as pub:
+            with TelemetryPublisher("lat", torque_constant=sc.controller.torque_constant, connect=ep) as pub:
                 pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "realtime")
                 loop.add_sink(pub)
@@ -136,27 +136,58 @@ def latency(duration_s: float) -> dict:
 SCENARIO = "robot-circle"
 
 
-def loop_side_by_side(duration_s: float) -> dict:
-    base = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
-            f"{duration_s:g}", "--json"]
-    off = json.loads(subprocess.run(base, capture_output=True, text=True, timeout=duration_s * 3 + 60).stdout)
+def _control(duration_s: float, pinned: bool, extra=()) -> dict:
+    cmd = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
+           f"{duration_s:g}", "--json", *(["--cpu", "0"] if pinned else []), *extra]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s * 3 + 60)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr[-2000:]}")
+    s = json.loads(r.stdout)
+    return {"lateness_us": {k: s["lateness_us"][k] for k in ("p50", "p99", "p999", "max")},
+            "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")}, "missed": s["missed"]}
+
+
+def _with_recorder(duration_s: float, pinned: bool) -> dict:
+    """One ``rig control --telemetry`` run with ``rig record`` subscribed in its own process
+    (on the other CPU when pinned)."""
+    import os
+
     ep = free_endpoint()
     with tempfile.TemporaryDirectory() as tmp:
+        other = sorted(os.sched_getaffinity(0) - {0})
         rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=(lambda: os.sched_setaffinity(0, other)) if pinned and other else None)
         try:
             rec.stderr.readline()
-            on = json.loads(subprocess.run(base + ["--telemetry", "--connect", ep, "--wait-subscribers", "10"],
-                                           capture_output=True, text=True, timeout=duration_s * 3 + 60).stdout)
+            return _control(duration_s, pinned, ["--telemetry", "--connect", ep, "--wait-subscribers", "10"])
         finally:
             rec.terminate()
             rec.communicate(timeout=30)
 
-    def pick(s):
-        return {"lateness_us": s["lateness_us"], "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")},
-                "missed": s["missed"]}
-    return {"off": pick(off), "on": pick(on),
-            "added_compute_p50_us": on["compute_us"]["p50"] - off["compute_us"]["p50"]}
+
+def loop_side_by_side(duration_s: float, rounds: int, pinned: bool = True) -> dict:
+    """``rounds`` pairs of runs, telemetry off then on (publisher and a recorder process),
+    alternating so that the machine's drifting load falls on both alike; the medians of
+    each figure over the rounds, and every round. Pinned: the loop on CPU 0 (``--cpu 0``,
+    which also moves the publishing process off it), the recorder on the others."""
+    import statistics
+
+    runs = {"off": [], "on": []}
+    for _ in range(rounds):
+        runs["off"].append(_control(duration_s, pinned))
+        runs["on"].append(_with_recorder(duration_s, pinned))
+
+    def median(side, group, k):
+        return statistics.median(r[group][k] for r in runs[side])
+    out = {"pinned": pinned, "rounds": rounds, "seconds_per_run": duration_s, "runs": runs}
+    for side in ("off", "on"):
+        out[side] = {g: {k: median(side, g, k) for k in runs[side][0][g]} for g in ("lateness_us", "compute_us")}
+        out[side]["missed"] = statistics.median(r["missed"] for r in runs[side])
+    out["added_compute_p50_us"] = out["on"]["compute_us"]["p50"] - out["off"]["compute_us"]["p50"]
+    d99 = out["on"]["lateness_us"]["p99"] - out["off"]["lateness_us"]["p99"]
+    out["lateness_p99_within"] = d99 <= max(10.0, 0.1 * out["off"]["lateness_us"]["p99"])
+    return out
 
 
 def main(args) -> int:
@@ -164,6 +195,7 @@ def main(args) -> int:
 
     n = 20_000 if args.quick else N_MESSAGES
     d = 10.0 if args.quick else min(args.duration, 60.0)
+    rounds = 1 if args.quick else 3
     res = {"raw_put": raw_put(n)}
     res["publisher"] = publisher_rate(n)
     res["recorder"] = recorder_rate(n)
@@ -171,7 +203,7 @@ def main(args) -> int:
     res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
     res["recorder"]["ratio_to_raw_put"] = res["recorder"]["recorded_per_s"] / raw
     res["latency"] = latency(min(d, 10.0))
-    res["loop"] = loop_side_by_side(d)
+    res["loop"] = loop_side_by_side(min(d, 20.0), rounds)
     if args.json:
         print(dumps(res))
         return 0
@@ -183,8 +215,11 @@ def main(args) -> int:
     lat = res["latency"]
     print(f"latency deadline -> subscriber: p50 {lat['p50_us']:.0f} us, p99 {lat['p99_us']:.0f} us")
     lo = res["loop"]
+    print(f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
+          f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:")
     for k in ("off", "on"):
-        print(f"loop telemetry {k:3s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
+        print(f"  telemetry {k:3s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
               f"missed {lo[k]['missed']}")
-    print(f"added compute p50: {lo['added_compute_p50_us']:.1f} us")
+    print(f"  added compute p50: {lo['added_compute_p50_us']:.1f} us; lateness p99 within 10 % or 10 us: "
+          f"{lo['lateness_p99_within']}")
     return 0

@@ -145,6 +145,7 @@ def _run(args, router) -> int:
         overrides["lock_memory"] = True
     rt = replace(rt, **overrides)
     name = args.controller or sc.run.controller
+    pub = None
     with ExitStack() as stack:
         loop = stack.enter_context(prepared(sc, clock=args.clock, controller=name,
                                             disturbance=not args.no_disturbance,
@@ -152,7 +153,7 @@ def _run(args, router) -> int:
         if args.telemetry:
             from telemetry.publisher import publish_run
 
-            publish_run(stack, loop, sc, name, args.clock, robot=args.robot, connect=args.connect,
+            pub = publish_run(stack, loop, sc, name, args.clock, robot=args.robot, connect=args.connect,
                         config_file=args.zenoh_config, listen=args.listen,
                         wait_subscribers_s=args.wait_subscribers)
         router.attach(loop)
@@ -161,6 +162,8 @@ def _run(args, router) -> int:
               file=sys.stderr, flush=True)
         result = loop.run()
     s = summary(result, sc, name)
+    if pub is not None:  # closed with the stack: its worker's final counts
+        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error}
     if args.json:
         print(dumps(s))
     else:

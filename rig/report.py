@@ -12,7 +12,7 @@ def _config(path) -> dict:
     from telemetry.replay import messages
     from telemetry.schemas import CONFIG, MalformedPayload
 
-    for _, _, payload in messages(path, "rig/*/config"):
+    for _, _, _, payload in messages(path, "rig/*/config"):
         try:
             return CONFIG.decode(payload)
         except MalformedPayload:
@@ -26,7 +26,7 @@ def report(args) -> int:
     from rig.metrics import TrackingAccumulator
     from rig.plots import plot_run
     from rig.results import dumps, write_json
-    from telemetry.replay import state_arrays
+    from telemetry.replay import delivery_latency, state_arrays
 
     try:
         data, counts = state_arrays(args.file, args.robot)
@@ -43,6 +43,7 @@ def report(args) -> int:
     out = Path(args.out)
     summary = {**result.summary(), "recording": str(args.file), "counts": counts,
                "metrics_from": "truth" if counts["truth"] else "estimate",
+               "delivery_latency": delivery_latency(args.file, args.robot),
                "figures": [str(p) for p in plot_run(result, out)]}
     write_json(out / "results.json", summary)
     if args.json:
@@ -53,6 +54,10 @@ def report(args) -> int:
               f"({counts['malformed']} malformed skipped, {counts['sequence_gaps']} gaps in the sequence)")
         print(f"  mean x {m['mean_x_mm']:.4g} mm, mean y {m['mean_y_mm']:.4g} mm, mean |e| {m['mean_abs_mm']:.4g} mm, "
               f"max {m['max_mm']:.4g} mm, rms {m['rms_mm']:.4g} mm ({summary['metrics_from']})")
+        lat = summary["delivery_latency"]
+        if lat:
+            print(f"  delivery latency, sample time -> recorder: p50 {lat['p50_us']:.0f} us, "
+                  f"p99 {lat['p99_us']:.0f} us, max {lat['max_us']:.0f} us")
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
     return EXIT_OK
 

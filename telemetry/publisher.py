@@ -1,168 +1,210 @@
 """Publishing the loop's samples over Zenoh without ever blocking the loop.
 
-``TelemetryPublisher`` is a loop sink (``rig.runtime.loop``): each period it appends one
-tuple of references to a bounded deque and returns (well under a microsecond). A worker
-thread wakes every ``flush_s``, drains the deque, builds the messages of
-``telemetry.schemas``, encodes them and ``put``s them on ``rig/<robot>/<stream>``. When
-the deque is full the oldest sample is dropped and counted; the counts go out on the
-``loop`` stream (about 10 Hz), with the loop's timing statistics. New watchdog faults
-and events are published on ``events`` as the worker finds them. The run's
-configuration is published once on ``config`` and answered to queries on the same key
-(``session.get("rig/<robot>/config")``) for whoever starts later. ``close()`` (or leaving
-its ``with`` block) publishes what is left, stops the worker and undeclares.
+Two halves in two processes, so that encoding and ``put`` never take the loop's
+interpreter lock or its CPU:
+
+* ``TelemetryPublisher`` (the loop's process) is a loop sink (``rig.runtime.loop``): each
+  period it packs one row of numbers (``ROW_FIELDS``) into a shared-memory ring
+  (``telemetry.ring``) and returns, a couple of microseconds. A new watchdog fault or
+  event is encoded and put in a second, small ring. Nothing else runs in this process:
+  no thread, no Zenoh session.
+* the worker (``_worker_main``, a process started with ``spawn``) owns the Zenoh session:
+  every ``flush_s`` it reads the rows it has not seen, builds the ``state`` messages of
+  ``telemetry.schemas`` (its ``seq`` is the sample's index, so a gap is a drop), encodes
+  and ``put``s them on ``rig/<robot>/<stream>``; it publishes the events, and the
+  ``loop`` stream at about 10 Hz from its own histograms of the lateness and compute
+  figures each row carries (equal to the loop's own when nothing was dropped), with the
+  queue's length and the counts of dropped and published messages. It publishes the
+  run's configuration on ``config`` and answers queries on that key for whoever starts
+  later. It moves itself off the loop's CPU when the loop is pinned, and exits when its
+  parent goes away.
+
+When the worker falls behind by more than ``queue_size`` samples the oldest are
+overwritten and counted (real time); a lockstep run, which has no deadline to miss,
+waits for room instead, so its recording is complete. ``close()`` (or leaving the
+``with`` block) hands over what is left, lets the worker publish it and stop, and waits
+for it (a bounded time).
 """
 
 from __future__ import annotations
 
-import threading
+import math
+import multiprocessing
+import os
+import struct
+import sys
 import time
-from collections import deque
 
+from telemetry.ring import Ring
 from telemetry.schemas import CONFIG, EVENT, LOOP, STATE
-from telemetry.session import Session, key
+
+#: one period as the loop hands it over (float64 each): STATE's fields but those the
+#: worker derives (e_x, e_y, measured torques), plus the period's timing figures
+ROW_FIELDS = ("k", "t", "x_ref", "y_ref", "phi_ref", "x_est", "y_est", "phi_est", "x", "y", "phi_true",
+              "has_truth", "w_r", "w_l", "a_r", "a_l", "i_r", "i_l", "tau_cmd_r", "tau_cmd_l",
+              "in_r", "in_l", "td_r", "td_l", "enable", "late_ns", "compute_ns", "overruns", "missed")
+_ROW = struct.Struct(f"<{len(ROW_FIELDS)}d")
+_LEN = struct.Struct("<I")
+EVENT_SLOTS, EVENT_SLOT_SIZE = 256, 2048
+T0_WORD = 3  #: the state ring's header word holding the run's t = 0 in Unix ns (0: unknown)
+
+
+class TelemetryError(RuntimeError):
+    """The publishing process could not start (a bad Zenoh configuration, an endpoint in use)."""
+
+
+class _Idle:
+    """Stands for a loop before ``attach`` (or for none, in benchmarks)."""
+
+    class stats:
+        late_ns = compute_ns = overruns = missed = 0
+
+    class wd:
+        faults: list = []
+        events: list = []
+
+    truth_sample = None
 
 
 class TelemetryPublisher:
-    def __init__(self, session: Session, robot: str, *, torque_constant: float,
-                 queue_size: int = 8192, flush_s: float = 0.005, loop_rate_hz: float = 10.0) -> None:
+    def __init__(self, robot: str, *, torque_constant: float, connect: str | None = None, config_file=None,
+                 listen: str | None = None, queue_size: int = 8192, flush_s: float = 0.005,
+                 loop_rate_hz: float = 10.0, avoid_cpu: int = -1, start_timeout_s: float = 30.0) -> None:
         if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
             raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
+        from telemetry.session import key
+
+        key(robot, "state")  # a bad robot name fails here, not in the worker
         self.robot = robot
-        self.kt = torque_constant
-        self.queue: deque = deque(maxlen=queue_size)
-        self.maxlen = queue_size
-        self.dropped = 0
-        self.published = 0
-        self.flush_s, self.loop_every_s = flush_s, 1.0 / loop_rate_hz
-        self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
-        self._seq = {"state": 0, "loop": 0, "events": 0, "config": 0}
-        self.loop = None  #: the ControlLoop, for its statistics and the watchdog's records
-        self.yield_gil = False  #: beside a real-time loop: give the interpreter back after each message
-        self.session = session
-        self.config_payload = b""
-        self._config_queryable = None
-        self._seen = (0, 0)  # faults, events already published
-        self._last_t = 0.0  # the newest state's time: the loop messages' stamp
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="telemetry", daemon=True)
-        self._thread.start()
+        self.loop = _Idle
+        self.wait_when_full = False  #: lockstep: wait for room instead of dropping the oldest
+        self.published = self.dropped = 0  #: the worker's counts, known after close()
+        self.error: str | None = None  #: what went wrong in the worker, if it did
+        self._seen = (0, 0)  # watchdog faults, events already handed over
+        self._event_seq = 0
+        self._t0_pending = True
+        self.ring = Ring(queue_size, _ROW.size)
+        self.event_ring = Ring(EVENT_SLOTS, EVENT_SLOT_SIZE)
+        ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold threads
+        self._conn, child_conn = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_worker_main, name=f"rig-telemetry-{robot}", daemon=True,
+            args=(child_conn, self.ring.name, queue_size, self.event_ring.name, robot, torque_constant,
+                  {"connect": connect, "config_file": config_file, "listen": listen}, flush_s,
+                  1.0 / loop_rate_hz, avoid_cpu, os.getpid()))
+        self._closed = False
+        try:
+            self.proc.start()
+            child_conn.close()
+            reply = self._ask(None, start_timeout_s)
+            if reply[0] != "ready":
+                raise TelemetryError(f"telemetry: {reply[1]}")
+        except BaseException:
+            self._shutdown()
+            raise
 
     # ------------------------------------------------------------ loop side (hot)
     def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
-        q = self.queue
-        if len(q) == self.maxlen:
-            self.dropped += 1  # deque(maxlen) drops the oldest on append
-        # x, y are what the loop's metrics used: the truth the loop read this period, where
-        # there is one (its heading comes from the same sample)
-        tr = self.loop.truth_sample if self.loop is not None else None
-        q.append((t, ref, ctrl.diag, meas.current, cmd, x, y, None if tr is None else tr.phi))
+        ring = self.ring
+        if self.wait_when_full and ring.head - ring._h[1] >= ring.slots:
+            ring.wait_for_room(5.0)  # a dead worker: drop after all rather than hang
+        loop = self.loop
+        d, st, tr = ctrl.diag, loop.stats, loop.truth_sample
+        pose, ws, wa, cur, tq, inn, td = d.pose, d.wheel_speed, d.wheel_accel, meas.current, cmd.torque, \
+            d.inertia, d.disturbance
+        _ROW.pack_into(ring.buf, ring.offset(ring.head), k, t, ref.x, ref.y, ref.phi, pose[0], pose[1], pose[2],
+                       x, y, math.nan if tr is None else tr.phi, tr is not None, ws[0], ws[1], wa[0], wa[1],
+                       cur[0], cur[1], tq[0], tq[1], inn[0], inn[1], td[0], td[1], cmd.enable,
+                       st.late_ns, st.compute_ns, st.overruns, st.missed)
+        ring.commit()
+        if self._t0_pending:
+            self._stamp_t0()
+        wd = loop.wd
+        if len(wd.faults) != self._seen[0] or len(wd.events) != self._seen[1]:
+            self._events()
 
-    # ------------------------------------------------------------ other streams
+    def _stamp_t0(self) -> None:
+        """Once, at the first sample of a real-time run: the wall-clock time of its t = 0
+        (its clock counts from ``t0`` on ``perf_counter_ns``) into the ring's header."""
+        self._t0_pending = False
+        clock = getattr(self.loop, "clock", None)
+        if clock is not None and clock.name == "realtime":
+            self.ring.set_word(T0_WORD, time.time_ns() - (time.perf_counter_ns() - clock.t0))
+
+    def _events(self) -> None:
+        """Hand the watchdog's new faults and events over (rare: a fault, a re-arm, an overrun)."""
+        wd = self.loop.wd
+        nf, ne = self._seen
+        msgs = [{"t": f["t"], "kind": "fault", "reason": f["reason"], "detail": f["detail"], "period": f["period"]}
+                for f in wd.faults[nf:]]
+        msgs += [{"t": e["t"], "kind": e["event"], "reason": str(e.get("cleared") or e.get("reason") or ""),
+                  "detail": str(e), "period": e["period"]} for e in wd.events[ne:]]
+        msgs.sort(key=lambda m: m["period"])  # in the order they happened: seq follows time
+        self._seen = (len(wd.faults), len(wd.events))
+        ring = self.event_ring
+        room = EVENT_SLOT_SIZE - _LEN.size
+        for m in msgs:
+            payload = EVENT.encode({"seq": self._event_seq, **m})
+            if len(payload) > room:  # a long traceback: keep what fits, still valid JSON
+                m["detail"] = m["detail"][: max(0, len(m["detail"]) - (len(payload) - room) - 16)] + " ..."
+                payload = EVENT.encode({"seq": self._event_seq, **m})
+            off = ring.offset(ring.head)
+            _LEN.pack_into(ring.buf, off, len(payload))
+            ring.buf[off + _LEN.size: off + _LEN.size + len(payload)] = payload
+            ring.commit()
+            self._event_seq += 1
+
+    # ------------------------------------------------------------ before and after the run
+    def _ask(self, message, timeout_s: float):
+        """Send ``message`` (unless None) to the worker and wait for its reply."""
+        if message is not None:
+            self._conn.send(message)
+        if not self._conn.poll(timeout_s):
+            raise TelemetryError(f"telemetry: the publishing process did not answer within {timeout_s:g} s")
+        try:
+            return self._conn.recv()
+        except EOFError:
+            raise TelemetryError(f"telemetry: the publishing process ended (exit code {self.proc.exitcode})") from None
+
     def wait_for_subscribers(self, timeout_s: float) -> bool:
         """Wait (before a run) until someone subscribes to the state stream, so a
         recorder started first misses nothing; False if nobody came in time."""
-        end = time.monotonic() + timeout_s
-        while not self.pubs["state"].matching_status.matching:
-            if time.monotonic() >= end:
-                return False
-            time.sleep(0.01)
-        return True
+        return bool(self._ask(("wait", timeout_s), timeout_s + 10.0)[1])
 
     def attach(self, loop, scenario, controller: str, clock: str) -> None:
         """Follow a loop's statistics and watchdog; publish the run's configuration."""
         self.loop = loop
-        # a waking real-time loop must not wait for a whole batch (p99 lateness +30 us without
-        # this); in lockstep or a benchmark, yielding to a busy producer would starve the worker
-        self.yield_gil = loop.clock.name == "realtime"
-        self.config_payload = CONFIG.encode({
+        self.wait_when_full = clock == "lockstep"
+        self._seen = (len(loop.wd.faults), len(loop.wd.events))
+        self._ask(("config", CONFIG.encode({
             "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
             "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
-            "document": scenario.document})
-        self._put("config", self.config_payload)
-        if self._config_queryable is None:  # a dashboard started later asks for it
-            config_key = key(self.robot, "config")
-            self._config_queryable = self.session.queryable(
-                config_key, lambda query: query.reply(config_key, self.config_payload))
+            "document": scenario.document})), 10.0)
 
-    def _put(self, stream: str, payload: bytes) -> None:
-        self.pubs[stream].put(payload)
-        self._seq[stream] += 1
-        self.published += 1
-
-    def _state(self, item) -> bytes:
-        t, ref, d, cur, cmd, x, y, phi_true = item
-        kt = self.kt
-        truth = phi_true is not None
-        return STATE.encode((
-            self._seq["state"], t, ref.x, ref.y, ref.phi, d.pose[0], d.pose[1], d.pose[2],
-            x if truth else None, y if truth else None, phi_true,
-            ref.x - x, ref.y - y, d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1],
-            cur[0], cur[1], cmd.torque[0], cmd.torque[1], kt * cur[0], kt * cur[1],
-            d.inertia[0], d.inertia[1], d.disturbance[0], d.disturbance[1], cmd.enable))
-
-    def _events(self) -> None:
-        loop = self.loop
-        if loop is None:
+    def close(self, timeout_s: float = 20.0) -> None:
+        if self._closed:
             return
-        wd = loop.wd
-        nf, ne = self._seen
-        for f in wd.faults[nf:]:
-            self._put("events", EVENT.encode({"seq": self._seq["events"], "t": f["t"], "kind": "fault",
-                                              "reason": f["reason"], "detail": f["detail"],
-                                              "period": f["period"]}))
-        for e in wd.events[ne:]:
-            self._put("events", EVENT.encode({"seq": self._seq["events"], "t": e["t"], "kind": e["event"],
-                                              "reason": str(e.get("cleared") or e.get("reason") or ""),
-                                              "detail": str(e), "period": e["period"]}))
-        self._seen = (len(wd.faults), len(wd.events))
-
-    def _loop_stats(self, t: float) -> None:
-        loop = self.loop
-        if loop is None or loop.stats is None:
-            return
-        lat, comp = loop.stats.lateness.summary_us(), loop.stats.compute.summary_us()
-        self._put("loop", LOOP.encode({
-            "seq": self._seq["loop"], "t": t, "periods": lat["count"], "overruns": loop.stats.overruns,
-            "missed": loop.stats.missed, "lateness_p50_us": lat["p50"], "lateness_p99_us": lat["p99"],
-            "lateness_p999_us": lat["p999"], "lateness_max_us": lat["max"], "compute_p50_us": comp["p50"],
-            "compute_p99_us": comp["p99"], "queued": len(self.queue), "dropped": self.dropped,
-            "published": self.published}))
-
-    # ------------------------------------------------------------ worker
-    def _drain(self) -> float:
-        q = self.queue
-        put = self.pubs["state"].put
-        t = None
-        yield_gil = self.yield_gil
-        sleep = time.sleep
-        while q:
-            item = q.popleft()
-            put(self._state(item))
-            self._seq["state"] += 1
-            self.published += 1
-            t = item[0]
-            if yield_gil:
-                sleep(0)  # let a waking real-time loop take the interpreter now, not after the batch
-        return t
-
-    def _run(self) -> None:
-        next_loop = time.monotonic()
-        while not self._stop.wait(self.flush_s):
-            t = self._drain()
-            self._last_t = self._last_t if t is None else t
+        try:
             self._events()
-            if time.monotonic() >= next_loop:
-                next_loop += self.loop_every_s
-                self._loop_stats(self._last_t)
+            self.ring.close_writing()
+            reply = self._ask(("close",), timeout_s)
+            self.published, self.dropped = reply[1]["published"], reply[1]["dropped"]
+        except (TelemetryError, OSError) as exc:
+            self.error = str(exc)
+            print(f"rig: {exc}; samples not yet published are lost", file=sys.stderr)
+        finally:
+            self._shutdown()
 
-    def close(self) -> None:
-        if self._stop.is_set():
-            return
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        t = self._drain()
-        self._events()
-        self._loop_stats(self._last_t if t is None else t)
+    def _shutdown(self) -> None:
+        self._closed = True
+        if self.proc.pid is not None:
+            self.proc.join(timeout=5.0)
+            if self.proc.is_alive():
+                self.proc.kill()
+                self.proc.join(timeout=5.0)
+        self._conn.close()
+        self.ring.close()
+        self.event_ring.close()
 
     def __enter__(self):
         return self
@@ -171,17 +213,151 @@ class TelemetryPublisher:
         self.close()
 
 
+class _Worker:
+    """The publishing process's side: rows in, messages out."""
+
+    def __init__(self, session, robot: str, kt: float, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
+        from rig.runtime.stats import LatencyHistogram
+        from telemetry.session import key
+
+        self.session, self.robot, self.kt = session, robot, kt
+        self.ring, self.event_ring = ring, event_ring
+        self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
+        self.lateness, self.compute = LatencyHistogram(), LatencyHistogram()
+        self.loop_every_s = loop_every_s
+        self.next_loop = time.monotonic()
+        self.published = self.loop_seq = 0
+        self.last = None  # the newest row
+        self.config_payload = b""
+        self.queryable = None
+
+    def handle(self, msg) -> tuple | None:
+        """A request from the loop's process; the reply, if it wants one."""
+        kind = msg[0]
+        if kind == "wait":
+            end = time.monotonic() + msg[1]
+            while not self.pubs["state"].matching_status.matching and time.monotonic() < end:
+                time.sleep(0.01)
+            return ("matched", self.pubs["state"].matching_status.matching)
+        if kind == "config":
+            from telemetry.session import key
+
+            self.config_payload = msg[1]
+            self._put("config", self.config_payload)
+            if self.queryable is None:  # a dashboard started later asks for it
+                k = key(self.robot, "config")
+                self.queryable = self.session.queryable(k, lambda q: q.reply(k, self.config_payload))
+            return ("ok",)
+        raise ValueError(f"telemetry worker: unknown request {kind!r}")
+
+    def _put(self, stream: str, payload: bytes) -> None:
+        self.pubs[stream].put(payload)
+        self.published += 1
+
+    def drain(self) -> None:
+        rows = self.ring.read(_ROW.unpack_from)
+        put, kt = self.pubs["state"].put, self.kt
+        rec_late, rec_comp = self.lateness.record, self.compute.record
+        seq = self.ring.first_index
+        for (k, t, xr, yr, pr, xe, ye, pe, x, y, phi_true, truth, w_r, w_l, a_r, a_l, i_r, i_l, tq_r, tq_l,
+             in_r, in_l, td_r, td_l, enable, late, comp, _, _) in rows:
+            truth = truth == 1.0
+            put(STATE.encode((seq, t, xr, yr, pr, xe, ye, pe, x if truth else None, y if truth else None,
+                              phi_true if truth else None, xr - x, yr - y, w_r, w_l, a_r, a_l, i_r, i_l,
+                              tq_r, tq_l, kt * i_r, kt * i_l, in_r, in_l, td_r, td_l, enable == 1.0)))
+            rec_late(int(late))
+            rec_comp(int(comp))
+            seq += 1
+        self.published += len(rows)
+        if rows:
+            self.last = rows[-1]
+        for payload in self.event_ring.read(_event_payload):
+            self._put("events", payload)
+
+    def loop_stats(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.last is None or not (force or now >= self.next_loop):
+            return
+        self.next_loop = now + self.loop_every_s
+        row = dict(zip(ROW_FIELDS, self.last))
+        lat, comp = self.lateness.summary_us(), self.compute.summary_us()
+        self._put("loop", LOOP.encode({
+            "seq": self.loop_seq, "t": row["t"], "periods": int(row["k"]) + 1, "overruns": int(row["overruns"]),
+            "missed": int(row["missed"]), "lateness_p50_us": lat["p50"], "lateness_p99_us": lat["p99"],
+            "lateness_p999_us": lat["p999"], "lateness_max_us": lat["max"], "compute_p50_us": comp["p50"],
+            "compute_p99_us": comp["p99"], "queued": self.ring.backlog(),
+            "dropped": self.dropped, "published": self.published + 1,
+            "t0_unix_ns": self.ring.word(T0_WORD) or None}))
+        self.loop_seq += 1
+
+    @property
+    def dropped(self) -> int:
+        return self.ring.dropped + self.event_ring.dropped
+
+
+def _event_payload(buf, off: int) -> bytes:
+    (n,) = _LEN.unpack_from(buf, off)
+    return bytes(buf[off + _LEN.size: off + _LEN.size + min(n, EVENT_SLOT_SIZE - _LEN.size)])
+
+
+def _avoid(cpu: int) -> None:
+    """Keep every thread of this process off ``cpu`` (the loop's), if another is allowed."""
+    cpus = os.sched_getaffinity(0) - {cpu}
+    if cpu < 0 or not cpus:
+        return
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except OSError:
+            pass
+
+
+def _worker_main(conn, ring_name, slots, event_ring_name, robot, kt, session_kwargs, flush_s, loop_every_s,
+                 avoid_cpu, parent_pid) -> None:
+    from telemetry.session import open_session
+
+    _avoid(avoid_cpu)  # before the session's threads start: they inherit it
+    try:
+        ring, event_ring = Ring(slots, _ROW.size, ring_name), Ring(EVENT_SLOTS, EVENT_SLOT_SIZE, event_ring_name)
+        session_cm = open_session(**session_kwargs)
+        session = session_cm.__enter__()
+    except Exception as exc:
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    try:
+        w = _Worker(session, robot, kt, ring, event_ring, loop_every_s)
+        conn.send(("ready",))
+        while True:
+            if conn.poll(flush_s):
+                try:
+                    msg = conn.recv()
+                except EOFError:
+                    return  # the loop's process is gone
+                if msg[0] == "close":  # everything is in the rings by now
+                    w.drain()
+                    w.loop_stats(force=True)
+                    conn.send(("closed", {"published": w.published, "dropped": w.dropped}))
+                    return
+                conn.send(w.handle(msg))
+            w.drain()
+            w.loop_stats()
+            if os.getppid() != parent_pid:
+                return
+    finally:
+        session_cm.__exit__(None, None, None)
+        ring.close()
+        event_ring.close()
+
+
 def publish_run(stack, loop, scenario, controller: str, clock: str, *, robot: str = "wmr",
                 connect: str | None = None, config_file=None, listen: str | None = None,
                 wait_subscribers_s: float = 1.0) -> TelemetryPublisher:
-    """Open a session and a publisher on ``stack`` (an ``ExitStack``: both close with it)
-    and make the publisher a sink of ``loop``: what ``--telemetry`` does."""
-    import sys
-
-    from telemetry.session import open_session
-
-    session = stack.enter_context(open_session(connect, config_file, listen))
-    pub = stack.enter_context(TelemetryPublisher(session, robot, torque_constant=scenario.controller.torque_constant))
+    """Start a publisher on ``stack`` (an ``ExitStack``: it closes with it) and make it a
+    sink of ``loop``: what ``--telemetry`` does."""
+    settings = getattr(loop.clock, "settings", None)
+    pub = stack.enter_context(TelemetryPublisher(
+        robot, torque_constant=scenario.controller.torque_constant, connect=connect, config_file=config_file,
+        listen=listen, avoid_cpu=settings.cpu if settings is not None else -1))
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
         print(f"rig: nobody subscribes to rig/{robot}/state yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)

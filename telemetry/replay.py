@@ -11,11 +11,11 @@ import numpy as np
 import zenoh
 from mcap.reader import make_reader
 
-from telemetry.schemas import STATE, MalformedPayload
+from telemetry.schemas import LOOP, STATE, MalformedPayload
 
 
 def messages(path: str | Path, key_expr: str | None = None):
-    """(topic, log_time_ns, payload) of every message, in log-time order."""
+    """(topic, log_time_ns, publish_time_ns, payload) of every message, in log-time order."""
     want = zenoh.KeyExpr(key_expr) if key_expr else None
     wanted: dict[str, bool] = {}  # per topic, decided once
     with open(path, "rb") as f:
@@ -25,7 +25,7 @@ def messages(path: str | Path, key_expr: str | None = None):
             if ok is None:
                 ok = wanted[topic] = want is None or want.intersects(zenoh.KeyExpr(topic))
             if ok:
-                yield topic, msg.log_time, msg.data
+                yield topic, msg.log_time, msg.publish_time, msg.data
 
 
 def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool = False,
@@ -37,7 +37,7 @@ def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool =
     n = 0
     while True:
         t_first = wall0 = None
-        for topic, log_ns, payload in messages(path, key_expr):
+        for topic, log_ns, _, payload in messages(path, key_expr):
             if stop():
                 return n
             if speed is not None:
@@ -71,7 +71,7 @@ def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict
     what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
     are not published and come back as NaN."""
     rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
-    for topic, _, payload in messages(path, f"rig/{robot or '*'}/state"):
+    for topic, _, _, payload in messages(path, f"rig/{robot or '*'}/state"):
         if topic_seen is None:
             topic_seen = topic
         elif topic != topic_seen:
@@ -98,3 +98,25 @@ def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict
     data["td_r"] = data["td_l"] = np.full(len(rows), nan)
     return data, {"messages": len(rows), "malformed": bad, "sequence_gaps": gaps, "topic": topic_seen,
                   "truth": truth}
+
+
+def delivery_latency(path: str | Path, robot: str | None = None) -> dict | None:
+    """End-to-end latency of the state messages of a real-time run: from each sample's own
+    time (its period's deadline, mapped to the wall clock by the ``loop`` stream's
+    ``t0_unix_ns``) to the recorder's receive time (the MCAP publish time), in us: p50,
+    p99, max and the count. None when the recording cannot say (a lockstep run)."""
+    t0, lat = None, []
+    for topic, log_ns, rx_ns, payload in messages(path, f"rig/{robot or '*'}/*"):
+        stream = topic.rsplit("/", 1)[1]
+        if stream == "loop" and t0 is None:
+            try:
+                t0 = LOOP.decode(payload)["t0_unix_ns"]
+            except MalformedPayload:
+                continue
+        elif stream == "state":
+            lat.append((log_ns, rx_ns))
+    if not t0 or not lat:
+        return None
+    us = (np.array([rx for _, rx in lat], dtype=np.int64) - t0 - np.array([lg for lg, _ in lat], dtype=np.int64)) / 1e3
+    p50, p99 = np.percentile(us, [50, 99])
+    return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(us.max()), "messages": len(us)}

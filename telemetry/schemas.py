@@ -127,7 +127,9 @@ LOOP = MessageType(
                ("compute_p50_us", "compute per period p50, us"), ("compute_p99_us", "p99, us")),
      Field("queued", "integer", "telemetry samples waiting to be published"),
      Field("dropped", "integer", "telemetry samples dropped (oldest first) because the queue was full"),
-     Field("published", "integer", "telemetry messages published")))
+     Field("published", "integer", "telemetry messages published"),
+     Field("t0_unix_ns", "integer", "the wall-clock time (Unix ns) of the run's t = 0, to map sample times to "
+           "receive times (null in lockstep: simulated time)", nullable=True)))
 
 EVENT = MessageType(
     "afc_rig.Event", "events", "A fault, a mode change, an arm/disarm, an overrun.",

@@ -89,8 +89,8 @@ class Session:
 
     def publisher(self, key_expr: str):
         """Reliable, and blocking rather than dropping under congestion: only telemetry's
-        worker thread ever puts, never the control loop, and a recording must hold every
-        message (the worker's own queue is where drops happen, counted)."""
+        publishing process ever puts, never the control loop, and a recording must hold
+        every message (the loop's ring is where drops happen, counted)."""
         p = self.z.declare_publisher(key_expr, congestion_control=zenoh.CongestionControl.BLOCK,
                                      reliability=zenoh.Reliability.RELIABLE)
         self._declared.append(p)

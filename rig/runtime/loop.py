@@ -88,6 +88,8 @@ class LiveStats:
     compute: LatencyHistogram
     overruns: int = 0
     missed: int = 0
+    late_ns: int = 0  #: this period's lateness and compute time (for sinks: telemetry)
+    compute_ns: int = 0
 
 
 class ControlLoop:
@@ -163,8 +165,10 @@ class ControlLoop:
                 if delay:
                     clock.busy(delay)
                 applied = hw.write(cmd)
-                compute.record(perf() - w0 + (delay if clock.name == "lockstep" else 0))
+                live.compute_ns = c_ns = perf() - w0 + (delay if clock.name == "lockstep" else 0)
+                compute.record(c_ns)
                 lateness.record(late_ns)
+                live.late_ns = late_ns
                 periods += 1
                 tm = t
                 if has_truth:

@@ -62,8 +62,9 @@ def test_keys_and_configs():
 
 
 def test_a_run_published_over_loopback_arrives_whole():
-    """A lockstep run publishes every period's state; a second session subscribed over
-    loopback receives every message, in order, decodable."""
+    """A lockstep run publishes every period's state from the publishing process; a
+    session subscribed over loopback receives every message, in order, decodable, and
+    the last loop message's figures are the loop's own."""
     endpoint = free_endpoint()
     sc = load_scenario("robot-circle")
     got = {"state": [], "events": [], "config": [], "loop": []}
@@ -76,23 +77,25 @@ def test_a_run_published_over_loopback_arrives_whole():
         except MalformedPayload as exc:
             bad.append(exc)
 
-    with open_session(listen=endpoint) as a, open_session(connect=endpoint) as b:
+    with open_session(listen=endpoint) as b:
         b.subscriber("rig/test-bot/*", on_sample)
-        time.sleep(0.3)
         sc.faults = ()
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher(a, "test-bot", torque_constant=sc.controller.torque_constant, queue_size=2000) as pub:
+            with TelemetryPublisher("test-bot", torque_constant=sc.controller.torque_constant, connect=endpoint,
+                                    queue_size=256) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
                 res = loop.run()
                 loop.wd.estop.trigger("test")  # an event after the run, published on close
                 loop.wd.check(loop.hw.read(), res.simulated_s + 1e-3, res.periods)
-            replies = b.get("rig/test-bot/config")  # asked after the run: the queryable answers
+                replies = b.get("rig/test-bot/config")  # asked after the run: the queryable answers
         deadline = time.monotonic() + 5.0
         while len(got["state"]) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
-    assert not bad and pub.dropped == 0
+        time.sleep(0.2)
+    # a lockstep run waits for room in its 256-sample queue rather than dropping
+    assert not bad and pub.dropped == 0 and pub.error is None
     states = got["state"]
     assert [m["seq"] for m in states] == list(range(res.periods))
     assert states[500]["t"] == pytest.approx(0.5) and states[500]["x_true"] is not None
@@ -103,37 +106,115 @@ def test_a_run_published_over_loopback_arrives_whole():
     assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [("rig/test-bot/config", sc.run.controller)]
     assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
     assert [e["reason"] for e in got["events"]] == ["estop"]
-    assert got["loop"] and got["loop"][-1]["periods"] == res.periods
+    last = got["loop"][-1]
+    assert last["periods"] == res.periods and last["dropped"] == 0
+    lat, comp = res.lateness.summary_us(), res.compute.summary_us()
+    assert (last["lateness_p99_us"], last["compute_p50_us"], last["compute_p99_us"]) == (
+        lat["p99"], comp["p50"], comp["p99"])
+    assert pub.published == res.periods + len(got["events"]) + len(got["loop"]) + 1
+
+
+def _hand_over(pub, n):
+    """Call the publisher as the loop would, ``n`` times; the mean time per call, us."""
+    from controller.trajectories import Reference
+    from drivers.interface import Command, Measurement
+
+    class D:  # the controller's diagnostics, as the loop hands them over
+        pose = (0.0, 0.0, 0.0)
+        wheel_speed = wheel_accel = inertia = disturbance = (0.0, 0.0)
+
+    class C:
+        diag = D()
+
+    ref = Reference(*([0.0] * len(Reference._fields)))
+    m = Measurement(0.0, (0.0, 0.0), (0.0, 0.0))
+    cmd = Command((0.0, 0.0))
+    t0 = time.perf_counter()
+    for k in range(n):
+        pub(k, k * 1e-3, m, ref, cmd, C, 0.0, 0.0)
+    return (time.perf_counter() - t0) / n * 1e6
 
 
 def test_a_full_queue_drops_the_oldest_and_counts_it():
+    """The worker asleep (flush every 10 s): 25 samples into a 10-sample queue; on close
+    the 10 newest are published, the 15 oldest counted as dropped, and the state
+    messages' seq shows the gap."""
     endpoint = free_endpoint()
-    with open_session(listen=endpoint) as a:
-        pub = TelemetryPublisher(a, "q", torque_constant=1.0, queue_size=10, flush_s=10.0)
+    got = []
+    with open_session(listen=endpoint) as b:
+        b.subscriber("rig/q/*", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
+        pub = TelemetryPublisher("q", torque_constant=1.0, connect=endpoint, queue_size=10, flush_s=10.0)
         try:
-            class D:  # the controller's diagnostics, as the loop hands them over
-                pose = (0.0, 0.0, 0.0)
-                wheel_speed = wheel_accel = inertia = disturbance = (0.0, 0.0)
-
-            class C:
-                diag = D()
-
-            from controller.trajectories import Reference
-            from drivers.interface import Command, Measurement
-            ref = Reference(*([0.0] * len(Reference._fields)))
-            m = Measurement(0.0, (0.0, 0.0), (0.0, 0.0))
-            t0 = time.perf_counter()
-            for k in range(25):
-                pub(k, k * 1e-3, m, ref, Command((0.0, 0.0)), C, 0.0, 0.0)
-            per_call_us = (time.perf_counter() - t0) / 25 * 1e6
-            assert pub.dropped == 15 and len(pub.queue) == 10
-            assert pub.queue[0][0] == pytest.approx(15e-3)  # the oldest went first
+            assert pub.wait_for_subscribers(5.0)
+            per_call_us = _hand_over(pub, 25)
+            assert pub.ring.queued() == 25  # the worker has read nothing yet
             assert per_call_us < 1000  # returns at once (the worker is asleep for 10 s)
         finally:
             start = time.monotonic()
             pub.close()
             assert time.monotonic() - start < 6.0
-    assert pub.published >= 10
+        time.sleep(0.3)
+    states = [STATE.decode(p) for k, p in got if k.endswith("/state")]
+    assert [m["seq"] for m in states] == list(range(15, 25))  # the oldest went first
+    assert pub.dropped == 15
+    assert LOOP.decode([p for k, p in got if k.endswith("/loop")][-1])["dropped"] == 15
+
+
+def test_the_ring_never_hands_over_a_torn_sample():
+    """A producer process overwriting a small ring as fast as it can while this process
+    reads it: every item read is whole (all its fields equal its index), in order, and
+    read + dropped accounts for every item written."""
+    import multiprocessing
+    import struct
+
+    from telemetry.ring import Ring
+
+    row = struct.Struct("<16d")
+    ring = Ring(8, row.size)
+    n = 200_000
+    try:
+        proc = multiprocessing.get_context("spawn").Process(target=_produce, args=(ring.name, 8, n))
+        proc.start()
+        reader = Ring(8, row.size, ring.name)
+        seen = []
+        deadline = time.monotonic() + 60
+        while (not reader.closed or reader.backlog()) and time.monotonic() < deadline:
+            items = reader.read(row.unpack_from)
+            for j, item in enumerate(items):
+                assert len(set(item)) == 1 and item[0] == reader.first_index + j
+            seen += [int(item[0]) for item in items]
+        proc.join(30)
+        assert proc.exitcode == 0
+        assert seen == sorted(set(seen)) and len(seen) + reader.dropped == n
+        assert 0 < reader.dropped < n  # the race was real: some lapped, some read
+        reader.close()
+    finally:
+        ring.close()
+
+
+def _produce(name, slots, n):
+    import struct
+
+    from telemetry.ring import Ring
+
+    row = struct.Struct("<16d")
+    r = Ring(slots, row.size, name)
+    buf = r.buf
+    for i in range(n):
+        row.pack_into(buf, r.offset(i), *([float(i)] * 16))
+        r.head = i
+        r.commit()
+    r.close_writing()
+    r.close()
+
+
+def test_a_bad_zenoh_configuration_is_a_clear_error(tmp_path):
+    from telemetry.publisher import TelemetryError
+
+    bad = tmp_path / "zenoh.json5"
+    bad.write_text("{ this is not: json5 ")
+    with pytest.raises(TelemetryError, match="zenoh.json5"):
+        TelemetryPublisher("x", torque_constant=1.0, config_file=bad)
 
 
 def test_sessions_close_and_the_process_exits():

@@ -25,7 +25,7 @@ def read_all(path):
 def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
     endpoint = free_endpoint()
     sc = load_scenario("robot-circle")
-    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+    with open_session(listen=endpoint) as rec_s, open_session(connect=endpoint) as pub_s:
         rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
@@ -34,7 +34,9 @@ def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
         for payload in (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40)):
             junk.put(payload)
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher(pub_s, "rec-bot", torque_constant=sc.controller.torque_constant) as pub:
+            with TelemetryPublisher("rec-bot", torque_constant=sc.controller.torque_constant,
+                                    connect=endpoint) as pub:
+                assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
                 res = loop.run()
@@ -121,12 +123,13 @@ def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
 
 def _record_run(tmp_path, sc, seconds=1.0):
     endpoint = free_endpoint()
-    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+    with open_session(listen=endpoint) as rec_s:
         rec = Recorder(rec_s, tmp_path / "rec", "rig/**", flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
-            with TelemetryPublisher(pub_s, "rep-bot", torque_constant=sc.controller.torque_constant) as pub:
+            with TelemetryPublisher("rep-bot", torque_constant=sc.controller.torque_constant,
+                                    connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
@@ -219,9 +222,9 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
 
 
 def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same_metrics(tmp_path, capsys):
-    """Router, recorder and a 1 kHz real-time controller in three processes: the
-    recording holds every message published (by count and sequence number) and
-    `rig report` on it gives the metrics the run printed."""
+    """Router, recorder and a 60 s, 1 kHz real-time controller in three processes: the
+    recording holds every message published (by count, and by sequence number on every
+    stream) and `rig report` on it gives the metrics the run printed."""
     import json
     import signal
 
@@ -233,9 +236,9 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
         assert "listening" in router.stderr.readline()
         rec = _proc("record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--connect", endpoint)
         assert "recording" in rec.stderr.readline()
-        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "4", "--telemetry",
+        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "60", "--telemetry",
                     "--robot", "rt-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
-        out, err = ctl.communicate(timeout=60)
+        out, err = ctl.communicate(timeout=180)
         run = json.loads(out)
         time.sleep(1.0)
         rec.send_signal(signal.SIGTERM)
@@ -247,11 +250,19 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
                 p.send_signal(signal.SIGTERM)
                 p.communicate(timeout=20)
     (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
-    states = [m for m in read_all(path) if m[0] == "rig/rt-bot/state"]
-    assert [m[2] for m in states] == list(range(run["periods"]))
+    msgs = [m for m in read_all(path) if m[0].startswith("rig/rt-bot/")]
+    # deadlines missed on this shared machine are skipped (the skip policy), not run late
+    assert run["periods"] + run["missed"] == 60_000 and run["telemetry"]["dropped"] == 0
+    assert len(msgs) == run["telemetry"]["published"]
+    for stream in ("state", "loop", "events", "config"):
+        seqs = [m[2] for m in msgs if m[0] == f"rig/rt-bot/{stream}"]
+        assert sorted(seqs) == list(range(len(seqs))), stream  # none missing (read in log-time order)
+    assert len([m for m in msgs if m[0] == "rig/rt-bot/state"]) == run["periods"]
     assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["metrics"] == run["metrics"]
+    lat = rep["delivery_latency"]  # figures, not a pass mark: only that they are there and causal
+    assert lat["messages"] == run["periods"] and 0 < lat["p50_us"] <= lat["p99_us"] <= lat["max_us"]
 
 
 def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
