@@ -30,8 +30,8 @@ N_MESSAGES = 100_000
 
 
 def _state_payload(k: int) -> bytes:
-    row = [k, k * 1e-3] + [0.123456789] * (len(STATE.fields) - 3) + [True]
-    return STATE.encode(row)
+    msg = STATE.blank(seq=k, t=k * 1e-3, enable=True)
+    return STATE.encode({f: 0.123456789 if isinstance(v, float) and f != "t" else v for f, v in msg.items()})
 
 
 def raw_put(n: int) -> dict:
@@ -140,50 +140,86 @@ def _control(duration_s: float, pinned: bool, extra=()) -> dict:
     cmd = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
            f"{duration_s:g}", "--json", *(["--cpu", "0"] if pinned else []), *extra]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s * 3 + 60)
-    if r.returncode != 0:
+    if r.returncode not in (0, 1):  # 1: the run latched a fault (a stale reading on a busy machine)
         raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr[-2000:]}")
     s = json.loads(r.stdout)
-    return {"lateness_us": {k: s["lateness_us"][k] for k in ("p50", "p99", "p999", "max")},
-            "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")}, "missed": s["missed"]}
+    out = {"lateness_us": {k: s["lateness_us"][k] for k in ("p50", "p99", "p999", "max")},
+           "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")}, "missed": s["missed"],
+           "safe_state": s["safe_state"]}
+    if "telemetry" in s:
+        out["publisher_cpu_pct"] = 100 * s["telemetry"]["publisher_cpu_s"] / s["wall_s"]
+    return out
 
 
-def _with_recorder(duration_s: float, pinned: bool) -> dict:
-    """One ``rig control --telemetry`` run with ``rig record`` subscribed in its own process
-    (on the other CPU when pinned)."""
+def _elsewhere(pinned: bool):
+    """Keep a child process off CPU 0 (the loop's) when pinned."""
     import os
 
+    other = sorted(os.sched_getaffinity(0) - {0})
+    return (lambda: os.sched_setaffinity(0, other)) if pinned and other else None
+
+
+def _cpu_s(pid: int) -> float:
+    import os
+
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def _with_recorder(duration_s: float, pinned: bool, extra=()) -> dict:
+    """One ``rig control --telemetry`` run with ``rig record`` subscribed in its own process
+    (on the other CPU when pinned); the recorder's CPU use over the run."""
     ep = free_endpoint()
     with tempfile.TemporaryDirectory() as tmp:
-        other = sorted(os.sched_getaffinity(0) - {0})
         rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=(lambda: os.sched_setaffinity(0, other)) if pinned and other else None)
+                               preexec_fn=_elsewhere(pinned))
         try:
             rec.stderr.readline()
-            return _control(duration_s, pinned, ["--telemetry", "--connect", ep, "--wait-subscribers", "10"])
+            cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
+            out = _control(duration_s, pinned, ["--telemetry", "--connect", ep, "--wait-subscribers", "10", *extra])
+            out["recorder_cpu_pct"] = 100 * (_cpu_s(rec.pid) - cpu0) / (time.monotonic() - t0)
+            return out
         finally:
             rec.terminate()
             rec.communicate(timeout=30)
 
 
+def _beside_hog(duration_s: float, pinned: bool) -> dict:
+    """The reference for "something else runs on the other CPU": no telemetry, and a
+    Python busy loop in another process (on the other CPU when pinned)."""
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=_elsewhere(pinned))
+    try:
+        return _control(duration_s, pinned)
+    finally:
+        hog.kill()
+        hog.wait()
+
+
 def loop_side_by_side(duration_s: float, rounds: int, pinned: bool = True) -> dict:
-    """``rounds`` pairs of runs, telemetry off then on (publisher and a recorder process),
-    alternating so that the machine's drifting load falls on both alike; the medians of
-    each figure over the rounds, and every round. Pinned: the loop on CPU 0 (``--cpu 0``,
-    which also moves the publishing process off it), the recorder on the others."""
+    """``rounds`` rounds of three runs, alternating so that the machine's drifting load
+    falls on all alike: telemetry off; on (the publishing process and a recorder
+    process subscribed); and off beside a CPU hog, the reference for what any work on the
+    other CPU costs the loop on this machine. The medians of each figure over the rounds,
+    and every round. Pinned: the loop on CPU 0 (``--cpu 0``, which also moves the
+    publishing process off it), the recorder and the hog on the others."""
     import statistics
 
-    runs = {"off": [], "on": []}
+    sides = {"off": lambda: _control(duration_s, pinned), "on": lambda: _with_recorder(duration_s, pinned),
+             "off_beside_hog": lambda: _beside_hog(duration_s, pinned)}
+    runs = {k: [] for k in sides}
     for _ in range(rounds):
-        runs["off"].append(_control(duration_s, pinned))
-        runs["on"].append(_with_recorder(duration_s, pinned))
+        for k, run in sides.items():
+            runs[k].append(run())
 
     def median(side, group, k):
         return statistics.median(r[group][k] for r in runs[side])
     out = {"pinned": pinned, "rounds": rounds, "seconds_per_run": duration_s, "runs": runs}
-    for side in ("off", "on"):
+    for side in sides:
         out[side] = {g: {k: median(side, g, k) for k in runs[side][0][g]} for g in ("lateness_us", "compute_us")}
         out[side]["missed"] = statistics.median(r["missed"] for r in runs[side])
+    for k in ("publisher_cpu_pct", "recorder_cpu_pct"):
+        out["on"][k] = statistics.median(r[k] for r in runs["on"])
     out["added_compute_p50_us"] = out["on"]["compute_us"]["p50"] - out["off"]["compute_us"]["p50"]
     d99 = out["on"]["lateness_us"]["p99"] - out["off"]["lateness_us"]["p99"]
     out["lateness_p99_within"] = d99 <= max(10.0, 0.1 * out["off"]["lateness_us"]["p99"])
@@ -195,7 +231,7 @@ def main(args) -> int:
 
     n = 20_000 if args.quick else N_MESSAGES
     d = 10.0 if args.quick else min(args.duration, 60.0)
-    rounds = 1 if args.quick else 3
+    rounds = 1 if args.quick else 6
     res = {"raw_put": raw_put(n)}
     res["publisher"] = publisher_rate(n)
     res["recorder"] = recorder_rate(n)
@@ -203,7 +239,7 @@ def main(args) -> int:
     res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
     res["recorder"]["ratio_to_raw_put"] = res["recorder"]["recorded_per_s"] / raw
     res["latency"] = latency(min(d, 10.0))
-    res["loop"] = loop_side_by_side(min(d, 20.0), rounds)
+    res["loop"] = loop_side_by_side(min(d, 10.0), rounds)
     if args.json:
         print(dumps(res))
         return 0
@@ -217,9 +253,11 @@ def main(args) -> int:
     lo = res["loop"]
     print(f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
           f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:")
-    for k in ("off", "on"):
-        print(f"  telemetry {k:3s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
+    for k in ("off", "on", "off_beside_hog"):
+        print(f"  telemetry {k:14s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
               f"missed {lo[k]['missed']}")
+    print(f"  publishing process {lo['on']['publisher_cpu_pct']:.1f} % of a core, recorder "
+          f"{lo['on']['recorder_cpu_pct']:.1f} %")
     print(f"  added compute p50: {lo['added_compute_p50_us']:.1f} us; lateness p99 within 10 % or 10 us: "
           f"{lo['lateness_p99_within']}")
     return 0

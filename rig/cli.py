@@ -87,7 +87,8 @@ def telemetry_options(args) -> dict | None:
     if not args.telemetry:
         return None
     return {"robot": args.robot, "connect": args.connect, "config_file": args.zenoh_config,
-            "listen": args.listen, "wait_subscribers_s": args.wait_subscribers}
+            "listen": args.listen, "wait_subscribers_s": args.wait_subscribers,
+            "flush_s": args.telemetry_flush_ms * 1e-3}
 
 
 def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
@@ -102,6 +103,8 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
                    "(default: an embedded peer on loopback)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
     p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers (default: the embedded peer)")
+    p.add_argument("--telemetry-flush-ms", type=_positive_seconds, default=5.0, metavar="MS",
+                   help="the publishing process reads the loop's samples and puts them every MS ms (default 5)")
     p.add_argument("--wait-subscribers", type=float, default=0.0 if default else 1.0, metavar="S",
                    help=f"wait up to S seconds for a subscriber before the run starts (default {0 if default else 1})")
 

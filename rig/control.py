@@ -155,7 +155,7 @@ def _run(args, router) -> int:
 
             pub = publish_run(stack, loop, sc, name, args.clock, robot=args.robot, connect=args.connect,
                         config_file=args.zenoh_config, listen=args.listen,
-                        wait_subscribers_s=args.wait_subscribers)
+                        wait_subscribers_s=args.wait_subscribers, flush_s=args.telemetry_flush_ms * 1e-3)
         router.attach(loop)
         print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
               f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
@@ -163,7 +163,8 @@ def _run(args, router) -> int:
         result = loop.run()
     s = summary(result, sc, name)
     if pub is not None:  # closed with the stack: its worker's final counts
-        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error}
+        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error,
+                          "publisher_cpu_s": pub.cpu_s}
     if args.json:
         print(dumps(s))
     else:

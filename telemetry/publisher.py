@@ -5,8 +5,9 @@ interpreter lock or its CPU:
 
 * ``TelemetryPublisher`` (the loop's process) is a loop sink (``rig.runtime.loop``): each
   period it packs one row of numbers (``ROW_FIELDS``) into a shared-memory ring
-  (``telemetry.ring``) and returns, a couple of microseconds. A new watchdog fault or
-  event is encoded and put in a second, small ring. Nothing else runs in this process:
+  (``telemetry.ring``) and returns, a couple of microseconds. A watchdog fault or event
+  is encoded as it happens (the watchdog calls the publisher) and put in a second, small
+  ring. Nothing else runs in this process:
   no thread, no Zenoh session.
 * the worker (``_worker_main``, a process started with ``spawn``) owns the Zenoh session:
   every ``flush_s`` it reads the rows it has not seen, builds the ``state`` messages of
@@ -60,8 +61,7 @@ class _Idle:
         late_ns = compute_ns = overruns = missed = 0
 
     class wd:
-        faults: list = []
-        events: list = []
+        listeners: list = []
 
     truth_sample = None
 
@@ -79,8 +79,8 @@ class TelemetryPublisher:
         self.loop = _Idle
         self.wait_when_full = False  #: lockstep: wait for room instead of dropping the oldest
         self.published = self.dropped = 0  #: the worker's counts, known after close()
+        self.cpu_s: float | None = None  #: the publishing process's CPU time, known after close()
         self.error: str | None = None  #: what went wrong in the worker, if it did
-        self._seen = (0, 0)  # watchdog faults, events already handed over
         self._event_seq = 0
         self._t0_pending = True
         self.ring = Ring(queue_size, _ROW.size)
@@ -106,7 +106,7 @@ class TelemetryPublisher:
     # ------------------------------------------------------------ loop side (hot)
     def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
         ring = self.ring
-        if self.wait_when_full and ring.head - ring._h[1] >= ring.slots:
+        if self.wait_when_full and ring.queued() >= ring.slots:
             ring.wait_for_room(5.0)  # a dead worker: drop after all rather than hang
         loop = self.loop
         d, st, tr = ctrl.diag, loop.stats, loop.truth_sample
@@ -119,9 +119,6 @@ class TelemetryPublisher:
         ring.commit()
         if self._t0_pending:
             self._stamp_t0()
-        wd = loop.wd
-        if len(wd.faults) != self._seen[0] or len(wd.events) != self._seen[1]:
-            self._events()
 
     def _stamp_t0(self) -> None:
         """Once, at the first sample of a real-time run: the wall-clock time of its t = 0
@@ -131,28 +128,25 @@ class TelemetryPublisher:
         if clock is not None and clock.name == "realtime":
             self.ring.set_word(T0_WORD, time.time_ns() - (time.perf_counter_ns() - clock.t0))
 
-    def _events(self) -> None:
-        """Hand the watchdog's new faults and events over (rare: a fault, a re-arm, an overrun)."""
-        wd = self.loop.wd
-        nf, ne = self._seen
-        msgs = [{"t": f["t"], "kind": "fault", "reason": f["reason"], "detail": f["detail"], "period": f["period"]}
-                for f in wd.faults[nf:]]
-        msgs += [{"t": e["t"], "kind": e["event"], "reason": str(e.get("cleared") or e.get("reason") or ""),
-                  "detail": str(e), "period": e["period"]} for e in wd.events[ne:]]
-        msgs.sort(key=lambda m: m["period"])  # in the order they happened: seq follows time
-        self._seen = (len(wd.faults), len(wd.events))
-        ring = self.event_ring
+    def _on_record(self, kind: str, r: dict) -> None:
+        """A watchdog fault or event, as it happens (rare: a fault, a re-arm, an overrun):
+        encoded here and put in the event ring."""
+        if kind == "fault":
+            m = {"t": r["t"], "kind": "fault", "reason": r["reason"], "detail": r["detail"], "period": r["period"]}
+        else:
+            m = {"t": r["t"], "kind": r["event"], "reason": str(r.get("cleared") or r.get("reason") or ""),
+                 "detail": str(r), "period": r["period"]}
+        payload = EVENT.encode({"seq": self._event_seq, **m})
         room = EVENT_SLOT_SIZE - _LEN.size
-        for m in msgs:
+        if len(payload) > room:  # a long traceback: keep what fits, still valid JSON
+            m["detail"] = m["detail"][: max(0, len(m["detail"]) - (len(payload) - room) - 16)] + " ..."
             payload = EVENT.encode({"seq": self._event_seq, **m})
-            if len(payload) > room:  # a long traceback: keep what fits, still valid JSON
-                m["detail"] = m["detail"][: max(0, len(m["detail"]) - (len(payload) - room) - 16)] + " ..."
-                payload = EVENT.encode({"seq": self._event_seq, **m})
-            off = ring.offset(ring.head)
-            _LEN.pack_into(ring.buf, off, len(payload))
-            ring.buf[off + _LEN.size: off + _LEN.size + len(payload)] = payload
-            ring.commit()
-            self._event_seq += 1
+        ring = self.event_ring
+        off = ring.offset(ring.head)
+        _LEN.pack_into(ring.buf, off, len(payload))
+        ring.buf[off + _LEN.size: off + _LEN.size + len(payload)] = payload
+        ring.commit()
+        self._event_seq += 1
 
     # ------------------------------------------------------------ before and after the run
     def _ask(self, message, timeout_s: float):
@@ -175,7 +169,7 @@ class TelemetryPublisher:
         """Follow a loop's statistics and watchdog; publish the run's configuration."""
         self.loop = loop
         self.wait_when_full = clock == "lockstep"
-        self._seen = (len(loop.wd.faults), len(loop.wd.events))
+        loop.wd.listeners.append(self._on_record)
         self._ask(("config", CONFIG.encode({
             "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
             "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
@@ -185,10 +179,12 @@ class TelemetryPublisher:
         if self._closed:
             return
         try:
-            self._events()
+            if self._on_record in self.loop.wd.listeners:
+                self.loop.wd.listeners.remove(self._on_record)
             self.ring.close_writing()
             reply = self._ask(("close",), timeout_s)
-            self.published, self.dropped = reply[1]["published"], reply[1]["dropped"]
+            counts = reply[1]
+            self.published, self.dropped, self.cpu_s = counts["published"], counts["dropped"], counts["cpu_s"]
         except (TelemetryError, OSError) as exc:
             self.error = str(exc)
             print(f"rig: {exc}; samples not yet published are lost", file=sys.stderr)
@@ -264,7 +260,8 @@ class _Worker:
             truth = truth == 1.0
             put(STATE.encode((seq, t, xr, yr, pr, xe, ye, pe, x if truth else None, y if truth else None,
                               phi_true if truth else None, xr - x, yr - y, w_r, w_l, a_r, a_l, i_r, i_l,
-                              tq_r, tq_l, kt * i_r, kt * i_l, in_r, in_l, td_r, td_l, enable == 1.0)))
+                              tq_r, tq_l, kt * i_r, kt * i_l, in_r, in_l, td_r, td_l, enable == 1.0,
+                              late * 1e-3, comp * 1e-3)))
             rec_late(int(late))
             rec_comp(int(comp))
             seq += 1
@@ -336,7 +333,8 @@ def _worker_main(conn, ring_name, slots, event_ring_name, robot, kt, session_kwa
                 if msg[0] == "close":  # everything is in the rings by now
                     w.drain()
                     w.loop_stats(force=True)
-                    conn.send(("closed", {"published": w.published, "dropped": w.dropped}))
+                    conn.send(("closed", {"published": w.published, "dropped": w.dropped,
+                                          "cpu_s": time.process_time()}))
                     return
                 conn.send(w.handle(msg))
             w.drain()
@@ -351,13 +349,13 @@ def _worker_main(conn, ring_name, slots, event_ring_name, robot, kt, session_kwa
 
 def publish_run(stack, loop, scenario, controller: str, clock: str, *, robot: str = "wmr",
                 connect: str | None = None, config_file=None, listen: str | None = None,
-                wait_subscribers_s: float = 1.0) -> TelemetryPublisher:
+                wait_subscribers_s: float = 1.0, flush_s: float = 0.005) -> TelemetryPublisher:
     """Start a publisher on ``stack`` (an ``ExitStack``: it closes with it) and make it a
     sink of ``loop``: what ``--telemetry`` does."""
     settings = getattr(loop.clock, "settings", None)
     pub = stack.enter_context(TelemetryPublisher(
         robot, torque_constant=scenario.controller.torque_constant, connect=connect, config_file=config_file,
-        listen=listen, avoid_cpu=settings.cpu if settings is not None else -1))
+        listen=listen, flush_s=flush_s, avoid_cpu=settings.cpu if settings is not None else -1))
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
         print(f"rig: nobody subscribes to rig/{robot}/state yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)

@@ -54,6 +54,15 @@ class MessageType:
                 "description": self.description, "type": "object", "properties": props,
                 "required": list(self.field_names)}
 
+    def blank(self, **values) -> dict:
+        """A valid message: every field zero, false or empty but those given (tests and
+        benchmarks)."""
+        zero = {"number": 0.0, "integer": 0, "string": "", "boolean": False, "object": {}, "array": []}
+        unknown = set(values) - set(self.field_names)
+        if unknown:
+            raise ValueError(f"{self.name}: no field {sorted(unknown)}")
+        return {f.name: values.get(f.name, zero[f.kind]) for f in self.fields}
+
     def schema_bytes(self) -> bytes:
         return orjson.dumps(self.json_schema())
 
@@ -113,7 +122,9 @@ STATE = MessageType(
                ("in_r", "right inertia estimate IN (Eq. 50), kg m^2"), ("in_l", "left inertia estimate, kg m^2"),
                ("td_r", "AFC's estimated disturbance torque (Eq. 46), right, N m"),
                ("td_l", "estimated disturbance torque, left, N m")),
-     Field("enable", "boolean", "the motors were enabled by this period's command")))
+     Field("enable", "boolean", "the motors were enabled by this period's command"),
+     *_numbers(("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
+               ("compute_us", "this period's compute time: read to write, us"))))
 
 LOOP = MessageType(
     "afc_rig.Loop", "loop", "Loop timing statistics since the start of the run, at about 10 Hz.",

@@ -116,6 +116,9 @@ class Watchdog:
         self._reasons_in_latch: set[str] = set()
         self.faults: list[dict] = []  #: faults in order (bounded: MAX_RECORDED)
         self.events: list[dict] = []  #: re-arms, refusals, overruns (bounded)
+        #: called with ("fault" | "event", record) for every new one, beyond the bound too
+        #: (telemetry publishes them as they happen)
+        self.listeners: list = []
         self.fault_count = 0
         self.reading_ok = True  #: this period's reading may reach the controller
         self.rearmed = False  #: this period left the safe state (the loop resets the controller)
@@ -137,6 +140,8 @@ class Watchdog:
     def event(self, record: dict) -> None:
         if len(self.events) < MAX_RECORDED:
             self.events.append(record)
+        for listener in self.listeners:
+            listener("event", record)
 
     # ------------------------------------------------------------------ check
     def check(self, m: Measurement, now: float, k: int) -> str | None:
@@ -225,9 +230,13 @@ class Watchdog:
         else:
             new = reason not in self._reasons_in_latch
             self._reasons_in_latch.add(reason)
-        if new and len(self.faults) < MAX_RECORDED:
-            self.faults.append({"reason": reason, "t": now, "period": k, "detail": detail,
-                                "latched": reason == self.latched and self.latched_at == (k, now)})
+        if new:
+            record = {"reason": reason, "t": now, "period": k, "detail": detail,
+                      "latched": reason == self.latched and self.latched_at == (k, now)}
+            if len(self.faults) < MAX_RECORDED:
+                self.faults.append(record)
+            for listener in self.listeners:
+                listener("fault", record)
 
     def fail(self, reason: str, detail: str, k: int, now: float) -> None:
         """Latch a fault found outside the reading checks (e.g. an exception)."""

@@ -27,10 +27,8 @@ def test_every_schema_describes_every_field():
 
 
 def test_roundtrip_and_nan_becomes_null():
-    values = [0, 1.5] + [0.25] * (len(STATE.fields) - 3) + [True]
-    values[8] = None  # no truth on a real robot
-    values[12] = math.nan
-    msg = STATE.decode(STATE.encode(values))
+    values = STATE.blank(t=1.5, enable=True, x_true=None, e_y=math.nan)  # no truth on a real robot
+    msg = STATE.decode(STATE.encode(list(values.values())))  # a sequence in field order, too
     assert msg["seq"] == 0 and msg["t"] == 1.5 and msg["x_true"] is None and msg["e_y"] is None
     assert msg["enable"] is True
 
@@ -102,6 +100,7 @@ def test_a_run_published_over_loopback_arrives_whole():
     s = states[500]
     assert s["e_x"] == pytest.approx(s["x_ref"] - s["x_true"]) and s["enable"]
     assert s["tau_meas_r"] == pytest.approx(sc.controller.torque_constant * s["i_r"])
+    assert s["lateness_us"] == 0.0 and s["compute_us"] > 0  # lockstep: no deadline to be late for
     assert got["config"][0]["scenario"] == "robot-circle"
     assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [("rig/test-bot/config", sc.run.controller)]
     assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
@@ -227,3 +226,30 @@ def test_sessions_close_and_the_process_exits():
             "    s.publisher('rig/x/state').put(b'{}')\n")
     r = subprocess.run([sys.executable, "-c", code], timeout=20, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_every_event_is_published_beyond_the_runs_own_bound():
+    """The run keeps its first MAX_RECORDED events; telemetry publishes every one, as it
+    happens (the watchdog calls the publisher)."""
+    from rig.runtime.safety import MAX_RECORDED
+
+    endpoint = free_endpoint()
+    sc = load_scenario("robot-circle")
+    got = []
+    n = MAX_RECORDED + 200
+    with open_session(listen=endpoint) as b:
+        b.subscriber("rig/ev-bot/*", lambda s: str(s.key_expr).endswith("/events")
+                     and got.append(EVENT.decode(s.payload.to_bytes())))
+        with prepared(sc, clock="lockstep", duration_s=0.1) as loop:
+            with TelemetryPublisher("ev-bot", torque_constant=1.0, connect=endpoint) as pub:
+                assert pub.wait_for_subscribers(5.0)
+                pub.attach(loop, sc, sc.run.controller, "lockstep")
+                for k in range(n):
+                    loop.wd.event({"event": "overrun", "t": k * 1e-3, "period": k, "missed": 1})
+                    if k % 100 == 99:
+                        time.sleep(0.05)  # the event ring holds 256: let the worker keep up
+        deadline = time.monotonic() + 5.0
+        while len(got) < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+    assert len(loop.wd.events) == MAX_RECORDED and pub.dropped == 0
+    assert [e["seq"] for e in got] == list(range(n)) and got[-1]["period"] == n - 1

@@ -70,9 +70,9 @@ def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
     path = tmp_path / "cut.mcap"
     sink = McapSink(path, {"scenario": "test"})
     cid = sink.channel("rig/x/state", "state")
-    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    row = STATE.blank(enable=True)
     for k in range(300):
-        row[0], row[1] = k, k * 1e-3
+        row["seq"], row["t"] = k, k * 1e-3
         sink.write(cid, k, k * 1_000_000, time.time_ns(), STATE.encode(row))
         if k in (99, 199):
             sink.flush()  # chunks closed at 100 and 200 messages
@@ -269,7 +269,7 @@ def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
     from telemetry.schemas import STATE
 
     endpoint = free_endpoint()
-    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    row = STATE.blank(enable=True)
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
         rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20, rotate_s=0.3)
         worker = threading.Thread(target=rec.run)
@@ -278,7 +278,7 @@ def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
         while not pub.matching_status.matching:
             time.sleep(0.01)
         for k in range(400):
-            row[0], row[1] = k, k * 1e-3
+            row["seq"], row["t"] = k, k * 1e-3
             pub.put(STATE.encode(row))
             time.sleep(0.0025)  # one second in all
         deadline = time.monotonic() + 5
@@ -308,7 +308,7 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
 
     monkeypatch.setattr(recorder_mod, "open", lambda p, mode: SmallDisk(p, "w"), raising=False)
     endpoint = free_endpoint()
-    row = [0, 0.0] + [0.0] * (len(STATE.fields) - 3) + [True]
+    row = STATE.blank(enable=True)
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
         rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20)
         errors = []
@@ -324,7 +324,7 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
         while not pub.matching_status.matching:
             time.sleep(0.01)
         for k in range(3000):
-            row[0], row[1] = k, k * 1e-3
+            row["seq"], row["t"] = k, k * 1e-3
             pub.put(STATE.encode(row))
             if k % 100 == 0:
                 time.sleep(0.03)
