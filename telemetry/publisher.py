@@ -279,7 +279,7 @@ class _Worker:
         row = dict(zip(ROW_FIELDS, self.last))
         lat, comp = self.lateness.summary_us(), self.compute.summary_us()
         self._put("loop", LOOP.encode({
-            "seq": self.loop_seq, "t": row["t"], "periods": int(row["k"]) + 1, "overruns": int(row["overruns"]),
+            "seq": self.loop_seq, "t": row["t"], "periods": self.ring.tail, "overruns": int(row["overruns"]),
             "missed": int(row["missed"]), "lateness_p50_us": lat["p50"], "lateness_p99_us": lat["p99"],
             "lateness_p999_us": lat["p999"], "lateness_max_us": lat["max"], "compute_p50_us": comp["p50"],
             "compute_p99_us": comp["p99"], "queued": self.ring.backlog(),
