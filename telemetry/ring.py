@@ -25,6 +25,7 @@ written and read whole (see ``_HEADER_WORDS``).
 from __future__ import annotations
 
 import ctypes
+import sys
 import time
 from multiprocessing import shared_memory
 
@@ -33,6 +34,23 @@ HEADER = 64
 #: store. ``struct.pack_into`` would not do: it zero-fills its target before writing it, so
 #: a concurrent reader sees head go back to 0 (the ring's own test caught it)
 _HEADER_WORDS = ctypes.c_int64 * (HEADER // 8)
+
+
+def _attach(name: str) -> shared_memory.SharedMemory:
+    """Attach to the producer's segment without registering it with this process's
+    resource tracker: before Python 3.13 a process that attaches (and was not started by
+    the producer's multiprocessing) would have its own tracker unlink the segment when it
+    exits, under the producer's feet."""
+    if sys.version_info >= (3, 13):
+        return shared_memory.SharedMemory(name=name, track=False)
+    from multiprocessing import resource_tracker
+
+    register = resource_tracker.register
+    resource_tracker.register = lambda *args, **kwargs: None
+    try:
+        return shared_memory.SharedMemory(name=name)
+    finally:
+        resource_tracker.register = register
 
 
 class Ring:
@@ -48,7 +66,7 @@ class Ring:
             self.shm = shared_memory.SharedMemory(create=True, size=HEADER + slots * slot_size)
             self.shm.buf[:HEADER] = bytes(HEADER)
         else:
-            self.shm = shared_memory.SharedMemory(name=name)
+            self.shm = _attach(name)
         self.name = self.shm.name
         self.buf = self.shm.buf
         self._h = _HEADER_WORDS.from_buffer(self.buf)
@@ -128,8 +146,18 @@ class Ring:
         return self._h[0] - self.tail
 
     def close(self) -> None:
+        """Detach (and, for the producer that created it, free) the shared memory; again
+        is a no-op."""
+        if self.buf is None:
+            return
         del self._h  # the shared memory cannot close while ctypes holds a view of it
         self.buf = None
         self.shm.close()
         if self.owner:
             self.shm.unlink()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

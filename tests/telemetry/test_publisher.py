@@ -163,18 +163,18 @@ def test_the_ring_never_hands_over_a_torn_sample():
     """A producer process overwriting a small ring as fast as it can while this process
     reads it: every item read is whole (all its fields equal its index), in order, and
     read + dropped accounts for every item written."""
-    import multiprocessing
     import struct
+    import subprocess
+    import sys
+    from pathlib import Path
 
     from telemetry.ring import Ring
 
     row = struct.Struct("<16d")
-    ring = Ring(8, row.size)
     n = 200_000
-    try:
-        proc = multiprocessing.get_context("spawn").Process(target=_produce, args=(ring.name, 8, n))
-        proc.start()
-        reader = Ring(8, row.size, ring.name)
+    with Ring(8, row.size) as ring, Ring(8, row.size, ring.name) as reader:
+        proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("ring_producer.py")), ring.name,
+                                 "8", str(row.size), str(n)])
         seen = []
         deadline = time.monotonic() + 60
         while (not reader.closed or reader.backlog()) and time.monotonic() < deadline:
@@ -182,29 +182,9 @@ def test_the_ring_never_hands_over_a_torn_sample():
             for j, item in enumerate(items):
                 assert len(set(item)) == 1 and item[0] == reader.first_index + j
             seen += [int(item[0]) for item in items]
-        proc.join(30)
-        assert proc.exitcode == 0
-        assert seen == sorted(set(seen)) and len(seen) + reader.dropped == n
-        assert 0 < reader.dropped < n  # the race was real: some lapped, some read
-        reader.close()
-    finally:
-        ring.close()
-
-
-def _produce(name, slots, n):
-    import struct
-
-    from telemetry.ring import Ring
-
-    row = struct.Struct("<16d")
-    r = Ring(slots, row.size, name)
-    buf = r.buf
-    for i in range(n):
-        row.pack_into(buf, r.offset(i), *([float(i)] * 16))
-        r.head = i
-        r.commit()
-    r.close_writing()
-    r.close()
+        assert proc.wait(30) == 0
+    assert seen == sorted(set(seen)) and len(seen) + reader.dropped == n
+    assert 0 < reader.dropped < n  # the race was real: some lapped, some read
 
 
 def test_a_bad_zenoh_configuration_is_a_clear_error(tmp_path):
