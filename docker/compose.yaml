@@ -32,6 +32,18 @@ services:
     cap_add: [SYS_NICE, IPC_LOCK]
     ulimits: {rtprio: 99, memlock: -1}
     stop_grace_period: 10s
+  dashboard:
+    # the live web dashboard on http://127.0.0.1:8050/ (the host's loopback)
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "dashboard", "--connect", "tcp/127.0.0.1:7447"]
+    network_mode: host
+    depends_on: [router]
+  foxglove:
+    # the same streams for Foxglove on ws://127.0.0.1:8765 (layout: dashboards/foxglove/afc-rig-layout.json)
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "foxglove", "--connect", "tcp/127.0.0.1:7447"]
+    network_mode: host
+    depends_on: [router]
   check:
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["sh", "-c", "python3 -m uv run rig check scenarios/*.toml scenarios/checks/*.toml --junit out/check-junit.xml"]
@@ -42,4 +54,4 @@ services:
     volumes: ["../out:/rig/out"]
   tests:
     build: {context: .., dockerfile: docker/Dockerfile}
-    command: ["python3", "-m", "uv", "run", "pytest", "-q"]
+    command: ["sh", "-c", "sh tests/dashboards/install-chromium.sh && python3 -m uv run pytest -q"]

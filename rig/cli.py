@@ -68,7 +68,8 @@ def _lazy(target: str):
 
 
 def _cmd_bench(args) -> int:
-    module = "rig.bench_telemetry" if args.telemetry else "rig.bench_realtime" if args.realtime else "rig.bench"
+    module = ("rig.bench_dashboard" if args.dashboard else "rig.bench_telemetry" if args.telemetry
+              else "rig.bench_realtime" if args.realtime else "rig.bench")
     return _lazy(f"{module}:main")(args)
 
 
@@ -107,6 +108,12 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
                    help="the publishing process reads the loop's samples and puts them every MS ms (default 5)")
     p.add_argument("--wait-subscribers", type=float, default=0.0 if default else 1.0, metavar="S",
                    help=f"wait up to S seconds for a subscriber before the run starts (default {0 if default else 1})")
+
+
+def _session_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: the embedded peer)")
+    p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -165,9 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--flush-ms", type=float, default=100.0,
                     help="close the chunk and fsync at least this often (the most a crash loses)")
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
-    rc.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: the embedded peer)")
-    rc.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
-    rc.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
+    _session_args(rc)
     rc.set_defaults(func=_lazy("rig.record:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
@@ -187,10 +192,28 @@ def build_parser() -> argparse.ArgumentParser:
     ry.add_argument("--max", action="store_true", help="as fast as possible")
     ry.add_argument("--loop", action="store_true", help="start again at the end, until a signal")
     ry.add_argument("--key", help="only the keys matching this expression")
-    ry.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer")
-    ry.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
-    ry.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration")
+    _session_args(ry)
     ry.set_defaults(func=_lazy("rig.report:replay"))
+
+    db = sub.add_parser("dashboard", help="the live web dashboard (a Zenoh subscriber; open it in a browser)")
+    _session_args(db)
+    db.add_argument("--robot", help="the robot to show first (default: the first that publishes)")
+    db.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    db.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    db.add_argument("--refresh-ms", type=int, default=100, help="page refresh interval (default 100)")
+    db.add_argument("--display-hz", type=float, default=100.0,
+                    help="state samples kept per second for the plots, decimated on the server (default 100)")
+    db.add_argument("--window-s", type=float, default=30.0, help="seconds of history kept (default 30)")
+    db.add_argument("--stale-after-s", type=float, default=1.0,
+                    help="say the data stopped after this long without a message (default 1)")
+    db.set_defaults(func=_lazy("dashboards.web.server:main"))
+
+    fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
+    _session_args(fx)
+    fx.add_argument("--key", default="rig/**", help="key expression to bridge (default rig/**)")
+    fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    fx.add_argument("--port", type=int, default=8765, help="port (default 8765, Foxglove's)")
+    fx.set_defaults(func=_lazy("dashboards.foxglove.bridge:main"))
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")
@@ -213,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--long", action="store_true", help="--realtime: add a 10 minute run for resident memory")
     b.add_argument("--telemetry", action="store_true",
                    help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry")
+    b.add_argument("--dashboard", action="store_true",
+                   help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU")
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_cmd_bench)
     return p

@@ -134,8 +134,8 @@ class TelemetryPublisher:
         if kind == "fault":
             m = {"t": r["t"], "kind": "fault", "reason": r["reason"], "detail": r["detail"], "period": r["period"]}
         else:
-            m = {"t": r["t"], "kind": r["event"], "reason": str(r.get("cleared") or r.get("reason") or ""),
-                 "detail": str(r), "period": r["period"]}
+            reason = r.get("cleared") or r.get("reason") or (f"{r['missed']} missed" if "missed" in r else "")
+            m = {"t": r["t"], "kind": r["event"], "reason": str(reason), "detail": str(r), "period": r["period"]}
         payload = EVENT.encode({"seq": self._event_seq, **m})
         room = EVENT_SLOT_SIZE - _LEN.size
         if len(payload) > room:  # a long traceback: keep what fits, still valid JSON

@@ -1,0 +1,198 @@
+"""What a dashboard knows of the rig: a Zenoh subscriber that keeps, per robot, a
+bounded window of the run.
+
+``TelemetryHub`` subscribes to ``rig/*/*`` (every robot, every stream). For each robot
+(``RobotView``) it keeps the state messages decimated to ``display_hz`` (every n-th by
+``seq``, so what a plot shows are exact published values, not averages), the lateness of
+every period in the window (for the histogram), the last ``loop`` message, the event log,
+the run's ``config`` (asked for with a query when the dashboard starts in the middle of a
+run) and the run's status (armed, safe state and its reason). Everything is bounded:
+memory does not grow with the run. A new run of the same robot (its config arrives
+again, or ``seq`` goes back) starts a new ``generation`` and clears the window. Payloads
+that are not valid messages are counted and skipped.
+
+The Zenoh callback only decodes and appends under a lock; readers (the web dashboard's
+sessions, the Foxglove bridge's status) take what is new since their cursor.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+
+DEFAULT_RATE_HZ = 1000.0  #: assumed for decimation until the run's config says otherwise
+#: the histogram's bins: log-spaced from 0.01 us to 100 ms, as lateness spans that range
+LATENESS_BINS_US = np.logspace(-2, 5, 71)
+
+
+@dataclass
+class RobotView:
+    robot: str
+    display_hz: float
+    window_points: int
+    lateness_points: int
+    events_kept: int
+    generation: int = 0
+    config: dict | None = None
+    loop: dict | None = None
+    last: dict | None = None  #: the newest state message (every one, not only kept ones)
+    last_rx: float = 0.0  #: time.monotonic() of the newest message of any stream
+    received: int = 0
+    kept: int = 0  #: decimated states appended this generation (readers' cursor)
+    safe_state: str | None = None
+    safe_detail: str = ""
+    states: deque = field(init=False)
+    lateness_us: deque = field(init=False)
+    events: deque = field(init=False)
+    events_seen: int = 0  #: events appended this generation (readers' cursor)
+
+    def __post_init__(self) -> None:
+        self.states = deque(maxlen=self.window_points)
+        self.lateness_us = deque(maxlen=self.lateness_points)
+        self.events = deque(maxlen=self.events_kept)
+
+    def restart(self) -> None:
+        self.generation += 1
+        self.states.clear()
+        self.lateness_us.clear()
+        self.events.clear()
+        self.loop = self.last = None
+        self.kept = self.events_seen = 0
+        self.safe_state, self.safe_detail = None, ""
+
+    @property
+    def every(self) -> int:
+        """Keep every n-th state: the run's rate shown at ``display_hz``."""
+        rate = (self.config or {}).get("rate_hz") or DEFAULT_RATE_HZ
+        return max(1, int(round(rate / self.display_hz)))
+
+
+class TelemetryHub:
+    def __init__(self, session, *, key_expr: str = "rig/*/*", display_hz: float = 100.0, window_s: float = 30.0,
+                 events_kept: int = 200, stale_after_s: float = 1.0, query_configs: bool = True) -> None:
+        if display_hz <= 0 or window_s <= 0 or events_kept < 1 or stale_after_s <= 0:
+            raise ValueError("display_hz, window_s and stale_after_s must be > 0, events_kept >= 1")
+        self.display_hz, self.window_s = display_hz, window_s
+        self.events_kept, self.stale_after_s = events_kept, stale_after_s
+        self.lock = threading.Lock()
+        self.robots: dict[str, RobotView] = {}
+        self.malformed = 0
+        self.session = session
+        self._stop = threading.Event()
+        session.subscriber(key_expr, self._on_sample)
+        self._fetcher = None
+        if query_configs:
+            self._fetcher = threading.Thread(target=self._fetch_configs, name="dashboard-config", daemon=True)
+            self._fetcher.start()
+
+    def _view(self, robot: str) -> RobotView:
+        v = self.robots.get(robot)
+        if v is None:
+            v = self.robots[robot] = RobotView(robot, self.display_hz, int(self.window_s * self.display_hz),
+                                               int(self.window_s * DEFAULT_RATE_HZ), self.events_kept)
+        return v
+
+    # ------------------------------------------------------------ Zenoh's thread
+    def _on_sample(self, sample) -> None:
+        parts = str(sample.key_expr).split("/")
+        mt = MESSAGE_TYPES.get(parts[-1]) if len(parts) == 3 else None
+        try:
+            if mt is None:
+                raise MalformedPayload(f"no message type for {sample.key_expr}")
+            msg = mt.decode(sample.payload.to_bytes())
+        except MalformedPayload:
+            with self.lock:
+                self.malformed += 1
+            return
+        with self.lock:
+            self._take(self._view(parts[1]), mt.stream, msg)
+
+    def _take(self, v: RobotView, stream: str, msg: dict) -> None:
+        v.last_rx = time.monotonic()
+        v.received += 1
+        if stream == "state":
+            if v.last is not None and msg["seq"] < v.last["seq"]:
+                v.restart()  # a new run that came up before its config reached us
+            v.last = msg
+            v.lateness_us.append(msg["lateness_us"])
+            if msg["seq"] % v.every == 0:
+                v.states.append(msg)
+                v.kept += 1
+        elif stream == "config":
+            if v.config is not None or v.last is not None:
+                v.restart()
+            v.config = msg
+            v.lateness_us = deque(maxlen=int(self.window_s * (msg["rate_hz"] or DEFAULT_RATE_HZ)))
+        elif stream == "loop":
+            v.loop = msg
+        elif stream == "events":
+            v.events.append(msg)
+            v.events_seen += 1
+            if msg["kind"] == "fault" and v.safe_state is None:
+                v.safe_state, v.safe_detail = msg["reason"], msg["detail"]
+            elif msg["kind"] == "rearmed":
+                v.safe_state, v.safe_detail = None, ""
+
+    def _fetch_configs(self) -> None:
+        """Ask for the config of robots seen without one (a dashboard started mid-run)."""
+        from telemetry.schemas import CONFIG
+        from telemetry.session import key
+
+        while not self._stop.wait(0.5):
+            with self.lock:
+                missing = [r for r, v in self.robots.items() if v.config is None]
+            for robot in missing:
+                try:
+                    replies = self.session.get(key(robot, "config"), timeout_s=1.0)
+                except Exception:  # the session is closing
+                    return
+                for _, payload in replies:
+                    try:
+                        msg = CONFIG.decode(payload)
+                    except MalformedPayload:
+                        continue
+                    with self.lock:
+                        v = self.robots[robot]
+                        if v.config is None:
+                            v.config = msg
+                    break
+
+    # ------------------------------------------------------------ readers
+    def names(self) -> list[str]:
+        with self.lock:
+            return sorted(self.robots)
+
+    def snapshot(self, robot: str, generation: int, kept: int, events_seen: int) -> dict | None:
+        """What is new for a reader that has seen ``kept`` states and ``events_seen``
+        events of ``generation``; everything of the current generation if it changed."""
+        with self.lock:
+            v = self.robots.get(robot)
+            if v is None:
+                return None
+            if generation != v.generation:
+                kept = events_seen = 0
+            n_new = min(v.kept - kept, len(v.states))
+            e_new = min(v.events_seen - events_seen, len(v.events))
+            lat = np.fromiter(v.lateness_us, dtype=float, count=len(v.lateness_us))
+            return {
+                "robot": robot, "generation": v.generation, "reset": generation != v.generation,
+                "kept": v.kept, "events_seen": v.events_seen,
+                "states": list(v.states)[len(v.states) - n_new:] if n_new > 0 else [],
+                "events": list(v.events)[len(v.events) - e_new:] if e_new > 0 else [],
+                "lateness_us": lat, "config": v.config, "loop": v.loop, "last": v.last,
+                "safe_state": v.safe_state, "safe_detail": v.safe_detail,
+                "age_s": time.monotonic() - v.last_rx if v.last_rx else None,
+                "stale": not v.last_rx or time.monotonic() - v.last_rx > self.stale_after_s,
+                "received": v.received, "every": v.every,
+            }
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._fetcher is not None:
+            self._fetcher.join(timeout=3.0)

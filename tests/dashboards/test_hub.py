@@ -1,0 +1,82 @@
+"""The dashboards' hub over a real loopback Zenoh session: decimation by seq keeps exact
+values, every window is bounded, a new run starts a new generation, malformed payloads
+are counted, the safe state follows the events, and silence is noticed."""
+
+import time
+
+from dashboards.hub import TelemetryHub
+from telemetry.schemas import CONFIG, EVENT, STATE
+from telemetry.session import free_endpoint, open_session
+
+
+def _wait(cond, timeout=5.0):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        time.sleep(0.01)
+    assert cond()
+
+
+def _config(rate_hz=1000.0):
+    return CONFIG.encode(CONFIG.blank(scenario="s", controller="PD-AFC-LS-QC", profile="realistic",
+                                      clock="realtime", rate_hz=rate_hz))
+
+
+def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
+    endpoint = free_endpoint()
+    with open_session(listen=endpoint) as hub_s, open_session(connect=endpoint) as pub_s:
+        hub = TelemetryHub(hub_s, display_hz=100.0, window_s=2.0, stale_after_s=0.5, query_configs=False)
+        try:
+            pubs = {s: pub_s.publisher(f"rig/hub-bot/{s}") for s in ("state", "config", "events")}
+            while not pubs["state"].matching_status.matching:
+                time.sleep(0.01)
+            pubs["config"].put(_config())
+            n = 5000
+            for k in range(n):
+                pubs["state"].put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=k * 1e-4, lateness_us=k % 7,
+                                                           enable=True)))
+            pubs["state"].put(b"\x00garbage")
+            _wait(lambda: hub.robots.get("hub-bot") and hub.robots["hub-bot"].received >= n + 1)
+            snap = hub.snapshot("hub-bot", -1, 0, 0)
+            assert snap["reset"] and snap["every"] == 10
+            seqs = [m["seq"] for m in snap["states"]]
+            assert seqs == list(range(n - 2000, n, 10))  # 2 s at 100 Hz: the newest 200, every 10th
+            assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["states"])  # exact values
+            assert len(snap["lateness_us"]) == 2000  # every period of the window, not only the shown ones
+            _wait(lambda: hub.malformed == 1)
+            # a reader that saw everything gets nothing more; the safe state follows the events
+            again = hub.snapshot("hub-bot", snap["generation"], snap["kept"], snap["events_seen"])
+            assert again["states"] == [] and not again["reset"]
+            pubs["events"].put(EVENT.encode(EVENT.blank(kind="fault", reason="stale", detail="old reading")))
+            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["safe_state"] == "stale")
+            pubs["events"].put(EVENT.encode(EVENT.blank(seq=1, kind="rearmed", reason="stale")))
+            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["safe_state"] is None)
+            assert not hub.snapshot("hub-bot", 0, 0, 0)["stale"]
+            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["stale"], timeout=3.0)  # silence is noticed
+            # the controller restarts: its config comes again, a new generation starts empty
+            gen = snap["generation"]
+            pubs["config"].put(_config())
+            pubs["state"].put(STATE.encode(STATE.blank(seq=0, t=0.0)))
+            _wait(lambda: hub.snapshot("hub-bot", gen, 0, 0)["generation"] == gen + 1)
+            _wait(lambda: hub.snapshot("hub-bot", gen, 0, 0)["kept"] == 1)
+            fresh = hub.snapshot("hub-bot", gen, snap["kept"], snap["events_seen"])
+            assert fresh["reset"] and [m["seq"] for m in fresh["states"]] == [0] and fresh["events"] == []
+            assert hub.names() == ["hub-bot"]
+        finally:
+            hub.close()
+
+
+def test_a_dashboard_started_mid_run_asks_for_the_config():
+    endpoint = free_endpoint()
+    payload = _config(rate_hz=500.0)
+    with open_session(listen=endpoint) as hub_s, open_session(connect=endpoint) as pub_s:
+        pub_s.queryable("rig/late-bot/config", lambda q: q.reply("rig/late-bot/config", payload))
+        hub = TelemetryHub(hub_s, display_hz=100.0, window_s=1.0)
+        try:
+            state = pub_s.publisher("rig/late-bot/state")
+            while not state.matching_status.matching:
+                time.sleep(0.01)
+            state.put(STATE.encode(STATE.blank(seq=1000, t=1.0)))
+            _wait(lambda: (hub.snapshot("late-bot", 0, 0, 0) or {}).get("config") is not None)
+            assert hub.snapshot("late-bot", 0, 0, 0)["every"] == 5  # 500 Hz shown at 100 Hz
+        finally:
+            hub.close()

@@ -1,0 +1,133 @@
+"""The web dashboard the way a person sees it: headless Chromium (Debian's, driven by
+Playwright) against `rig dashboard` fed by real `rig control` runs over loopback.
+
+The plots' data is read back from the page's own Bokeh models and compared with what
+the controller published (captured by a third Zenoh session); the injected fault must
+appear in the page's event log; the page must say when the stream stops and pick it up
+again when the controller restarts. Screenshots go to out/screenshots/.
+"""
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dashboards.web.app import STATE_COLUMNS
+from telemetry.schemas import EVENT, STATE
+from telemetry.session import free_endpoint, open_session
+
+ROOT = Path(__file__).resolve().parents[2]
+SHOTS = ROOT / "out" / "screenshots"
+CHROMIUM = "/usr/bin/chromium"
+#: as root on these machines; without the background-networking flags Chromium keeps
+#: trying to reach the (closed) network
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+MODEL = "name => Bokeh.documents.length ? Bokeh.documents[0].get_model_by_name(name) : null"
+READ_SOURCE = f"""name => {{
+    const m = ({MODEL})(name);
+    return Object.fromEntries(Object.entries(m.data).map(([k, v]) => [k, Array.from(v)]));
+}}"""
+
+
+def _free_port() -> int:
+    return int(free_endpoint().rsplit(":", 1)[1])
+
+
+def _rig(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "rig", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _control(endpoint, duration_s, scenario="scenarios/checks/current-spike.toml"):
+    return _rig("control", scenario, "--clock", "realtime", "--duration", str(duration_s), "--telemetry",
+                "--robot", "web-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
+
+
+def _same(a, b) -> bool:
+    return (a is None and math.isnan(b)) or (a is not None and (a == b or (math.isnan(a) and math.isnan(b))))
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: the README's test command installs Debian's chromium "
+                    "(tests/dashboards/install-chromium.sh)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        yield b
+        b.close()
+
+
+def test_the_dashboard_shows_what_the_controller_published(browser):
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    endpoint, port = free_endpoint(), _free_port()
+    dash = _rig("dashboard", "--listen", endpoint, "--port", str(port), "--robot", "web-bot", "--window-s", "3")
+    published, events = {}, []
+    try:
+        assert "serving" in dash.stderr.readline()
+        with open_session(connect=endpoint) as tap:
+            tap.subscriber("rig/web-bot/state", lambda s: published.__setitem__(
+                *(lambda m: (m["seq"], m))(STATE.decode(s.payload.to_bytes()))))
+            tap.subscriber("rig/web-bot/events", lambda s: events.append(EVENT.decode(s.payload.to_bytes())))
+            page = browser.new_page(viewport={"width": 1600, "height": 1200})
+            page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
+            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
+            ctl = _control(endpoint, 15)
+            page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
+                                     return m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
+                                   timeout=30_000)  # the page is live while the run goes on
+            page.screenshot(path=str(SHOTS / "dashboard-live.png"))
+            page.wait_for_function(f"() => ({MODEL})('events').data.kind.includes('fault')", timeout=30_000)
+            out, err = ctl.communicate(timeout=60)
+            assert ctl.returncode in (0, 1), err  # 1: the run latched its fault, as it should
+            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)
+            page.screenshot(path=str(SHOTS / "dashboard-stopped.png"))
+            data = page.evaluate(READ_SOURCE, "state")
+            shown_events = page.evaluate(READ_SOURCE, "events")
+            status = page.evaluate(f"() => ({MODEL})('status').text")
+
+            # the plots hold the published values, exactly, decimated by seq on the server, and
+            # the page keeps a bounded window: the last 3 s of a 15 s run at 100 Hz
+            assert set(data) == set(STATE_COLUMNS)
+            first = int(data["seq"][0])
+            assert first % 10 == 0 and data["seq"] == list(range(first, first + 3000, 10))
+            for i, seq in enumerate(data["seq"]):
+                msg = published[int(seq)]
+                for c in STATE_COLUMNS:
+                    assert _same(msg[c], data[c][i]), (seq, c, msg[c], data[c][i])
+            # the injected fault is in the event log, as published
+            assert "overcurrent" in [r for k, r in zip(shown_events["kind"], shown_events["reason"]) if k == "fault"]
+            listed = [e["seq"] for e in events if e["kind"] != "overrun"]  # overruns are counted, not listed
+            assert shown_events["seq"] == listed[-len(shown_events["seq"]):]
+            assert "SAFE STATE" in status and "PD-AFC-LS-QC" in status
+
+            # the controller restarts: the page picks the new run up, from its start
+            ctl = _control(endpoint, 3, scenario="robot-circle")
+            page.wait_for_function(f"""() => {{ const s = ({MODEL})('status').text, m = ({MODEL})('state');
+                                     return s.includes('live') && m.data.seq.length > 50
+                                            && m.data.seq[0] === 0; }}""", timeout=30_000)
+            page.screenshot(path=str(SHOTS / "dashboard-restarted.png"))
+            status = page.evaluate(f"() => ({MODEL})('status').text")
+            assert "overcurrent" not in status  # a new run: the old run's fault is not carried over
+            ctl.communicate(timeout=60)
+
+            # a second robot publishes: the chooser offers it, and choosing it shows its data
+            other = tap.publisher("rig/other-bot/state")
+            for k in range(0, 30, 10):
+                other.put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=7.0 + k, enable=True)))
+            page.wait_for_function(f"() => ({MODEL})('robot').options.includes('other-bot')", timeout=10_000)
+            page.select_option("select", "other-bot")
+            page.wait_for_function(f"() => ({MODEL})('state').data.seq.length === 3", timeout=10_000)
+            assert page.evaluate(READ_SOURCE, "state")["x_ref"] == [7.0, 17.0, 27.0]
+            page.close()
+    finally:
+        dash.terminate()
+        dash.communicate(timeout=20)
+    assert dash.returncode == 0
