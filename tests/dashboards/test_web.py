@@ -43,7 +43,21 @@ def _rig(*args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def _control(endpoint, duration_s, scenario="scenarios/checks/current-spike.toml"):
+#: robot-circle with a current spike at 3 s long enough (200 ms) to be read even when a
+#: loaded machine makes the loop skip periods (the checks' own spike lasts 5 ms)
+FAULT_SCENARIO = """name = "dashboard-fault"
+extends = "{root}/scenarios/robot-circle.toml"
+
+[[fault]]
+kind = "current_spike"
+wheel = "right"
+current_a = 40.0
+t_start = 3.0
+duration_s = 0.2
+"""
+
+
+def _control(endpoint, duration_s, scenario):
     return _rig("control", scenario, "--clock", "realtime", "--duration", str(duration_s), "--telemetry",
                 "--robot", "web-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
 
@@ -65,8 +79,10 @@ def browser():
         b.close()
 
 
-def test_the_dashboard_shows_what_the_controller_published(browser):
+def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
     SHOTS.mkdir(parents=True, exist_ok=True)
+    scenario = tmp_path / "dashboard-fault.toml"
+    scenario.write_text(FAULT_SCENARIO.format(root=ROOT))
     endpoint, port = free_endpoint(), _free_port()
     dash = _rig("dashboard", "--listen", endpoint, "--port", str(port), "--robot", "web-bot", "--window-s", "3")
     published, events = {}, []
@@ -79,12 +95,13 @@ def test_the_dashboard_shows_what_the_controller_published(browser):
             page = browser.new_page(viewport={"width": 1600, "height": 1200})
             page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
-            ctl = _control(endpoint, 15)
+            ctl = _control(endpoint, 15, str(scenario))
             page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
                                      return m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
                                    timeout=30_000)  # the page is live while the run goes on
             page.screenshot(path=str(SHOTS / "dashboard-live.png"))
-            page.wait_for_function(f"() => ({MODEL})('events').data.kind.includes('fault')", timeout=30_000)
+            page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')",
+                                   timeout=30_000)
             out, err = ctl.communicate(timeout=60)
             assert ctl.returncode in (0, 1), err  # 1: the run latched its fault, as it should
             page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)

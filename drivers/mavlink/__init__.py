@@ -1,0 +1,1 @@
+"""An IMU over MAVLink (pymavlink): decoder and the emulator's encoder."""

@@ -1,0 +1,156 @@
+"""An IMU over MAVLink (pymavlink): decoding what an IMU or autopilot sends, and encoding
+the same messages from the emulator's IMU model.
+
+Messages and their scaling (MAVLink common.xml):
+
+* HIGHRES_IMU: accelerations in m/s^2 and rates in rad/s as floats, ``time_usec``;
+  ``fields_updated`` bits 0-2 (accelerometer) and 3-5 (gyro) say which are new.
+* SCALED_IMU, SCALED_IMU2, SCALED_IMU3: accelerations in milli-g (int16), rates in
+  mrad/s (int16), ``time_boot_ms``: a = xacc * g / 1000, w = xgyro / 1000.
+* RAW_IMU: raw sensor counts (int16), ``time_usec``: a = xacc * accel_lsb, w = xgyro *
+  gyro_lsb, with the sensor's own scale (``RawImuScale``; the defaults are the parts of
+  paper 004's Table I: LIS331DL at +-2 g, 18 mg/digit, and L3G4200D at 250 dps, 8.75
+  mdps/digit).
+* ATTITUDE: roll, pitch, yaw (rad) and their rates (rad/s), ``time_boot_ms``.
+* HEARTBEAT: the sender is alive (``last_heartbeat``).
+
+``ImuDecoder.feed(data, rx_time)`` takes bytes as they come (a UDP datagram, a serial
+read: any chunking gives the same result) and returns the decoded samples; garbage and
+packets with a bad CRC are counted (``bad_data``) and dropped, never raised. A sample
+with a non-finite value is marked invalid, so it can never reach a controller as a
+number.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+G = 9.80665  #: standard gravity, m/s^2 (the milli-g of SCALED_IMU)
+SCALED_IMU_TYPES = ("SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
+MAX_PACKET = 280  #: the largest MAVLink 2 packet (header, 255 payload bytes, CRC, signature)
+
+
+@dataclass(frozen=True)
+class RawImuScale:
+    """RAW_IMU counts -> SI, per least significant bit."""
+
+    accel_m_s2_per_lsb: float = 18e-3 * G  #: LIS331DL, +-2 g: 18 mg/digit
+    gyro_rad_s_per_lsb: float = math.radians(8.75e-3)  #: L3G4200D, 250 dps: 8.75 mdps/digit
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    source: str  #: the message type it came from
+    t: float  #: the sender's own time stamp, s
+    rx: float  #: when it was received (the caller's clock), s
+    accel: tuple[float, float, float]  #: m/s^2, body frame
+    gyro: tuple[float, float, float]  #: rad/s
+    valid: bool  #: every value finite
+
+
+@dataclass(frozen=True)
+class AttitudeSample:
+    t: float
+    rx: float
+    euler: tuple[float, float, float]  #: roll, pitch, yaw, rad
+    rates: tuple[float, float, float]  #: rad/s
+    valid: bool
+
+
+def _finite(*values) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class ImuDecoder:
+    def __init__(self, raw_scale: RawImuScale = RawImuScale()) -> None:
+        self.raw_scale = raw_scale
+        self.mav = mavlink.MAVLink(None)
+        self.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
+        self.counts: dict[str, int] = {}  #: decoded messages per type
+        self.bad_data = 0  #: garbage runs and packets with a bad CRC, dropped
+        self.bytes = 0
+        self.last_heartbeat: float | None = None  #: rx time of the last HEARTBEAT
+
+    @property
+    def pending(self) -> int:
+        """Bytes held back waiting for the rest of a packet (never more than one packet)."""
+        return len(self.mav.buf) - self.mav.buf_index
+
+    def feed(self, data: bytes, rx_time: float) -> list:
+        self.bytes += len(data)
+        out = []
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except mavlink.MAVError:  # robust parsing reports instead; kept as a last resort
+            self.bad_data += 1
+            return out
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "BAD_DATA":
+                self.bad_data += 1
+                continue
+            self.counts[kind] = self.counts.get(kind, 0) + 1
+            sample = self._convert(kind, m, rx_time)
+            if sample is not None:
+                out.append(sample)
+        return out
+
+    def _convert(self, kind: str, m, rx: float):
+        if kind == "HIGHRES_IMU":
+            acc, gyr = (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro)
+            return ImuSample(kind, m.time_usec * 1e-6, rx, acc, gyr, _finite(*acc, *gyr))
+        if kind in SCALED_IMU_TYPES:
+            k = G * 1e-3
+            acc = (m.xacc * k, m.yacc * k, m.zacc * k)
+            gyr = (m.xgyro * 1e-3, m.ygyro * 1e-3, m.zgyro * 1e-3)
+            return ImuSample(kind, m.time_boot_ms * 1e-3, rx, acc, gyr, True)
+        if kind == "RAW_IMU":
+            ka, kg = self.raw_scale.accel_m_s2_per_lsb, self.raw_scale.gyro_rad_s_per_lsb
+            acc = (m.xacc * ka, m.yacc * ka, m.zacc * ka)
+            gyr = (m.xgyro * kg, m.ygyro * kg, m.zgyro * kg)
+            return ImuSample(kind, m.time_usec * 1e-6, rx, acc, gyr, True)
+        if kind == "ATTITUDE":
+            e, r = (m.roll, m.pitch, m.yaw), (m.rollspeed, m.pitchspeed, m.yawspeed)
+            return AttitudeSample(m.time_boot_ms * 1e-3, rx, e, r, _finite(*e, *r))
+        if kind == "HEARTBEAT":
+            self.last_heartbeat = rx
+        return None
+
+
+def _int16(x: float) -> int:
+    """Round to the int16 a sensor would send (saturating, as the sensor's range does)."""
+    return max(-32768, min(32767, int(round(x))))
+
+
+class ImuEncoder:
+    """The emulator's side: the same messages, from SI values."""
+
+    def __init__(self, system: int = 1, component: int = mavlink.MAV_COMP_ID_IMU,
+                 raw_scale: RawImuScale = RawImuScale()) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.raw_scale = raw_scale
+
+    def highres_imu(self, t: float, accel, gyro) -> bytes:
+        return self.mav.highres_imu_encode(int(t * 1e6), *accel, *gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                           0b111111, 0).pack(self.mav)
+
+    def scaled_imu(self, t: float, accel, gyro, which: int = 1) -> bytes:
+        k = 1e3 / G
+        args = (int(t * 1e3), *(_int16(a * k) for a in accel), *(_int16(w * 1e3) for w in gyro), 0, 0, 0)
+        encode = {1: self.mav.scaled_imu_encode, 2: self.mav.scaled_imu2_encode, 3: self.mav.scaled_imu3_encode}
+        return encode[which](*args).pack(self.mav)
+
+    def raw_imu(self, t: float, accel, gyro) -> bytes:
+        ka, kg = self.raw_scale.accel_m_s2_per_lsb, self.raw_scale.gyro_rad_s_per_lsb
+        return self.mav.raw_imu_encode(int(t * 1e6), *(_int16(a / ka) for a in accel),
+                                       *(_int16(w / kg) for w in gyro), 0, 0, 0).pack(self.mav)
+
+    def attitude(self, t: float, euler, rates) -> bytes:
+        return self.mav.attitude_encode(int(t * 1e3), *euler, *rates).pack(self.mav)
+
+    def heartbeat(self) -> bytes:
+        return self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mavlink.MAV_STATE_ACTIVE).pack(self.mav)
