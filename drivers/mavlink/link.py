@@ -1,0 +1,80 @@
+"""The IMU's MAVLink link: pymavlink's connections (``udpin:127.0.0.1:14550``,
+``udpout:127.0.0.1:14550``, a serial device such as ``/dev/ttyUSB0`` with a baud rate)
+carrying bytes, ``drivers.mavlink.imu`` decoding them.
+
+``ImuLink.poll(now)`` reads whatever has arrived without blocking (the control loop
+calls it each period), decodes it and keeps the newest valid IMU sample and attitude;
+``fresh(now)`` says whether the newest valid sample is younger than ``timeout_s``, so a
+frozen or silent IMU is noticed. ``ImuSender`` is the emulator's end.
+"""
+
+from __future__ import annotations
+
+from pymavlink import mavutil
+
+from drivers.mavlink.imu import AttitudeSample, ImuDecoder, ImuEncoder, ImuSample, RawImuScale
+
+MAX_READS_PER_POLL = 256  #: a flood cannot hold the loop: the rest waits for the next poll
+
+
+class ImuLink:
+    def __init__(self, device: str, *, baud: int = 115200, timeout_s: float = 0.05,
+                 raw_scale: RawImuScale = RawImuScale()) -> None:
+        if timeout_s <= 0:
+            raise ValueError(f"timeout_s {timeout_s!r}: must be > 0")
+        self.device, self.timeout_s = device, timeout_s
+        self.conn = mavutil.mavlink_connection(device, baud=baud, input=True)
+        self.decoder = ImuDecoder(raw_scale)
+        self.imu: ImuSample | None = None  #: the newest valid IMU sample
+        self.attitude: AttitudeSample | None = None
+        self.invalid = 0  #: samples decoded with a non-finite value (dropped)
+
+    def poll(self, now: float) -> ImuSample | None:
+        for _ in range(MAX_READS_PER_POLL):
+            data = self.conn.recv()
+            if not data:
+                break
+            for s in self.decoder.feed(bytes(data), now):
+                if not s.valid:
+                    self.invalid += 1
+                elif isinstance(s, ImuSample):
+                    self.imu = s
+                else:
+                    self.attitude = s
+        return self.imu
+
+    def fresh(self, now: float) -> bool:
+        return self.imu is not None and now - self.imu.rx <= self.timeout_s
+
+    def stats(self) -> dict:
+        d = self.decoder
+        return {"messages": dict(d.counts), "bad_data": d.bad_data, "bytes": d.bytes, "invalid": self.invalid}
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class ImuSender:
+    """Sends an IMU's messages to ``device`` (``udpout:127.0.0.1:PORT`` or a serial port)."""
+
+    def __init__(self, device: str, *, baud: int = 115200, raw_scale: RawImuScale = RawImuScale()) -> None:
+        self.conn = mavutil.mavlink_connection(device, baud=baud, input=False)
+        self.encoder = ImuEncoder(raw_scale=raw_scale)
+
+    def send(self, payload: bytes) -> None:
+        self.conn.write(payload)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

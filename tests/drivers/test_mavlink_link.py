@@ -1,0 +1,45 @@
+"""The IMU link over real UDP on loopback: samples arrive with their values, garbage
+datagrams are counted and dropped, a NaN sample never becomes the newest reading, and a
+silent IMU is noticed after the timeout."""
+
+import math
+import socket
+import time
+
+from drivers.mavlink.link import ImuLink, ImuSender
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _poll_until(link, cond, timeout=3.0):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        link.poll(time.monotonic())
+        time.sleep(0.002)
+    assert cond()
+
+
+def test_an_imu_over_udp_on_loopback():
+    port = _free_udp_port()
+    with ImuLink(f"udpin:127.0.0.1:{port}", timeout_s=0.05) as link, \
+            ImuSender(f"udpout:127.0.0.1:{port}") as imu:
+        enc = imu.encoder
+        assert not link.fresh(time.monotonic())
+        for k in range(20):
+            imu.send(enc.highres_imu(k * 0.01, (0.0, 0.1 * k, 9.81), (0.0, 0.0, 0.01 * k)))
+        imu.send(b"\x01\x02 not mavlink")
+        imu.send(enc.scaled_imu(0.5, (0.0, 0.0, 9.81), (0.0, 0.0, 0.2)))
+        _poll_until(link, lambda: link.imu is not None and link.imu.source == "SCALED_IMU")
+        assert link.stats()["messages"]["HIGHRES_IMU"] == 20 and link.stats()["bad_data"] >= 1
+        assert link.imu.gyro[2] == 0.2 and link.fresh(time.monotonic())
+        newest = link.imu
+        imu.send(enc.highres_imu(0.6, (math.nan, 0.0, 9.81), (0.0, 0.0, 0.0)))
+        _poll_until(link, lambda: link.invalid == 1)
+        assert link.imu is newest  # the NaN sample never became the reading
+        time.sleep(0.08)
+        link.poll(time.monotonic())
+        assert not link.fresh(time.monotonic())  # silent for longer than the timeout
