@@ -17,7 +17,22 @@ from drivers.mavlink.imu import AttitudeSample, ImuDecoder, ImuEncoder, ImuSampl
 MAX_READS_PER_POLL = 256  #: a flood cannot hold the loop: the rest waits for the next poll
 
 
-class ImuLink:
+class _Connection:
+    """A pymavlink connection closed on leaving a ``with`` block."""
+
+    conn = None
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class ImuLink(_Connection):
     def __init__(self, device: str, *, baud: int = 115200, timeout_s: float = 0.05,
                  raw_scale: RawImuScale = RawImuScale()) -> None:
         if timeout_s <= 0:
@@ -50,17 +65,8 @@ class ImuLink:
         d = self.decoder
         return {"messages": dict(d.counts), "bad_data": d.bad_data, "bytes": d.bytes, "invalid": self.invalid}
 
-    def close(self) -> None:
-        self.conn.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class ImuSender:
+class ImuSender(_Connection):
     """Sends an IMU's messages to ``device`` (``udpout:127.0.0.1:PORT`` or a serial port)."""
 
     def __init__(self, device: str, *, baud: int = 115200, raw_scale: RawImuScale = RawImuScale()) -> None:
@@ -69,12 +75,3 @@ class ImuSender:
 
     def send(self, payload: bytes) -> None:
         self.conn.write(payload)
-
-    def close(self) -> None:
-        self.conn.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
