@@ -23,29 +23,9 @@ def read_all(path):
 
 
 def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
-    endpoint = free_endpoint()
     sc = load_scenario("robot-circle")
-    with open_session(listen=endpoint) as rec_s, open_session(connect=endpoint) as pub_s:
-        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=50)
-        worker = threading.Thread(target=rec.run)
-        worker.start()
-        time.sleep(0.3)
-        junk = pub_s.publisher("rig/rec-bot/state")
-        for payload in (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40)):
-            junk.put(payload)
-        with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher("rec-bot", torque_constant=sc.controller.torque_constant,
-                                    connect=endpoint) as pub:
-                assert pub.wait_for_subscribers(5.0)
-                pub.attach(loop, sc, sc.run.controller, "lockstep")
-                loop.add_sink(pub)
-                res = loop.run()
-        deadline = time.monotonic() + 5
-        while rec.counts.get("rig/rec-bot/state", 0) < res.periods and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.2)
-        rec.stop()
-        worker.join()
+    junk = (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40))
+    res, rec = _record_run(tmp_path, sc, robot="rec-bot", junk=junk)
     assert rec.malformed == {"rig/rec-bot/state": 4}
     msgs = read_all(rec.files[0])
     states = [m for m in msgs if m[0] == "rig/rec-bot/state"]
@@ -121,26 +101,35 @@ def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
     assert [m[2] for m in states] == list(range(2000))
 
 
-def _record_run(tmp_path, sc, seconds=1.0):
+def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
+    """A lockstep run published by a TelemetryPublisher and recorded by a Recorder over
+    loopback; ``junk`` payloads are put on the robot's state key first. The run's result
+    and the (stopped) recorder."""
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as rec_s:
         rec = Recorder(rec_s, tmp_path / "rec", "rig/**", flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
+        if junk:
+            with open_session(connect=endpoint) as pub_s:
+                time.sleep(0.3)
+                bad = pub_s.publisher(f"rig/{robot}/state")
+                for payload in junk:
+                    bad.put(payload)
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
-            with TelemetryPublisher("rep-bot", torque_constant=sc.controller.torque_constant,
+            with TelemetryPublisher(robot, torque_constant=sc.controller.torque_constant,
                                     connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
                 res = loop.run()
         deadline = time.monotonic() + 5
-        while rec.counts.get("rig/rep-bot/state", 0) < res.periods and time.monotonic() < deadline:
+        while rec.counts.get(f"rig/{robot}/state", 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)  # the events and loop messages of the publisher's close
         rec.stop()
         worker.join()
-    return res, rec.files[0]
+    return res, rec
 
 
 def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
@@ -148,7 +137,8 @@ def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
 
     from rig.cli import main
     sc = load_scenario("robot-circle")
-    res, path = _record_run(tmp_path, sc, 2.0)
+    res, rec = _record_run(tmp_path, sc, 2.0)
+    path = rec.files[0]
     assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["metrics"] == json.loads(json.dumps(res.metrics))  # exactly the run's numbers
@@ -160,7 +150,8 @@ def test_replay_into_a_second_recorder_gives_the_same_messages(tmp_path):
     from telemetry.replay import replay
 
     sc = load_scenario("robot-circle")
-    _, first = _record_run(tmp_path, sc, 0.5)
+    _, first_rec = _record_run(tmp_path, sc, 0.5)
+    first = first_rec.files[0]
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
         rec = Recorder(rec_s, tmp_path / "second", "rig/**", flush_ms=50)
