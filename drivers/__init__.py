@@ -3,7 +3,8 @@
 As python-can chooses a ``Bus`` backend by name, the rig chooses its hardware from the
 scenario's ``[hardware] backend``. ``BACKENDS`` maps each name to ``module:Class``,
 imported only when used, so a machine without a backend's libraries still runs the
-others. The CAN (CiA 402) and MAVLink backends join this table.
+others. ``can+mavlink`` is the robot on its buses: CiA 402 drives over CAN, an IMU over
+MAVLink (the emulated robot of ``rig emulate``, or a real one).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import importlib
 BACKENDS = {
     "emulator": "drivers.virtual.backend:EmulatorHardware",
     "emulator-threaded": "drivers.virtual.backend:ThreadedEmulatorHardware",
+    "can+mavlink": "drivers.bus:BusHardware",
 }
 
 

@@ -88,6 +88,14 @@ class Scenario:
         """The same scenario file re-read for another fidelity profile."""
         return parse_scenario(self.document, self.source, profile=profile)
 
+    def with_hardware(self, backend: str, **settings) -> "Scenario":
+        """The same scenario on another backend, ``[hardware]`` settings replaced (the
+        command line's ``--hardware``, ``--can-...``, ``--mavlink``), validated again."""
+        doc = dict(self.document)
+        table = _table(doc, "hardware", self.source) if backend == self.backend else {}
+        doc["hardware"] = {**table, **settings, "backend": backend}
+        return parse_scenario(doc, self.source, profile=self.run.profile)
+
     def with_run(self, **overrides) -> "Scenario":
         """The same scenario with ``[run]`` fields replaced (e.g. ``rate_hz``), validated
         again (filters are designed for the rate; cut-offs must stay below Nyquist)."""
@@ -284,13 +292,22 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
         _fail(source, "name", name, "expected a string")
     realtime = _dataclass_from(RealtimeSettings, _table(doc, "realtime", source), source, "realtime")
     hardware = _table(doc, "hardware", source)
-    for key in hardware:
-        if key != "backend":
-            _fail(source, f"hardware.{key}", hardware[key], "unknown field (known: backend)")
     backend = hardware.get("backend", "emulator")
     if backend not in BACKENDS or backend == "emulator-threaded":
         _fail(source, "hardware.backend", backend,
-              "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock)")
+              "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock) or "
+              "'can+mavlink' (CiA 402 drives over CAN, an IMU over MAVLink)")
+    if backend == "can+mavlink":
+        from drivers.bus import BusSettings
+
+        try:
+            BusSettings.from_mapping(hardware, source)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+    else:
+        for key in hardware:
+            if key != "backend":
+                _fail(source, f"hardware.{key}", hardware[key], "unknown field (known: backend)")
     try:
         fault_list = faults.from_mappings(doc.get("fault", []), f"{source}: fault")
         accept = criteria.parse(doc.get("acceptance", []), source)

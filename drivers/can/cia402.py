@@ -48,6 +48,8 @@ REMOTE = 0x0200  #: bit 9: the drive follows the controlword
 TARGET_REACHED = 0x0400  #: bit 10
 
 FAULT_RESET_BIT = 0x0080
+#: EMCY error codes (CiA 301 / 402) of the drive faults the emulator raises
+EMCY_CODES = {"overcurrent": 0x2310, "sensor": 0x7300, "general": 0x1000}
 
 
 def command(controlword: int) -> str | None:

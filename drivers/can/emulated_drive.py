@@ -1,6 +1,7 @@
 """One emulated wheel drive as a CiA 402 slave on a CANopen network: a canopen
 ``LocalNode`` served from the drive's EDS, the state machine of ``cia402``, RPDO1 in,
-TPDO1 and TPDO2 out on every SYNC, heartbeats, and EMCY on its faults.
+TPDO1 and TPDO2 out on every SYNC, heartbeats, and EMCY on its faults. As CANopen
+has it, PDOs flow only in the NMT state OPERATIONAL (the master starts the node).
 
 The motor, encoder and current-sensor models (``drivers/virtual``) set what the drive
 measures (``measured(...)``) and read what it commands (``torque_command_nm``): zero
@@ -14,13 +15,11 @@ from __future__ import annotations
 
 import canopen
 
-from drivers.can.cia402 import DriveStateMachine
+from drivers.can.cia402 import EMCY_CODES, DriveStateMachine
 from drivers.can.eds import SHIPPED_EDS, load_drive_eds
 from drivers.can.pdo import layouts
 
 SYNC_ID = 0x080
-#: EMCY error codes (CiA 301 / 402) the emulator raises
-EMCY_CODES = {"overcurrent": 0x2310, "sensor": 0x7300, "general": 0x1000}
 
 
 def _clamp16(x: float) -> int:
@@ -28,8 +27,15 @@ def _clamp16(x: float) -> int:
 
 
 class EmulatedDrive:
-    def __init__(self, network, node_id: int, *, eds=SHIPPED_EDS, heartbeat_ms: int = 100) -> None:
+    """``sync=False`` leaves the SYNC to the owner: the emulated robot integrates its
+    models first, then sends each drive's ``tpdo_frames()`` itself (through its bus
+    faults)."""
+
+    def __init__(self, network, node_id: int, *, eds=SHIPPED_EDS, heartbeat_ms: int = 100,
+                 sync: bool = True, rated_torque_mnm: int | None = None) -> None:
         od = load_drive_eds(eds, node_id)
+        if rated_torque_mnm is not None:  # the motor model's own rating (kt x rated current)
+            od[0x6076].default = int(rated_torque_mnm)
         self.node = canopen.LocalNode(node_id, od)
         network.add_node(self.node)
         self.network = network
@@ -46,7 +52,8 @@ class EmulatedDrive:
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(self.rpdo.cob_id, self._on_rpdo)
-        network.subscribe(SYNC_ID, self._on_sync)
+        if sync:
+            network.subscribe(SYNC_ID, self._on_sync)
         if heartbeat_ms > 0:
             self.node.nmt.start_heartbeat(heartbeat_ms)
 
@@ -61,6 +68,16 @@ class EmulatedDrive:
         self.velocity = max(-2 ** 31, min(2 ** 31 - 1, int(round(counts_per_s))))
         self.torque_permille = _clamp16(torque_nm / (self.rated_torque_mnm * 1e-3) * 1e3)
         self.current_permille = _clamp16(current_a / (self.rated_current_ma * 1e-3) * 1e3)
+
+    @property
+    def operational(self) -> bool:
+        return self.node.nmt.state == "OPERATIONAL"
+
+    def go_silent(self) -> None:
+        """Stop answering: no PDOs, no heartbeats, no EMCY (a drive whose CAN
+        transceiver or supply died)."""
+        self.silent = True
+        self.node.nmt.stop_heartbeat()
 
     def fault(self, kind: str = "general") -> None:
         """A drive fault: the state machine's fault reaction and an EMCY frame."""
@@ -83,7 +100,7 @@ class EmulatedDrive:
                 0x6071: self.target_permille}.get(index)
 
     def _on_rpdo(self, can_id, data, timestamp) -> None:
-        if self.silent:
+        if self.silent or not self.operational:
             return
         try:
             values = self.rpdo.unpack(bytes(data))
@@ -94,12 +111,17 @@ class EmulatedDrive:
         self.sm.controlword(values[0x6040])
         self.target_permille = values[0x6071]
 
-    def _on_sync(self, can_id, data, timestamp) -> None:
-        self.counts["sync"] += 1
-        if self.silent:
-            return
+    def tpdo_frames(self) -> list[tuple[int, bytes]]:
+        """TPDO1 and TPDO2 as (COB-ID, data) with the values measured last; none from a
+        silent drive or one not OPERATIONAL."""
+        if self.silent or not self.operational:
+            return []
         now = {0x6041: self.sm.statusword, 0x6064: self.position, 0x6077: self.torque_permille,
                0x606C: self.velocity, 0x6078: self.current_permille}
-        for pdo in (self.tpdo1, self.tpdo2):
-            self.network.send_message(pdo.cob_id, pdo.pack(now))
-            self.counts["tpdo"] += 1
+        self.counts["tpdo"] += 2
+        return [(self.tpdo1.cob_id, self.tpdo1.pack(now)), (self.tpdo2.cob_id, self.tpdo2.pack(now))]
+
+    def _on_sync(self, can_id, data, timestamp) -> None:
+        self.counts["sync"] += 1
+        for cob_id, frame in self.tpdo_frames():
+            self.network.send_message(cob_id, frame)

@@ -10,6 +10,8 @@ frozen or silent IMU is noticed. ``ImuSender`` is the emulator's end.
 
 from __future__ import annotations
 
+import time
+
 from pymavlink import mavutil
 
 from drivers.mavlink.imu import AttitudeSample, ImuDecoder, ImuEncoder, ImuSample, RawImuScale
@@ -56,6 +58,17 @@ class ImuLink(_Connection):
                     self.imu = s
                 else:
                     self.attitude = s
+        return self.imu
+
+    def wait_first(self, timeout_s: float) -> ImuSample:
+        """Block until a first valid sample has come (at start-up); ``TimeoutError``
+        naming the link otherwise."""
+        end = time.monotonic() + timeout_s
+        while self.poll(0.0) is None:
+            if time.monotonic() > end:
+                raise TimeoutError(f"IMU on {self.device}: no valid sample within {timeout_s:g} s "
+                                   f"({self.decoder.bytes} bytes received)")
+            time.sleep(0.001)
         return self.imu
 
     def fresh(self, now: float) -> bool:

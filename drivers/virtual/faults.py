@@ -23,6 +23,25 @@ kind               effect                                                      f
 duration_s``, on the emulator's time. The runtime's own faults are applied by the loop,
 not here: ``overrun`` (each period's work takes ``delay_ms`` longer, for
 ``duration_s``) and ``estop`` (the emergency stop is pressed at ``t_start``).
+
+Bus faults are the emulated robot's, on its protocols (``rig emulate``; an in-process
+emulator has no bus and ignores them). ``node`` is a drive's node id (0: every drive);
+``count`` frames from ``t_start`` on:
+
+===================  ========================================================  ===================
+kind                 effect                                                    fields
+===================  ========================================================  ===================
+``can_lost``         the drives' next ``count`` TPDO frames are not sent         t_start, count, node
+``can_late``         ... are sent ``delay_ms`` late                             t_start, count, node,
+                                                                               delay_ms
+``can_corrupt``      ... are sent one byte short (a wrong DLC)                  t_start, count, node
+``drive_silent``     the drive stops answering: no PDOs, heartbeats or EMCY     t_start, node
+``drive_emcy``       the drive faults: FAULT in its statusword and an EMCY       t_start, node, emcy
+                     (``emcy``: "overcurrent", "sensor" or "general")
+``mavlink_garbage``  ``garbage_bytes`` random bytes after every IMU message      t_start, duration_s,
+                                                                               garbage_bytes
+``mavlink_crc``      the next ``count`` IMU messages with a broken CRC           t_start, count
+===================  ========================================================  ===================
 """
 
 from __future__ import annotations
@@ -31,12 +50,14 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from drivers.can.cia402 import EMCY_CODES
 from drivers.interface import Measurement
 
 SENSOR_KINDS = ("stale", "nan", "encoder_jump", "current_spike")
 PLANT_KINDS = ("motor_stall",)
 RUNTIME_KINDS = ("overrun", "estop")
-KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS
+BUS_KINDS = ("can_lost", "can_late", "can_corrupt", "drive_silent", "drive_emcy", "mavlink_garbage", "mavlink_crc")
+KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS
 WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True)}
 _FIELDS = {
     "stale": ("t_start", "duration_s"),
@@ -46,6 +67,13 @@ _FIELDS = {
     "motor_stall": ("t_start", "duration_s", "wheel"),
     "overrun": ("t_start", "duration_s", "delay_ms"),
     "estop": ("t_start",),
+    "can_lost": ("t_start", "count", "node"),
+    "can_late": ("t_start", "count", "node", "delay_ms"),
+    "can_corrupt": ("t_start", "count", "node"),
+    "drive_silent": ("t_start", "node"),
+    "drive_emcy": ("t_start", "node", "emcy"),
+    "mavlink_garbage": ("t_start", "duration_s", "garbage_bytes"),
+    "mavlink_crc": ("t_start", "count"),
 }
 
 
@@ -58,7 +86,14 @@ class Fault:
     sensor: str = "encoder"  #: nan only
     counts: float = 0.0  #: encoder_jump only
     current_a: float = 0.0  #: current_spike only
-    delay_ms: float = 0.0  #: overrun only
+    delay_ms: float = 0.0  #: overrun, can_late
+    node: int = 0  #: bus faults: the drive's node id (0: every drive)
+    count: int = 1  #: bus faults: frames or messages affected
+    emcy: str = "general"  #: drive_emcy: the error (cia402.EMCY_CODES)
+    garbage_bytes: int = 0  #: mavlink_garbage
+
+    def hits(self, node: int) -> bool:
+        return self.node in (0, node)
 
     @property
     def t_end(self) -> float:
@@ -70,7 +105,12 @@ class Fault:
     def describe(self) -> str:
         extra = {"nan": f" {self.wheel} {self.sensor}", "encoder_jump": f" {self.wheel} {self.counts:+g} counts",
                  "current_spike": f" {self.wheel} {self.current_a:g} A", "motor_stall": f" {self.wheel}",
-                 "overrun": f" +{self.delay_ms:g} ms"}.get(self.kind, "")
+                 "overrun": f" +{self.delay_ms:g} ms", "can_late": f" +{self.delay_ms:g} ms",
+                 "drive_emcy": f" {self.emcy}"}.get(self.kind, "")
+        if self.kind in BUS_KINDS and "node" in _FIELDS[self.kind]:
+            extra += f" node {self.node or 'all'}"
+        if "count" in _FIELDS[self.kind]:
+            extra += f" x{self.count}"
         until = "" if math.isinf(self.duration_s) else f" for {self.duration_s:g} s"
         return f"{self.kind}{extra} at {self.t_start:g} s{until}"
 
@@ -91,6 +131,17 @@ def _number(d: Mapping, source: str, key: str, default=None, *, positive=False, 
     if v < 0 or (positive and v == 0):
         raise _err(source, key, v, "must be > 0" if positive else "must be >= 0")
     return float(v)
+
+
+def _int(d: Mapping, source: str, key: str, default, lo: int, hi: int) -> int:
+    if key not in d:
+        if default is None:
+            raise _err(source, key, None, "required field is missing")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise _err(source, key, v, f"expected an integer {lo}..{hi}")
+    return v
 
 
 def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
@@ -127,6 +178,19 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise _err(source, "current_a", v, "expected a finite current, A")
         kw["current_a"] = float(v)
+    if "node" in _FIELDS[kind]:
+        kw["node"] = _int(d, source, "node", 0, 0, 127)
+    if "count" in _FIELDS[kind]:
+        kw["count"] = _int(d, source, "count", 1, 1, 10 ** 6)
+    if kind == "can_late":
+        kw["delay_ms"] = _number(d, source, "delay_ms", positive=True)
+    elif kind == "drive_emcy":
+        emcy = d.get("emcy", "general")
+        if emcy not in EMCY_CODES:
+            raise _err(source, "emcy", emcy, f"expected one of {', '.join(EMCY_CODES)}")
+        kw["emcy"] = emcy
+    elif kind == "mavlink_garbage":
+        kw["garbage_bytes"] = _int(d, source, "garbage_bytes", None, 1, 4096)
     elif kind == "overrun":
         kw["delay_ms"] = _number(d, source, "delay_ms", positive=True)
         if "duration_s" not in d:

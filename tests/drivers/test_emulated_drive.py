@@ -39,6 +39,10 @@ def test_a_master_drives_the_emulated_drive(bus_pair):
     beats = []
     master.subscribe(0x705, lambda *a: beats.append(a))
     assert node.sdo["Statusword"].raw & 0x4F == 0x40  # SWITCH ON DISABLED
+    master.send_message(0x205, (0x0F).to_bytes(2, "little") + (100).to_bytes(2, "little", signed=True))
+    node.nmt.state = "OPERATIONAL"  # PDOs flow only from here: the RPDO before it was ignored
+    _wait(lambda: drive.operational)
+    assert drive.counts["rpdo"] == 0
     for cw, state in ((0x06, cia402.READY), (0x07, cia402.SWITCHED_ON), (0x0F, cia402.OPERATION_ENABLED)):
         node.sdo["Controlword"].raw = cw
         assert drive.sm.state == state
@@ -69,6 +73,8 @@ def test_a_master_drives_the_emulated_drive(bus_pair):
 def test_frames_of_the_wrong_length_are_counted_and_dropped(bus_pair):
     master, slave = bus_pair
     drive = EmulatedDrive(slave, 6, heartbeat_ms=0)
+    master.send_message(0x000, bytes([0x01, 6]))  # NMT start node 6
+    _wait(lambda: drive.operational)
     for data in (b"", b"\x0f", b"\x0f\x00\x01", b"\x0f\x00\x01\x00\x00"):
         master.send_message(0x206, data)
     _wait(lambda: drive.counts["rpdo_bad_length"] == 4)
@@ -78,7 +84,9 @@ def test_frames_of_the_wrong_length_are_counted_and_dropped(bus_pair):
 def test_a_silent_drive_answers_nothing(bus_pair):
     master, slave = bus_pair
     drive = EmulatedDrive(slave, 7, heartbeat_ms=0)
-    drive.silent = True
+    master.send_message(0x000, bytes([0x01, 7]))
+    _wait(lambda: drive.operational)
+    drive.go_silent()
     got = []
     master.subscribe(0x187, lambda *a: got.append(a))
     master.send_message(0x80, b"")

@@ -1,0 +1,335 @@
+"""The controller's side of the CiA 402 drives: a CANopen master on canopen and python-can.
+
+``Cia402Drives`` opens a canopen ``Network`` on any python-can bus (``open_bus``:
+socketcand to the emulator or a socketcand daemon, socketcan, pcan, slcan, python-can's
+in-process ``virtual``), adds a ``RemoteNode`` per drive from its EDS (checked by
+``eds.load_drive_eds``), and runs:
+
+* ``configure()`` (SDO, before the run): device type 402, the drive's PDO mapping read
+  back and compared with its EDS (a drive that maps differently is named with the
+  object at fault), cyclic synchronous torque mode (0x6060 = 10), the heartbeat time
+  (0x1017) and the communication cycle (0x1006), the rated current and torque
+  (0x6075, 0x6076) the PDO units refer to; NMT start; a fault reset if a drive is in
+  FAULT; the state machine walked to SWITCHED ON over SDO (canopen's ``State402``
+  tables).
+* ``start()``: OPERATION ENABLED, then the first SYNC; its TPDOs are the sample at t = 0.
+* each period, ``send(targets, enable, period_index)``: RPDO1 to every drive (the
+  controlword that walks it toward OPERATION ENABLED while enabled, or holds it in
+  SWITCHED ON, no torque, while disabled; the target torque), then the SYNC, whose
+  counter (CiA 301, 1..240) says which period boundary the drives latch. The drives
+  apply the targets at that SYNC and answer with TPDO1 and TPDO2.
+* ``latest(wait_s)``: the newest complete set of TPDOs, waiting at most ``wait_s`` for
+  the last SYNC's. Frames are decoded by ``pdo.FrameDecoder`` (a frame of the wrong
+  length is counted and dropped; canopen's own PDO maps would keep it). A frame
+  belongs to the SYNC window it was received in, by the bus's receive time stamp (the
+  adapter's, socketcand's or python-can's, on this machine's wall clock), not by when
+  the receive thread got to it: a frame stamped before the last SYNC went out answers an
+  older SYNC and is counted and dropped (``old_frames``), so a stalled master cannot
+  stamp old positions with a new time. One that comes twice in a window (a late frame)
+  replaces the first and is counted.
+* EMCY (canopen's consumer) and heartbeats (canopen's NMT consumer) per drive: an
+  active EMCY, a FAULT statusword, a heartbeat older than the timeout or a dead
+  receive thread make ``health()`` report the problem.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import can
+import canopen
+from canopen.profiles.p402 import State402
+
+from drivers.can.eds import EdsError, load_drive_eds
+from drivers.can.pdo import FrameDecoder, layouts
+
+CST_MODE = 10  #: modes of operation: cyclic synchronous torque
+SYNC_COUNTER_MAX = 240  #: the SYNC counter runs 1..240 (CiA 301 sync overflow value)
+ENABLE_CW = State402.CW_OPERATION_ENABLED
+HOLD_CW = State402.CW_SWITCH_ON  #: disable operation: SWITCHED ON, no torque
+
+
+class DriveError(RuntimeError):
+    """A drive that cannot be brought up or that the master lost."""
+
+
+def state_of(statusword: int) -> str:
+    for state, (mask, value) in State402.SW_MASK.items():
+        if statusword & mask == value:
+            return state
+    return "UNKNOWN"
+
+
+def sync_counter(period_index: int) -> int:
+    return period_index % SYNC_COUNTER_MAX + 1
+
+
+def open_bus(interface: str, channel: str, *, bitrate: int = 1_000_000, host: str = "127.0.0.1",
+             port: int = 29536) -> can.BusABC:
+    """A python-can bus from the rig's settings (socketcand needs host and port)."""
+    if interface == "socketcand":
+        # python-can logs a warning for every TCP read that ends mid-message (normal)
+        logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+        return can.Bus(interface="socketcand", channel=channel, host=host, port=port, tcp_tune=True)
+    if interface == "virtual":
+        return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+
+
+@dataclass(frozen=True)
+class DriveSample:
+    """One SYNC's answers: per drive (in ``node_ids`` order) statusword, position
+    (counts), velocity (counts/s), torque and current actual (per mille of rated)."""
+
+    period_index: int
+    statusword: tuple[int, ...]
+    position: tuple[int, ...]
+    velocity: tuple[int, ...]
+    torque: tuple[int, ...]
+    current: tuple[int, ...]
+
+
+class Cia402Drives:
+    def __init__(self, bus: can.BusABC, node_ids, eds, *, period: float, heartbeat_ms: int = 100,
+                 heartbeat_timeout_s: float = 0.35, sdo_timeout_s: float = 0.5) -> None:
+        self.node_ids = tuple(node_ids)
+        if len(set(self.node_ids)) != len(self.node_ids) or not all(1 <= n <= 127 for n in self.node_ids):
+            raise ValueError(f"node_ids {node_ids!r}: expected distinct CANopen node ids 1..127")
+        self.period = period
+        self.heartbeat_ms, self.heartbeat_timeout_s = heartbeat_ms, heartbeat_timeout_s
+        self.bus = bus
+        self.network = canopen.Network(bus)
+        self.nodes, self.layouts = [], []
+        for nid in self.node_ids:
+            node = canopen.RemoteNode(nid, load_drive_eds(eds, nid))
+            node.sdo.RESPONSE_TIMEOUT = sdo_timeout_s
+            self.network.add_node(node)
+            self.nodes.append(node)
+            self.layouts.append(layouts(node.object_dictionary))
+        self.rated_current_ma = [0] * len(self.nodes)
+        self.rated_torque_mnm = [0] * len(self.nodes)
+        tpdos = [lay[k] for lay in self.layouts for k in ("tpdo1", "tpdo2")]
+        self.decoder = FrameDecoder(tpdos)
+        self._slot = {p.cob_id: (i // 2, p) for i, p in enumerate(tpdos)}
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._window: dict[int, dict] = {}
+        self._window_index = -1
+        self.sample: DriveSample | None = None  #: the newest complete sample
+        self.emcy: list[tuple[int, int, float]] = []  #: (node id, code, time) of every EMCY
+        self.emcy_active: dict[int, int] = {}  #: node id -> code of an EMCY not reset
+        self.heartbeat: dict[int, float] = {}  #: node id -> monotonic time of the last heartbeat
+        self.counts = {"syncs": 0, "rpdos": 0, "samples": 0, "incomplete_windows": 0, "repeated_frames": 0,
+                       "old_frames": 0}
+        self._sync_wall = 0.0  #: wall-clock time the last SYNC was handed to the bus
+        self._last_cw = [0] * len(self.nodes)
+        self._hold = (HOLD_CW,) * len(self.nodes)
+        for node in self.nodes:
+            nid = node.id
+            node.emcy.add_callback(lambda e, nid=nid: self._on_emcy(nid, e))
+            node.nmt.add_heartbeat_callback(lambda state, nid=nid: self.heartbeat.__setitem__(nid, time.monotonic()))
+        for cob_id in self._slot:
+            self.network.subscribe(cob_id, self._on_tpdo)
+        self.network.connect()  # the bus is given: this starts canopen's receive thread
+
+    # ------------------------------------------------------------------ set-up
+    def configure(self, boot_timeout_s: float = 2.0) -> None:
+        """Check and configure every drive over SDO, start it (NMT), bring it to
+        SWITCHED ON. ``DriveError`` / ``EdsError`` name the drive and what is wrong."""
+        for i, node in enumerate(self.nodes):
+            try:
+                self._configure(i, node)
+            except canopen.SdoError as exc:
+                raise DriveError(f"drive {node.id}: SDO: {exc}") from None
+            node.nmt.state = "OPERATIONAL"
+        deadline = time.monotonic() + boot_timeout_s
+        for node in self.nodes:
+            while node.nmt.state != "OPERATIONAL":
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise DriveError(f"drive {node.id}: no heartbeat in OPERATIONAL within {boot_timeout_s:g} s "
+                                     f"(NMT state {node.nmt.state})")
+                try:
+                    node.nmt.wait_for_heartbeat(min(left, 0.2))
+                except canopen.nmt.NmtError:
+                    pass
+        for node in self.nodes:
+            self._walk(node, "SWITCHED ON")
+
+    def _configure(self, i: int, node) -> None:
+        device = node.sdo[0x1000].raw
+        if device & 0xFFFF != 402:
+            raise DriveError(f"drive {node.id}: device type 0x{device:08X} is not a CiA 402 drive (profile 402)")
+        for name, comm, mapping in (("RPDO1", 0x1400, 0x1600), ("TPDO1", 0x1800, 0x1A00), ("TPDO2", 0x1801, 0x1A01)):
+            od_map = node.object_dictionary[mapping]
+            count = node.sdo[mapping][0].raw
+            expected = od_map[0].default
+            if count != expected:
+                raise EdsError(f"drive {node.id}: {name} mapping 0x{mapping:04X}:00 has {count} entries, "
+                               f"its EDS {expected}")
+            for sub in range(1, count + 1):
+                got, want = node.sdo[mapping][sub].raw, od_map[sub].default
+                if got != want:
+                    raise EdsError(f"drive {node.id}: {name} mapping 0x{mapping:04X}:{sub:02X} is 0x{got:08X}, "
+                                   f"its EDS says 0x{want:08X}")
+            cob = node.sdo[comm][1].raw & 0x7FF
+            if cob != node.object_dictionary[comm][1].default & 0x7FF:
+                raise EdsError(f"drive {node.id}: {name} COB-ID 0x{comm:04X}:01 is 0x{cob:03X}, not its EDS's")
+        node.sdo[0x6060].raw = CST_MODE
+        node.sdo[0x1017].raw = self.heartbeat_ms
+        if 0x1006 in node.object_dictionary:
+            node.sdo[0x1006].raw = int(round(self.period * 1e6))
+        self.rated_current_ma[i] = node.sdo[0x6075].raw
+        self.rated_torque_mnm[i] = node.sdo[0x6076].raw
+        if not (self.rated_current_ma[i] > 0 and self.rated_torque_mnm[i] > 0):
+            raise DriveError(f"drive {node.id}: rated current {self.rated_current_ma[i]} mA / torque "
+                             f"{self.rated_torque_mnm[i]} mN m (0x6075 / 0x6076) must be > 0")
+
+    def _walk(self, node, target: str, timeout_s: float = 1.0) -> None:
+        """Walk the state machine to ``target`` over SDO (fault reset first if needed)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = state_of(node.sdo[0x6041].raw)
+            if state == target:
+                return
+            if time.monotonic() > deadline:
+                raise DriveError(f"drive {node.id}: stuck in {state} on the way to {target}")
+            if state == "FAULT":
+                node.sdo[0x6040].raw = 0x0000
+                node.sdo[0x6040].raw = 0x0080  # fault reset: bit 7 rising
+                continue
+            nxt = "SWITCHED ON" if state == "OPERATION ENABLED" else State402.next_state_indirect(state)
+            node.sdo[0x6040].raw = State402.TRANSITIONTABLE[(state, nxt)]
+
+    def start(self, wait_s: float = 1.0) -> DriveSample:
+        """Enable every drive and take the sample at t = 0 (SYNC for period 0)."""
+        for node in self.nodes:
+            self._walk(node, "OPERATION ENABLED")
+        self._last_cw = [ENABLE_CW] * len(self.nodes)
+        self._sync(0)
+        if not self._done.wait(wait_s):
+            raise DriveError(f"no TPDOs from drives {self.missing()} within {wait_s:g} s of the first SYNC")
+        return self.sample
+
+    # ------------------------------------------------------------------ cycle
+    def controlword(self, i: int, enable: bool) -> int:
+        """The controlword that walks drive ``i`` toward OPERATION ENABLED (enable) or
+        holds it without torque (SWITCHED ON), from its last statusword. A drive in FAULT
+        stays there (the master resets faults only at ``configure()``)."""
+        s = self.sample
+        state = state_of(s.statusword[i]) if s is not None else "SWITCHED ON"
+        if state in ("FAULT", "FAULT REACTION ACTIVE", "NOT READY TO SWITCH ON"):
+            return 0x0000
+        if not enable:
+            return State402.CW_SHUTDOWN if state in ("SWITCH ON DISABLED", "READY TO SWITCH ON") else HOLD_CW
+        if state == "OPERATION ENABLED":
+            return ENABLE_CW
+        return State402.TRANSITIONTABLE[(state, State402.next_state_indirect(state))]
+
+    def send(self, targets_permille, enable: bool, period_index: int) -> None:
+        """RPDO1 to every drive, then the SYNC that latches ``period_index``."""
+        for i, lay in enumerate(self.layouts):
+            cw = self.controlword(i, enable)
+            rpdo = lay["rpdo1"]
+            tq = max(-32768, min(32767, int(round(targets_permille[i])))) if enable else 0
+            self.network.send_message(rpdo.cob_id, rpdo.pack({0x6040: cw, 0x6071: tq}))
+            self._last_cw[i] = cw
+        self.counts["rpdos"] += len(self.layouts)
+        self._sync(period_index)
+
+    def _sync(self, period_index: int) -> None:
+        with self._lock:
+            if self._window_index >= 0 and not self._done.is_set():
+                self.counts["incomplete_windows"] += 1
+            self._window = {}
+            self._window_index = period_index
+            self._done.clear()
+            self._sync_wall = time.time()
+        self.network.sync.transmit(sync_counter(period_index))
+        self.counts["syncs"] += 1
+
+    def latest(self, wait_s: float = 0.0) -> DriveSample | None:
+        """The newest complete sample, after waiting up to ``wait_s`` for the last SYNC's."""
+        if wait_s > 0 and not self._done.is_set():
+            self._done.wait(wait_s)
+        return self.sample
+
+    def missing(self) -> list[int]:
+        with self._lock:
+            return sorted({self.node_ids[i] for cob, (i, _) in self._slot.items() if cob not in self._window})
+
+    def _on_tpdo(self, can_id, data, timestamp) -> None:
+        decoded = self.decoder.feed(can_id, bytes(data))
+        if decoded is None:
+            return
+        with self._lock:
+            if timestamp and timestamp < self._sync_wall:
+                self.counts["old_frames"] += 1  # received before the last SYNC went out
+                return
+            if can_id in self._window:
+                self.counts["repeated_frames"] += 1
+            self._window[can_id] = decoded[1]
+            if len(self._window) == len(self._slot) and not self._done.is_set():
+                per = [{} for _ in self.nodes]
+                for cob, values in self._window.items():
+                    per[self._slot[cob][0]].update(values)
+                self.sample = DriveSample(
+                    self._window_index, tuple(v[0x6041] for v in per), tuple(v[0x6064] for v in per),
+                    tuple(v[0x606C] for v in per), tuple(v[0x6077] for v in per), tuple(v[0x6078] for v in per))
+                self.counts["samples"] += 1
+                self._done.set()
+
+    def _on_emcy(self, nid: int, entry) -> None:
+        self.emcy.append((nid, entry.code, time.monotonic()))
+        if entry.code & 0xFF00 == 0:
+            self.emcy_active.pop(nid, None)  # error reset / no error
+        else:
+            self.emcy_active[nid] = entry.code
+
+    # ------------------------------------------------------------------ health
+    def health(self, now_monotonic: float | None = None) -> tuple[str, str] | None:
+        """(kind, detail) of why the drives' readings cannot be trusted now, or None.
+        Kinds: receive_thread, emcy, drive_fault, heartbeat."""
+        exc = self.network.notifier.exception if self.network.notifier is not None else None
+        if exc is not None:
+            return "receive_thread", f"CAN receive thread died: {exc!r}"
+        if self.emcy_active:
+            return "emcy", "EMCY " + ", ".join(f"drive {n}: 0x{c:04X}" for n, c in sorted(self.emcy_active.items()))
+        s = self.sample
+        if s is not None:
+            for nid, sw in zip(self.node_ids, s.statusword):
+                if state_of(sw) in ("FAULT", "FAULT REACTION ACTIVE"):
+                    return "drive_fault", f"drive {nid} in {state_of(sw)} (statusword 0x{sw:04X})"
+        now = time.monotonic() if now_monotonic is None else now_monotonic
+        for nid in self.node_ids:
+            beat = self.heartbeat.get(nid)
+            if beat is not None and now - beat > self.heartbeat_timeout_s:
+                return "heartbeat", f"drive {nid}: no heartbeat for {1e3 * (now - beat):.0f} ms"
+        return None
+
+    def stats(self) -> dict:
+        d = self.decoder
+        return {**self.counts, "tpdo_frames": d.decoded, "bad_length_frames": d.bad_length,
+                "other_frames": d.other, "emcy": [{"node": n, "code": f"0x{c:04X}"} for n, c, _ in self.emcy[:20]]}
+
+    def close(self, disable: bool = True) -> None:
+        """Torque off (RPDO with target 0 and the hold controlword), NMT pre-operational,
+        the receive thread and the bus released."""
+        try:
+            if disable and self.network.notifier is not None:
+                for lay in self.layouts:
+                    self.network.send_message(lay["rpdo1"].cob_id, lay["rpdo1"].pack({0x6040: HOLD_CW, 0x6071: 0}))
+        except can.CanError:
+            pass
+        finally:
+            self.network.disconnect()
+            self.bus.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
