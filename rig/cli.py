@@ -158,8 +158,42 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--fifo", type=int, metavar="PRIO", help="SCHED_FIFO priority 1-99, where the OS permits")
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    c.add_argument("--hardware", choices=("emulator", "can+mavlink"),
+                   help="the backend (default: the scenario's [hardware] backend); can+mavlink: CiA 402 drives "
+                        "over CAN and an IMU over MAVLink (rig emulate, or a real robot)")
+    c.add_argument("--can-interface", help="python-can interface: socketcand (default), socketcan, pcan, slcan, ...")
+    c.add_argument("--can-channel", help="CAN channel (default can0)")
+    c.add_argument("--can-host", help="socketcand host (default 127.0.0.1)")
+    c.add_argument("--can-port", type=int, help="socketcand port (default 29536)")
+    c.add_argument("--can-bitrate", type=int, help="bit rate, bit/s (default 1000000)")
+    c.add_argument("--mavlink", help="the IMU's MAVLink link, e.g. udpin:127.0.0.1:14550 or /dev/ttyUSB0 "
+                                     "('' : no IMU)")
     _telemetry_args(c)
     c.set_defaults(func=_lazy("rig.control:main"))
+
+    em = sub.add_parser("emulate", help="the scenario's robot as its own process: CiA 402 drives on CAN "
+                                        "(socketcand on 127.0.0.1), an IMU on MAVLink")
+    em.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    em.add_argument("--rate", type=_positive_hz, help="control rate, Hz (default: the scenario's); the "
+                                                      "controller's SYNC steps the emulated world at it")
+    em.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
+    em.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
+    em.add_argument("--can-interface", default="socketcand-server",
+                    help="socketcand-server (default: serve the bus on --can-host:--can-port) or any python-can "
+                         "interface the drives join")
+    em.add_argument("--can-channel", default="can0")
+    em.add_argument("--can-host", default="127.0.0.1")
+    em.add_argument("--can-port", type=int, default=29536)
+    em.add_argument("--can-bitrate", type=int, default=1_000_000)
+    em.add_argument("--node-ids", type=int, nargs=2, default=(1, 2), metavar=("RIGHT", "LEFT"))
+    em.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="where the IMU sends ('' : no IMU)")
+    em.add_argument("--imu-message", choices=("highres", "scaled", "raw"), default="highres")
+    em.add_argument("--imu-rate", type=_positive_hz, default=100.0, help="IMU samples per second (default 100)")
+    em.add_argument("--duration", type=_positive_seconds, help="stop after this much emulated time, s")
+    em.add_argument("--idle-exit", type=_positive_seconds, metavar="S",
+                    help="stop S seconds after the last SYNC, once a controller has run it")
+    em.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    em.set_defaults(func=_lazy("rig.emulate:main"))
 
     rc = sub.add_parser("record", help="record the rig's telemetry to MCAP (its own process); "
                                        "'record recover FILE' repairs a cut file")

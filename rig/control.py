@@ -122,6 +122,16 @@ def print_summary(s: dict) -> None:
         print(f"  stopped by {s['stopped_by']}")
     if s["error"]:
         print(f"  ERROR: {s['error']}")
+    hw = s["hardware_stats"]
+    if "bus_load" in hw:
+        b, can = hw["bus_load"], hw["can"]
+        print(f"  CAN: {100 * b['load']:.1f} % of {b['bitrate'] / 1e3:g} kbit/s ({b['frames_per_s']:.0f} frames/s); "
+              f"{can['samples']} samples of {can['syncs']} SYNCs, {can['incomplete_windows']} incomplete, "
+              f"{can['bad_length_frames']} wrong-length and {can['old_frames']} stale frames dropped")
+        if hw.get("invalid_reasons"):
+            print(f"  readings flagged invalid: {hw['invalid_reasons']} (last: {hw['last_problem']})")
+    if "imu" in hw:
+        print(f"  IMU: {hw['imu']['messages']}, {hw['imu']['bad_data']} bad bytes/packets dropped")
     lc = s["last_command"]
     print(f"  last command: torque {lc['torque']} N m, enable {lc['enable']}")
 
@@ -138,6 +148,11 @@ def _run(args, router) -> int:
     sc = load_scenario(args.scenario, profile=args.profile)
     if args.rate is not None:
         sc = sc.with_run(rate_hz=args.rate)
+    bus = {key: v for key, v in (("can_interface", args.can_interface), ("can_channel", args.can_channel),
+                                 ("can_host", args.can_host), ("can_port", args.can_port),
+                                 ("can_bitrate", args.can_bitrate), ("mavlink", args.mavlink)) if v is not None}
+    if args.hardware or bus:
+        sc = sc.with_hardware(args.hardware or sc.backend, **bus)
     rt = sc.realtime
     overrides = {k: v for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo),
                                    ("overrun_policy", args.overrun)) if v is not None}

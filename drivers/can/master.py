@@ -48,6 +48,7 @@ from drivers.can.pdo import FrameDecoder, layouts
 
 CST_MODE = 10  #: modes of operation: cyclic synchronous torque
 SYNC_COUNTER_MAX = 240  #: the SYNC counter runs 1..240 (CiA 301 sync overflow value)
+RTT_KEPT = 8192  #: round trips kept for the statistics (the newest)
 ENABLE_CW = State402.CW_OPERATION_ENABLED
 HOLD_CW = State402.CW_SWITCH_ON  #: disable operation: SWITCHED ON, no torque
 
@@ -125,6 +126,8 @@ class Cia402Drives:
         self.counts = {"syncs": 0, "rpdos": 0, "samples": 0, "incomplete_windows": 0, "repeated_frames": 0,
                        "old_frames": 0}
         self._sync_wall = 0.0  #: wall-clock time the last SYNC was handed to the bus
+        self._sync_ns = 0
+        self.round_trip_us: list[float] = []  #: SYNC sent -> its last TPDO in, the last RTT_KEPT
         self._last_cw = [0] * len(self.nodes)
         self._hold = (HOLD_CW,) * len(self.nodes)
         for node in self.nodes:
@@ -142,7 +145,7 @@ class Cia402Drives:
         for i, node in enumerate(self.nodes):
             try:
                 self._configure(i, node)
-            except canopen.SdoError as exc:
+            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as exc:
                 raise DriveError(f"drive {node.id}: SDO: {exc}") from None
             node.nmt.state = "OPERATIONAL"
         deadline = time.monotonic() + boot_timeout_s
@@ -248,6 +251,7 @@ class Cia402Drives:
             self._window_index = period_index
             self._done.clear()
             self._sync_wall = time.time()
+            self._sync_ns = time.perf_counter_ns()
         self.network.sync.transmit(sync_counter(period_index))
         self.counts["syncs"] += 1
 
@@ -280,6 +284,10 @@ class Cia402Drives:
                     self._window_index, tuple(v[0x6041] for v in per), tuple(v[0x6064] for v in per),
                     tuple(v[0x606C] for v in per), tuple(v[0x6077] for v in per), tuple(v[0x6078] for v in per))
                 self.counts["samples"] += 1
+                rtt = self.round_trip_us
+                if len(rtt) >= RTT_KEPT:
+                    del rtt[:RTT_KEPT // 2]
+                rtt.append((time.perf_counter_ns() - self._sync_ns) * 1e-3)
                 self._done.set()
 
     def _on_emcy(self, nid: int, entry) -> None:
@@ -312,7 +320,12 @@ class Cia402Drives:
 
     def stats(self) -> dict:
         d = self.decoder
-        return {**self.counts, "tpdo_frames": d.decoded, "bad_length_frames": d.bad_length,
+        with self._lock:
+            rtt = sorted(self.round_trip_us)
+        pick = (lambda q: rtt[min(len(rtt) - 1, int(q * len(rtt)))]) if rtt else (lambda q: None)
+        return {**self.counts, "round_trip_us": {"p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0),
+                                                 "n": len(rtt)},
+                "tpdo_frames": d.decoded, "bad_length_frames": d.bad_length,
                 "other_frames": d.other, "emcy": [{"node": n, "code": f"0x{c:04X}"} for n, c, _ in self.emcy[:20]]}
 
     def close(self, disable: bool = True) -> None:

@@ -1,0 +1,201 @@
+"""The controller's CiA 402 master (canopen on python-can) against the emulated drives,
+on python-can's in-process virtual bus: bring-up over SDO and NMT, the state machine,
+the SYNC-counted cyclic exchange, EMCY and heartbeat consumers, a drive whose mapping
+or profile differs from its EDS refused by name, frames from an older SYNC and of the
+wrong length dropped, and random frames fed to the whole driver (hypothesis)."""
+
+import time
+import uuid
+
+import can
+import canopen
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from drivers.can import cia402
+from drivers.can.eds import SHIPPED_EDS, EdsError
+from drivers.can.emulated_drive import EmulatedDrive
+from drivers.can.master import Cia402Drives, DriveError, open_bus, state_of, sync_counter
+
+PERIOD = 2e-3
+
+
+def _wait(cond, timeout=2.0):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        time.sleep(0.002)
+    assert cond()
+
+
+class Bench:
+    """Two emulated drives (nodes 1, 2) answering SYNC on a virtual bus, and a master."""
+
+    def __init__(self, drive_eds=SHIPPED_EDS, heartbeat_ms=20) -> None:
+        self.channel = f"afc-rig-{uuid.uuid4().hex[:8]}"
+        self.slave = canopen.Network()
+        self.slave.connect(interface="virtual", channel=self.channel, receive_own_messages=False)
+        self.drives = [EmulatedDrive(self.slave, nid, eds=drive_eds, heartbeat_ms=heartbeat_ms) for nid in (1, 2)]
+        self.master = Cia402Drives(open_bus("virtual", self.channel), (1, 2), SHIPPED_EDS, period=PERIOD,
+                                   heartbeat_ms=heartbeat_ms, heartbeat_timeout_s=0.1)
+
+    def close(self):
+        self.master.close()
+        self.slave.disconnect()
+
+
+@pytest.fixture
+def bench():
+    b = Bench()
+    yield b
+    b.close()
+
+
+def _measure(bench, k):
+    for i, d in enumerate(bench.drives):
+        d.measured(counts=1000 * k + i, counts_per_s=-50.0 * k, torque_nm=0.01 * k, current_a=0.1 * (i + 1))
+
+
+def test_bring_up_and_the_cyclic_exchange(bench):
+    m, (d1, d2) = bench.master, bench.drives
+    m.configure()
+    assert all(d.operational and d.sm.state == cia402.SWITCHED_ON for d in bench.drives)
+    assert d1.node.sdo[0x6060].raw == 10 and d1.node.sdo[0x1017].raw == 20  # CST mode, heartbeat
+    assert m.rated_current_ma == [10000, 10000] and m.rated_torque_mnm == [1000, 1000]
+    _measure(bench, 0)
+    first = m.start()
+    assert all(d.sm.state == cia402.OPERATION_ENABLED for d in bench.drives)
+    assert first.period_index == 0 and first.position == (0, 1) and first.current == (10, 20)
+    for k in range(1, 6):
+        _measure(bench, k)
+        m.send((100 * k, -100 * k), True, k)
+        s = m.latest(0.5)
+        assert s.period_index == k and s.position == (1000 * k, 1000 * k + 1)
+        assert s.velocity == (-50 * k, -50 * k) and s.torque == (10 * k, 10 * k)
+        assert d1.target_permille == 100 * k and d2.target_permille == -100 * k
+        assert d1.torque_command_nm == pytest.approx(0.1 * k)
+    m.send((500, 500), False, 6)  # the safe state: disable operation, no torque
+    m.latest(0.5)
+    assert all(d.sm.state == cia402.SWITCHED_ON and d.torque_command_nm == 0.0 for d in bench.drives)
+    m.send((500, 500), True, 7)  # re-enabled from SWITCHED ON
+    m.latest(0.5)
+    assert d1.sm.state == cia402.OPERATION_ENABLED and d1.torque_command_nm == pytest.approx(0.5)
+    st_ = m.stats()
+    assert st_["samples"] == 8 and st_["bad_length_frames"] == 0 and st_["round_trip_us"]["n"] == 8
+    assert m.health() is None
+
+
+def test_an_emcy_and_a_fault_statusword_are_reported(bench):
+    m, (d1, d2) = bench.master, bench.drives
+    m.configure()
+    m.start()
+    d2.fault("overcurrent")
+    _wait(lambda: m.health() is not None)
+    assert m.health()[0] == "emcy" and "drive 2: 0x2310" in m.health()[1]
+    m.send((0, 0), True, 1)
+    assert state_of(m.latest(0.5).statusword[1]) == cia402.FAULT
+    m.emcy_active.clear()  # without the EMCY, the statusword alone says so
+    assert m.health()[0] == "drive_fault"
+    assert m.controlword(1, True) == 0x0000  # no automatic fault reset while running
+
+
+def test_a_silent_drive_loses_its_heartbeat_and_answers_no_sync(bench):
+    m, (d1, d2) = bench.master, bench.drives
+    m.configure()
+    m.start()
+    _wait(lambda: len(m.heartbeat) == 2)
+    d1.go_silent()
+    m.send((0, 0), True, 1)
+    assert m.latest(0.05).period_index == 0  # no complete answer to SYNC 1
+    assert m.missing() == [1]
+    _wait(lambda: m.health() is not None, timeout=1.0)
+    assert m.health()[0] == "heartbeat" and "drive 1" in m.health()[1]
+
+
+def _edited_eds(tmp_path, old, new):
+    text = SHIPPED_EDS.read_text()
+    assert old in text
+    path = tmp_path / "other-drive.eds"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_a_drive_that_maps_differently_from_its_eds_is_named(tmp_path):
+    # the drive maps torque actual where its EDS (which the master reads) has position actual
+    eds = _edited_eds(tmp_path, "DefaultValue=0x60640020\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
+                      "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60770010",
+                      "DefaultValue=0x60770010\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
+                      "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020")
+    b = Bench(drive_eds=eds)
+    try:
+        with pytest.raises(EdsError, match=r"drive 1: TPDO1 mapping 0x1A00:02 is 0x60770010, its EDS says 0x60640020"):
+            b.master.configure()
+    finally:
+        b.close()
+
+
+def test_a_device_that_is_not_a_402_drive_is_refused(tmp_path):
+    b = Bench(drive_eds=_edited_eds(tmp_path, "DefaultValue=0x00020192", "DefaultValue=0x00000191"))
+    try:
+        with pytest.raises(DriveError, match="drive 1: device type 0x00000191 is not a CiA 402 drive"):
+            b.master.configure()
+    finally:
+        b.close()
+
+
+def test_frames_from_before_the_sync_and_of_the_wrong_length_are_dropped(bench):
+    m = bench.master
+    m.configure()
+    m.start()
+    for d in bench.drives:
+        d.go_silent()  # the test plays the drives' part
+    m.send((0, 0), True, 1)
+    tp = [lay[k] for lay in m.layouts for k in ("tpdo1", "tpdo2")]
+    vals = {0x6041: 0x0627, 0x6064: 42, 0x6077: 0, 0x606C: 0, 0x6078: 0}
+    before = m._sync_wall - 0.001
+    for p in tp:
+        m.network.notify(p.cob_id, p.pack(vals), before)  # answers to an older SYNC
+    m.network.notify(tp[0].cob_id, tp[0].pack(vals)[:3], time.time())  # 3 bytes of an 8-byte PDO
+    assert m.latest(0.01).period_index == 0
+    assert m.counts["old_frames"] == 4 and m.decoder.bad_length == 1
+    for p in tp:
+        m.network.notify(p.cob_id, p.pack(vals), time.time())
+    s = m.latest(0.01)
+    assert s.period_index == 1 and s.position == (42, 42)
+
+
+def test_the_sync_counter_runs_1_to_240():
+    assert [sync_counter(k) for k in (0, 1, 239, 240, 241)] == [1, 2, 240, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def running():
+    b = Bench()
+    b.master.configure()
+    b.master.start()
+    yield b
+    b.close()
+
+
+frames = st.lists(st.tuples(st.integers(0, 0x7FF), st.binary(max_size=8), st.booleans()), max_size=40)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(frames)
+def test_random_frames_never_break_the_driver(running, batch):
+    """Whatever arrives (any id, any length, even EMCY, heartbeat and SDO ids), canopen's
+    receive path and the driver take it without an exception; the next cycle's sample
+    is the drives' own."""
+    m = running.master
+    listener = m.network.listeners[0]
+    for cid, data, stale in batch:
+        listener.on_message_received(can.Message(arbitration_id=cid, data=data, is_extended_id=False,
+                                                 timestamp=time.time() - (1.0 if stale else 0.0)))
+    assert m.network.notifier.exception is None
+    k = m.counts["syncs"] + 1
+    for i, d in enumerate(running.drives):
+        d.measured(counts=k + i, counts_per_s=0.0, torque_nm=0.0, current_a=0.0)
+    m.send((0, 0), True, k)
+    s = m.latest(1.0)
+    assert s.period_index == k and s.position == (k, k + 1)
+    m.emcy_active.clear()  # a random frame on an EMCY id is an EMCY: reported, then cleared here
