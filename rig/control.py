@@ -162,9 +162,16 @@ def _run(args, router) -> int:
     name = args.controller or sc.run.controller
     pub = None
     with ExitStack() as stack:
-        loop = stack.enter_context(prepared(sc, clock=args.clock, controller=name,
-                                            disturbance=not args.no_disturbance,
-                                            duration_s=args.duration, realtime=rt))
+        try:
+            loop = stack.enter_context(prepared(sc, clock=args.clock, controller=name,
+                                                disturbance=not args.no_disturbance,
+                                                duration_s=args.duration, realtime=rt))
+        except Exception as exc:  # a bus, a drive or an IMU that is not there: say which
+            if sc.backend == "emulator":
+                raise
+            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+            return EXIT_FAILED
         if args.telemetry:
             from telemetry.publisher import publish_run
 

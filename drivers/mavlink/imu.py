@@ -79,14 +79,21 @@ class ImuDecoder:
         """Bytes held back waiting for the rest of a packet (never more than one packet)."""
         return len(self.mav.buf) - self.mav.buf_index
 
-    def feed(self, data: bytes, rx_time: float) -> list:
+    def feed(self, data: bytes, rx_time: float, datagram: bool = False) -> list:
+        """Decode ``data``. ``datagram``: it is a whole UDP datagram, which never ends in
+        the middle of a packet (MAVLink packets do not span datagrams), so bytes left
+        waiting for a packet's rest are garbage: counted and dropped, and the next
+        datagram starts clean (a false start byte in garbage cannot swallow it)."""
         self.bytes += len(data)
         out = []
         try:
             msgs = self.mav.parse_buffer(data) or []
         except mavlink.MAVError:  # robust parsing reports instead; kept as a last resort
             self.bad_data += 1
-            return out
+            msgs = []
+        if datagram and self.pending:
+            self.bad_data += 1
+            self._restart()
         for m in msgs:
             kind = m.get_type()
             if kind == "BAD_DATA":
@@ -97,6 +104,12 @@ class ImuDecoder:
             if sample is not None:
                 out.append(sample)
         return out
+
+    def _restart(self) -> None:
+        mav = self.mav
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
 
     def _convert(self, kind: str, m, rx: float):
         if kind == "HIGHRES_IMU":

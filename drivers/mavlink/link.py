@@ -41,6 +41,7 @@ class ImuLink(_Connection):
             raise ValueError(f"timeout_s {timeout_s!r}: must be > 0")
         self.device, self.timeout_s = device, timeout_s
         self.conn = mavutil.mavlink_connection(device, baud=baud, input=True)
+        self.datagrams = isinstance(self.conn, mavutil.mavudp)  #: each read is one whole datagram
         self.decoder = ImuDecoder(raw_scale)
         self.imu: ImuSample | None = None  #: the newest valid IMU sample
         self.attitude: AttitudeSample | None = None
@@ -51,7 +52,7 @@ class ImuLink(_Connection):
             data = self.conn.recv()
             if not data:
                 break
-            for s in self.decoder.feed(bytes(data), now):
+            for s in self.decoder.feed(bytes(data), now, self.datagrams):
                 if not s.valid:
                     self.invalid += 1
                 elif isinstance(s, ImuSample):

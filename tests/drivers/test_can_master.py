@@ -99,6 +99,22 @@ def test_an_emcy_and_a_fault_statusword_are_reported(bench):
     assert m.controlword(1, True) == 0x0000  # no automatic fault reset while running
 
 
+def test_a_lost_frame_leaves_a_reading_one_period_old_which_the_default_watchdog_accepts(bench):
+    from drivers.interface import Measurement
+    from rig.runtime.safety import SafetyConfig, Watchdog
+
+    m = bench.master
+    m.configure()
+    m.start()
+    bench.drives[0].go_silent()  # its answer to SYNC 1 is lost
+    m.send((0, 0), True, 1)
+    s = m.latest(0.3 * PERIOD)
+    assert s.period_index == 0
+    wd = Watchdog(SafetyConfig(), PERIOD, 1e-3)
+    reading = Measurement(s.period_index * PERIOD, (0.0, 0.0), (0.0, 0.0))
+    assert wd.check(reading, 1 * PERIOD + 50e-6, 1) is None  # read at period 1, 50 us late
+
+
 def test_a_silent_drive_loses_its_heartbeat_and_answers_no_sync(bench):
     m, (d1, d2) = bench.master, bench.drives
     m.configure()

@@ -1,0 +1,158 @@
+"""The bench HIL: ``rig emulate`` (the robot's drives on CAN through socketcand on
+127.0.0.1, its IMU on MAVLink over UDP) and ``rig control --hardware can+mavlink`` as
+two processes. A 30 s run at 500 Hz tracks as the same scenario does in-process, and
+each bus fault of the emulator gets the controller's expected reaction."""
+
+import json
+import math
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rig.lockstep import run_lockstep
+from rig.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+RATE = 500.0
+T = 1.0 / RATE
+
+
+def _free_port(kind):
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+STALE_PERIODS = 100
+
+
+def _scenario(tmp_path, faults=""):
+    """robot-circle with the watchdog's timing checks widened to 200 ms: these shared
+    VMs pause the whole machine for 50 ms now and then, which the default 3 periods
+    (6 ms) rightly call stale; these tests are about the buses. (That a lost frame
+    leaves a reading one period old, which the default accepts, is tested in
+    tests/drivers/test_can_master.py.)"""
+    p = tmp_path / "hil.toml"
+    p.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+                 f"[safety]\ndeadline_streak = 1000\nstale_periods = {STALE_PERIODS}\n{faults}")
+    return str(p)
+
+
+def _hil(scenario, duration, *, emulate=(), control=()):
+    """Run the emulator and the controller; (controller summary, emulator summary)."""
+    can_port, udp_port = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
+    emu = subprocess.Popen([sys.executable, "-m", "rig", "emulate", scenario, "--rate", str(RATE),
+                            "--can-port", str(can_port), "--mavlink", f"udpout:127.0.0.1:{udp_port}",
+                            "--idle-exit", "0.5", "--json", *emulate],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = emu.stderr.readline()
+        assert "ready" in line, line + emu.stderr.read()
+        ctl = subprocess.run([sys.executable, "-m", "rig", "control", scenario, "--rate", str(RATE),
+                              "--duration", str(duration), "--hardware", "can+mavlink", "--can-port", str(can_port),
+                              "--mavlink", f"udpin:127.0.0.1:{udp_port}", "--json", *control],
+                             cwd=ROOT, capture_output=True, text=True, timeout=duration + 60)
+        if not ctl.stdout:  # it did not run: its exit code and message
+            emu.terminate()
+            emu.communicate(timeout=30)
+            return ctl.returncode, ctl.stderr
+        out, err = emu.communicate(timeout=30)
+        assert emu.returncode == 0, err
+        return json.loads(ctl.stdout), json.loads(out)
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+            emu.communicate()
+
+
+@pytest.mark.slow
+def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
+    sc_path = _scenario(tmp_path)
+    c, e = _hil(sc_path, 30.0)
+    ref = run_lockstep(load_scenario(sc_path).with_run(rate_hz=RATE), None, duration_s=30.0, progress=False)
+    print("\nin-process:", {k: ref.metrics[k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
+          "\nbench HIL :", {k: e["metrics"][k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
+          "\nbus load:", c["hardware_stats"]["bus_load"], "\nround trip:", c["hardware_stats"]["can"]["round_trip_us"],
+          "\nlateness us:", c["lateness_us"], "\ncompute us:", c["compute_us"])
+    assert c["faults"] == [] and c["error"] is None and e["error"] is None
+    assert c["periods"] >= 0.99 * 30.0 * RATE
+    can = c["hardware_stats"]["can"]
+    assert can["samples"] >= 0.99 * c["periods"] and can["bad_length_frames"] == 0
+    # the emulator's true robot against the reference, as rig run computes it in-process
+    for key in ("mean_abs_mm", "max_mm", "rms_mm"):
+        assert e["metrics"][key] == pytest.approx(ref.metrics[key], rel=0.2), key
+    # bus load: RPDO1 x2 (4 bytes), SYNC (1), TPDO1 x2 (8), TPDO2 x2 (6): 625 bits a period
+    load = c["hardware_stats"]["bus_load"]
+    assert load["bits_per_period"] == 625
+    assert load["load"] == pytest.approx(625 * RATE / 1e6, rel=0.05)
+    imu = c["hardware_stats"]["imu"]
+    assert imu["messages"]["HIGHRES_IMU"] >= 0.95 * 30.0 * 100 and imu["bad_data"] == 0
+
+
+RIDE_THROUGH = {
+    "can_lost": ("count = 3\nnode = 1", "frames_lost", 3),
+    "can_late": ("count = 2\nnode = 2\ndelay_ms = 3.0", "frames_late", 2),
+    "can_corrupt": ("count = 2", "frames_corrupted", 2),
+    "mavlink_garbage": ("duration_s = 1.0\ngarbage_bytes = 40", "mavlink_garbage_bytes", 100 * 40),
+    "mavlink_crc": ("count = 3", "mavlink_bad_crc", 3),  # 30 ms without a good sample: within imu_timeout_ms
+}
+
+
+@pytest.mark.parametrize("kind", RIDE_THROUGH)
+def test_the_controller_rides_through_bus_upsets(tmp_path, kind):
+    fields, counter, n = RIDE_THROUGH[kind]
+    sc = _scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n')
+    c, e = _hil(sc, 3.0)
+    assert c["faults"] == [] and c["safe_state"] is None, c["faults"]
+    assert e["counts"][counter] == pytest.approx(n, abs=40 if kind == "mavlink_garbage" else 0)
+    hw = c["hardware_stats"]
+    if kind == "can_corrupt":
+        assert hw["can"]["bad_length_frames"] == 2  # counted and dropped
+    if kind in ("can_lost", "can_late", "can_corrupt"):
+        assert hw["can"]["incomplete_windows"] >= 1  # a period read the previous sample
+    if kind.startswith("mavlink"):
+        assert hw["imu"]["bad_data"] >= (3 if kind == "mavlink_crc" else 1)
+        assert hw["imu"]["messages"]["HIGHRES_IMU"] >= 290 - (3 if kind == "mavlink_crc" else 0)
+    assert e["metrics"]["max_mm"] < 30.0  # still on the circle
+
+
+SAFE_STATE = {  # kind, fields, the latched reason, within how many periods of t_start
+    "drive_silent": ('node = 2', "stale", STALE_PERIODS + 3),
+    "drive_emcy": ('node = 1\nemcy = "overcurrent"', "invalid", 3),
+    # 20 IMU messages (200 ms) lost to CRC errors: the IMU is silent beyond imu_timeout_ms (50)
+    "mavlink_crc": ("count = 20", "invalid", round(0.05 / T) + 6),
+}
+
+
+@pytest.mark.parametrize("kind", SAFE_STATE)
+def test_a_lost_or_faulted_drive_puts_the_robot_in_the_safe_state(tmp_path, kind):
+    fields, reason, periods = SAFE_STATE[kind]
+    sc = _scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n')
+    c, e = _hil(sc, 2.0)
+    latched = [f for f in c["faults"] if f["latched"]]
+    assert latched and latched[0]["reason"] == reason, c["faults"]
+    assert 1.0 <= latched[0]["t"] <= 1.0 + periods * T + 1e-9, latched[0]
+    assert c["safe_state"] == reason and c["last_command"] == {"torque": [0.0, 0.0], "enable": False}
+    if kind == "drive_emcy":
+        assert "0x2310" in c["hardware_stats"]["last_problem"]
+        assert e["drives"]["1"]["state"] == "FAULT" and e["drives"]["1"]["emcy"] == 1
+    elif kind == "mavlink_crc":
+        assert c["hardware_stats"]["invalid_reasons"]["imu"] >= 1
+        assert c["hardware_stats"]["imu"]["bad_data"] >= 20
+    else:
+        assert c["hardware_stats"]["can"]["incomplete_windows"] >= 0.9 * STALE_PERIODS
+    # the safe state reached the drives: the healthy one holds no torque
+    for nid in ("1", "2") if kind == "mavlink_crc" else ("2" if kind == "drive_emcy" else "1",):
+        assert e["drives"][nid]["state"] == "SWITCHED ON"
+
+
+def test_a_missing_imu_is_a_clear_error_at_start(tmp_path):
+    sc = _scenario(tmp_path)
+    code, err = _hil(sc, 1.0, emulate=("--mavlink", ""))
+    assert code == 1 and "Traceback" not in err, err
+    assert "rig control: cannot open the hardware (can+mavlink): TimeoutError: IMU on udpin:127.0.0.1:" in err
+    assert "no valid sample within 1 s (0 bytes received)" in err
