@@ -69,7 +69,7 @@ def _lazy(target: str):
 
 def _cmd_bench(args) -> int:
     module = ("rig.bench_dashboard" if args.dashboard else "rig.bench_telemetry" if args.telemetry
-              else "rig.bench_realtime" if args.realtime else "rig.bench")
+              else "rig.bench_hil" if args.hil else "rig.bench_realtime" if args.realtime else "rig.bench")
     return _lazy(f"{module}:main")(args)
 
 
@@ -272,6 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry")
     b.add_argument("--dashboard", action="store_true",
                    help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU")
+    b.add_argument("--hil", action="store_true",
+                   help="the bench HIL (rig emulate + rig control over CAN and MAVLink) at 250 Hz-2 kHz beside "
+                        "the in-process run: highest rate sustained, round trip, bus load")
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_cmd_bench)
     return p

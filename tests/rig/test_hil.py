@@ -3,28 +3,17 @@
 two processes. A 30 s run at 500 Hz tracks as the same scenario does in-process, and
 each bus fault of the emulator gets the controller's expected reaction."""
 
-import json
-import math
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
+from rig.bench_hil import hil_pair
 from rig.lockstep import run_lockstep
 from rig.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 RATE = 500.0
 T = 1.0 / RATE
-
-
-def _free_port(kind):
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 STALE_PERIODS = 100
@@ -43,30 +32,7 @@ def _scenario(tmp_path, faults=""):
 
 
 def _hil(scenario, duration, *, emulate=(), control=()):
-    """Run the emulator and the controller; (controller summary, emulator summary)."""
-    can_port, udp_port = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
-    emu = subprocess.Popen([sys.executable, "-m", "rig", "emulate", scenario, "--rate", str(RATE),
-                            "--can-port", str(can_port), "--mavlink", f"udpout:127.0.0.1:{udp_port}",
-                            "--idle-exit", "0.5", "--json", *emulate],
-                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = emu.stderr.readline()
-        assert "ready" in line, line + emu.stderr.read()
-        ctl = subprocess.run([sys.executable, "-m", "rig", "control", scenario, "--rate", str(RATE),
-                              "--duration", str(duration), "--hardware", "can+mavlink", "--can-port", str(can_port),
-                              "--mavlink", f"udpin:127.0.0.1:{udp_port}", "--json", *control],
-                             cwd=ROOT, capture_output=True, text=True, timeout=duration + 60)
-        if not ctl.stdout:  # it did not run: its exit code and message
-            emu.terminate()
-            emu.communicate(timeout=30)
-            return ctl.returncode, ctl.stderr
-        out, err = emu.communicate(timeout=30)
-        assert emu.returncode == 0, err
-        return json.loads(ctl.stdout), json.loads(out)
-    finally:
-        if emu.poll() is None:
-            emu.kill()
-            emu.communicate()
+    return hil_pair(scenario, RATE, duration, emulate=emulate, control=control)
 
 
 @pytest.mark.slow
