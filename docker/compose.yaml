@@ -44,6 +44,22 @@ services:
     command: ["python3", "-m", "uv", "run", "rig", "foxglove", "--connect", "tcp/127.0.0.1:7447"]
     network_mode: host
     depends_on: [router]
+  # The bench HIL: the emulated robot answering CiA 402 over CAN (socketcand on
+  # 127.0.0.1:29536) and MAVLink (UDP to 127.0.0.1:14550), and the controller against it.
+  emulate:
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "emulate", "robot-circle", "--rate", "500", "--json"]
+    network_mode: host
+    stop_grace_period: 10s
+  control-hil:
+    build: {context: .., dockerfile: docker/Dockerfile}
+    command: ["python3", "-m", "uv", "run", "rig", "control", "robot-circle", "--rate", "500",
+              "--hardware", "can+mavlink", "--can-host", "127.0.0.1", "--can-port", "29536",
+              "--mavlink", "udpin:127.0.0.1:14550", "--json"]
+    network_mode: host
+    depends_on: [emulate]
+    restart: on-failure   # until the emulator listens
+    stop_grace_period: 10s
   check:
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["sh", "-c", "python3 -m uv run rig check scenarios/*.toml scenarios/checks/*.toml --junit out/check-junit.xml"]

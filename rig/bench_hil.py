@@ -5,7 +5,9 @@ emulator) in the same benchmark: what the protocol stack adds, as ratios.
 
 A rate is *sustained* when the run ends without a watchdog fault (the scenario's own
 safety settings: a reading older than 3 periods is stale) and at least 99.5 % of its
-periods read a complete answer to their SYNC. Figures per rate: SYNC -> last TPDO round
+periods read a complete answer to their SYNC. The TCP transport has no bit rate; a rate
+whose frames would need more than the configured CAN bit rate (1 Mbit/s) is flagged: a
+real bus could not carry it. Figures per rate: SYNC -> last TPDO round
 trip, loop lateness and compute (p50, p99), the CAN bus load, and the true robot's
 tracking against the in-process run's.
 """
@@ -74,7 +76,8 @@ def measure(rate_hz: float, duration_s: float) -> dict:
         "rate_hz": rate_hz, "sustained": not faults and complete >= 0.995, "faults": faults,
         "periods": c["periods"], "complete_samples": complete, "overruns": c["overruns"],
         "round_trip_us": can["round_trip_us"], "lateness_us": c["lateness_us"], "compute_us": c["compute_us"],
-        "bus_load": c["hardware_stats"]["bus_load"]["load"], "max_mm_true": e["metrics"]["max_mm"],
+        "bus_load": c["hardware_stats"]["bus_load"]["load"],
+        "fits_the_bus": c["hardware_stats"]["bus_load"]["load"] <= 1.0, "max_mm_true": e["metrics"]["max_mm"],
         "in_process": {"lateness_us": base["lateness_us"], "compute_us": base["compute_us"],
                        "faults": base["faults"], "max_mm": base["max_mm"]},
         "compute_p50_ratio": c["compute_us"]["p50"] / base["compute_us"]["p50"],
@@ -86,7 +89,7 @@ def main(args) -> int:
 
     d = 5.0 if args.quick else 15.0
     res = {"duration_s": d, "rates": [measure(r, d) for r in RATES]}
-    ok = [r["rate_hz"] for r in res["rates"] if r["sustained"]]
+    ok = [r["rate_hz"] for r in res["rates"] if r["sustained"] and r["fits_the_bus"]]
     res["highest_sustained_hz"] = max(ok) if ok else None
     if args.json:
         print(dumps(res))
@@ -97,7 +100,7 @@ def main(args) -> int:
         print(f"  {r['rate_hz']:6g} Hz  {'sustained' if r['sustained'] else 'NOT sustained':13s} "
               f"complete {100 * r['complete_samples']:.2f} %  overruns {r['overruns']}  faults {r['faults'] or 'none'}")
         print(f"           round trip p50 {rt['p50']:.0f} us p99 {rt['p99']:.0f} us max {rt['max']:.0f} us; "
-              f"bus load {100 * r['bus_load']:.1f} %")
+              f"bus load {100 * r['bus_load']:.1f} %{'' if r['fits_the_bus'] else ' (MORE THAN A REAL BUS CARRIES)'}")
         print(f"           compute p50 {cmp_['p50']:.0f} us ({r['compute_p50_ratio']:.2f} x in-process "
               f"{base['compute_us']['p50']:.0f}), p99 {cmp_['p99']:.0f} us; lateness p99 {lat['p99']:.1f} us "
               f"(in-process {base['lateness_us']['p99']:.1f}); true max error {r['max_mm_true']:.2f} mm "

@@ -1,6 +1,7 @@
 """The socketcand server bus against python-can's own socketcand client: frames both
 ways (standard and extended ids, 0-8 bytes), several clients sharing the wire, garbage
-on the TCP stream counted and dropped, a client hanging up."""
+on the TCP stream counted and dropped, a client hanging up, and random byte streams
+(hypothesis)."""
 
 import socket
 import threading
@@ -8,6 +9,8 @@ import time
 
 import can
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from drivers.can.socketcand import SocketcandServer
 
@@ -94,3 +97,21 @@ def test_garbage_on_the_stream_is_counted_and_dropped(server):
         _wait(lambda: srv.stats()["connected"] == 1 and srv._clients[0].state == "raw")
         cli.send(can.Message(arbitration_id=0x125, is_extended_id=False, data=b""))
         _wait(lambda: len(got) == 3)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=600))
+def test_any_byte_stream_leaves_the_server_working(server, junk):
+    """Random bytes from a client in raw mode: nothing raises, nothing stalls, and a
+    well-formed frame after them (once a '>' has closed whatever they opened) gets through."""
+    srv, got = server
+    before = len(got)
+    with socket.create_connection(srv.address) as raw:
+        raw.settimeout(1.0)
+        raw.sendall(b"< open can0 >")
+        _wait(lambda: any(c.state == "open" for c in srv._clients))
+        raw.sendall(b"< rawmode >")
+        _wait(lambda: any(c.state == "raw" for c in srv._clients))
+        raw.sendall(junk + b" > < send 321 1 7f >")
+        _wait(lambda: any(m.arbitration_id == 0x321 for m in got[before:]))
+    assert srv.stats()["connected"] >= 0
