@@ -99,3 +99,17 @@ def test_valid_packets_between_garbage_free_of_magic_bytes_all_arrive(junks):
         sent.append(round(k * 0.01, 6))
     got = [round(s.t, 6) for s in dec.feed(stream, 0.0)]
     assert got == sent
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.binary(max_size=80), min_size=1, max_size=10))
+def test_datagrams_ending_in_garbage_lose_no_packet(junks):
+    """Over UDP a datagram never ends mid-packet: garbage after a packet (even one with
+    start bytes in it) is dropped at the datagram's end and the next one decodes."""
+    enc, dec = ImuEncoder(), ImuDecoder()
+    got = 0
+    for i, junk in enumerate(junks):
+        out = dec.feed(enc.highres_imu(i * 0.01, (0.0, 0.0, -G), (0.0, 0.0, 0.1)) + junk, i * 0.01, datagram=True)
+        got += sum(1 for s in out if getattr(s, "source", "") == "HIGHRES_IMU")
+        assert dec.pending == 0
+    assert got == len(junks)

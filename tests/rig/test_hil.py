@@ -17,16 +17,18 @@ T = 1.0 / RATE
 
 
 STALE_PERIODS = 100
+IMU_TIMEOUT_MS = 250
 
 
 def _scenario(tmp_path, faults=""):
-    """robot-circle with the watchdog's timing checks widened to 200 ms: these shared
-    VMs pause the whole machine for 50 ms now and then, which the default 3 periods
-    (6 ms) rightly call stale; these tests are about the buses. (That a lost frame
-    leaves a reading one period old, which the default accepts, is tested in
-    tests/drivers/test_can_master.py.)"""
+    """robot-circle on the buses with the timing checks widened to 200 ms (stale
+    readings) and 250 ms (the IMU): these shared VMs pause the whole machine for 50-90 ms
+    now and then, which the defaults (3 periods, 50 ms) rightly call faults; these tests
+    are about the buses. (That a lost frame leaves a reading one period old, which the
+    default accepts, is tested in tests/drivers/test_can_master.py.)"""
     p = tmp_path / "hil.toml"
     p.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+                 f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = {IMU_TIMEOUT_MS}\n'
                  f"[safety]\ndeadline_streak = 1000\nstale_periods = {STALE_PERIODS}\n{faults}")
     return str(p)
 
@@ -39,7 +41,8 @@ def _hil(scenario, duration, *, emulate=(), control=()):
 def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
     sc_path = _scenario(tmp_path)
     c, e = _hil(sc_path, 30.0)
-    ref = run_lockstep(load_scenario(sc_path).with_run(rate_hz=RATE), None, duration_s=30.0, progress=False)
+    in_process = load_scenario(sc_path).with_hardware("emulator").with_run(rate_hz=RATE)
+    ref = run_lockstep(in_process, None, duration_s=30.0, progress=False)
     print("\nin-process:", {k: ref.metrics[k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
           "\nbench HIL :", {k: e["metrics"][k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
           "\nbus load:", c["hardware_stats"]["bus_load"], "\nround trip:", c["hardware_stats"]["can"]["round_trip_us"],
@@ -64,7 +67,7 @@ RIDE_THROUGH = {
     "can_late": ("count = 2\nnode = 2\ndelay_ms = 3.0", "frames_late", 2),
     "can_corrupt": ("count = 2", "frames_corrupted", 2),
     "mavlink_garbage": ("duration_s = 1.0\ngarbage_bytes = 40", "mavlink_garbage_bytes", 100 * 40),
-    "mavlink_crc": ("count = 3", "mavlink_bad_crc", 3),  # 30 ms without a good sample: within imu_timeout_ms
+    "mavlink_crc": ("count = 3", "mavlink_bad_crc", 3),  # 30 ms without a good sample: within the IMU's timeout
 }
 
 
@@ -89,8 +92,8 @@ def test_the_controller_rides_through_bus_upsets(tmp_path, kind):
 SAFE_STATE = {  # kind, fields, the latched reason, within how many periods of t_start
     "drive_silent": ('node = 2', "stale", STALE_PERIODS + 3),
     "drive_emcy": ('node = 1\nemcy = "overcurrent"', "invalid", 3),
-    # 20 IMU messages (200 ms) lost to CRC errors: the IMU is silent beyond imu_timeout_ms (50)
-    "mavlink_crc": ("count = 20", "invalid", round(0.05 / T) + 6),
+    # 40 IMU messages (400 ms) lost to CRC errors: the IMU is silent beyond imu_timeout_ms
+    "mavlink_crc": ("count = 40", "invalid", round(IMU_TIMEOUT_MS * 1e-3 / T) + 6),
 }
 
 
@@ -108,7 +111,7 @@ def test_a_lost_or_faulted_drive_puts_the_robot_in_the_safe_state(tmp_path, kind
         assert e["drives"]["1"]["state"] == "FAULT" and e["drives"]["1"]["emcy"] == 1
     elif kind == "mavlink_crc":
         assert c["hardware_stats"]["invalid_reasons"]["imu"] >= 1
-        assert c["hardware_stats"]["imu"]["bad_data"] >= 20
+        assert c["hardware_stats"]["imu"]["bad_data"] >= 25
     else:
         assert c["hardware_stats"]["can"]["incomplete_windows"] >= 0.9 * STALE_PERIODS
     # the safe state reached the drives: the healthy one holds no torque
