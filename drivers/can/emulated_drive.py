@@ -111,17 +111,18 @@ class EmulatedDrive:
         self.sm.controlword(values[0x6040])
         self.target_permille = values[0x6071]
 
-    def tpdo_frames(self) -> list[tuple[int, bytes]]:
-        """TPDO1 and TPDO2 as (COB-ID, data) with the values measured last; none from a
+    def tpdo_frames(self, sync_counter: int = 0) -> list[tuple[int, bytes]]:
+        """TPDO1 and TPDO2 as (COB-ID, data) with the values measured last, latched on
+        the SYNC with ``sync_counter`` (0x2100, where the EDS maps it); none from a
         silent drive or one not OPERATIONAL."""
         if self.silent or not self.operational:
             return []
         now = {0x6041: self.sm.statusword, 0x6064: self.position, 0x6077: self.torque_permille,
-               0x606C: self.velocity, 0x6078: self.current_permille}
+               0x606C: self.velocity, 0x6078: self.current_permille, 0x2100: sync_counter & 0xFF}
         self.counts["tpdo"] += 2
         return [(self.tpdo1.cob_id, self.tpdo1.pack(now)), (self.tpdo2.cob_id, self.tpdo2.pack(now))]
 
     def _on_sync(self, can_id, data, timestamp) -> None:
         self.counts["sync"] += 1
-        for cob_id, frame in self.tpdo_frames():
+        for cob_id, frame in self.tpdo_frames(data[0] if data else 0):
             self.network.send_message(cob_id, frame)

@@ -20,13 +20,15 @@ in-process ``virtual``), adds a ``RemoteNode`` per drive from its EDS (checked b
   apply the targets at that SYNC and answer with TPDO1 and TPDO2.
 * ``latest(wait_s)``: the newest complete set of TPDOs, waiting at most ``wait_s`` for
   the last SYNC's. Frames are decoded by ``pdo.FrameDecoder`` (a frame of the wrong
-  length is counted and dropped; canopen's own PDO maps would keep it). A frame
-  belongs to the SYNC window it was received in, by the bus's receive time stamp (the
-  adapter's, socketcand's or python-can's, on this machine's wall clock), not by when
-  the receive thread got to it: a frame stamped before the last SYNC went out answers an
-  older SYNC and is counted and dropped (``old_frames``), so a stalled master cannot
-  stamp old positions with a new time. One that comes twice in a window (a late frame)
-  replaces the first and is counted.
+  length is counted and dropped; canopen's own PDO maps would keep it). Which SYNC an
+  answer belongs to: where the drives map the counter of the SYNC they latched on
+  (object 0x2100 in TPDO2, as the emulated drive's EDS does), by that counter (a
+  drive's TPDO1 pairs with the TPDO2 after it): an answer that comes after the next
+  SYNC is still filed under its own, never under a newer time. For drives without it,
+  by the bus's receive time stamp (the adapter's, socketcand's or python-can's, on this
+  machine's wall clock): a frame stamped before the last SYNC went out answers an older
+  one and is dropped (``old_frames``), so a stalled master does not take old positions
+  for new; a drive that answers after the next SYNC went out cannot be told apart.
 * EMCY (canopen's consumer) and heartbeats (canopen's NMT consumer) per drive: an
   active EMCY, a FAULT statusword, a heartbeat older than the timeout or a dead
   receive thread make ``health()`` report the problem.
@@ -49,6 +51,8 @@ from drivers.can.pdo import FrameDecoder, layouts
 CST_MODE = 10  #: modes of operation: cyclic synchronous torque
 SYNC_COUNTER_MAX = 240  #: the SYNC counter runs 1..240 (CiA 301 sync overflow value)
 RTT_KEPT = 8192  #: round trips kept for the statistics (the newest)
+SYNC_COUNTER_OBJECT = 0x2100  #: the emulated drive's "SYNC counter latched" (manufacturer object)
+PAIRS_KEPT = 8  #: incomplete answers kept, newest SYNCs
 ENABLE_CW = State402.CW_OPERATION_ENABLED
 HOLD_CW = State402.CW_SWITCH_ON  #: disable operation: SWITCHED ON, no torque
 
@@ -114,7 +118,12 @@ class Cia402Drives:
         self.rated_torque_mnm = [0] * len(self.nodes)
         tpdos = [lay[k] for lay in self.layouts for k in ("tpdo1", "tpdo2")]
         self.decoder = FrameDecoder(tpdos)
-        self._slot = {p.cob_id: (i // 2, p) for i, p in enumerate(tpdos)}
+        self._slot = {p.cob_id: (i // 2, ("tpdo1", "tpdo2")[i % 2]) for i, p in enumerate(tpdos)}
+        #: every drive maps the SYNC counter into its TPDO2: answers are matched to their SYNC by it
+        self.counted = all(any(f.index == SYNC_COUNTER_OBJECT for f in lay["tpdo2"].fields) for lay in self.layouts)
+        self._counters: dict[int, int] = {}  #: SYNC counter -> the period index it was sent for
+        self._t1: list[dict | None] = [None] * len(self.node_ids)  #: TPDO1 waiting for its TPDO2
+        self._pairs: dict[int, dict[int, dict]] = {}  #: period index -> {drive: its answer}
         self._lock = threading.Lock()
         self._done = threading.Event()
         self._window: dict[int, dict] = {}
@@ -124,7 +133,7 @@ class Cia402Drives:
         self.emcy_active: dict[int, int] = {}  #: node id -> code of an EMCY not reset
         self.heartbeat: dict[int, float] = {}  #: node id -> monotonic time of the last heartbeat
         self.counts = {"syncs": 0, "rpdos": 0, "samples": 0, "incomplete_windows": 0, "repeated_frames": 0,
-                       "old_frames": 0}
+                       "old_frames": 0, "unpaired_frames": 0, "unknown_sync": 0, "late_answers": 0}
         self._sync_wall = 0.0  #: wall-clock time the last SYNC was handed to the bus
         self._sync_ns = 0
         self.round_trip_us: list[float] = []  #: SYNC sent -> its last TPDO in, the last RTT_KEPT
@@ -250,6 +259,9 @@ class Cia402Drives:
             self._window = {}
             self._window_index = period_index
             self._done.clear()
+            self._counters[sync_counter(period_index)] = period_index
+            while len(self._pairs) > PAIRS_KEPT:
+                del self._pairs[next(iter(self._pairs))]  # answers that will never be complete
             self._sync_wall = time.time()
             self._sync_ns = time.perf_counter_ns()
         self.network.sync.transmit(sync_counter(period_index))
@@ -262,33 +274,72 @@ class Cia402Drives:
         return self.sample
 
     def missing(self) -> list[int]:
+        """The drives whose answer to the last SYNC is not (completely) in."""
         with self._lock:
+            if self.counted:
+                got = self._pairs.get(self._window_index, {})
+                if self.sample is not None and self.sample.period_index == self._window_index:
+                    return []
+                return [nid for j, nid in enumerate(self.node_ids) if j not in got]
             return sorted({self.node_ids[i] for cob, (i, _) in self._slot.items() if cob not in self._window})
 
     def _on_tpdo(self, can_id, data, timestamp) -> None:
         decoded = self.decoder.feed(can_id, bytes(data))
         if decoded is None:
             return
+        i, kind = self._slot[can_id]
+        values = decoded[1]
         with self._lock:
+            if self.counted:
+                self._counted(i, kind, values)
+                return
             if timestamp and timestamp < self._sync_wall:
                 self.counts["old_frames"] += 1  # received before the last SYNC went out
                 return
             if can_id in self._window:
                 self.counts["repeated_frames"] += 1
-            self._window[can_id] = decoded[1]
+            self._window[can_id] = values
             if len(self._window) == len(self._slot) and not self._done.is_set():
                 per = [{} for _ in self.nodes]
-                for cob, values in self._window.items():
-                    per[self._slot[cob][0]].update(values)
-                self.sample = DriveSample(
-                    self._window_index, tuple(v[0x6041] for v in per), tuple(v[0x6064] for v in per),
-                    tuple(v[0x606C] for v in per), tuple(v[0x6077] for v in per), tuple(v[0x6078] for v in per))
-                self.counts["samples"] += 1
-                rtt = self.round_trip_us
-                if len(rtt) >= RTT_KEPT:
-                    del rtt[:RTT_KEPT // 2]
-                rtt.append((time.perf_counter_ns() - self._sync_ns) * 1e-3)
-                self._done.set()
+                for cob, v in self._window.items():
+                    per[self._slot[cob][0]].update(v)
+                self._publish(self._window_index, per)
+
+    def _counted(self, i: int, kind: str, values: dict) -> None:
+        """A drive's TPDO1 waits for its TPDO2, whose SYNC counter (0x2100) names the
+        SYNC both answer (a drive sends its TPDOs in order); a set complete for every
+        drive is published under that SYNC's period, if newer than the last sample."""
+        if kind == "tpdo1":
+            if self._t1[i] is not None:
+                self.counts["unpaired_frames"] += 1  # the TPDO2 that would have closed it was lost
+            self._t1[i] = values
+            return
+        t1, self._t1[i] = self._t1[i], None
+        k = self._counters.get(values[SYNC_COUNTER_OBJECT])
+        if t1 is None or k is None:
+            self.counts["unpaired_frames" if t1 is None else "unknown_sync"] += 1
+            return
+        per = self._pairs.setdefault(k, {})
+        per[i] = {**t1, **values}
+        if len(per) < len(self.nodes):
+            return
+        del self._pairs[k]
+        if k != self._window_index:
+            self.counts["late_answers"] += 1  # complete only after a later SYNC went out
+        if self.sample is None or k > self.sample.period_index:
+            self._publish(k, [per[j] for j in range(len(self.nodes))])
+
+    def _publish(self, k: int, per: list[dict]) -> None:
+        self.sample = DriveSample(k, tuple(v[0x6041] for v in per), tuple(v[0x6064] for v in per),
+                                  tuple(v[0x606C] for v in per), tuple(v[0x6077] for v in per),
+                                  tuple(v[0x6078] for v in per))
+        self.counts["samples"] += 1
+        if k == self._window_index:
+            rtt = self.round_trip_us
+            if len(rtt) >= RTT_KEPT:
+                del rtt[:RTT_KEPT // 2]
+            rtt.append((time.perf_counter_ns() - self._sync_ns) * 1e-3)
+            self._done.set()
 
     def _on_emcy(self, nid: int, entry) -> None:
         self.emcy.append((nid, entry.code, time.monotonic()))

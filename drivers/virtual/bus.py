@@ -161,8 +161,9 @@ class BusEmulator:
                 for d in self.drives:
                     if f.hits(d.node.id):
                         d.go_silent() if f.kind == "drive_silent" else d.fault(f.emcy)
+        counter = data[0] if data else 0
         for d in self.drives:
-            for cob_id, frame in d.tpdo_frames():
+            for cob_id, frame in d.tpdo_frames(counter):
                 self._send(d.node.id, cob_id, frame, t)
 
     def _send(self, node: int, cob_id: int, frame: bytes, t: float) -> None:

@@ -2,7 +2,7 @@
 
 Each axis of each sensor reads, at sample k (period dt = 1 / rate_hz)::
 
-    y_k = clip(x_k + b_k + n_k, -range, +range)
+    y_k = q(clip(x_k + b_k + n_k, -range, +range)),  q: rounding to the resolution
     n_k ~ N(0, (noise_density * sqrt(rate_hz))**2)      white noise
     b_{k+1} = b_k + w_k,  w_k ~ N(0, bias_walk**2 * dt)   bias random walk (drift)
 
@@ -36,6 +36,8 @@ class ImuParams:
     gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: initial bias, rad/s
     gyro_bias_walk: float = math.radians(0.005)  #: rad/s / sqrt(s)
     gyro_range: float = math.radians(250.0)  #: rad/s (saturation)
+    accel_resolution: float = 0.0  #: m/s^2 per digit (0: not quantised; LIS331DL at +-2 g: 18 mg)
+    gyro_resolution: float = 0.0  #: rad/s per digit (0: not quantised; L3G4200D at 250 dps: 8.75 mdps)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -43,7 +45,8 @@ class ImuParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ImuParams: field {name!r}: bad value {v!r}: must be a finite number > 0")
-        for name in ("accel_noise_density", "accel_bias_walk", "gyro_noise_density", "gyro_bias_walk"):
+        for name in ("accel_noise_density", "accel_bias_walk", "gyro_noise_density", "gyro_bias_walk",
+                     "accel_resolution", "gyro_resolution"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"ImuParams: field {name!r}: bad value {v!r}: must be a finite number >= 0")
@@ -68,6 +71,9 @@ class ImuModel:
         step = math.sqrt(self.dt)
         self._walk = np.array([p.accel_bias_walk * step] * 3 + [p.gyro_bias_walk * step] * 3)
         self._range = np.array([p.accel_range] * 3 + [p.gyro_range] * 3)
+        res = np.array([p.accel_resolution] * 3 + [p.gyro_resolution] * 3)
+        self._res = res if res.any() else None
+        self._res_safe = np.where(res > 0, res, 1.0)
 
     def sample(self, specific_force, rate) -> tuple[tuple, tuple]:
         """One sample: (accelerometer m/s^2, gyro rad/s), each (x, y, z), then the biases
@@ -75,6 +81,8 @@ class ImuModel:
         n = self.rng.standard_normal(12)
         bias = np.concatenate((self.accel_bias, self.gyro_bias))
         y = np.clip(np.concatenate((specific_force, rate)) + bias + self._sd * n[:6], -self._range, self._range)
+        if self._res is not None:
+            y = np.where(self._res > 0, np.round(y / self._res_safe) * self._res_safe, y)
         bias += self._walk * n[6:]
         self.accel_bias, self.gyro_bias = bias[:3], bias[3:]
         return tuple(y[:3].tolist()), tuple(y[3:].tolist())

@@ -31,12 +31,12 @@ def _wait(cond, timeout=2.0):
 class Bench:
     """Two emulated drives (nodes 1, 2) answering SYNC on a virtual bus, and a master."""
 
-    def __init__(self, drive_eds=SHIPPED_EDS, heartbeat_ms=20) -> None:
+    def __init__(self, drive_eds=SHIPPED_EDS, heartbeat_ms=20, master_eds=SHIPPED_EDS) -> None:
         self.channel = f"afc-rig-{uuid.uuid4().hex[:8]}"
         self.slave = canopen.Network()
         self.slave.connect(interface="virtual", channel=self.channel, receive_own_messages=False)
         self.drives = [EmulatedDrive(self.slave, nid, eds=drive_eds, heartbeat_ms=heartbeat_ms) for nid in (1, 2)]
-        self.master = Cia402Drives(open_bus("virtual", self.channel), (1, 2), SHIPPED_EDS, period=PERIOD,
+        self.master = Cia402Drives(open_bus("virtual", self.channel), (1, 2), master_eds, period=PERIOD,
                                    heartbeat_ms=heartbeat_ms, heartbeat_timeout_s=0.1)
 
     def close(self):
@@ -159,25 +159,61 @@ def test_a_device_that_is_not_a_402_drive_is_refused(tmp_path):
         b.close()
 
 
-def test_frames_from_before_the_sync_and_of_the_wrong_length_are_dropped(bench):
+def _answer(m, k, position, lengths=None):
+    """Both drives' TPDO1 and TPDO2 for the SYNC of period k, as the bus delivers them."""
+    vals = {0x6041: 0x0627, 0x6064: position, 0x6077: 0, 0x606C: 0, 0x6078: 0, 0x2100: sync_counter(k)}
+    for lay in m.layouts:
+        for key in ("tpdo1", "tpdo2"):
+            m.network.notify(lay[key].cob_id, lay[key].pack(vals), time.time())
+
+
+def test_an_answer_after_the_next_sync_is_filed_under_its_own(bench):
     m = bench.master
+    assert m.counted  # the shipped EDS maps the SYNC counter (0x2100) into TPDO2
     m.configure()
     m.start()
     for d in bench.drives:
         d.go_silent()  # the test plays the drives' part
     m.send((0, 0), True, 1)
-    tp = [lay[k] for lay in m.layouts for k in ("tpdo1", "tpdo2")]
-    vals = {0x6041: 0x0627, 0x6064: 42, 0x6077: 0, 0x606C: 0, 0x6078: 0}
-    before = m._sync_wall - 0.001
-    for p in tp:
-        m.network.notify(p.cob_id, p.pack(vals), before)  # answers to an older SYNC
-    m.network.notify(tp[0].cob_id, tp[0].pack(vals)[:3], time.time())  # 3 bytes of an 8-byte PDO
-    assert m.latest(0.01).period_index == 0
-    assert m.counts["old_frames"] == 4 and m.decoder.bad_length == 1
-    for p in tp:
-        m.network.notify(p.cob_id, p.pack(vals), time.time())
-    s = m.latest(0.01)
-    assert s.period_index == 1 and s.position == (42, 42)
+    m.send((0, 0), True, 2)  # the answer to SYNC 1 is late: it comes after SYNC 2
+    _answer(m, 1, 100)
+    s = m.latest(0.0)
+    assert s.period_index == 1 and s.position == (100, 100) and m.counts["late_answers"] == 1
+    assert m.missing() == [1, 2]
+    _answer(m, 2, 200)
+    assert m.latest(0.0).period_index == 2 and m.missing() == []
+    _answer(m, 1, 100)  # a duplicate of an older answer never replaces a newer sample
+    assert m.latest(0.0).period_index == 2
+    tp1 = m.layouts[0]["tpdo1"]
+    m.network.notify(tp1.cob_id, b"\x00\x01\x02", time.time())  # 3 bytes of an 8-byte PDO
+    assert m.decoder.bad_length == 1 and m.latest(0.0).position == (200, 200)
+
+
+def test_without_the_counter_frames_from_before_the_sync_are_dropped(tmp_path):
+    # a drive (and its EDS) that maps only the standard objects: association by time stamp
+    eds = _edited_eds(tmp_path, "AccessType=rw\nDefaultValue=3\nPDOMapping=0\n\n[1A01sub1]",
+                      "AccessType=rw\nDefaultValue=2\nPDOMapping=0\n\n[1A01sub1]")
+    b = Bench(drive_eds=eds, master_eds=eds)
+    try:
+        m = b.master
+        assert not m.counted
+        m.configure()
+        m.start()
+        for d in b.drives:
+            d.go_silent()
+        m.send((0, 0), True, 1)
+        tp = [lay[k] for lay in m.layouts for k in ("tpdo1", "tpdo2")]
+        vals = {0x6041: 0x0627, 0x6064: 42, 0x6077: 0, 0x606C: 0, 0x6078: 0}
+        before = m._sync_wall - 0.001
+        for p in tp:
+            m.network.notify(p.cob_id, p.pack(vals), before)  # answers to an older SYNC
+        assert m.latest(0.01).period_index == 0 and m.counts["old_frames"] == 4
+        for p in tp:
+            m.network.notify(p.cob_id, p.pack(vals), time.time())
+        s = m.latest(0.01)
+        assert s.period_index == 1 and s.position == (42, 42)
+    finally:
+        b.close()
 
 
 def test_the_sync_counter_runs_1_to_240():

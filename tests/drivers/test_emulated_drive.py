@@ -55,10 +55,10 @@ def test_a_master_drives_the_emulated_drive(bus_pair):
     got = {}
     master.subscribe(0x185, lambda i, d, t: got.__setitem__("tpdo1", bytes(d)))
     master.subscribe(0x285, lambda i, d, t: got.__setitem__("tpdo2", bytes(d)))
-    master.send_message(0x80, b"")
+    master.send_message(0x80, bytes([7]))  # SYNC with its counter
     _wait(lambda: len(got) == 2)
     assert drive.tpdo1.unpack(got["tpdo1"]) == {0x6041: drive.sm.statusword, 0x6064: 123456, 0x6077: -250}
-    assert drive.tpdo2.unpack(got["tpdo2"]) == {0x606C: -789, 0x6078: 150}  # 1.5 A of a 10 A rating
+    assert drive.tpdo2.unpack(got["tpdo2"]) == {0x606C: -789, 0x6078: 150, 0x2100: 7}  # 1.5 A of 10 A; SYNC 7
     # a fault: EMCY with its code, the motor off until a reset edge
     emcy = []
     master.subscribe(0x85, lambda i, d, t: emcy.append(bytes(d)))

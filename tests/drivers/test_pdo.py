@@ -19,7 +19,7 @@ def test_the_shipped_mapping(pdos):
     assert (r.cob_id, t1.cob_id, t2.cob_id) == (0x203, 0x183, 0x283)
     assert [f.index for f in r.fields] == [0x6040, 0x6071] and r.size == 4
     assert [f.index for f in t1.fields] == [0x6041, 0x6064, 0x6077] and t1.size == 8
-    assert [f.index for f in t2.fields] == [0x606C, 0x6078] and t2.size == 6
+    assert [f.index for f in t2.fields] == [0x606C, 0x6078, 0x2100] and t2.size == 7
     # target torque is INTEGER16: -1 per mille goes out as 0xFFFF, controlword 0x000F first
     assert r.pack({0x6040: 0x0F, 0x6071: -1}) == bytes([0x0F, 0x00, 0xFF, 0xFF])
     assert t1.unpack(bytes([0x27, 0x02, 0x00, 0x00, 0x00, 0x80, 0x10, 0x00])) == {
@@ -27,14 +27,10 @@ def test_the_shipped_mapping(pdos):
 
 
 def test_a_mapping_the_frame_cannot_hold_is_refused(tmp_path):
-    text = SHIPPED_EDS.read_text().replace("[1A01sub0]\nParameterName=Number of mapped objects\nObjectType=0x7\n"
-                                           "DataType=0x0005\nAccessType=rw\nDefaultValue=2",
-                                           "[1A01sub0]\nParameterName=Number of mapped objects\nObjectType=0x7\n"
-                                           "DataType=0x0005\nAccessType=rw\nDefaultValue=3")
-    text = text.replace("[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\nDataType=0x0007\n"
-                        "AccessType=rw\nDefaultValue=0",
-                        "[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\nDataType=0x0007\n"
-                        "AccessType=rw\nDefaultValue=0x60640020")
+    text = SHIPPED_EDS.read_text().replace("[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
+                                           "DataType=0x0007\nAccessType=rw\nDefaultValue=0x21000008",
+                                           "[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
+                                           "DataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020")
     p = tmp_path / "wide.eds"
     p.write_text(text)
     with pytest.raises(EdsError, match=r"TPDO2 \(0x1A01\) maps 10 bytes: a CAN frame holds 8"):
@@ -58,5 +54,5 @@ def test_random_frames_never_raise_and_are_all_counted(pdos, frames):
         out = dec.feed(can_id, data)
         if out is not None:
             name, values = out
-            assert name in ("TPDO1", "TPDO2") and len(data) == {"TPDO1": 8, "TPDO2": 6}[name]
+            assert name in ("TPDO1", "TPDO2") and len(data) == {"TPDO1": 8, "TPDO2": 7}[name]
     assert dec.decoded + dec.bad_length + dec.other == len(frames)

@@ -54,10 +54,10 @@ def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
     # the emulator's true robot against the reference, as rig run computes it in-process
     for key in ("mean_abs_mm", "max_mm", "rms_mm"):
         assert e["metrics"][key] == pytest.approx(ref.metrics[key], rel=0.2), key
-    # bus load: RPDO1 x2 (4 bytes), SYNC (1), TPDO1 x2 (8), TPDO2 x2 (6): 625 bits a period
+    # bus load: RPDO1 x2 (4 bytes), SYNC (1), TPDO1 x2 (8), TPDO2 x2 (7): 641 bits a period
     load = c["hardware_stats"]["bus_load"]
-    assert load["bits_per_period"] == 625
-    assert load["load"] == pytest.approx(625 * RATE / 1e6, rel=0.05)
+    assert load["bits_per_period"] == 641
+    assert load["load"] == pytest.approx(641 * RATE / 1e6, rel=0.05)
     imu = c["hardware_stats"]["imu"]
     assert imu["messages"]["HIGHRES_IMU"] >= 0.95 * 30.0 * 100 and imu["bad_data"] == 0
 
