@@ -218,7 +218,8 @@ class BusEmulator:
         with self.lock:
             return {"periods": self.periods, "plant_t": self.emu.t, "metrics": self.metrics.result(),
                     "counts": dict(self.counts), "error": None if self.error is None else repr(self.error),
-                    "drives": {d.node.id: {"state": d.sm.state, **d.counts} for d in self.drives},
+                    "drives": {d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
+                               for d in self.drives},  # the SYNCs are the emulator's (counts)
                     "bus": self.bus.stats() if hasattr(self.bus, "stats") else {}}
 
     def close(self) -> None:

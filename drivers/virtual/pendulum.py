@@ -1,0 +1,165 @@
+"""The emulated two-wheeled mobile pendulum (paper 004): the plant of Eq. 1-4
+(``controller.models.pendulum``, with the *true* parameters), its voltage-driven motors,
+motor-shaft encoders, current sensors and an IMU on the inner body.
+
+* Plant: x = (q, q', I), 8 states. The mechanics are integrated with RK4 at
+  ``substeps`` per control period; the motor currents follow Eq. 2 exactly
+  (exponential solution over each substep, the back-EMF held), and the mechanics see
+  them through their quasi-steady value, since L / R = 11 us is a thousandth of a
+  1 ms substep.
+* Drives: the commanded voltages, clipped to the 3 V motors' supply (+-``supply_v``).
+* Encoders (Faulhaber PA2-100: 100 lines, 400 counts a motor turn, behind the 64:1
+  gear): a motor-shaft encoder counts the rotor against the stator, k (theta_i -
+  theta3), so the body's tilt is in its reading.
+* Current sensors (INA198 shunt monitor into an ADC): ``CurrentSensor``.
+* IMU: ``ImuModel`` (LIS331DL +-2 g, L3G4200D at 500 dps by default) on the body, ``imu_l``
+  below the axle, sampled at its own rate. Its axes: x along the body toward the axle,
+  y forward, z to the left (right-handed), so at rest the accelerometer reads (g cos
+  theta3, g sin theta3, 0), atan2(a_y, a_x) = theta3 (Eq. 13's measurement), and the
+  gyro's z reads -theta3'. The accelerometer sees the mounting point's own
+  acceleration too (s'' and the body's swing), which is why the tilt needs the filter.
+  Each output is the mean over its sample interval (a MEMS sensor's decimation filter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.models.pendulum import PendulumModel, PendulumParams
+from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
+from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
+from drivers.virtual.imu import ImuModel, ImuParams
+
+
+@dataclass(frozen=True)
+class PendulumEmulatorConfig:
+    robot: PendulumParams = field(default_factory=PendulumParams)
+    supply_v: float = 3.0  #: the motors' rated voltage: commands are clipped to +-supply_v
+    substeps: int = 10  #: plant steps per control period
+    encoder: EncoderParams = field(default_factory=lambda: EncoderParams(counts_per_rev=400, on_motor_shaft=True,
+                                                                         gear_ratio=64.0))
+    current_sensor: CurrentSensorParams = field(default_factory=lambda: CurrentSensorParams(
+        gain_v_per_a=1.0, nominal_gain_v_per_a=1.0, noise_std_a=2e-3, adc_bits=12, adc_range_v=3.3))
+    #: LIS331DL at +-2 g (18 mg a digit); L3G4200D at its 500 dps range (17.5 mdps a digit):
+    #: at 250 dps it saturates in the paper's own steps, where the body swings at 6 rad/s
+    imu: ImuParams = field(default_factory=lambda: ImuParams(
+        gyro_bias=(0.0, 0.0, math.radians(1.5)), accel_resolution=18e-3 * 9.80665,
+        gyro_range=math.radians(500.0), gyro_resolution=math.radians(17.5e-3)))
+    imu_l: float = 0.02  #: IMU below the axle along the body, m
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(f"substeps {self.substeps!r}: expected an integer >= 1")
+        if not (self.supply_v > 0 and math.isfinite(self.supply_v)):
+            raise ValueError(f"supply_v {self.supply_v!r}: expected a finite voltage > 0")
+
+
+@dataclass(frozen=True)
+class PendulumTruth:
+    t: float
+    theta3: float  #: tilt, rad
+    theta3_rate: float  #: rad/s
+    speed: float  #: s', m/s
+    yaw_rate: float  #: psi', rad/s
+    s: float
+    psi: float
+    gyro_bias: float  #: the gyro's true bias on the pitch rate (-z axis), rad/s
+
+
+class VirtualPendulum:
+    def __init__(self, config: PendulumEmulatorConfig = PendulumEmulatorConfig(), theta3_0: float = 0.0) -> None:
+        self.config = config
+        self.model = PendulumModel(config.robot)
+        self.x = np.zeros(8)
+        self.x[2] = theta3_0
+        self.t = 0.0
+        self.u = np.zeros(2)
+        self._periods = 0
+        p = config.robot
+        self._tau_e = p.L / p.R
+        self.encoders = (QuadratureEncoder(config.encoder), QuadratureEncoder(config.encoder))
+        self.sensors = (CurrentSensor(config.current_sensor, seed=2 * config.seed),
+                        CurrentSensor(config.current_sensor, seed=2 * config.seed + 1))
+        self.imu = ImuModel(ImuParams(**{**config.imu.__dict__, "seed": config.imu.seed + 7 * config.seed}))
+        self.imu_sample = None  #: (t, accel, gyro) of the newest IMU sample
+        self._acc_sum, self._rate_sum, self._acc_n = np.zeros(3), np.zeros(3), 0
+        self._imu_next = self.imu.dt  #: samples at dt, 2 dt, ...: on the period boundaries at 100 Hz
+
+    # ------------------------------------------------------------------ physics
+    def _f(self, y: np.ndarray) -> np.ndarray:
+        m = self.model
+        q, dq = y[:3], y[3:]
+        return np.concatenate((dq, m.accelerations(q, dq, m.steady_current(dq, self.u))))
+
+    def step(self, h: float) -> None:
+        """One RK4 step of the mechanics and the exact current update."""
+        y = self.x[:6]
+        k1 = self._f(y)
+        k2 = self._f(y + 0.5 * h * k1)
+        k3 = self._f(y + 0.5 * h * k2)
+        k4 = self._f(y + h * k3)
+        i_ss = self.model.steady_current(y[3:], self.u)
+        decay = math.exp(-h / self._tau_e)
+        self.x[6:] = i_ss + (self.x[6:] - i_ss) * decay
+        self.x[:6] = y + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.t += h
+
+    def write(self, voltages, enable: bool = True) -> None:
+        v = self.config.supply_v
+        u1, u2 = voltages if enable else (0.0, 0.0)
+        self.u = np.array([min(max(u1, -v), v), min(max(u2, -v), v)])
+
+    def advance(self, period: float) -> None:
+        n = self.config.substeps
+        h = period / n
+        for _ in range(n):
+            self.step(h)
+            f, w = self.specific_force()
+            self._acc_sum += f
+            self._rate_sum += w
+            self._acc_n += 1
+            if self.t + 1e-12 >= self._imu_next:
+                self._sample_imu()
+                self._imu_next += self.imu.dt
+        self._periods += 1
+        self.t = self._periods * period
+
+    # ------------------------------------------------------------------ sensors
+    def specific_force(self) -> tuple[np.ndarray, np.ndarray]:
+        """(accelerometer, gyro) truth at the IMU's mounting point, its own axes."""
+        p, lm = self.config.robot, self.config.imu_l
+        q, dq, qdd = self.x[:3], self.x[3:6], self._f(self.x[:6])[3:]
+        th, w = q[2], dq[2]
+        s3, c3 = math.sin(th), math.cos(th)
+        sdd = 0.5 * p.r * (qdd[0] + qdd[1])
+        speed, yaw_rate = self.model.speed_and_yaw_rate(dq)
+        px = sdd + lm * (c3 * qdd[2] - s3 * w * w)
+        pz = lm * (s3 * qdd[2] + c3 * w * w) + p.g
+        return (np.array([-s3 * px + c3 * pz, c3 * px + s3 * pz, speed * yaw_rate]),
+                np.array([yaw_rate * c3, yaw_rate * s3, -w]))
+
+    def _sample_imu(self) -> None:
+        """The sensors' decimation filters: each output is the mean of what they saw
+        since the last one (at every plant step), then noise, bias, range, digits."""
+        n = max(1, self._acc_n)
+        accel, gyro = self.imu.sample(self._acc_sum / n, self._rate_sum / n)
+        self._acc_sum, self._rate_sum, self._acc_n = np.zeros(3), np.zeros(3), 0
+        self.imu_sample = (self.t, accel, gyro)
+
+    def read_encoders(self) -> tuple[float, float]:
+        q = self.x[:3]
+        return self.encoders[0].read(q[0] - q[2]), self.encoders[1].read(q[1] - q[2])
+
+    def read_currents(self) -> tuple[float, float]:
+        return self.sensors[0].read(self.x[6]), self.sensors[1].read(self.x[7])
+
+    def truth(self) -> PendulumTruth:
+        q, dq = self.x[:3], self.x[3:6]
+        v, sigma = self.model.speed_and_yaw_rate(dq)
+        p = self.config.robot
+        return PendulumTruth(self.t, q[2], dq[2], v, sigma, 0.5 * p.r * (q[0] + q[1]), p.r * (q[1] - q[0]) / p.d,
+                             -self.imu.gyro_bias[2])

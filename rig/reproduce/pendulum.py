@@ -1,0 +1,256 @@
+"""``rig reproduce pendulum``: paper 004, section VII and Tables IV-V, on the rig's
+emulated pendulum (``drivers.virtual.pendulum``) at the paper's 100 Hz.
+
+Each scheme runs the references of section VII, v_d = {0.4, 0, -0.2, 0} m/s and sigma_d
+= {0.5, 0, -1.2, 0} rad/s, each held ``step_s`` (the paper gives no step lengths: 5 s),
+after a stationary capture at power-up (``calibration_s``, motors off): the capture gives
+the tilt filter its initial angle and gyro bias and, for the report, the covariances a
+stationary capture measures (``tilt.estimate_covariances``). The schemes use the
+configured covariances (``TiltConfig``): the accelerometer angle's error in motion is
+the robot's own acceleration, far above its noise at rest; both are reported.
+
+Table IV (the first step, 0 -> 0.4 m/s): rise time (10-90 %), 5 % settling time and
+overshoot of the speed; the body's largest tilt (overshoot, deg) and the time after which
+it stays within 5 % of that peak around its final value. Table V (Eq. 18-20, the whole
+run): SAE, SSE, STAE, STSE of e_v (m/s), e_sigma (rad/s) and e_omega3 = -theta3' (deg/s),
+and log10 of their product. The paper's Table V is from its robot; its Table IV has
+simulation and implementation columns: both are printed beside the rig's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
+from controller.pendulum.tilt import accel_tilt, estimate_covariances, initial_state
+from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
+from rig.results import dumps, write_json
+
+V_STEPS = (0.4, 0.0, -0.2, 0.0)
+SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)
+#: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
+PAPER_TABLE_IV = {"simulation": {"LQG": (0.73, 0.82, 0.0083, 29.9, 0.85), "FUZZY": (0.9, 1.78, 0.036, 25.6, 1.19)},
+                  "implementation": {"LQG": (0.38, 0.38, 0.018, 52.7, 0.71), "FUZZY": (0.27, 0.83, 0.14, 56.3, 0.91)}}
+#: Table V (the robot): {scheme: {measure: (e_v, e_sigma, e_omega3, log10 product)}}
+PAPER_TABLE_V = {
+    "FUZZY": {"SAE": (30.4780, 128.7299, 4.2689e3, 7.2240), "SSE": (6.5300, 218.3223, 1.1638e5, 8.2199),
+              "STAE": (85.6093, 512.2402, 9.4892e3, 8.6192), "STSE": (20.3829, 955.1933, 1.6724e5, 9.5127)},
+    "LQG": {"SAE": (30.8451, 150.3294, 3.7218e3, 7.2370), "SSE": (6.9708, 265.7726, 8.0833e4, 8.1754),
+            "STAE": (101.2168, 581.9903, 9.1477e3, 8.7315), "STSE": (23.8399, 1.169e3, 1.2966e5, 9.5579)},
+}
+MEASURES = ("SAE", "SSE", "STAE", "STSE")
+COLUMNS = ("t", "v_d", "v", "sigma_d", "sigma", "theta3", "theta3_kalman", "theta3_acc", "theta3_rate",
+           "u1", "u2", "bias", "bias_kalman")
+
+
+def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, seed: int = 0,
+             emulator: PendulumEmulatorConfig | None = None,
+             controller: PendulumControllerConfig | None = None) -> dict:
+    """One scheme through the four steps; the log as arrays (``COLUMNS``)."""
+    cfg = controller or PendulumControllerConfig()
+    emu = VirtualPendulum(emulator or PendulumEmulatorConfig(seed=seed))
+    period = 1.0 / cfg.rate_hz
+    gyro, acc = [], []
+    for _ in range(int(round(calibration_s * cfg.rate_hz))):  # at rest, motors off
+        emu.advance(period)
+        _, a, g = emu.imu_sample
+        gyro.append(-g[2])
+        acc.append(accel_tilt(a))
+    imu = emu.config.imu
+    measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / 9.80665,
+                                    gyro_digit=imu.gyro_resolution)
+    ctl = PendulumController(scheme, cfg)
+    theta0, bias0 = initial_state(gyro, acc)
+    ctl.estimator.tilt.reset(theta0, bias0, steady=True)
+    n = int(round(step_s * cfg.rate_hz))
+    rows = []
+    t0 = emu.t
+    for k in range(4 * n):
+        ref = (V_STEPS[k // n], SIGMA_STEPS[k // n])
+        m = PendulumReading(emu.t - t0, emu.read_encoders(), emu.read_currents(), emu.imu_sample)
+        u = ctl.step(m, ref)
+        emu.write(u)
+        tr, e = emu.truth(), ctl.estimator.est
+        rows.append((k * period, ref[0], tr.speed, ref[1], tr.yaw_rate, tr.theta3, e.theta3, e.accel_tilt,
+                     tr.theta3_rate, u[0], u[1], tr.gyro_bias, e.bias))
+        emu.advance(period)
+    log = {c: np.array(v) for c, v in zip(COLUMNS, zip(*rows))}
+    log["measured_covariances"] = {"q_angle": measured.q_angle, "q_bias": measured.q_bias,
+                                   "r_angle": measured.r_angle}
+    log["step_s"] = step_s
+    return log
+
+
+def step_response(t, y, y0: float, y1: float) -> dict:
+    """Rise time 10-90 %, 5 % settling time, overshoot beyond y1 (signed toward the step)."""
+    span = y1 - y0
+    rel = (y - y0) / span
+    i10, i90 = np.argmax(rel >= 0.1), np.argmax(rel >= 0.9)
+    rise = float(t[i90] - t[i10]) if rel.max() >= 0.9 else None
+    outside = np.where(np.abs(y - y1) > 0.05 * abs(span))[0]
+    settle = float(t[outside[-1] + 1] - t[0]) if len(outside) and outside[-1] + 1 < len(t) else (
+        0.0 if not len(outside) else None)
+    return {"rise_s": rise, "settling_s": settle, "overshoot": float(max(0.0, (y - y1).max() * math.copysign(1, span)))}
+
+
+def table_iv(log: dict) -> dict:
+    n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
+    t, v, th = log["t"][:n], log["v"][:n], np.degrees(log["theta3"][:n])
+    speed = step_response(t, v, 0.0, V_STEPS[0])
+    peak = float(np.abs(th).max())
+    final = float(np.mean(th[-n // 10:]))
+    out = np.where(np.abs(th - final) > 0.05 * peak)[0]
+    tilt_settle = float(t[out[-1] + 1]) if len(out) and out[-1] + 1 < n else None
+    return {"rise_s": speed["rise_s"], "settling_s": speed["settling_s"], "overshoot_m_s": speed["overshoot"],
+            "tilt_overshoot_deg": peak, "tilt_settling_s": tilt_settle}
+
+
+def table_v(log: dict) -> dict:
+    t = log["t"]
+    errors = (log["v_d"] - log["v"], log["sigma_d"] - log["sigma"], -np.degrees(log["theta3_rate"]))
+    out = {}
+    for name, f in (("SAE", lambda e: np.abs(e).sum()), ("SSE", lambda e: (e * e).sum()),
+                    ("STAE", lambda e: (t * np.abs(e)).sum()), ("STSE", lambda e: (t * e * e).sum())):
+        vals = [float(f(e)) for e in errors]
+        out[name] = (*vals, float(np.log10(np.prod(vals))))
+    return out
+
+
+def tilt_quality(log: dict) -> dict:
+    """The Kalman tilt against the accelerometer alone, RMS against the truth: over the
+    run and over the first 2 s after each step (the speed steps' transients)."""
+    n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
+    k2 = int(round(2.0 / (log["t"][1] - log["t"][0])))
+    steps = np.zeros(len(log["t"]), bool)
+    for s in range(4):
+        steps[s * n:s * n + k2] = True
+    out = {}
+    for label, mask in (("run", np.ones_like(steps)), ("steps", steps)):
+        kal = math.degrees(float(np.sqrt(np.mean((log["theta3_kalman"][mask] - log["theta3"][mask]) ** 2))))
+        acc = math.degrees(float(np.sqrt(np.mean((log["theta3_acc"][mask] - log["theta3"][mask]) ** 2))))
+        out[label] = {"kalman_rms_deg": kal, "accel_rms_deg": acc, "ratio": acc / kal}
+    out["bias_final"] = {"true": float(log["bias"][-1]), "kalman": float(log["bias_kalman"][-1])}
+    return out
+
+
+def _plot(logs: dict, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    first = next(iter(logs.values()))
+    ax[0].plot(first["t"], first["v_d"], "k:", label="reference")
+    ax[1].plot(first["t"], first["sigma_d"], "k:", label="reference")
+    for name, log in logs.items():
+        ax[0].plot(log["t"], log["v"], label=name)
+        ax[1].plot(log["t"], log["sigma"], label=name)
+        ax[2].plot(log["t"], np.degrees(log["theta3"]), label=name)
+        ax[3].plot(log["t"], log["u1"], label=f"{name} u1")
+        ax[3].plot(log["t"], log["u2"], "--", label=f"{name} u2")
+    for a, label in zip(ax, ("speed s' (m/s)", "yaw rate psi' (rad/s)", "tilt theta3 (deg)", "voltage (V)")):
+        a.set_ylabel(label)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    ax[3].set_xlabel("t (s)")
+    fig.suptitle("Pendulum robot, section VII's steps (cf. paper 004 Fig. 5)")
+    path = out / "fig5-steps.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else (f"{x:.4g}" if abs(x) < 1e4 else f"{x:.4e}")
+
+
+def markdown(res: dict) -> str:
+    lines = ["## Table IV: the first step (0 -> 0.4 m/s, 0 -> 0.5 rad/s)", "",
+             "| | " + " | ".join(f"rig {s}" for s in res["schemes"]) + " | paper sim LQG | paper sim FUZZY | "
+             "paper robot LQG | paper robot FUZZY |", "|---" * (len(res["schemes"]) + 5) + "|"]
+    keys = ("rise_s", "settling_s", "overshoot_m_s", "tilt_overshoot_deg", "tilt_settling_s")
+    names = ("T_rise (s)", "T_5% (s)", "speed overshoot (m/s)", "tilt overshoot (deg)", "tilt T_5% (s)")
+    for j, (key, name) in enumerate(zip(keys, names)):
+        paper = [PAPER_TABLE_IV[src][s][j] for src in ("simulation", "implementation") for s in ("LQG", "FUZZY")]
+        lines.append(f"| {name} | " + " | ".join(_fmt(res["schemes"][s]["table_iv"][key]) for s in res["schemes"])
+                     + " | " + " | ".join(_fmt(p) for p in paper) + " |")
+    lines += ["", "## Table V: error integrals of the whole run (e_v m/s, e_sigma rad/s, e_omega3 deg/s)", ""]
+    for s, r in res["schemes"].items():
+        lines += [f"**{s}** (rig, then the paper's robot where it has this scheme)", "",
+                  "| | e_v | e_sigma | e_omega3 | log10 product |", "|---|---|---|---|---|"]
+        for m in MEASURES:
+            lines.append(f"| {m} | " + " | ".join(_fmt(x) for x in r["table_v"][m]) + " |")
+            if s in PAPER_TABLE_V:
+                lines.append(f"| {m} (paper) | " + " | ".join(_fmt(x) for x in PAPER_TABLE_V[s][m]) + " |")
+        lines.append("")
+    lines += ["## Which scheme wins which measure (lower is better; Table IV: faster and smaller)", ""]
+    for key, wins in res["winners"].items():
+        lines.append(f"- {key}: {wins}")
+    lines += ["", "## The Kalman tilt (Eq. 13) against the accelerometer alone", "",
+              "| scheme | window | Kalman RMS (deg) | accelerometer RMS (deg) | ratio | bias true / estimated (rad/s) |",
+              "|---|---|---|---|---|---|"]
+    for s, r in res["schemes"].items():
+        q = r["tilt"]
+        for w in ("steps", "run"):
+            lines.append(f"| {s} | {w} | {q[w]['kalman_rms_deg']:.3f} | {q[w]['accel_rms_deg']:.3f} | "
+                         f"{q[w]['ratio']:.1f} | {q['bias_final']['true']:.5f} / {q['bias_final']['kalman']:.5f} |")
+    d = res["design"]
+    lines += ["", "## The LQ design beside Eq. 11-12", "",
+              f"- K (rig) = {d['K']}; paper {d['paper_K']}",
+              f"- N_x (rig) = {d['N_x']}; paper {d['paper_N_x']}",
+              f"- N_u (rig) = {d['N_u']}; paper {d['paper_N_u']}",
+              f"- controllability rank of (A~, B~): {d['rank']} (the paper: 4; see controller/pendulum/design.py)"]
+    return "\n".join(lines)
+
+
+def winners(res: dict) -> dict:
+    out = {}
+    for key in ("rise_s", "settling_s", "overshoot_m_s", "tilt_overshoot_deg", "tilt_settling_s"):
+        vals = {s: r["table_iv"][key] for s, r in res["schemes"].items() if r["table_iv"][key] is not None}
+        out[f"Table IV {key}"] = min(vals, key=vals.get) if vals else None
+    for m in MEASURES:
+        for j, e in enumerate(("e_v", "e_sigma", "e_omega3", "overall")):
+            vals = {s: r["table_v"][m][j] for s, r in res["schemes"].items()}
+            out[f"Table V {m} {e}"] = min(vals, key=vals.get)
+    return out
+
+
+def reproduce(out: Path, step_s: float = 5.0) -> dict:
+    from controller.pendulum.design import PAPER_K, PAPER_NU, PAPER_NX, design
+
+    out.mkdir(parents=True, exist_ok=True)
+    logs, res = {}, {"step_s": step_s, "rate_hz": 100.0, "schemes": {}}
+    for scheme in SCHEMES:
+        log = simulate(scheme, step_s=step_s)
+        logs[scheme] = log
+        res["schemes"][scheme] = {"table_iv": table_iv(log), "table_v": table_v(log), "tilt": tilt_quality(log),
+                                  "measured_covariances": log["measured_covariances"],
+                                  "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max()))}
+    d = design()
+    res["design"] = {"K": np.round(d.k, 3).tolist(), "N_x": np.round(d.n_x, 3).tolist(),
+                     "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),
+                     "paper_N_x": PAPER_NX.tolist(), "paper_N_u": PAPER_NU.tolist()}
+    res["winners"] = winners(res)
+    res["figures"] = [str(_plot(logs, out))]
+    return res
+
+
+def main(args) -> int:
+    out = Path(args.out or "out/reproduce-pendulum")
+    t0 = time.perf_counter()
+    res = reproduce(out)
+    res["wall_s"] = time.perf_counter() - t0
+    write_json(out / "results.json", res)
+    md = markdown(res)
+    (out / "report.md").write_text(md + "\n")
+    if args.json:
+        print(dumps(res))
+    else:
+        print(md)
+        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {res['figures'][0]} in {res['wall_s']:.0f} s")
+    return 0
