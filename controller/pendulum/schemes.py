@@ -10,6 +10,8 @@ backward differences over the period. z = (theta3, s', theta3', psi') as in Eq. 
 * ``LqgScheme``: u = N_u r - K (z - N_x r), K, N_x, N_u from ``design.design`` (section
   V.C, Fig. 2).
 * ``FuzzyScheme``: the cascade FLC1-FLC3 of section VI (``fuzzy``).
+* ``AfcScheme``: the rig's own, AFC with LS inertia and QC under an LQ outer loop in
+  accelerations (``afc``).
 
 Voltages are clipped to the motors' +-3 V by the drive (the emulator); the schemes
 report what they asked for.
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.models.pendulum import PendulumParams
+from controller.pendulum.afc import AfcConfig, AfcScheme
 from controller.pendulum.design import LqWeights, design
 from controller.pendulum.fuzzy import CascadeFuzzy, FuzzyConfig
 from controller.pendulum.tilt import KalmanTilt, TiltConfig, accel_tilt
@@ -49,6 +52,7 @@ class PendulumControllerConfig:
     tilt: TiltConfig = field(default_factory=TiltConfig)
     lq: LqWeights = field(default_factory=LqWeights)
     fuzzy: FuzzyConfig = field(default_factory=FuzzyConfig)
+    afc: AfcConfig = field(default_factory=AfcConfig)
 
 
 @dataclass
@@ -60,6 +64,7 @@ class Estimate:
     accel_tilt: float = 0.0  #: the accelerometer-only angle of the last sample
     gyro_rate: float = 0.0  #: the gyro's raw pitch rate
     bias: float = 0.0
+    wheel_rates: tuple[float, float] = (0.0, 0.0)  #: theta1', theta2' (absolute: the tilt added back)
 
     @property
     def z(self) -> np.ndarray:
@@ -99,6 +104,7 @@ class StateEstimator:
             w2 = (th2 - self._angles[1]) / self.period
             e.speed = 0.5 * p.r * (w1 + w2)
             e.yaw_rate = p.r * (w2 - w1) / p.d
+            e.wheel_rates = (w1, w2)
         self._angles = (th1, th2)
         return e
 
@@ -112,7 +118,7 @@ class LqgScheme:
     def reset(self) -> None:
         pass
 
-    def voltages(self, est: Estimate, ref: tuple[float, float]) -> tuple[float, float]:
+    def voltages(self, est: Estimate, ref: tuple[float, float], current) -> tuple[float, float]:
         u = self.design.control(est.z, ref)
         return float(u[0]), float(u[1])
 
@@ -126,11 +132,11 @@ class FuzzyScheme:
     def reset(self) -> None:
         self.flc.reset()
 
-    def voltages(self, est: Estimate, ref: tuple[float, float]) -> tuple[float, float]:
+    def voltages(self, est: Estimate, ref: tuple[float, float], current) -> tuple[float, float]:
         return self.flc.step(ref[0] - est.speed, -est.theta3, -est.theta3_rate, ref[1] - est.yaw_rate)
 
 
-SCHEMES = {"LQG": LqgScheme, "FUZZY": FuzzyScheme}
+SCHEMES = {"LQG": LqgScheme, "FUZZY": FuzzyScheme, "AFC": AfcScheme}
 
 
 class PendulumController:
@@ -153,4 +159,4 @@ class PendulumController:
         if not m.valid:
             return 0.0, 0.0
         est = self.estimator.update(m)
-        return self.scheme.voltages(est, ref)
+        return self.scheme.voltages(est, ref, m.current)

@@ -9,6 +9,10 @@ stationary capture measures (``tilt.estimate_covariances``). The schemes use the
 configured covariances (``TiltConfig``): the accelerometer angle's error in motion is
 the robot's own acceleration, far above its noise at rest; both are reported.
 
+The schemes: LQG (section V), the cascade fuzzy FLC1-FLC3 (section VI) and the rig's AFC
+(``controller.pendulum.afc``), each also on a robot off its nominal model
+(``MISMATCH``), which is where AFC is meant to earn its place.
+
 Table IV (the first step, 0 -> 0.4 m/s): rise time (10-90 %), 5 % settling time and
 overshoot of the speed; the body's largest tilt (overshoot, deg) and the time after which
 it stays within 5 % of that peak around its final value. Table V (Eq. 18-20, the whole
@@ -25,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dataclasses import replace
+
+from controller.models.pendulum import PendulumParams
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import accel_tilt, estimate_covariances, initial_state
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
@@ -43,6 +50,10 @@ PAPER_TABLE_V = {
             "STAE": (101.2168, 581.9903, 9.1477e3, 8.7315), "STSE": (23.8399, 1.169e3, 1.2966e5, 9.5579)},
 }
 MEASURES = ("SAE", "SSE", "STAE", "STSE")
+#: The robustness case: the true robot heavier and on a rougher floor than the controllers'
+#: nominal model (Table VI): a 30 % heavier body (and its inertia), 5 x the ground friction,
+#: 3 x the bearing friction
+MISMATCH = {"m_b": 1.3, "J_A": 1.3, "f_v": 5.0, "b": 3.0}
 COLUMNS = ("t", "v_d", "v", "sigma_d", "sigma", "theta3", "theta3_kalman", "theta3_acc", "theta3_rate",
            "u1", "u2", "bias", "bias_kalman")
 
@@ -188,7 +199,17 @@ def markdown(res: dict) -> str:
             if s in PAPER_TABLE_V:
                 lines.append(f"| {m} (paper) | " + " | ".join(_fmt(x) for x in PAPER_TABLE_V[s][m]) + " |")
         lines.append("")
-    lines += ["## Which scheme wins which measure (lower is better; Table IV: faster and smaller)", ""]
+    lines += ["## Robustness: the true robot off the nominal model",
+              f"(x {MISMATCH} of Table VI; the controllers keep the nominal model)", "",
+              "| scheme | steady speed error per step, nominal (m/s) | ... mismatched | largest tilt (deg) nominal / "
+              "mismatched | SAE overall nominal / mismatched |", "|---|---|---|---|---|"]
+    for s, r in res["schemes"].items():
+        mm = r["mismatch"]
+        lines.append(f"| {s} | {', '.join(f'{x:.3f}' for x in r['steady_speed_error_m_s'])} | "
+                     f"{', '.join(f'{x:.3f}' for x in mm['steady_speed_error_m_s'])} | "
+                     f"{r['max_abs_tilt_deg']:.1f} / {mm['max_abs_tilt_deg']:.1f} | "
+                     f"{r['table_v']['SAE'][3]:.3f} / {mm['table_v']['SAE'][3]:.3f} |")
+    lines += ["", "## Which scheme wins which measure (lower is better; Table IV: faster and smaller)", ""]
     for key, wins in res["winners"].items():
         lines.append(f"- {key}: {wins}")
     lines += ["", "## The Kalman tilt (Eq. 13) against the accelerometer alone", "",
@@ -220,6 +241,19 @@ def winners(res: dict) -> dict:
     return out
 
 
+def steady_errors(log: dict) -> list[float]:
+    """|v_d - v| over the last second of each step, largest, m/s."""
+    n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
+    k = n // 5
+    return [float(np.abs(log["v"][(s + 1) * n - k:(s + 1) * n] - log["v_d"][(s + 1) * n - k:(s + 1) * n]).max())
+            for s in range(4)]
+
+
+def mismatched_robot() -> PendulumEmulatorConfig:
+    p = PendulumParams()
+    return PendulumEmulatorConfig(robot=replace(p, **{k: getattr(p, k) * f for k, f in MISMATCH.items()}))
+
+
 def reproduce(out: Path, step_s: float = 5.0) -> dict:
     from controller.pendulum.design import PAPER_K, PAPER_NU, PAPER_NX, design
 
@@ -228,9 +262,14 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
     for scheme in SCHEMES:
         log = simulate(scheme, step_s=step_s)
         logs[scheme] = log
+        off = simulate(scheme, step_s=step_s, emulator=mismatched_robot())
         res["schemes"][scheme] = {"table_iv": table_iv(log), "table_v": table_v(log), "tilt": tilt_quality(log),
                                   "measured_covariances": log["measured_covariances"],
-                                  "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max()))}
+                                  "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max())),
+                                  "steady_speed_error_m_s": steady_errors(log),
+                                  "mismatch": {"table_iv": table_iv(off), "table_v": table_v(off),
+                                               "steady_speed_error_m_s": steady_errors(off),
+                                               "max_abs_tilt_deg": float(np.degrees(np.abs(off["theta3"]).max()))}}
     d = design()
     res["design"] = {"K": np.round(d.k, 3).tolist(), "N_x": np.round(d.n_x, 3).tolist(),
                      "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),

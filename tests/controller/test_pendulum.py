@@ -127,3 +127,27 @@ def test_the_cascade_combines_as_eq_17():
     u1, u2 = flc.step(0.4, 0.0, 0.0, 1.5)  # full speed and yaw-rate errors, no tilt
     assert flc.u_v == pytest.approx(0.03) and flc.u_sigma == pytest.approx(0.03) and flc.u_theta3 == 0.0
     assert (u1, u2) == (pytest.approx(0.0), pytest.approx(0.06))
+
+
+def test_the_afc_outer_model_is_the_full_model_with_the_wheels_prescribed():
+    from controller.pendulum.afc import body_acceleration
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, dq, i = rng.normal(0, 0.5, 3), rng.normal(0, 3, 3), rng.normal(0, 0.3, 2)
+        qdd = MODEL.accelerations(q, dq, i)  # what the full model does with some currents
+        assert body_acceleration(MODEL, q, dq, qdd[:2]) == pytest.approx(qdd[2], rel=1e-9, abs=1e-9)
+
+
+def test_the_ls_tilt_inertia_spans_eq_48_s_range_by_hand():
+    from controller.pendulum.afc import LsTiltInertia
+
+    est = LsTiltInertia(1.0, (0.4, 1.4))
+    # exactly upright no LV fires (open supports, as Table 4's): the previous estimate,
+    # initially the model's m11; at 3 deg only VS (0..15) fires: its middle, 0.4 + 1/6
+    assert est.estimate(0.0) == 1.0
+    assert est.estimate(math.radians(3.0)) == pytest.approx(0.4 + 1.0 / 6.0)
+    assert est.estimate(math.radians(-44.0)) == pytest.approx(0.4 + 5.0 / 6.0, abs=0.1)  # VL's region
+    values = [est.estimate(math.radians(x)) for x in range(3, 45, 3)]
+    assert all(b >= a - 1e-12 for a, b in zip(values, values[1:]))  # more tilt, more inertia
+    assert 0.4 <= min(values) and max(values) <= 1.4

@@ -20,7 +20,7 @@ def result(tmp_path_factory):
 
 
 def test_every_scheme_tracks_the_steps_with_the_sway_bounded():
-    for scheme in ("LQG", "FUZZY"):
+    for scheme in ("LQG", "FUZZY", "AFC"):
         log = simulate(scheme, step_s=5.0)
         n = 500
         for s in range(4):  # the last second of each step: on the reference
@@ -39,7 +39,9 @@ def test_table_iv_beside_the_paper(result):
     paper = PAPER_TABLE_IV["simulation"]["LQG"]
     assert lqg["rise_s"] == pytest.approx(paper[0], rel=0.3) and lqg["tilt_overshoot_deg"] == pytest.approx(paper[3], rel=0.3)
     assert set(res["winners"]) >= {"Table IV rise_s", "Table V SAE overall", "Table V STSE e_omega3"}
-    assert all(w in ("LQG", "FUZZY") for w in res["winners"].values())
+    assert all(w in ("LQG", "FUZZY", "AFC") for w in res["winners"].values())
+    for scheme in ("LQG", "FUZZY", "AFC"):  # the robustness case is run and reported
+        assert len(res["schemes"][scheme]["mismatch"]["steady_speed_error_m_s"]) == 4
 
 
 def test_the_kalman_tilt_beats_the_accelerometer_and_finds_the_bias(result):
