@@ -37,10 +37,23 @@ class Measurement(NamedTuple):
     imu: Any = None
 
     def finite(self) -> bool:
-        """Every number of the reading is finite (no NaN, no Inf)."""
+        """Every number of the encoder and current readings is finite (no NaN, no Inf;
+        the IMU's sample carries its own ``valid``)."""
         c, i = self.encoder_counts, self.current
         return (_isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1])
                 and _isfinite(i[0]) and _isfinite(i[1]))
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU sample: accelerometer and gyro in the IMU's body frame."""
+
+    source: str  #: where it came from (a MAVLink message type, "emulator")
+    t: float  #: the sender's own time stamp, s
+    rx: float  #: when it was received, on the run's clock, s
+    accel: tuple[float, float, float]  #: m/s^2
+    gyro: tuple[float, float, float]  #: rad/s
+    valid: bool  #: every value finite (and, where the driver knows, within the sensor's range)
 
 
 class Truth(NamedTuple):
@@ -56,10 +69,12 @@ class Truth(NamedTuple):
 
 
 class Command(NamedTuple):
-    """Wheel torques to apply, N m at the wheel (right, left)."""
+    """Wheel torques to apply, N m at the wheel (right, left); for a robot whose drives
+    are voltage-driven (the pendulum's), the motor voltages instead, V."""
 
     torque: tuple[float, float]
     enable: bool = True
+    voltage: tuple[float, float] | None = None
 
     @classmethod
     def zero(cls) -> "Command":
@@ -128,7 +143,8 @@ class CommandLimiter:
             self.last = (0.0, 0.0)
             return ZERO_COMMAND
         r, l = cmd.torque
-        if not (_isfinite(r) and _isfinite(l)):
+        v = cmd.voltage
+        if not (_isfinite(r) and _isfinite(l)) or (v is not None and not (_isfinite(v[0]) and _isfinite(v[1]))):
             self.refused += 1
             self.last = (0.0, 0.0)
             return ZERO_COMMAND
@@ -141,7 +157,7 @@ class CommandLimiter:
         self.last = (cr, cl)
         if cr != r or cl != l:
             self.clamped += 1
-            return Command((cr, cl), True)
+            return cmd._replace(torque=(cr, cl))
         return cmd
 
 

@@ -143,7 +143,14 @@ def main(args) -> int:
 
 def _run(args, router) -> int:
     from rig.cli import EXIT_FAILED, EXIT_OK
+    from rig.pendulum_control import find
     from rig.scenario import load_scenario
+
+    pendulum = find(args.scenario)
+    if pendulum is not None:  # kind = "pendulum": its own robot, the same runtime
+        from rig.pendulum_control import main as control_pendulum
+
+        return control_pendulum(args, router, pendulum)
 
     sc = load_scenario(args.scenario, profile=args.profile)
     if args.rate is not None:

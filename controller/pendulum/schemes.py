@@ -40,7 +40,7 @@ class PendulumReading:
     t: float
     encoder_counts: tuple[float, float]  #: motor-shaft counts (rotor against body)
     current: tuple[float, float]  #: A
-    imu: tuple | None  #: (t, accel (x, y, z), gyro (x, y, z)) of the newest IMU sample, or None
+    imu: object  #: the newest IMU sample (``drivers.interface.ImuSample``), or None
     valid: bool = True
 
 
@@ -90,8 +90,9 @@ class StateEstimator:
 
     def update(self, m: PendulumReading) -> Estimate:
         e, p = self.est, self.config.robot
-        if m.imu is not None and m.imu[0] != self._imu_t:  # a new IMU sample
-            self._imu_t, accel, gyro = m.imu
+        imu = m.imu
+        if imu is not None and imu.t != self._imu_t:  # a new IMU sample
+            self._imu_t, accel, gyro = imu.t, imu.accel, imu.gyro
             e.gyro_rate = -gyro[2]
             e.accel_tilt = accel_tilt(accel)
             e.theta3, e.bias = self.tilt.step(e.gyro_rate, e.accel_tilt)

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from drivers.interface import ImuSample  # noqa: F401 (the sample type lives at the hardware boundary)
+
 G = 9.80665  #: standard gravity, m/s^2 (the milli-g of SCALED_IMU)
 SCALED_IMU_TYPES = ("SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 MAX_PACKET = 280  #: the largest MAVLink 2 packet (header, 255 payload bytes, CRC, signature)
@@ -39,16 +41,6 @@ class RawImuScale:
 
     accel_m_s2_per_lsb: float = 18e-3 * G  #: LIS331DL, +-2 g: 18 mg/digit
     gyro_rad_s_per_lsb: float = math.radians(8.75e-3)  #: L3G4200D, 250 dps: 8.75 mdps/digit
-
-
-@dataclass(frozen=True)
-class ImuSample:
-    source: str  #: the message type it came from
-    t: float  #: the sender's own time stamp, s
-    rx: float  #: when it was received (the caller's clock), s
-    accel: tuple[float, float, float]  #: m/s^2, body frame
-    gyro: tuple[float, float, float]  #: rad/s
-    valid: bool  #: every value finite
 
 
 @dataclass(frozen=True)

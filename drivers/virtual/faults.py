@@ -42,12 +42,17 @@ kind                 effect                                                    f
                                                                                garbage_bytes
 ``mavlink_crc``      the next ``count`` IMU messages with a broken CRC           t_start, count
 ===================  ========================================================  ===================
+
+IMU faults (robots with an IMU: the pendulum): ``imu_nan`` (its samples read NaN),
+``imu_frozen`` (its samples stop updating: the last one before ``t_start`` stays, with its
+old receive time), ``imu_saturation`` (the accelerometer's x axis reads ``accel_ms2``, as a
+sensor at full scale does); each for ``duration_s`` from ``t_start``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 from drivers.can.cia402 import EMCY_CODES
@@ -56,8 +61,9 @@ from drivers.interface import Measurement
 SENSOR_KINDS = ("stale", "nan", "encoder_jump", "current_spike")
 PLANT_KINDS = ("motor_stall",)
 RUNTIME_KINDS = ("overrun", "estop")
+IMU_KINDS = ("imu_nan", "imu_frozen", "imu_saturation")
 BUS_KINDS = ("can_lost", "can_late", "can_corrupt", "drive_silent", "drive_emcy", "mavlink_garbage", "mavlink_crc")
-KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS
+KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS + IMU_KINDS
 WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True)}
 _FIELDS = {
     "stale": ("t_start", "duration_s"),
@@ -74,6 +80,9 @@ _FIELDS = {
     "drive_emcy": ("t_start", "node", "emcy"),
     "mavlink_garbage": ("t_start", "duration_s", "garbage_bytes"),
     "mavlink_crc": ("t_start", "count"),
+    "imu_nan": ("t_start", "duration_s"),
+    "imu_frozen": ("t_start", "duration_s"),
+    "imu_saturation": ("t_start", "duration_s", "accel_ms2"),
 }
 
 
@@ -91,6 +100,7 @@ class Fault:
     count: int = 1  #: bus faults: frames or messages affected
     emcy: str = "general"  #: drive_emcy: the error (cia402.EMCY_CODES)
     garbage_bytes: int = 0  #: mavlink_garbage
+    accel_ms2: float = 0.0  #: imu_saturation: what the accelerometer's x axis reads
 
     def hits(self, node: int) -> bool:
         return self.node in (0, node)
@@ -189,6 +199,8 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
         if emcy not in EMCY_CODES:
             raise _err(source, "emcy", emcy, f"expected one of {', '.join(EMCY_CODES)}")
         kw["emcy"] = emcy
+    elif kind == "imu_saturation":
+        kw["accel_ms2"] = _number(d, source, "accel_ms2", positive=True)
     elif kind == "mavlink_garbage":
         kw["garbage_bytes"] = _int(d, source, "garbage_bytes", None, 1, 4096)
     elif kind == "overrun":
@@ -258,3 +270,37 @@ class FaultInjector:
                 fr, fl = WHEELS[f.wheel]
                 r, l = r or fr, l or fl
         return r, l
+
+
+class ImuFaultInjector(FaultInjector):
+    """``FaultInjector`` plus the IMU faults, on ``Measurement.imu`` (an ``ImuSample``)."""
+
+    def __init__(self, faults: Sequence[Fault]) -> None:
+        super().__init__(faults)
+        self.imu = tuple(f for f in faults if f.kind in IMU_KINDS)
+        self._frozen = None
+
+    def __bool__(self) -> bool:
+        return bool(self.imu) or super().__bool__()
+
+    def on_read(self, m: Measurement) -> Measurement:
+        m = super().on_read(m) if (self.sensor or self.stalls) else m
+        s = m.imu
+        if s is None or not self.imu:
+            return m
+        frozen = False
+        for f in self.imu:
+            if not f.active(m.t):
+                continue
+            if f.kind == "imu_frozen":
+                frozen = True
+            elif f.kind == "imu_nan":
+                s = replace(s, accel=(math.nan,) * 3, gyro=(math.nan,) * 3, valid=False)
+            else:
+                s = replace(s, accel=(f.accel_ms2, *s.accel[1:]))
+        if frozen:
+            self._frozen = self._frozen or s
+            s = self._frozen
+        else:
+            self._frozen = None
+        return m._replace(imu=s)

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.models.pendulum import PendulumModel, PendulumParams
+from drivers.interface import Command, ImuSample, Measurement, Truth
 from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
 from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
 from drivers.virtual.imu import ImuModel, ImuParams
@@ -85,7 +86,8 @@ class VirtualPendulum:
         self.sensors = (CurrentSensor(config.current_sensor, seed=2 * config.seed),
                         CurrentSensor(config.current_sensor, seed=2 * config.seed + 1))
         self.imu = ImuModel(ImuParams(**{**config.imu.__dict__, "seed": config.imu.seed + 7 * config.seed}))
-        self.imu_sample = None  #: (t, accel, gyro) of the newest IMU sample
+        self.imu_sample: ImuSample | None = None  #: the newest IMU sample
+        self.pose = [0.0, 0.0]  #: the axle midpoint's (x, y) on the floor, heading psi
         self._acc_sum, self._rate_sum, self._acc_n = np.zeros(3), np.zeros(3), 0
         self._imu_next = self.imu.dt  #: samples at dt, 2 dt, ...: on the period boundaries at 100 Hz
 
@@ -109,6 +111,9 @@ class VirtualPendulum:
         self.t += h
 
     def write(self, voltages, enable: bool = True) -> None:
+        """The drives' voltages (a ``Command`` carrying them, or the pair), clipped to the supply."""
+        if isinstance(voltages, Command):
+            voltages, enable = voltages.voltage or (0.0, 0.0), voltages.enable
         v = self.config.supply_v
         u1, u2 = voltages if enable else (0.0, 0.0)
         self.u = np.array([min(max(u1, -v), v), min(max(u2, -v), v)])
@@ -116,8 +121,13 @@ class VirtualPendulum:
     def advance(self, period: float) -> None:
         n = self.config.substeps
         h = period / n
+        p = self.config.robot
         for _ in range(n):
             self.step(h)
+            speed = 0.5 * p.r * (self.x[3] + self.x[4])
+            psi = p.r * (self.x[1] - self.x[0]) / p.d
+            self.pose[0] += speed * math.cos(psi) * h
+            self.pose[1] += speed * math.sin(psi) * h
             f, w = self.specific_force()
             self._acc_sum += f
             self._rate_sum += w
@@ -148,7 +158,8 @@ class VirtualPendulum:
         n = max(1, self._acc_n)
         accel, gyro = self.imu.sample(self._acc_sum / n, self._rate_sum / n)
         self._acc_sum, self._rate_sum, self._acc_n = np.zeros(3), np.zeros(3), 0
-        self.imu_sample = (self.t, accel, gyro)
+        ok = all(math.isfinite(v) for v in (*accel, *gyro))
+        self.imu_sample = ImuSample("emulator", self.t, self.t, accel, gyro, ok)
 
     def read_encoders(self) -> tuple[float, float]:
         q = self.x[:3]
@@ -156,6 +167,16 @@ class VirtualPendulum:
 
     def read_currents(self) -> tuple[float, float]:
         return self.sensors[0].read(self.x[6]), self.sensors[1].read(self.x[7])
+
+    def read(self) -> Measurement:
+        """What the drives and the IMU report now, as the hardware interface carries it."""
+        return Measurement(self.t, self.read_encoders(), self.read_currents(), True, None, self.imu_sample)
+
+    def floor_truth(self) -> Truth:
+        """The axle midpoint on the floor and the wheel speeds (what the loop's metrics use)."""
+        p = self.config.robot
+        psi = p.r * (self.x[1] - self.x[0]) / p.d
+        return Truth(self.t, self.pose[0], self.pose[1], psi, self.x[3], self.x[4])
 
     def truth(self) -> PendulumTruth:
         q, dq = self.x[:3], self.x[3:6]

@@ -68,9 +68,9 @@ def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, se
     gyro, acc = [], []
     for _ in range(int(round(calibration_s * cfg.rate_hz))):  # at rest, motors off
         emu.advance(period)
-        _, a, g = emu.imu_sample
-        gyro.append(-g[2])
-        acc.append(accel_tilt(a))
+        sample = emu.imu_sample
+        gyro.append(-sample.gyro[2])
+        acc.append(accel_tilt(sample.accel))
     imu = emu.config.imu
     measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / 9.80665,
                                     gyro_digit=imu.gyro_resolution)

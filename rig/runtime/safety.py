@@ -15,6 +15,9 @@ Each period the watchdog checks the reading the loop is about to use. Any of
 ``overcurrent``    a measured current beyond ``current_fault_a``
 ``stall``          current above ``stall_current_a`` with the wheel below
                    ``stall_speed_rad_s`` for ``stall_s`` seconds
+``imu``            the IMU's sample is invalid (NaN, a bad packet's values), saturated
+                   (an axis at ``imu_accel_range`` / ``imu_gyro_range``) or older than
+                   ``imu_stale_s`` (a frozen or silent IMU); where the robot has one
 ``deadline``       ``deadline_streak`` deadlines in a row missed
 ``exception``      the loop's own code raised
 =================  ===============================================================
@@ -32,7 +35,7 @@ from dataclasses import dataclass
 
 from drivers.interface import Measurement
 
-REASONS = ("estop", "stale", "non_finite", "invalid", "encoder_jump", "overcurrent", "stall",
+REASONS = ("estop", "stale", "non_finite", "invalid", "imu", "encoder_jump", "overcurrent", "stall",
            "deadline", "exception")
 _INF = math.inf
 _isfinite = math.isfinite
@@ -61,11 +64,15 @@ class SafetyConfig:
     stale_periods: int = 3
     deadline_streak: int = 5  #: deadlines missed in a row
     encoder_slack_counts: float = 2.0  #: quantisation slack of the jump and stall checks
+    imu_stale_s: float = _INF  #: an IMU sample received longer ago than this is stale (inf: off)
+    imu_accel_range: float = _INF  #: |a| on any axis at or beyond this: saturated, m/s^2
+    imu_gyro_range: float = _INF  #: |w| on any axis at or beyond this: saturated, rad/s
 
     def __post_init__(self) -> None:
         for name in ("torque_limit_nm", "torque_rate_limit_nm_per_s", "current_limit_a",
                      "current_rate_limit_a_per_s", "current_fault_a", "max_wheel_speed_rad_s",
-                     "stall_current_a", "stall_s", "encoder_slack_counts"):
+                     "stall_current_a", "stall_s", "encoder_slack_counts", "imu_stale_s", "imu_accel_range",
+                     "imu_gyro_range"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ValueError(f"field {name!r}: bad value {v!r}: must be > 0 (inf: off)")
@@ -163,6 +170,8 @@ class Watchdog:
             found = [("non_finite", f"counts {m.encoder_counts}, current {m.current}")]
         elif not m.valid:
             found = [("invalid", "the driver flagged the reading invalid")]
+        elif m.imu is not None and (bad := self._imu(m.imu, now)):
+            found = [("imu", bad)]
         else:
             found = self._motion(m)
         if not found and not self.estop.pressed and self.missed_streak < cfg.deadline_streak:
@@ -188,6 +197,18 @@ class Watchdog:
         if self.reading_ok:
             self._last = m
         return found[0][0]
+
+    def _imu(self, s, now: float) -> str | None:
+        """What is wrong with the IMU's sample (an ``ImuSample``), or None."""
+        cfg = self.config
+        a, w = s.accel, s.gyro
+        if not s.valid or not all(_isfinite(v) for v in (*a, *w)):
+            return f"IMU sample not valid (accel {a}, gyro {w})"
+        if now - s.rx > cfg.imu_stale_s:
+            return f"IMU sample {1e3 * (now - s.rx):.1f} ms old (limit {1e3 * cfg.imu_stale_s:g} ms)"
+        if max(abs(v) for v in a) >= cfg.imu_accel_range or max(abs(v) for v in w) >= cfg.imu_gyro_range:
+            return f"IMU saturated (accel {a}, gyro {w})"
+        return None
 
     def _motion(self, m: Measurement) -> list:
         """Encoder jump, overcurrent and stall checks of a finite, valid reading: the

@@ -21,8 +21,9 @@ def test_at_rest_it_stays_at_rest_and_the_imu_reads_gravity_along_the_body():
         emu.advance(0.01)
     tr = emu.truth()
     assert abs(tr.theta3) < 1e-12 and abs(tr.speed) < 1e-12
-    t, accel, gyro = emu.imu_sample
-    assert t == pytest.approx(1.0) and accel == pytest.approx((9.81, 0.0, 0.0)) and gyro == pytest.approx((0, 0, 0))
+    sample = emu.imu_sample
+    t, accel, gyro = sample.t, sample.accel, sample.gyro
+    assert sample.valid and t == pytest.approx(1.0) and accel == pytest.approx((9.81, 0.0, 0.0)) and gyro == pytest.approx((0, 0, 0))
 
 
 def test_a_tilted_body_swings_at_the_linear_model_s_frequency():
@@ -62,7 +63,7 @@ def test_the_imu_averages_over_its_sample_as_a_decimation_filter():
     tr0 = emu.truth()
     for _ in range(20):
         emu.advance(0.01)
-        t, accel, gyro = emu.imu_sample
+        accel, gyro = emu.imu_sample.accel, emu.imu_sample.gyro
         tr = emu.truth()
         # the gyro's sample is the mean rate over its 10 ms: the change of the tilt / 10 ms
         # (to the substeps' resolution)

@@ -1,0 +1,115 @@
+"""The pendulum's controller as the runtime's control loop drives it
+(``rig.runtime.loop.ControlLoop``): ``step(measurement, reference) -> Command`` with the
+voltages, ``reset()``, ``diag.pose``, ``rejected`` and ``repeated`` counters, as the WMR's
+``controller.schemes.Controller``; and the section VII step profile as a reference the
+loop samples (speed and yaw rate, and the floor path they trace, for the loop's metrics).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
+from controller.pendulum.tilt import accel_tilt, initial_state
+from drivers.interface import ZERO_COMMAND, Command
+
+V_STEPS = (0.4, 0.0, -0.2, 0.0)
+SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)
+
+
+class StepRef(NamedTuple):
+    t: float
+    x: float
+    y: float
+    phi: float
+    v: float
+    sigma: float
+
+
+class PendulumSteps:
+    """v_d and sigma_d of section VII, each held ``step_s``, then at rest; x, y, phi the
+    path a robot following them exactly traces from (0, 0, 0) (arcs and lines)."""
+
+    def __init__(self, step_s: float = 5.0, v=V_STEPS, sigma=SIGMA_STEPS) -> None:
+        self.step_s, self.v, self.sigma = step_s, tuple(v), tuple(sigma)
+        self._starts = [(0.0, 0.0, 0.0)]
+        for k in range(len(self.v)):
+            self._starts.append(self._advance(self._starts[-1], self.v[k], self.sigma[k], step_s))
+
+    @staticmethod
+    def _advance(pose, v, sigma, dt):
+        x, y, phi = pose
+        if abs(sigma) < 1e-12:
+            return x + v * dt * math.cos(phi), y + v * dt * math.sin(phi), phi
+        r = v / sigma
+        phi2 = phi + sigma * dt
+        return x + r * (math.sin(phi2) - math.sin(phi)), y - r * (math.cos(phi2) - math.cos(phi)), phi2
+
+    def sample(self, t: float) -> StepRef:
+        k = min(int(t // self.step_s), len(self.v))
+        if k >= len(self.v):
+            x, y, phi = self._starts[-1]
+            return StepRef(t, x, y, phi, 0.0, 0.0)
+        x, y, phi = self._advance(self._starts[k], self.v[k], self.sigma[k], t - k * self.step_s)
+        return StepRef(t, x, y, phi, self.v[k], self.sigma[k])
+
+
+class Diagnostics(NamedTuple):
+    pose: tuple  #: (x, y, psi, ...) by dead reckoning from the estimated speed and yaw rate
+    theta3: float  #: the Kalman tilt
+    accel_tilt: float  #: the accelerometer-only tilt
+    gyro_rate: float
+    bias: float
+    voltage: tuple
+
+
+class RuntimePendulumController:
+    def __init__(self, scheme: str, config: PendulumControllerConfig = PendulumControllerConfig()) -> None:
+        self.inner = PendulumController(scheme, config)
+        self.name = scheme
+        self.rejected = self.repeated = 0
+        self._pose = [0.0, 0.0, 0.0]
+        self._last_t: float | None = None
+        self._last_cmd = ZERO_COMMAND
+        self.diag = Diagnostics((0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0))
+
+    def calibrate(self, capture) -> None:
+        """Start the tilt filter from a stationary capture of IMU samples (at rest)."""
+        if not capture:
+            return
+        gyro = [-s.gyro[2] for s in capture]
+        acc = [accel_tilt(s.accel) for s in capture]
+        theta0, bias0 = initial_state(gyro, acc)
+        self.inner.estimator.tilt.reset(theta0, bias0, steady=True)
+
+    def reset(self) -> None:
+        """After a re-arm: the schemes' integrators and the speed differences afresh; the
+        tilt filter keeps its state (it never stopped seeing the IMU)."""
+        self.inner.scheme.reset()
+        self.inner.estimator._angles = None
+        self._last_t = None
+
+    def step(self, m, ref) -> Command:
+        if not m.valid or not m.finite() or m.imu is None:
+            self.rejected += 1
+            return ZERO_COMMAND
+        if m.t == self._last_t:
+            self.repeated += 1
+            return self._last_cmd
+        u1, u2 = self.inner.step(m, (ref.v, ref.sigma))
+        e = self.inner.estimator.est
+        if self._last_t is not None:
+            dt = m.t - self._last_t
+            p = self._pose
+            p[0] += e.speed * math.cos(p[2]) * dt
+            p[1] += e.speed * math.sin(p[2]) * dt
+            p[2] += e.yaw_rate * dt
+        self._last_t = m.t
+        self.diag = Diagnostics((*self._pose, e.speed, e.yaw_rate, e.theta3_rate), e.theta3, e.accel_tilt,
+                                e.gyro_rate, e.bias, (u1, u2))
+        self._last_cmd = Command((0.0, 0.0), True, (float(u1), float(u2))) if np.isfinite((u1, u2)).all() \
+            else ZERO_COMMAND
+        return self._last_cmd

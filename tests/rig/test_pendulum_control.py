@@ -1,0 +1,81 @@
+"""The pendulum robot under the rig's runtime (``rig control`` on a ``kind = "pendulum"``
+scenario): a run in lockstep and in real time, and bad IMU data (NaN, a frozen stream,
+saturation) tripping the watchdog before it can reach the motors."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drivers.interface import ZERO_COMMAND
+from rig.cli import main
+from rig.pendulum_control import PENDULUM_DIR, find, load, prepare
+from rig.scenario import ScenarioError
+
+ROOT = Path(__file__).resolve().parents[2]
+STEPS = PENDULUM_DIR / "pendulum-steps.toml"
+
+
+def _scenario(tmp_path, text):
+    p = tmp_path / "p.toml"
+    p.write_text(f'extends = "{STEPS}"\n{text}')
+    return p
+
+
+@pytest.mark.parametrize("scheme", ["LQG", "FUZZY", "AFC"])
+def test_each_scheme_runs_under_the_runtime(capsys, scheme):
+    code = main(["control", "pendulum-steps", "--clock", "lockstep", "--duration", "12", "--scheme", scheme, "--json"])
+    s = json.loads(capsys.readouterr().out)
+    assert code == 0 and s["faults"] == [] and not s["diverged"] and s["periods"] == 1200
+    assert s["controller"] == scheme and s["last_command"]["enable"] is False  # the run ends in the safe state
+    assert abs(s["pendulum"]["tilt_deg"] - s["pendulum"]["truth_tilt_deg"]) < 1.0
+
+
+FAULTS = {  # kind, fields, periods within which the watchdog latches "imu"
+    "imu_nan": ("duration_s = 1.0", 1),
+    "imu_frozen": ("duration_s = 1.0", 7),  # imu_stale_s 0.05 at 100 Hz
+    "imu_saturation": ("duration_s = 1.0\naccel_ms2 = 19.6", 1),
+}
+
+
+@pytest.mark.parametrize("kind", FAULTS)
+def test_bad_imu_data_never_reaches_the_motors(tmp_path, kind):
+    fields, within = FAULTS[kind]
+    sc = load(_scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 2.0\n{fields}\n'))
+    hw, loop = prepare(sc, "lockstep", duration_s=4.0)
+    applied, seen = [], []
+    loop.add_sink(lambda k, t, meas, ref, cmd, ctrl, x, y: applied.append((t, cmd)))
+    inner = loop.ctrl.inner.step
+    loop.ctrl.inner.step = lambda m, ref: (seen.append(m.imu), inner(m, ref))[1]
+    with hw:
+        result = loop.run()
+    latched = [f for f in result.faults if f["latched"]]
+    assert latched and latched[0]["reason"] == "imu", result.faults
+    t_latch = latched[0]["t"]
+    assert 2.0 <= t_latch <= 2.0 + within * 0.01 + 1e-9
+    assert all(cmd == ZERO_COMMAND for t, cmd in applied if t >= t_latch)
+    # what the controller saw: never a NaN nor a saturated sample
+    assert all(math.isfinite(v) and abs(v) < 19.6 for s in seen for v in (*s.accel, *s.gyro))
+    assert result.latched == "imu"
+
+
+def test_a_real_time_run(tmp_path):
+    # the timing checks widened against this shared VM's pauses (50-90 ms now and then)
+    sc = _scenario(tmp_path, "[safety]\nstale_periods = 20\nimu_stale_s = 0.3\ndeadline_streak = 100\n")
+    out = subprocess.run([sys.executable, "-m", "rig", "control", str(sc), "--duration", "4", "--json"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    s = json.loads(out.stdout)
+    assert out.returncode == 0, out.stderr
+    assert s["clock"] == "realtime" and s["faults"] == [] and 390 <= s["periods"] <= 400
+    assert abs(s["pendulum"]["tilt_deg"] - s["pendulum"]["truth_tilt_deg"]) < 2.0
+
+
+def test_a_malformed_pendulum_scenario_names_the_field(tmp_path):
+    with pytest.raises(ScenarioError, match=r"p.toml.*run.controller.*'PID'"):
+        load(_scenario(tmp_path, '[run]\ncontroller = "PID"\n'))
+    with pytest.raises(ScenarioError, match=r"'imu_stale_s'.*-1"):
+        load(_scenario(tmp_path, "[safety]\nimu_stale_s = -1.0\n"))
+    assert find("pendulum-steps") == STEPS and find("robot-circle") is None
