@@ -65,7 +65,7 @@ def main(args) -> int:
                   f"{', '.join(map(str, settings.node_ids))} on {where}; IMU -> {args.mavlink or 'none'}",
                   file=sys.stderr, flush=True)
             while not stop.wait(0.05):
-                if emu.error is not None:
+                if emu.failure is not None:
                     why.append("error")
                     break
                 if args.duration and emu.emu.t >= args.duration:

@@ -135,11 +135,15 @@ def prepare(sc: PendulumScenario, clock: str, *, controller: str | None = None, 
 
 
 def main(args, router, path: Path) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK
+    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
     from rig.control import SIGNAL_EXIT, print_summary, summary
     from rig.results import dumps
 
     sc = load(path)
+    if args.hardware not in (None, "emulator") or any(getattr(args, a) is not None for a in (
+            "can_interface", "can_channel", "can_host", "can_port", "can_bitrate", "mavlink")):
+        print("rig control: the pendulum runs on its emulator only (no bus backend for it yet)", file=sys.stderr)
+        return EXIT_USAGE
     if args.rate is not None:
         sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
     if args.telemetry:

@@ -79,8 +79,10 @@ class SocketcandServer(can.BusABC):
             for s in ready:
                 if s is self._listener:
                     self._accept()
-                else:
-                    self._read(next(c for c in self._clients if c.sock is s))
+                    continue
+                c = next((c for c in self._clients if c.sock is s), None)
+                if c is not None:  # not dropped meanwhile (a failed send to it in this loop)
+                    self._read(c)
             if not ready and (deadline is None or time.monotonic() >= deadline):
                 break
         return (self._pending.popleft(), False) if self._pending else (None, False)

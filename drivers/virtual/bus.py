@@ -216,17 +216,26 @@ class BusEmulator:
     # ------------------------------------------------------------------ results
     def summary(self) -> dict:
         with self.lock:
+            failure = self.failure
             return {"periods": self.periods, "plant_t": self.emu.t, "metrics": self.metrics.result(),
-                    "counts": dict(self.counts), "error": None if self.error is None else repr(self.error),
+                    "counts": dict(self.counts), "error": None if failure is None else repr(failure),
                     "drives": {d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
                                for d in self.drives},  # the SYNCs are the emulator's (counts)
                     "bus": self.bus.stats() if hasattr(self.bus, "stats") else {}}
+
+    @property
+    def failure(self) -> BaseException | None:
+        """What stopped the emulator: its own SYNC handling, or the bus's receive thread."""
+        notifier = self.network.notifier
+        return self.error or (notifier.exception if notifier is not None else None)
 
     def close(self) -> None:
         try:
             for d in self.drives:
                 d.node.nmt.stop_heartbeat()
             self.network.disconnect()
+        except Exception as exc:  # a receive thread that died: reported, the rest still closed
+            self.error = self.error or exc
         finally:
             if self.sender is not None:
                 self.sender.close()

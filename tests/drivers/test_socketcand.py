@@ -115,3 +115,38 @@ def test_any_byte_stream_leaves_the_server_working(server, junk):
         raw.sendall(junk + b" > < send 321 1 7f >")
         _wait(lambda: any(m.arbitration_id == 0x321 for m in got[before:]))
     assert srv.stats()["connected"] >= 0
+
+
+def test_a_client_dropped_while_its_socket_is_ready_is_skipped():
+    """Two clients ready at once, the first read's forward fails on the second and drops
+    it: the loop must not then look the dropped one up (it used to raise StopIteration
+    in the receive thread, which stops canopen's)."""
+    srv = SocketcandServer(port=0)
+    try:
+        a, b = (socket.create_connection(srv.address) for _ in range(2))
+        for c in (a, b):
+            c.settimeout(1.0)
+        _wait(lambda: (srv.recv(0.01), len(srv._clients))[1] == 2)
+        for c in (a, b):
+            c.recv(64)
+            c.sendall(b"< open can0 >")
+        _wait(lambda: (srv.recv(0.01), all(k.state == "open" for k in srv._clients))[1])
+        for c in (a, b):
+            c.recv(64)
+            c.sendall(b"< rawmode >")
+        _wait(lambda: (srv.recv(0.01), all(k.state == "raw" for k in srv._clients))[1])
+        b.recv(64)
+        a.recv(64)
+        victim = srv._clients[1]
+        victim.sock.shutdown(socket.SHUT_WR)  # its next send from the server fails once closed
+        b.close()
+        a.sendall(b"< send 123 1 1 >")
+        end = time.monotonic() + 2.0
+        got = None
+        while got is None and time.monotonic() < end:
+            got = srv.recv(0.05)
+        assert got is not None and got.arbitration_id == 0x123
+        _wait(lambda: (srv.recv(0.01), len(srv._clients))[1] == 1)
+        a.close()
+    finally:
+        srv.shutdown()
