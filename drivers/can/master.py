@@ -137,8 +137,6 @@ class Cia402Drives:
         self._sync_wall = 0.0  #: wall-clock time the last SYNC was handed to the bus
         self._sync_ns = 0
         self.round_trip_us: list[float] = []  #: SYNC sent -> its last TPDO in, the last RTT_KEPT
-        self._last_cw = [0] * len(self.nodes)
-        self._hold = (HOLD_CW,) * len(self.nodes)
         for node in self.nodes:
             nid = node.id
             node.emcy.add_callback(lambda e, nid=nid: self._on_emcy(nid, e))
@@ -220,7 +218,6 @@ class Cia402Drives:
         """Enable every drive and take the sample at t = 0 (SYNC for period 0)."""
         for node in self.nodes:
             self._walk(node, "OPERATION ENABLED")
-        self._last_cw = [ENABLE_CW] * len(self.nodes)
         self._sync(0)
         if not self._done.wait(wait_s):
             raise DriveError(f"no TPDOs from drives {self.missing()} within {wait_s:g} s of the first SYNC")
@@ -233,7 +230,7 @@ class Cia402Drives:
         stays there (the master resets faults only at ``configure()``)."""
         s = self.sample
         state = state_of(s.statusword[i]) if s is not None else "SWITCHED ON"
-        if state in ("FAULT", "FAULT REACTION ACTIVE", "NOT READY TO SWITCH ON"):
+        if state in ("FAULT", "FAULT REACTION ACTIVE", "NOT READY TO SWITCH ON", "UNKNOWN"):
             return 0x0000
         if not enable:
             return State402.CW_SHUTDOWN if state in ("SWITCH ON DISABLED", "READY TO SWITCH ON") else HOLD_CW
@@ -248,7 +245,6 @@ class Cia402Drives:
             rpdo = lay["rpdo1"]
             tq = max(-32768, min(32767, int(round(targets_permille[i])))) if enable else 0
             self.network.send_message(rpdo.cob_id, rpdo.pack({0x6040: cw, 0x6071: tq}))
-            self._last_cw[i] = cw
         self.counts["rpdos"] += len(self.layouts)
         self._sync(period_index)
 

@@ -251,3 +251,18 @@ def test_random_frames_never_break_the_driver(running, batch):
     s = m.latest(1.0)
     assert s.period_index == k and s.position == (k, k + 1)
     m.emcy_active.clear()  # a random frame on an EMCY id is an EMCY: reported, then cleared here
+
+
+def test_the_controlword_for_any_statusword(bench):
+    """Whatever a drive's statusword says (even a pattern no state has), the master
+    answers with a controlword and never enables a drive it does not see enabled."""
+    from drivers.can.master import DriveSample
+
+    m = bench.master
+    for sw in range(0x10000):
+        m.sample = DriveSample(0, (sw, sw), (0, 0), (0, 0), (0, 0), (0, 0))
+        for enable in (True, False):
+            cw = m.controlword(0, enable)
+            assert 0 <= cw <= 0xFFFF
+            if not enable:
+                assert cw & 0x0F != 0x0F  # never "enable operation" while disabled
