@@ -29,6 +29,7 @@ def main(args) -> int:
     from drivers.virtual.bus import BusEmulator, BusEmulatorSettings
     from drivers.virtual.imu import ImuParams
     from rig.cli import EXIT_FAILED, EXIT_OK
+    from rig.metrics import TrackingAccumulator
     from rig.scenario import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)
@@ -50,6 +51,11 @@ def main(args) -> int:
     ref0 = traj.sample(0.0)
     settings = BusEmulatorSettings(node_ids=tuple(args.node_ids), mavlink=args.mavlink, imu_message=args.imu_message,
                                    imu=ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed))
+    metrics = TrackingAccumulator()
+
+    def on_period(t, x, y):  # the true robot against the reference, as rig run does in-process
+        ref = traj.sample(t)
+        metrics.add(t, ref.x, ref.y, x, y)
     stop = threading.Event()
     why = []
 
@@ -59,7 +65,7 @@ def main(args) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with BusEmulator(bus, sc.emulator, period=period, pose0=(ref0.x, ref0.y, ref0.phi),
-                         disturbance=sc.disturbance(not args.no_disturbance), faults=sc.faults, trajectory=traj,
+                         disturbance=sc.disturbance(not args.no_disturbance), faults=sc.faults, on_period=on_period,
                          settings=settings, calibration_samples=sc.run.current_calibration_samples) as emu:
             print(f"rig emulate: {sc.name} ({sc.run.profile} profile, {sc.run.rate_hz:g} Hz) ready: drives "
                   f"{', '.join(map(str, settings.node_ids))} on {where}; IMU -> {args.mavlink or 'none'}",
@@ -75,6 +81,8 @@ def main(args) -> int:
                     why.append("idle")
                     break
             s = emu.summary()
+            with emu.lock:
+                s["metrics"] = metrics.result()
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)

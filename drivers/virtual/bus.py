@@ -14,8 +14,8 @@ order:
 1. the targets the drives hold (RPDO1 received since the last SYNC, zero unless
    OPERATION ENABLED) become the motors' torque commands;
 2. the motors, plant, encoders and current sensors (``VirtualWMR``) advance by those
-   periods, the truth is compared with the scenario's reference, and the IMU samples at
-   its own rate on the way;
+   periods, the true pose goes to ``on_period`` (``rig emulate`` compares it with the
+   scenario's reference), and the IMU samples at its own rate on the way;
 3. the sensor faults of the scenario apply to the readings, which the drives latch
    (position, velocity, torque and current actual) and send as TPDO1 and TPDO2, through
    the bus faults (lost, late, one byte short), a silent drive sending nothing;
@@ -63,10 +63,8 @@ class BusEmulatorSettings:
 
 class BusEmulator:
     def __init__(self, bus, config: EmulatorConfig, *, period: float, pose0=(0.0, 0.0, 0.0), disturbance=None,
-                 faults: tuple[Fault, ...] = (), trajectory=None, settings: BusEmulatorSettings = BusEmulatorSettings(),
+                 faults: tuple[Fault, ...] = (), on_period=None, settings: BusEmulatorSettings = BusEmulatorSettings(),
                  calibration_samples: int = 0) -> None:
-        from rig.metrics import TrackingAccumulator
-
         self.period = period
         self.settings = settings
         self.emu = VirtualWMR(config, pose0, disturbance, control_period=period)
@@ -85,8 +83,7 @@ class BusEmulator:
         self.drives = [EmulatedDrive(self.network, nid, eds=settings.eds, heartbeat_ms=settings.heartbeat_ms,
                                      sync=False, rated_torque_mnm=round(rated_mnm)) for nid in settings.node_ids]
         self.network.subscribe(SYNC_ID, self._on_sync)
-        self.trajectory = trajectory
-        self.metrics = TrackingAccumulator()
+        self.on_period = on_period  #: called with (t, x, y) of the true robot after every period
         self.lock = threading.Lock()
         self._last_counter: int | None = None
         self.periods = 0  #: control periods integrated
@@ -132,16 +129,15 @@ class BusEmulator:
         g = self.gear
         r, l = self.drives
         emu.write(Command((r.torque_command_nm * g, l.torque_command_nm * g), True))
-        traj = self.trajectory
+        on_period = self.on_period
         for _ in range(n):
             if self.faults.stalls:
                 emu.jammed = self.faults.stalled(emu.t)
             emu.advance(period)
             self.periods += 1
-            if traj is not None:
-                ref = traj.sample(emu.t)
+            if on_period is not None:
                 x, y, _ = emu.truth()
-                self.metrics.add(emu.t, ref.x, ref.y, x, y)
+                on_period(emu.t, x, y)
             if self.sender is not None and self.periods % self._imu_every == 0:
                 self._send_imu()
         if first and self.sender is not None:
@@ -217,8 +213,7 @@ class BusEmulator:
     def summary(self) -> dict:
         with self.lock:
             failure = self.failure
-            return {"periods": self.periods, "plant_t": self.emu.t, "metrics": self.metrics.result(),
-                    "counts": dict(self.counts), "error": None if failure is None else repr(failure),
+            return {"periods": self.periods, "plant_t": self.emu.t, "counts": dict(self.counts), "error": None if failure is None else repr(failure),
                     "drives": {d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
                                for d in self.drives},  # the SYNCs are the emulator's (counts)
                     "bus": self.bus.stats() if hasattr(self.bus, "stats") else {}}
