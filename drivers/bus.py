@@ -102,9 +102,9 @@ class BusHardware(HardwareInterface):
 
     def __init__(self, drives, imu=None, *, settings: BusSettings, gear: float, limits: Limits | None = None,
                  period: float = 1e-3) -> None:
+        """``gear``: motor torque -> wheel torque (ratio x efficiency)."""
         super().__init__(limits, period)
         self.drives, self.imu, self.settings = drives, imu, settings
-        self.gear = gear  #: motor torque -> wheel torque (ratio x efficiency)
         self._period_ns = int(round(period * 1e9))
         self._t0_ns = time.perf_counter_ns()
         self._wait_s = settings.tpdo_wait * period

@@ -33,7 +33,7 @@ class Measurement(NamedTuple):
     #: Idealised only (the 'paper' profile's algebraic-loop option): ((A), (b)) with
     #: ddtheta = A tau + b over the coming period. None for every real sensor set.
     accel_response: tuple | None = None
-    #: The IMU's newest valid sample (drivers.mavlink.imu.ImuSample) where the robot has one
+    #: The IMU's newest sample (``ImuSample``) where the robot has one
     imu: Any = None
 
     def finite(self) -> bool:

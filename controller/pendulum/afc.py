@@ -28,12 +28,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
-from scipy.signal import cont2discrete
-
 from controller.inference.laser import LaserSimulatorInference, LinguisticVariable
 from controller.models.pendulum import PendulumModel, PendulumParams
-from controller.pendulum.design import LqWeights
+from controller.pendulum.design import discrete_lq
 
 
 @dataclass(frozen=True)
@@ -121,17 +118,8 @@ class AfcScheme:
         p, afc = config.robot, config.afc
         self.p, self.cfg, self.rate = p, afc, config.rate_hz
         a_m, b_m = acceleration_model(p)
-        c = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
-        period = 1.0 / config.rate_hz
-        a_d, b_d, *_ = cont2discrete((a_m, b_m, c, np.zeros((2, 2))), period, method="zoh")
-        w: LqWeights = config.lq
-        q, r = w.q(), np.diag([afc.accel_max ** -2, afc.yaw_accel_max ** -2])
-        pr = solve_discrete_are(a_d, b_d, q, r)
-        self.k = np.linalg.solve(r + b_d.T @ pr @ b_d, b_d.T @ pr @ a_d)
-        big = np.block([[a_d - np.eye(4), b_d], [c, np.zeros((2, 2))]])
-        nxu = np.linalg.solve(big, np.vstack([np.zeros((4, 2)), np.eye(2)]))
-        self.n_x, self.n_u = nxu[:4], nxu[4:]
-        self.a_d, self.b_d = a_d, b_d
+        r = np.diag([afc.accel_max ** -2, afc.yaw_accel_max ** -2])
+        _, _, self.k, self.n_x, self.n_u = discrete_lq(a_m, b_m, 1.0 / config.rate_hz, config.lq.q(), r)
         m11 = PendulumModel(p).mass_matrix(0.0)[0, 0]
         self.inertia = LsTiltInertia(m11, afc.inertia_scale)
         self.kt = p.k_M * p.k

@@ -101,6 +101,24 @@ def controllability_rank(a: np.ndarray, b: np.ndarray) -> int:
     return int((sv > max(mc.shape) * np.spacing(sv[0])).sum())
 
 
+#: the outputs the references name: s' and psi' of z_C = (theta3, s', theta3', psi')
+OUTPUTS = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+
+def discrete_lq(a_c: np.ndarray, b_c: np.ndarray, period: float, q: np.ndarray, r: np.ndarray):
+    """Steps 4-5 for any continuous (A, B) on z_C: zero-order-hold discretisation, the
+    discrete Riccati solution, K = (R + B'PB)^-1 B'PA, and (N_x, N_u) of Eq. 6 for the
+    outputs s', psi'. Returns (A_d, B_d, K, N_x, N_u)."""
+    c = OUTPUTS
+    a_d, b_d, *_ = cont2discrete((a_c, b_c, c, np.zeros((2, 2))), period, method="zoh")
+    p = solve_discrete_are(a_d, b_d, q, r)
+    k = np.linalg.solve(r + b_d.T @ p @ b_d, b_d.T @ p @ a_d)
+    n = a_d.shape[0]
+    big = np.block([[a_d - np.eye(n), b_d], [c, np.zeros((2, 2))]])
+    nxu = np.linalg.solve(big, np.vstack([np.zeros((n, 2)), np.eye(2)]))
+    return a_d, b_d, k, nxu[:n], nxu[n:]
+
+
 def design(params: PendulumParams = PendulumParams(), rate_hz: float = 100.0,
            weights: LqWeights = LqWeights()) -> LqDesign:
     model = PendulumModel(params)
@@ -110,12 +128,5 @@ def design(params: PendulumParams = PendulumParams(), rate_hz: float = 100.0,
     idx = list(CONTROLLABLE)
     a_c, b_c = a_t[np.ix_(idx, idx)], b_t[idx]
     period = 1.0 / rate_hz
-    c = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
-    a_d, b_d, *_ = cont2discrete((a_c, b_c, c, np.zeros((2, 2))), period, method="zoh")
-    q, r = weights.q(), weights.r()
-    p = solve_discrete_are(a_d, b_d, q, r)
-    k = np.linalg.solve(r + b_d.T @ p @ b_d, b_d.T @ p @ a_d)
-    big = np.block([[a_d - np.eye(4), b_d], [c, np.zeros((2, 2))]])
-    nxu = np.linalg.solve(big, np.vstack([np.zeros((4, 2)), np.eye(2)]))
-    return LqDesign(a_t, b_t, controllability_rank(a_t, b_t), a_c, b_c, a_d, b_d, k, nxu[:4], nxu[4:], period,
-                    weights)
+    a_d, b_d, k, n_x, n_u = discrete_lq(a_c, b_c, period, weights.q(), weights.r())
+    return LqDesign(a_t, b_t, controllability_rank(a_t, b_t), a_c, b_c, a_d, b_d, k, n_x, n_u, period, weights)

@@ -32,13 +32,12 @@ import numpy as np
 from dataclasses import replace
 
 from controller.models.pendulum import PendulumParams
+from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import accel_tilt, estimate_covariances, initial_state
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
 from rig.results import dumps, write_json
 
-V_STEPS = (0.4, 0.0, -0.2, 0.0)
-SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
 PAPER_TABLE_IV = {"simulation": {"LQG": (0.73, 0.82, 0.0083, 29.9, 0.85), "FUZZY": (0.9, 1.78, 0.036, 25.6, 1.19)},
                   "implementation": {"LQG": (0.38, 0.38, 0.018, 52.7, 0.71), "FUZZY": (0.27, 0.83, 0.14, 56.3, 0.91)}}
