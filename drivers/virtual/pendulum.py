@@ -97,10 +97,12 @@ class VirtualPendulum:
         q, dq = y[:3], y[3:]
         return np.concatenate((dq, m.accelerations(q, dq, m.steady_current(dq, self.u))))
 
-    def step(self, h: float) -> None:
-        """One RK4 step of the mechanics and the exact current update."""
+    def step(self, h: float, k1: np.ndarray | None = None) -> None:
+        """One RK4 step of the mechanics and the exact current update (``k1``: the
+        derivative at the present state, when the caller has it already)."""
         y = self.x[:6]
-        k1 = self._f(y)
+        if k1 is None:
+            k1 = self._f(y)
         k2 = self._f(y + 0.5 * h * k1)
         k3 = self._f(y + 0.5 * h * k2)
         k4 = self._f(y + h * k3)
@@ -122,13 +124,15 @@ class VirtualPendulum:
         n = self.config.substeps
         h = period / n
         p = self.config.robot
+        fx = None  # the derivative at the present state: the IMU's and the next step's
         for _ in range(n):
-            self.step(h)
+            self.step(h, fx)
+            fx = self._f(self.x[:6])
             speed = 0.5 * p.r * (self.x[3] + self.x[4])
             psi = p.r * (self.x[1] - self.x[0]) / p.d
             self.pose[0] += speed * math.cos(psi) * h
             self.pose[1] += speed * math.sin(psi) * h
-            f, w = self.specific_force()
+            f, w = self.specific_force(fx[3:])
             self._acc_sum += f
             self._rate_sum += w
             self._acc_n += 1
@@ -139,10 +143,13 @@ class VirtualPendulum:
         self.t = self._periods * period
 
     # ------------------------------------------------------------------ sensors
-    def specific_force(self) -> tuple[np.ndarray, np.ndarray]:
-        """(accelerometer, gyro) truth at the IMU's mounting point, its own axes."""
+    def specific_force(self, qdd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(accelerometer, gyro) truth at the IMU's mounting point, its own axes (``qdd``:
+        the accelerations at the present state, if known)."""
         p, lm = self.config.robot, self.config.imu_l
-        q, dq, qdd = self.x[:3], self.x[3:6], self._f(self.x[:6])[3:]
+        q, dq = self.x[:3], self.x[3:6]
+        if qdd is None:
+            qdd = self._f(self.x[:6])[3:]
         th, w = q[2], dq[2]
         s3, c3 = math.sin(th), math.cos(th)
         sdd = 0.5 * p.r * (qdd[0] + qdd[1])
