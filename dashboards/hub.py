@@ -2,9 +2,11 @@
 bounded window of the run.
 
 ``TelemetryHub`` subscribes to ``rig/*/*`` (every robot, every stream). For each robot
-(``RobotView``) it keeps the state messages decimated to ``display_hz`` (every n-th by
-``seq``, so what a plot shows are exact published values, not averages), the lateness of
-every period in the window (for the histogram), the last ``loop`` message, the event log,
+(``RobotView``) it keeps the messages of each per-period stream (the WMR's ``state``, the
+pendulum's ``balance`` and ``imu``: ``MessageType.periodic``) decimated to ``display_hz``
+(every n-th by ``seq``, so what a plot shows are exact published values, not averages),
+the lateness of every period in the window (from the robot's pulse stream, ``state`` or
+``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the last ``loop`` message, the event log,
 the run's ``config`` (asked for with a query when the dashboard starts in the middle of a
 run) and the run's status (armed, safe state and its reason). Everything is bounded:
 memory does not grow with the run. A new run of the same robot (its config arrives
@@ -41,34 +43,35 @@ class RobotView:
     generation: int = 0
     config: dict | None = None
     loop: dict | None = None
-    last: dict | None = None  #: the newest state message (every one, not only kept ones)
+    kind: str | None = None  #: the pulse stream's name (state, balance): which robot this is
+    last: dict | None = None  #: the newest pulse message (every one, not only kept ones)
     last_rx: float = 0.0  #: time.monotonic() of the newest message of any stream
     received: int = 0
-    kept: int = 0  #: decimated states appended this generation (readers' cursor)
+    kept: dict = field(default_factory=dict)  #: decimated messages appended per stream this generation
     safe_state: str | None = None
     safe_detail: str = ""
-    states: deque = field(init=False)
+    series: dict = field(init=False)  #: stream -> its decimated messages
     lateness_us: deque = field(init=False)
     events: deque = field(init=False)
     events_seen: int = 0  #: events appended this generation (readers' cursor)
 
     def __post_init__(self) -> None:
-        self.states = deque(maxlen=self.window_points)
+        self.series = {}
         self.lateness_us = deque(maxlen=self.lateness_points)
         self.events = deque(maxlen=self.events_kept)
 
     def restart(self) -> None:
         self.generation += 1
-        self.states.clear()
+        self.series.clear()
         self.lateness_us.clear()
         self.events.clear()
         self.loop = self.last = None
-        self.kept = self.events_seen = 0
+        self.kept, self.events_seen = {}, 0
         self.safe_state, self.safe_detail = None, ""
 
     @property
     def every(self) -> int:
-        """Keep every n-th state: the run's rate shown at ``display_hz``."""
+        """Keep every n-th message: the run's rate shown at ``display_hz``."""
         rate = (self.config or {}).get("rate_hz") or DEFAULT_RATE_HZ
         return max(1, int(round(rate / self.display_hz)))
 
@@ -111,19 +114,24 @@ class TelemetryHub:
                 self.malformed += 1
             return
         with self.lock:
-            self._take(self._view(parts[1]), mt.stream, msg)
+            self._take(self._view(parts[1]), mt, msg)
 
-    def _take(self, v: RobotView, stream: str, msg: dict) -> None:
+    def _take(self, v: RobotView, mt, msg: dict) -> None:
         v.last_rx = time.monotonic()
         v.received += 1
-        if stream == "state":
-            if v.last is not None and msg["seq"] < v.last["seq"]:
-                v.restart()  # a new run that came up before its config reached us
-            v.last = msg
-            v.lateness_us.append(msg["lateness_us"])
+        stream = mt.stream
+        if mt.periodic:
+            if mt.periodic == "pulse":
+                if v.last is not None and msg["seq"] < v.last["seq"]:
+                    v.restart()  # a new run that came up before its config reached us
+                v.kind, v.last = stream, msg
+                v.lateness_us.append(msg["lateness_us"])
             if msg["seq"] % v.every == 0:
-                v.states.append(msg)
-                v.kept += 1
+                kept = v.series.get(stream)
+                if kept is None:
+                    kept = v.series[stream] = deque(maxlen=v.window_points)
+                kept.append(msg)
+                v.kept[stream] = v.kept.get(stream, 0) + 1
         elif stream == "config":
             if v.config is not None or v.last is not None:
                 v.restart()
@@ -168,22 +176,25 @@ class TelemetryHub:
         with self.lock:
             return sorted(self.robots)
 
-    def snapshot(self, robot: str, generation: int, kept: int, events_seen: int) -> dict | None:
-        """What is new for a reader that has seen ``kept`` states and ``events_seen``
-        events of ``generation``; everything of the current generation if it changed."""
+    def snapshot(self, robot: str, generation: int, kept: dict, events_seen: int) -> dict | None:
+        """What is new for a reader that has seen ``kept[stream]`` messages of each
+        per-period stream and ``events_seen`` events of ``generation``; everything of the
+        current generation if it changed."""
         with self.lock:
             v = self.robots.get(robot)
             if v is None:
                 return None
             if generation != v.generation:
-                kept = events_seen = 0
-            n_new = min(v.kept - kept, len(v.states))
+                kept, events_seen = {}, 0
+            series = {}
+            for stream, msgs in v.series.items():
+                n_new = min(v.kept[stream] - kept.get(stream, 0), len(msgs))
+                series[stream] = list(msgs)[len(msgs) - n_new:] if n_new > 0 else []
             e_new = min(v.events_seen - events_seen, len(v.events))
             lat = np.fromiter(v.lateness_us, dtype=float, count=len(v.lateness_us))
             return {
                 "robot": robot, "generation": v.generation, "reset": generation != v.generation,
-                "kept": v.kept, "events_seen": v.events_seen,
-                "states": list(v.states)[len(v.states) - n_new:] if n_new > 0 else [],
+                "kind": v.kind, "kept": dict(v.kept), "events_seen": v.events_seen, "series": series,
                 "events": list(v.events)[len(v.events) - e_new:] if e_new > 0 else [],
                 "lateness_us": lat, "config": v.config, "loop": v.loop, "last": v.last,
                 "safe_state": v.safe_state, "safe_detail": v.safe_detail,

@@ -23,6 +23,7 @@ import tempfile
 import threading
 import time
 
+from telemetry.rows import WmrRows
 from telemetry.schemas import STATE
 from telemetry.session import free_endpoint, open_session
 
@@ -76,7 +77,7 @@ def publisher_rate(n: int) -> dict:
     got = [0]
     with open_session(listen=ep) as b:
         b.subscriber("rig/bench/state", lambda s: got.__setitem__(0, got[0] + 1))
-        with TelemetryPublisher("bench", torque_constant=1.0, connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
+        with TelemetryPublisher("bench", WmrRows(1.0), connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
             pub.wait_for_subscribers(5.0)
             t0 = time.perf_counter()
             for k in range(n):
@@ -119,7 +120,7 @@ def latency(duration_s: float) -> dict:
     with open_session(listen=ep) as b:
         b.subscriber("rig/lat/state", lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())))
         with prepared(sc, clock="realtime", duration_s=duration_s) as loop:
-            with TelemetryPublisher("lat", torque_constant=sc.controller.torque_constant, connect=ep) as pub:
+            with TelemetryPublisher("lat", WmrRows(sc.controller.torque_constant), connect=ep) as pub:
                 pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "realtime")
                 loop.add_sink(pub)

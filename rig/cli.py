@@ -99,7 +99,8 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
     else:
         p.add_argument("--telemetry", action="store_true",
                        help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>")
-    p.add_argument("--robot", default="wmr", help="the robot's name in the key space (default: wmr)")
+    p.add_argument("--robot", help="the robot's name in the key space (default: wmr, or pendulum for a pendulum "
+                   "scenario)")
     p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 "
                    "(default: an embedded peer on loopback)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")

@@ -142,7 +142,7 @@ def main(args) -> int:
 
 
 def _run(args, router) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK
+    from rig.cli import EXIT_FAILED, EXIT_OK, telemetry_options
     from rig.pendulum_control import find
     from rig.scenario import load_scenario
 
@@ -182,9 +182,10 @@ def _run(args, router) -> int:
         if args.telemetry:
             from telemetry.publisher import publish_run
 
-            pub = publish_run(stack, loop, sc, name, args.clock, robot=args.robot, connect=args.connect,
-                        config_file=args.zenoh_config, listen=args.listen,
-                        wait_subscribers_s=args.wait_subscribers, flush_s=args.telemetry_flush_ms * 1e-3)
+            from telemetry.rows import WmrRows
+
+            pub = publish_run(stack, loop, sc, name, args.clock, layout=WmrRows(sc.controller.torque_constant),
+                              **telemetry_options(args))
         router.attach(loop)
         print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
               f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",

@@ -94,7 +94,10 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
         if telemetry is not None:
             from telemetry.publisher import publish_run
 
-            publish_run(stack, loop, scenario, name, "lockstep", **telemetry)
+            from telemetry.rows import WmrRows
+
+            publish_run(stack, loop, scenario, name, "lockstep", layout=WmrRows(scenario.controller.torque_constant),
+                        **telemetry)
         res = loop.run()
     if res.error is not None:
         raise RuntimeError(f"{scenario.source}: the run failed: {res.error}")

@@ -58,6 +58,7 @@ class PendulumScenario:
     faults: tuple = ()
     backend: str = "pendulum-emulator"
     hardware: dict = field(default_factory=dict)
+    document: dict = field(default_factory=dict)  #: the file as loaded (published in the run's config)
 
 
 def find(path: str) -> Path | None:
@@ -98,7 +99,8 @@ def load(path: Path) -> PendulumScenario:
         fault_list = faults.from_mappings(doc.get("fault", []), f"{source}: fault")
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    return PendulumScenario(str(doc.get("name", path.stem)), source, run, safety, realtime, fault_list)
+    return PendulumScenario(str(doc.get("name", path.stem)), source, run, safety, realtime, fault_list,
+                            document=doc)
 
 
 def prepare(sc: PendulumScenario, clock: str, *, controller: str | None = None, duration_s: float | None = None,
@@ -135,7 +137,9 @@ def prepare(sc: PendulumScenario, clock: str, *, controller: str | None = None, 
 
 
 def main(args, router, path: Path) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+    from contextlib import ExitStack
+
+    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, telemetry_options
     from rig.control import SIGNAL_EXIT, print_summary, summary
     from rig.results import dumps
 
@@ -146,21 +150,28 @@ def main(args, router, path: Path) -> int:
         return EXIT_USAGE
     if args.rate is not None:
         sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
-    if args.telemetry:
-        print("rig control: the pendulum publishes no telemetry yet (its imu/tilt schema is still to come); "
-              "running without", file=sys.stderr)
     rt = sc.realtime
     overrides = {k: v for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo),
                                    ("overrun_policy", args.overrun)) if v is not None}
     rt = replace(rt, **overrides)
     name = args.controller_pendulum or sc.run.controller
-    hw, loop = prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
-    with hw:
+    pub = None
+    with ExitStack() as stack:
+        hw, loop = prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
+        stack.enter_context(hw)
+        if args.telemetry:
+            from telemetry.publisher import publish_run
+            from telemetry.rows import PendulumRows
+
+            pub = publish_run(stack, loop, sc, name, args.clock, layout=PendulumRows(), **telemetry_options(args))
         router.attach(loop)
         print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
               f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})", file=sys.stderr, flush=True)
         result = loop.run()
     s = summary(result, sc, name)
+    if pub is not None:
+        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error,
+                          "publisher_cpu_s": pub.cpu_s}
     d = loop.ctrl.diag
     s["pendulum"] = {"tilt_deg": math.degrees(d.theta3), "accel_tilt_deg": math.degrees(d.accel_tilt),
                      "bias_rad_s": d.bias, "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3)}

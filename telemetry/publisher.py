@@ -4,15 +4,17 @@ Two halves in two processes, so that encoding and ``put`` never take the loop's
 interpreter lock or its CPU:
 
 * ``TelemetryPublisher`` (the loop's process) is a loop sink (``rig.runtime.loop``): each
-  period it packs one row of numbers (``ROW_FIELDS``) into a shared-memory ring
+  period it packs one row of numbers (the robot's layout, ``telemetry.rows``) into a
+  shared-memory ring
   (``telemetry.ring``) and returns, a couple of microseconds. A watchdog fault or event
   is encoded as it happens (the watchdog calls the publisher) and put in a second, small
   ring. Nothing else runs in this process:
   no thread, no Zenoh session.
 * the worker (``_worker_main``, a process started with ``spawn``) owns the Zenoh session:
-  every ``flush_s`` it reads the rows it has not seen, builds the ``state`` messages of
-  ``telemetry.schemas`` (its ``seq`` is the sample's index, so a gap is a drop), encodes
-  and ``put``s them on ``rig/<robot>/<stream>``; it publishes the events, and the
+  every ``flush_s`` it reads the rows it has not seen, builds the layout's per-period
+  messages (the WMR's ``state``, the pendulum's ``balance`` and ``imu``; their ``seq`` is
+  the sample's index, so a gap is a drop), encodes and ``put``s them on
+  ``rig/<robot>/<stream>``; it publishes the events, and the
   ``loop`` stream at about 10 Hz from its own histograms of the lateness and compute
   figures each row carries (equal to the loop's own when nothing was dropped), with the
   queue's length and the counts of dropped and published messages. It publishes the
@@ -29,7 +31,6 @@ for it (a bounded time).
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 import struct
@@ -37,14 +38,8 @@ import sys
 import time
 
 from telemetry.ring import Ring
-from telemetry.schemas import CONFIG, EVENT, LOOP, STATE
+from telemetry.schemas import CONFIG, EVENT, LOOP
 
-#: one period as the loop hands it over (float64 each): STATE's fields but those the
-#: worker derives (e_x, e_y, measured torques), plus the period's timing figures
-ROW_FIELDS = ("k", "t", "x_ref", "y_ref", "phi_ref", "x_est", "y_est", "phi_est", "x", "y", "phi_true",
-              "has_truth", "w_r", "w_l", "a_r", "a_l", "i_r", "i_l", "tau_cmd_r", "tau_cmd_l",
-              "in_r", "in_l", "td_r", "td_l", "enable", "late_ns", "compute_ns", "overruns", "missed")
-_ROW = struct.Struct(f"<{len(ROW_FIELDS)}d")
 _LEN = struct.Struct("<I")
 EVENT_SLOTS, EVENT_SLOT_SIZE = 256, 2048
 T0_WORD = 3  #: the state ring's header word holding the run's t = 0 in Unix ns (0: unknown)
@@ -67,7 +62,7 @@ class _Idle:
 
 
 class TelemetryPublisher:
-    def __init__(self, robot: str, *, torque_constant: float, connect: str | None = None, config_file=None,
+    def __init__(self, robot: str, layout, *, connect: str | None = None, config_file=None,
                  listen: str | None = None, queue_size: int = 8192, flush_s: float = 0.005,
                  loop_rate_hz: float = 10.0, avoid_cpu: int = -1, start_timeout_s: float = 30.0) -> None:
         if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
@@ -75,7 +70,8 @@ class TelemetryPublisher:
         from telemetry.session import key
 
         key(robot, "state")  # a bad robot name fails here, not in the worker
-        self.robot = robot
+        self.robot, self.layout = robot, layout
+        self._pack = layout.pack
         self.loop = _Idle
         self.wait_when_full = False  #: lockstep: wait for room instead of dropping the oldest
         self.published = self.dropped = 0  #: the worker's counts, known after close()
@@ -83,13 +79,13 @@ class TelemetryPublisher:
         self.error: str | None = None  #: what went wrong in the worker, if it did
         self._event_seq = 0
         self._t0_pending = True
-        self.ring = Ring(queue_size, _ROW.size)
+        self.ring = Ring(queue_size, layout.ROW.size)
         self.event_ring = Ring(EVENT_SLOTS, EVENT_SLOT_SIZE)
         ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold threads
         self._conn, child_conn = ctx.Pipe()
         self.proc = ctx.Process(
             target=_worker_main, name=f"rig-telemetry-{robot}", daemon=True,
-            args=(child_conn, self.ring.name, queue_size, self.event_ring.name, robot, torque_constant,
+            args=(child_conn, self.ring.name, queue_size, self.event_ring.name, robot, layout,
                   {"connect": connect, "config_file": config_file, "listen": listen}, flush_s,
                   1.0 / loop_rate_hz, avoid_cpu, os.getpid()))
         self._closed = False
@@ -109,13 +105,7 @@ class TelemetryPublisher:
         if self.wait_when_full and ring.queued() >= ring.slots:
             ring.wait_for_room(5.0)  # a dead worker: drop after all rather than hang
         loop = self.loop
-        d, st, tr = ctrl.diag, loop.stats, loop.truth_sample
-        pose, ws, wa, cur, tq, inn, td = d.pose, d.wheel_speed, d.wheel_accel, meas.current, cmd.torque, \
-            d.inertia, d.disturbance
-        _ROW.pack_into(ring.buf, ring.offset(ring.head), k, t, ref.x, ref.y, ref.phi, pose[0], pose[1], pose[2],
-                       x, y, math.nan if tr is None else tr.phi, tr is not None, ws[0], ws[1], wa[0], wa[1],
-                       cur[0], cur[1], tq[0], tq[1], inn[0], inn[1], td[0], td[1], cmd.enable,
-                       st.late_ns, st.compute_ns, st.overruns, st.missed)
+        self._pack(ring.buf, ring.offset(ring.head), k, t, meas, ref, cmd, ctrl, x, y, loop.truth_sample, loop.stats)
         ring.commit()
         if self._t0_pending:
             self._stamp_t0()
@@ -212,13 +202,14 @@ class TelemetryPublisher:
 class _Worker:
     """The publishing process's side: rows in, messages out."""
 
-    def __init__(self, session, robot: str, kt: float, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
+    def __init__(self, session, robot: str, layout, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
         from rig.runtime.stats import LatencyHistogram
         from telemetry.session import key
 
-        self.session, self.robot, self.kt = session, robot, kt
+        self.session, self.robot, self.layout = session, robot, layout
         self.ring, self.event_ring = ring, event_ring
-        self.pubs = {s: session.publisher(key(robot, s)) for s in ("state", "loop", "events", "config")}
+        self.pulse = layout.streams[0]  #: the stream whose subscribers a run waits for
+        self.pubs = {s: session.publisher(key(robot, s)) for s in (*layout.streams, "loop", "events", "config")}
         self.lateness, self.compute = LatencyHistogram(), LatencyHistogram()
         self.loop_every_s = loop_every_s
         self.next_loop = time.monotonic()
@@ -232,9 +223,10 @@ class _Worker:
         kind = msg[0]
         if kind == "wait":
             end = time.monotonic() + msg[1]
-            while not self.pubs["state"].matching_status.matching and time.monotonic() < end:
+            pub = self.pubs[self.pulse]
+            while not pub.matching_status.matching and time.monotonic() < end:
                 time.sleep(0.01)
-            return ("matched", self.pubs["state"].matching_status.matching)
+            return ("matched", pub.matching_status.matching)
         if kind == "config":
             from telemetry.session import key
 
@@ -251,21 +243,20 @@ class _Worker:
         self.published += 1
 
     def drain(self) -> None:
-        rows = self.ring.read(_ROW.unpack_from)
-        put, kt = self.pubs["state"].put, self.kt
+        rows = self.ring.read(self.layout.ROW.unpack_from)
+        puts = {s: p.put for s, p in self.pubs.items()}
+        messages = self.layout.messages
         rec_late, rec_comp = self.lateness.record, self.compute.record
         seq = self.ring.first_index
-        for (k, t, xr, yr, pr, xe, ye, pe, x, y, phi_true, truth, w_r, w_l, a_r, a_l, i_r, i_l, tq_r, tq_l,
-             in_r, in_l, td_r, td_l, enable, late, comp, _, _) in rows:
-            truth = truth == 1.0
-            put(STATE.encode((seq, t, xr, yr, pr, xe, ye, pe, x if truth else None, y if truth else None,
-                              phi_true if truth else None, xr - x, yr - y, w_r, w_l, a_r, a_l, i_r, i_l,
-                              tq_r, tq_l, kt * i_r, kt * i_l, in_r, in_l, td_r, td_l, enable == 1.0,
-                              late * 1e-3, comp * 1e-3)))
-            rec_late(int(late))
-            rec_comp(int(comp))
+        n = 0
+        for row in rows:
+            for stream, payload in messages(seq, row):
+                puts[stream](payload)
+                n += 1
+            rec_late(int(row[-4]))
+            rec_comp(int(row[-3]))
             seq += 1
-        self.published += len(rows)
+        self.published += n
         if rows:
             self.last = rows[-1]
         for payload in self.event_ring.read(_event_payload):
@@ -276,7 +267,7 @@ class _Worker:
         if self.last is None or not (force or now >= self.next_loop):
             return
         self.next_loop = now + self.loop_every_s
-        row = dict(zip(ROW_FIELDS, self.last))
+        row = dict(zip(self.layout.FIELDS, self.last))
         lat, comp = self.lateness.summary_us(), self.compute.summary_us()
         self._put("loop", LOOP.encode({
             "seq": self.loop_seq, "t": row["t"], "periods": self.ring.tail, "overruns": int(row["overruns"]),
@@ -309,20 +300,21 @@ def _avoid(cpu: int) -> None:
             pass
 
 
-def _worker_main(conn, ring_name, slots, event_ring_name, robot, kt, session_kwargs, flush_s, loop_every_s,
+def _worker_main(conn, ring_name, slots, event_ring_name, robot, layout, session_kwargs, flush_s, loop_every_s,
                  avoid_cpu, parent_pid) -> None:
     from telemetry.session import open_session
 
     _avoid(avoid_cpu)  # before the session's threads start: they inherit it
     try:
-        ring, event_ring = Ring(slots, _ROW.size, ring_name), Ring(EVENT_SLOTS, EVENT_SLOT_SIZE, event_ring_name)
+        ring = Ring(slots, layout.ROW.size, ring_name)
+        event_ring = Ring(EVENT_SLOTS, EVENT_SLOT_SIZE, event_ring_name)
         session_cm = open_session(**session_kwargs)
         session = session_cm.__enter__()
     except Exception as exc:
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
     try:
-        w = _Worker(session, robot, kt, ring, event_ring, loop_every_s)
+        w = _Worker(session, robot, layout, ring, event_ring, loop_every_s)
         conn.send(("ready",))
         while True:
             if conn.poll(flush_s):
@@ -347,17 +339,19 @@ def _worker_main(conn, ring_name, slots, event_ring_name, robot, kt, session_kwa
         event_ring.close()
 
 
-def publish_run(stack, loop, scenario, controller: str, clock: str, *, robot: str = "wmr",
+def publish_run(stack, loop, scenario, controller: str, clock: str, *, layout, robot: str | None = None,
                 connect: str | None = None, config_file=None, listen: str | None = None,
                 wait_subscribers_s: float = 1.0, flush_s: float = 0.005) -> TelemetryPublisher:
-    """Start a publisher on ``stack`` (an ``ExitStack``: it closes with it) and make it a
-    sink of ``loop``: what ``--telemetry`` does."""
+    """Start a publisher of ``layout``'s streams (``telemetry.rows``) on ``stack`` (an
+    ``ExitStack``: it closes with it) and make it a sink of ``loop``: what
+    ``--telemetry`` does. ``robot`` defaults to the layout's (wmr, pendulum)."""
+    robot = robot or layout.robot
     settings = getattr(loop.clock, "settings", None)
     pub = stack.enter_context(TelemetryPublisher(
-        robot, torque_constant=scenario.controller.torque_constant, connect=connect, config_file=config_file,
+        robot, layout, connect=connect, config_file=config_file,
         listen=listen, flush_s=flush_s, avoid_cpu=settings.cpu if settings is not None else -1))
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
-        print(f"rig: nobody subscribes to rig/{robot}/state yet; publishing anyway", file=sys.stderr)
+        print(f"rig: nobody subscribes to rig/{robot}/{layout.streams[0]} yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)
     loop.add_sink(pub)
     return pub

@@ -6,6 +6,10 @@ Foxglove decodes natively (MCAP ``message_encoding = "json"``, ``schema_encoding
 "jsonschema"``); docs/decisions.md says why. Encoding uses orjson (about 1.6 us for a
 state message here, against 37 us for the standard library).
 
+A stream name means one message type whatever the robot (``rig/<robot>/<stream>``): the
+WMR publishes ``state``, the pendulum ``balance`` and ``imu``; every robot ``loop``,
+``events`` and ``config``.
+
 Every message carries ``seq`` (a per-stream counter from 0, so a reader can count what
 it missed) and ``t`` (the sample's own time on the run's clock, s).
 """
@@ -40,6 +44,9 @@ class MessageType:
     stream: str  #: the key's last part: rig/<robot>/<stream>
     description: str
     fields: tuple[Field, ...]
+    #: one message a control period, ``seq`` the period's index (dashboards decimate it by
+    #: ``seq``); "pulse": also the run's pulse (it carries ``enable`` and ``lateness_us``)
+    periodic: str = ""
 
     @property
     def field_names(self) -> tuple[str, ...]:
@@ -124,7 +131,58 @@ STATE = MessageType(
                ("td_l", "estimated disturbance torque, left, N m")),
      Field("enable", "boolean", "the motors were enabled by this period's command"),
      *_numbers(("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
-               ("compute_us", "this period's compute time: read to write, us"))))
+               ("compute_us", "this period's compute time: read to write, us"))), periodic="pulse")
+
+BALANCE = MessageType(
+    "afc_rig.Balance", "balance", "One control period of the two-wheeled pendulum: the speed and yaw-rate "
+    "references, estimates and truth, the tilt, the wheels and the drives' voltages.",
+    (Field("seq", "integer", "per-stream counter from 0 (the period's index)"),
+     Field("t", "number", "the period's time on the run's clock, s"),
+     *_numbers(("v_ref", "reference forward speed v_d, m/s"), ("sigma_ref", "reference yaw rate sigma_d, rad/s"),
+               ("x_ref", "floor path of the references from (0, 0): x, m"), ("y_ref", "y, m"),
+               ("psi_ref", "heading, rad"),
+               ("v_est", "estimated speed (wheel encoders with the Kalman tilt added back), m/s"),
+               ("sigma_est", "estimated yaw rate, rad/s"),
+               ("x_est", "dead-reckoned x of the axle midpoint, m"), ("y_est", "dead-reckoned y, m"),
+               ("psi_est", "dead-reckoned heading, rad")),
+     Field("v_true", "number", "the emulator's true speed, m/s (null on a real robot)", nullable=True),
+     Field("sigma_true", "number", "true yaw rate, rad/s", nullable=True),
+     Field("x_true", "number", "true x of the axle midpoint, m", nullable=True),
+     Field("y_true", "number", "true y, m", nullable=True),
+     Field("psi_true", "number", "true heading, rad", nullable=True),
+     *_numbers(("e_v", "v_ref - v (truth where known, else estimate), m/s"), ("e_sigma", "sigma_ref - sigma, rad/s"),
+               ("theta3_est", "Kalman tilt of the body theta3 (Eq. 13), rad"),
+               ("theta3_rate_est", "tilt rate: gyro minus estimated bias, rad/s")),
+     Field("theta3_true", "number", "the emulator's true tilt, rad", nullable=True),
+     *_numbers(("w_r", "wheel rate theta1' (right), absolute, rad/s"), ("w_l", "wheel rate theta2' (left), rad/s"),
+               ("i_r", "measured right motor current, A"), ("i_l", "measured left motor current, A"),
+               ("u_cmd_r", "right motor voltage applied (after limits), V"), ("u_cmd_l", "left motor voltage, V"),
+               ("td_r", "AFC's estimated disturbance torque, right wheel, N m (null for LQG and FUZZY)"),
+               ("td_l", "AFC's estimated disturbance torque, left, N m"),
+               ("in_est", "AFC's LS estimate of the wheel inertia M11 over the tilt, kg m^2 (null for LQG and "
+                          "FUZZY)")),
+     Field("enable", "boolean", "the motors were enabled by this period's command"),
+     *_numbers(("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
+               ("compute_us", "this period's compute time: read to write, us"))), periodic="pulse")
+
+IMU = MessageType(
+    "afc_rig.Imu", "imu", "One control period's IMU sample as the controller saw it, and the tilt estimated from "
+    "it: the accelerometer-only angle, the gyro rate, the Kalman tilt and bias (Eq. 13), the truth.",
+    (Field("seq", "integer", "per-stream counter from 0 (the period's index)"),
+     Field("t", "number", "the period's time on the run's clock, s"),
+     *_numbers(("imu_t", "the sample's own time stamp, s (equal on consecutive messages: no new sample)")),
+     Field("valid", "boolean", "every value finite and within the sensor's range, as the driver reports it"),
+     *_numbers(("accel_x", "specific force, IMU x axis, m/s^2"), ("accel_y", "IMU y axis, m/s^2"),
+               ("accel_z", "IMU z axis, m/s^2"), ("gyro_x", "angular rate, IMU x axis, rad/s"),
+               ("gyro_y", "IMU y axis, rad/s"), ("gyro_z", "IMU z axis, rad/s"),
+               ("accel_tilt", "tilt from the accelerometer alone, rad"),
+               ("gyro_rate", "the gyro's raw pitch rate (-gyro_z), rad/s"),
+               ("tilt_est", "the Kalman tilt, rad"), ("tilt_sd", "its standard deviation sqrt(P[0,0]), rad"),
+               ("bias_est", "the Kalman filter's gyro bias estimate, rad/s")),
+     Field("tilt_true", "number", "the emulator's true tilt, rad (null on a real robot)", nullable=True),
+     Field("tilt_rate_true", "number", "true tilt rate, rad/s", nullable=True),
+     Field("bias_true", "number", "the emulated gyro's true pitch-rate bias, rad/s", nullable=True)),
+    periodic="sample")
 
 LOOP = MessageType(
     "afc_rig.Loop", "loop", "Loop timing statistics since the start of the run, at about 10 Hz.",
@@ -163,5 +221,5 @@ CONFIG = MessageType(
      Field("rate_hz", "number", "control rate, Hz"),
      Field("document", "object", "the scenario document as loaded (extends merged)")))
 
-MESSAGE_TYPES = {m.stream: m for m in (STATE, LOOP, EVENT, CONFIG)}
+MESSAGE_TYPES = {m.stream: m for m in (STATE, BALANCE, IMU, LOOP, EVENT, CONFIG)}
 

@@ -18,6 +18,7 @@ from drivers.interface import ZERO_COMMAND, Command
 
 V_STEPS = (0.4, 0.0, -0.2, 0.0)
 SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)
+NO_AFC = (math.nan, math.nan)
 
 
 class StepRef(NamedTuple):
@@ -64,6 +65,10 @@ class Diagnostics(NamedTuple):
     gyro_rate: float
     bias: float
     voltage: tuple
+    wheel_rates: tuple  #: theta1', theta2' (absolute), rad/s
+    tilt_sd: float  #: the Kalman tilt's standard deviation, rad
+    disturbance: tuple  #: the AFC scheme's estimated disturbance torques, N m (NaN for the others)
+    inertia: float  #: the AFC scheme's LS inertia estimate, kg m^2 (NaN for the others)
 
 
 class RuntimePendulumController:
@@ -74,7 +79,7 @@ class RuntimePendulumController:
         self._pose = [0.0, 0.0, 0.0]
         self._last_t: float | None = None
         self._last_cmd = ZERO_COMMAND
-        self.diag = Diagnostics((0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0))
+        self.diag = Diagnostics((0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), math.nan, NO_AFC, math.nan)
 
     def calibrate(self, capture) -> None:
         """Start the tilt filter from a stationary capture of IMU samples (at rest)."""
@@ -108,8 +113,10 @@ class RuntimePendulumController:
             p[1] += e.speed * math.sin(p[2]) * dt
             p[2] += e.yaw_rate * dt
         self._last_t = m.t
+        afc = getattr(self.inner.scheme, "diag", None)
         self.diag = Diagnostics((*self._pose, e.speed, e.yaw_rate, e.theta3_rate), e.theta3, e.accel_tilt,
-                                e.gyro_rate, e.bias, (u1, u2))
+                                e.gyro_rate, e.bias, (u1, u2), e.wheel_rates, self.inner.estimator.tilt.sd,
+                                afc["disturbance"] if afc else NO_AFC, afc["inertia"] if afc else math.nan)
         self._last_cmd = Command((0.0, 0.0), True, (float(u1), float(u2))) if np.isfinite((u1, u2)).all() \
             else ZERO_COMMAND
         return self._last_cmd

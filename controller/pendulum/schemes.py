@@ -76,11 +76,11 @@ class StateEstimator:
         self.config = config
         p = config.robot
         self.rad_per_count = TWO_PI / (config.counts_per_motor_rev * p.k)
-        self.period = 1.0 / config.rate_hz
         self.tilt = KalmanTilt(config.tilt)
         self.est = Estimate()
         self._angles: tuple[float, float] | None = None
         self._imu_t: float | None = None
+        self._t = 0.0  #: the reading time of _angles
 
     def reset(self) -> None:
         self.tilt.reset()
@@ -92,21 +92,24 @@ class StateEstimator:
         e, p = self.est, self.config.robot
         imu = m.imu
         if imu is not None and imu.t != self._imu_t:  # a new IMU sample
+            dt = None if self._imu_t is None else imu.t - self._imu_t  # more than 1/f_s: samples missed
             self._imu_t, accel, gyro = imu.t, imu.accel, imu.gyro
             e.gyro_rate = -gyro[2]
             e.accel_tilt = accel_tilt(accel)
-            e.theta3, e.bias = self.tilt.step(e.gyro_rate, e.accel_tilt)
+            e.theta3, e.bias = self.tilt.step(e.gyro_rate, e.accel_tilt, dt)
             e.theta3_rate = e.gyro_rate - e.bias
         c = self.rad_per_count
         th1 = m.encoder_counts[0] * c + e.theta3
         th2 = m.encoder_counts[1] * c + e.theta3
         if self._angles is not None:
-            w1 = (th1 - self._angles[0]) / self.period
-            w2 = (th2 - self._angles[1]) / self.period
-            e.speed = 0.5 * p.r * (w1 + w2)
-            e.yaw_rate = p.r * (w2 - w1) / p.d
-            e.wheel_rates = (w1, w2)
-        self._angles = (th1, th2)
+            dt = m.t - self._t  # one period, or more after an overrun
+            if dt > 0:
+                w1 = (th1 - self._angles[0]) / dt
+                w2 = (th2 - self._angles[1]) / dt
+                e.speed = 0.5 * p.r * (w1 + w2)
+                e.yaw_rate = p.r * (w2 - w1) / p.d
+                e.wheel_rates = (w1, w2)
+        self._angles, self._t = (th1, th2), m.t
         return e
 
 

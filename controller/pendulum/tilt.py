@@ -74,11 +74,20 @@ class KalmanTilt:
         kf.x = np.array([[theta0], [bias0]])
         kf.P = solve_discrete_are(kf.F.T, kf.H.T, kf.Q, kf.R) if steady else np.diag([c.p0_angle, c.p0_bias])
 
-    def step(self, gyro_rate: float, accel_angle: float) -> tuple[float, float]:
+    def step(self, gyro_rate: float, accel_angle: float, dt: float | None = None) -> tuple[float, float]:
         """One sample: predict with the gyro, correct with the accelerometer angle;
-        returns (theta3, bias)."""
+        returns (theta3, bias). ``dt``: the time since the previous sample, when it is not
+        1/f_s (samples the reader never saw: a loop that overran, a lost packet): the
+        prediction spans it, the gyro rate held over it, Q grown in proportion."""
         kf = self.kf
-        kf.predict(u=np.array([[gyro_rate]]))
+        u = np.array([[gyro_rate]])
+        n = 1.0 if dt is None else dt * self.config.rate_hz
+        if 0.5 < n < 1.5:
+            kf.predict(u=u)
+        else:
+            n = max(n, 0.0)
+            h = n / self.config.rate_hz
+            kf.predict(u=u, B=np.array([[h], [0.0]]), F=np.array([[1.0, -h], [0.0, 1.0]]), Q=kf.Q * n)
         kf.update(np.array([[accel_angle]]))
         return float(kf.x[0, 0]), float(kf.x[1, 0])
 
@@ -89,6 +98,11 @@ class KalmanTilt:
     @property
     def bias(self) -> float:
         return float(self.kf.x[1, 0])
+
+    @property
+    def sd(self) -> float:
+        """The tilt's standard deviation, sqrt(P[0,0]), rad."""
+        return math.sqrt(self.kf.P[0, 0])
 
 
 def estimate_covariances(gyro_rates, accel_angles, rate_hz: float = 100.0, *, accel_digit_rad: float = 0.0,

@@ -2,9 +2,14 @@
 
 Every ``refresh_ms`` (100 by default: ten refreshes a second) the session takes what the
 hub received since its last look and streams it into its data sources with a rollover
-(the page keeps a bounded window, like the server). The models a test or a person can
-inspect by name: ``state`` (the decimated state messages, their published values),
-``events`` (faults, re-arms and refusals; overruns are counted, not listed), ``lateness_hist``, ``status`` (the run's state as text) and ``robot`` (the
+(the page keeps a bounded window, like the server). What it plots follows the robot
+(``VIEWS``, chosen by the hub's ``kind``, the robot's pulse stream): the WMR's path,
+errors, torques, currents and AFC estimators from ``state``; the pendulum's speed, yaw
+rate, tilt (accelerometer-only, Kalman, truth), gyro rate and bias, voltages and AFC
+estimates from ``balance`` and ``imu``. The models a test or a person can inspect by
+name: one source per stream, named as the stream (``state``; ``balance`` and ``imu``),
+their published values; ``events`` (faults, re-arms and refusals; overruns are counted,
+not listed), ``lateness_hist``, ``status`` (the run's state as text) and ``robot`` (the
 chooser).
 """
 
@@ -12,6 +17,8 @@ from __future__ import annotations
 
 import html
 import math
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from bokeh.layouts import column, gridplot, row
@@ -20,20 +27,27 @@ from bokeh.plotting import figure
 
 from dashboards.hub import LATENESS_BINS_US
 
-#: the state fields a plot draws, in the ``state`` source (null -> NaN)
+#: the state fields the WMR's plots draw, in the ``state`` source (null -> NaN)
 STATE_COLUMNS = ("seq", "t", "x_ref", "y_ref", "x_est", "y_est", "x_true", "y_true", "e_x", "e_y",
                  "tau_cmd_r", "tau_cmd_l", "tau_meas_r", "tau_meas_l", "i_r", "i_l", "in_r", "in_l",
                  "td_r", "td_l", "lateness_us")
+BALANCE_COLUMNS = ("seq", "t", "v_ref", "v_est", "v_true", "sigma_ref", "sigma_est", "sigma_true", "x_ref", "y_ref",
+                   "x_est", "y_est", "x_true", "y_true", "u_cmd_r", "u_cmd_l", "i_r", "i_l", "td_r", "td_l",
+                   "in_est", "lateness_us")
+IMU_COLUMNS = ("seq", "t", "accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
+               "bias_est", "bias_true")
 EVENT_COLUMNS = ("seq", "t", "kind", "reason", "detail")
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e")
 #: events the table leaves out: overruns come by the hundred on a busy machine and are
 #: counted in the lateness plot's title (the loop stream's missed deadlines) instead
 TABLE_SKIPS = ("overrun",)
+KW = {"height": 260, "sizing_mode": "stretch_width", "tools": "pan,wheel_zoom,box_zoom,reset,save"}
+DEG = 180.0 / math.pi
 
 
-def _columns(states: list[dict]) -> dict:
+def _columns(states: list[dict], columns) -> dict:
     nan = math.nan
-    return {c: np.array([nan if s[c] is None else s[c] for s in states], dtype=float) for c in STATE_COLUMNS}
+    return {c: np.array([nan if s[c] is None else s[c] for s in states], dtype=float) for c in columns}
 
 
 def _lines(fig, source, series) -> None:
@@ -43,67 +57,118 @@ def _lines(fig, source, series) -> None:
     fig.legend.click_policy = "hide"
 
 
+def _path(source):
+    path = figure(title="path on the floor: reference, estimate, truth", x_axis_label="x (m)", y_axis_label="y (m)",
+                  match_aspect=True, **KW)
+    for (x, y, label), color in zip((("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"),
+                                     ("x_true", "y_true", "truth")), PALETTE):
+        path.line(x, y, source=source, legend_label=label, color=color, line_width=1.5)
+    path.legend.location = "top_left"
+    return path
+
+
+def _timed(title: str, unit: str, source, series, like=None):
+    f = figure(title=title, x_axis_label="t (s)", y_axis_label=unit, **KW)
+    _lines(f, source, series)
+    if like is not None:
+        f.x_range = like.x_range  # one time axis
+    return f
+
+
+def _wmr_figures(src: dict) -> list:
+    s = src["state"]
+    errors = _timed("tracking errors", "m", s, (("e_x", "e_x"), ("e_y", "e_y")))
+    return [[_path(s), errors],
+            [_timed("wheel torques: commanded and measured (Kt i)", "N m", s,
+                    (("tau_cmd_r", "cmd right"), ("tau_cmd_l", "cmd left"), ("tau_meas_r", "meas right"),
+                     ("tau_meas_l", "meas left")), errors),
+             _timed("motor currents", "A", s, (("i_r", "right"), ("i_l", "left")), errors)],
+            [_timed("inertia estimates IN (Eq. 50)", "kg m^2", s, (("in_r", "right"), ("in_l", "left")), errors),
+             _timed("estimated disturbance torque (Eq. 46)", "N m", s, (("td_r", "right"), ("td_l", "left")),
+                    errors)]]
+
+
+def _pendulum_figures(src: dict) -> list:
+    b, i = src["balance"], src["imu"]
+    speed = _timed("forward speed", "m/s", b, (("v_ref", "reference"), ("v_est", "estimate"), ("v_true", "truth")))
+    return [[speed, _timed("yaw rate", "rad/s", b, (("sigma_ref", "reference"), ("sigma_est", "estimate"),
+                                                    ("sigma_true", "truth")), speed)],
+            [_timed("body tilt theta3: accelerometer only, Kalman (Eq. 13), truth", "deg", i,
+                    (("accel_tilt", "accelerometer"), ("tilt_est", "Kalman"), ("tilt_true", "truth")), speed),
+             _timed("gyro pitch rate and bias", "deg/s", i,
+                    (("gyro_rate", "gyro (raw)"), ("tilt_rate_true", "true rate"), ("bias_est", "bias estimate"),
+                     ("bias_true", "true bias")), speed)],
+            [_timed("motor voltages applied", "V", b, (("u_cmd_r", "right"), ("u_cmd_l", "left")), speed),
+             _timed("motor currents", "A", b, (("i_r", "right"), ("i_l", "left")), speed)],
+            [_path(b), _timed("AFC's estimated disturbance torque (AFC scheme only)", "N m", b,
+                              (("td_r", "right"), ("td_l", "left")), speed)]]
+
+
+@dataclass(frozen=True)
+class View:
+    """What the page shows of one kind of robot: its sources (a stream each) and plots."""
+
+    columns: dict  #: stream -> the fields its source holds
+    figures: Callable  #: sources -> rows of figures
+    degrees: tuple = ()  #: fields shown in degrees (published in radians)
+
+
+VIEWS = {"state": View({"state": STATE_COLUMNS}, _wmr_figures),
+         "balance": View({"balance": BALANCE_COLUMNS, "imu": IMU_COLUMNS}, _pendulum_figures,
+                         ("accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
+                          "bias_est", "bias_true"))}
+
+
 class DashboardSession:
     """One browser tab's document."""
 
     def __init__(self, doc, hub, *, robot: str | None, refresh_ms: int, window_points: int) -> None:
         self.doc, self.hub = doc, hub
         self.robot = robot
-        self.generation, self.kept, self.events_seen = -1, 0, 0
+        self.generation, self.kept, self.events_seen = -1, {}, 0
         self.window_points = window_points
-        self.state = ColumnDataSource({c: [] for c in STATE_COLUMNS}, name="state")
+        self.kind: str | None = None  #: the robot's kind, once its pulse stream has been seen
+        self.view = View({}, lambda sources: [])
+        self.sources: dict = {}
         self.events = ColumnDataSource({c: [] for c in EVENT_COLUMNS}, name="events")
         self.hist = ColumnDataSource({"left": LATENESS_BINS_US[:-1], "right": LATENESS_BINS_US[1:],
                                       "count": np.zeros(len(LATENESS_BINS_US) - 1)}, name="lateness_hist")
-        self.status = Div(name="status", text="waiting for telemetry on rig/*/state ...",
-                          sizing_mode="stretch_width")
+        self.status = Div(name="status", text="waiting for telemetry on rig/* ...", sizing_mode="stretch_width")
         self.chooser = Select(name="robot", title="robot", value=robot or "", options=[robot] if robot else [])
         self.chooser.on_change("value", self._choose)
+        self.lat_fig = figure(title="wake-up lateness (window)", x_axis_type="log", x_axis_label="us",
+                              y_axis_label="periods", **KW)
+        self.lat_fig.quad(left="left", right="right", top="count", bottom=0, source=self.hist, color=PALETTE[0])
+        self.table = DataTable(source=self.events, height=260, sizing_mode="stretch_width", index_position=None,
+                               columns=[TableColumn(field="t", title="t (s)", width=70),
+                                        TableColumn(field="kind", title="kind", width=90),
+                                        TableColumn(field="reason", title="reason", width=110),
+                                        TableColumn(field="detail", title="detail", width=500)])
+        header = row(self.chooser, self.status, sizing_mode="stretch_width")
+        self.root = column(Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header, Div(),
+                           sizing_mode="stretch_width")  # the plots come with the robot's kind
         doc.title = "afc-rig dashboard"
-        doc.add_root(self._layout())
+        doc.add_root(self.root)
         doc.add_periodic_callback(self.refresh, refresh_ms)
 
-    def _layout(self):
-        kw = {"height": 260, "sizing_mode": "stretch_width", "tools": "pan,wheel_zoom,box_zoom,reset,save"}
-        path = figure(title="path of C: reference, estimate, truth", x_axis_label="x (m)", y_axis_label="y (m)",
-                      match_aspect=True, **kw)
-        for (x, y, label), color in zip((("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"),
-                                         ("x_true", "y_true", "truth")), PALETTE):
-            path.line(x, y, source=self.state, legend_label=label, color=color, line_width=1.5)
-        path.legend.location = "top_left"
-        errors = figure(title="tracking errors", x_axis_label="t (s)", y_axis_label="m", **kw)
-        _lines(errors, self.state, (("e_x", "e_x"), ("e_y", "e_y")))
-        torques = figure(title="wheel torques: commanded and measured (Kt i)", x_axis_label="t (s)",
-                         y_axis_label="N m", **kw)
-        _lines(torques, self.state, (("tau_cmd_r", "cmd right"), ("tau_cmd_l", "cmd left"),
-                                     ("tau_meas_r", "meas right"), ("tau_meas_l", "meas left")))
-        currents = figure(title="motor currents", x_axis_label="t (s)", y_axis_label="A", **kw)
-        _lines(currents, self.state, (("i_r", "right"), ("i_l", "left")))
-        inertia = figure(title="inertia estimates IN (Eq. 50)", x_axis_label="t (s)", y_axis_label="kg m^2", **kw)
-        _lines(inertia, self.state, (("in_r", "right"), ("in_l", "left")))
-        dist = figure(title="estimated disturbance torque (Eq. 46)", x_axis_label="t (s)", y_axis_label="N m", **kw)
-        _lines(dist, self.state, (("td_r", "right"), ("td_l", "left")))
-        for f in (torques, currents, inertia, dist):
-            f.x_range = errors.x_range  # one time axis
-        self.lat_fig = figure(title="wake-up lateness (window)", x_axis_type="log", x_axis_label="us",
-                              y_axis_label="periods", **kw)
-        self.lat_fig.quad(left="left", right="right", top="count", bottom=0, source=self.hist, color=PALETTE[0])
-        table = DataTable(source=self.events, height=260, sizing_mode="stretch_width", index_position=None,
-                          columns=[TableColumn(field="t", title="t (s)", width=70),
-                                   TableColumn(field="kind", title="kind", width=90),
-                                   TableColumn(field="reason", title="reason", width=110),
-                                   TableColumn(field="detail", title="detail", width=500)])
-        grid = gridplot([[path, errors], [torques, currents], [inertia, dist], [self.lat_fig, table]],
-                        sizing_mode="stretch_width", merge_tools=False)
-        header = row(self.chooser, self.status, sizing_mode="stretch_width")
-        return column(Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header, grid, sizing_mode="stretch_width")
+    def _grid(self, kind: str):
+        """The plots of a kind of robot, with fresh sources (the page's models by name)."""
+        self.kind, self.view = kind, VIEWS[kind]
+        self.sources = {stream: ColumnDataSource({c: [] for c in cols}, name=stream)
+                        for stream, cols in self.view.columns.items()}
+        rows = self.view.figures(self.sources) + [[self.lat_fig, self.table]]
+        return gridplot(rows, sizing_mode="stretch_width", merge_tools=False)
 
     def _choose(self, attr, old, new) -> None:
         self.robot = new or None
         self.generation = -1  # start over for the new robot
 
-    def _clear(self) -> None:
-        self.state.data = {c: [] for c in STATE_COLUMNS}
+    def _clear(self, kind: str | None) -> None:
+        if kind is not None and kind != self.kind and kind in VIEWS:
+            self.root.children = [*self.root.children[:2], self._grid(kind)]
+        else:
+            for stream, src in self.sources.items():
+                src.data = {c: [] for c in self.view.columns[stream]}
         self.events.data = {c: [] for c in EVENT_COLUMNS}
 
     def refresh(self) -> None:
@@ -117,13 +182,23 @@ class DashboardSession:
             return
         snap = self.hub.snapshot(self.robot, self.generation, self.kept, self.events_seen)
         if snap is None:
-            self.status.text = f"waiting for telemetry on rig/{html.escape(self.robot)}/state ..."
+            self.status.text = f"waiting for telemetry on rig/{html.escape(self.robot)}/* ..."
             return
-        if snap["generation"] != self.generation:
-            self._clear()
+        if snap["generation"] != self.generation or (snap["kind"] is not None and snap["kind"] != self.kind):
+            self._clear(snap["kind"])
+            if snap["generation"] == self.generation:  # the kind is known only now: take it all again
+                snap = self.hub.snapshot(self.robot, -1, {}, 0)
         self.generation, self.kept, self.events_seen = snap["generation"], snap["kept"], snap["events_seen"]
-        if snap["states"]:
-            self.state.stream(_columns(snap["states"]), rollover=self.window_points)
+        deg = self.view.degrees
+        for stream, msgs in snap["series"].items():
+            src = self.sources.get(stream)
+            if src is None or not msgs:
+                continue
+            cols = _columns(msgs, self.view.columns[stream])
+            for c in deg:
+                if c in cols:
+                    cols[c] = cols[c] * DEG
+            src.stream(cols, rollover=self.window_points)
         shown = [e for e in snap["events"] if e["kind"] not in TABLE_SKIPS]
         if shown:
             self.events.stream({c: [e[c] for e in shown] for c in EVENT_COLUMNS}, rollover=self.hub.events_kept)

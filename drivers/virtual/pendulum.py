@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from controller.models.pendulum import PendulumModel, PendulumParams
-from drivers.interface import Command, ImuSample, Measurement, Truth
+from drivers.interface import Command, ImuSample, Measurement
 from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
 from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
 from drivers.virtual.imu import ImuModel, ImuParams
@@ -59,15 +60,22 @@ class PendulumEmulatorConfig:
             raise ValueError(f"supply_v {self.supply_v!r}: expected a finite voltage > 0")
 
 
-@dataclass(frozen=True)
-class PendulumTruth:
+class PendulumTruth(NamedTuple):
+    """What only the emulator knows, at plant time ``t``: the floor pose and wheel rates
+    the loop's metrics use (the fields of ``drivers.interface.Truth``, in its order), and
+    the body's tilt, speeds and the gyro's true bias."""
+
     t: float
+    x: float  #: the axle midpoint on the floor, m
+    y: float
+    phi: float  #: heading psi, rad
+    w_r: float  #: wheel rates theta1', theta2' (absolute), rad/s
+    w_l: float
     theta3: float  #: tilt, rad
     theta3_rate: float  #: rad/s
     speed: float  #: s', m/s
     yaw_rate: float  #: psi', rad/s
-    s: float
-    psi: float
+    s: float  #: distance along the path, m
     gyro_bias: float  #: the gyro's true bias on the pitch rate (-z axis), rad/s
 
 
@@ -179,15 +187,9 @@ class VirtualPendulum:
         """What the drives and the IMU report now, as the hardware interface carries it."""
         return Measurement(self.t, self.read_encoders(), self.read_currents(), True, None, self.imu_sample)
 
-    def floor_truth(self) -> Truth:
-        """The axle midpoint on the floor and the wheel speeds (what the loop's metrics use)."""
-        p = self.config.robot
-        psi = p.r * (self.x[1] - self.x[0]) / p.d
-        return Truth(self.t, self.pose[0], self.pose[1], psi, self.x[3], self.x[4])
-
     def truth(self) -> PendulumTruth:
         q, dq = self.x[:3], self.x[3:6]
         v, sigma = self.model.speed_and_yaw_rate(dq)
         p = self.config.robot
-        return PendulumTruth(self.t, q[2], dq[2], v, sigma, 0.5 * p.r * (q[0] + q[1]), p.r * (q[1] - q[0]) / p.d,
-                             -self.imu.gyro_bias[2])
+        return PendulumTruth(self.t, self.pose[0], self.pose[1], p.r * (q[1] - q[0]) / p.d, dq[0], dq[1], q[2],
+                             dq[2], v, sigma, 0.5 * p.r * (q[0] + q[1]), -self.imu.gyro_bias[2])

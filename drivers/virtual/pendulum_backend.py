@@ -11,10 +11,10 @@ for ``calibration_samples`` periods, motors off, and keeps the IMU's samples
 
 from __future__ import annotations
 
-from drivers.interface import HardwareContext, Truth
+from drivers.interface import HardwareContext
 from drivers.virtual.backend import EmulatorHardware, ThreadedEmulatorHardware
 from drivers.virtual.faults import RUNTIME_KINDS, ImuFaultInjector
-from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
+from drivers.virtual.pendulum import PendulumEmulatorConfig, PendulumTruth, VirtualPendulum
 
 
 class _Pendulum:
@@ -42,12 +42,12 @@ class _Pendulum:
     def _jam(self) -> None:
         pass
 
-    def truth(self) -> Truth:
+    def truth(self) -> PendulumTruth:
         lock = getattr(self, "_lock", None)  # the threaded backend's
         if lock is None:
-            return self.emulator.floor_truth()
+            return self.emulator.truth()
         with lock:
-            return self.emulator.floor_truth()
+            return self.emulator.truth()
 
     def hardware_torque_target(self) -> tuple[float, float]:
         """The voltages the drives hold (the pendulum's motors are voltage-driven), V."""

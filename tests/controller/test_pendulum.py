@@ -151,3 +151,24 @@ def test_the_ls_tilt_inertia_spans_eq_48_s_range_by_hand():
     values = [est.estimate(math.radians(x)) for x in range(3, 45, 3)]
     assert all(b >= a - 1e-12 for a, b in zip(values, values[1:]))  # more tilt, more inertia
     assert 0.4 <= min(values) and max(values) <= 1.4
+
+
+def test_the_kalman_tilt_spans_samples_it_never_saw():
+    """A reader that sees only every third sample (a loop that overran) and says how much
+    time passed tracks a turning body as well as one that saw them all; told nothing, it
+    would integrate a third of the rotation."""
+    from controller.pendulum.tilt import KalmanTilt, TiltConfig
+
+    w, bias, fs = 0.5, 0.01, 100.0  # rad/s, rad/s, Hz
+    cfg = TiltConfig(r_angle=math.radians(5.0) ** 2)
+    every, told, blind = KalmanTilt(cfg), KalmanTilt(cfg), KalmanTilt(cfg)
+    for k in range(1, 301):
+        t = k / fs
+        every.step(w + bias, w * t)
+        if k % 3 == 0:
+            told.step(w + bias, w * t, 3 / fs)
+            blind.step(w + bias, w * t)
+    truth = w * 3.0
+    assert abs(told.angle - truth) < 2 * abs(every.angle - truth) + 1e-3
+    assert abs(told.angle - truth) < 0.02
+    assert abs(blind.angle - truth) > 5 * abs(told.angle - truth)

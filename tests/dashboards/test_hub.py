@@ -36,30 +36,30 @@ def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
                                                            enable=True)))
             pubs["state"].put(b"\x00garbage")
             _wait(lambda: hub.robots.get("hub-bot") and hub.robots["hub-bot"].received >= n + 1)
-            snap = hub.snapshot("hub-bot", -1, 0, 0)
-            assert snap["reset"] and snap["every"] == 10
-            seqs = [m["seq"] for m in snap["states"]]
+            snap = hub.snapshot("hub-bot", -1, {}, 0)
+            assert snap["reset"] and snap["every"] == 10 and snap["kind"] == "state"
+            seqs = [m["seq"] for m in snap["series"]["state"]]
             assert seqs == list(range(n - 2000, n, 10))  # 2 s at 100 Hz: the newest 200, every 10th
-            assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["states"])  # exact values
+            assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["series"]["state"])  # exact values
             assert len(snap["lateness_us"]) == 2000  # every period of the window, not only the shown ones
             _wait(lambda: hub.malformed == 1)
             # a reader that saw everything gets nothing more; the safe state follows the events
             again = hub.snapshot("hub-bot", snap["generation"], snap["kept"], snap["events_seen"])
-            assert again["states"] == [] and not again["reset"]
+            assert again["series"]["state"] == [] and not again["reset"]
             pubs["events"].put(EVENT.encode(EVENT.blank(kind="fault", reason="stale", detail="old reading")))
-            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["safe_state"] == "stale")
+            _wait(lambda: hub.snapshot("hub-bot", 0, {}, 0)["safe_state"] == "stale")
             pubs["events"].put(EVENT.encode(EVENT.blank(seq=1, kind="rearmed", reason="stale")))
-            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["safe_state"] is None)
-            assert not hub.snapshot("hub-bot", 0, 0, 0)["stale"]
-            _wait(lambda: hub.snapshot("hub-bot", 0, 0, 0)["stale"], timeout=3.0)  # silence is noticed
+            _wait(lambda: hub.snapshot("hub-bot", 0, {}, 0)["safe_state"] is None)
+            assert not hub.snapshot("hub-bot", 0, {}, 0)["stale"]
+            _wait(lambda: hub.snapshot("hub-bot", 0, {}, 0)["stale"], timeout=3.0)  # silence is noticed
             # the controller restarts: its config comes again, a new generation starts empty
             gen = snap["generation"]
             pubs["config"].put(_config())
             pubs["state"].put(STATE.encode(STATE.blank(seq=0, t=0.0)))
-            _wait(lambda: hub.snapshot("hub-bot", gen, 0, 0)["generation"] == gen + 1)
-            _wait(lambda: hub.snapshot("hub-bot", gen, 0, 0)["kept"] == 1)
+            _wait(lambda: hub.snapshot("hub-bot", gen, {}, 0)["generation"] == gen + 1)
+            _wait(lambda: hub.snapshot("hub-bot", gen, {}, 0)["kept"] == {"state": 1})
             fresh = hub.snapshot("hub-bot", gen, snap["kept"], snap["events_seen"])
-            assert fresh["reset"] and [m["seq"] for m in fresh["states"]] == [0] and fresh["events"] == []
+            assert fresh["reset"] and [m["seq"] for m in fresh["series"]["state"]] == [0] and fresh["events"] == []
             assert hub.names() == ["hub-bot"]
         finally:
             hub.close()
@@ -76,7 +76,7 @@ def test_a_dashboard_started_mid_run_asks_for_the_config():
             while not state.matching_status.matching:
                 time.sleep(0.01)
             state.put(STATE.encode(STATE.blank(seq=1000, t=1.0)))
-            _wait(lambda: (hub.snapshot("late-bot", 0, 0, 0) or {}).get("config") is not None)
-            assert hub.snapshot("late-bot", 0, 0, 0)["every"] == 5  # 500 Hz shown at 100 Hz
+            _wait(lambda: (hub.snapshot("late-bot", 0, {}, 0) or {}).get("config") is not None)
+            assert hub.snapshot("late-bot", 0, {}, 0)["every"] == 5  # 500 Hz shown at 100 Hz
         finally:
             hub.close()

@@ -97,7 +97,7 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
             ctl = _control(endpoint, 15, str(scenario))
             page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
-                                     return m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
+                                     return m !== null && m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
                                    timeout=30_000)  # the page is live while the run goes on
             page.screenshot(path=str(SHOTS / "dashboard-live.png"))
             page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')",
@@ -143,6 +143,66 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page.select_option("select", "other-bot")
             page.wait_for_function(f"() => ({MODEL})('state').data.seq.length === 3", timeout=10_000)
             assert page.evaluate(READ_SOURCE, "state")["x_ref"] == [7.0, 17.0, 27.0]
+            page.close()
+    finally:
+        dash.terminate()
+        dash.communicate(timeout=20)
+    assert dash.returncode == 0
+
+
+def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
+    """The pendulum's page: its own plots (speed, yaw rate, tilt, gyro, voltages), fed by
+    the balance and imu streams of a real-time `rig control pendulum-steps` run; the
+    plotted values are the published ones (tilts and rates converted to degrees)."""
+    from dashboards.web.app import BALANCE_COLUMNS, DEG, IMU_COLUMNS
+    from telemetry.schemas import BALANCE, IMU
+
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    endpoint, port = free_endpoint(), _free_port()
+    dash = _rig("dashboard", "--listen", endpoint, "--port", str(port), "--robot", "pend-bot", "--window-s", "3")
+    published = {"balance": {}, "imu": {}}
+    try:
+        assert "serving" in dash.stderr.readline()
+        with open_session(connect=endpoint) as tap:
+            for stream, mt in (("balance", BALANCE), ("imu", IMU)):
+                tap.subscriber(f"rig/pend-bot/{stream}", lambda s, mt=mt, got=published[stream]: got.__setitem__(
+                    *(lambda m: (m["seq"], m))(mt.decode(s.payload.to_bytes()))))
+            page = browser.new_page(viewport={"width": 1600, "height": 1400})
+            page.goto(f"http://127.0.0.1:{port}/")
+            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
+            # pendulum-steps with the watchdog's timing limits widened to 200 ms: a browser, a
+            # dashboard and the run share two vCPUs here, and a latched fault would drop the body
+            scenario = tmp_path / "pendulum-dashboard.toml"
+            text = (ROOT / "scenarios" / "pendulum" / "pendulum-steps.toml").read_text()
+            scenario.write_text(text.replace("stale_periods = 3", "stale_periods = 20\ndeadline_streak = 20")
+                                .replace("imu_stale_s = 0.05 ", "imu_stale_s = 0.2  "))
+            ctl = _rig("control", str(scenario), "--clock", "realtime", "--duration", "8", "--telemetry",
+                       "--robot", "pend-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
+            page.wait_for_function(f"""() => {{ const m = ({MODEL})('imu');
+                                     return m !== null && m.data.seq.length > 150
+                                            && ({MODEL})('status').text.includes('live'); }}""", timeout=30_000)
+            assert page.evaluate(f"() => ({MODEL})('state')") is None  # the WMR's plots are not on this page
+            page.screenshot(path=str(SHOTS / "dashboard-pendulum.png"))
+            out, err = ctl.communicate(timeout=60)
+            assert ctl.returncode == 0, (err, out[-2000:])
+            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)
+            for stream, cols in (("balance", BALANCE_COLUMNS), ("imu", IMU_COLUMNS)):
+                data = page.evaluate(READ_SOURCE, stream)
+                assert set(data) == set(cols)
+                first = int(data["seq"][0])
+                assert data["seq"] == list(range(first, first + 300))  # 3 s at 100 Hz, every period
+                for i, seq in enumerate(data["seq"]):
+                    msg = published[stream][int(seq)]
+                    for c in cols:
+                        want = msg[c] * DEG if stream == "imu" and c not in ("seq", "t") and msg[c] is not None \
+                            else msg[c]
+                        assert _same(want, data[c][i]), (stream, seq, c, want, data[c][i])
+            imu = page.evaluate(READ_SOURCE, "imu")
+            # what the plot shows is the filter at work: the Kalman tilt nearer the truth than
+            # the accelerometer's own (the run's last 3 s: after the last step, at rest)
+            kalman = max(abs(a - b) for a, b in zip(imu["tilt_est"], imu["tilt_true"]))
+            raw = max(abs(a - b) for a, b in zip(imu["accel_tilt"], imu["tilt_true"]))
+            assert kalman < raw
             page.close()
     finally:
         dash.terminate()

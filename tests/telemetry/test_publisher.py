@@ -13,6 +13,7 @@ import pytest
 from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
+from telemetry.rows import WmrRows
 from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
 from telemetry.session import free_endpoint, key, make_config, open_session
 
@@ -79,7 +80,7 @@ def test_a_run_published_over_loopback_arrives_whole():
         b.subscriber("rig/test-bot/*", on_sample)
         sc.faults = ()
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher("test-bot", torque_constant=sc.controller.torque_constant, connect=endpoint,
+            with TelemetryPublisher("test-bot", WmrRows(sc.controller.torque_constant), connect=endpoint,
                                     queue_size=256) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
@@ -142,7 +143,7 @@ def test_a_full_queue_drops_the_oldest_and_counts_it():
     got = []
     with open_session(listen=endpoint) as b:
         b.subscriber("rig/q/*", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
-        pub = TelemetryPublisher("q", torque_constant=1.0, connect=endpoint, queue_size=10, flush_s=10.0)
+        pub = TelemetryPublisher("q", WmrRows(1.0), connect=endpoint, queue_size=10, flush_s=10.0)
         try:
             assert pub.wait_for_subscribers(5.0)
             per_call_us = _hand_over(pub, 25)
@@ -193,7 +194,7 @@ def test_a_bad_zenoh_configuration_is_a_clear_error(tmp_path):
     bad = tmp_path / "zenoh.json5"
     bad.write_text("{ this is not: json5 ")
     with pytest.raises(TelemetryError, match="zenoh.json5"):
-        TelemetryPublisher("x", torque_constant=1.0, config_file=bad)
+        TelemetryPublisher("x", WmrRows(1.0), config_file=bad)
 
 
 def test_sessions_close_and_the_process_exits():
@@ -221,7 +222,7 @@ def test_every_event_is_published_beyond_the_runs_own_bound():
         b.subscriber("rig/ev-bot/*", lambda s: str(s.key_expr).endswith("/events")
                      and got.append(EVENT.decode(s.payload.to_bytes())))
         with prepared(sc, clock="lockstep", duration_s=0.1) as loop:
-            with TelemetryPublisher("ev-bot", torque_constant=1.0, connect=endpoint) as pub:
+            with TelemetryPublisher("ev-bot", WmrRows(1.0), connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 for k in range(n):

@@ -11,6 +11,7 @@ from mcap.reader import make_reader
 from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
+from telemetry.rows import WmrRows
 from telemetry.recorder import Recorder, RecorderError, recover
 from telemetry.session import free_endpoint, open_session
 
@@ -117,7 +118,7 @@ def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
                 for payload in junk:
                     bad.put(payload)
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
-            with TelemetryPublisher(robot, torque_constant=sc.controller.torque_constant,
+            with TelemetryPublisher(robot, WmrRows(sc.controller.torque_constant),
                                     connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
