@@ -1,5 +1,6 @@
-"""Reading recordings back: replay onto Zenoh with the original timing, and the state
-stream as arrays for reports.
+"""Reading recordings back: replay onto Zenoh with the original timing, and the robots'
+per-period streams as arrays for reports (the WMR's state, the pendulum's balance and
+imu).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import numpy as np
 import zenoh
 from mcap.reader import make_reader
 
-from telemetry.schemas import LOOP, STATE, MalformedPayload
+from telemetry.schemas import LOOP, MESSAGE_TYPES, MalformedPayload
 
 
 def messages(path: str | Path, key_expr: str | None = None):
@@ -63,21 +64,19 @@ _FROM_STATE = {"t": "t", "x_ref": "x_ref", "y_ref": "y_ref", "phi_ref": "phi_ref
                "a_r": "a_r", "a_l": "a_l"}
 
 
-def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
-    """The state stream of one robot as arrays named like ``rig run``'s channels, and
-    counts: messages, malformed ones skipped, and gaps in the sequence numbers.
-
-    x, y, phi are the truth where the recording has it, else the controller's estimate:
-    what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
-    are not published and come back as NaN."""
+def stream_messages(path: str | Path, stream: str, robot: str | None = None) -> tuple[list[dict], dict]:
+    """The decoded messages of one robot's ``stream`` and counts: messages, malformed ones
+    skipped, gaps in the sequence numbers, the topic. A recording where several robots
+    publish that stream needs ``robot``."""
+    mt = MESSAGE_TYPES[stream]
     rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
-    for topic, _, _, payload in messages(path, f"rig/{robot or '*'}/state"):
+    for topic, _, _, payload in messages(path, f"rig/{robot or '*'}/{stream}"):
         if topic_seen is None:
             topic_seen = topic
         elif topic != topic_seen:
-            raise ValueError(f"{path}: several robots publish state ({topic_seen}, {topic}): name one")
+            raise ValueError(f"{path}: several robots publish {stream} ({topic_seen}, {topic}): name one")
         try:
-            m = STATE.decode(payload)
+            m = mt.decode(payload)
         except MalformedPayload:
             bad += 1
             continue
@@ -86,22 +85,58 @@ def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict
         last_seq = m["seq"]
         rows.append(m)
     if not rows:
-        raise ValueError(f"{path}: no state messages" + (f" for robot {robot!r}" if robot else ""))
-    nan = float("nan")
+        raise ValueError(f"{path}: no {stream} messages" + (f" for robot {robot!r}" if robot else ""))
+    return rows, {"messages": len(rows), "malformed": bad, "sequence_gaps": gaps, "topic": topic_seen}
 
-    def col(name):
-        return np.array([nan if r[name] is None else r[name] for r in rows], dtype=float)
-    data = {c: col(f) for c, f in _FROM_STATE.items()}
+
+def _column(rows: list[dict], name: str) -> np.ndarray:
+    nan = float("nan")
+    return np.array([nan if r[name] is None else r[name] for r in rows], dtype=float)
+
+
+def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
+    """The WMR's state stream as arrays named like ``rig run``'s channels, and the
+    counts of ``stream_messages``.
+
+    x, y, phi are the truth where the recording has it, else the controller's estimate:
+    what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
+    are not published and come back as NaN."""
+    rows, counts = stream_messages(path, "state", robot)
+    data = {c: _column(rows, f) for c, f in _FROM_STATE.items()}
     truth = rows[0]["x_true"] is not None
     for ax in ("x", "y", "phi"):
-        data[ax] = col(f"{ax}_true") if truth else data[f"{ax}_est"]
-    data["td_r"] = data["td_l"] = np.full(len(rows), nan)
-    return data, {"messages": len(rows), "malformed": bad, "sequence_gaps": gaps, "topic": topic_seen,
-                  "truth": truth}
+        data[ax] = _column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
+    data["td_r"] = data["td_l"] = np.full(len(rows), float("nan"))
+    return data, {**counts, "truth": truth}
+
+
+#: the pendulum's log (``rig.reproduce.pendulum.COLUMNS``) from its recorded streams:
+#: (stream, field where the truth is recorded, field otherwise)
+_PENDULUM_LOG = {"t": ("balance", "t", "t"), "v_d": ("balance", "v_ref", "v_ref"),
+                 "v": ("balance", "v_true", "v_est"), "sigma_d": ("balance", "sigma_ref", "sigma_ref"),
+                 "sigma": ("balance", "sigma_true", "sigma_est"), "theta3": ("imu", "tilt_true", "tilt_est"),
+                 "theta3_kalman": ("imu", "tilt_est", "tilt_est"), "theta3_acc": ("imu", "accel_tilt", "accel_tilt"),
+                 "theta3_rate": ("imu", "tilt_rate_true", "gyro_rate"), "u1": ("balance", "u_cmd_r", "u_cmd_r"),
+                 "u2": ("balance", "u_cmd_l", "u_cmd_l"), "bias": ("imu", "bias_true", "bias_est"),
+                 "bias_kalman": ("imu", "bias_est", "bias_est")}
+
+
+def pendulum_log(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
+    """The pendulum's balance and imu streams as the log ``rig reproduce pendulum``
+    analyses (the periods both streams hold), and the counts of each. Where the
+    recording has no truth (a real robot) the truth columns are the estimates."""
+    bal, bal_counts = stream_messages(path, "balance", robot)
+    imu, imu_counts = stream_messages(path, "imu", robot)
+    by_seq = {m["seq"]: m for m in imu}
+    pairs = [(b, by_seq[b["seq"]]) for b in bal if b["seq"] in by_seq]
+    rows = {"balance": [b for b, _ in pairs], "imu": [i for _, i in pairs]}
+    truth = bool(pairs) and pairs[0][0]["v_true"] is not None
+    log = {c: _column(rows[stream], f_true if truth else f_est) for c, (stream, f_true, f_est) in _PENDULUM_LOG.items()}
+    return log, {"balance": bal_counts, "imu": imu_counts, "periods": len(pairs), "truth": truth}
 
 
 def delivery_latency(path: str | Path, robot: str | None = None) -> dict | None:
-    """End-to-end latency of the state messages of a real-time run: from each sample's own
+    """End-to-end latency of the pulse messages (state, balance) of a real-time run: from each sample's own
     time (its period's deadline, mapped to the wall clock by the ``loop`` stream's
     ``t0_unix_ns``) to the recorder's receive time (the MCAP publish time), in us: p50,
     p99, max and the count. None when the recording cannot say (a lockstep run)."""
@@ -113,7 +148,7 @@ def delivery_latency(path: str | Path, robot: str | None = None) -> dict | None:
                 t0 = LOOP.decode(payload)["t0_unix_ns"]
             except MalformedPayload:
                 continue
-        elif stream == "state":
+        elif getattr(MESSAGE_TYPES.get(stream), "periodic", "") == "pulse":  # state, balance
             lat.append((log_ns, rx_ns))
     if not t0 or not lat:
         return None

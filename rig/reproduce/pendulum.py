@@ -147,7 +147,7 @@ def tilt_quality(log: dict) -> dict:
     return out
 
 
-def _plot(logs: dict, out: Path) -> Path:
+def plot(logs: dict, out: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -175,7 +175,7 @@ def _plot(logs: dict, out: Path) -> Path:
     return path
 
 
-def _fmt(x) -> str:
+def fmt(x) -> str:
     return "n/a" if x is None else (f"{x:.4g}" if abs(x) < 1e4 else f"{x:.4e}")
 
 
@@ -187,16 +187,16 @@ def markdown(res: dict) -> str:
     names = ("T_rise (s)", "T_5% (s)", "speed overshoot (m/s)", "tilt overshoot (deg)", "tilt T_5% (s)")
     for j, (key, name) in enumerate(zip(keys, names)):
         paper = [PAPER_TABLE_IV[src][s][j] for src in ("simulation", "implementation") for s in ("LQG", "FUZZY")]
-        lines.append(f"| {name} | " + " | ".join(_fmt(res["schemes"][s]["table_iv"][key]) for s in res["schemes"])
-                     + " | " + " | ".join(_fmt(p) for p in paper) + " |")
+        lines.append(f"| {name} | " + " | ".join(fmt(res["schemes"][s]["table_iv"][key]) for s in res["schemes"])
+                     + " | " + " | ".join(fmt(p) for p in paper) + " |")
     lines += ["", "## Table V: error integrals of the whole run (e_v m/s, e_sigma rad/s, e_omega3 deg/s)", ""]
     for s, r in res["schemes"].items():
         lines += [f"**{s}** (rig, then the paper's robot where it has this scheme)", "",
                   "| | e_v | e_sigma | e_omega3 | log10 product |", "|---|---|---|---|---|"]
         for m in MEASURES:
-            lines.append(f"| {m} | " + " | ".join(_fmt(x) for x in r["table_v"][m]) + " |")
+            lines.append(f"| {m} | " + " | ".join(fmt(x) for x in r["table_v"][m]) + " |")
             if s in PAPER_TABLE_V:
-                lines.append(f"| {m} (paper) | " + " | ".join(_fmt(x) for x in PAPER_TABLE_V[s][m]) + " |")
+                lines.append(f"| {m} (paper) | " + " | ".join(fmt(x) for x in PAPER_TABLE_V[s][m]) + " |")
         lines.append("")
     lines += ["## Robustness: the true robot off the nominal model",
               f"(x {MISMATCH} of Table VI; the controllers keep the nominal model)", "",
@@ -274,7 +274,7 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
                      "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),
                      "paper_N_x": PAPER_NX.tolist(), "paper_N_u": PAPER_NU.tolist()}
     res["winners"] = winners(res)
-    res["figures"] = [str(_plot(logs, out))]
+    res["figures"] = [str(plot(logs, out))]
     return res
 
 

@@ -9,6 +9,7 @@ import math
 import threading
 import time
 from contextlib import ExitStack
+from pathlib import Path
 
 import numpy as np
 import orjson
@@ -54,11 +55,11 @@ def recorded(tmp_path_factory):
             schemas[stream] = sch.name
             if stream in msgs:
                 msgs[stream].append(orjson.loads(m.data))
-    return res, pub, final, msgs, schemas
+    return res, pub, final, msgs, schemas, rec.files[0]
 
 
 def test_every_period_is_recorded_with_its_schema(recorded):
-    res, pub, _, msgs, schemas = recorded
+    res, pub, _, msgs, schemas, _ = recorded
     assert not res.faults and res.error is None and pub.dropped == 0
     assert schemas["balance"] == BALANCE.name and schemas["imu"] == IMU.name
     assert {"loop", "config"} <= set(schemas)
@@ -69,7 +70,7 @@ def test_every_period_is_recorded_with_its_schema(recorded):
 
 
 def test_the_messages_carry_the_runs_own_values(recorded):
-    res, _, final, msgs, _ = recorded
+    res, _, final, msgs, _, _ = recorded
     d, tr = final["diag"], final["truth"]
     imu, bal = msgs["imu"][-1], msgs["balance"][-1]
     assert imu["tilt_est"] == d.theta3 and imu["accel_tilt"] == d.accel_tilt and imu["bias_est"] == d.bias
@@ -85,16 +86,43 @@ def test_the_messages_carry_the_runs_own_values(recorded):
         assert m["e_v"] == pytest.approx(m["v_ref"] - m["v_true"], abs=1e-12)
 
 
-def test_the_recording_shows_the_kalman_tilt_beating_the_accelerometer(recorded):
-    _, _, _, msgs, _ = recorded
-    t, est, acc, true = (np.array([m[c] for m in msgs["imu"]], dtype=float)
+def _tilt_rms(imu: list[dict]) -> dict:
+    """RMS against the truth of the Kalman and the accelerometer tilt over the 2 s after
+    each step (as rig reproduce pendulum measures), from the recorded messages alone."""
+    t, est, acc, true = (np.array([m[c] for m in imu], dtype=float)
                          for c in ("t", "tilt_est", "accel_tilt", "tilt_true"))
     during = np.zeros(len(t), dtype=bool)
-    for t0 in (0.0, 5.0, 10.0, 15.0):  # the 2 s after each step, as rig reproduce pendulum measures
-        during |= (t >= t0) & (t < t0 + 2.0)
-    rms = {name: math.sqrt(np.mean((x[during] - true[during]) ** 2)) for name, x in (("kalman", est), ("accel", acc))}
+    for t0 in (0.0, 5.0, 10.0, 15.0):
+        during |= (t >= t0 - 1e-9) & (t < t0 + 2.0 - 1e-9)
+    return {name: math.sqrt(np.mean((x[during] - true[during]) ** 2)) for name, x in (("kalman", est), ("accel", acc))}
+
+
+def test_the_recording_shows_the_kalman_tilt_beating_the_accelerometer(recorded):
+    msgs = recorded[3]
+    rms = _tilt_rms(msgs["imu"])
     print(f"tilt RMS during the steps: kalman {rms['kalman']:.4g} rad, accelerometer {rms['accel']:.4g} rad, "
           f"ratio {rms['accel'] / rms['kalman']:.2f}")
     assert rms["accel"] >= 5.0 * rms["kalman"], rms
     last = msgs["imu"][-1]
     assert last["bias_est"] == pytest.approx(last["bias_true"], rel=0.05)
+
+
+def test_rig_report_on_the_recording_gives_the_pendulums_measures(recorded, tmp_path, capsys):
+    import json
+
+    from rig.cli import main
+
+    res, _, _, msgs, _, path = recorded
+    assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["controller"] == "AFC" and out["scenario"] == "pendulum-steps" and out["measures_from"] == "truth"
+    assert out["counts"]["periods"] == res.periods and out["counts"]["imu"]["sequence_gaps"] == 0
+    # the report's numbers, against the same measures computed here from the raw messages
+    rms = _tilt_rms(msgs["imu"])
+    steps = out["tilt"]["steps"]
+    assert steps["ratio"] == pytest.approx(rms["accel"] / rms["kalman"], rel=1e-9)
+    sae_v = sum(abs(m["v_ref"] - m["v_true"]) for m in msgs["balance"])
+    assert out["table_v"]["SAE"][0] == pytest.approx(sae_v, rel=1e-12)
+    v = np.array([m["v_true"] for m in msgs["balance"][:500]])
+    assert out["table_iv"]["overshoot_m_s"] == pytest.approx(max(0.0, v.max() - V_STEPS[0]), abs=1e-12)
+    assert Path(out["figures"][0]).stat().st_size > 10_000
