@@ -1,8 +1,10 @@
-"""The Foxglove layout with the web dashboard's panels, built with ``foxglove.layouts``
-(the SDK's own layout types) and written to ``afc-rig-layout.json`` beside this file.
+"""The Foxglove layouts with the web dashboard's panels, built with ``foxglove.layouts``
+(the SDK's own layout types) and written beside this file: ``afc-rig-layout.json`` (the
+WMR) and ``afc-rig-pendulum-layout.json`` (the pendulum: speed, yaw rate, tilt, gyro,
+voltages).
 
-``python -m dashboards.foxglove.layout [--robot NAME] [--out FILE]`` regenerates it; a
-test checks the committed file is what this builds and that every message path names a
+``python -m dashboards.foxglove.layout [--kind wmr|pendulum] [--robot NAME] [--out FILE]``
+regenerates them; a test checks the committed files are what this builds and that every message path names a
 field of the rig's schemas. Time plots use each message's own ``t`` as the x axis, so the
 layout reads the same on a live bridge (log time = receive time) and on an MCAP
 recording (log time = ``t``).
@@ -49,51 +51,99 @@ def paths(layout_json: str) -> list[tuple[str, str]]:
     return out
 
 
-def build(robot: str = "wmr") -> fl.Layout:
-    state, loop, events = f"rig/{robot}/state", f"rig/{robot}/loop", f"rig/{robot}/events"
+def _xy(topic: str, title: str, series, x_label: str, y_label: str) -> fl.PlotPanel:
+    return fl.PlotPanel(title=title, config=fl.PlotConfig(
+        paths=[fl.PlotSeries(value=f"{topic}.{y}", x_value_path=f"{topic}.{x}", label=label) for x, y, label in series],
+        x_axis_val="custom", x_axis_label=x_label, y_axis_label=y_label, show_legend=True))
 
-    def xy(title, series, x_label, y_label):
-        return fl.PlotPanel(title=title, config=fl.PlotConfig(
-            paths=[fl.PlotSeries(value=f"{state}.{y}", x_value_path=f"{state}.{x}", label=label)
-                   for x, y, label in series],
-            x_axis_val="custom", x_axis_label=x_label, y_axis_label=y_label, show_legend=True))
 
-    path = xy("path of C: reference, estimate, truth",
-              (("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"), ("x_true", "y_true", "truth")),
-              "x (m)", "y (m)")
-    plots = [xy(title, [("t", f, label) for f, label in series], "t (s)", unit) for title, unit, series in TIME_PLOTS]
+def _timed(topic: str, plots) -> list:
+    return [_xy(topic, title, [("t", f, label) for f, label in series], "t (s)", unit) for title, unit, series in plots]
+
+
+def _split(direction, *panels):
+    return fl.SplitContainer(direction=direction, items=[fl.SplitItem(content=p) for p in panels])
+
+
+def _run_panels(robot: str, pulse: str) -> tuple:
+    """The panels every robot's layout has: motors enabled (from its pulse stream), the
+    run's configuration, the event log, the loop's lateness."""
+    loop = f"rig/{robot}/loop"
     status = fl.IndicatorPanel(title="motors", config=fl.IndicatorConfig(
-        path=f"{state}.enable", style="background", fallback_color="#b00000", fallback_label="no data",
+        path=f"rig/{robot}/{pulse}.enable", style="background", fallback_color="#b00000", fallback_label="no data",
         rules=[fl.IndicatorRule(raw_value="true", operator="=", color="#008000", label="enabled"),
                fl.IndicatorRule(raw_value="false", operator="=", color="#b00000", label="disabled (safe state)")]))
     lat = fl.PlotPanel(title="lateness p99 of the run and deadlines missed", config=fl.PlotConfig(
         paths=[fl.PlotSeries(value=f"{loop}.lateness_p99_us", x_value_path=f"{loop}.t", label="p99 (us)"),
                fl.PlotSeries(value=f"{loop}.missed", x_value_path=f"{loop}.t", label="missed")],
         x_axis_val="custom", x_axis_label="t (s)", show_legend=True))
-    event_log = fl.TablePanel(title="faults and events", config=fl.TableConfig(topic_path=events))
+    event_log = fl.TablePanel(title="faults and events", config=fl.TableConfig(topic_path=f"rig/{robot}/events"))
     config = fl.RawMessagesPanel(title="run configuration", config=fl.RawMessagesConfig(topic_path=f"rig/{robot}/config"))
+    return status, config, event_log, lat
 
-    def split(direction, *panels):
-        return fl.SplitContainer(direction=direction, items=[fl.SplitItem(content=p) for p in panels])
-    return fl.Layout(content=split(
+
+def build(robot: str = "wmr") -> fl.Layout:
+    state = f"rig/{robot}/state"
+    path = _xy(state, "path of C: reference, estimate, truth",
+               (("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"), ("x_true", "y_true", "truth")),
+               "x (m)", "y (m)")
+    plots = _timed(state, TIME_PLOTS)
+    status, config, event_log, lat = _run_panels(robot, "state")
+    return fl.Layout(content=_split(
         "column",
-        split("row", status, config, event_log),
-        split("row", path, plots[0], plots[1]),
-        split("row", plots[2], plots[3], plots[4]),
-        split("row", plots[5], lat)))
+        _split("row", status, config, event_log),
+        _split("row", path, plots[0], plots[1]),
+        _split("row", plots[2], plots[3], plots[4]),
+        _split("row", plots[5], lat)))
 
 
-def render(robot: str = "wmr") -> str:
-    return json.dumps(json.loads(build(robot).to_json()), indent=2) + "\n"
+#: the pendulum's plots, as dashboards.web.app's pendulum view (angles in rad here)
+PENDULUM_BALANCE_PLOTS = (
+    ("forward speed", "m/s", (("v_ref", "reference"), ("v_est", "estimate"), ("v_true", "truth"))),
+    ("yaw rate", "rad/s", (("sigma_ref", "reference"), ("sigma_est", "estimate"), ("sigma_true", "truth"))),
+    ("motor voltages applied", "V", (("u_cmd_r", "right"), ("u_cmd_l", "left"))),
+    ("motor currents", "A", (("i_r", "right"), ("i_l", "left"))),
+)
+PENDULUM_IMU_PLOTS = (
+    ("body tilt theta3: accelerometer only, Kalman (Eq. 13), truth", "rad",
+     (("accel_tilt", "accelerometer"), ("tilt_est", "Kalman"), ("tilt_true", "truth"))),
+    ("gyro pitch rate and bias", "rad/s", (("gyro_rate", "gyro (raw)"), ("tilt_rate_true", "true rate"),
+                                           ("bias_est", "bias estimate"), ("bias_true", "true bias"))),
+)
+
+
+def build_pendulum(robot: str = "pendulum") -> fl.Layout:
+    balance, imu = f"rig/{robot}/balance", f"rig/{robot}/imu"
+    speed, yaw, volts, amps = _timed(balance, PENDULUM_BALANCE_PLOTS)
+    tilt, gyro = _timed(imu, PENDULUM_IMU_PLOTS)
+    status, config, event_log, lat = _run_panels(robot, "balance")
+    return fl.Layout(content=_split(
+        "column",
+        _split("row", status, config, event_log),
+        _split("row", speed, yaw, tilt),
+        _split("row", gyro, volts, amps),
+        _split("row", lat)))
+
+
+#: robot kind -> (builder, the committed file)
+LAYOUTS = {"wmr": (build, LAYOUT_FILE), "pendulum": (build_pendulum, HERE / "afc-rig-pendulum-layout.json")}
+
+
+def render(kind: str = "wmr", robot: str | None = None) -> str:
+    builder = LAYOUTS[kind][0]
+    return json.dumps(json.loads((builder(robot) if robot else builder()).to_json()), indent=2) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robot", default="wmr")
-    ap.add_argument("--out", default=str(LAYOUT_FILE))
+    ap.add_argument("--kind", choices=sorted(LAYOUTS), help="one robot kind's layout (default: every kind's)")
+    ap.add_argument("--robot", help="the robot's name in the key space (default: the kind's: wmr, pendulum)")
+    ap.add_argument("--out", help="where to write it (default: the committed file beside this module)")
     args = ap.parse_args(argv)
-    Path(args.out).write_text(render(args.robot))
-    print(f"wrote {args.out}")
+    for kind in [args.kind] if args.kind else sorted(LAYOUTS):
+        out = Path(args.out) if args.out else LAYOUTS[kind][1]
+        out.write_text(render(kind, args.robot))
+        print(f"wrote {out}")
     return 0
 
 

@@ -5,8 +5,10 @@ import json
 import struct
 import time
 
+import pytest
+
 from dashboards.foxglove.bridge import FoxgloveBridge
-from dashboards.foxglove.layout import LAYOUT_FILE, paths, render
+from dashboards.foxglove.layout import LAYOUTS, paths, render
 from telemetry.schemas import MESSAGE_TYPES, STATE
 from telemetry.session import free_endpoint, open_session
 
@@ -61,12 +63,13 @@ def test_a_websocket_client_receives_what_was_published():
     assert bridge.malformed == 1 and bridge.forwarded == len(sent) + 1
 
 
-def test_the_layout_file_is_what_the_code_builds_and_names_real_fields():
-    assert LAYOUT_FILE.read_text() == render("wmr"), "regenerate: python -m dashboards.foxglove.layout"
-    named = paths(LAYOUT_FILE.read_text())
+@pytest.mark.parametrize("kind, streams", [("wmr", {"state", "loop"}), ("pendulum", {"balance", "imu", "loop"})])
+def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, streams):
+    text = LAYOUTS[kind][1].read_text()
+    assert text == render(kind), "regenerate: python -m dashboards.foxglove.layout"
+    named = paths(text)
     assert len(named) > 20
     for topic, field in named:
         stream = topic.rsplit("/", 1)[1]
         assert field in MESSAGE_TYPES[stream].field_names, (topic, field)
-    topics = {t for t, _ in named}
-    assert {"rig/wmr/state", "rig/wmr/loop"} <= topics
+    assert {f"rig/{kind}/{s}" for s in streams} <= {t for t, _ in named}
