@@ -22,6 +22,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 
 from telemetry.rows import WmrRows
 from telemetry.schemas import STATE
@@ -56,12 +57,10 @@ def raw_put(n: int) -> dict:
             "received_per_s": got[0] / total}
 
 
-def publisher_rate(n: int) -> dict:
-    """``TelemetryPublisher`` fed as fast as Python can: the loop side's cost per sample,
-    and messages/s from the first hand-over to the last arrival at a subscriber."""
+def _wmr_sample():
+    """A WMR period's sink arguments (constant numbers), its layout and its streams."""
     from controller.trajectories import Reference
     from drivers.interface import Command, Measurement
-    from telemetry.publisher import TelemetryPublisher
 
     class Diag:
         pose = (0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
@@ -71,22 +70,47 @@ def publisher_rate(n: int) -> dict:
         diag = Diag()
 
     ref = Reference(*([0.25] * len(Reference._fields)))
-    meas = Measurement(0.0, (0.0, 0.0), (1.0, 1.0))
-    cmd = Command((0.1, 0.1))
+    return (Measurement(0.0, (0.0, 0.0), (1.0, 1.0)), ref, Command((0.1, 0.1)), Ctrl), WmrRows(1.0)
+
+
+def _pendulum_sample():
+    """A pendulum period's sink arguments, taken from a short lockstep run of
+    pendulum-steps (a real reading with its IMU sample, the controller's diagnostics)."""
+    from rig import pendulum_control
+    from telemetry.rows import PendulumRows
+
+    sc = pendulum_control.load(pendulum_control.find("pendulum-steps"))
+    sc = replace(sc, run=replace(sc.run, calibration_s=0.1))
+    hw, loop = pendulum_control.prepare(sc, "lockstep", duration_s=0.1)
+    with hw:
+        res = loop.run()
+        meas = hw.read()
+    return (meas, loop.traj.sample(0.1), res.last_command, loop.ctrl), PendulumRows()
+
+
+def publisher_rate(n: int, robot: str = "wmr") -> dict:
+    """``TelemetryPublisher`` fed as fast as Python can with one robot's period (``wmr``
+    or ``pendulum``): the loop side's cost per sample, and messages/s from the first
+    hand-over to the last arrival at a subscriber."""
+    from telemetry.publisher import TelemetryPublisher
+
+    (meas, ref, cmd, ctrl), layout = (_wmr_sample if robot == "wmr" else _pendulum_sample)()
     ep = free_endpoint()
     got = [0]
+    want = n * len(layout.streams)
     with open_session(listen=ep) as b:
-        b.subscriber("rig/bench/state", lambda s: got.__setitem__(0, got[0] + 1))
-        with TelemetryPublisher("bench", WmrRows(1.0), connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
+        for stream in layout.streams:
+            b.subscriber(f"rig/bench/{stream}", lambda s: got.__setitem__(0, got[0] + 1))
+        with TelemetryPublisher("bench", layout, connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
             pub.wait_for_subscribers(5.0)
             t0 = time.perf_counter()
             for k in range(n):
-                pub(k, k * 1e-3, meas, ref, cmd, Ctrl, 0.0, 0.0)
+                pub(k, k * 1e-3, meas, ref, cmd, ctrl, 0.0, 0.0)
             handed = time.perf_counter() - t0
-            while got[0] < n and time.perf_counter() - t0 < 60:
+            while got[0] < want and time.perf_counter() - t0 < 60:
                 time.sleep(0.001)
             total = time.perf_counter() - t0
-    return {"messages": n, "sink_call_us": handed / n * 1e6, "published_per_s": got[0] / total,
+    return {"messages": want, "sink_call_us": handed / n * 1e6, "published_per_s": got[0] / total,
             "dropped": pub.dropped, "received": got[0]}
 
 
@@ -235,6 +259,9 @@ def main(args) -> int:
     rounds = 1 if args.quick else 6
     res = {"raw_put": raw_put(n)}
     res["publisher"] = publisher_rate(n)
+    res["publisher_pendulum"] = publisher_rate(n, "pendulum")
+    res["publisher_pendulum"]["sink_call_ratio_to_wmr"] = (res["publisher_pendulum"]["sink_call_us"]
+                                                           / res["publisher"]["sink_call_us"])
     res["recorder"] = recorder_rate(n)
     raw = res["raw_put"]["put_per_s"]
     res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
@@ -248,6 +275,9 @@ def main(args) -> int:
     p, r = res["publisher"], res["recorder"]
     print(f"publisher: {p['published_per_s']:,.0f}/s ({p['ratio_to_raw_put']:.2f} x raw), "
           f"sink call {p['sink_call_us']:.2f} us, dropped {p['dropped']}")
+    pp = res["publisher_pendulum"]
+    print(f"publisher, the pendulum (balance + imu a period): {pp['published_per_s']:,.0f} messages/s, sink call "
+          f"{pp['sink_call_us']:.2f} us ({pp['sink_call_ratio_to_wmr']:.2f} x the WMR's), dropped {pp['dropped']}")
     print(f"recorder: {r['recorded_per_s']:,.0f}/s ({r['ratio_to_raw_put']:.2f} x raw)")
     lat = res["latency"]
     print(f"latency deadline -> subscriber: p50 {lat['p50_us']:.0f} us, p99 {lat['p99_us']:.0f} us")
