@@ -6,9 +6,9 @@ bounded window of the run.
 pendulum's ``balance`` and ``imu``: ``MessageType.periodic``) decimated to ``display_hz``
 (every n-th by ``seq``, so what a plot shows are exact published values, not averages),
 the lateness of every period in the window (from the robot's pulse stream, ``state`` or
-``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the last ``loop`` message, the event log,
-the run's ``config`` (asked for with a query when the dashboard starts in the middle of a
-run) and the run's status (armed, safe state and its reason). Everything is bounded:
+``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the
+last ``loop`` message, the event log, the run's ``config`` (asked for with a query when
+the dashboard starts in the middle of a run) and the run's status (armed, safe state and its reason). Everything is bounded:
 memory does not grow with the run. A new run of the same robot (its config arrives
 again, or ``seq`` goes back) starts a new ``generation`` and clears the window. Payloads
 that are not valid messages are counted and skipped.

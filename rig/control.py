@@ -141,6 +141,11 @@ def main(args) -> int:
         return _run(args, router)
 
 
+def telemetry_summary(pub) -> dict:
+    """A closed publisher's final counts, for the run's summary."""
+    return {"published": pub.published, "dropped": pub.dropped, "error": pub.error, "publisher_cpu_s": pub.cpu_s}
+
+
 def _run(args, router) -> int:
     from rig.cli import EXIT_FAILED, EXIT_OK, telemetry_options
     from rig.pendulum_control import find
@@ -181,7 +186,6 @@ def _run(args, router) -> int:
             return EXIT_FAILED
         if args.telemetry:
             from telemetry.publisher import publish_run
-
             from telemetry.rows import WmrRows
 
             pub = publish_run(stack, loop, sc, name, args.clock, layout=WmrRows(sc.controller.torque_constant),
@@ -193,8 +197,7 @@ def _run(args, router) -> int:
         result = loop.run()
     s = summary(result, sc, name)
     if pub is not None:  # closed with the stack: its worker's final counts
-        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error,
-                          "publisher_cpu_s": pub.cpu_s}
+        s["telemetry"] = telemetry_summary(pub)
     if args.json:
         print(dumps(s))
     else:

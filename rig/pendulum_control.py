@@ -140,7 +140,7 @@ def main(args, router, path: Path) -> int:
     from contextlib import ExitStack
 
     from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, telemetry_options
-    from rig.control import SIGNAL_EXIT, print_summary, summary
+    from rig.control import SIGNAL_EXIT, print_summary, summary, telemetry_summary
     from rig.results import dumps
 
     sc = load(path)
@@ -170,8 +170,7 @@ def main(args, router, path: Path) -> int:
         result = loop.run()
     s = summary(result, sc, name)
     if pub is not None:
-        s["telemetry"] = {"published": pub.published, "dropped": pub.dropped, "error": pub.error,
-                          "publisher_cpu_s": pub.cpu_s}
+        s["telemetry"] = telemetry_summary(pub)
     d = loop.ctrl.diag
     s["pendulum"] = {"tilt_deg": math.degrees(d.theta3), "accel_tilt_deg": math.degrees(d.accel_tilt),
                      "bias_rad_s": d.bias, "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3)}

@@ -5,8 +5,7 @@ interpreter lock or its CPU:
 
 * ``TelemetryPublisher`` (the loop's process) is a loop sink (``rig.runtime.loop``): each
   period it packs one row of numbers (the robot's layout, ``telemetry.rows``) into a
-  shared-memory ring
-  (``telemetry.ring``) and returns, a couple of microseconds. A watchdog fault or event
+  shared-memory ring (``telemetry.ring``) and returns, a couple of microseconds. A watchdog fault or event
   is encoded as it happens (the watchdog calls the publisher) and put in a second, small
   ring. Nothing else runs in this process:
   no thread, no Zenoh session.
@@ -14,8 +13,7 @@ interpreter lock or its CPU:
   every ``flush_s`` it reads the rows it has not seen, builds the layout's per-period
   messages (the WMR's ``state``, the pendulum's ``balance`` and ``imu``; their ``seq`` is
   the sample's index, so a gap is a drop), encodes and ``put``s them on
-  ``rig/<robot>/<stream>``; it publishes the events, and the
-  ``loop`` stream at about 10 Hz from its own histograms of the lateness and compute
+  ``rig/<robot>/<stream>``; it publishes the events, and the ``loop`` stream at about 10 Hz from its own histograms of the lateness and compute
   figures each row carries (equal to the loop's own when nothing was dropped), with the
   queue's length and the counts of dropped and published messages. It publishes the
   run's configuration on ``config`` and answers queries on that key for whoever starts
