@@ -91,6 +91,9 @@ class FuzzyBasis:
         self.slices = [(float(a) if kind == "type3" else 1.0, v * (1 - a * (1 - rho) / 2), v * (rho + a * (1 - rho) / 2))
                        for a in alphas]
         self.lo, self.hi = float(self.centres[0]), float(self.centres[-1])
+        self._w = np.array([w for w, _, _ in self.slices])
+        #: (levels, 2): every level's upper and lower spread, for the vectorised basis
+        self._spreads = np.array([(su, sl) for _, su, sl in self.slices])
 
     def memberships(self, x: float, level: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """(upper, lower) memberships of one input in every set at a slice level."""
@@ -98,25 +101,22 @@ class FuzzyBasis:
         x = min(max(x, self.lo), self.hi)
         return _triangles(x, self.centres, su), _triangles(x, self.centres, sl)
 
-    def _firings(self, xs, level: int) -> tuple[np.ndarray, np.ndarray]:
-        up = lo = np.ones(1)
-        for x in xs:
-            mu, ml = self.memberships(float(x), level)
-            up, lo = np.outer(up, mu).ravel(), np.outer(lo, ml).ravel()
-        return up, lo
-
     def basis(self, xs) -> np.ndarray:
         """zeta(x), length ``size``: [upper part; lower part], so that
-        y = a_up . zeta[:n_r] + a_lo . zeta[n_r:]."""
+        y = a_up . zeta[:n_r] + a_lo . zeta[n_r:]. Every level and both bounds at once:
+        memberships (levels, 2, inputs, sets), firings their products over the inputs."""
         if len(xs) != self.n_inputs:
             raise ValueError(f"expected {self.n_inputs} inputs, got {len(xs)}")
-        z = np.zeros(self.size)
-        n, total = self.n_rules, 0.0
-        for k, (w, _, _) in enumerate(self.slices):
-            up, lo = self._firings(xs, k)
-            s = up.sum() + lo.sum()
-            if s > 0:
-                z[:n] += w * up / s
-                z[n:] += w * lo / s
-                total += w
-        return z / total if total > 0 else z
+        x = np.clip(np.asarray(xs, dtype=float), self.lo, self.hi)
+        dist = np.abs(x[:, None] - self.centres[None, :])  # (inputs, sets)
+        mu = np.maximum(0.0, 1.0 - dist[None, None] / self._spreads[:, :, None, None])  # (L, 2, inputs, sets)
+        fire = mu[:, :, 0]
+        for i in range(1, self.n_inputs):
+            fire = (fire[..., :, None] * mu[:, :, i, None, :]).reshape(*fire.shape[:2], -1)
+        sums = fire.sum(axis=(1, 2))  # (L,)
+        ok = sums > 0
+        if not ok.any():
+            return np.zeros(self.size)
+        w = np.where(ok, self._w / np.where(ok, sums, 1.0), 0.0)
+        z = np.einsum("l,lbr->br", w, fire).ravel()
+        return z / self._w[ok].sum()
