@@ -60,7 +60,9 @@ class AdaptiveFuzzyConfig:
     gamma_eg: float = 0.2
     gamma_d: float = 0.2
     eps: float = 0.01
-    g0: float = 5.0  #: the initial gh of every rule: above the true g (see docs/manipulator.md)
+    #: the initial gh of each joint (every rule's consequent): within a factor 2.89 of the
+    #: true g, or the observer-based loop is unstable (docs/manipulator.md)
+    g0: tuple[float, float] = (0.3, 3.0)
     g_min: float = 0.05  #: gh is projected to >= g_min
     theta_max: float = 200.0  #: every learned vector stays in this ball (projection)
     sigma: float = 0.01  #: leakage of the learning and bound laws, 1/s
@@ -73,7 +75,9 @@ class AdaptiveFuzzyConfig:
             raise ValueError(f"kind {self.kind!r}: expected one of {', '.join(KINDS)}")
         if not (0 < self.eg_ratio_max < 1):
             raise ValueError(f"eg_ratio_max {self.eg_ratio_max!r}: must be in (0, 1)")
-        for name in ("rate_hz", "g0", "g_min", "theta_max", "error_rate_cutoff_hz"):
+        if len(self.g0) != 2 or not all(math.isfinite(g) and g > 0 for g in self.g0):
+            raise ValueError(f"g0 {self.g0!r}: two finite numbers > 0, one per joint")
+        for name in ("rate_hz", "g_min", "theta_max", "error_rate_cutoff_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} {v!r}: must be a finite number > 0")
@@ -104,6 +108,7 @@ class JointState:
     """One joint's observer, learned parameters, bounds and filters."""
 
     def __init__(self, size: int, g0: float) -> None:
+        self.g0 = g0
         self.xh = np.zeros(2)  #: the observer's (angle, rate)
         self.theta_f = np.zeros(size)
         self.theta_g = np.full(size, g0)  #: zeta sums to 1: gh starts at g0
@@ -126,12 +131,11 @@ class AdaptiveFuzzyController:
         self.dt = 1.0 / c.rate_hz
         self.kc, self.ko = np.asarray(c.kc, float), np.asarray(c.ko, float)
         self.rate_a = 1.0 - math.exp(-2.0 * math.pi * c.error_rate_cutoff_hz * self.dt)
-        self.joints = [JointState(self.basis.size, c.g0), JointState(self.basis.size, c.g0)]
+        self.joints = [JointState(self.basis.size, g) for g in c.g0]
         self.zeta = np.zeros(self.basis.size)
 
     def reset(self, y=(0.0, 0.0)) -> None:
-        size, g0 = self.basis.size, self.config.g0
-        self.joints = [JointState(size, g0), JointState(size, g0)]
+        self.joints = [JointState(self.basis.size, g) for g in self.config.g0]
         for j, yi in zip(self.joints, y):
             j.xh[0] = yi
 
@@ -167,7 +171,7 @@ class AdaptiveFuzzyController:
             j.us = -sgn * (j.ef + j.d + c.eps + (j.eg + c.eps) * abs(u))
             # learning (53-54) and bounds (61), with leakage and projection
             j.theta_f += dt * (c.gamma_f * s * zeta - c.sigma * j.theta_f)
-            j.theta_g += dt * (c.gamma_g * s * u * zeta - c.sigma * (j.theta_g - c.g0))
+            j.theta_g += dt * (c.gamma_g * s * u * zeta - c.sigma * (j.theta_g - j.g0))
             self._project(j.theta_f, c.theta_max)
             self._project(j.theta_g, c.theta_max)
             j.ef += dt * (c.gamma_ef * abs(s) - c.sigma * j.ef)

@@ -100,6 +100,8 @@ class ElbowInertia:
         self.last = (config.in1_points[2], config.in2_points[2])
 
     def estimate(self, q2: float) -> tuple[float, float]:
+        if not math.isfinite(q2):
+            return self.last
         d = abs(math.degrees(math.remainder(q2 - self.peak, 2 * math.pi)))
         # the LVs are open at their ends (a_i < x < b_i): keep 0 and 180 deg just inside
         self.last = self.engine.infer_or(min(max(d, 1e-6), 180.0 - 1e-6), self.last)

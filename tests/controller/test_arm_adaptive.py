@@ -38,9 +38,9 @@ def test_the_control_law_is_solved_with_its_compensator():
     j.ef, j.eg, j.d = 0.3, 0.4, 0.2
     j.theta_f[:] = 1.5
     ctl.step((0.15, -0.2), ((0.0, 1.0, 0.0), (0.0, 1.0, 0.0)))
-    xh = j.xh.copy()
+    xh, eg = j.xh.copy(), j.eg
     u1, _ = ctl.step((0.16, -0.21), ((0.0, 1.0, 0.0), (0.0, 1.0, 0.0)))
-    assert j.s != 0 and j.eg == pytest.approx(min(0.4, cfg.eg_ratio_max * j.gh))
+    assert j.s != 0 and j.eg == pytest.approx(min(eg, cfg.eg_ratio_max * j.gh))
     eh = xh - (0.0, 1.0)
     assert u1 * (j.gh + cfg.eps) == pytest.approx(-j.fh - float(np.dot(cfg.kc, eh)) + j.us, rel=1e-9)
     sgn = math.copysign(1.0, j.s)
@@ -65,7 +65,7 @@ def test_each_kind_tracks_the_paper_reference_on_the_emulated_arm(kind):
     follows, bounded, every signal finite (the comparison of the kinds is the
     reproduction's; here each must work)."""
     arm = VirtualArm(ArmEmulatorConfig(seed=1))
-    ctl = AdaptiveFuzzyController(AdaptiveFuzzyConfig(kind=kind, g0=1.5))
+    ctl = AdaptiveFuzzyController(AdaptiveFuzzyConfig(kind=kind))
     dt, err = 1e-3, []
     for k in range(10_000):
         t = k * dt
@@ -78,7 +78,7 @@ def test_each_kind_tracks_the_paper_reference_on_the_emulated_arm(kind):
         tr = arm.truth()
         err.append((math.sin(t + dt) - tr.x, math.sin(t + dt) - tr.y))
     rmse = np.sqrt(np.mean(np.square(err), axis=0))
-    assert rmse[0] < 0.6 and rmse[1] < 0.2, rmse
+    assert rmse[0] < 0.1 and rmse[1] < 0.2, rmse
     assert max(abs(e) for pair in err for e in pair) < 1.5
 
 
