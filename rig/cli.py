@@ -135,16 +135,19 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
-    rp.add_argument("paper", choices=("wmr", "wmr-thesis", "pendulum"),
+    rp.add_argument("paper", choices=("wmr", "wmr-thesis", "pendulum", "manipulator"),
                     help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10; pendulum: paper 004 "
-                         "Tables IV-V (LQG and the cascade fuzzy scheme)")
+                         "Tables IV-V (LQG and the cascade fuzzy scheme); manipulator: paper 002 Table 1 (type-1/2/3 "
+                         "fuzzy adaptive control and PD-AFC-LS under measurement noise)")
+    rp.add_argument("--seconds", type=_positive_seconds, help="manipulator: the run's length (default 20 s)")
     rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
     rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     rp.add_argument("--no-algebraic", dest="algebraic", action="store_false",
                     help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
                          "beside the sampled AFC, labelled)")
-    rp.set_defaults(func=lambda args: _lazy("rig.reproduce.pendulum:main" if args.paper == "pendulum"
-                                            else "rig.reproduce.wmr:main")(args))
+    rp.set_defaults(func=lambda args: _lazy({"pendulum": "rig.reproduce.pendulum:main",
+                                             "manipulator": "rig.reproduce.manipulator:main"}.get(
+        args.paper, "rig.reproduce.wmr:main"))(args))
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
     c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")

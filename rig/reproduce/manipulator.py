@@ -1,0 +1,190 @@
+"""``rig reproduce manipulator``: paper 002's Table 1 on the rig's emulated arm
+(``drivers.virtual.arm``, the paper profile: ideal torque, the model integrated with
+ODE3 at the control rate), and the rig's PD-AFC-LS beside the fuzzy controllers.
+
+Every controller tracks y_r = sin t on both joints from rest for ``seconds`` (20 by
+default; the paper does not say how long) at 1 kHz, under the sinusoidal disturbance,
+with noise of each of Table 1's variances (0, 0.05, 0.20 rad^2) added to the measured
+joint angles. Reported per controller and variance: the RMSE of each joint's tracking
+(truth against reference, over the whole run: the paper does not say over what it takes
+its RMSE) and their mean beside Table 1's; the control signals' total variation per
+second (the chattering the paper says is absent); the largest torque; where the run
+left the arm (a run whose angles pass 100 rad, or whose signals stop being finite, is
+stopped and marked diverged). Plots like Figs. 4-15: outputs, errors, control signals
+and (for the fuzzy controllers' observers) estimation errors. The controllers:
+T1/T2/T3 (``controller.arm.adaptive``: the same controller on type-1, interval type-2
+and type-3 memberships) and PD-AFC-LS, PD-AFC-LS-QC (``controller.arm.afc``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from rig.results import dumps, write_json
+
+CONTROLLERS = ("T1", "T2", "T3", "PD-AFC-LS", "PD-AFC-LS-QC")
+NOISE_VARIANCES = (0.0, 0.05, 0.20)
+#: Table 1, RMSE for noise variance 0 / 0.05 / 0.20
+PAPER_TABLE_1 = {"T1": (0.8134, 1.0214, 2.8745), "T2": (0.7512, 0.9541, 1.8410), "T3": (0.7412, 0.8417, 0.9214)}
+DIVERGED_RAD = 100.0
+COLUMNS = ("t", "yr", "q1", "q2", "y1", "y2", "u1", "u2", "est1", "est2")
+
+
+def _controller(name: str, rate_hz: float):
+    """(step(measurement, refs) -> torques, estimate() -> observer angles or None)."""
+    if name.startswith("T"):
+        from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
+
+        ctl = AdaptiveFuzzyController(AdaptiveFuzzyConfig(kind=f"type{name[1]}", rate_hz=rate_hz))
+        return ctl, lambda m, rpc, refs: ctl.step([c * rpc for c in m.encoder_counts], refs), \
+            lambda: (ctl.joints[0].xh[0], ctl.joints[1].xh[0])
+    from controller.arm.afc import ArmAfcConfig, ArmAfcController
+
+    ctl = ArmAfcController(ArmAfcConfig(rate_hz=rate_hz, qc_gain=0.5 if name.endswith("QC") else 0.0))
+    return ctl, lambda m, rpc, refs: ctl.step(m.encoder_counts, m.current, m.t, refs), lambda: (math.nan, math.nan)
+
+
+def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz: float = 1000.0,
+             seed: int = 1) -> dict:
+    """One controller, one noise variance: the run's log (``COLUMNS``) and its end."""
+    from drivers.interface import Command
+    from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
+
+    arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
+    _, step, estimate = _controller(name, rate_hz)
+    dt, rpc = 1.0 / rate_hz, arm.rad_per_count
+    n = int(round(seconds * rate_hz))
+    rows = np.full((n, len(COLUMNS)), np.nan)
+    diverged = None
+    for k in range(n):
+        t = k * dt
+        m = arm.read()
+        refs = ((math.sin(t), math.cos(t), -math.sin(t)),) * 2
+        u = step(m, rpc, refs)
+        est = estimate()
+        rows[k] = (t, math.sin(t), arm.q[0], arm.q[1], m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc,
+                   u[0], u[1], est[0], est[1])
+        if not (math.isfinite(u[0]) and math.isfinite(u[1])) or np.abs(arm.q).max() > DIVERGED_RAD:
+            diverged = t
+            break
+        arm.write(Command(u))
+        arm.advance(dt)
+    rows = rows[: k + 1]
+    return {"log": {c: rows[:, i] for i, c in enumerate(COLUMNS)}, "diverged_at_s": diverged, "seconds": seconds}
+
+
+def measures(run: dict) -> dict:
+    log = run["log"]
+    e = np.stack((log["yr"] - log["q1"], log["yr"] - log["q2"]))
+    u = np.stack((log["u1"], log["u2"]))
+    rmse = np.sqrt(np.nanmean(e * e, axis=1))
+    span = max(log["t"][-1] - log["t"][0], 1e-9)
+    est = np.stack((log["est1"] - log["q1"], log["est2"] - log["q2"]))
+    return {"rmse_rad": rmse.tolist(), "rmse_mean_rad": float(rmse.mean()),
+            "chattering_tv_per_s": (np.nansum(np.abs(np.diff(u, axis=1)), axis=1) / span).tolist(),
+            "max_torque_nm": np.nanmax(np.abs(u), axis=1).tolist(),
+            "observer_rmse_rad": None if np.isnan(est).all() else np.sqrt(np.nanmean(est * est, axis=1)).tolist(),
+            "diverged_at_s": run["diverged_at_s"]}
+
+
+def _one(job) -> tuple:
+    name, var, seconds = job
+    run = simulate(name, var, seconds=seconds)
+    return name, var, measures(run), run["log"]
+
+
+def plot(logs: dict, var: float, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
+    for j in range(2):
+        first = next(iter(logs.values()))
+        ax[0, j].plot(first["t"], first["yr"], "k:", label="y_r = sin t")
+        for name, log in logs.items():
+            q = log[f"q{j + 1}"]
+            ax[0, j].plot(log["t"], q, label=name)
+            ax[1, j].plot(log["t"], log["yr"] - q, label=name)
+            ax[2, j].plot(log["t"], log[f"u{j + 1}"], label=name, lw=0.7)
+            if not np.isnan(log[f"est{j + 1}"]).all():
+                ax[3, j].plot(log["t"], log[f"est{j + 1}"] - q, label=name)
+        for a, label in zip(ax[:, j], (f"q{j + 1} (rad)", "error (rad)", f"u{j + 1} (N m)",
+                                       "observer error (rad)")):
+            a.set_ylabel(label)
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=7)
+        ax[2, j].set_ylim(*np.clip(ax[2, j].get_ylim(), -200, 200))
+        ax[3, j].set_xlabel("t (s)")
+    fig.suptitle(f"2-DOF arm, y_r = sin t, measurement noise variance {var:g} rad^2 (cf. paper 002 Figs. 4-15)")
+    path = out / f"arm-noise-{var:g}.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def reproduce(out: Path, seconds: float = 20.0, controllers=CONTROLLERS, variances=NOISE_VARIANCES,
+              workers: int = 2) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(c, v, seconds) for v in variances for c in controllers]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        done = list(pool.map(_one, jobs))
+    res = {"seconds": seconds, "rate_hz": 1000.0, "profile": "paper", "paper_table_1": PAPER_TABLE_1,
+           "controllers": {c: {} for c in controllers}, "figures": []}
+    for name, var, m, _ in done:
+        res["controllers"][name][f"{var:g}"] = m
+    for var in variances:
+        res["figures"].append(str(plot({n: log for n, v, _, log in done if v == var}, var, out)))
+    return res
+
+
+def markdown(res: dict) -> str:
+    vs = sorted({v for c in res["controllers"].values() for v in c}, key=float)
+    lines = [f"## Paper 002, Table 1: RMSE (rad, mean of the two joints; {res['seconds']:g} s of y_r = sin t)", "",
+             "| controller | " + " | ".join(f"var {v}: rig (paper)" for v in vs) + " |",
+             "|---|" + "---|" * len(vs)]
+    for name, by_var in res["controllers"].items():
+        paper = PAPER_TABLE_1.get(name)
+        cells = []
+        for i, v in enumerate(vs):
+            m = by_var[v]
+            cell = f"{m['rmse_mean_rad']:.4g}" + (f" (diverged at {m['diverged_at_s']:.2f} s)" if m["diverged_at_s"]
+                                                  is not None else "")
+            cells.append(cell + (f" ({paper[i]})" if paper and i < len(paper) else ""))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "Chattering: total variation of the control signals per second (N m/s, joint 1 / joint 2)", "",
+              "| controller | " + " | ".join(f"var {v}" for v in vs) + " |", "|---|" + "---|" * len(vs)]
+    for name, by_var in res["controllers"].items():
+        lines.append(f"| {name} | " + " | ".join(
+            "{:.3g} / {:.3g}".format(*by_var[v]["chattering_tv_per_s"]) for v in vs) + " |")
+    t3 = res["controllers"].get("T3", {}).get("0.2")
+    if t3 and "T1" in res["controllers"] and "T2" in res["controllers"]:
+        others = [res["controllers"][k]["0.2"]["rmse_mean_rad"] for k in ("T1", "T2")]
+        holds = t3["rmse_mean_rad"] < min(others)
+        lines += ["", f"The paper's claim that type-3 beats type-2 and type-1 at noise variance 0.20: "
+                      f"{'holds' if holds else 'does not hold'} here (T3 {t3['rmse_mean_rad']:.4g} against T1 "
+                      f"{others[0]:.4g}, T2 {others[1]:.4g})."]
+    return "\n".join(lines)
+
+
+def main(args) -> int:
+    out = Path(args.out or "out/reproduce-manipulator")
+    t0 = time.perf_counter()
+    res = reproduce(out, seconds=getattr(args, "seconds", None) or 20.0)
+    res["wall_s"] = time.perf_counter() - t0
+    write_json(out / "results.json", res)
+    md = markdown(res)
+    (out / "report.md").write_text(md + "\n")
+    if args.json:
+        print(dumps(res))
+    else:
+        print(md)
+        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(res['figures'])} figures "
+              f"in {res['wall_s']:.0f} s")
+    return 0
