@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.results import dumps, write_json
+from rig.reproduce import finish
 
 CONTROLLERS = ("T1", "T2", "T3", "PD-AFC-LS", "PD-AFC-LS-QC")
 NOISE_VARIANCES = (0.0, 0.05, 0.20)
@@ -178,13 +178,4 @@ def main(args) -> int:
     t0 = time.perf_counter()
     res = reproduce(out, seconds=getattr(args, "seconds", None) or 20.0)
     res["wall_s"] = time.perf_counter() - t0
-    write_json(out / "results.json", res)
-    md = markdown(res)
-    (out / "report.md").write_text(md + "\n")
-    if args.json:
-        print(dumps(res))
-    else:
-        print(md)
-        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(res['figures'])} figures "
-              f"in {res['wall_s']:.0f} s")
-    return 0
+    return finish(out, res, markdown(res), args.json)

@@ -36,7 +36,7 @@ from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import accel_tilt, estimate_covariances, initial_state
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
-from rig.results import dumps, write_json
+from rig.reproduce import finish
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
 PAPER_TABLE_IV = {"simulation": {"LQG": (0.73, 0.82, 0.0083, 29.9, 0.85), "FUZZY": (0.9, 1.78, 0.036, 25.6, 1.19)},
@@ -283,12 +283,4 @@ def main(args) -> int:
     t0 = time.perf_counter()
     res = reproduce(out)
     res["wall_s"] = time.perf_counter() - t0
-    write_json(out / "results.json", res)
-    md = markdown(res)
-    (out / "report.md").write_text(md + "\n")
-    if args.json:
-        print(dumps(res))
-    else:
-        print(md)
-        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {res['figures'][0]} in {res['wall_s']:.0f} s")
-    return 0
+    return finish(out, res, markdown(res), args.json)

@@ -18,7 +18,7 @@ from pathlib import Path
 from rig.lockstep import run_lockstep
 from rig.metrics import tracking_metrics
 from rig.plots import plot_comparison
-from rig.results import dumps, write_json
+from rig.reproduce import finish
 from rig.scenario import load_scenario, parse_scenario
 
 #: Reproductions record every 5th period (200 Hz at 1 kHz control): metrics and plots
@@ -255,17 +255,10 @@ def main(args) -> int:
     res = reproduce_thesis(out, quiet=args.json) if thesis else reproduce_paper(
         out, algebraic=args.algebraic, quiet=args.json)
     res["wall_s"] = time.perf_counter() - t0
-    write_json(out / "results.json", res)
     notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
     tables = _thesis_markdown(res) if thesis else _paper_markdown(res)
     md = tables
     if notes.exists():
         md += "\n\n---\n\nWhy the numbers differ (docs/reproduction-wmr.md):\n\n" + notes.read_text()
-    (out / "report.md").write_text(md + "\n")
-    if args.json:
-        print(dumps(res))
-    else:
-        print(tables)
-        print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and figures in {res['wall_s']:.0f} s")
     # a diverged PD under the paper's disturbance is part of the reproduction, not a failure
-    return 0
+    return finish(out, res, md, args.json, shown=tables)
