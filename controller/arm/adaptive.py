@@ -159,9 +159,7 @@ class AdaptiveFuzzyController:
             j.fh = fh = float(j.theta_f @ zeta)
             j.gh = gh = max(float(j.theta_g @ zeta), c.g_min)
             eh = j.xh - (yr, dyr)
-            sgn = math.copysign(1.0, s) if c.boundary == 0 else max(-1.0, min(1.0, s / c.boundary))
-            if s == 0 and c.boundary == 0:
-                sgn = 0.0
+            sgn = max(-1.0, min(1.0, s / c.boundary)) if c.boundary else float(np.sign(s))
             # (19) with (63): u (gh + eps) = w - sgn(s) (Eg + eps) |u|, solved for u (not with
             # the last period's u, whose feedback through Eg |u| grows without bound once
             # Eg > gh): u = w / (gh + eps + sgn(s) sgn(w) (Eg + eps)), Eg < gh kept by projection

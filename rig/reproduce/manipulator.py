@@ -41,12 +41,12 @@ def _controller(name: str, rate_hz: float):
         from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
 
         ctl = AdaptiveFuzzyController(AdaptiveFuzzyConfig(kind=f"type{name[1]}", rate_hz=rate_hz))
-        return ctl, lambda m, rpc, refs: ctl.step([c * rpc for c in m.encoder_counts], refs), \
-            lambda: (ctl.joints[0].xh[0], ctl.joints[1].xh[0])
+        return (lambda m, rpc, refs: ctl.step([c * rpc for c in m.encoder_counts], refs),
+                lambda: (ctl.joints[0].xh[0], ctl.joints[1].xh[0]))
     from controller.arm.afc import ArmAfcConfig, ArmAfcController
 
     ctl = ArmAfcController(ArmAfcConfig(rate_hz=rate_hz, qc_gain=0.5 if name.endswith("QC") else 0.0))
-    return ctl, lambda m, rpc, refs: ctl.step(m.encoder_counts, m.current, m.t, refs), lambda: (math.nan, math.nan)
+    return lambda m, rpc, refs: ctl.step(m.encoder_counts, m.current, m.t, refs), lambda: (math.nan, math.nan)
 
 
 def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz: float = 1000.0,
@@ -56,7 +56,7 @@ def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz
     from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
 
     arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
-    _, step, estimate = _controller(name, rate_hz)
+    step, estimate = _controller(name, rate_hz)
     dt, rpc = 1.0 / rate_hz, arm.rad_per_count
     n = int(round(seconds * rate_hz))
     rows = np.full((n, len(COLUMNS)), np.nan)

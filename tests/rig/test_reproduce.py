@@ -21,8 +21,10 @@ pytestmark = pytest.mark.slow
 
 
 def _reproduce(which, tmp_path):
+    # the timeout only guards against a hang: the thesis reproduction took over 600 s on a
+    # slow day of this 2-vCPU machine (137 s on a normal one, BENCHMARKS.md)
     r = subprocess.run([sys.executable, "-m", "rig", "reproduce", which, "--json", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
