@@ -132,7 +132,6 @@ class AdaptiveFuzzyController:
         self.kc, self.ko = np.asarray(c.kc, float), np.asarray(c.ko, float)
         self.rate_a = 1.0 - math.exp(-2.0 * math.pi * c.error_rate_cutoff_hz * self.dt)
         self.joints = [JointState(self.basis.size, g) for g in c.g0]
-        self.zeta = np.zeros(self.basis.size)
 
     def reset(self, y=(0.0, 0.0)) -> None:
         self.joints = [JointState(self.basis.size, g) for g in self.config.g0]
@@ -148,7 +147,7 @@ class AdaptiveFuzzyController:
     def step(self, y, refs) -> tuple[float, float]:
         c, dt = self.config, self.dt
         j1, j2 = self.joints
-        self.zeta = zeta = self.basis.basis((j1.xh[0], j1.xh[1], j2.xh[0], j2.xh[1]))
+        zeta = self.basis.basis((j1.xh[0], j1.xh[1], j2.xh[0], j2.xh[1]))
         out = []
         for j, yi, (yr, dyr, ddyr) in zip(self.joints, y, refs):
             e1 = yi - j.xh[0]  # the measured part of the observation error
