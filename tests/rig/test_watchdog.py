@@ -124,13 +124,27 @@ def test_an_exception_in_the_loop_ends_in_the_safe_state():
 
 
 def test_deadline_streak_in_real_time():
+    """On the real-time clock the watchdog latches 'deadline' at the first period after
+    deadline_streak deadlines in a row were missed, counted from the loop's own overrun
+    records; the injected 3 ms periods (at 1 kHz) miss deadlines for certain. A loaded
+    machine may miss its own first (a shared 2-vCPU VM stalls for tens of ms now and
+    then): the latch must then be at that streak's end, not at the injection's."""
     sc = load_scenario(CHECKS / "overrun.toml")
     sc.faults = tuple(replace(f, t_start=0.3) for f in sc.faults)
     sc.safety = replace(sc.safety, stale_periods=200)  # a pause of this shared VM is not the point
     with prepared(sc, clock="realtime", duration_s=0.6) as loop:
         res = loop.run()
+    overruns = [e for e in res.events if e["event"] == "overrun"]
+    assert any(e["period"] >= 300 and e["missed"] >= 2 for e in overruns), overruns  # the injection's
+    streak, expected, after = 0, None, None
+    for e in overruns:  # the next period run after one that missed m deadlines is period + m + 1
+        streak = streak + e["missed"] if after == e["period"] else e["missed"]
+        after = e["period"] + e["missed"] + 1
+        if streak >= sc.safety.deadline_streak:
+            expected = after
+            break
     deadline = [f for f in res.faults if f["reason"] == "deadline"]
-    assert deadline and deadline[0]["t"] >= 0.3
+    assert deadline and deadline[0]["period"] == expected, (deadline, overruns[:20])
     assert res.missed >= sc.safety.deadline_streak
     assert res.last_command == ZERO_COMMAND
 
