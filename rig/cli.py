@@ -157,8 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
                         "lockstep: the emulator advances one period per tick (default: realtime)")
     c.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
-    c.add_argument("--scheme", dest="controller_pendulum", choices=("LQG", "FUZZY", "AFC"),
-                   help="pendulum scenarios (scenarios/pendulum/): override the scenario's scheme")
+    c.add_argument("--scheme", help="a pendulum's (scenarios/pendulum/: LQG, FUZZY, AFC) or an arm's scenario "
+                                    "(scenarios/arm/: T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC): override its controller")
     c.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     c.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
     c.add_argument("--overrun", choices=("skip", "late"), help="overrun policy (default: the scenario's, skip)")

@@ -95,8 +95,12 @@ def print_summary(s: dict) -> None:
     comp = {k: v or 0.0 for k, v in s["compute_us"].items()}
     print(f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
           f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall")
-    print(f"  tracking ({s['metrics_from']}): mean |e| {f('mean_abs_mm')} mm, max {f('max_mm')} mm, "
-          f"rms {f('rms_mm')} mm, mean x {f('mean_x_mm')} mm, mean y {f('mean_y_mm')} mm")
+    unit = s.get("metrics_unit", "mm")
+    print(f"  tracking ({s['metrics_from']}; {unit}): mean |e| {f('mean_abs_mm')}, max {f('max_mm')}, "
+          f"rms {f('rms_mm')}, mean x {f('mean_x_mm')}, mean y {f('mean_y_mm')}")
+    if "arm" in s:
+        r = s["arm"]["rmse_rad"]
+        print("  joints: RMSE " + ", ".join("n/a" if v is None else f"{v:.4g}" for v in r) + " rad")
     period_us = 1e6 / s["rate_hz"]
     print(f"  loop: lateness p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p999']:.1f} us, "
           f"max {lat['max']:.1f} us; compute p50 {comp['p50']:.1f} us, p99 {comp['p99']:.1f} us "
@@ -148,14 +152,18 @@ def telemetry_summary(pub) -> dict:
 
 def _run(args, router) -> int:
     from rig.cli import EXIT_FAILED, EXIT_OK, telemetry_options
-    from rig.pendulum_control import find
+    from rig.kinds import find
     from rig.scenario import load_scenario
 
-    pendulum = find(args.scenario)
-    if pendulum is not None:  # kind = "pendulum": its own robot, the same runtime
-        from rig.pendulum_control import main as control_pendulum
+    found = find(args.scenario)
+    if found is not None:  # kind = "pendulum", "arm": its own robot, the same runtime
+        from rig.kinds import main as control_kind
 
-        return control_pendulum(args, router, pendulum)
+        return control_kind(args, router, *found)
+    if args.scheme is not None:
+        print("rig control: --scheme is for the pendulum's and the arm's scenarios; the WMR's is --controller",
+              file=sys.stderr)
+        return 2
 
     sc = load_scenario(args.scenario, profile=args.profile)
     if args.rate is not None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -140,6 +140,15 @@ def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
             value = type(default)(value)
         elif isinstance(default, str) and not isinstance(value, str):
             _fail(source, f"{path}.{key}", value, "expected a string")
+        elif isinstance(default, tuple) and default and all(isinstance(v, (int, float)) for v in default):
+            if not isinstance(value, list) or len(value) != len(default) or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+                _fail(source, f"{path}.{key}", value, f"expected {len(default)} finite numbers")
+            value = tuple(float(v) for v in value)
+        elif is_dataclass(default):
+            if not isinstance(value, dict):
+                _fail(source, f"{path}.{key}", value, "expected a table")
+            value = _dataclass_from(type(default), value, source, f"{path}.{key}")
         kwargs[key] = value
     try:
         return cls(**kwargs)

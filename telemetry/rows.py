@@ -1,7 +1,7 @@
 """What each robot's loop hands the telemetry publisher every period, and the messages
 the publishing process builds from it.
 
-A layout (``WmrRows``, ``PendulumRows``) has two halves, one per process of
+A layout (``WmrRows``, ``PendulumRows``, ``ArmRows``) has two halves, one per process of
 ``telemetry.publisher``:
 
 * ``pack(buf, off, k, t, meas, ref, cmd, ctrl, x, y, truth, stats)``, in the loop's
@@ -23,7 +23,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from telemetry.schemas import BALANCE, IMU, STATE
+from telemetry.schemas import BALANCE, IMU, JOINTS, STATE
 
 TIMING = ("late_ns", "compute_ns", "overruns", "missed")
 NAN = math.nan
@@ -114,3 +114,35 @@ class PendulumRows:
         yield "imu", IMU.encode((
             seq, t, imu_t, imu_ok == 1.0, ax, ay, az, gx, gy, gz, acc_tilt, gyro_rate, th_est, tilt_sd, bias_est,
             th_t if truth else None, thr_t if truth else None, b_t if truth else None))
+
+
+@dataclass(frozen=True)
+class ArmRows:
+    """The arm's ``joints`` stream (``controller.arm.runtime.ArmDiagnostics`` and the
+    emulator's ``ArmTruth``)."""
+
+    robot = "arm"
+    streams = ("joints",)
+    FIELDS = ("k", "t", "q1_ref", "q2_ref", "dq_ref", "q1_meas", "q2_meas", "q1_est", "q2_est", "dq1_est", "dq2_est",
+              "has_truth", "q1", "q2", "dq1", "dq2", "u1", "u2", "i1", "i2", "f1", "f2", "g1", "g2", "s1", "s2",
+              "tf1", "tg1", "tf2", "tg2", "ef1", "ef2", "eg1", "eg2", "d1", "d2", "in1", "in2", "td1", "td2", "enable",
+              *TIMING)
+    ROW = _struct(FIELDS)
+
+    def pack(self, buf, off, k, t, meas, ref, cmd, ctrl, x, y, tr, st) -> None:
+        d = ctrl.diag
+        (qm1, qm2), (qe1, qe2, _), (w1, w2), cur, tq = d.angles, d.pose, d.rates, meas.current, cmd.torque
+        dq1, dq2 = (NAN, NAN) if tr is None else (tr.w_r, tr.w_l)
+        self.ROW.pack_into(buf, off, k, t, ref.x, ref.y, ref.rate, qm1, qm2, qe1, qe2, w1, w2, tr is not None,
+                           x, y, dq1, dq2, tq[0], tq[1], cur[0], cur[1], *d.fh, *d.gh, *d.s, *d.norms, *d.inertia,
+                           *d.disturbance, cmd.enable, st.late_ns, st.compute_ns, st.overruns, st.missed)
+
+    def messages(self, seq: int, row: tuple):
+        (k, t, r1, r2, dr, qm1, qm2, qe1, qe2, w1, w2, truth, q1, q2, dq1, dq2, *rest) = row
+        truth = truth == 1.0
+        learned, (enable, late, comp, _, _) = rest[:-5], rest[-5:]
+        e1, e2 = (r1 - q1, r2 - q2) if truth else (r1 - qm1, r2 - qm2)
+        yield "joints", JOINTS.encode((
+            seq, t, r1, r2, dr, qm1, qm2, qe1, qe2, w1, w2, q1 if truth else None, q2 if truth else None,
+            dq1 if truth else None, dq2 if truth else None, e1, e2, *learned, enable == 1.0, late * 1e-3,
+            comp * 1e-3))

@@ -117,7 +117,8 @@ class ArmAfcController:
         self.afc = AFCLoop(c.torque_constant, c.accel_filter, c.rate_hz)
         self.qc = QCLoop(c.qc_gain)
         self.inertia = ElbowInertia(c)
-        self.diag = {"inertia": self.inertia.last, "disturbance": (0.0, 0.0), "accel_ref": (0.0, 0.0)}
+        self.diag = {"inertia": self.inertia.last, "disturbance": (0.0, 0.0), "accel_ref": (0.0, 0.0),
+                     "angles": (0.0, 0.0), "rates": (0.0, 0.0)}
 
     def reset(self) -> None:
         self.__init__(self.config)
@@ -129,5 +130,5 @@ class ArmAfcController:
         a_ref = tuple(ddr + c.kd * (dr - w) + c.kp * (r - x) for (r, dr, ddr), x, w in zip(refs, q, dq))
         td = self.afc.disturbance_estimate(current, ddq, inertia)
         qc = self.qc.correction(a_ref, ddq)
-        self.diag = {"inertia": inertia, "disturbance": td, "accel_ref": a_ref}
+        self.diag = {"inertia": inertia, "disturbance": td, "accel_ref": a_ref, "angles": q, "rates": dq}
         return tuple(inn * (a + k) + d for inn, a, k, d in zip(inertia, a_ref, qc, td))

@@ -1,9 +1,10 @@
 """The Foxglove layouts with the web dashboard's panels, built with ``foxglove.layouts``
 (the SDK's own layout types) and written beside this file: ``afc-rig-layout.json`` (the
-WMR) and ``afc-rig-pendulum-layout.json`` (the pendulum: speed, yaw rate, tilt, gyro,
-voltages).
+WMR), ``afc-rig-pendulum-layout.json`` (the pendulum: speed, yaw rate, tilt, gyro,
+voltages) and ``afc-rig-arm-layout.json`` (the arm: joints, errors, torques, what the
+controller learned).
 
-``python -m dashboards.foxglove.layout [--kind wmr|pendulum] [--robot NAME] [--out FILE]``
+``python -m dashboards.foxglove.layout [--kind wmr|pendulum|arm] [--robot NAME] [--out FILE]``
 regenerates them; a test checks the committed files are what this builds and that every message path names a
 field of the rig's schemas. Time plots use each message's own ``t`` as the x axis, so the
 layout reads the same on a live bridge (log time = receive time) and on an MCAP
@@ -125,8 +126,37 @@ def build_pendulum(robot: str = "pendulum") -> fl.Layout:
         _split("row", lat)))
 
 
+#: the arm's plots, as dashboards.web.app's arm view
+ARM_PLOTS = (
+    ("joint 1: reference, measured, estimate, truth", "rad",
+     (("q1_ref", "reference"), ("q1_meas", "measured"), ("q1_est", "estimate"), ("q1_true", "truth"))),
+    ("joint 2: reference, measured, estimate, truth", "rad",
+     (("q2_ref", "reference"), ("q2_meas", "measured"), ("q2_est", "estimate"), ("q2_true", "truth"))),
+    ("tracking errors", "rad", (("e1", "joint 1"), ("e2", "joint 2"))),
+    ("joint torques applied", "N m", (("u1", "joint 1"), ("u2", "joint 2"))),
+    ("fuzzy estimates of f (q'' = f + g u)", "rad/s^2", (("f1_est", "f1"), ("f2_est", "f2"))),
+    ("learned parameters' norms |theta|", "", (("theta_f1_norm", "theta_f joint 1"), ("theta_g1_norm", "theta_g joint 1"),
+                                              ("theta_f2_norm", "theta_f joint 2"), ("theta_g2_norm", "theta_g joint 2"))),
+    ("motor currents", "A", (("i1", "joint 1"), ("i2", "joint 2"))),
+    ("AFC: LS inertias and estimated disturbance", "kg m^2, N m",
+     (("in1_est", "IN1"), ("in2_est", "IN2"), ("td1_est", "disturbance 1"), ("td2_est", "disturbance 2"))),
+)
+
+
+def build_arm(robot: str = "arm") -> fl.Layout:
+    q1, q2, err, tq, f, norms, amps, afc = _timed(f"rig/{robot}/joints", ARM_PLOTS)
+    status, config, event_log, lat = _run_panels(robot, "joints")
+    return fl.Layout(content=_split(
+        "column",
+        _split("row", status, config, event_log),
+        _split("row", q1, q2, err),
+        _split("row", tq, f, norms),
+        _split("row", amps, afc, lat)))
+
+
 #: robot kind -> (builder, the committed file)
-LAYOUTS = {"wmr": (build, LAYOUT_FILE), "pendulum": (build_pendulum, HERE / "afc-rig-pendulum-layout.json")}
+LAYOUTS = {"wmr": (build, LAYOUT_FILE), "pendulum": (build_pendulum, HERE / "afc-rig-pendulum-layout.json"),
+           "arm": (build_arm, HERE / "afc-rig-arm-layout.json")}
 
 
 def render(kind: str = "wmr", robot: str | None = None) -> str:
@@ -137,7 +167,7 @@ def render(kind: str = "wmr", robot: str | None = None) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kind", choices=sorted(LAYOUTS), help="one robot kind's layout (default: every kind's)")
-    ap.add_argument("--robot", help="the robot's name in the key space (default: the kind's: wmr, pendulum)")
+    ap.add_argument("--robot", help="the robot's name in the key space (default: the kind's: wmr, pendulum, arm)")
     ap.add_argument("--out", help="where to write it (default: the committed file beside this module)")
     args = ap.parse_args(argv)
     for kind in [args.kind] if args.kind else sorted(LAYOUTS):

@@ -6,8 +6,10 @@ hub received since its last look and streams it into its data sources with a rol
 (``VIEWS``, chosen by the hub's ``kind``, the robot's pulse stream): the WMR's path,
 errors, torques, currents and AFC estimators from ``state``; the pendulum's speed, yaw
 rate, tilt (accelerometer-only, Kalman, truth), gyro rate and bias, voltages and AFC
-estimates from ``balance`` and ``imu``. The models a test or a person can inspect by
-name: one source per stream, named as the stream (``state``; ``balance`` and ``imu``),
+estimates from ``balance`` and ``imu``; the arm's joint angles (reference, measured,
+estimate, truth), errors, torques, fuzzy estimates and learned norms, currents and AFC
+estimates from ``joints``. The models a test or a person can inspect by
+name: one source per stream, named as the stream (``state``; ``balance`` and ``imu``; ``joints``),
 their published values; ``events`` (faults, re-arms and refusals; overruns are counted,
 not listed), ``lateness_hist``, ``status`` (the run's state as text) and ``robot`` (the
 chooser).
@@ -36,6 +38,10 @@ BALANCE_COLUMNS = ("seq", "t", "v_ref", "v_est", "v_true", "sigma_ref", "sigma_e
                    "in_est", "lateness_us")
 IMU_COLUMNS = ("seq", "t", "accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
                "bias_est", "bias_true")
+JOINT_COLUMNS = ("seq", "t", "q1_ref", "q2_ref", "q1_meas", "q2_meas", "q1_est", "q2_est", "q1_true", "q2_true",
+                 "e1", "e2", "u1", "u2", "i1", "i2", "f1_est", "f2_est", "g1_est", "g2_est", "theta_f1_norm",
+                 "theta_g1_norm", "theta_f2_norm", "theta_g2_norm", "in1_est", "in2_est", "td1_est", "td2_est",
+                 "lateness_us")
 EVENT_COLUMNS = ("seq", "t", "kind", "reason", "detail")
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e")
 #: events the table leaves out: overruns come by the hundred on a busy machine and are
@@ -104,6 +110,25 @@ def _pendulum_figures(src: dict) -> list:
                               (("td_r", "right"), ("td_l", "left")), speed)]]
 
 
+def _arm_figures(src: dict) -> list:
+    j = src["joints"]
+    q1 = _timed("joint 1: reference, measured, estimate, truth", "rad", j,
+                (("q1_ref", "reference"), ("q1_meas", "measured"), ("q1_est", "estimate"), ("q1_true", "truth")))
+    return [[q1, _timed("joint 2: reference, measured, estimate, truth", "rad", j,
+                        (("q2_ref", "reference"), ("q2_meas", "measured"), ("q2_est", "estimate"),
+                         ("q2_true", "truth")), q1)],
+            [_timed("tracking errors", "rad", j, (("e1", "joint 1"), ("e2", "joint 2")), q1),
+             _timed("joint torques applied", "N m", j, (("u1", "joint 1"), ("u2", "joint 2")), q1)],
+            [_timed("fuzzy estimates of f (q'' = f + g u)", "rad/s^2", j, (("f1_est", "f1"), ("f2_est", "f2")), q1),
+             _timed("learned parameters' norms |theta|", "", j,
+                    (("theta_f1_norm", "theta_f joint 1"), ("theta_g1_norm", "theta_g joint 1"),
+                     ("theta_f2_norm", "theta_f joint 2"), ("theta_g2_norm", "theta_g joint 2")), q1)],
+            [_timed("motor currents", "A", j, (("i1", "joint 1"), ("i2", "joint 2")), q1),
+             _timed("AFC: LS inertias and estimated disturbance (AFC only)", "kg m^2, N m", j,
+                    (("in1_est", "IN1"), ("in2_est", "IN2"), ("td1_est", "disturbance 1"),
+                     ("td2_est", "disturbance 2")), q1)]]
+
+
 @dataclass(frozen=True)
 class View:
     """What the page shows of one kind of robot: its sources (a stream each) and plots."""
@@ -116,7 +141,8 @@ class View:
 VIEWS = {"state": View({"state": STATE_COLUMNS}, _wmr_figures),
          "balance": View({"balance": BALANCE_COLUMNS, "imu": IMU_COLUMNS}, _pendulum_figures,
                          ("accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
-                          "bias_est", "bias_true"))}
+                          "bias_est", "bias_true")),
+         "joints": View({"joints": JOINT_COLUMNS}, _arm_figures)}
 
 
 class DashboardSession:

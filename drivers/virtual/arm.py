@@ -28,10 +28,10 @@ import numpy as np
 
 from controller.models.arm import ArmModel, ArmParams
 from drivers.interface import Command, Measurement
-from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
-from drivers.virtual.emulator import FIDELITY_PROFILES
-from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
-from drivers.virtual.motor import DCMotor, IdealActuator, MotorParams
+from drivers.virtual.current_sensor import CurrentSensorParams
+from drivers.virtual.emulator import FIDELITY_PROFILES, DriveTrain
+from drivers.virtual.encoder import EncoderParams
+from drivers.virtual.motor import MotorParams
 
 #: a direct-drive-sized joint motor: 3 N m/A at the joint (0.3 N m/A through a 10:1
 #: gear), 20 A (60 N m), 48 V; the arm's reference needs about 20 N m peak
@@ -96,23 +96,12 @@ class ArmTruth(NamedTuple):
     d2: float
 
 
-class VirtualArm:
+class VirtualArm(DriveTrain):
     def __init__(self, config: ArmEmulatorConfig = ArmEmulatorConfig()) -> None:
         self.config = config
         self.model = ArmModel(config.arm)
-        ideal = config.profile == "paper"
-        mp = config.motor
-        ep, sp = config.encoder, config.current_sensor
-        if ideal:
-            self.actuators = (IdealActuator(mp), IdealActuator(mp))
-            self.substeps, self.order, self.extra_inertia = 1, 3, 0.0
-            ep = EncoderParams(**{**ep.__dict__, "ideal": True})
-            sp = CurrentSensorParams(**{**sp.__dict__, "ideal": True})
-        else:
-            self.actuators = (DCMotor(mp), DCMotor(mp))
-            self.substeps, self.order, self.extra_inertia = config.substeps, 2, mp.reflected_inertia
-        self.encoders = (QuadratureEncoder(ep), QuadratureEncoder(ep))
-        self.sensors = (CurrentSensor(sp, seed=2 * config.seed), CurrentSensor(sp, seed=2 * config.seed + 1))
+        self._build_drives(config.profile, config.motor, config.encoder, config.current_sensor, config.substeps,
+                           config.seed)
         self._noise = np.random.default_rng(10_007 + config.seed)
         self._noise_sd = math.sqrt(config.noise_variance)
         self.q = np.array(config.q0, dtype=float)
@@ -168,8 +157,7 @@ class VirtualArm:
         sd = self._noise_sd
         noise = self._noise.standard_normal(2) * sd if sd else (0.0, 0.0)
         counts = (self.encoders[0].read(self.q[0] + noise[0]), self.encoders[1].read(self.q[1] + noise[1]))
-        current = (self.sensors[0].read(self.actuators[0].current), self.sensors[1].read(self.actuators[1].current))
-        return Measurement(self.t, counts, current)
+        return Measurement(self.t, counts, self._currents())
 
     @property
     def rad_per_count(self) -> float:

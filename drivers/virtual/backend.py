@@ -162,3 +162,19 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+
+
+class OwnTruth:
+    """For emulators that report the run's truth themselves (the pendulum's, the arm's:
+    ``emulator.truth()``) and have no jammed wheel: read under the threaded backend's
+    lock where there is one. Mixed in before the backend class."""
+
+    def _jam(self) -> None:
+        pass
+
+    def truth(self):
+        lock = getattr(self, "_lock", None)  # the threaded backend's
+        if lock is None:
+            return self.emulator.truth()
+        with lock:
+            return self.emulator.truth()

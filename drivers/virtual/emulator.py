@@ -49,63 +49,35 @@ class EmulatorConfig:
             raise ValueError("afc_algebraic is an idealisation of the 'paper' profile only")
 
 
-class VirtualWMR:
-    """Emulated robot behind the driver interface: ``read()``, ``write()``, ``advance()``."""
+class DriveTrain:
+    """Two drives, a motor, an encoder and a current sensor each, as a fidelity profile
+    builds them (the WMR's wheels, the arm's joints): ideal actuators and sensors with
+    the plant stepped once a period with ODE3 (``paper``), or DC motors, quantised
+    encoders and noisy ADC sensors with the plant at ``substeps`` a period with the
+    explicit midpoint rule (``realistic``). ``extra_inertia`` is the rotors' inertia
+    the plant's axes carry (0 in the paper profile)."""
 
-    def __init__(self, config: EmulatorConfig, pose=(0.0, 0.0, 0.0), disturbance=None,
-                 control_period: float | None = None) -> None:
-        self.config = config
-        self.disturbance = disturbance
-        ideal = config.profile == "paper"
-        mp = config.motor
+    def _build_drives(self, profile: str, motor: MotorParams, encoder: EncoderParams,
+                      current_sensor: CurrentSensorParams, substeps: int, seed: int) -> None:
+        ideal = profile == "paper"
         if ideal:
-            self.actuators = (IdealActuator(mp), IdealActuator(mp))
-            self.substeps = 1
-            self.order = 3  # ODE3 at the control rate, as the paper's Simulink model
-            extra_inertia = 0.0
-            visc = coul = 0.0
+            self.actuators = (IdealActuator(motor), IdealActuator(motor))
+            self.substeps, self.order, self.extra_inertia = 1, 3, 0.0  # ODE3, as Simulink's
+            encoder = EncoderParams(**{**encoder.__dict__, "ideal": True})
+            current_sensor = CurrentSensorParams(**{**current_sensor.__dict__, "ideal": True})
         else:
-            self.actuators = (DCMotor(mp), DCMotor(mp))
-            self.substeps = config.substeps
-            self.order = 2  # explicit midpoint at >= 10x the control rate
-            extra_inertia = mp.reflected_inertia
-            visc, coul = mp.viscous_friction_nms_per_rad, mp.coulomb_friction_nm
-        self.plant = WMRPlant(config.robot, pose, extra_wheel_inertia=extra_inertia,
-                              viscous_friction=visc, coulomb_friction=coul,
-                              coulomb_smoothing=mp.coulomb_smoothing_rad_s)
-        ep = config.encoder
-        sp = config.current_sensor
-        if ideal:
-            ep = EncoderParams(**{**ep.__dict__, "ideal": True})
-            sp = CurrentSensorParams(**{**sp.__dict__, "ideal": True})
-        self.encoders = (QuadratureEncoder(ep), QuadratureEncoder(ep))
+            self.actuators = (DCMotor(motor), DCMotor(motor))
+            self.substeps, self.order, self.extra_inertia = substeps, 2, motor.reflected_inertia
+        self.encoders = (QuadratureEncoder(encoder), QuadratureEncoder(encoder))
         # two independent streams per run seed (seeds 2s and 2s+1: no stream shared across runs)
-        self.sensors = (CurrentSensor(sp, seed=2 * config.seed), CurrentSensor(sp, seed=2 * config.seed + 1))
-        self._period = control_period  # known up front so the first reading can carry it
+        self.sensors = (CurrentSensor(current_sensor, seed=2 * seed), CurrentSensor(current_sensor, seed=2 * seed + 1))
         self.current_offset = (0.0, 0.0)
-        self.jammed = (False, False)  #: wheels held at zero speed (a motor stall fault)
-        self._periods = 0
 
-    # ------------------------------------------------------------ driver side
-    @property
-    def t(self) -> float:
-        return self.plant.t
-
-    @property
-    def wheel_rad_per_count(self) -> float:
-        return self.encoders[0].wheel_rad_per_count
-
-    def read(self) -> Measurement:
-        plant = self.plant
-        th_r, th_l = plant.wheel_angles
-        counts = (self.encoders[0].read(th_r), self.encoders[1].read(th_l))
+    def _currents(self) -> tuple[float, float]:
+        """The current sensors' readings, their calibrated offset removed, A."""
         off = self.current_offset
-        current = (self.sensors[0].read(self.actuators[0].current) - off[0],
-                   self.sensors[1].read(self.actuators[1].current) - off[1])
-        response = None
-        if self.config.afc_algebraic and self._period is not None:
-            response = plant.acceleration_response(self._period, self.disturbance)
-        return Measurement(plant.t, counts, current, True, response)
+        return (self.sensors[0].read(self.actuators[0].current) - off[0],
+                self.sensors[1].read(self.actuators[1].current) - off[1])
 
     def calibrate_current_offset(self, samples: int) -> tuple[float, float]:
         """Zero-current calibration, as a drive does before it enables its bridge.
@@ -123,6 +95,44 @@ class VirtualWMR:
             s_l += self.sensors[1].read(0.0)
         self.current_offset = (s_r / samples, s_l / samples)
         return self.current_offset
+
+
+class VirtualWMR(DriveTrain):
+    """Emulated robot behind the driver interface: ``read()``, ``write()``, ``advance()``."""
+
+    def __init__(self, config: EmulatorConfig, pose=(0.0, 0.0, 0.0), disturbance=None,
+                 control_period: float | None = None) -> None:
+        self.config = config
+        self.disturbance = disturbance
+        mp = config.motor
+        self._build_drives(config.profile, mp, config.encoder, config.current_sensor, config.substeps, config.seed)
+        visc, coul = (0.0, 0.0) if config.profile == "paper" else (mp.viscous_friction_nms_per_rad,
+                                                                   mp.coulomb_friction_nm)
+        self.plant = WMRPlant(config.robot, pose, extra_wheel_inertia=self.extra_inertia,
+                              viscous_friction=visc, coulomb_friction=coul,
+                              coulomb_smoothing=mp.coulomb_smoothing_rad_s)
+        self._period = control_period  # known up front so the first reading can carry it
+        self.jammed = (False, False)  #: wheels held at zero speed (a motor stall fault)
+        self._periods = 0
+
+    # ------------------------------------------------------------ driver side
+    @property
+    def t(self) -> float:
+        return self.plant.t
+
+    @property
+    def wheel_rad_per_count(self) -> float:
+        return self.encoders[0].wheel_rad_per_count
+
+    def read(self) -> Measurement:
+        plant = self.plant
+        th_r, th_l = plant.wheel_angles
+        counts = (self.encoders[0].read(th_r), self.encoders[1].read(th_l))
+        current = self._currents()
+        response = None
+        if self.config.afc_algebraic and self._period is not None:
+            response = plant.acceleration_response(self._period, self.disturbance)
+        return Measurement(plant.t, counts, current, True, response)
 
     def write(self, command: Command) -> None:
         tau_r, tau_l = command.torque if command.enable else (0.0, 0.0)

@@ -58,17 +58,20 @@ from typing import Any, Mapping, Sequence
 from drivers.can.cia402 import EMCY_CODES
 from drivers.interface import Measurement
 
-SENSOR_KINDS = ("stale", "nan", "encoder_jump", "current_spike")
+SENSOR_KINDS = ("stale", "nan", "encoder_jump", "encoder_frozen", "current_spike")
 PLANT_KINDS = ("motor_stall",)
 RUNTIME_KINDS = ("overrun", "estop")
 IMU_KINDS = ("imu_nan", "imu_frozen", "imu_saturation")
 BUS_KINDS = ("can_lost", "can_late", "can_corrupt", "drive_silent", "drive_emcy", "mavlink_garbage", "mavlink_crc")
 KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS + IMU_KINDS
-WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True)}
+#: the arm names its joints as the WMR its wheels: joint1 is the first channel, joint2 the second
+WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True),
+          "joint1": (True, False), "joint2": (False, True)}
 _FIELDS = {
     "stale": ("t_start", "duration_s"),
     "nan": ("t_start", "duration_s", "sensor", "wheel"),
     "encoder_jump": ("t_start", "counts", "wheel"),
+    "encoder_frozen": ("t_start", "duration_s", "wheel"),
     "current_spike": ("t_start", "duration_s", "current_a", "wheel"),
     "motor_stall": ("t_start", "duration_s", "wheel"),
     "overrun": ("t_start", "duration_s", "delay_ms"),
@@ -114,6 +117,7 @@ class Fault:
 
     def describe(self) -> str:
         extra = {"nan": f" {self.wheel} {self.sensor}", "encoder_jump": f" {self.wheel} {self.counts:+g} counts",
+                 "encoder_frozen": f" {self.wheel}",
                  "current_spike": f" {self.wheel} {self.current_a:g} A", "motor_stall": f" {self.wheel}",
                  "overrun": f" +{self.delay_ms:g} ms", "can_late": f" +{self.delay_ms:g} ms",
                  "drive_emcy": f" {self.emcy}"}.get(self.kind, "")
@@ -171,7 +175,8 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
     if "wheel" in _FIELDS[kind]:
         wheel = d.get("wheel", "right")
         if wheel not in WHEELS:
-            raise _err(source, "wheel", wheel, "expected 'right', 'left' or 'both'")
+            raise _err(source, "wheel", wheel, "expected 'right', 'left' or 'both' (an arm: 'joint1', "
+                                               "'joint2' or 'both')")
         kw["wheel"] = wheel
     if kind == "nan":
         sensor = d.get("sensor", "encoder")
@@ -226,6 +231,7 @@ class FaultInjector:
         self.stalls = tuple(f for f in faults if f.kind in PLANT_KINDS)
         self._held: Measurement | None = None  # the last good reading before a stale fault
         self._last: Measurement | None = None
+        self._frozen: dict[int, tuple] = {}  # encoder_frozen: the counts its encoders stopped at
 
     def __bool__(self) -> bool:
         return bool(self.sensor or self.stalls)
@@ -253,6 +259,9 @@ class FaultInjector:
                     ir, il = (math.nan if r else ir), (math.nan if l else il)
             elif f.kind == "current_spike":
                 ir, il = (f.current_a if r else ir), (f.current_a if l else il)
+            elif f.kind == "encoder_frozen":  # the reading stays fresh; its counts stop moving
+                held = self._frozen.setdefault(id(f), (cr, cl))
+                cr, cl = (held[0] if r else cr), (held[1] if l else cl)
         if stale:
             if self._held is None:
                 self._held = self._last or m

@@ -12,12 +12,12 @@ for ``calibration_samples`` periods, motors off, and keeps the IMU's samples
 from __future__ import annotations
 
 from drivers.interface import HardwareContext
-from drivers.virtual.backend import EmulatorHardware, ThreadedEmulatorHardware
+from drivers.virtual.backend import EmulatorHardware, OwnTruth, ThreadedEmulatorHardware
 from drivers.virtual.faults import RUNTIME_KINDS, ImuFaultInjector
-from drivers.virtual.pendulum import PendulumEmulatorConfig, PendulumTruth, VirtualPendulum
+from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
 
 
-class _Pendulum:
+class _Pendulum(OwnTruth):
     name = "pendulum"
 
     @classmethod
@@ -38,16 +38,6 @@ class _Pendulum:
         hw.faults = ImuFaultInjector(faults)
         hw.capture = capture
         return hw
-
-    def _jam(self) -> None:
-        pass
-
-    def truth(self) -> PendulumTruth:
-        lock = getattr(self, "_lock", None)  # the threaded backend's
-        if lock is None:
-            return self.emulator.truth()
-        with lock:
-            return self.emulator.truth()
 
     def hardware_torque_target(self) -> tuple[float, float]:
         """The voltages the drives hold (the pendulum's motors are voltage-driven), V."""

@@ -13,7 +13,8 @@ left the arm (a run whose angles pass 100 rad, or whose signals stop being finit
 stopped and marked diverged). Plots like Figs. 4-15: outputs, errors, control signals
 and (for the fuzzy controllers' observers) estimation errors. The controllers:
 T1/T2/T3 (``controller.arm.adaptive``: the same controller on type-1, interval type-2
-and type-3 memberships) and PD-AFC-LS, PD-AFC-LS-QC (``controller.arm.afc``).
+and type-3 memberships, the rig's laws), T1-s6/T2-s6/T3-s6 (the same with section 6's
+laws as printed) and PD-AFC-LS, PD-AFC-LS-QC (``controller.arm.afc``).
 """
 
 from __future__ import annotations
@@ -27,55 +28,64 @@ import numpy as np
 
 from rig.reproduce import finish
 
-CONTROLLERS = ("T1", "T2", "T3", "PD-AFC-LS", "PD-AFC-LS-QC")
+#: T1/T2/T3 with the rig's laws (dead zone, boundary layer, learning rates that learn);
+#: T1-s6/T2-s6/T3-s6 with section 6's as printed (AdaptiveFuzzyConfig.section_6)
+CONTROLLERS = ("T1", "T2", "T3", "T1-s6", "T2-s6", "T3-s6", "PD-AFC-LS", "PD-AFC-LS-QC")
+SECTION_6 = "-s6"
 NOISE_VARIANCES = (0.0, 0.05, 0.20)
 #: Table 1, RMSE for noise variance 0 / 0.05 / 0.20
 PAPER_TABLE_1 = {"T1": (0.8134, 1.0214, 2.8745), "T2": (0.7512, 0.9541, 1.8410), "T3": (0.7412, 0.8417, 0.9214)}
 DIVERGED_RAD = 100.0
+#: the claim "type-3 beats type-1 and type-2" holds when its RMSE is this much below the
+#: better of the two (Table 1's is 50 % below type-2's at variance 0.20)
+CLAIM_MARGIN = 0.2
 COLUMNS = ("t", "yr", "q1", "q2", "y1", "y2", "u1", "u2", "est1", "est2")
+NAN2 = (math.nan, math.nan)
 
 
-def _controller(name: str, rate_hz: float):
-    """(step(measurement, refs) -> torques, estimate() -> observer angles or None)."""
-    if name.startswith("T"):
-        from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
+def scheme(name: str, rate_hz: float, rad_per_count: float, torque_constant: float):
+    """The controller a reproduction's name stands for (``CONTROLLERS``)."""
+    from controller.arm.adaptive import AdaptiveFuzzyConfig
+    from controller.arm.runtime import Scheme
 
-        ctl = AdaptiveFuzzyController(AdaptiveFuzzyConfig(kind=f"type{name[1]}", rate_hz=rate_hz))
-        return (lambda m, rpc, refs: ctl.step([c * rpc for c in m.encoder_counts], refs),
-                lambda: (ctl.joints[0].xh[0], ctl.joints[1].xh[0]))
-    from controller.arm.afc import ArmAfcConfig, ArmAfcController
-
-    ctl = ArmAfcController(ArmAfcConfig(rate_hz=rate_hz, qc_gain=0.5 if name.endswith("QC") else 0.0))
-    return lambda m, rpc, refs: ctl.step(m.encoder_counts, m.current, m.t, refs), lambda: (math.nan, math.nan)
+    if name.endswith(SECTION_6):
+        return Scheme(name[: -len(SECTION_6)], rate_hz, rad_per_count, torque_constant, AdaptiveFuzzyConfig.section_6())
+    return Scheme(name, rate_hz, rad_per_count, torque_constant)
 
 
 def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz: float = 1000.0,
-             seed: int = 1) -> dict:
-    """One controller, one noise variance: the run's log (``COLUMNS``) and its end."""
+             seed: int = 1, norms_every_s: float = 1.0) -> dict:
+    """One controller, one noise variance: the run's log (``COLUMNS``), the learned
+    parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
     from drivers.interface import Command
     from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
 
     arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
-    step, estimate = _controller(name, rate_hz)
     dt, rpc = 1.0 / rate_hz, arm.rad_per_count
+    ctl = scheme(name, rate_hz, rpc, arm.config.motor.wheel_torque_constant)
     n = int(round(seconds * rate_hz))
+    every = max(1, int(round(norms_every_s * rate_hz)))
     rows = np.full((n, len(COLUMNS)), np.nan)
+    norms = []
     diverged = None
     for k in range(n):
         t = k * dt
         m = arm.read()
         refs = ((math.sin(t), math.cos(t), -math.sin(t)),) * 2
-        u = step(m, rpc, refs)
-        est = estimate()
+        u = ctl.step(m.encoder_counts, m.current, m.t, refs)
+        est = ctl.estimate() if ctl.fuzzy is not None else NAN2
         rows[k] = (t, math.sin(t), arm.q[0], arm.q[1], m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc,
                    u[0], u[1], est[0], est[1])
+        if ctl.fuzzy is not None and k % every == 0:
+            norms.append({"t": t, **ctl.norms()})
         if not (math.isfinite(u[0]) and math.isfinite(u[1])) or np.abs(arm.q).max() > DIVERGED_RAD:
             diverged = t
             break
         arm.write(Command(u))
         arm.advance(dt)
     rows = rows[: k + 1]
-    return {"log": {c: rows[:, i] for i, c in enumerate(COLUMNS)}, "diverged_at_s": diverged, "seconds": seconds}
+    return {"log": {c: rows[:, i] for i, c in enumerate(COLUMNS)}, "diverged_at_s": diverged, "seconds": seconds,
+            "norms": norms}
 
 
 def measures(run: dict) -> dict:
@@ -150,7 +160,7 @@ def markdown(res: dict) -> str:
              "| controller | " + " | ".join(f"var {v}: rig (paper)" for v in vs) + " |",
              "|---|" + "---|" * len(vs)]
     for name, by_var in res["controllers"].items():
-        paper = PAPER_TABLE_1.get(name)
+        paper = PAPER_TABLE_1.get(name.removesuffix(SECTION_6))
         cells = []
         for i, v in enumerate(vs):
             m = by_var[v]
@@ -163,13 +173,16 @@ def markdown(res: dict) -> str:
     for name, by_var in res["controllers"].items():
         lines.append(f"| {name} | " + " | ".join(
             "{:.3g} / {:.3g}".format(*by_var[v]["chattering_tv_per_s"]) for v in vs) + " |")
-    t3 = res["controllers"].get("T3", {}).get("0.2")
-    if t3 and "T1" in res["controllers"] and "T2" in res["controllers"]:
-        others = [res["controllers"][k]["0.2"]["rmse_mean_rad"] for k in ("T1", "T2")]
-        holds = t3["rmse_mean_rad"] < min(others)
-        lines += ["", f"The paper's claim that type-3 beats type-2 and type-1 at noise variance 0.20: "
-                      f"{'holds' if holds else 'does not hold'} here (T3 {t3['rmse_mean_rad']:.4g} against T1 "
-                      f"{others[0]:.4g}, T2 {others[1]:.4g})."]
+    for suffix, laws in (("", "the rig's laws"), (SECTION_6, "section 6's laws as printed")):
+        got = {k: res["controllers"].get(f"{k}{suffix}", {}).get("0.2") for k in ("T1", "T2", "T3")}
+        if all(got.values()):
+            t3, best = got["T3"]["rmse_mean_rad"], min(got["T1"]["rmse_mean_rad"], got["T2"]["rmse_mean_rad"])
+            margin = 1.0 - t3 / best
+            verdict = ("does not hold" if margin <= 0 else f"holds by {100 * margin:.1f} % only (the paper's "
+                       "margin is a factor 2 over type-2)" if margin < CLAIM_MARGIN else "holds")
+            lines += ["", f"The paper's claim that type-3 beats type-2 and type-1 at noise variance 0.20, with "
+                          f"{laws}: {verdict} (T3 {t3:.4g} against T1 {got['T1']['rmse_mean_rad']:.4g}, "
+                          f"T2 {got['T2']['rmse_mean_rad']:.4g})."]
     return "\n".join(lines)
 
 

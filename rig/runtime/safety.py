@@ -131,7 +131,9 @@ class Watchdog:
         self.rearmed = False  #: this period left the safe state (the loop resets the controller)
         self._rearm_requested = False  # a plain attribute: set from signal handlers
         self._last: Measurement | None = None  #: the last sound reading (comparison base)
-        self._stall_since: float | None = None
+        #: per wheel (joint): [time, encoder travel since] from where its current rose
+        #: above the stall current with the encoder at rest; None while it is not stalling
+        self._stall: list = [None, None]
         self.missed_streak = 0  #: deadlines missed in a row
 
     # ------------------------------------------------------------------ inputs
@@ -228,16 +230,26 @@ class Watchdog:
         if abs(ir) > cfg.current_fault_a or abs(il) > cfg.current_fault_a:
             out.append(("overcurrent", f"current ({ir:.3g}, {il:.3g}) A beyond {cfg.current_fault_a:.3g} A"))
         if cfg.stall_current_a < _INF and last is not None and dt > 0:
-            slow = self.stall_counts_per_s * dt + self.slack
-            stalled = ((abs(ir) > cfg.stall_current_a and abs(cr - pr) <= slow)
-                       or (abs(il) > cfg.stall_current_a and abs(cl - pl) <= slow))
-            if not stalled:
-                self._stall_since = None
-            elif self._stall_since is None:
-                self._stall_since = last.t
-            elif m.t - self._stall_since >= cfg.stall_s:
-                out.append(("stall", f"current ({ir:.3g}, {il:.3g}) A with the wheel at rest for "
-                                     f"{m.t - self._stall_since:.3f} s"))
+            # stalled: the current above stall_current_a while the encoder travelled no
+            # more than stall_speed (plus the slack) since the current rose, for stall_s.
+            # Travel is the path (the sum of each period's |change|), not the net
+            # displacement: a joint turning through a reversal travels though it ends
+            # where it began, and a creeping wheel travels though no period's change
+            # exceeds the slack
+            for i, (cur, c, p) in enumerate(((ir, cr, pr), (il, cl, pl))):
+                st = self._stall[i]
+                if abs(cur) <= cfg.stall_current_a:
+                    self._stall[i] = None
+                    continue
+                if st is None:
+                    st = self._stall[i] = [last.t, 0.0]  # the window's start, the travel since
+                st[1] += abs(c - p)
+                if st[1] > self.stall_counts_per_s * (m.t - st[0]) + self.slack:
+                    self._stall[i] = [m.t, 0.0]  # it moved: the window starts afresh
+                elif m.t - st[0] >= cfg.stall_s:
+                    out.append(("stall", f"current ({ir:.3g}, {il:.3g}) A with the {('first', 'second')[i]} "
+                                         f"encoder at rest for {m.t - st[0]:.3f} s"))
+                    break
         return out
 
     def _fault(self, reason: str, detail: str, k: int, now: float) -> None:

@@ -48,7 +48,7 @@ def test_the_control_law_is_solved_with_its_compensator():
 
 
 def test_the_projections_hold():
-    cfg = AdaptiveFuzzyConfig(kind="type1", theta_max=10.0, g_min=0.2)
+    cfg = AdaptiveFuzzyConfig(kind="type1", theta_max=10.0, g_min=0.2, g_ratio=0.0)
     ctl = AdaptiveFuzzyController(cfg)
     j = ctl.joints[1]
     j.theta_f[:] = 100.0
@@ -57,6 +57,15 @@ def test_the_projections_hold():
     ctl.step((0.3, 0.4), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
     assert np.linalg.norm(j.theta_f) <= 10.0 + 1e-9 and np.linalg.norm(j.theta_g) <= 10.0 + 1e-9
     assert j.gh == 0.2 and j.eg <= cfg.eg_ratio_max * j.gh + 1e-12
+    # with g_ratio, gh stays within a factor of its start g0 either way, and theta_g's law
+    # does not push it further out
+    cfg = AdaptiveFuzzyConfig(kind="type1", g_ratio=2.5)
+    for start, bound in ((-50.0, cfg.g0[1] / 2.5), (80.0, cfg.g0[1] * 2.5)):
+        ctl = AdaptiveFuzzyController(cfg)
+        j = ctl.joints[1]
+        j.theta_g[:] = start
+        ctl.step((0.3, 0.4), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        assert j.gh == pytest.approx(bound)
 
 
 @pytest.mark.parametrize("kind", ["type1", "type2", "type3"])

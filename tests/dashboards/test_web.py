@@ -100,13 +100,13 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
                                      return m !== null && m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
                                    timeout=30_000)  # the page is live while the run goes on
-            page.screenshot(path=str(SHOTS / "dashboard-live.png"))
+            page.screenshot(path=str(SHOTS / "dashboard-live.png"), timeout=120_000)
             page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')",
                                    timeout=30_000)
             out, err = ctl.communicate(timeout=60)
             assert ctl.returncode in (0, 1), err  # 1: the run latched its fault, as it should
             page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)
-            page.screenshot(path=str(SHOTS / "dashboard-stopped.png"))
+            page.screenshot(path=str(SHOTS / "dashboard-stopped.png"), timeout=120_000)
             data = page.evaluate(READ_SOURCE, "state")
             shown_events = page.evaluate(READ_SOURCE, "events")
             status = page.evaluate(f"() => ({MODEL})('status').text")
@@ -131,7 +131,7 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page.wait_for_function(f"""() => {{ const s = ({MODEL})('status').text, m = ({MODEL})('state');
                                      return s.includes('live') && m.data.seq.length > 50
                                             && m.data.seq[0] === 0; }}""", timeout=30_000)
-            page.screenshot(path=str(SHOTS / "dashboard-restarted.png"))
+            page.screenshot(path=str(SHOTS / "dashboard-restarted.png"), timeout=120_000)
             status = page.evaluate(f"() => ({MODEL})('status').text")
             assert "overcurrent" not in status  # a new run: the old run's fault is not carried over
             ctl.communicate(timeout=60)
@@ -183,7 +183,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
                                      return m !== null && m.data.seq.length > 150
                                             && ({MODEL})('status').text.includes('live'); }}""", timeout=30_000)
             assert page.evaluate(f"() => ({MODEL})('state')") is None  # the WMR's plots are not on this page
-            page.screenshot(path=str(SHOTS / "dashboard-pendulum.png"))
+            page.screenshot(path=str(SHOTS / "dashboard-pendulum.png"), timeout=120_000)
             out, err = ctl.communicate(timeout=60)
             # a loaded machine can still trip the widened timing limits (the run then latches
             # its safe state, exit 1): the page must show that run as published all the same

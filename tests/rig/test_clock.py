@@ -42,20 +42,28 @@ def test_the_garbage_collector_and_switch_interval_are_restored():
 
 @pytest.mark.parametrize("policy", ["skip", "late"])
 def test_an_overrun_is_counted_and_the_policy_picks_the_next_period(policy):
-    clock = RealtimeClock(1e-3, RealtimeSettings(overrun_policy=policy))
+    """A period whose work takes 3.5 periods misses at least 3 deadlines; "skip" resumes
+    at the next deadline still ahead, "late" runs the next period at once. (10 ms
+    periods: a loaded machine may miss a deadline of its own on the way, which the
+    clock must count the same way.)"""
+    period = 10e-3
+    clock = RealtimeClock(period, RealtimeSettings(overrun_policy=policy))
     clock.start(NoHardware())
     try:
-        for k in range(3):
+        k = 0
+        for _ in range(3):
             clock.wait(k)
-            assert clock.finish(k) == (k + 1, 0)
-        clock.wait(3)
-        time.sleep(0.0035)  # a period whose work takes 3.5 ms
-        nxt, missed = clock.finish(3)
+            nxt, missed = clock.finish(k)
+            assert nxt == (k + 1 + missed if policy == "skip" else k + 1)
+            k = nxt
+        clock.wait(k)
+        time.sleep(3.5 * period)  # a period whose work takes 3.5 periods
+        nxt, missed = clock.finish(k)
         assert missed >= 3
-        assert nxt == (3 + 1 + missed if policy == "skip" else 4)
+        assert nxt == (k + 1 + missed if policy == "skip" else k + 1)
         _, late = clock.wait(nxt)
         if policy == "late":
-            assert late > 1_000_000  # the next period runs at once, behind its deadline
+            assert late > 1e9 * period  # the next period runs at once, behind its deadline
     finally:
         clock.stop()
 

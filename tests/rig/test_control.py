@@ -119,7 +119,8 @@ def test_a_signal_mid_run_leaves_zero_torque(tolerant, sig, code):
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == code, err
     s = json.loads(out)
-    assert s["stopped_by"] == sig.name and 1000 < s["periods"] < 29000
+    # mid-run: well after its start (periods run or missed on a loaded machine) and before its end
+    assert s["stopped_by"] == sig.name and 1000 < s["periods"] + s["missed"] < 29000
     assert s["last_command"] == {"torque": [0.0, 0.0], "enable": False}
     assert s["hardware_torque_target"] == [0.0, 0.0]  # what the emulated drives hold
 

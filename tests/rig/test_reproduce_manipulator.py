@@ -30,7 +30,8 @@ def test_every_controller_and_variance_is_reported_beside_table_1(result):
             assert (m["observer_rmse_rad"] is None) == name.startswith("PD")
     assert len(res["figures"]) == 3 and all(Path(f).stat().st_size > 10_000 for f in res["figures"])
     report = (out / "report.md").read_text()
-    assert "Table 1" in report and "(0.9214)" in report and "type-3 beats" in report
+    assert "Table 1" in report and "(0.9214)" in report
+    assert report.count("type-3 beats") == 2  # with the rig's laws and with section 6's
 
 
 def test_without_noise_every_controller_tracks_and_afc_tracks_closest(result):
@@ -39,6 +40,20 @@ def test_without_noise_every_controller_tracks_and_afc_tracks_closest(result):
     for name, m in quiet.items():
         assert m["diverged_at_s"] is None and m["rmse_mean_rad"] < 0.15, (name, m)
     assert quiet["PD-AFC-LS"]["rmse_mean_rad"] < 0.5 * min(quiet[k]["rmse_mean_rad"] for k in ("T1", "T2", "T3"))
+    # the rig's laws learn: each kind tracks closer than with section 6's, which learn nothing
+    for k in ("T1", "T2", "T3"):
+        assert quiet[k]["rmse_mean_rad"] < 0.5 * quiet[f"{k}-s6"]["rmse_mean_rad"], k
+
+
+def test_under_table_1s_noise_the_rigs_laws_keep_the_fuzzy_controllers_tracking(result):
+    """With section 6's laws the sign compensator bangs on noise (its bounds fed by |s|,
+    mostly noise) and joint 2 is lost; the dead zone and boundary layer keep it."""
+    res, _ = result
+    for k in ("T1", "T2", "T3"):
+        for var in ("0.05", "0.2"):
+            rig, s6 = res["controllers"][k][var], res["controllers"][f"{k}-s6"][var]
+            assert rig["diverged_at_s"] is None and rig["rmse_rad"][1] < 0.5, (k, var, rig)
+            assert rig["rmse_rad"][1] < s6["rmse_rad"][1], (k, var)
 
 
 def test_a_run_that_leaves_the_arm_is_stopped_and_marked():
@@ -47,3 +62,32 @@ def test_a_run_that_leaves_the_arm_is_stopped_and_marked():
     assert run["diverged_at_s"] is not None and run["diverged_at_s"] < 1.0 and m["diverged_at_s"] == run["diverged_at_s"]
     line = markdown({"seconds": 1.0, "controllers": {"PD-AFC-LS": {"0.2": m}}})
     assert "diverged at" in line
+
+
+@pytest.mark.slow
+def test_the_learning_laws_keep_the_parameters_bounded_over_ten_minutes():
+    """T3 with the rig's laws, 10 minutes of y_r = sin t (250 Hz, without noise, where
+    the dead zone stays open and every law adapts): every learned vector and bound stays
+    finite and inside its projection ball by the laws' own doing, stops growing after its
+    first minutes and settles; the tracking does not degrade."""
+    import numpy as np
+
+    from controller.arm.adaptive import AdaptiveFuzzyConfig
+
+    run = simulate("T3", 0.0, seconds=600.0, rate_hz=250.0, norms_every_s=10.0)
+    assert run["diverged_at_s"] is None
+    norms = run["norms"]
+    t = np.array([n["t"] for n in norms])
+    for j in ("j1", "j2"):
+        for key in ("theta_f", "theta_g", "ef", "eg", "d"):
+            v = np.array([n[j][key] for n in norms])
+            assert np.isfinite(v).all() and v.max() < AdaptiveFuzzyConfig().theta_max, (j, key)
+            first, second = v[t < 300].max(), v[t >= 300].max()
+            assert second <= first + 1e-12, (j, key, first, second)  # nothing grows in the second half
+            if key.startswith("theta"):  # the learned vectors settle (the bounds follow the trajectory)
+                last = v[t >= 480]
+                assert last.max() - last.min() <= 0.05 * last.max(), (j, key, last)
+    log = run["log"]
+    e = np.stack((log["yr"] - log["q1"], log["yr"] - log["q2"]))
+    rmse = lambda a, b: np.sqrt((e[:, (log["t"] >= a) & (log["t"] < b)] ** 2).mean(axis=1))  # noqa: E731
+    assert (rmse(540, 600) <= rmse(0, 60)).all()

@@ -196,3 +196,22 @@ def test_a_reading_the_driver_flags_invalid_latches_invalid():
     wd.rearm()
     assert wd.check(Measurement(7 * T, (70.0, 70.0), (0.5, 0.5)), 7 * T, 7) is None
     assert wd.latched is None and wd.rearmed
+
+
+def test_the_stall_check_measures_the_encoder_over_its_window():
+    """Under the stall current, a wheel creeping at 0.5 counts a period (0.05 rad/s with
+    1e-4 rad a count at 1 kHz, twice the stall speed) is moving, though every period's
+    difference is within the 2-count slack; a wheel that does not move at all is stalled
+    stall_s after the reading before its current rose."""
+    from drivers.interface import Measurement
+    from rig.runtime.safety import SafetyConfig, Watchdog
+
+    cfg = SafetyConfig(stall_current_a=5.0, stall_speed_rad_s=0.025, stall_s=0.3)
+    creeping, jammed = Watchdog(cfg, T, 1e-4), Watchdog(cfg, T, 1e-4)
+    for k in range(1000):
+        m = Measurement(k * T, (float(k // 2), 0.0), (8.0, 0.0))
+        assert creeping.check(m, k * T, k) is None, (k, creeping.faults)
+    found = [jammed.check(Measurement(k * T, (0.0, 0.0), (0.0, 8.0) if k >= 100 else (0.0, 0.0)), k * T, k)
+             for k in range(1000)]
+    assert found.index("stall") == 99 + round(cfg.stall_s / T)
+    assert "second encoder at rest for 0.300 s" in jammed.faults[0]["detail"]

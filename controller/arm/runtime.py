@@ -1,0 +1,186 @@
+"""The arm's controllers as the runtime's control loop drives them
+(``rig.runtime.loop.ControlLoop``): ``step(measurement, reference) -> Command`` with the
+joint torques, ``reset()``, ``diag``, ``rejected`` and ``repeated`` counters, as the
+WMR's ``controller.schemes.Controller``; and paper 002's reference y_r = A sin(w t) on
+both joints as a reference the loop samples (its ``x, y`` are the two joints' angles,
+which the loop's tracking metrics compare with the emulator's ``ArmTruth.x, y``).
+
+One factory, ``make_scheme``, builds every controller of the comparison from its name
+(T1, T2, T3: the adaptive fuzzy controller on type-1, interval type-2 and type-3
+memberships; PD-AFC-LS and PD-AFC-LS-QC), for the runtime and for ``rig reproduce
+manipulator`` alike.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+from drivers.interface import ZERO_COMMAND, Command
+
+SCHEMES = ("T1", "T2", "T3", "PD-AFC-LS", "PD-AFC-LS-QC")
+FUZZY_KINDS = {"T1": "type1", "T2": "type2", "T3": "type3"}
+NAN2 = (math.nan, math.nan)
+QC_GAIN = 0.5  #: PD-AFC-LS-QC's k_QC when the configuration gives none (ArmAfcConfig.qc_gain 0)
+
+
+@dataclass(frozen=True)
+class ArmSine:
+    """y_r,i = amplitude sin(omega t) + offset_i on both joints (paper 002: sin t)."""
+
+    amplitude_rad: float = 1.0
+    omega_rad_s: float = 1.0
+    offset_rad: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude_rad", "omega_rad_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} {v!r}: must be a finite number >= 0")
+        if len(self.offset_rad) != 2 or not all(math.isfinite(v) for v in self.offset_rad):
+            raise ValueError(f"offset_rad {self.offset_rad!r}: two finite angles, rad")
+
+    def sample(self, t: float) -> "ArmRef":
+        a, w = self.amplitude_rad, self.omega_rad_s
+        s, c = math.sin(w * t), math.cos(w * t)
+        o1, o2 = self.offset_rad
+        return ArmRef(t, a * s + o1, a * s + o2, 0.0, a * w * c, -a * w * w * s)
+
+
+class ArmRef(NamedTuple):
+    t: float
+    x: float  #: joint 1's reference angle, rad
+    y: float  #: joint 2's
+    phi: float  #: unused (0): the loop's reference fields
+    rate: float  #: y_r' on both joints, rad/s
+    accel: float  #: y_r'', rad/s^2
+
+    def joints(self) -> tuple:
+        """(y_r, y_r', y_r'') per joint, as the controllers take them."""
+        return (self.x, self.rate, self.accel), (self.y, self.rate, self.accel)
+
+
+class Scheme:
+    """One of ``SCHEMES`` behind one call: ``step(counts, current, t, refs)``; then
+    ``estimate`` (q1, q2, q1', q2' as the controller sees them), ``norms`` (the learned
+    parameters' norms and bounds; None for AFC), ``inertia`` and ``disturbance`` (AFC's
+    LS inertias and estimated disturbance torques; NaN for the fuzzy controllers)."""
+
+    def __init__(self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float,
+                 fuzzy=None, afc=None) -> None:
+        if name not in SCHEMES:
+            raise ValueError(f"controller {name!r}: expected one of {', '.join(SCHEMES)}")
+        self.name, self.rad_per_count = name, rad_per_count
+        if name in FUZZY_KINDS:
+            from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
+
+            cfg = replace(fuzzy or AdaptiveFuzzyConfig(), kind=FUZZY_KINDS[name], rate_hz=rate_hz)
+            self.fuzzy, self.afc = AdaptiveFuzzyController(cfg), None
+        else:
+            from controller.arm.afc import ArmAfcConfig, ArmAfcController
+
+            afc = afc or ArmAfcConfig()
+            qc = (afc.qc_gain or QC_GAIN) if name.endswith("-QC") else 0.0
+            cfg = replace(afc, rate_hz=rate_hz, rad_per_count=rad_per_count, torque_constant=torque_constant,
+                          qc_gain=qc)
+            self.fuzzy, self.afc = None, ArmAfcController(cfg)
+        self.config = cfg
+
+    def reset(self, angles=(0.0, 0.0)) -> None:
+        if self.fuzzy is not None:
+            self.fuzzy.reset(angles)
+        else:
+            self.afc.reset()
+
+    def step(self, counts, current, t, refs) -> tuple[float, float]:
+        if self.fuzzy is not None:
+            rpc = self.rad_per_count
+            return self.fuzzy.step((counts[0] * rpc, counts[1] * rpc), refs)
+        return self.afc.step(counts, current, t, refs)
+
+    def estimate(self) -> tuple[float, float, float, float]:
+        if self.fuzzy is not None:
+            j1, j2 = self.fuzzy.joints
+            return float(j1.xh[0]), float(j2.xh[0]), float(j1.xh[1]), float(j2.xh[1])
+        (q1, q2), (w1, w2) = self.afc.diag["angles"], self.afc.diag["rates"]
+        return q1, q2, w1, w2
+
+    def norms(self) -> dict | None:
+        return self.fuzzy.norms() if self.fuzzy is not None else None
+
+    @property
+    def inertia(self) -> tuple:
+        return self.afc.diag["inertia"] if self.afc is not None else NAN2
+
+    @property
+    def disturbance(self) -> tuple:
+        return self.afc.diag["disturbance"] if self.afc is not None else NAN2
+
+
+class ArmDiagnostics(NamedTuple):
+    pose: tuple  #: (q1, q2, 0) as the controller estimates them (the loop's metrics without truth)
+    angles: tuple  #: the measured joint angles, rad
+    rates: tuple  #: the estimated joint rates, rad/s
+    torque: tuple  #: the controller's output, N m
+    fh: tuple  #: the fuzzy estimates of f per joint (NaN for AFC)
+    gh: tuple  #: ... and of g
+    s: tuple  #: the learning signal per joint (NaN for AFC)
+    norms: tuple  #: |theta_f|, |theta_g| per joint, then Ef, Eg, d per joint (NaN for AFC)
+    inertia: tuple  #: AFC's LS inertias, kg m^2 (NaN for the fuzzy controllers)
+    disturbance: tuple  #: AFC's estimated disturbance torques, N m (NaN for the fuzzy controllers)
+
+
+NO_NORMS = (math.nan,) * 10
+
+
+class RuntimeArmController:
+    """A ``Scheme`` under the runtime: a reading that is invalid or not finite is
+    rejected (zero torque, counted); a reading seen twice holds the last command."""
+
+    def __init__(self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float,
+                 fuzzy=None, afc=None) -> None:
+        self.scheme = Scheme(name, rate_hz, rad_per_count, torque_constant, fuzzy, afc)
+        self.name, self.rad_per_count = name, rad_per_count
+        self.rejected = self.repeated = 0
+        self._last_t: float | None = None
+        self._last_cmd = ZERO_COMMAND
+        self._angles = (0.0, 0.0)
+        self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2,
+                                   NO_NORMS, NAN2, NAN2)
+
+    def reset(self) -> None:
+        """After a re-arm: the controller afresh from the last angles it saw."""
+        self.scheme.reset(self._angles)
+        self._last_t = None
+
+    def step(self, m, ref) -> Command:
+        if not m.valid or not m.finite():
+            self.rejected += 1
+            return ZERO_COMMAND
+        if m.t == self._last_t:
+            self.repeated += 1
+            return self._last_cmd
+        if self._last_t is None:  # the first reading (or the first after a re-arm)
+            rpc = self.rad_per_count
+            self.scheme.reset((m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc))
+        self._last_t = m.t
+        sc = self.scheme
+        u = sc.step(m.encoder_counts, m.current, m.t, ref.joints())
+        rpc = self.rad_per_count
+        self._angles = (m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc)
+        q1, q2, w1, w2 = sc.estimate()
+        if sc.fuzzy is not None:
+            j1, j2 = sc.fuzzy.joints
+            n = sc.norms()
+            fh, gh, s = (j1.fh, j2.fh), (j1.gh, j2.gh), (j1.s, j2.s)
+            norms = tuple(n[j][k] for j in ("j1", "j2") for k in ("theta_f", "theta_g")) + \
+                tuple(n[j][k] for k in ("ef", "eg", "d") for j in ("j1", "j2"))
+        else:
+            fh = gh = s = NAN2
+            norms = NO_NORMS
+        self.diag = ArmDiagnostics((q1, q2, 0.0), self._angles, (w1, w2), (float(u[0]), float(u[1])), fh, gh, s,
+                                   norms, tuple(sc.inertia), tuple(sc.disturbance))
+        self._last_cmd = Command((float(u[0]), float(u[1]))) if math.isfinite(u[0]) and math.isfinite(u[1]) \
+            else ZERO_COMMAND
+        return self._last_cmd
