@@ -134,7 +134,7 @@ class ArmRows:
         (qm1, qm2), (qe1, qe2, _), (w1, w2), cur, tq = d.angles, d.pose, d.rates, meas.current, cmd.torque
         dq1, dq2 = (NAN, NAN) if tr is None else (tr.w_r, tr.w_l)
         self.ROW.pack_into(buf, off, k, t, ref.x, ref.y, ref.rate, qm1, qm2, qe1, qe2, w1, w2, tr is not None,
-                           x, y, dq1, dq2, tq[0], tq[1], cur[0], cur[1], *d.fh, *d.gh, *d.s, *d.norms, *d.inertia,
+                           x, y, dq1, dq2, tq[0], tq[1], cur[0], cur[1], *d.fh, *d.gh, *d.s, *ctrl.learned(), *d.inertia,
                            *d.disturbance, cmd.enable, st.late_ns, st.compute_ns, st.overruns, st.missed)
 
     def messages(self, seq: int, row: tuple):

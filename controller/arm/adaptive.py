@@ -253,5 +253,7 @@ class AdaptiveFuzzyController:
 
     def norms(self) -> dict:
         """The learned parameters' norms and the bounds (telemetry, the 10-minute test)."""
-        return {f"j{i + 1}": {"theta_f": float(np.linalg.norm(j.theta_f)), "theta_g": float(np.linalg.norm(j.theta_g)),
-                              "ef": j.ef, "eg": j.eg, "d": j.d} for i, j in enumerate(self.joints)}
+        nf = np.sqrt(np.einsum("ij,ij->i", self.theta_f, self.theta_f))
+        ng = np.sqrt(np.einsum("ij,ij->i", self.theta_g, self.theta_g))
+        return {f"j{i + 1}": {"theta_f": float(nf[i]), "theta_g": float(ng[i]), "ef": j.ef, "eg": j.eg, "d": j.d}
+                for i, j in enumerate(self.joints)}

@@ -5,7 +5,7 @@ WMR's ``controller.schemes.Controller``; and paper 002's reference y_r = A sin(w
 both joints as a reference the loop samples (its ``x, y`` are the two joints' angles,
 which the loop's tracking metrics compare with the emulator's ``ArmTruth.x, y``).
 
-One factory, ``make_scheme``, builds every controller of the comparison from its name
+One factory, ``Scheme``, builds every controller of the comparison from its name
 (T1, T2, T3: the adaptive fuzzy controller on type-1, interval type-2 and type-3
 memberships; PD-AFC-LS and PD-AFC-LS-QC), for the runtime and for ``rig reproduce
 manipulator`` alike.
@@ -126,7 +126,6 @@ class ArmDiagnostics(NamedTuple):
     fh: tuple  #: the fuzzy estimates of f per joint (NaN for AFC)
     gh: tuple  #: ... and of g
     s: tuple  #: the learning signal per joint (NaN for AFC)
-    norms: tuple  #: |theta_f|, |theta_g| per joint, then Ef, Eg, d per joint (NaN for AFC)
     inertia: tuple  #: AFC's LS inertias, kg m^2 (NaN for the fuzzy controllers)
     disturbance: tuple  #: AFC's estimated disturbance torques, N m (NaN for the fuzzy controllers)
 
@@ -147,7 +146,7 @@ class RuntimeArmController:
         self._last_cmd = ZERO_COMMAND
         self._angles = (0.0, 0.0)
         self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2,
-                                   NO_NORMS, NAN2, NAN2)
+                                   NAN2, NAN2)
 
     def reset(self) -> None:
         """After a re-arm: the controller afresh from the last angles it saw."""
@@ -161,26 +160,30 @@ class RuntimeArmController:
         if m.t == self._last_t:
             self.repeated += 1
             return self._last_cmd
-        if self._last_t is None:  # the first reading (or the first after a re-arm)
-            rpc = self.rad_per_count
-            self.scheme.reset((m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc))
-        self._last_t = m.t
-        sc = self.scheme
-        u = sc.step(m.encoder_counts, m.current, m.t, ref.joints())
         rpc = self.rad_per_count
         self._angles = (m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc)
+        sc = self.scheme
+        if self._last_t is None:  # the first reading (or the first after a re-arm)
+            sc.reset(self._angles)
+        self._last_t = m.t
+        u = sc.step(m.encoder_counts, m.current, m.t, ref.joints())
         q1, q2, w1, w2 = sc.estimate()
         if sc.fuzzy is not None:
             j1, j2 = sc.fuzzy.joints
-            n = sc.norms()
             fh, gh, s = (j1.fh, j2.fh), (j1.gh, j2.gh), (j1.s, j2.s)
-            norms = tuple(n[j][k] for j in ("j1", "j2") for k in ("theta_f", "theta_g")) + \
-                tuple(n[j][k] for k in ("ef", "eg", "d") for j in ("j1", "j2"))
         else:
             fh = gh = s = NAN2
-            norms = NO_NORMS
         self.diag = ArmDiagnostics((q1, q2, 0.0), self._angles, (w1, w2), (float(u[0]), float(u[1])), fh, gh, s,
-                                   norms, tuple(sc.inertia), tuple(sc.disturbance))
+                                   tuple(sc.inertia), tuple(sc.disturbance))
         self._last_cmd = Command((float(u[0]), float(u[1]))) if math.isfinite(u[0]) and math.isfinite(u[1]) \
             else ZERO_COMMAND
         return self._last_cmd
+
+    def learned(self) -> tuple:
+        """|theta_f|, |theta_g| per joint, then Ef, Eg, d per joint (NaN for AFC): read by
+        the telemetry's row layout only, so a run without telemetry does not compute them."""
+        n = self.scheme.norms()
+        if n is None:
+            return NO_NORMS
+        return tuple(n[j][k] for j in ("j1", "j2") for k in ("theta_f", "theta_g")) + \
+            tuple(n[j][k] for k in ("ef", "eg", "d") for j in ("j1", "j2"))
