@@ -22,6 +22,9 @@ from telemetry.session import free_endpoint, open_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SHOTS = ROOT / "out" / "screenshots"
+# the waits below are for a page to show a state, not timing assertions: on a loaded
+# 2-vCPU machine the browser, the dashboard and the run crawl (a CI run here took 40 min),
+# so they are generous (90 s; 60 s for NO DATA once a run ends)
 CHROMIUM = "/usr/bin/chromium"
 #: as root on these machines; without the background-networking flags Chromium keeps
 #: trying to reach the (closed) network
@@ -95,17 +98,17 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             tap.subscriber("rig/web-bot/events", lambda s: events.append(EVENT.decode(s.payload.to_bytes())))
             page = browser.new_page(viewport={"width": 1600, "height": 1200})
             page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
-            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
+            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
             ctl = _control(endpoint, 15, str(scenario))
             page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
                                      return m !== null && m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
-                                   timeout=30_000)  # the page is live while the run goes on
+                                   timeout=90_000)  # the page is live while the run goes on
             page.screenshot(path=str(SHOTS / "dashboard-live.png"), timeout=120_000)
             page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')",
-                                   timeout=30_000)
+                                   timeout=90_000)
             out, err = ctl.communicate(timeout=60)
             assert ctl.returncode in (0, 1), err  # 1: the run latched its fault, as it should
-            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)
+            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=60_000)
             page.screenshot(path=str(SHOTS / "dashboard-stopped.png"), timeout=120_000)
             data = page.evaluate(READ_SOURCE, "state")
             shown_events = page.evaluate(READ_SOURCE, "events")
@@ -130,7 +133,7 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             ctl = _control(endpoint, 3, scenario="robot-circle")
             page.wait_for_function(f"""() => {{ const s = ({MODEL})('status').text, m = ({MODEL})('state');
                                      return s.includes('live') && m.data.seq.length > 50
-                                            && m.data.seq[0] === 0; }}""", timeout=30_000)
+                                            && m.data.seq[0] === 0; }}""", timeout=90_000)
             page.screenshot(path=str(SHOTS / "dashboard-restarted.png"), timeout=120_000)
             status = page.evaluate(f"() => ({MODEL})('status').text")
             assert "overcurrent" not in status  # a new run: the old run's fault is not carried over
@@ -140,9 +143,9 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             other = tap.publisher("rig/other-bot/state")
             for k in range(0, 30, 10):
                 other.put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=7.0 + k, enable=True)))
-            page.wait_for_function(f"() => ({MODEL})('robot').options.includes('other-bot')", timeout=10_000)
+            page.wait_for_function(f"() => ({MODEL})('robot').options.includes('other-bot')", timeout=60_000)
             page.select_option("select", "other-bot")
-            page.wait_for_function(f"() => ({MODEL})('state').data.seq.length === 3", timeout=10_000)
+            page.wait_for_function(f"() => ({MODEL})('state').data.seq.length === 3", timeout=60_000)
             assert page.evaluate(READ_SOURCE, "state")["x_ref"] == [7.0, 17.0, 27.0]
             page.close()
     finally:
@@ -170,7 +173,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
                     *(lambda m: (m["seq"], m))(mt.decode(s.payload.to_bytes()))))
             page = browser.new_page(viewport={"width": 1600, "height": 1400})
             page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=30_000)
+            page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
             # pendulum-steps with the watchdog's timing limits widened to 200 ms: a browser, a
             # dashboard and the run share two vCPUs here, and a latched fault would drop the body
             scenario = tmp_path / "pendulum-dashboard.toml"
@@ -181,7 +184,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
                        "--robot", "pend-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
             page.wait_for_function(f"""() => {{ const m = ({MODEL})('imu');
                                      return m !== null && m.data.seq.length > 150
-                                            && ({MODEL})('status').text.includes('live'); }}""", timeout=30_000)
+                                            && ({MODEL})('status').text.includes('live'); }}""", timeout=90_000)
             assert page.evaluate(f"() => ({MODEL})('state')") is None  # the WMR's plots are not on this page
             page.screenshot(path=str(SHOTS / "dashboard-pendulum.png"), timeout=120_000)
             out, err = ctl.communicate(timeout=60)
@@ -192,7 +195,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
                    "overruns": run["overruns"], "error": run["error"]}
             assert ctl.returncode in (0, 1) and run["error"] is None, why
             assert {f["reason"] for f in run["faults"]} <= {"stale", "deadline", "imu"}, why
-            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=10_000)
+            page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=60_000)
             for stream, cols in (("balance", BALANCE_COLUMNS), ("imu", IMU_COLUMNS)):
                 data = page.evaluate(READ_SOURCE, stream)
                 assert set(data) == set(cols)
