@@ -57,12 +57,14 @@ def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz
              seed: int = 1, norms_every_s: float = 1.0) -> dict:
     """One controller, one noise variance: the run's log (``COLUMNS``), the learned
     parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
+    from controller.arm.runtime import ArmSine
     from drivers.interface import Command
     from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
 
     arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
     dt, rpc = 1.0 / rate_hz, arm.rad_per_count
     ctl = scheme(name, rate_hz, rpc, arm.config.motor.wheel_torque_constant)
+    reference = ArmSine()  # y_r = sin t on both joints, as the runtime's
     n = int(round(seconds * rate_hz))
     every = max(1, int(round(norms_every_s * rate_hz)))
     rows = np.full((n, len(COLUMNS)), np.nan)
@@ -71,10 +73,10 @@ def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz
     for k in range(n):
         t = k * dt
         m = arm.read()
-        refs = ((math.sin(t), math.cos(t), -math.sin(t)),) * 2
-        u = ctl.step(m.encoder_counts, m.current, m.t, refs)
+        ref = reference.sample(t)
+        u = ctl.step(m.encoder_counts, m.current, m.t, ref.joints())
         est = ctl.estimate() if ctl.fuzzy is not None else NAN2
-        rows[k] = (t, math.sin(t), arm.q[0], arm.q[1], m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc,
+        rows[k] = (t, ref.x, arm.q[0], arm.q[1], m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc,
                    u[0], u[1], est[0], est[1])
         if ctl.fuzzy is not None and k % every == 0:
             norms.append({"t": t, **ctl.norms()})
