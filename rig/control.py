@@ -145,13 +145,23 @@ def main(args) -> int:
         return _run(args, router)
 
 
+def exit_code(result) -> int:
+    """``rig control``'s exit status for a run: the signal's, or failed on an error, a
+    fault, a divergence or a rejected reading."""
+    from rig.cli import EXIT_FAILED, EXIT_OK
+
+    if result.stopped_by in SIGNAL_EXIT:
+        return SIGNAL_EXIT[result.stopped_by]
+    return EXIT_FAILED if result.error or result.faults or result.diverged or result.rejected else EXIT_OK
+
+
 def telemetry_summary(pub) -> dict:
     """A closed publisher's final counts, for the run's summary."""
     return {"published": pub.published, "dropped": pub.dropped, "error": pub.error, "publisher_cpu_s": pub.cpu_s}
 
 
 def _run(args, router) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK, telemetry_options
+    from rig.cli import EXIT_FAILED, telemetry_options
     from rig.kinds import find
     from rig.scenario import load_scenario
 
@@ -212,7 +222,4 @@ def _run(args, router) -> int:
         print_summary(s)
     if result.error:
         print(f"rig control: the run failed: {result.error}", file=sys.stderr)
-    if result.stopped_by in SIGNAL_EXIT:
-        return SIGNAL_EXIT[result.stopped_by]
-    failed = result.error or result.faults or result.diverged or result.rejected
-    return EXIT_FAILED if failed else EXIT_OK
+    return exit_code(result)

@@ -115,8 +115,8 @@ def load(kind: Kind, path: Path) -> KindScenario:
 def main(args, router, kind: Kind, path: Path) -> int:
     from contextlib import ExitStack
 
-    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, telemetry_options
-    from rig.control import SIGNAL_EXIT, print_summary, summary, telemetry_summary
+    from rig.cli import EXIT_USAGE, telemetry_options
+    from rig.control import exit_code, print_summary, summary, telemetry_summary
     from rig.results import dumps
 
     sc = load(kind, path)
@@ -153,6 +153,4 @@ def main(args, router, kind: Kind, path: Path) -> int:
         print(dumps(s))
     else:
         print_summary(s)
-    if result.stopped_by in SIGNAL_EXIT:
-        return SIGNAL_EXIT[result.stopped_by]
-    return EXIT_FAILED if result.error or result.faults or result.diverged or result.rejected else EXIT_OK
+    return exit_code(result)
