@@ -111,8 +111,10 @@ class BusHardware(HardwareInterface):
         self._amps = tuple(ma * 1e-6 for ma in drives.rated_current_ma)  # A per per mille
         self._permille = tuple(1e3 / (mnm * 1e-3 * gear) for mnm in drives.rated_torque_mnm)  # per N m at the wheel
         self.problems: dict[str, int] = {}  #: why readings were flagged invalid, counted
+        self.first_problems: dict[str, dict] = {}  #: kind -> run times of its first reading and its cause
         self.last_problem = ""
         self._wall0 = time.perf_counter()
+        self._t0_mono = time.monotonic()  #: t = 0 on the monotonic clock the master's receive thread stamps
 
     @classmethod
     def open(cls, ctx: HardwareContext) -> "BusHardware":
@@ -149,6 +151,7 @@ class BusHardware(HardwareInterface):
     def start(self, t0_ns: int) -> None:
         self._t0_ns = t0_ns
         self._wall0 = time.perf_counter()
+        self._t0_mono = time.monotonic() - (time.perf_counter_ns() - t0_ns) * 1e-9
 
     def _read(self) -> Measurement:
         s = self.drives.latest(self._wait_s)
@@ -163,9 +166,28 @@ class BusHardware(HardwareInterface):
         m = Measurement(s.period_index * self.period, (float(s.position[0]), float(s.position[1])),
                         (s.current[0] * a[0], s.current[1] * a[1]), problem is None, imu=sample)
         if problem is not None:
-            self.problems[problem[0]] = self.problems.get(problem[0], 0) + 1
+            kind = problem[0]
+            self.problems[kind] = self.problems.get(kind, 0) + 1
             self.last_problem = problem[1]
+            if kind not in self.first_problems:
+                self.first_problems[kind] = {"t": now, "cause_t": self._cause_t(kind), "detail": problem[1]}
         return m
+
+    def _cause_t(self, kind: str) -> float | None:
+        """When the cause of a first invalid reading reached the controller, in run time:
+        the EMCY's reception, the last heartbeat, the IMU's last valid sample (None: not
+        known, or nothing came). With ``t`` it separates the controller's reaction from
+        the bus's and the robot's delays."""
+        d = self.drives
+        if kind == "emcy":
+            stamps = [t for nid, code, t in d.emcy if nid in d.emcy_active and code & 0xFF00]
+        elif kind == "heartbeat":
+            stamps = [min(d.heartbeat.values())] if d.heartbeat else []
+        elif kind == "imu":
+            return self.imu.imu.rx if self.imu.imu is not None else None
+        else:
+            return None
+        return max(stamps) - self._t0_mono if stamps else None
 
     def _write(self, cmd: Command) -> None:
         j = (time.perf_counter_ns() - self._t0_ns) // self._period_ns  # the period under way
@@ -196,7 +218,8 @@ class BusHardware(HardwareInterface):
 
     def stats(self) -> dict:
         out = {**super().stats(), "can": self.drives.stats(), "bus_load": self.bus_load(),
-               "invalid_reasons": dict(self.problems), "last_problem": self.last_problem}
+               "invalid_reasons": dict(self.problems), "first_problems": dict(self.first_problems),
+               "last_problem": self.last_problem}
         if self.imu is not None:
             out["imu"] = self.imu.stats()
         return out
