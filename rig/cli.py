@@ -166,16 +166,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--fifo", type=int, metavar="PRIO", help="SCHED_FIFO priority 1-99, where the OS permits")
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    c.add_argument("--hardware", choices=("emulator", "can+mavlink"),
+    c.add_argument("--hardware", choices=("emulator", "can+mavlink", "emulator+mavlink"),
                    help="the backend (default: the scenario's [hardware] backend); can+mavlink: CiA 402 drives "
-                        "over CAN and an IMU over MAVLink (rig emulate, or a real robot)")
+                        "over CAN and an IMU over MAVLink (rig emulate, or a real robot); emulator+mavlink (the "
+                        "pendulum, real time): the emulated robot with its IMU over MAVLink on 127.0.0.1")
     c.add_argument("--can-interface", help="python-can interface: socketcand (default), socketcan, pcan, slcan, ...")
     c.add_argument("--can-channel", help="CAN channel (default can0)")
     c.add_argument("--can-host", help="socketcand host (default 127.0.0.1)")
     c.add_argument("--can-port", type=int, help="socketcand port (default 29536)")
     c.add_argument("--can-bitrate", type=int, help="bit rate, bit/s (default 1000000)")
     c.add_argument("--mavlink", help="the IMU's MAVLink link, e.g. udpin:127.0.0.1:14550 or /dev/ttyUSB0 "
-                                     "('' : no IMU)")
+                                     "('' : no IMU); emulator+mavlink: udpin:127.0.0.1:PORT (default: a free port)")
     _telemetry_args(c)
     c.set_defaults(func=_lazy("rig.control:main"))
 
@@ -202,6 +203,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="stop S seconds after the last SYNC, once a controller has run it")
     em.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     em.set_defaults(func=_lazy("rig.emulate:main"))
+
+    cal = sub.add_parser("calibrate", help="tilt: the pendulum's Kalman tilt covariances (Eq. 13) from a "
+                                           "stationary capture, as a scenario's [tilt] section")
+    cal.add_argument("what", choices=("tilt",))
+    cal.add_argument("--seconds", type=_positive_seconds, default=10.0, help="capture length, s (at least 3; "
+                                                                             "default 10)")
+    cal.add_argument("--mavlink", help="capture an IMU on MAVLink (udpin:127.0.0.1:14550, /dev/ttyUSB0) instead "
+                                       "of the emulated pendulum")
+    cal.add_argument("--accel-digit", type=float, default=0.0, help="--mavlink: the accelerometer's resolution, "
+                                                                    "m/s^2 a digit (0: not quantised)")
+    cal.add_argument("--gyro-digit", type=float, default=0.0, help="--mavlink: the gyro's resolution, rad/s a "
+                                                                   "digit (0: not quantised)")
+    cal.add_argument("--seed", type=int, default=0, help="the emulated pendulum's noise seed")
+    cal.add_argument("--json", action="store_true", help="print the estimate as JSON")
+    cal.set_defaults(func=_lazy("rig.calibrate:main"))
 
     rc = sub.add_parser("record", help="record the rig's telemetry to MCAP (its own process); "
                                        "'record recover FILE' repairs a cut file")

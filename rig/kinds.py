@@ -34,6 +34,9 @@ class Kind:
     report: Callable  #: (loop, hardware, result) -> what the kind adds to the summary
     sections: dict = field(default_factory=dict)  #: extra section -> its dataclass
     fault_kinds: tuple | None = None  #: the fault kinds its emulator injects (None: any)
+    #: the backends ``prepare`` opens (``KindScenario.backend``): "emulator" (lockstep or
+    #: threaded), and the pendulum's "emulator+mavlink" (real time, its IMU over MAVLink)
+    backends: tuple = ("emulator",)
 
     @property
     def directory(self) -> Path:
@@ -120,10 +123,20 @@ def main(args, router, kind: Kind, path: Path) -> int:
     from rig.results import dumps
 
     sc = load(kind, path)
-    if args.hardware not in (None, "emulator") or any(getattr(args, a) is not None for a in (
-            "can_interface", "can_channel", "can_host", "can_port", "can_bitrate", "mavlink")):
-        print(f"rig control: the {kind.name} runs on its emulator only (no bus backend for it yet)", file=sys.stderr)
+    backend = args.hardware or sc.backend
+    if backend not in kind.backends or any(getattr(args, a) is not None for a in (
+            "can_interface", "can_channel", "can_host", "can_port", "can_bitrate")):
+        print(f"rig control: the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)",
+              file=sys.stderr)
         return EXIT_USAGE
+    if args.mavlink is not None and backend != "emulator+mavlink":
+        print(f"rig control: --mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if backend == "emulator+mavlink" and args.clock != "realtime":
+        print("rig control: --hardware emulator+mavlink runs in real time (--clock realtime)", file=sys.stderr)
+        return EXIT_USAGE
+    sc = replace(sc, backend=backend, hardware={"mavlink": args.mavlink} if args.mavlink else {})
     name = args.scheme or sc.run.controller
     if name not in kind.schemes:
         print(f"rig control: --scheme {name}: the {kind.name} has {', '.join(kind.schemes)}", file=sys.stderr)

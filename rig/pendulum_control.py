@@ -6,7 +6,8 @@ and limits (``rig.runtime.loop.ControlLoop``), over the emulated pendulum
 
 A scenario: ``[run]`` rate_hz, duration_s, controller (LQG, FUZZY, AFC), step_s,
 calibration_s (the stationary capture before the run), max_position_error_m;
-``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
+``[tilt]`` the Kalman tilt's covariances (``TiltConfig``; ``rig calibrate tilt`` prints
+them from a stationary capture); ``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
 imu_gyro_range); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan, imu_frozen,
 imu_saturation, the encoder/current faults, overrun, estop). Errors name the file, the
 field and the value.
@@ -69,18 +70,24 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from drivers.interface import HardwareContext
     from drivers.virtual.faults import RUNTIME_KINDS
     from drivers.virtual.pendulum import PendulumEmulatorConfig
-    from drivers.virtual.pendulum_backend import PendulumHardware, ThreadedPendulumHardware
+    from drivers.virtual.pendulum_backend import (MavlinkPendulumHardware, PendulumHardware,
+                                                  ThreadedPendulumHardware)
     from rig.runtime.clock import LockstepClock, RealtimeClock
     from rig.runtime.loop import ControlLoop
     from rig.runtime.safety import Watchdog
 
     run = sc.run
     period = 1.0 / run.rate_hz
-    cfg = PendulumControllerConfig(rate_hz=run.rate_hz)
+    cfg = PendulumControllerConfig(rate_hz=run.rate_hz, tilt=sc.sections["tilt"])
     ctx = HardwareContext(period=period, emulator=PendulumEmulatorConfig(), faults=sc.faults,
                           calibration_samples=int(round(run.calibration_s * run.rate_hz)),
-                          phase=(realtime or sc.realtime).emulator_phase)
-    cls = PendulumHardware if clock == "lockstep" else ThreadedPendulumHardware
+                          phase=(realtime or sc.realtime).emulator_phase, settings=sc.hardware)
+    if sc.backend == "emulator+mavlink":
+        if clock == "lockstep":
+            raise ValueError("the emulator+mavlink backend runs in real time, not on the lockstep clock")
+        cls = MavlinkPendulumHardware
+    else:
+        cls = PendulumHardware if clock == "lockstep" else ThreadedPendulumHardware
     hw = cls.open(ctx)
     ctrl = RuntimePendulumController(controller or run.controller, cfg)
     ctrl.calibrate(hw.capture)
@@ -108,4 +115,11 @@ def _layout(sc):
 
 #: controller.pendulum.schemes.SCHEMES (not imported here: finding a scenario's kind stays cheap)
 SCHEMES = ("LQG", "FUZZY", "AFC")
-PENDULUM = Kind("pendulum", PendulumRun, SCHEMES, prepare, _layout, _report)
+def _sections() -> dict:
+    from controller.pendulum.tilt import TiltConfig
+
+    return {"tilt": TiltConfig}
+
+
+PENDULUM = Kind("pendulum", PendulumRun, SCHEMES, prepare, _layout, _report, sections=_sections(),
+                backends=("emulator", "emulator+mavlink"))

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
-from controller.pendulum.tilt import accel_tilt, initial_state
+from controller.pendulum.tilt import capture_signals, initial_state
 from drivers.interface import ZERO_COMMAND, Command
 
 V_STEPS = (0.4, 0.0, -0.2, 0.0)
@@ -85,9 +85,7 @@ class RuntimePendulumController:
         """Start the tilt filter from a stationary capture of IMU samples (at rest)."""
         if not capture:
             return
-        gyro = [-s.gyro[2] for s in capture]
-        acc = [accel_tilt(s.accel) for s in capture]
-        theta0, bias0 = initial_state(gyro, acc)
+        theta0, bias0 = initial_state(*capture_signals(capture))
         self.inner.estimator.tilt.reset(theta0, bias0, steady=True)
 
     def reset(self) -> None:

@@ -28,7 +28,7 @@ from controller.models.pendulum import PendulumParams
 from controller.pendulum.afc import AfcConfig, AfcScheme
 from controller.pendulum.design import LqWeights, design
 from controller.pendulum.fuzzy import CascadeFuzzy, FuzzyConfig
-from controller.pendulum.tilt import KalmanTilt, TiltConfig, accel_tilt
+from controller.pendulum.tilt import KalmanTilt, TiltConfig, accel_tilt, pitch_rate
 
 TWO_PI = 2.0 * math.pi
 
@@ -94,7 +94,7 @@ class StateEstimator:
         if imu is not None and imu.t != self._imu_t:  # a new IMU sample
             dt = None if self._imu_t is None else imu.t - self._imu_t  # more than 1/f_s: samples missed
             self._imu_t, accel, gyro = imu.t, imu.accel, imu.gyro
-            e.gyro_rate = -gyro[2]
+            e.gyro_rate = pitch_rate(gyro)
             e.accel_tilt = accel_tilt(accel)
             e.theta3, e.bias = self.tilt.step(e.gyro_rate, e.accel_tilt, dt)
             e.theta3_rate = e.gyro_rate - e.bias

@@ -51,6 +51,17 @@ def accel_tilt(accel) -> float:
     return math.atan2(accel[1], accel[0])
 
 
+def pitch_rate(gyro) -> float:
+    """rho of Eq. 13, theta3's rate, from the gyro (its z axis along the axle, opposite)."""
+    return -gyro[2]
+
+
+def capture_signals(samples) -> tuple[np.ndarray, np.ndarray]:
+    """(pitch rates, accelerometer angles) of a capture's IMU samples: what
+    ``estimate_covariances`` and ``initial_state`` take."""
+    return (np.array([pitch_rate(s.gyro) for s in samples]), np.array([accel_tilt(s.accel) for s in samples]))
+
+
 class KalmanTilt:
     def __init__(self, config: TiltConfig = TiltConfig(), theta0: float = 0.0, bias0: float = 0.0) -> None:
         self.config = config

@@ -139,22 +139,22 @@ class ImuEncoder:
         self.raw_scale = raw_scale
 
     def highres_imu(self, t: float, accel, gyro) -> bytes:
-        return self.mav.highres_imu_encode(int(t * 1e6), *accel, *gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        return self.mav.highres_imu_encode(round(t * 1e6), *accel, *gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                                            0b111111, 0).pack(self.mav)
 
     def scaled_imu(self, t: float, accel, gyro, which: int = 1) -> bytes:
         k = 1e3 / G
-        args = (int(t * 1e3), *(_int16(a * k) for a in accel), *(_int16(w * 1e3) for w in gyro), 0, 0, 0)
+        args = (round(t * 1e3), *(_int16(a * k) for a in accel), *(_int16(w * 1e3) for w in gyro), 0, 0, 0)
         encode = {1: self.mav.scaled_imu_encode, 2: self.mav.scaled_imu2_encode, 3: self.mav.scaled_imu3_encode}
         return encode[which](*args).pack(self.mav)
 
     def raw_imu(self, t: float, accel, gyro) -> bytes:
         ka, kg = self.raw_scale.accel_m_s2_per_lsb, self.raw_scale.gyro_rad_s_per_lsb
-        return self.mav.raw_imu_encode(int(t * 1e6), *(_int16(a / ka) for a in accel),
+        return self.mav.raw_imu_encode(round(t * 1e6), *(_int16(a / ka) for a in accel),
                                        *(_int16(w / kg) for w in gyro), 0, 0, 0).pack(self.mav)
 
     def attitude(self, t: float, euler, rates) -> bytes:
-        return self.mav.attitude_encode(int(t * 1e3), *euler, *rates).pack(self.mav)
+        return self.mav.attitude_encode(round(t * 1e3), *euler, *rates).pack(self.mav)
 
     def heartbeat(self) -> bytes:
         return self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,

@@ -47,7 +47,9 @@ class ImuLink(_Connection):
         self.attitude: AttitudeSample | None = None
         self.invalid = 0  #: samples decoded with a non-finite value (dropped)
 
-    def poll(self, now: float) -> ImuSample | None:
+    def poll(self, now: float, into: list | None = None) -> ImuSample | None:
+        """The newest valid IMU sample after reading what has come (``into``: a list
+        that also gets every valid IMU sample read, in order)."""
         for _ in range(MAX_READS_PER_POLL):
             data = self.conn.recv()
             if not data:
@@ -57,6 +59,8 @@ class ImuLink(_Connection):
                     self.invalid += 1
                 elif isinstance(s, ImuSample):
                     self.imu = s
+                    if into is not None:
+                        into.append(s)
                 else:
                     self.attitude = s
         return self.imu

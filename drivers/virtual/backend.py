@@ -126,6 +126,7 @@ class ThreadedEmulatorHardware(EmulatorHardware):
                         emu.advance(period)
                         self._samples = (self._samples[1], emu.read())
                         self.ticks += 1
+                        self._ticked()
                     k += 1
         except BaseException as exc:  # surfaced by read(): a dead emulator must not look alive
             self.error = exc
@@ -137,7 +138,17 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         with self._lock:
             older, newest = self._samples
             m = newest if newest.t <= now + 1e-6 else older  # sample times are exact multiples of T
-            return self.faults.on_read(m) if self.faults else m
+        m = self._received(m, now)
+        return self.faults.on_read(m) if self.faults else m
+
+    def _ticked(self) -> None:
+        """After each tick, in the emulator's thread under the lock: ``_samples[0]`` is
+        the sample whose time has just come (a backend sending it somewhere does it here)."""
+
+    def _received(self, m: Measurement, now: float) -> Measurement:
+        """The reading as the controller receives it (a backend whose sensors come over
+        a link replaces them here)."""
+        return m
 
     def _write(self, cmd: Command) -> None:
         j = (time.perf_counter_ns() - self._t0_ns) // self._period_ns  # the period under way

@@ -34,14 +34,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import canopen
-import numpy as np
 
 from drivers.can.eds import SHIPPED_EDS, load_drive_eds
 from drivers.can.emulated_drive import SYNC_ID, EmulatedDrive
 from drivers.can.master import SYNC_COUNTER_MAX
 from drivers.interface import Command
 from drivers.virtual.emulator import EmulatorConfig, VirtualWMR
-from drivers.virtual.faults import BUS_KINDS, PLANT_KINDS, SENSOR_KINDS, Fault, FaultInjector
+from drivers.virtual.faults import BUS_KINDS, PLANT_KINDS, SENSOR_KINDS, Fault, FaultInjector, MavlinkFaults
 from drivers.virtual.imu import ImuModel, ImuParams, planar_body_motion
 
 IMU_MESSAGES = ("highres", "scaled", "raw")
@@ -88,11 +87,11 @@ class BusEmulator:
         self._last_counter: int | None = None
         self.periods = 0  #: control periods integrated
         self.counts = {"syncs": 0, "syncs_without_counter": 0, "periods_skipped": 0, "frames_lost": 0,
-                       "frames_late": 0, "frames_corrupted": 0, "imu_messages": 0, "mavlink_garbage_bytes": 0,
-                       "mavlink_bad_crc": 0}
+                       "frames_late": 0, "frames_corrupted": 0, "imu_messages": 0}
         self.error: BaseException | None = None
         self.last_sync = 0.0  #: monotonic time of the last SYNC
         self.imu = ImuModel(settings.imu) if settings.mavlink else None
+        self.mavlink_faults = MavlinkFaults(faults, seed=settings.imu.seed + 1)
         self.sender = None
         if self.imu is not None:
             from drivers.mavlink.link import ImuSender
@@ -100,7 +99,6 @@ class BusEmulator:
             self.sender = ImuSender(settings.mavlink)
             self._imu_every = max(1, round(1.0 / (settings.imu.rate_hz * period)))
             self._v_prev = 0.0
-            self._rng = np.random.default_rng(settings.imu.seed + 1)
         self.network.connect()
 
     # ------------------------------------------------------------------ the SYNC
@@ -195,15 +193,7 @@ class BusEmulator:
         kind = self.settings.imu_message
         msg = (enc.highres_imu(p.t, accel, gyro) if kind == "highres" else
                enc.scaled_imu(p.t, accel, gyro) if kind == "scaled" else enc.raw_imu(p.t, accel, gyro))
-        t = p.t
-        for fault in self.bus_faults:
-            if fault.kind == "mavlink_crc" and t >= fault.t_start and self._frames_left[id(fault)] > 0:
-                self._frames_left[id(fault)] -= 1
-                self.counts["mavlink_bad_crc"] += 1
-                msg = msg[:-1] + bytes([msg[-1] ^ 0xFF])
-            elif fault.kind == "mavlink_garbage" and fault.active(t):
-                msg += self._rng.integers(0, 256, fault.garbage_bytes, dtype=np.uint8).tobytes()
-                self.counts["mavlink_garbage_bytes"] += fault.garbage_bytes
+        msg = self.mavlink_faults.apply(msg, p.t)
         self.sender.send(msg)
         self.counts["imu_messages"] += 1
         if self.periods % max(1, round(1.0 / self.period)) < self._imu_every:
@@ -213,7 +203,8 @@ class BusEmulator:
     def summary(self) -> dict:
         with self.lock:
             failure = self.failure
-            return {"periods": self.periods, "plant_t": self.emu.t, "counts": dict(self.counts), "error": None if failure is None else repr(failure),
+            return {"periods": self.periods, "plant_t": self.emu.t, "counts": {**self.counts, **self.mavlink_faults.counts},
+                    "error": None if failure is None else repr(failure),
                     "drives": {d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
                                for d in self.drives},  # the SYNCs are the emulator's (counts)
                     "bus": self.bus.stats() if hasattr(self.bus, "stats") else {}}

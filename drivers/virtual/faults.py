@@ -281,6 +281,38 @@ class FaultInjector:
         return r, l
 
 
+MAVLINK_KINDS = ("mavlink_garbage", "mavlink_crc")
+
+
+class MavlinkFaults:
+    """The scenario's MAVLink faults on an IMU's messages as they are sent (``apply``,
+    at the sender's time ``t``): ``mavlink_crc`` breaks the CRC of the next ``count``
+    messages from ``t_start``, ``mavlink_garbage`` appends ``garbage_bytes`` random bytes
+    to every message in its window. Counted (``counts``)."""
+
+    def __init__(self, faults: Sequence[Fault], seed: int = 0) -> None:
+        import numpy as np
+
+        self.faults = tuple(f for f in faults if f.kind in MAVLINK_KINDS)
+        self._left = {id(f): f.count for f in self.faults}
+        self._rng = np.random.default_rng(seed)
+        self.counts = {"mavlink_bad_crc": 0, "mavlink_garbage_bytes": 0}
+
+    def __bool__(self) -> bool:
+        return bool(self.faults)
+
+    def apply(self, msg: bytes, t: float) -> bytes:
+        for f in self.faults:
+            if f.kind == "mavlink_crc" and t >= f.t_start and self._left[id(f)] > 0:
+                self._left[id(f)] -= 1
+                self.counts["mavlink_bad_crc"] += 1
+                msg = msg[:-1] + bytes([msg[-1] ^ 0xFF])
+            elif f.kind == "mavlink_garbage" and f.active(t):
+                msg += self._rng.integers(0, 256, f.garbage_bytes, dtype="uint8").tobytes()
+                self.counts["mavlink_garbage_bytes"] += f.garbage_bytes
+        return msg
+
+
 class ImuFaultInjector(FaultInjector):
     """``FaultInjector`` plus the IMU faults, on ``Measurement.imu`` (an ``ImuSample``)."""
 

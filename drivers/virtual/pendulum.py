@@ -150,6 +150,16 @@ class VirtualPendulum:
         self._periods += 1
         self.t = self._periods * period
 
+    def capture_at_rest(self, periods: int, period: float) -> list:
+        """Advance ``periods`` control periods with the motors as they are (off, at
+        power-up): the IMU's newest sample after each, the stationary capture the tilt
+        filter's covariances and initial state come from."""
+        out = []
+        for _ in range(periods):
+            self.advance(period)
+            out.append(self.imu_sample)
+        return out
+
     # ------------------------------------------------------------------ sensors
     def specific_force(self, qdd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(accelerometer, gyro) truth at the IMU's mounting point, its own axes (``qdd``:

@@ -34,7 +34,7 @@ from dataclasses import replace
 from controller.models.pendulum import PendulumParams
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
-from controller.pendulum.tilt import accel_tilt, estimate_covariances, initial_state
+from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
 from rig.reproduce import finish
 
@@ -64,12 +64,7 @@ def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, se
     cfg = controller or PendulumControllerConfig()
     emu = VirtualPendulum(emulator or PendulumEmulatorConfig(seed=seed))
     period = 1.0 / cfg.rate_hz
-    gyro, acc = [], []
-    for _ in range(int(round(calibration_s * cfg.rate_hz))):  # at rest, motors off
-        emu.advance(period)
-        sample = emu.imu_sample
-        gyro.append(-sample.gyro[2])
-        acc.append(accel_tilt(sample.accel))
+    gyro, acc = capture_signals(emu.capture_at_rest(int(round(calibration_s * cfg.rate_hz)), period))
     imu = emu.config.imu
     measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / 9.80665,
                                     gyro_digit=imu.gyro_resolution)

@@ -1,0 +1,107 @@
+"""``rig calibrate tilt``: the Kalman tilt's covariances from a stationary capture of the
+emulated pendulum and of an IMU on MAVLink, against the sensors' own noise model (closed
+forms), and the printed ``[tilt]`` section read back by a pendulum scenario."""
+
+import json
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from drivers.mavlink.link import ImuSender
+from drivers.virtual.imu import ImuModel, ImuParams
+from drivers.virtual.pendulum import PendulumEmulatorConfig
+from rig.cli import main
+from rig.pendulum_control import PENDULUM_DIR, load
+
+G = 9.80665
+
+
+def test_the_emulated_capture_gives_the_sensors_noise_and_the_gyros_bias(capsys):
+    assert main(["calibrate", "tilt", "--seconds", "10", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    imu = PendulumEmulatorConfig().imu
+    assert r["samples"] == 1000 and r["rate_hz"] == imu.rate_hz
+    # the gyro's white noise (0.03 dps/sqrt(Hz) at 100 Hz: 0.0052 rad/s) over one step, squared;
+    # its 17.5 mdps digit is far below it. 1000 samples (seed 0): the variance within 10 %.
+    sd = imu.gyro_noise_density * math.sqrt(imu.rate_hz)
+    assert r["tilt"]["q_angle"] == pytest.approx((sd / imu.rate_hz) ** 2, rel=0.1)
+    # the accelerometer's noise at rest (2.2 mg) is below its 18 mg digit: every sample reads
+    # the same code, so R is the digit's uniform quantisation, (digit / g)^2 / 12
+    assert r["tilt"]["r_angle"] == pytest.approx((imu.accel_resolution / G) ** 2 / 12, rel=1e-9)
+    # the initial state: level, and the gyro's bias (its z axis, the pitch rate's opposite)
+    assert abs(r["initial"]["theta3_rad"]) < 1e-3
+    assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-imu.gyro_bias[2], abs=1e-3)
+
+
+def test_the_printed_section_is_what_a_pendulum_scenario_reads(capsys, tmp_path):
+    assert main(["calibrate", "tilt", "--seconds", "5"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("# rig calibrate tilt: 5.0 s at rest from the emulated pendulum (500 samples")
+    p = tmp_path / "p.toml"
+    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n{text}')
+    tilt = load(p).sections["tilt"]
+    assert main(["calibrate", "tilt", "--seconds", "5", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)["tilt"]
+    assert (tilt.q_angle, tilt.q_bias, tilt.r_angle, tilt.rate_hz) == (r["q_angle"], r["q_bias"], r["r_angle"], 100.0)
+
+
+def test_the_tilt_section_reaches_the_controller(tmp_path):
+    from rig.pendulum_control import prepare
+
+    p = tmp_path / "p.toml"
+    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n[tilt]\nr_angle = 1e-4\nq_bias = 1e-10\n')
+    hw, loop = prepare(load(p), "lockstep", duration_s=0.1)
+    with hw:
+        kf = loop.ctrl.inner.estimator.tilt.kf
+        assert kf.R[0, 0] == 1e-4 and kf.Q[1, 1] == 1e-10
+    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n[tilt]\nr_angle = -1.0\n')
+    with pytest.raises(ValueError, match=r"p.toml.*r_angle.*-1"):
+        load(p)
+
+
+def test_an_imu_on_mavlink_is_captured_by_its_own_time_stamps(capsys):
+    """A still IMU (its noise model, a bias) sending HIGHRES_IMU over UDP on loopback at
+    100 Hz of its own time, faster than real time: the rate comes from the stamps."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    params = ImuParams(gyro_bias=(0.0, 0.0, 0.02), seed=3)
+    model = ImuModel(params)
+    # level, x along the body (up): the accelerometer reads +g on x at rest (the pendulum's axes)
+    samples = [model.sample(np.array([G, 0.0, 0.0]), np.zeros(3)) for _ in range(600)]
+
+    def send():
+        threading.Event().wait(0.5)  # the capture binds its port first (UDP sent before is lost)
+        with ImuSender(f"udpout:127.0.0.1:{port}") as tx:
+            for k, (acc, gyr) in enumerate(samples):
+                tx.send(tx.encoder.highres_imu(1.0 + k / 100.0, acc, gyr))
+                if k % 50 == 0:
+                    threading.Event().wait(0.01)
+
+    th = threading.Thread(target=send)
+    th.start()
+    try:
+        code = main(["calibrate", "tilt", "--mavlink", f"udpin:127.0.0.1:{port}", "--seconds", "4", "--json"])
+    finally:
+        th.join()
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    r = json.loads(out.out)
+    assert r["rate_hz"] == pytest.approx(100.0, rel=1e-6) and r["samples"] == 400
+    sd = params.gyro_noise_density * math.sqrt(100.0)
+    assert r["tilt"]["q_angle"] == pytest.approx((sd / 100.0) ** 2, rel=0.25)
+    sd_a = params.accel_noise_density * math.sqrt(100.0) / G  # the angle's noise at rest, rad
+    assert r["tilt"]["r_angle"] == pytest.approx(sd_a ** 2, rel=0.25)
+    assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.02, abs=2e-3)
+
+
+def test_a_capture_too_short_or_an_imu_not_there_is_one_clear_line(capsys):
+    assert main(["calibrate", "tilt", "--seconds", "2"]) == 1
+    assert "at least 3 s" in capsys.readouterr().err
+    assert main(["calibrate", "tilt", "--mavlink", "udpin:127.0.0.1:9", "--seconds", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "rig calibrate tilt: IMU on udpin:127.0.0.1:9: no valid sample" in err and "Traceback" not in err
