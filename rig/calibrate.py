@@ -3,7 +3,7 @@ state from a stationary capture, printed as the ``[tilt]`` section of a pendulum
 scenario (``controller.pendulum.tilt.TiltConfig``).
 
 Hold the robot still, motors off, and capture its IMU for ``--seconds`` (at least 3):
-from the scenario's emulated pendulum (the default), or from an IMU on MAVLink
+from the emulated pendulum (its default sensors, ``--seed`` its noise), or from an IMU on MAVLink
 (``--mavlink udpin:127.0.0.1:14550``, ``/dev/ttyUSB0``: a real robot's, or
 ``rig emulate``'s). ``tilt.estimate_covariances`` does the estimate: R is the
 accelerometer angle's variance at rest, Q the gyro's white noise integrated over a

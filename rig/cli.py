@@ -137,9 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
     rp.add_argument("paper", choices=("wmr", "wmr-thesis", "pendulum", "manipulator"),
                     help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10; pendulum: paper 004 "
-                         "Tables IV-V (LQG and the cascade fuzzy scheme); manipulator: paper 002 Table 1 (type-1/2/3 "
+                         "Tables IV-V (LQG, the cascade fuzzy scheme and the rig's AFC scheme); manipulator: paper 002 Table 1 (type-1/2/3 "
                          "fuzzy adaptive control and PD-AFC-LS under measurement noise)")
-    rp.add_argument("--seconds", type=_positive_seconds, help="manipulator: the run's length (default 20 s)")
+    rp.add_argument("--seconds", type=_positive_seconds, help="manipulator: the run's length (default 20 s); "
+                                                               "wmr-thesis: each run's (default 360 s; the ATE "
+                                                               "windows end by 50 s)")
     rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
     rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     rp.add_argument("--no-algebraic", dest="algebraic", action="store_false",

@@ -41,6 +41,9 @@ class AfcConfig:
     accel_cutoff_hz: float = 15.0  #: low-pass of the measured wheel accelerations
     qc_gain: float = 0.5  #: k_qc (Eq. 47)
     inertia_scale: tuple[float, float] = (0.4, 1.4)  #: Eq. 48's range of IN around the model's m11
+    #: the AFC loop proper, Q_i fed back (False: Q_i = 0, the outer loop on the model's
+    #: inertia alone with QC, the ablation that shows what AFC adds)
+    disturbance_feedback: bool = True
 
     def __post_init__(self) -> None:
         for name in ("accel_max", "yaw_accel_max", "disturbance_cutoff_hz", "accel_cutoff_hz"):
@@ -148,7 +151,7 @@ class AfcScheme:
         dist = []
         for i in range(2):
             tau = self.kt * current[i]
-            qi = self._q[i](tau - inertia * alpha[i])
+            qi = self._q[i](tau - inertia * alpha[i]) if c.disturbance_feedback else 0.0
             tau_cmd = inertia * alpha_ref[i] + qi + inertia * c.qc_gain * (alpha_ref[i] - alpha[i])
             u.append(p.R * tau_cmd / self.kt + p.k_E * p.k * (w[i] - est.theta3_rate))
             dist.append(qi)

@@ -103,12 +103,13 @@ def _progress(msg: str, quiet: bool) -> None:
 
 def _job(spec):
     """One run of a reproduction (a module-level function, so a worker process can run it)."""
-    scen_name, controller, disturbance, algebraic = spec
+    scen_name, controller, disturbance, algebraic, *duration = spec
     sc = load_scenario(scen_name)
     if algebraic:
         doc = {**sc.document, "run": {**sc.document.get("run", {}), "afc_algebraic": True}}
         sc = parse_scenario(doc, sc.source)
-    return run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY)
+    return run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY,
+                        duration_s=duration[0] if duration else None)
 
 
 def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
@@ -163,9 +164,15 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
     return {"paper": "000", "cases": cases}
 
 
-def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
+def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = None) -> dict:
+    """``seconds``: each run's length instead of the scenarios' 360 s. The ATE windows
+    end by 50 s, so any length past them gives the same ATE tables (the whole-run errors,
+    mean |e| and the rest, are of the shorter run)."""
+    end = max(b for w in THESIS_WINDOWS.values() for pair in w.values() for _, b in pair)
+    if seconds is not None and seconds < end:
+        raise ValueError(f"--seconds {seconds:g}: the thesis's ATE windows run to {end} s")
     cases = []
-    specs = [(scen, name, dist, False) for scen in THESIS_SCENARIOS.values()
+    specs = [(scen, name, dist, False, seconds) for scen in THESIS_SCENARIOS.values()
              for dist in (False, True) for name in THESIS_SCHEMES.values()]
     runs = run_jobs(specs, quiet)
     for path, scen_name in THESIS_SCENARIOS.items():
@@ -173,7 +180,7 @@ def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
             wx, wy = THESIS_WINDOWS[path][dist]
             results, controllers = [], {}
             for thesis_name, name in THESIS_SCHEMES.items():
-                r = runs[(scen_name, name, dist, False)]
+                r = runs[(scen_name, name, dist, False, seconds)]
                 d = r.data
                 m = tracking_metrics(d["t"], d["x_ref"], d["y_ref"], d["x"], d["y"], window=wx, window_y=wy)
                 entry = _entry(r, r.metrics)
@@ -196,7 +203,7 @@ def reproduce_thesis(out: Path, *, quiet: bool = False) -> dict:
                         for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct"))},
                     "figures": [str(f) for f in figs]}
             cases.append(case)
-    return {"paper": "001", "cases": cases}
+    return {"paper": "001", "cases": cases, "seconds": seconds}  # None: the scenarios' own 360 s
 
 
 # ------------------------------------------------------------------- report
@@ -252,8 +259,15 @@ def main(args) -> int:
     thesis = args.paper == "wmr-thesis"
     out = Path(args.out or f"out/reproduce-{args.paper}")
     t0 = time.perf_counter()
-    res = reproduce_thesis(out, quiet=args.json) if thesis else reproduce_paper(
-        out, algebraic=args.algebraic, quiet=args.json)
+    if args.seconds is not None and not thesis:
+        print("rig reproduce wmr: --seconds is for wmr-thesis and manipulator", file=sys.stderr)
+        return 2
+    try:
+        res = reproduce_thesis(out, quiet=args.json, seconds=args.seconds) if thesis else reproduce_paper(
+            out, algebraic=args.algebraic, quiet=args.json)
+    except ValueError as exc:
+        print(f"rig reproduce {args.paper}: {exc}", file=sys.stderr)
+        return 2
     res["wall_s"] = time.perf_counter() - t0
     notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
     tables = _thesis_markdown(res) if thesis else _paper_markdown(res)

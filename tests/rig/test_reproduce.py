@@ -20,10 +20,10 @@ KEYS = ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm")
 pytestmark = pytest.mark.slow
 
 
-def _reproduce(which, tmp_path):
+def _reproduce(which, tmp_path, *extra):
     # the timeout only guards against a hang: the thesis reproduction took over 600 s on a
     # slow day of this 2-vCPU machine (137 s on a normal one, BENCHMARKS.md)
-    r = subprocess.run([sys.executable, "-m", "rig", "reproduce", which, "--json", "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "rig", "reproduce", which, "--json", "--out", str(tmp_path), *extra],
                        capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
@@ -106,7 +106,10 @@ def test_ordering_agreement_counts_ties_and_undefined_values():
 
 
 def test_wmr_thesis(tmp_path):
-    res = _reproduce("wmr-thesis", tmp_path)
+    # 60 s runs: the thesis's ATE windows end by 50 s, so its tables are those of the full
+    # 360 s runs (the same ATE to the last digit, checked when --seconds was added)
+    res = _reproduce("wmr-thesis", tmp_path, "--seconds", "60")
+    assert res["seconds"] == 60.0
     assert {(c["path"], c["disturbance"]) for c in res["cases"]} == {
         (p, d) for p in ("circle", "leaf") for d in (False, True)}
     for case in res["cases"]:
@@ -114,4 +117,18 @@ def test_wmr_thesis(tmp_path):
         for entry in case["controllers"].values():
             for k in KEYS + ("ate_x_pct", "ate_y_pct", "ate_pct"):
                 assert math.isfinite(entry[k]), k
+            # every scheme tracks: ATE well under the thesis's 0.07-14 % (docs/reproduction-wmr.md)
+            assert entry["ate_pct"] < 0.5 and not entry["diverged"]
+    # on the leaf under the thesis's disturbance the rig orders the schemes as Table 5.10
+    # does (PD worst, PD+AFC best), on both axes and their average
+    (leaf,) = [c for c in res["cases"] if c["path"] == "leaf" and c["disturbance"]]
+    assert leaf["ordering_agrees"] == {"x": "yes", "y": "yes", "avg": "yes"}
+    ate = {n: e["ate_pct"] for n, e in leaf["controllers"].items()}
+    assert ate["PD-AFC-FL"] < ate["AFC-FL"] < ate["PD"]
     assert (tmp_path / "report.md").read_text().count("| avg rig / thesis |") == 4
+
+
+def test_wmr_thesis_refuses_runs_shorter_than_its_windows(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "rig", "reproduce", "wmr-thesis", "--seconds", "30", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "the thesis's ATE windows run to 50 s" in r.stderr, r.stderr
