@@ -101,6 +101,10 @@ def print_summary(s: dict) -> None:
     if "arm" in s:
         r = s["arm"]["rmse_rad"]
         print("  joints: RMSE " + ", ".join("n/a" if v is None else f"{v:.4g}" for v in r) + " rad")
+    if "pendulum" in s:
+        p, e = s["pendulum"], s["pendulum"]["tilt_rms_error_deg"]
+        print(f"  tilt: Kalman {p['tilt_deg']:.2f} deg (truth {p['truth_tilt_deg']:.2f}), RMS error against the "
+              f"truth {e['kalman']:.3f} deg, the accelerometer alone {e['accelerometer']:.3f} deg")
     period_us = 1e6 / s["rate_hz"]
     print(f"  loop: lateness p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p999']:.1f} us, "
           f"max {lat['max']:.1f} us; compute p50 {comp['p50']:.1f} us, p99 {comp['p99']:.1f} us "

@@ -98,13 +98,40 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
                        watchdog=Watchdog(sc.safety, period, rad_per_count), n_periods=max(2, int(round(duration / period))),
                        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
                        max_position_error_m=run.max_position_error_m)
+    loop.tilt_errors = TiltErrors(loop)
+    loop.add_sink(loop.tilt_errors)
     return hw, loop
+
+
+class TiltErrors:
+    """A loop sink: the Kalman tilt's and the accelerometer-only tilt's errors against the
+    emulator's truth (the loop's ``truth_sample``), every period, as RMS."""
+
+    __slots__ = ("loop", "n", "kalman", "accel")
+
+    def __init__(self, loop) -> None:
+        self.loop, self.n, self.kalman, self.accel = loop, 0, 0.0, 0.0
+
+    def __call__(self, k, t, meas, ref, applied, ctrl, x, y) -> None:
+        tr = self.loop.truth_sample
+        if tr is not None:
+            d = ctrl.diag
+            e, a = d.theta3 - tr.theta3, d.accel_tilt - tr.theta3
+            self.kalman += e * e
+            self.accel += a * a
+            self.n += 1
+
+    def rms_deg(self) -> dict:
+        n = max(1, self.n)
+        return {"kalman": math.degrees(math.sqrt(self.kalman / n)), "accelerometer": math.degrees(
+            math.sqrt(self.accel / n)), "periods": self.n}
 
 
 def _report(loop, hw, result) -> dict:
     d = loop.ctrl.diag
     return {"pendulum": {"tilt_deg": math.degrees(d.theta3), "accel_tilt_deg": math.degrees(d.accel_tilt),
-                         "bias_rad_s": d.bias, "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3)}}
+                         "bias_rad_s": d.bias, "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
+                         "tilt_rms_error_deg": loop.tilt_errors.rms_deg()}}
 
 
 def _layout(sc):

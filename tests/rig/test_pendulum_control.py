@@ -32,6 +32,10 @@ def test_each_scheme_runs_under_the_runtime(capsys, scheme):
     assert code == 0 and s["faults"] == [] and not s["diverged"] and s["periods"] == 1200
     assert s["controller"] == scheme and s["last_command"]["enable"] is False  # the run ends in the safe state
     assert abs(s["pendulum"]["tilt_deg"] - s["pendulum"]["truth_tilt_deg"]) < 1.0
+    # the Kalman tilt against the truth over every period, beside the accelerometer alone
+    # (12 s with the 0.4 m/s step and its return; at rest the two are alike)
+    e = s["pendulum"]["tilt_rms_error_deg"]
+    assert e["periods"] == 1200 and e["kalman"] < 0.5 and e["accelerometer"] > 3.0 * e["kalman"], e
 
 
 FAULTS = {  # kind, fields, periods within which the watchdog latches "imu"
@@ -71,7 +75,9 @@ def test_a_real_time_run(tmp_path):
     assert out.returncode == 0, out.stderr
     # every period of the 4 s ran or was counted missed (a loaded machine misses some)
     assert s["clock"] == "realtime" and s["faults"] == [] and s["periods"] + s["missed"] == pytest.approx(400, abs=1)
-    assert abs(s["pendulum"]["tilt_deg"] - s["pendulum"]["truth_tilt_deg"]) < 2.0
+    # the Kalman tilt over the run, not at one instant (a loaded machine's late period there)
+    e = s["pendulum"]["tilt_rms_error_deg"]
+    assert e["periods"] == s["periods"] and e["kalman"] < 1.0, e
 
 
 def test_a_malformed_pendulum_scenario_names_the_field(tmp_path):
