@@ -147,7 +147,9 @@ class MavlinkPendulumHardware(ThreadedPendulumHardware):
             self.relay.send(s)
 
     def _received(self, m: Measurement, now: float) -> Measurement:
-        return m._replace(imu=self.relay.poll(now))
+        # stamped when read: the read may have waited (for the emulator's lock, for the
+        # interpreter) since ``now``, and a sample sent meanwhile arrived after it
+        return m._replace(imu=self.relay.poll((time.perf_counter_ns() - self._t0_ns) * 1e-9))
 
     def stats(self) -> dict:
         return {**super().stats(), "imu": self.relay.stats()}

@@ -115,14 +115,15 @@ def table_iv(log: dict) -> dict:
 
 
 def table_v(log: dict) -> dict:
+    """Eq. 18-20 as Table V gives them: the sums over the 100 Hz samples (not dt-scaled)
+    of e_v, e_sigma and e_omega3 (deg/s), and log10 of their product (None if one is 0)."""
+    from rig.metrics import overall_quality, quality_metrics
+
     t = log["t"]
     errors = (log["v_d"] - log["v"], log["sigma_d"] - log["sigma"], -np.degrees(log["theta3_rate"]))
-    out = {}
-    for name, f in (("SAE", lambda e: np.abs(e).sum()), ("SSE", lambda e: (e * e).sum()),
-                    ("STAE", lambda e: (t * np.abs(e)).sum()), ("STSE", lambda e: (t * e * e).sum())):
-        vals = [float(f(e)) for e in errors]
-        out[name] = (*vals, float(np.log10(np.prod(vals))))
-    return out
+    per = [quality_metrics(t, e, scaled_by_dt=False) for e in errors]
+    overall = overall_quality(per)
+    return {name: (*(q[name] for q in per), overall[name]) for name in MEASURES}
 
 
 def tilt_quality(log: dict) -> dict:
@@ -219,8 +220,27 @@ def markdown(res: dict) -> str:
               f"- K (rig) = {d['K']}; paper {d['paper_K']}",
               f"- N_x (rig) = {d['N_x']}; paper {d['paper_N_x']}",
               f"- N_u (rig) = {d['N_u']}; paper {d['paper_N_u']}",
-              f"- controllability rank of (A~, B~): {d['rank']} (the paper: 4; see controller/pendulum/design.py)"]
+              f"- controllability rank of (A~, B~): {d['rank']} (the paper: 4; see controller/pendulum/design.py)",
+              "", "## The linearisation at theta3 = 0 beside Eq. D", "",
+              "| block | entry | rig | paper | rig / paper |", "|---|---|---|---|---|"]
+    for e in d["eq_d"]:
+        ratio = "" if e["ratio"] is None else f"{e['ratio']:.3f}"
+        lines.append(f"| {e['block']} | ({e['row']}, {e['col']}) | {e['rig']:.4g} | {e['paper']:.4g} | {ratio} |")
     return "\n".join(lines)
+
+
+def eq_d_entries(d) -> list[dict]:
+    """Every non-zero entry of Eq. D's blocks, the rig's beside the paper's."""
+    from controller.pendulum.design import PAPER_EQ_D, blocks
+
+    rig = blocks(d.a_t, d.b_t)
+    out = []
+    for name, paper in PAPER_EQ_D.items():
+        for (i, j), pv in np.ndenumerate(np.asarray(paper, dtype=float)):
+            if pv != 0.0:
+                rv = float(rig[name][i, j])
+                out.append({"block": name, "row": i + 1, "col": j + 1, "rig": rv, "paper": float(pv), "ratio": rv / float(pv)})
+    return out
 
 
 def winners(res: dict) -> dict:
@@ -267,7 +287,8 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
     d = design()
     res["design"] = {"K": np.round(d.k, 3).tolist(), "N_x": np.round(d.n_x, 3).tolist(),
                      "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),
-                     "paper_N_x": PAPER_NX.tolist(), "paper_N_u": PAPER_NU.tolist()}
+                     "paper_N_x": PAPER_NX.tolist(), "paper_N_u": PAPER_NU.tolist(),
+                     "eq_d": eq_d_entries(d)}
     res["winners"] = winners(res)
     res["figures"] = [str(plot(logs, out))]
     return res

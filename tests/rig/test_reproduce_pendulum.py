@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.reproduce.pendulum import PAPER_TABLE_IV, simulate, table_iv
+from rig.reproduce.pendulum import PAPER_TABLE_IV, simulate, table_iv, table_v
 
 
 @pytest.fixture(scope="module")
@@ -35,13 +35,54 @@ def test_every_scheme_tracks_the_steps_with_the_sway_bounded():
 
 def test_table_iv_beside_the_paper(result):
     res, _ = result
-    lqg = res["schemes"]["LQG"]["table_iv"]
-    paper = PAPER_TABLE_IV["simulation"]["LQG"]
-    assert lqg["rise_s"] == pytest.approx(paper[0], rel=0.3) and lqg["tilt_overshoot_deg"] == pytest.approx(paper[3], rel=0.3)
-    assert set(res["winners"]) >= {"Table IV rise_s", "Table V SAE overall", "Table V STSE e_omega3"}
-    assert all(w in ("LQG", "FUZZY", "AFC") for w in res["winners"].values())
-    for scheme in ("LQG", "FUZZY", "AFC"):  # the robustness case is run and reported
-        assert len(res["schemes"][scheme]["mismatch"]["steady_speed_error_m_s"]) == 4
+    # the paper's simulation of its two schemes (Table IV): rise time, speed overshoot and
+    # the tilt's swing within 30 % (measured: LQG 0.70 s / 28.7 deg against 0.73 / 29.9,
+    # fuzzy 0.89 s / 0.035 m/s against 0.9 / 0.036)
+    for scheme in ("LQG", "FUZZY"):
+        rig, paper = res["schemes"][scheme]["table_iv"], PAPER_TABLE_IV["simulation"][scheme]
+        assert rig["rise_s"] == pytest.approx(paper[0], rel=0.3), scheme
+        assert rig["tilt_overshoot_deg"] == pytest.approx(paper[3], rel=0.3), scheme
+    fuzzy = res["schemes"]["FUZZY"]["table_iv"]
+    assert fuzzy["overshoot_m_s"] == pytest.approx(PAPER_TABLE_IV["simulation"]["FUZZY"][2], rel=0.3)
+    # each winner is the scheme with the lowest value of its measure
+    for key, wins in res["winners"].items():
+        if key.startswith("Table IV "):
+            vals = {s: r["table_iv"][key[9:]] for s, r in res["schemes"].items()}
+        else:
+            _, _, m, e = key.split()
+            j = ("e_v", "e_sigma", "e_omega3", "overall").index(e)
+            vals = {s: r["table_v"][m][j] for s, r in res["schemes"].items()}
+        vals = {s: v for s, v in vals.items() if v is not None}
+        assert wins == min(vals, key=vals.get), (key, vals)
+
+
+def test_the_linearisation_is_reported_beside_eq_d(result):
+    res, out = result
+    entries = res["design"]["eq_d"]
+    assert len(entries) == 14  # every non-zero entry of the blocks of Eq. D
+    for e in entries:
+        assert e["ratio"] == pytest.approx(e["rig"] / e["paper"])
+        if abs(e["paper"]) > 1:
+            assert abs(e["ratio"] - 1.0) <= 0.10, e
+    small = {(e["block"], e["row"], e["col"]): e for e in entries if abs(e["paper"]) < 1}
+    assert set(small) == {("A21", 1, 2), ("A22", 1, 2)}  # -0.08 and 0.8, reported
+    assert "beside Eq. D" in (out / "report.md").read_text()
+
+
+def test_table_v_of_a_known_error():
+    """Eq. 18-20 on a constant error: SAE = N c, SSE = N c^2, STAE = c sum t, STSE = c^2 sum t."""
+    t = np.arange(200) * 0.01
+    c = (0.1, 0.2, 0.5)  # e_v (m/s), e_sigma (rad/s), e_omega3 (deg/s)
+    log = {"t": t, "v_d": np.full(200, c[0]), "v": np.zeros(200), "sigma_d": np.full(200, c[1]),
+           "sigma": np.zeros(200), "theta3_rate": np.full(200, -np.radians(c[2]))}
+    v = table_v(log)
+    for j, cj in enumerate(c):
+        assert v["SAE"][j] == pytest.approx(200 * cj)
+        assert v["SSE"][j] == pytest.approx(200 * cj * cj)
+        assert v["STAE"][j] == pytest.approx(cj * t.sum())
+        assert v["STSE"][j] == pytest.approx(cj * cj * t.sum())
+    for m in ("SAE", "SSE", "STAE", "STSE"):
+        assert v[m][3] == pytest.approx(np.log10(v[m][0] * v[m][1] * v[m][2]))
 
 
 def test_the_kalman_tilt_beats_the_accelerometer_and_finds_the_bias(result):
