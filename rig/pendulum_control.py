@@ -6,8 +6,13 @@ and limits (``rig.runtime.loop.ControlLoop``), over the emulated pendulum
 
 A scenario: ``[run]`` rate_hz, duration_s, controller (LQG, FUZZY, AFC), step_s,
 calibration_s (the stationary capture before the run), max_position_error_m;
-``[tilt]`` the Kalman tilt's covariances (``TiltConfig``; ``rig calibrate tilt`` prints
-them from a stationary capture); ``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
+v_steps and sigma_steps (the four steps' references); ``[tilt]`` the Kalman tilt's
+covariances (``TiltConfig``; ``rig calibrate tilt`` prints them from a stationary
+capture); ``[lq]`` the Bryson bounds (``LqWeights``), ``[fuzzy]`` FLC1-FLC3's universes
+(``FuzzyConfig``), ``[afc]`` the AFC scheme's (``AfcConfig``); ``[emulator]`` the emulated
+robot (``PendulumEmulatorConfig``: ``[emulator.robot]`` Table VI, ``[emulator.imu]``,
+``[emulator.encoder]``, ``[emulator.current_sensor]``, supply_v, imu_l, seed);
+``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
 imu_gyro_range); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan, imu_frozen,
 imu_saturation, the encoder/current faults, overrun, estop). Errors name the file, the
 field and the value.
@@ -19,6 +24,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from rig.kinds import Kind
 from rig.scenario import SCENARIO_DIR
 
@@ -34,6 +40,8 @@ class PendulumRun:
     calibration_s: float = 3.0
     max_position_error_m: float = 5.0
     profile: str = "realistic"  #: the emulated pendulum has one fidelity (reported as such)
+    v_steps: tuple = V_STEPS  #: v_d of each step, m/s (section VII)
+    sigma_steps: tuple = SIGMA_STEPS  #: sigma_d of each step, rad/s
 
     def __post_init__(self) -> None:
         from controller.pendulum.schemes import SCHEMES
@@ -69,7 +77,6 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from controller.pendulum.schemes import PendulumControllerConfig
     from drivers.interface import HardwareContext
     from drivers.virtual.faults import RUNTIME_KINDS
-    from drivers.virtual.pendulum import PendulumEmulatorConfig
     from drivers.virtual.pendulum_backend import (MavlinkPendulumHardware, PendulumHardware,
                                                   ThreadedPendulumHardware)
     from rig.runtime.clock import LockstepClock, RealtimeClock
@@ -78,8 +85,10 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
 
     run = sc.run
     period = 1.0 / run.rate_hz
-    cfg = PendulumControllerConfig(rate_hz=run.rate_hz, tilt=sc.sections["tilt"])
-    ctx = HardwareContext(period=period, emulator=PendulumEmulatorConfig(), faults=sc.faults,
+    sec = sc.sections
+    cfg = PendulumControllerConfig(rate_hz=run.rate_hz, tilt=sec["tilt"], lq=sec["lq"], fuzzy=sec["fuzzy"],
+                                   afc=sec["afc"])
+    ctx = HardwareContext(period=period, emulator=sec["emulator"], faults=sc.faults,
                           calibration_samples=int(round(run.calibration_s * run.rate_hz)),
                           phase=(realtime or sc.realtime).emulator_phase, settings=sc.hardware)
     if sc.backend == "emulator+mavlink":
@@ -94,7 +103,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
     duration = duration_s if duration_s is not None else run.duration_s
-    loop = ControlLoop(hw, ctrl, PendulumSteps(run.step_s), clock=ticker,
+    loop = ControlLoop(hw, ctrl, PendulumSteps(run.step_s, run.v_steps, run.sigma_steps), clock=ticker,
                        watchdog=Watchdog(sc.safety, period, rad_per_count), n_periods=max(2, int(round(duration / period))),
                        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
                        max_position_error_m=run.max_position_error_m)
@@ -143,9 +152,14 @@ def _layout(sc):
 #: controller.pendulum.schemes.SCHEMES (not imported here: finding a scenario's kind stays cheap)
 SCHEMES = ("LQG", "FUZZY", "AFC")
 def _sections() -> dict:
+    from controller.pendulum.afc import AfcConfig
+    from controller.pendulum.design import LqWeights
+    from controller.pendulum.fuzzy import FuzzyConfig
     from controller.pendulum.tilt import TiltConfig
+    from drivers.virtual.pendulum import PendulumEmulatorConfig
 
-    return {"tilt": TiltConfig}
+    return {"tilt": TiltConfig, "lq": LqWeights, "fuzzy": FuzzyConfig, "afc": AfcConfig,
+            "emulator": PendulumEmulatorConfig}
 
 
 PENDULUM = Kind("pendulum", PendulumRun, SCHEMES, prepare, _layout, _report, sections=_sections(),

@@ -116,11 +116,13 @@ def _table(doc: dict, key: str, source: str, prefix: str = "") -> dict:
     return value
 
 
-def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
-    """Build a frozen dataclass from a table: unknown keys and wrong types are errors."""
+def _dataclass_from(cls, table: dict, source: str, path: str, skip=(), base=None):
+    """Build a frozen dataclass from a table: unknown keys and wrong types are errors.
+    ``base``: the instance whose values the table replaces (a nested table starts from
+    its parent's default, which may differ from its class's)."""
     kwargs = {}
     known = {f.name: f for f in fields(cls)}
-    defaults = cls()
+    defaults = cls() if base is None else base
     for key, value in table.items():
         if key in skip:
             continue
@@ -148,10 +150,10 @@ def _dataclass_from(cls, table: dict, source: str, path: str, skip=()):
         elif is_dataclass(default):
             if not isinstance(value, dict):
                 _fail(source, f"{path}.{key}", value, "expected a table")
-            value = _dataclass_from(type(default), value, source, f"{path}.{key}")
+            value = _dataclass_from(type(default), value, source, f"{path}.{key}", base=default)
         kwargs[key] = value
     try:
-        return cls(**kwargs)
+        return cls(**kwargs) if base is None else replace(base, **kwargs)
     except (ValueError, TypeError) as exc:
         _fail(source, path, table, str(exc))
 

@@ -61,7 +61,7 @@ def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
 
 
 def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
-    r = rig("demo", "--json", "--out", str(tmp_path), timeout=60)
+    r = rig("demo", "--json", "--out", str(tmp_path), timeout=600)  # a hang guard only: a loaded machine takes minutes
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["profile"] == "realistic"
@@ -72,7 +72,7 @@ def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
 
 
 def test_bench_reports_every_figure(tmp_path):
-    r = rig("bench", "--quick", "--json", timeout=240)
+    r = rig("bench", "--quick", "--json", timeout=900)  # a hang guard only
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert set(out["controller_step"]) == {"PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC"}

@@ -86,3 +86,27 @@ def test_a_malformed_pendulum_scenario_names_the_field(tmp_path):
     with pytest.raises(ScenarioError, match=r"'imu_stale_s'.*-1"):
         load(_scenario(tmp_path, "[safety]\nimu_stale_s = -1.0\n"))
     assert find("pendulum-steps") == STEPS and find("robot-circle") is None
+
+
+def test_the_scenarios_sections_reach_the_emulator_the_controller_and_the_steps(tmp_path):
+    sc = load(_scenario(tmp_path, "[run]\nv_steps = [0.2, 0.0, -0.1, 0.0]\nsigma_steps = [0.0, 0.3, 0.0, 0.0]\n"
+                                  "[emulator]\nseed = 4\nimu_l = 0.03\n[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.03]\n"
+                                  "[emulator.encoder]\ncounts_per_rev = 512\n[emulator.robot]\nm_b = 0.3\n"
+                                  "[lq]\nspeed_m_s = 0.1\n[afc]\nqc_gain = 0.3\n[fuzzy]\ntilt_voltage_v = 1.2\n"))
+    hw, loop = prepare(sc, "lockstep", controller="AFC", duration_s=0.1)
+    with hw:
+        emu = hw.emulator.config
+        assert emu.seed == 4 and emu.imu_l == 0.03 and emu.imu.gyro_bias == (0.0, 0.0, 0.03)
+        assert emu.robot.m_b == 0.3
+        # a nested table replaces only its own keys: the pendulum's encoder stays on the
+        # motor shaft behind the 64:1 gear (its defaults, not the class's)
+        assert emu.encoder.counts_per_rev == 512 and emu.encoder.on_motor_shaft and emu.encoder.gear_ratio == 64.0
+        cfg = loop.ctrl.inner.config
+        assert cfg.lq.speed_m_s == 0.1 and cfg.afc.qc_gain == 0.3 and cfg.fuzzy.tilt_voltage_v == 1.2
+        assert cfg.robot.m_b != 0.3  # the controller keeps its nominal model
+        ref = loop.traj
+        assert (ref.sample(1.0).v, ref.sample(6.0).sigma, ref.sample(11.0).v) == (0.2, 0.3, -0.1)
+    with pytest.raises(ScenarioError, match=r"p.toml.*'run.v_steps'.*expected 4 finite numbers"):
+        load(_scenario(tmp_path, "[run]\nv_steps = [0.2, 0.0]\n"))
+    with pytest.raises(ScenarioError, match=r"p.toml.*'emulator.imu'.*gyro_range.*-1"):
+        load(_scenario(tmp_path, "[emulator.imu]\ngyro_range = -1\n"))
