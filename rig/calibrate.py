@@ -3,7 +3,8 @@ state from a stationary capture, printed as the ``[tilt]`` section of a pendulum
 scenario (``controller.pendulum.tilt.TiltConfig``).
 
 Hold the robot still, motors off, and capture its IMU for ``--seconds`` (at least 3):
-from the emulated pendulum (its default sensors, ``--seed`` its noise), or from an IMU on MAVLink
+from a pendulum scenario's emulated robot (its ``[emulator]``; the bundled pendulum-steps
+by default), or from an IMU on MAVLink
 (``--mavlink udpin:127.0.0.1:14550``, ``/dev/ttyUSB0``: a real robot's, or
 ``rig emulate``'s). ``tilt.estimate_covariances`` does the estimate: R is the
 accelerometer angle's variance at rest, Q the gyro's white noise integrated over a
@@ -20,15 +21,16 @@ from __future__ import annotations
 import math
 import sys
 import time
+from pathlib import Path
 
 G = 9.80665
 
 
-def capture_emulated(seconds: float, seed: int = 0) -> tuple[list, float, dict]:
-    """(samples, rate, the digits) of the emulated pendulum held at rest."""
-    from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
+def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:
+    """(samples, rate, the digits) of the emulated pendulum (``PendulumEmulatorConfig``)
+    held at rest."""
+    from drivers.virtual.pendulum import VirtualPendulum
 
-    cfg = PendulumEmulatorConfig(seed=seed)
     emu = VirtualPendulum(cfg)
     rate = cfg.imu.rate_hz
     samples = emu.capture_at_rest(int(round(seconds * rate)), 1.0 / rate)
@@ -97,10 +99,20 @@ def main(args) -> int:
             digits = {"accel_digit_rad": args.accel_digit / G, "gyro_digit": args.gyro_digit}
             source = f"the IMU on {args.mavlink}"
         else:
-            samples, rate, digits = capture_emulated(args.seconds, args.seed)
-            source = "the emulated pendulum"
+            from dataclasses import replace
+
+            from rig.pendulum_control import find, load
+
+            path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
+            if path is None:  # a file that is there is loaded, so its own error names the field
+                raise ValueError(f"{args.scenario}: not a pendulum scenario (kind = \"pendulum\")")
+            sc = load(path)
+            cfg = sc.sections["emulator"]
+            cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
+            samples, rate, digits = capture_emulated(args.seconds, cfg)
+            source = f"the emulated pendulum of {sc.name}"
         result = estimate(samples, rate, **digits)
-    except (TimeoutError, ValueError, OSError) as exc:
+    except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return 1
     print(dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n")

@@ -209,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser("calibrate", help="tilt: the pendulum's Kalman tilt covariances (Eq. 13) from a "
                                            "stationary capture, as a scenario's [tilt] section")
     cal.add_argument("what", choices=("tilt",))
+    cal.add_argument("scenario", nargs="?", default="pendulum-steps",
+                     help="the pendulum scenario whose emulated robot is captured (default pendulum-steps)")
     cal.add_argument("--seconds", type=_positive_seconds, default=10.0, help="capture length, s (at least 3; "
                                                                              "default 10)")
     cal.add_argument("--mavlink", help="capture an IMU on MAVLink (udpin:127.0.0.1:14550, /dev/ttyUSB0) instead "
@@ -217,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                                     "m/s^2 a digit (0: not quantised)")
     cal.add_argument("--gyro-digit", type=float, default=0.0, help="--mavlink: the gyro's resolution, rad/s a "
                                                                    "digit (0: not quantised)")
-    cal.add_argument("--seed", type=int, default=0, help="the emulated pendulum's noise seed")
+    cal.add_argument("--seed", type=int, help="the emulated pendulum's noise seed (default: the scenario's)")
     cal.add_argument("--json", action="store_true", help="print the estimate as JSON")
     cal.set_defaults(func=_lazy("rig.calibrate:main"))
 

@@ -38,7 +38,7 @@ def test_the_emulated_capture_gives_the_sensors_noise_and_the_gyros_bias(capsys)
 def test_the_printed_section_is_what_a_pendulum_scenario_reads(capsys, tmp_path):
     assert main(["calibrate", "tilt", "--seconds", "5"]) == 0
     text = capsys.readouterr().out
-    assert text.startswith("# rig calibrate tilt: 5.0 s at rest from the emulated pendulum (500 samples")
+    assert text.startswith("# rig calibrate tilt: 5.0 s at rest from the emulated pendulum of pendulum-steps (500 samples")
     p = tmp_path / "p.toml"
     p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n{text}')
     tilt = load(p).sections["tilt"]
@@ -105,3 +105,18 @@ def test_a_capture_too_short_or_an_imu_not_there_is_one_clear_line(capsys):
     assert main(["calibrate", "tilt", "--mavlink", "udpin:127.0.0.1:9", "--seconds", "3"]) == 1
     err = capsys.readouterr().err
     assert "rig calibrate tilt: IMU on udpin:127.0.0.1:9: no valid sample" in err and "Traceback" not in err
+
+
+def test_the_capture_is_of_the_scenarios_emulated_robot(capsys, tmp_path):
+    p = tmp_path / "p.toml"
+    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n'
+                 "[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.05]\ngyro_noise_density = 0.001\n")
+    assert main(["calibrate", "tilt", str(p), "--seconds", "5", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.05, abs=1e-3)
+    assert r["tilt"]["q_angle"] == pytest.approx((0.001 * 10.0 / 100.0) ** 2, rel=0.15)
+    assert main(["calibrate", "tilt", "robot-circle"]) == 1
+    assert "robot-circle: not a pendulum scenario" in capsys.readouterr().err
+    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n[emulator.imu]\ngyro_range = -1\n')
+    assert main(["calibrate", "tilt", str(p)]) == 1
+    assert "'emulator.imu'" in capsys.readouterr().err
