@@ -73,3 +73,34 @@ def test_the_imu_averages_over_its_sample_as_a_decimation_filter():
         expect = (9.81 * math.cos(th) - sdd * math.sin(th), 9.81 * math.sin(th) + sdd * math.cos(th))
         assert accel[:2] == pytest.approx(expect, abs=0.03)
         tr0 = tr
+
+
+def test_the_accelerometer_feels_its_mounting_points_own_acceleration():
+    """Off the axle (imu_l = 5 cm below it along the body) the specific force is the
+    mounting point's acceleration, here differentiated twice from the plant's positions,
+    less gravity, in the sensor's axes (x up the body, y forward), the tilt's lever arm
+    theta3'' l and centripetal theta3'^2 l included; the gyro's z reads -theta3'."""
+    emu = VirtualPendulum(PendulumEmulatorConfig(imu=QUIET, imu_l=0.05), theta3_0=math.radians(10.0))
+    p, l, h = emu.config.robot, 0.05, 1e-3
+    emu.write((2.0, 1.0))  # forward and turning: the body swings, the tilt's rate and acceleration are large
+    states, forces, gyros = [], [], []
+    for _ in range(400):
+        emu.advance(h)
+        states.append(emu.x[:6].copy())
+        f, w = emu.specific_force()
+        forces.append(f)
+        gyros.append(w)
+    x = np.array(states)
+    th = x[:, 2]
+    point = np.column_stack([0.5 * p.r * (x[:, 0] + x[:, 1]) + l * np.sin(th), -l * np.cos(th)])
+    acc = (point[2:] - 2 * point[1:-1] + point[:-2]) / h ** 2  # world: forward, up
+    th_k = th[1:-1]
+    up, fwd = np.column_stack([-np.sin(th_k), np.cos(th_k)]), np.column_stack([np.cos(th_k), np.sin(th_k)])
+    specific = acc + np.array([0.0, p.g])
+    expect = np.column_stack([(specific * up).sum(axis=1), (specific * fwd).sum(axis=1)])
+    got = np.array(forces)[1:-1, :2]
+    assert np.abs(got - expect).max() < 2e-3 * np.abs(expect).max()
+    # the lever arm matters here: the axle's acceleration alone is off by more
+    assert np.abs(np.array(forces)[:, 0] - p.g * np.cos(th)).max() > 0.05
+    rate = (th[2:] - th[:-2]) / (2 * h)
+    assert np.array(gyros)[1:-1, 2] == pytest.approx(-rate, abs=5e-3 * np.abs(rate).max())  # the central difference: h^2 theta3''' / 6
