@@ -35,6 +35,7 @@ from controller.models.pendulum import PendulumParams
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
+from drivers.virtual.imu import G
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
 from rig.reproduce import finish
 
@@ -66,7 +67,7 @@ def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, se
     period = 1.0 / cfg.rate_hz
     gyro, acc = capture_signals(emu.capture_at_rest(int(round(calibration_s * cfg.rate_hz)), period))
     imu = emu.config.imu
-    measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / 9.80665,
+    measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / G,
                                     gyro_digit=imu.gyro_resolution)
     ctl = PendulumController(scheme, cfg)
     theta0, bias0 = initial_state(gyro, acc)
@@ -272,7 +273,7 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
     from controller.pendulum.design import PAPER_K, PAPER_NU, PAPER_NX, design
 
     out.mkdir(parents=True, exist_ok=True)
-    logs, res = {}, {"step_s": step_s, "rate_hz": 100.0, "schemes": {}}
+    logs, res = {}, {"step_s": step_s, "rate_hz": PendulumControllerConfig().rate_hz, "schemes": {}}
     for scheme in SCHEMES:
         log = simulate(scheme, step_s=step_s)
         logs[scheme] = log
