@@ -32,6 +32,7 @@ import numpy as np
 from dataclasses import replace
 
 from controller.models.pendulum import PendulumParams
+from controller.pendulum.afc import AfcConfig
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
@@ -205,6 +206,16 @@ def markdown(res: dict) -> str:
                      f"{', '.join(f'{x:.3f}' for x in mm['steady_speed_error_m_s'])} | "
                      f"{r['max_abs_tilt_deg']:.1f} / {mm['max_abs_tilt_deg']:.1f} | "
                      f"{r['table_v']['SAE'][3]:.3f} / {mm['table_v']['SAE'][3]:.3f} |")
+    lines += ["", "## What the AFC loop adds",
+              "(AFC beside the same outer loop and QC with Q_i = 0, `AfcConfig.disturbance_feedback = false`)", "",
+              "| robot | scheme | SAE e_v | SAE e_sigma | SAE e_omega3 | steady speed error, 0.4 m/s step (m/s) | "
+              "largest tilt (deg) |", "|---|---|---|---|---|---|---|"]
+    for robot, ablated in res["afc_without_disturbance_feedback"].items():
+        full = res["schemes"]["AFC"] if robot == "nominal" else res["schemes"]["AFC"]["mismatch"]
+        for name, r in (("AFC", full), ("AFC, Q_i = 0", ablated)):
+            sae = r["table_v"]["SAE"]
+            lines.append(f"| {robot} | {name} | {sae[0]:.1f} | {sae[1]:.1f} | {sae[2]:.4g} | "
+                         f"{r['steady_speed_error_m_s'][0]:.4f} | {r['max_abs_tilt_deg']:.1f} |")
     lines += ["", "## Which scheme wins which measure (lower is better; Table IV: faster and smaller)", ""]
     for key, wins in res["winners"].items():
         lines.append(f"- {key}: {wins}")
@@ -269,6 +280,11 @@ def mismatched_robot() -> PendulumEmulatorConfig:
     return PendulumEmulatorConfig(robot=replace(p, **{k: getattr(p, k) * f for k, f in MISMATCH.items()}))
 
 
+def _outcome(log: dict) -> dict:
+    return {"table_iv": table_iv(log), "table_v": table_v(log), "steady_speed_error_m_s": steady_errors(log),
+            "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max()))}
+
+
 def reproduce(out: Path, step_s: float = 5.0) -> dict:
     from controller.pendulum.design import PAPER_K, PAPER_NU, PAPER_NX, design
 
@@ -278,13 +294,13 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
         log = simulate(scheme, step_s=step_s)
         logs[scheme] = log
         off = simulate(scheme, step_s=step_s, emulator=mismatched_robot())
-        res["schemes"][scheme] = {"table_iv": table_iv(log), "table_v": table_v(log), "tilt": tilt_quality(log),
-                                  "measured_covariances": log["measured_covariances"],
-                                  "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max())),
-                                  "steady_speed_error_m_s": steady_errors(log),
-                                  "mismatch": {"table_iv": table_iv(off), "table_v": table_v(off),
-                                               "steady_speed_error_m_s": steady_errors(off),
-                                               "max_abs_tilt_deg": float(np.degrees(np.abs(off["theta3"]).max()))}}
+        res["schemes"][scheme] = {**_outcome(log), "tilt": tilt_quality(log),
+                                  "measured_covariances": log["measured_covariances"], "mismatch": _outcome(off)}
+    # the ablation: AFC's outer loop and QC without the AFC loop proper (Q_i = 0)
+    no_q = PendulumControllerConfig(afc=AfcConfig(disturbance_feedback=False))
+    res["afc_without_disturbance_feedback"] = {
+        robot: _outcome(simulate("AFC", step_s=step_s, emulator=emu, controller=no_q))
+        for robot, emu in (("nominal", None), ("mismatched", mismatched_robot()))}
     d = design()
     res["design"] = {"K": np.round(d.k, 3).tolist(), "N_x": np.round(d.n_x, 3).tolist(),
                      "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),

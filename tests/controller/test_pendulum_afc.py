@@ -2,7 +2,8 @@
 outer loop in wheel accelerations with and without the AFC loop proper (the disturbance
 estimate Q_i of Eq. 46 fed back; ``AfcConfig.disturbance_feedback``), and without the
 quick compensation of Eq. 47, on the nominal robot and on one off its model
-(``rig.reproduce.pendulum.MISMATCH``: heavier, on a rougher floor)."""
+(``rig.reproduce.pendulum.MISMATCH``: heavier, on a rougher floor). ``rig reproduce
+pendulum`` reports the same comparison ("What the AFC loop adds")."""
 
 import numpy as np
 import pytest

@@ -97,6 +97,12 @@ def test_the_report_and_the_figure_are_written(result):
     res, out = result
     md = (out / "report.md").read_text()
     assert "Table IV" in md and "paper sim LQG" in md and "N_u (rig)" in md
+    # the AFC ablation is reported beside AFC, on both robots (tests/controller/test_pendulum_afc.py
+    # asserts what it shows)
+    assert "## What the AFC loop adds" in md and md.count("| AFC, Q_i = 0 |") == 2
+    for robot, ablated in res["afc_without_disturbance_feedback"].items():
+        full = res["schemes"]["AFC"] if robot == "nominal" else res["schemes"]["AFC"]["mismatch"]
+        assert ablated["table_v"]["SAE"][0] > full["table_v"]["SAE"][0]
     assert (out / "fig5-steps.png").stat().st_size > 10_000
 
 
