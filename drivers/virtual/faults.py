@@ -298,9 +298,6 @@ class MavlinkFaults:
         self._rng = np.random.default_rng(seed)
         self.counts = {"mavlink_bad_crc": 0, "mavlink_garbage_bytes": 0}
 
-    def __bool__(self) -> bool:
-        return bool(self.faults)
-
     def apply(self, msg: bytes, t: float) -> bytes:
         for f in self.faults:
             if f.kind == "mavlink_crc" and t >= f.t_start and self._left[id(f)] > 0:
