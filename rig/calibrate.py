@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-G = 9.80665
+from drivers.virtual.imu import G
 
 
 def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:

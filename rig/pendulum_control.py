@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
+from controller.pendulum.schemes import SCHEMES
 from rig.kinds import Kind
 from rig.scenario import SCENARIO_DIR
 
@@ -44,8 +45,6 @@ class PendulumRun:
     sigma_steps: tuple = SIGMA_STEPS  #: sigma_d of each step, rad/s
 
     def __post_init__(self) -> None:
-        from controller.pendulum.schemes import SCHEMES
-
         if self.controller not in SCHEMES:
             raise ValueError(f"controller {self.controller!r}: expected one of {', '.join(SCHEMES)}")
         for name in ("rate_hz", "duration_s", "step_s", "max_position_error_m"):
@@ -149,8 +148,6 @@ def _layout(sc):
     return PendulumRows()
 
 
-#: controller.pendulum.schemes.SCHEMES (not imported here: finding a scenario's kind stays cheap)
-SCHEMES = ("LQG", "FUZZY", "AFC")
 def _sections() -> dict:
     from controller.pendulum.afc import AfcConfig
     from controller.pendulum.design import LqWeights
@@ -162,5 +159,5 @@ def _sections() -> dict:
             "emulator": PendulumEmulatorConfig}
 
 
-PENDULUM = Kind("pendulum", PendulumRun, SCHEMES, prepare, _layout, _report, sections=_sections(),
+PENDULUM = Kind("pendulum", PendulumRun, tuple(SCHEMES), prepare, _layout, _report, sections=_sections(),
                 backends=("emulator", "emulator+mavlink"))
