@@ -190,6 +190,9 @@ class ControlLoop:
                     rss[f"{rss_times.pop(0):g}s"] = rss_kb()
                 k_done = k
                 k, missed = clock.finish(k, delay)
+                if k > n:  # a last overrun skipped past the run's end: those deadlines are not the run's
+                    missed -= k - n
+                    k = n
                 wd.overrun(missed)
                 if missed:
                     overruns += 1

@@ -215,3 +215,18 @@ def test_the_stall_check_measures_the_encoder_over_its_window():
              for k in range(1000)]
     assert found.index("stall") == 99 + round(cfg.stall_s / T)
     assert "second encoder at rest for 0.300 s" in jammed.faults[0]["detail"]
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_an_overrun_at_the_end_counts_only_the_runs_own_deadlines(clock):
+    """The last periods take 3 ms at 1 kHz: each misses three deadlines, and the last
+    one's would lie past the run's end. Every period of the run ran or was counted
+    missed, no more (a CI run counted 15 002 of 15 000 when a last period overran)."""
+    sc = load_scenario(CHECKS / "overrun.toml")
+    sc.faults = tuple(replace(f, t_start=0.395, duration_s=1.0) for f in sc.faults)
+    sc.safety = replace(sc.safety, stale_periods=200, deadline_streak=1000)
+    with prepared(sc, clock=clock, duration_s=0.4) as loop:
+        res = loop.run()
+    overruns = [e for e in res.events if e["event"] == "overrun"]
+    assert overruns and overruns[-1]["period"] >= 395, overruns
+    assert res.periods + res.missed == 400, (res.periods, res.missed, overruns[-3:])
