@@ -85,8 +85,9 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     run = sc.run
     period = 1.0 / run.rate_hz
     sec = sc.sections
+    # the controller knows its encoders' resolution (the robot's Table VI it keeps nominal)
     cfg = PendulumControllerConfig(rate_hz=run.rate_hz, tilt=sec["tilt"], lq=sec["lq"], fuzzy=sec["fuzzy"],
-                                   afc=sec["afc"])
+                                   afc=sec["afc"], counts_per_motor_rev=sec["emulator"].encoder.counts_per_rev)
     ctx = HardwareContext(period=period, emulator=sec["emulator"], faults=sc.faults,
                           calibration_samples=int(round(run.calibration_s * run.rate_hz)),
                           phase=(realtime or sc.realtime).emulator_phase, settings=sc.hardware)

@@ -104,6 +104,7 @@ def test_the_scenarios_sections_reach_the_emulator_the_controller_and_the_steps(
         cfg = loop.ctrl.inner.config
         assert cfg.lq.speed_m_s == 0.1 and cfg.afc.qc_gain == 0.3 and cfg.fuzzy.tilt_voltage_v == 1.2
         assert cfg.robot.m_b != 0.3  # the controller keeps its nominal model
+        assert cfg.counts_per_motor_rev == 512  # and reads its encoders at their resolution
         ref = loop.traj
         assert (ref.sample(1.0).v, ref.sample(6.0).sigma, ref.sample(11.0).v) == (0.2, 0.3, -0.1)
     with pytest.raises(ScenarioError, match=r"p.toml.*'run.v_steps'.*expected 4 finite numbers"):
