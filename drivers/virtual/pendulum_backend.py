@@ -102,6 +102,13 @@ class ImuRelay:
     def poll(self, now: float):
         return self.link.poll(now)
 
+    def drain(self) -> None:
+        """Read whatever has arrived (loopback UDP: everything sent), for complete counts."""
+        before = -1
+        while before != self.link.decoder.bytes:
+            before = self.link.decoder.bytes
+            self.link.poll(0.0)
+
     def relay(self, samples, timeout_s: float = 2.0) -> list:
         """Send ``samples`` (a capture before the run: the faults, on the run's time,
         spare them) and read them back as the controller's end decodes them."""
@@ -156,6 +163,7 @@ class MavlinkPendulumHardware(ThreadedPendulumHardware):
 
     def _close(self) -> None:
         try:
-            super()._close()
+            super()._close()  # the emulator's thread stopped: nothing more is sent
+            self.relay.drain()  # what is still on its way is counted (stats after close are complete)
         finally:
             self.relay.close()

@@ -33,7 +33,7 @@ def _run(tmp_path, faults="", duration_s=4.0):
         (t, meas.imu, cmd, ctrl.diag.theta3, hw.emulator.truth().theta3)))
     with hw:
         result = loop.run()
-        stats = hw.stats()["imu"]
+    stats = hw.stats()["imu"]  # after close: the emulator stopped, every message sent read
     return result, stats, sent, seen, hw.capture
 
 
@@ -60,10 +60,8 @@ def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_p
     assert result.periods + result.missed == pytest.approx(400, abs=1)
     # the capture came over the link too: 3 s of 100 Hz samples, decoded
     assert len(capture) == 300 and all(s.source == "HIGHRES_IMU" for s in capture)
-    # every message sent during the run arrived and decoded (loopback loses nothing; the
-    # last one may still be on its way when the run ends)
-    assert stats["sent"] == 300 + len(sent) and stats["bad_data"] == 0
-    assert stats["sent"] - 1 <= stats["messages"]["HIGHRES_IMU"] <= stats["sent"]
+    # every message sent arrived and decoded (loopback loses nothing)
+    assert stats["sent"] == 300 + len(sent) == stats["messages"]["HIGHRES_IMU"] and stats["bad_data"] == 0
     assert len(sent) >= 0.95 * result.periods
     by_t = {round(s.t * 1e6): s for s in sent}
     by_t[0] = capture[-1]  # the capture's last sample, the newest as the run starts
@@ -89,10 +87,8 @@ def test_bad_mavlink_packets_are_counted_and_ridden_through(tmp_path, kind, fiel
     assert _faults_not_from_a_pause(result) == [], result.faults
     assert stats[counter] == pytest.approx(n, abs=40 if kind == "mavlink_garbage" else 0)
     assert stats["bad_data"] >= (3 if kind == "mavlink_crc" else 1)
-    # the good messages all decoded (but perhaps the last, on its way as the run ends):
-    # only the broken ones are lost
-    good = stats["sent"] - (3 if kind == "mavlink_crc" else 0)
-    assert good - 1 <= stats["messages"]["HIGHRES_IMU"] <= good
+    # the good messages all decoded: only the broken ones are lost
+    assert stats["messages"]["HIGHRES_IMU"] == stats["sent"] - (3 if kind == "mavlink_crc" else 0)
 
 
 def test_a_silent_imu_latches_the_safe_state_before_the_motors_see_it(tmp_path):
