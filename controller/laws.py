@@ -28,9 +28,11 @@ class OuterLoop:
 
     def accel(self, ref, est) -> tuple[float, float, float]:
         x, y, phi, dx, dy, dphi = est
-        return (ref.ddx + self.kdx * (ref.dx - dx) + self.kpx * (ref.x - x),
-                ref.ddy + self.kdy * (ref.dy - dy) + self.kpy * (ref.y - y),
-                ref.ddphi + self.kdp * (ref.dphi - dphi) + self.kpp * (ref.phi - phi))
+        return (
+            ref.ddx + self.kdx * (ref.dx - dx) + self.kpx * (ref.x - x),
+            ref.ddy + self.kdy * (ref.dy - dy) + self.kpy * (ref.y - y),
+            ref.ddphi + self.kdp * (ref.dphi - dphi) + self.kpp * (ref.phi - phi),
+        )
 
 
 class AFCLoop:

@@ -23,8 +23,8 @@ Eq. 46]. Pure: a measurement and a reference in, a command out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 from math import isfinite
 from typing import NamedTuple
 
@@ -82,8 +82,10 @@ class ControllerConfig:
 
 def nominal_constant_inertia(inertia: InertiaConfig) -> tuple[float, float]:
     """PD's constant IN when none is configured: the middle of each consequent universe."""
+
     def middle(lvs):
         return 0.5 * (min(v.start for v in lvs) + max(v.end for v in lvs))
+
     return middle(inertia.inr_variables), middle(inertia.inl_variables)
 
 
@@ -107,8 +109,7 @@ class Controller:
         self.name, self.spec, self.config = scheme, spec, config
         period = 1.0 / config.rate_hz
         self.model = WMRModel(config.robot)
-        self.wheels = WheelStateEstimator(config.rad_per_count, period, config.speed_filter,
-                                          config.accel_filter)
+        self.wheels = WheelStateEstimator(config.rad_per_count, period, config.speed_filter, config.accel_filter)
         self.odometry = Odometry(self.model, pose0)
         self.heading_ref = ConsistentHeading(config.robot.d, period)
         kd = config.kd if spec.outer == "pd" else (0.0, 0.0, 0.0)
@@ -138,8 +139,9 @@ class Controller:
         motors: the command is zero torque, motors disabled, and ``rejected`` counts it
         (the runtime's watchdog decides what happens next)."""
         c, i = meas.encoder_counts, meas.current
-        if not (meas.valid and isfinite(meas.t) and isfinite(c[0]) and isfinite(c[1])
-                and isfinite(i[0]) and isfinite(i[1])):
+        if not (
+            meas.valid and isfinite(meas.t) and isfinite(c[0]) and isfinite(c[1]) and isfinite(i[0]) and isfinite(i[1])
+        ):
             self.rejected += 1
             return Command.zero()
         if meas.t <= self._last_t:

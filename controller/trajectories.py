@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Any, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 __all__ = [
     "Reference",
@@ -65,8 +66,16 @@ class _FieldError(ValueError):
         super().__init__(f"field {field!r}: bad value {value!r}: {reason}")
 
 
-def _real(field: str, value: Any, *, low: float | None = None, low_open: bool = False,
-          high: float | None = None, high_open: bool = False, allow_inf: bool = False) -> float:
+def _real(
+    field: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    low_open: bool = False,
+    high: float | None = None,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _FieldError(field, value, "must be a number")
     v = float(value)
@@ -106,11 +115,9 @@ class ArcLengthProfile:
     reproducing papers that do so).  Before t0: s = 0; after ``t_end``: s = length.
     """
 
-    __slots__ = ("length", "speed", "ramp_s", "ramp_down", "t0", "peak_speed",
-                 "t_cruise_end", "t_end", "_ramp_len")
+    __slots__ = ("length", "speed", "ramp_s", "ramp_down", "t0", "peak_speed", "t_cruise_end", "t_end", "_ramp_len")
 
-    def __init__(self, length: float, speed: float, ramp_s: float = 2.0,
-                 ramp_down: bool = True, t0: float = 0.0):
+    def __init__(self, length: float, speed: float, ramp_s: float = 2.0, ramp_down: bool = True, t0: float = 0.0):
         self.length = _real("length", length, low=0.0, low_open=True, allow_inf=True)
         self.speed = _real("speed", speed, low=0.0, low_open=True)
         self.ramp_s = _real("ramp_s", ramp_s, low=0.0)
@@ -149,9 +156,11 @@ class ArcLengthProfile:
         V = self.peak_speed
         if tau < T:  # ramp up
             w = math.pi / T
-            return (0.5 * V * (tau - math.sin(w * tau) / w),
-                    0.5 * V * (1.0 - math.cos(w * tau)),
-                    0.5 * V * w * math.sin(w * tau))
+            return (
+                0.5 * V * (tau - math.sin(w * tau) / w),
+                0.5 * V * (1.0 - math.cos(w * tau)),
+                0.5 * V * w * math.sin(w * tau),
+            )
         if t < self.t_cruise_end:  # cruise
             return self._ramp_len + V * (tau - T), V, 0.0
         # ramp down: mirror image of the ramp up, measured back from the end
@@ -159,9 +168,11 @@ class ArcLengthProfile:
         if T <= 0.0:
             return self.length, 0.0, 0.0
         w = math.pi / T
-        return (self.length - 0.5 * V * (r - math.sin(w * r) / w),
-                0.5 * V * (1.0 - math.cos(w * r)),
-                -0.5 * V * w * math.sin(w * r))
+        return (
+            self.length - 0.5 * V * (r - math.sin(w * r) / w),
+            0.5 * V * (1.0 - math.cos(w * r)),
+            -0.5 * V * w * math.sin(w * r),
+        )
 
 
 def _phase(t: float, rate: float, t_offset: float, profile: ArcLengthProfile | None):
@@ -182,9 +193,18 @@ class Circle:
     counter-clockwise if ``ccw``.  Heading = tangent = angle +- pi/2 (also at rest).
     """
 
-    def __init__(self, radius: float, speed: float, center: tuple[float, float] = (0.0, 0.0),
-                 start_angle: float = 0.0, ccw: bool = True, ramp_s: float = 2.0,
-                 laps: float = 1.0, t0: float = 0.0, ramp_down: bool = True):
+    def __init__(
+        self,
+        radius: float,
+        speed: float,
+        center: tuple[float, float] = (0.0, 0.0),
+        start_angle: float = 0.0,
+        ccw: bool = True,
+        ramp_s: float = 2.0,
+        laps: float = 1.0,
+        t0: float = 0.0,
+        ramp_down: bool = True,
+    ):
         self.radius = _real("radius", radius, low=0.0, low_open=True)
         self.center = _point("center", center)
         self.start_angle = _real("start_angle", start_angle)
@@ -192,8 +212,7 @@ class Circle:
             raise _FieldError("ccw", ccw, "must be true or false")
         self.ccw = ccw
         self.laps = _real("laps", laps, low=0.0, low_open=True)
-        self.profile = ArcLengthProfile(_TWO_PI * self.radius * self.laps, speed,
-                                        ramp_s, ramp_down, t0)
+        self.profile = ArcLengthProfile(_TWO_PI * self.radius * self.laps, speed, ramp_s, ramp_down, t0)
         self.speed = self.profile.speed
         self.ramp_s = self.profile.ramp_s
         self.t0 = self.profile.t0
@@ -212,9 +231,16 @@ class Circle:
         c = math.cos(ang)
         sn = math.sin(ang)
         return Reference(
-            self.center[0] + R * c, self.center[1] + R * sn, ang + sg * 0.5 * math.pi,
-            -R * sn * w, R * c * w, w,
-            -R * c * w * w - R * sn * al, -R * sn * w * w + R * c * al, al)
+            self.center[0] + R * c,
+            self.center[1] + R * sn,
+            ang + sg * 0.5 * math.pi,
+            -R * sn * w,
+            R * c * w,
+            w,
+            -R * c * w * w - R * sn * al,
+            -R * sn * w * w + R * c * al,
+            al,
+        )
 
 
 class ThesisCircle:
@@ -230,9 +256,15 @@ class ThesisCircle:
     ``duration`` defaults to the thesis's 360 s run (001 section 4.7).
     """
 
-    def __init__(self, radius: float = 4.0, rate_deg_s: float = 1.0, t_offset: float = 1.0,
-                 ramp_s: float = 0.0, duration: float = 360.0,
-                 center: tuple[float, float] = (0.0, 0.0)):
+    def __init__(
+        self,
+        radius: float = 4.0,
+        rate_deg_s: float = 1.0,
+        t_offset: float = 1.0,
+        ramp_s: float = 0.0,
+        duration: float = 360.0,
+        center: tuple[float, float] = (0.0, 0.0),
+    ):
         self.radius = _real("radius", radius, low=0.0, low_open=True)
         self.rate_deg_s = _real("rate_deg_s", rate_deg_s, low=0.0, low_open=True)
         self.t_offset = _real("t_offset", t_offset)
@@ -240,8 +272,9 @@ class ThesisCircle:
         self.duration = _real("duration", duration, low=0.0, low_open=True)
         self.center = _point("center", center)
         self._rate = math.radians(self.rate_deg_s)
-        self._profile = (ArcLengthProfile(math.inf, self._rate, self.ramp_s, False, self.t_offset)
-                         if self.ramp_s > 0.0 else None)
+        self._profile = (
+            ArcLengthProfile(math.inf, self._rate, self.ramp_s, False, self.t_offset) if self.ramp_s > 0.0 else None
+        )
 
     def sample(self, t: float) -> Reference:
         th, w, al = _phase(t, self._rate, self.t_offset, self._profile)
@@ -249,9 +282,16 @@ class ThesisCircle:
         c = math.cos(th)
         sn = math.sin(th)
         return Reference(
-            self.center[0] + R * c, self.center[1] + R * sn, th + 0.5 * math.pi,
-            -R * sn * w, R * c * w, w,
-            -R * c * w * w - R * sn * al, -R * sn * w * w + R * c * al, al)
+            self.center[0] + R * c,
+            self.center[1] + R * sn,
+            th + 0.5 * math.pi,
+            -R * sn * w,
+            R * c * w,
+            w,
+            -R * c * w * w - R * sn * al,
+            -R * sn * w * w + R * c * al,
+            al,
+        )
 
 
 # --------------------------------------------------------------------------- leaf
@@ -292,9 +332,16 @@ class Leaf:
     ``duration`` defaults to the thesis's 360 s.
     """
 
-    def __init__(self, scale: float = 4.0, rate_deg_s: float = 1.0, t_offset: float = 1.0,
-                 ramp_s: float = 0.0, duration: float = 360.0,
-                 center: tuple[float, float] = (0.0, 0.0), heading: str = "travel"):
+    def __init__(
+        self,
+        scale: float = 4.0,
+        rate_deg_s: float = 1.0,
+        t_offset: float = 1.0,
+        ramp_s: float = 0.0,
+        duration: float = 360.0,
+        center: tuple[float, float] = (0.0, 0.0),
+        heading: str = "travel",
+    ):
         self.scale = _real("scale", scale, low=0.0, low_open=True)
         self.rate_deg_s = _real("rate_deg_s", rate_deg_s, low=0.0, low_open=True)
         self.t_offset = _real("t_offset", t_offset)
@@ -305,8 +352,9 @@ class Leaf:
             raise _FieldError("heading", heading, "must be 'travel' or 'tangent'")
         self.heading = heading
         self._rate = math.radians(self.rate_deg_s)
-        self._profile = (ArcLengthProfile(math.inf, self._rate, self.ramp_s, False, self.t_offset)
-                         if self.ramp_s > 0.0 else None)
+        self._profile = (
+            ArcLengthProfile(math.inf, self._rate, self.ramp_s, False, self.t_offset) if self.ramp_s > 0.0 else None
+        )
 
     @property
     def tips(self) -> list[tuple[float, float]]:
@@ -320,7 +368,7 @@ class Leaf:
         a = self.scale
         c = math.cos(theta)
         s = math.sin(theta)
-        return (self.center[0] + a * (c + c ** 3), self.center[1] + a * (c + s ** 3))
+        return (self.center[0] + a * (c + c**3), self.center[1] + a * (c + s**3))
 
     def sample(self, t: float) -> Reference:
         th, w, al = _phase(t, self._rate, self.t_offset, self._profile)
@@ -358,9 +406,16 @@ class Leaf:
             if sth < 0.0:
                 phi = phi_u - math.pi
         return Reference(
-            self.center[0] + a * (c + c ** 3), self.center[1] + a * (c + s ** 3), phi,
-            px1 * w, py1 * w, phi1 * w,
-            px2 * w * w + px1 * al, py2 * w * w + py1 * al, phi2 * w * w + phi1 * al)
+            self.center[0] + a * (c + c**3),
+            self.center[1] + a * (c + s**3),
+            phi,
+            px1 * w,
+            py1 * w,
+            phi1 * w,
+            px2 * w * w + px1 * al,
+            py2 * w * w + py1 * al,
+            phi2 * w * w + phi1 * al,
+        )
 
 
 # --------------------------------------------------------------------------- polylines
@@ -421,8 +476,15 @@ class Waypoints:
     is given, which adds a turn before the first segment.  ``t0`` delays the start.
     """
 
-    def __init__(self, points: Sequence[Sequence[float]], speed: float, ramp_s: float = 2.0,
-                 turn_s: float = 2.0, initial_heading: float | None = None, t0: float = 0.0):
+    def __init__(
+        self,
+        points: Sequence[Sequence[float]],
+        speed: float,
+        ramp_s: float = 2.0,
+        turn_s: float = 2.0,
+        initial_heading: float | None = None,
+        t0: float = 0.0,
+    ):
         try:
             self.waypoints = waypoints_from_rows(points)
         except ValueError as exc:
@@ -451,8 +513,7 @@ class Waypoints:
             delta = direction - phi
             if delta != 0.0:
                 if self.turn_s > 0.0:
-                    prof = ArcLengthProfile(abs(delta), 2.0 * abs(delta) / self.turn_s,
-                                            self.turn_s / 2.0, True, t)
+                    prof = ArcLengthProfile(abs(delta), 2.0 * abs(delta) / self.turn_s, self.turn_s / 2.0, True, t)
                     self._starts.append(t)
                     self._phases.append(("turn", a, phi, math.copysign(1.0, delta), prof))
                     t = prof.t_end
@@ -462,8 +523,7 @@ class Waypoints:
             self._phases.append(("drive", a, phi, (dx / length, dy / length), prof))
             t = prof.t_end
         self._t_end = t
-        self._final = Reference(self.waypoints[-1][0], self.waypoints[-1][1], phi,
-                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._final = Reference(self.waypoints[-1][0], self.waypoints[-1][1], phi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
     def duration(self) -> float:
@@ -473,7 +533,7 @@ class Waypoints:
     def corner_times(self) -> list[float]:
         """Times at which the reference reaches each waypoint (the first: t0)."""
         out = [self.t0]
-        for (kind, _a, _phi, _d, prof) in self._phases:
+        for kind, _a, _phi, _d, prof in self._phases:
             if kind == "drive":
                 out.append(prof.t_end)
         return out
@@ -490,8 +550,7 @@ class Waypoints:
             sg = d
             return Reference(a[0], a[1], phi + sg * s, 0.0, 0.0, sg * v, 0.0, 0.0, sg * acc)
         ux, uy = d
-        return Reference(a[0] + ux * s, a[1] + uy * s, phi,
-                         ux * v, uy * v, 0.0, ux * acc, uy * acc, 0.0)
+        return Reference(a[0] + ux * s, a[1] + uy * s, phi, ux * v, uy * v, 0.0, ux * acc, uy * acc, 0.0)
 
 
 class Zigzag(Waypoints):
@@ -502,13 +561,20 @@ class Zigzag(Waypoints):
     the corners for plotting.
     """
 
-    def __init__(self, segment_length: float, angle_deg: float, n_segments: int, speed: float,
-                 ramp_s: float = 2.0, turn_s: float = 2.0,
-                 start: tuple[float, float] = (0.0, 0.0), heading0: float = 0.0,
-                 t0: float = 0.0):
+    def __init__(
+        self,
+        segment_length: float,
+        angle_deg: float,
+        n_segments: int,
+        speed: float,
+        ramp_s: float = 2.0,
+        turn_s: float = 2.0,
+        start: tuple[float, float] = (0.0, 0.0),
+        heading0: float = 0.0,
+        t0: float = 0.0,
+    ):
         self.segment_length = _real("segment_length", segment_length, low=0.0, low_open=True)
-        self.angle_deg = _real("angle_deg", angle_deg, low=0.0, low_open=True,
-                               high=90.0, high_open=True)
+        self.angle_deg = _real("angle_deg", angle_deg, low=0.0, low_open=True, high=90.0, high_open=True)
         if isinstance(n_segments, bool) or not isinstance(n_segments, int) or n_segments < 1:
             raise _FieldError("n_segments", n_segments, "must be an integer >= 1")
         self.n_segments = n_segments
@@ -527,14 +593,13 @@ class Zigzag(Waypoints):
 # --------------------------------------------------------------------------- factory
 
 _KINDS: dict[str, tuple[type, set[str]]] = {
-    "circle": (Circle, {"radius", "speed", "center", "start_angle", "ccw", "ramp_s", "laps",
-                        "t0", "ramp_down"}),
-    "thesis_circle": (ThesisCircle, {"radius", "rate_deg_s", "t_offset", "ramp_s", "duration",
-                                     "center"}),
-    "leaf": (Leaf, {"scale", "rate_deg_s", "t_offset", "ramp_s", "duration", "center",
-                    "heading"}),
-    "zigzag": (Zigzag, {"segment_length", "angle_deg", "n_segments", "speed", "ramp_s",
-                        "turn_s", "start", "heading0", "t0"}),
+    "circle": (Circle, {"radius", "speed", "center", "start_angle", "ccw", "ramp_s", "laps", "t0", "ramp_down"}),
+    "thesis_circle": (ThesisCircle, {"radius", "rate_deg_s", "t_offset", "ramp_s", "duration", "center"}),
+    "leaf": (Leaf, {"scale", "rate_deg_s", "t_offset", "ramp_s", "duration", "center", "heading"}),
+    "zigzag": (
+        Zigzag,
+        {"segment_length", "angle_deg", "n_segments", "speed", "ramp_s", "turn_s", "start", "heading0", "t0"},
+    ),
     "waypoints": (Waypoints, {"points", "speed", "ramp_s", "turn_s", "initial_heading", "t0"}),
 }
 
@@ -551,26 +616,25 @@ def make_trajectory(spec: dict, source: str):
         raise ValueError(f"{source}: field 'trajectory': bad value {spec!r}: must be a table")
     kind = spec.get("kind")
     if kind not in _KINDS:
-        raise ValueError(f"{source}: field 'kind': bad value {kind!r}: "
-                         f"must be one of {sorted(_KINDS)}")
+        raise ValueError(f"{source}: field 'kind': bad value {kind!r}: must be one of {sorted(_KINDS)}")
     cls, allowed = _KINDS[kind]
     kwargs = {}
     for key, value in spec.items():
         if key == "kind":
             continue
         if key not in allowed:
-            raise ValueError(f"{source}: field {key!r}: bad value {value!r}: "
-                             f"unknown field for kind {kind!r} (allowed: {sorted(allowed)})")
+            raise ValueError(
+                f"{source}: field {key!r}: bad value {value!r}: "
+                f"unknown field for kind {kind!r} (allowed: {sorted(allowed)})"
+            )
         if key in ("center", "start") and isinstance(value, list):
             value = tuple(value)
         kwargs[key] = value
     try:
         return cls(**kwargs)
     except _FieldError as exc:
-        raise ValueError(f"{source}: field {exc.field!r}: bad value {exc.value!r}: "
-                         f"{exc.reason}") from None
+        raise ValueError(f"{source}: field {exc.field!r}: bad value {exc.value!r}: {exc.reason}") from None
     except TypeError as exc:  # missing required argument
         msg = str(exc)
         missing = msg.split("'")[1] if "'" in msg else "?"
-        raise ValueError(f"{source}: field {missing!r}: bad value None: required for kind "
-                         f"{kind!r}") from None
+        raise ValueError(f"{source}: field {missing!r}: bad value None: required for kind {kind!r}") from None

@@ -8,8 +8,8 @@ pendulum's ``balance`` and ``imu``: ``MessageType.periodic``) decimated to ``dis
 the lateness of every period in the window (from the robot's pulse stream, ``state`` or
 ``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the
 last ``loop`` message, the event log, the run's ``config`` (asked for with a query when
-the dashboard starts in the middle of a run) and the run's status (armed, safe state and its reason). Everything is bounded:
-memory does not grow with the run. A new run of the same robot (its config arrives
+the dashboard starts in the middle of a run) and the run's status (armed, safe state and
+its reason). Everything is bounded: memory does not grow with the run. A new run of the same robot (its config arrives
 again, or ``seq`` goes back) starts a new ``generation`` and clears the window. Payloads
 that are not valid messages are counted and skipped.
 
@@ -77,8 +77,17 @@ class RobotView:
 
 
 class TelemetryHub:
-    def __init__(self, session, *, key_expr: str = "rig/*/*", display_hz: float = 100.0, window_s: float = 30.0,
-                 events_kept: int = 200, stale_after_s: float = 1.0, query_configs: bool = True) -> None:
+    def __init__(
+        self,
+        session,
+        *,
+        key_expr: str = "rig/*/*",
+        display_hz: float = 100.0,
+        window_s: float = 30.0,
+        events_kept: int = 200,
+        stale_after_s: float = 1.0,
+        query_configs: bool = True,
+    ) -> None:
         if display_hz <= 0 or window_s <= 0 or events_kept < 1 or stale_after_s <= 0:
             raise ValueError("display_hz, window_s and stale_after_s must be > 0, events_kept >= 1")
         self.display_hz, self.window_s = display_hz, window_s
@@ -97,8 +106,13 @@ class TelemetryHub:
     def _view(self, robot: str) -> RobotView:
         v = self.robots.get(robot)
         if v is None:
-            v = self.robots[robot] = RobotView(robot, self.display_hz, int(self.window_s * self.display_hz),
-                                               int(self.window_s * DEFAULT_RATE_HZ), self.events_kept)
+            v = self.robots[robot] = RobotView(
+                robot,
+                self.display_hz,
+                int(self.window_s * self.display_hz),
+                int(self.window_s * DEFAULT_RATE_HZ),
+                self.events_kept,
+            )
         return v
 
     # ------------------------------------------------------------ Zenoh's thread
@@ -189,18 +203,28 @@ class TelemetryHub:
             series = {}
             for stream, msgs in v.series.items():
                 n_new = min(v.kept[stream] - kept.get(stream, 0), len(msgs))
-                series[stream] = list(msgs)[len(msgs) - n_new:] if n_new > 0 else []
+                series[stream] = list(msgs)[len(msgs) - n_new :] if n_new > 0 else []
             e_new = min(v.events_seen - events_seen, len(v.events))
             lat = np.fromiter(v.lateness_us, dtype=float, count=len(v.lateness_us))
             return {
-                "robot": robot, "generation": v.generation, "reset": generation != v.generation,
-                "kind": v.kind, "kept": dict(v.kept), "events_seen": v.events_seen, "series": series,
-                "events": list(v.events)[len(v.events) - e_new:] if e_new > 0 else [],
-                "lateness_us": lat, "config": v.config, "loop": v.loop, "last": v.last,
-                "safe_state": v.safe_state, "safe_detail": v.safe_detail,
+                "robot": robot,
+                "generation": v.generation,
+                "reset": generation != v.generation,
+                "kind": v.kind,
+                "kept": dict(v.kept),
+                "events_seen": v.events_seen,
+                "series": series,
+                "events": list(v.events)[len(v.events) - e_new :] if e_new > 0 else [],
+                "lateness_us": lat,
+                "config": v.config,
+                "loop": v.loop,
+                "last": v.last,
+                "safe_state": v.safe_state,
+                "safe_detail": v.safe_detail,
                 "age_s": time.monotonic() - v.last_rx if v.last_rx else None,
                 "stale": not v.last_rx or time.monotonic() - v.last_rx > self.stale_after_s,
-                "received": v.received, "every": v.every,
+                "received": v.received,
+                "every": v.every,
             }
 
     def close(self) -> None:

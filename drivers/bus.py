@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement
 
@@ -57,7 +58,7 @@ class BusSettings:
     gear_efficiency: float = 0.0  #: 0: the scenario's [motor] gear_efficiency
 
     @classmethod
-    def from_mapping(cls, d: Mapping[str, Any], source: str = "[hardware]") -> "BusSettings":
+    def from_mapping(cls, d: Mapping[str, Any], source: str = "[hardware]") -> BusSettings:
         """From a ``[hardware]`` table (``backend`` aside); errors name the field and value."""
         known = {f.name: f for f in fields(cls)}
         kw = {}
@@ -65,30 +66,46 @@ class BusSettings:
             if key == "backend":
                 continue
             if key not in known:
-                raise ValueError(f"{source}: field 'hardware.{key}': bad value {value!r}: unknown field "
-                                 f"(known: backend, {', '.join(known)})")
+                raise ValueError(
+                    f"{source}: field 'hardware.{key}': bad value {value!r}: unknown field "
+                    f"(known: backend, {', '.join(known)})"
+                )
             default = known[key].default
             if isinstance(default, tuple):
-                ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(
-                    isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 127 for v in value)
+                ok = (
+                    isinstance(value, (list, tuple))
+                    and len(value) == 2
+                    and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 127 for v in value)
+                )
                 if not ok or value[0] == value[1]:
-                    raise ValueError(f"{source}: field 'hardware.{key}': bad value {value!r}: "
-                                     "expected two distinct node ids 1..127 (right, left)")
+                    raise ValueError(
+                        f"{source}: field 'hardware.{key}': bad value {value!r}: "
+                        "expected two distinct node ids 1..127 (right, left)"
+                    )
                 value = tuple(value)
             elif isinstance(default, str):
                 if not isinstance(value, str):
                     raise ValueError(f"{source}: field 'hardware.{key}': bad value {value!r}: expected a string")
             else:
                 is_int = isinstance(default, int)
-                if isinstance(value, bool) or not isinstance(value, int if is_int else (int, float)) \
-                        or not math.isfinite(value) or value < 0 or (value == 0 and default != 0):
-                    raise ValueError(f"{source}: field 'hardware.{key}': bad value {value!r}: expected "
-                                     f"{'an integer' if is_int else 'a number'} > 0")
+                if (
+                    isinstance(value, bool)
+                    or not isinstance(value, int if is_int else (int, float))
+                    or not math.isfinite(value)
+                    or value < 0
+                    or (value == 0 and default != 0)
+                ):
+                    raise ValueError(
+                        f"{source}: field 'hardware.{key}': bad value {value!r}: expected "
+                        f"{'an integer' if is_int else 'a number'} > 0"
+                    )
             kw[key] = value
         s = cls(**kw)
         if not 0 < s.tpdo_wait < 1:
-            raise ValueError(f"{source}: field 'hardware.tpdo_wait': bad value {s.tpdo_wait!r}: "
-                             "expected a fraction of a period in (0, 1)")
+            raise ValueError(
+                f"{source}: field 'hardware.tpdo_wait': bad value {s.tpdo_wait!r}: "
+                "expected a fraction of a period in (0, 1)"
+            )
         return s
 
 
@@ -100,8 +117,16 @@ class BusHardware(HardwareInterface):
     name = "can+mavlink"
     lockstep = False
 
-    def __init__(self, drives, imu=None, *, settings: BusSettings, gear: float, limits: Limits | None = None,
-                 period: float = 1e-3) -> None:
+    def __init__(
+        self,
+        drives,
+        imu=None,
+        *,
+        settings: BusSettings,
+        gear: float,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+    ) -> None:
         """``gear``: motor torque -> wheel torque (ratio x efficiency)."""
         super().__init__(limits, period)
         self.drives, self.imu, self.settings = drives, imu, settings
@@ -117,7 +142,7 @@ class BusHardware(HardwareInterface):
         self._t0_mono = time.monotonic()  #: t = 0 on the monotonic clock the master's receive thread stamps
 
     @classmethod
-    def open(cls, ctx: HardwareContext) -> "BusHardware":
+    def open(cls, ctx: HardwareContext) -> BusHardware:
         from drivers.can.eds import SHIPPED_EDS
         from drivers.can.master import Cia402Drives, open_bus
 
@@ -127,9 +152,15 @@ class BusHardware(HardwareInterface):
         bus = open_bus(s.can_interface, s.can_channel, bitrate=s.can_bitrate, host=s.can_host, port=s.can_port)
         imu = drives = None
         try:
-            drives = Cia402Drives(bus, s.node_ids, s.eds or SHIPPED_EDS, period=ctx.period,
-                                  heartbeat_ms=s.heartbeat_ms, heartbeat_timeout_s=s.heartbeat_timeout_ms * 1e-3,
-                                  sdo_timeout_s=s.sdo_timeout_ms * 1e-3)
+            drives = Cia402Drives(
+                bus,
+                s.node_ids,
+                s.eds or SHIPPED_EDS,
+                period=ctx.period,
+                heartbeat_ms=s.heartbeat_ms,
+                heartbeat_timeout_s=s.heartbeat_timeout_ms * 1e-3,
+                sdo_timeout_s=s.sdo_timeout_ms * 1e-3,
+            )
             drives.configure()
             if s.mavlink:
                 from drivers.mavlink.link import ImuLink
@@ -163,8 +194,13 @@ class BusHardware(HardwareInterface):
             if problem is None and not self.imu.fresh(now):
                 problem = ("imu", "IMU silent or frozen" if sample is not None else "no IMU sample yet")
         a = self._amps
-        m = Measurement(s.period_index * self.period, (float(s.position[0]), float(s.position[1])),
-                        (s.current[0] * a[0], s.current[1] * a[1]), problem is None, imu=sample)
+        m = Measurement(
+            s.period_index * self.period,
+            (float(s.position[0]), float(s.position[1])),
+            (s.current[0] * a[0], s.current[1] * a[1]),
+            problem is None,
+            imu=sample,
+        )
         if problem is not None:
             kind = problem[0]
             self.problems[kind] = self.problems.get(kind, 0) + 1
@@ -207,19 +243,30 @@ class BusHardware(HardwareInterface):
         d = self.drives
         wall = max(1e-9, time.perf_counter() - self._wall0)
         lays = d.layouts
-        per_sync = sum(frame_bits(lay["rpdo1"].size) + frame_bits(lay["tpdo1"].size) + frame_bits(lay["tpdo2"].size)
-                       for lay in lays) + frame_bits(1)
+        per_sync = sum(
+            frame_bits(lay["rpdo1"].size) + frame_bits(lay["tpdo1"].size) + frame_bits(lay["tpdo2"].size)
+            for lay in lays
+        ) + frame_bits(1)
         n = d.counts["syncs"]
         beats = len(lays) * wall / max(1e-3, self.settings.heartbeat_ms * 1e-3)
         bits = n * per_sync + beats * frame_bits(1)
-        return {"frames_per_s": (n * (1 + 3 * len(lays)) + beats) / wall, "bits_per_s": bits / wall,
-                "load": bits / wall / self.settings.can_bitrate, "bitrate": self.settings.can_bitrate,
-                "bits_per_period": per_sync}
+        return {
+            "frames_per_s": (n * (1 + 3 * len(lays)) + beats) / wall,
+            "bits_per_s": bits / wall,
+            "load": bits / wall / self.settings.can_bitrate,
+            "bitrate": self.settings.can_bitrate,
+            "bits_per_period": per_sync,
+        }
 
     def stats(self) -> dict:
-        out = {**super().stats(), "can": self.drives.stats(), "bus_load": self.bus_load(),
-               "invalid_reasons": dict(self.problems), "first_problems": dict(self.first_problems),
-               "last_problem": self.last_problem}
+        out = {
+            **super().stats(),
+            "can": self.drives.stats(),
+            "bus_load": self.bus_load(),
+            "invalid_reasons": dict(self.problems),
+            "first_problems": dict(self.first_problems),
+            "last_problem": self.last_problem,
+        }
         if self.imu is not None:
             out["imu"] = self.imu.stats()
         return out

@@ -40,8 +40,7 @@ class Measurement(NamedTuple):
         """Every number of the encoder and current readings is finite (no NaN, no Inf;
         the IMU's sample carries its own ``valid``)."""
         c, i = self.encoder_counts, self.current
-        return (_isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1])
-                and _isfinite(i[0]) and _isfinite(i[1]))
+        return _isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1]) and _isfinite(i[0]) and _isfinite(i[1])
 
 
 @dataclass(frozen=True)
@@ -77,7 +76,7 @@ class Command(NamedTuple):
     voltage: tuple[float, float] | None = None
 
     @classmethod
-    def zero(cls) -> "Command":
+    def zero(cls) -> Command:
         return ZERO_COMMAND
 
 
@@ -101,8 +100,7 @@ class Limits:
     torque_constant: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("torque_nm", "torque_rate_nm_per_s", "current_a", "current_rate_a_per_s",
-                     "torque_constant"):
+        for name in ("torque_nm", "torque_rate_nm_per_s", "current_a", "current_rate_a_per_s", "torque_constant"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ValueError(f"Limits: field {name!r}: bad value {v!r}: must be > 0 (inf: not limited)")
@@ -205,7 +203,7 @@ class HardwareInterface:
 
     # ------------------------------------------------------------ backend API
     @classmethod
-    def open(cls, ctx: HardwareContext) -> "HardwareInterface":
+    def open(cls, ctx: HardwareContext) -> HardwareInterface:
         """Build the backend a run's configuration describes."""
         raise NotImplementedError(f"{cls.__name__} cannot be opened from a configuration")
 
@@ -231,8 +229,13 @@ class HardwareInterface:
 
     def stats(self) -> dict:
         """Counters of the run so far (backends add their own)."""
-        return {"reads": self.reads, "writes": self.writes, "invalid_readings": self.invalid,
-                "clamped_commands": self.limiter.clamped, "refused_commands": self.limiter.refused}
+        return {
+            "reads": self.reads,
+            "writes": self.writes,
+            "invalid_readings": self.invalid,
+            "clamped_commands": self.limiter.clamped,
+            "refused_commands": self.limiter.refused,
+        }
 
     # ------------------------------------------------------------- base logic
     def read(self) -> Measurement:

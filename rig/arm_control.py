@@ -87,8 +87,12 @@ def emulator_config(sc):
     from drivers.virtual.arm import ArmEmulatorConfig
 
     run = sc.run
-    return ArmEmulatorConfig(profile=run.profile, noise_variance=run.noise_variance, seed=run.seed,
-                             disturbance=sc.sections["disturbance"].disturbance())
+    return ArmEmulatorConfig(
+        profile=run.profile,
+        noise_variance=run.noise_variance,
+        seed=run.seed,
+        disturbance=sc.sections["disturbance"].disturbance(),
+    )
 
 
 def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
@@ -104,21 +108,40 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     period = 1.0 / run.rate_hz
     emu = emulator_config(sc)
     kt = emu.motor.wheel_torque_constant
-    limits = Limits(torque_nm=s.torque_limit_nm, torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
-                    current_a=s.current_limit_a, current_rate_a_per_s=s.current_rate_limit_a_per_s, torque_constant=kt)
+    limits = Limits(
+        torque_nm=s.torque_limit_nm,
+        torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
+        current_a=s.current_limit_a,
+        current_rate_a_per_s=s.current_rate_limit_a_per_s,
+        torque_constant=kt,
+    )
     rt = realtime or sc.realtime
-    ctx = HardwareContext(period=period, limits=limits, emulator=emu, faults=sc.faults,
-                          calibration_samples=int(round(run.calibration_s * run.rate_hz)), phase=rt.emulator_phase)
+    ctx = HardwareContext(
+        period=period,
+        limits=limits,
+        emulator=emu,
+        faults=sc.faults,
+        calibration_samples=int(round(run.calibration_s * run.rate_hz)),
+        phase=rt.emulator_phase,
+    )
     hw = (ArmHardware if clock == "lockstep" else ThreadedArmHardware).open(ctx)
     rpc = hw.emulator.rad_per_count
-    ctrl = RuntimeArmController(controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"],
-                                sc.sections["afc"])
+    ctrl = RuntimeArmController(
+        controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"], sc.sections["afc"]
+    )
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
     duration = duration_s if duration_s is not None else run.duration_s
-    loop = ControlLoop(hw, ctrl, ArmSine(run.amplitude_rad, run.omega_rad_s), clock=ticker,
-                       watchdog=Watchdog(s, period, rpc), n_periods=max(2, int(round(duration / period))),
-                       runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
-                       max_position_error_m=run.max_joint_error_rad, max_wheel_speed_rad_s=run.max_joint_rate_rad_s)
+    loop = ControlLoop(
+        hw,
+        ctrl,
+        ArmSine(run.amplitude_rad, run.omega_rad_s),
+        clock=ticker,
+        watchdog=Watchdog(s, period, rpc),
+        n_periods=max(2, int(round(duration / period))),
+        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
+        max_position_error_m=run.max_joint_error_rad,
+        max_wheel_speed_rad_s=run.max_joint_rate_rad_s,
+    )
     return hw, loop
 
 
@@ -127,10 +150,11 @@ def _report(loop, hw, result) -> dict:
     parameters' norms (the fuzzy controllers), the metrics' unit."""
     q = result.metrics.get("quality") or {}
     span = max(result.simulated_s, 1e-9)
-    rmse = [math.sqrt(q[ax]["SSE"] / span) if q.get(ax) and q[ax].get("SSE") is not None else None
-            for ax in ("x", "y")]
-    return {"metrics_unit": "mrad (joint-space error |(e1, e2)|)",
-            "arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()}}
+    rmse = [math.sqrt(q[ax]["SSE"] / span) if q.get(ax) and q[ax].get("SSE") is not None else None for ax in ("x", "y")]
+    return {
+        "metrics_unit": "mrad (joint-space error |(e1, e2)|)",
+        "arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()},
+    }
 
 
 def _layout(sc):

@@ -65,7 +65,7 @@ def controller_step_times(n: int, baseline: float) -> dict:
             times[k] = clock() - t0
             emu.write(cmd)
             emu.advance(period)
-        out[name] = _stats(times[n // 10:] / 1000.0, baseline)
+        out[name] = _stats(times[n // 10 :] / 1000.0, baseline)
     return out
 
 
@@ -121,27 +121,37 @@ def lockstep_speed(duration: float) -> dict:
     for profile, scen in (("paper", "paper-circle"), ("realistic", "robot-circle")):
         sc = load_scenario(scen, profile=profile)
         r = run_lockstep(sc, "PD-AFC-LS-QC", duration_s=duration)
-        out[profile] = {"scenario": scen, "controller": "PD-AFC-LS-QC", "rate_hz": sc.run.rate_hz,
-                        "simulated_s": duration, "wall_s": r.wall_s,
-                        "realtime_factor": duration / r.wall_s}
+        out[profile] = {
+            "scenario": scen,
+            "controller": "PD-AFC-LS-QC",
+            "rate_hz": sc.run.rate_hz,
+            "simulated_s": duration,
+            "wall_s": r.wall_s,
+            "realtime_factor": duration / r.wall_s,
+        }
     return out
 
 
 def main(args) -> int:
     quick = getattr(args, "quick", False)
     baseline = float(np.median(_time_calls(_baseline_kernel, 2000 if quick else 20000)))
-    res = {"machine": {"python": platform.python_version(), "processor": platform.machine()},
-           "baseline_us": baseline,
-           "controller_step": controller_step_times(3000 if quick else 20000, baseline),
-           "inference": inference_times(2000 if quick else 20000, baseline),
-           "lockstep": lockstep_speed(5.0 if quick else 20.0)}
+    res = {
+        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        "baseline_us": baseline,
+        "controller_step": controller_step_times(3000 if quick else 20000, baseline),
+        "inference": inference_times(2000 if quick else 20000, baseline),
+        "lockstep": lockstep_speed(5.0 if quick else 20.0),
+    }
     if args.json:
         print(dumps(res))
         return 0
     print(f"baseline kernel: {baseline:.2f} us (ratios below are against it)")
     print("controller step (us):")
     for name, s in res["controller_step"].items():
-        print(f"  {name:14s} median {s['median_us']:7.2f}  p99 {s['p99_us']:7.2f}  ({s['ratio_to_baseline']:.2f} x baseline)")
+        print(
+            f"  {name:14s} median {s['median_us']:7.2f}  p99 {s['p99_us']:7.2f}"
+            f"  ({s['ratio_to_baseline']:.2f} x baseline)"
+        )
     inf = res["inference"]
     print("inertia inference on the Table 4/5 estimator (us):")
     for name in ("ls", "type1_mamdani", "scikit_fuzzy"):
@@ -151,7 +161,13 @@ def main(args) -> int:
         else:
             print(f"  {name:14s} median {s['median_us']:8.2f}  p99 {s['p99_us']:8.2f}")
     if "ls_speedup_vs_scikit_fuzzy" in inf:
-        print(f"  LS is {inf['ls_speedup_vs_scikit_fuzzy']:.0f} x and type-1 {inf['type1_speedup_vs_scikit_fuzzy']:.0f} x faster than scikit-fuzzy")
+        print(
+            f"  LS is {inf['ls_speedup_vs_scikit_fuzzy']:.0f} x and type-1"
+            f" {inf['type1_speedup_vs_scikit_fuzzy']:.0f} x faster than scikit-fuzzy"
+        )
     for profile, s in res["lockstep"].items():
-        print(f"lockstep {profile:9s}: {s['realtime_factor']:.1f} x real time ({s['controller']} at {s['rate_hz']:.0f} Hz)")
+        print(
+            f"lockstep {profile:9s}: {s['realtime_factor']:.1f} x real time"
+            f" ({s['controller']} at {s['rate_hz']:.0f} Hz)"
+        )
     return 0

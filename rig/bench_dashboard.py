@@ -72,17 +72,30 @@ def _watched(duration_s: float, browser: bool) -> dict:
     dport, fport = (int(free_endpoint().rsplit(":", 1)[1]) for _ in range(2))
     pin = _elsewhere(True)
     rig = [sys.executable, "-m", "rig"]
-    dash = subprocess.Popen(rig + ["dashboard", "--listen", ep, "--port", str(dport)], stderr=subprocess.PIPE,
-                            text=True, preexec_fn=pin)
+    dash = subprocess.Popen(
+        rig + ["dashboard", "--listen", ep, "--port", str(dport)], stderr=subprocess.PIPE, text=True, preexec_fn=pin
+    )
     fox = clients = None
     try:
         _ready(dash, "rig dashboard:")  # listening: the bridge can join it
-        fox = subprocess.Popen(rig + ["foxglove", "--connect", ep, "--port", str(fport)], stderr=subprocess.PIPE,
-                               text=True, preexec_fn=pin)
+        fox = subprocess.Popen(
+            rig + ["foxglove", "--connect", ep, "--port", str(fport)], stderr=subprocess.PIPE, text=True, preexec_fn=pin
+        )
         _ready(fox, "rig foxglove:")
-        clients = subprocess.Popen([sys.executable, "-c", _CLIENTS, f"http://127.0.0.1:{dport}/",
-                                    f"ws://127.0.0.1:{fport}", "browser" if browser else "-"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                   text=True, preexec_fn=pin)
+        clients = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                _CLIENTS,
+                f"http://127.0.0.1:{dport}/",
+                f"ws://127.0.0.1:{fport}",
+                "browser" if browser else "-",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            preexec_fn=pin,
+        )
         clients.stdout.readline()
         cpu0 = {p.pid: _cpu_s(p.pid) for p in (dash, fox)}
         t0 = time.monotonic()
@@ -100,9 +113,24 @@ def _watched(duration_s: float, browser: bool) -> dict:
                 p.communicate(timeout=30)
 
 
+def _clients_missing() -> list[str]:
+    """The bench's client packages (the ``bench`` extra) that this environment lacks."""
+    import importlib.util
+
+    return [m for m in ("playwright", "websockets") if importlib.util.find_spec(m) is None]
+
+
 def main(args) -> int:
     from rig.results import dumps
 
+    missing = _clients_missing()
+    if missing:
+        print(
+            f"rig bench --dashboard: {' and '.join(missing)} not installed (the bench's clients); "
+            "install the 'bench' extra: python3 -m uv sync --extra bench (or pip install 'afc-rig[bench]')",
+            file=sys.stderr,
+        )
+        return 2
     d, rounds = (5.0, 1) if args.quick else (10.0, 5)
     runs = {"off": [], "watched": [], "watched_browser": []}
     for _ in range(rounds):
@@ -111,8 +139,9 @@ def main(args) -> int:
         runs["watched_browser"].append(_watched(d, browser=True))
     res = {"rounds": rounds, "seconds_per_run": d, "runs": runs}
     for side, rs in runs.items():
-        res[side] = {g: {k: statistics.median(r[g][k] for r in rs) for k in rs[0][g]}
-                     for g in ("lateness_us", "compute_us")}
+        res[side] = {
+            g: {k: statistics.median(r[g][k] for r in rs) for k in rs[0][g]} for g in ("lateness_us", "compute_us")
+        }
         res[side]["missed"] = statistics.median(r["missed"] for r in rs)
     for side in ("watched", "watched_browser"):
         for k in ("dashboard_cpu_pct", "bridge_cpu_pct", "publisher_cpu_pct"):
@@ -124,11 +153,15 @@ def main(args) -> int:
         return 0
     print(f"loop, medians of {rounds} alternating rounds of {d:g} s (loop on CPU 0, watchers on the other):")
     for side in runs:
-        print(f"  {side:15s}: lateness {res[side]['lateness_us']}, compute {res[side]['compute_us']}, "
-              f"missed {res[side]['missed']}")
+        print(
+            f"  {side:15s}: lateness {res[side]['lateness_us']}, compute {res[side]['compute_us']}, "
+            f"missed {res[side]['missed']}"
+        )
     for side in ("watched", "watched_browser"):
         w = res[side]
-        print(f"  {side}: dashboard {w['dashboard_cpu_pct']:.1f} % of a core, bridge {w['bridge_cpu_pct']:.1f} %, "
-              f"publishing {w['publisher_cpu_pct']:.1f} %; lateness p99 within 10 % or 10 us: "
-              f"{w['lateness_p99_within']}")
+        print(
+            f"  {side}: dashboard {w['dashboard_cpu_pct']:.1f} % of a core, bridge {w['bridge_cpu_pct']:.1f} %, "
+            f"publishing {w['publisher_cpu_pct']:.1f} %; lateness p99 within 10 % or 10 us: "
+            f"{w['lateness_p99_within']}"
+        )
     return 0

@@ -37,17 +37,54 @@ def hil_pair(scenario: str, rate_hz: float, duration_s: float, *, emulate=(), co
     (exit code, stderr) of the controller if it did not run."""
     can_port, udp_port = free_port(), free_port(socket.SOCK_DGRAM)
     rig = [sys.executable, "-m", "rig"]
-    emu = subprocess.Popen([*rig, "emulate", scenario, "--rate", f"{rate_hz:g}", "--can-port", str(can_port),
-                            "--mavlink", f"udpout:127.0.0.1:{udp_port}", "--idle-exit", "0.5", "--json", *emulate],
-                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = subprocess.Popen(
+        [
+            *rig,
+            "emulate",
+            scenario,
+            "--rate",
+            f"{rate_hz:g}",
+            "--can-port",
+            str(can_port),
+            "--mavlink",
+            f"udpout:127.0.0.1:{udp_port}",
+            "--idle-exit",
+            "0.5",
+            "--json",
+            *emulate,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = emu.stderr.readline()
         if "ready" not in line:
             raise RuntimeError(f"rig emulate did not start: {line}{emu.stderr.read()}")
-        ctl = subprocess.run([*rig, "control", scenario, "--rate", f"{rate_hz:g}", "--duration", f"{duration_s:g}",
-                              "--hardware", "can+mavlink", "--can-port", str(can_port),
-                              "--mavlink", f"udpin:127.0.0.1:{udp_port}", "--json", *control],
-                             cwd=ROOT, capture_output=True, text=True, timeout=duration_s + 60)
+        ctl = subprocess.run(
+            [
+                *rig,
+                "control",
+                scenario,
+                "--rate",
+                f"{rate_hz:g}",
+                "--duration",
+                f"{duration_s:g}",
+                "--hardware",
+                "can+mavlink",
+                "--can-port",
+                str(can_port),
+                "--mavlink",
+                f"udpin:127.0.0.1:{udp_port}",
+                "--json",
+                *control,
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=duration_s + 60,
+        )
         if not ctl.stdout:
             emu.terminate()
             emu.communicate(timeout=30)
@@ -73,13 +110,24 @@ def measure(rate_hz: float, duration_s: float) -> dict:
     complete = can["samples"] / max(1, c["periods"])
     faults = [f["reason"] for f in c["faults"]]
     return {
-        "rate_hz": rate_hz, "sustained": not faults and complete >= 0.995, "faults": faults,
-        "periods": c["periods"], "complete_samples": complete, "overruns": c["overruns"],
-        "round_trip_us": can["round_trip_us"], "lateness_us": c["lateness_us"], "compute_us": c["compute_us"],
+        "rate_hz": rate_hz,
+        "sustained": not faults and complete >= 0.995,
+        "faults": faults,
+        "periods": c["periods"],
+        "complete_samples": complete,
+        "overruns": c["overruns"],
+        "round_trip_us": can["round_trip_us"],
+        "lateness_us": c["lateness_us"],
+        "compute_us": c["compute_us"],
         "bus_load": c["hardware_stats"]["bus_load"]["load"],
-        "fits_the_bus": c["hardware_stats"]["bus_load"]["load"] <= 1.0, "max_mm_true": e["metrics"]["max_mm"],
-        "in_process": {"lateness_us": base["lateness_us"], "compute_us": base["compute_us"],
-                       "faults": base["faults"], "max_mm": base["max_mm"]},
+        "fits_the_bus": c["hardware_stats"]["bus_load"]["load"] <= 1.0,
+        "max_mm_true": e["metrics"]["max_mm"],
+        "in_process": {
+            "lateness_us": base["lateness_us"],
+            "compute_us": base["compute_us"],
+            "faults": base["faults"],
+            "max_mm": base["max_mm"],
+        },
         "compute_p50_ratio": c["compute_us"]["p50"] / base["compute_us"]["p50"],
     }
 
@@ -97,13 +145,19 @@ def main(args) -> int:
     print(f"bench HIL ({SCENARIO}, {d:g} s per rate; in-process = the same run with the threaded emulator):")
     for r in res["rates"]:
         rt, lat, cmp_, base = r["round_trip_us"], r["lateness_us"], r["compute_us"], r["in_process"]
-        print(f"  {r['rate_hz']:6g} Hz  {'sustained' if r['sustained'] else 'NOT sustained':13s} "
-              f"complete {100 * r['complete_samples']:.2f} %  overruns {r['overruns']}  faults {r['faults'] or 'none'}")
-        print(f"           round trip p50 {rt['p50']:.0f} us p99 {rt['p99']:.0f} us max {rt['max']:.0f} us; "
-              f"bus load {100 * r['bus_load']:.1f} %{'' if r['fits_the_bus'] else ' (MORE THAN A REAL BUS CARRIES)'}")
-        print(f"           compute p50 {cmp_['p50']:.0f} us ({r['compute_p50_ratio']:.2f} x in-process "
-              f"{base['compute_us']['p50']:.0f}), p99 {cmp_['p99']:.0f} us; lateness p99 {lat['p99']:.1f} us "
-              f"(in-process {base['lateness_us']['p99']:.1f}); true max error {r['max_mm_true']:.2f} mm "
-              f"(in-process {base['max_mm']:.2f})")
+        print(
+            f"  {r['rate_hz']:6g} Hz  {'sustained' if r['sustained'] else 'NOT sustained':13s} "
+            f"complete {100 * r['complete_samples']:.2f} %  overruns {r['overruns']}  faults {r['faults'] or 'none'}"
+        )
+        print(
+            f"           round trip p50 {rt['p50']:.0f} us p99 {rt['p99']:.0f} us max {rt['max']:.0f} us; "
+            f"bus load {100 * r['bus_load']:.1f} %{'' if r['fits_the_bus'] else ' (MORE THAN A REAL BUS CARRIES)'}"
+        )
+        print(
+            f"           compute p50 {cmp_['p50']:.0f} us ({r['compute_p50_ratio']:.2f} x in-process "
+            f"{base['compute_us']['p50']:.0f}), p99 {cmp_['p99']:.0f} us; lateness p99 {lat['p99']:.1f} us "
+            f"(in-process {base['lateness_us']['p99']:.1f}); true max error {r['max_mm_true']:.2f} mm "
+            f"(in-process {base['max_mm']:.2f})"
+        )
     print(f"highest rate sustained: {res['highest_sustained_hz']} Hz")
     return 0

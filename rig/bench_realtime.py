@@ -51,8 +51,12 @@ def bare_loop(rate_hz: float, duration_s: float) -> dict:
     finally:
         clock.stop()
     s = hist.summary_us()
-    return {"periods": hist.count, "overruns": overruns, "missed": missed,
-            "lateness_us": {k: s[k] for k in ("p50", "p99", "p999", "max")}}
+    return {
+        "periods": hist.count,
+        "overruns": overruns,
+        "missed": missed,
+        "lateness_us": {k: s[k] for k in ("p50", "p99", "p999", "max")},
+    }
 
 
 @contextmanager
@@ -67,25 +71,48 @@ def cpu_hog(enabled: bool):
 
 
 def control(rate_hz: float, duration_s: float, controller: str = "PD-AFC-LS-QC", hog: bool = False) -> dict:
-    cmd = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--rate", f"{rate_hz:g}",
-           "--duration", f"{duration_s:g}", "--controller", controller, "--json"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rig",
+        "control",
+        SCENARIO,
+        "--clock",
+        "realtime",
+        "--rate",
+        f"{rate_hz:g}",
+        "--duration",
+        f"{duration_s:g}",
+        "--controller",
+        controller,
+        "--json",
+    ]
     with cpu_hog(hog):
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s * 3 + 120)
     if not out.stdout.strip():
         raise RuntimeError(f"rig control failed: {out.stderr[-2000:]}")
     s = json.loads(out.stdout)
-    return {"rate_hz": rate_hz, "controller": controller, "hog": hog, "periods": s["periods"],
-            "overruns": s["overruns"], "missed": s["missed"], "lateness_us": s["lateness_us"],
-            "compute_us": s["compute_us"], "compute_share_p50": s["compute_us"]["p50"] * rate_hz * 1e-6,
-            "faults": [f["reason"] for f in s["faults"]], "max_mm": s["metrics"]["max_mm"],
-            "rss_kb": s["rss_kb"]}
+    return {
+        "rate_hz": rate_hz,
+        "controller": controller,
+        "hog": hog,
+        "periods": s["periods"],
+        "overruns": s["overruns"],
+        "missed": s["missed"],
+        "lateness_us": s["lateness_us"],
+        "compute_us": s["compute_us"],
+        "compute_share_p50": s["compute_us"]["p50"] * rate_hz * 1e-6,
+        "faults": [f["reason"] for f in s["faults"]],
+        "max_mm": s["metrics"]["max_mm"],
+        "rss_kb": s["rss_kb"],
+    }
 
 
 def main(args) -> int:
+    from pathlib import Path
+
     from controller.schemes import SCHEME_NAMES
     from rig.results import dumps
-
-    from pathlib import Path
 
     d = 10.0 if args.quick else args.duration
     out = Path(args.out or "out/bench-realtime.json")
@@ -108,10 +135,17 @@ def main(args) -> int:
 
     def row(label, s):
         lat = s["lateness_us"]
-        extra = (f"  compute p50 {s['compute_us']['p50']:.1f} us ({100 * s['compute_share_p50']:.1f} %)"
-                 f"  faults {s['faults'] or 'none'}" if "compute_us" in s else "")
-        print(f"{label:28s} p50 {lat['p50']:8.1f}  p99 {lat['p99']:8.1f}  p99.9 {lat['p999']:8.1f}  "
-              f"max {lat['max']:9.1f} us  missed {s['missed']}/{s['periods'] + s['missed']}{extra}")
+        extra = (
+            f"  compute p50 {s['compute_us']['p50']:.1f} us ({100 * s['compute_share_p50']:.1f} %)"
+            f"  faults {s['faults'] or 'none'}"
+            if "compute_us" in s
+            else ""
+        )
+        print(
+            f"{label:28s} p50 {lat['p50']:8.1f}  p99 {lat['p99']:8.1f}  p99.9 {lat['p999']:8.1f}  "
+            f"max {lat['max']:9.1f} us  missed {s['missed']}/{s['periods'] + s['missed']}{extra}"
+        )
+
     print(f"wake-up lateness, {d:g} s each:")
     row("bare loop 1 kHz (before)", res["bare_1khz_before"])
     for s in res["control"]:
@@ -120,7 +154,10 @@ def main(args) -> int:
     print("compute per period by scheme at 1 kHz (share of the period):")
     for s in res["by_scheme"]:
         c = s["compute_us"]
-        print(f"  {s['controller']:14s} p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us  ({100 * s['compute_share_p50']:.1f} %)")
+        print(
+            f"  {s['controller']:14s} p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us"
+            f"  ({100 * s['compute_share_p50']:.1f} %)"
+        )
     if "long" in res:
         print(f"resident memory of a 10 min run: {res['long']['rss_kb']}")
     else:

@@ -20,7 +20,6 @@ import json
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import replace
 
@@ -53,8 +52,13 @@ def raw_put(n: int) -> dict:
         while got[0] < n and time.monotonic() < deadline:
             time.sleep(0.01)
         total = time.perf_counter() - t0
-    return {"messages": n, "bytes": len(payload), "put_per_s": n / sent, "received": got[0],
-            "received_per_s": got[0] / total}
+    return {
+        "messages": n,
+        "bytes": len(payload),
+        "put_per_s": n / sent,
+        "received": got[0],
+        "received_per_s": got[0] / total,
+    }
 
 
 def _wmr_sample():
@@ -110,8 +114,13 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
             while got[0] < want and time.perf_counter() - t0 < 60:
                 time.sleep(0.001)
             total = time.perf_counter() - t0
-    return {"messages": want, "sink_call_us": handed / n * 1e6, "published_per_s": got[0] / total,
-            "dropped": pub.dropped, "received": got[0]}
+    return {
+        "messages": want,
+        "sink_call_us": handed / n * 1e6,
+        "published_per_s": got[0] / total,
+        "dropped": pub.dropped,
+        "received": got[0],
+    }
 
 
 def recorder_rate(n: int) -> dict:
@@ -162,15 +171,30 @@ SCENARIO = "robot-circle"
 
 
 def _control(duration_s: float, pinned: bool, extra=()) -> dict:
-    cmd = [sys.executable, "-m", "rig", "control", SCENARIO, "--clock", "realtime", "--duration",
-           f"{duration_s:g}", "--json", *(["--cpu", "0"] if pinned else []), *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rig",
+        "control",
+        SCENARIO,
+        "--clock",
+        "realtime",
+        "--duration",
+        f"{duration_s:g}",
+        "--json",
+        *(["--cpu", "0"] if pinned else []),
+        *extra,
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s * 3 + 60)
     if r.returncode not in (0, 1):  # 1: the run latched a fault (a stale reading on a busy machine)
         raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr[-2000:]}")
     s = json.loads(r.stdout)
-    out = {"lateness_us": {k: s["lateness_us"][k] for k in ("p50", "p99", "p999", "max")},
-           "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")}, "missed": s["missed"],
-           "safe_state": s["safe_state"]}
+    out = {
+        "lateness_us": {k: s["lateness_us"][k] for k in ("p50", "p99", "p999", "max")},
+        "compute_us": {k: s["compute_us"][k] for k in ("p50", "p99")},
+        "missed": s["missed"],
+        "safe_state": s["safe_state"],
+    }
     if "telemetry" in s:
         out["publisher_cpu_pct"] = 100 * s["telemetry"]["publisher_cpu_s"] / s["wall_s"]
     return out
@@ -196,9 +220,13 @@ def _with_recorder(duration_s: float, pinned: bool, extra=()) -> dict:
     (on the other CPU when pinned); the recorder's CPU use over the run."""
     ep = free_endpoint()
     with tempfile.TemporaryDirectory() as tmp:
-        rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=_elsewhere(pinned))
+        rec = subprocess.Popen(
+            [sys.executable, "-m", "rig", "record", "--out", tmp, "--listen", ep],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=_elsewhere(pinned),
+        )
         try:
             rec.stderr.readline()
             cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
@@ -230,8 +258,11 @@ def loop_side_by_side(duration_s: float, rounds: int, pinned: bool = True) -> di
     publishing process off it), the recorder and the hog on the others."""
     import statistics
 
-    sides = {"off": lambda: _control(duration_s, pinned), "on": lambda: _with_recorder(duration_s, pinned),
-             "off_beside_hog": lambda: _beside_hog(duration_s, pinned)}
+    sides = {
+        "off": lambda: _control(duration_s, pinned),
+        "on": lambda: _with_recorder(duration_s, pinned),
+        "off_beside_hog": lambda: _beside_hog(duration_s, pinned),
+    }
     runs = {k: [] for k in sides}
     for _ in range(rounds):
         for k, run in sides.items():
@@ -239,6 +270,7 @@ def loop_side_by_side(duration_s: float, rounds: int, pinned: bool = True) -> di
 
     def median(side, group, k):
         return statistics.median(r[group][k] for r in runs[side])
+
     out = {"pinned": pinned, "rounds": rounds, "seconds_per_run": duration_s, "runs": runs}
     for side in sides:
         out[side] = {g: {k: median(side, g, k) for k in runs[side][0][g]} for g in ("lateness_us", "compute_us")}
@@ -260,8 +292,9 @@ def main(args) -> int:
     res = {"raw_put": raw_put(n)}
     res["publisher"] = publisher_rate(n)
     res["publisher_pendulum"] = publisher_rate(n, "pendulum")
-    res["publisher_pendulum"]["sink_call_ratio_to_wmr"] = (res["publisher_pendulum"]["sink_call_us"]
-                                                           / res["publisher"]["sink_call_us"])
+    res["publisher_pendulum"]["sink_call_ratio_to_wmr"] = (
+        res["publisher_pendulum"]["sink_call_us"] / res["publisher"]["sink_call_us"]
+    )
     res["recorder"] = recorder_rate(n)
     raw = res["raw_put"]["put_per_s"]
     res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
@@ -273,22 +306,34 @@ def main(args) -> int:
         return 0
     print(f"raw put ({res['raw_put']['bytes']} B): {raw:,.0f}/s")
     p, r = res["publisher"], res["recorder"]
-    print(f"publisher: {p['published_per_s']:,.0f}/s ({p['ratio_to_raw_put']:.2f} x raw), "
-          f"sink call {p['sink_call_us']:.2f} us, dropped {p['dropped']}")
+    print(
+        f"publisher: {p['published_per_s']:,.0f}/s ({p['ratio_to_raw_put']:.2f} x raw), "
+        f"sink call {p['sink_call_us']:.2f} us, dropped {p['dropped']}"
+    )
     pp = res["publisher_pendulum"]
-    print(f"publisher, the pendulum (balance + imu a period): {pp['published_per_s']:,.0f} messages/s, sink call "
-          f"{pp['sink_call_us']:.2f} us ({pp['sink_call_ratio_to_wmr']:.2f} x the WMR's), dropped {pp['dropped']}")
+    print(
+        f"publisher, the pendulum (balance + imu a period): {pp['published_per_s']:,.0f} messages/s, sink call "
+        f"{pp['sink_call_us']:.2f} us ({pp['sink_call_ratio_to_wmr']:.2f} x the WMR's), dropped {pp['dropped']}"
+    )
     print(f"recorder: {r['recorded_per_s']:,.0f}/s ({r['ratio_to_raw_put']:.2f} x raw)")
     lat = res["latency"]
     print(f"latency deadline -> subscriber: p50 {lat['p50_us']:.0f} us, p99 {lat['p99_us']:.0f} us")
     lo = res["loop"]
-    print(f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
-          f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:")
+    print(
+        f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
+        f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:"
+    )
     for k in ("off", "on", "off_beside_hog"):
-        print(f"  telemetry {k:14s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
-              f"missed {lo[k]['missed']}")
-    print(f"  publishing process {lo['on']['publisher_cpu_pct']:.1f} % of a core, recorder "
-          f"{lo['on']['recorder_cpu_pct']:.1f} %")
-    print(f"  added compute p50: {lo['added_compute_p50_us']:.1f} us; lateness p99 within 10 % or 10 us: "
-          f"{lo['lateness_p99_within']}")
+        print(
+            f"  telemetry {k:14s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
+            f"missed {lo[k]['missed']}"
+        )
+    print(
+        f"  publishing process {lo['on']['publisher_cpu_pct']:.1f} % of a core, recorder "
+        f"{lo['on']['recorder_cpu_pct']:.1f} %"
+    )
+    print(
+        f"  added compute p50: {lo['added_compute_p50_us']:.1f} us; lateness p99 within 10 % or 10 us: "
+        f"{lo['lateness_p99_within']}"
+    )
     return 0

@@ -64,30 +64,39 @@ def estimate(samples, rate_hz: float, **digits) -> dict:
     cfg = estimate_covariances(gyro, acc, rate_hz, **digits)
     theta0, bias0 = initial_state(gyro, acc)
     default = TiltConfig()
-    return {"samples": len(samples), "rate_hz": rate_hz, "seconds": len(samples) / rate_hz,
-            "tilt": {"rate_hz": cfg.rate_hz, "q_angle": cfg.q_angle, "q_bias": cfg.q_bias, "r_angle": cfg.r_angle},
-            "initial": {"theta3_rad": theta0, "gyro_bias_rad_s": bias0},
-            "noise": {"accel_angle_sd_deg": math.degrees(math.sqrt(cfg.r_angle)),
-                      "gyro_sd_rad_s": math.sqrt(cfg.q_angle) * rate_hz},
-            "default": {"q_angle": default.q_angle, "q_bias": default.q_bias, "r_angle": default.r_angle}}
+    return {
+        "samples": len(samples),
+        "rate_hz": rate_hz,
+        "seconds": len(samples) / rate_hz,
+        "tilt": {"rate_hz": cfg.rate_hz, "q_angle": cfg.q_angle, "q_bias": cfg.q_bias, "r_angle": cfg.r_angle},
+        "initial": {"theta3_rad": theta0, "gyro_bias_rad_s": bias0},
+        "noise": {
+            "accel_angle_sd_deg": math.degrees(math.sqrt(cfg.r_angle)),
+            "gyro_sd_rad_s": math.sqrt(cfg.q_angle) * rate_hz,
+        },
+        "default": {"q_angle": default.q_angle, "q_bias": default.q_bias, "r_angle": default.r_angle},
+    }
 
 
 def section(result: dict, source: str) -> str:
     """The ``[tilt]`` section of a scenario, with what it came from as comments."""
     t, i, n = result["tilt"], result["initial"], result["noise"]
-    return "\n".join([
-        f"# rig calibrate tilt: {result['seconds']:.1f} s at rest from {source} "
-        f"({result['samples']} samples at {result['rate_hz']:.2f} Hz)",
-        f"# at rest: tilt {math.degrees(i['theta3_rad']):.3f} deg, gyro bias {i['gyro_bias_rad_s']:.5f} rad/s; "
-        f"accelerometer angle noise {n['accel_angle_sd_deg']:.3f} deg, gyro noise {n['gyro_sd_rad_s']:.5f} rad/s",
-        f"# the bundled default r_angle is {result['default']['r_angle']:.4g} ((5 deg)^2): in motion the "
-        "accelerometer's error is the robot's acceleration, not this noise",
-        "[tilt]",
-        f"rate_hz = {t['rate_hz']!r}",
-        f"q_angle = {t['q_angle']!r}",
-        f"q_bias = {t['q_bias']!r}",
-        f"r_angle = {t['r_angle']!r}",
-        ""])
+    return "\n".join(
+        [
+            f"# rig calibrate tilt: {result['seconds']:.1f} s at rest from {source} "
+            f"({result['samples']} samples at {result['rate_hz']:.2f} Hz)",
+            f"# at rest: tilt {math.degrees(i['theta3_rad']):.3f} deg, gyro bias {i['gyro_bias_rad_s']:.5f} rad/s; "
+            f"accelerometer angle noise {n['accel_angle_sd_deg']:.3f} deg, gyro noise {n['gyro_sd_rad_s']:.5f} rad/s",
+            f"# the bundled default r_angle is {result['default']['r_angle']:.4g} ((5 deg)^2): in motion the "
+            "accelerometer's error is the robot's acceleration, not this noise",
+            "[tilt]",
+            f"rate_hz = {t['rate_hz']!r}",
+            f"q_angle = {t['q_angle']!r}",
+            f"q_bias = {t['q_bias']!r}",
+            f"r_angle = {t['r_angle']!r}",
+            "",
+        ]
+    )
 
 
 def main(args) -> int:
@@ -105,7 +114,7 @@ def main(args) -> int:
 
             path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
             if path is None:  # a file that is there is loaded, so its own error names the field
-                raise ValueError(f"{args.scenario}: not a pendulum scenario (kind = \"pendulum\")")
+                raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
             sc = load(path)
             cfg = sc.sections["emulator"]
             cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
@@ -115,5 +124,7 @@ def main(args) -> int:
     except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return 1
-    print(dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n")
+    print(
+        dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
+    )
     return 0

@@ -33,15 +33,27 @@ def junit(suites: list, path: Path) -> None:
     root = ET.Element("testsuites", name="rig check")
     total = failed = 0
     for sc_name, source, verdicts, wall in suites:
-        suite = ET.SubElement(root, "testsuite", name=sc_name, tests=str(max(1, len(verdicts))),
-                              failures=str(sum(not v.passed for v in verdicts)),
-                              skipped="0" if verdicts else "1", time=f"{wall:.3f}", file=source)
+        suite = ET.SubElement(
+            root,
+            "testsuite",
+            name=sc_name,
+            tests=str(max(1, len(verdicts))),
+            failures=str(sum(not v.passed for v in verdicts)),
+            skipped="0" if verdicts else "1",
+            time=f"{wall:.3f}",
+            file=source,
+        )
         if not verdicts:
             case = ET.SubElement(suite, "testcase", classname=f"rig.check.{sc_name}", name="acceptance")
             ET.SubElement(case, "skipped", message="the scenario declares no [[acceptance]] criteria")
         for v in verdicts:
-            case = ET.SubElement(suite, "testcase", classname=f"rig.check.{sc_name}", name=v.criterion,
-                                 time=f"{wall / len(verdicts):.3f}")
+            case = ET.SubElement(
+                suite,
+                "testcase",
+                classname=f"rig.check.{sc_name}",
+                name=v.criterion,
+                time=f"{wall / len(verdicts):.3f}",
+            )
             total += 1
             if v.passed:
                 ET.SubElement(case, "system-out").text = v.detail

@@ -19,8 +19,14 @@ def _cmd_run(args) -> int:
     from rig.scenario import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)
-    result = run_lockstep(sc, args.controller, disturbance=not args.no_disturbance,
-                          duration_s=args.duration, progress=not args.json, telemetry=telemetry_options(args))
+    result = run_lockstep(
+        sc,
+        args.controller,
+        disturbance=not args.no_disturbance,
+        duration_s=args.duration,
+        progress=not args.json,
+        telemetry=telemetry_options(args),
+    )
     out = Path(args.out)
     summary = result.summary()
     summary["figures"] = [str(p) for p in plot_run(result, out)]
@@ -28,13 +34,16 @@ def _cmd_run(args) -> int:
     if args.json:
         print(dumps(summary))
     else:
-        m = {k: ("n/a" if v is None else f"{v:.4g}") for k, v in result.metrics.items()
-             if not isinstance(v, dict)}
-        print(f"{result.controller} on {sc.name} ({result.profile} profile, "
-              f"{'with' if result.disturbance else 'no'} disturbance): "
-              f"{summary['simulated_s']:.1f} s simulated in {result.wall_s:.1f} s wall")
-        print(f"  mean x {m['mean_x_mm']} mm, mean y {m['mean_y_mm']} mm, "
-              f"mean |e| {m['mean_abs_mm']} mm, max {m['max_mm']} mm, rms {m['rms_mm']} mm")
+        m = {k: ("n/a" if v is None else f"{v:.4g}") for k, v in result.metrics.items() if not isinstance(v, dict)}
+        print(
+            f"{result.controller} on {sc.name} ({result.profile} profile, "
+            f"{'with' if result.disturbance else 'no'} disturbance): "
+            f"{summary['simulated_s']:.1f} s simulated in {result.wall_s:.1f} s wall"
+        )
+        print(
+            f"  mean x {m['mean_x_mm']} mm, mean y {m['mean_y_mm']} mm, "
+            f"mean |e| {m['mean_abs_mm']} mm, max {m['max_mm']} mm, rms {m['rms_mm']} mm"
+        )
         if result.diverged:
             print(f"  DIVERGED at t = {result.t_diverged:.3f} s (state left the scenario's bounds)")
         if result.rejected:
@@ -64,12 +73,22 @@ def _lazy(target: str):
         import importlib
 
         return getattr(importlib.import_module(module), name)(args)
+
     return run
 
 
 def _cmd_bench(args) -> int:
-    module = ("rig.bench_dashboard" if args.dashboard else "rig.bench_telemetry" if args.telemetry
-              else "rig.bench_hil" if args.hil else "rig.bench_realtime" if args.realtime else "rig.bench")
+    module = (
+        "rig.bench_dashboard"
+        if args.dashboard
+        else "rig.bench_telemetry"
+        if args.telemetry
+        else "rig.bench_hil"
+        if args.hil
+        else "rig.bench_realtime"
+        if args.realtime
+        else "rig.bench"
+    )
     return _lazy(f"{module}:main")(args)
 
 
@@ -87,28 +106,54 @@ def telemetry_options(args) -> dict | None:
     """``publish_run``'s keyword arguments from the command line, or None (no telemetry)."""
     if not args.telemetry:
         return None
-    return {"robot": args.robot, "connect": args.connect, "config_file": args.zenoh_config,
-            "listen": args.listen, "wait_subscribers_s": args.wait_subscribers,
-            "flush_s": args.telemetry_flush_ms * 1e-3}
+    return {
+        "robot": args.robot,
+        "connect": args.connect,
+        "config_file": args.zenoh_config,
+        "listen": args.listen,
+        "wait_subscribers_s": args.wait_subscribers,
+        "flush_s": args.telemetry_flush_ms * 1e-3,
+    }
 
 
 def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
     if default:
-        p.add_argument("--no-telemetry", dest="telemetry", action="store_false",
-                       help="do not publish over Zenoh (published by default)")
+        p.add_argument(
+            "--no-telemetry",
+            dest="telemetry",
+            action="store_false",
+            help="do not publish over Zenoh (published by default)",
+        )
     else:
-        p.add_argument("--telemetry", action="store_true",
-                       help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>")
-    p.add_argument("--robot", help="the robot's name in the key space (default: wmr, or pendulum for a pendulum "
-                   "scenario)")
-    p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 "
-                   "(default: an embedded peer on loopback)")
+        p.add_argument(
+            "--telemetry",
+            action="store_true",
+            help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>",
+        )
+    p.add_argument(
+        "--robot", help="the robot's name in the key space (default: wmr, or pendulum for a pendulum scenario)"
+    )
+    p.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 (default: an embedded peer on loopback)",
+    )
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
     p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers (default: the embedded peer)")
-    p.add_argument("--telemetry-flush-ms", type=_positive_seconds, default=5.0, metavar="MS",
-                   help="the publishing process reads the loop's samples and puts them every MS ms (default 5)")
-    p.add_argument("--wait-subscribers", type=float, default=0.0 if default else 1.0, metavar="S",
-                   help=f"wait up to S seconds for a subscriber before the run starts (default {0 if default else 1})")
+    p.add_argument(
+        "--telemetry-flush-ms",
+        type=_positive_seconds,
+        default=5.0,
+        metavar="MS",
+        help="the publishing process reads the loop's samples and puts them every MS ms (default 5)",
+    )
+    p.add_argument(
+        "--wait-subscribers",
+        type=float,
+        default=0.0 if default else 1.0,
+        metavar="S",
+        help=f"wait up to S seconds for a subscriber before the run starts (default {0 if default else 1})",
+    )
 
 
 def _session_args(p: argparse.ArgumentParser) -> None:
@@ -135,32 +180,54 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
-    rp.add_argument("paper", choices=("wmr", "wmr-thesis", "pendulum", "manipulator"),
-                    help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10; pendulum: paper 004 "
-                         "Tables IV-V (LQG, the cascade fuzzy scheme and the rig's AFC scheme); manipulator: paper 002 Table 1 (type-1/2/3 "
-                         "fuzzy adaptive control and PD-AFC-LS under measurement noise)")
-    rp.add_argument("--seconds", type=_positive_seconds, help="manipulator: the run's length (default 20 s); "
-                                                               "wmr-thesis: each run's (default 360 s; the ATE "
-                                                               "windows end by 50 s)")
+    rp.add_argument(
+        "paper",
+        choices=("wmr", "wmr-thesis", "pendulum", "manipulator"),
+        help="wmr: paper 000 Tables 6-7; wmr-thesis: thesis Tables 5.5 and 5.10; pendulum: paper 004 "
+        "Tables IV-V (LQG, the cascade fuzzy scheme and the rig's AFC scheme); manipulator: paper 002 Table 1 "
+        "(type-1/2/3 fuzzy adaptive control and PD-AFC-LS under measurement noise)",
+    )
+    rp.add_argument(
+        "--seconds",
+        type=_positive_seconds,
+        help="manipulator: the run's length (default 20 s); "
+        "wmr-thesis: each run's (default 360 s; the ATE "
+        "windows end by 50 s)",
+    )
     rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
     rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
-    rp.add_argument("--no-algebraic", dest="algebraic", action="store_false",
-                    help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
-                         "beside the sampled AFC, labelled)")
-    rp.set_defaults(func=lambda args: _lazy({"pendulum": "rig.reproduce.pendulum:main",
-                                             "manipulator": "rig.reproduce.manipulator:main"}.get(
-        args.paper, "rig.reproduce.wmr:main"))(args))
+    rp.add_argument(
+        "--no-algebraic",
+        dest="algebraic",
+        action="store_false",
+        help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
+        "beside the sampled AFC, labelled)",
+    )
+    rp.set_defaults(
+        func=lambda args: _lazy(
+            {"pendulum": "rig.reproduce.pendulum:main", "manipulator": "rig.reproduce.manipulator:main"}.get(
+                args.paper, "rig.reproduce.wmr:main"
+            )
+        )(args)
+    )
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
     c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
     c.add_argument("--rate", type=_positive_hz, help="control rate, Hz (default: the scenario's)")
     c.add_argument("--duration", type=_positive_seconds, help="run length, s (default: the scenario's)")
-    c.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
-                   help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
-                        "lockstep: the emulator advances one period per tick (default: realtime)")
+    c.add_argument(
+        "--clock",
+        choices=("realtime", "lockstep"),
+        default="realtime",
+        help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
+        "lockstep: the emulator advances one period per tick (default: realtime)",
+    )
     c.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
-    c.add_argument("--scheme", help="a pendulum's (scenarios/pendulum/: LQG, FUZZY, AFC) or an arm's scenario "
-                                    "(scenarios/arm/: T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC): override its controller")
+    c.add_argument(
+        "--scheme",
+        help="a pendulum's (scenarios/pendulum/: LQG, FUZZY, AFC) or an arm's scenario "
+        "(scenarios/arm/: T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC): override its controller",
+    )
     c.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     c.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
     c.add_argument("--overrun", choices=("skip", "late"), help="overrun policy (default: the scenario's, skip)")
@@ -168,30 +235,45 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--fifo", type=int, metavar="PRIO", help="SCHED_FIFO priority 1-99, where the OS permits")
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    c.add_argument("--hardware", choices=("emulator", "can+mavlink", "emulator+mavlink"),
-                   help="the backend (default: the scenario's [hardware] backend); can+mavlink: CiA 402 drives "
-                        "over CAN and an IMU over MAVLink (rig emulate, or a real robot); emulator+mavlink (the "
-                        "pendulum, real time): the emulated robot with its IMU over MAVLink on 127.0.0.1")
+    c.add_argument(
+        "--hardware",
+        choices=("emulator", "can+mavlink", "emulator+mavlink"),
+        help="the backend (default: the scenario's [hardware] backend); can+mavlink: CiA 402 drives "
+        "over CAN and an IMU over MAVLink (rig emulate, or a real robot); emulator+mavlink (the "
+        "pendulum, real time): the emulated robot with its IMU over MAVLink on 127.0.0.1",
+    )
     c.add_argument("--can-interface", help="python-can interface: socketcand (default), socketcan, pcan, slcan, ...")
     c.add_argument("--can-channel", help="CAN channel (default can0)")
     c.add_argument("--can-host", help="socketcand host (default 127.0.0.1)")
     c.add_argument("--can-port", type=int, help="socketcand port (default 29536)")
     c.add_argument("--can-bitrate", type=int, help="bit rate, bit/s (default 1000000)")
-    c.add_argument("--mavlink", help="the IMU's MAVLink link, e.g. udpin:127.0.0.1:14550 or /dev/ttyUSB0 "
-                                     "('' : no IMU); emulator+mavlink: udpin:127.0.0.1:PORT (default: a free port)")
+    c.add_argument(
+        "--mavlink",
+        help="the IMU's MAVLink link, e.g. udpin:127.0.0.1:14550 or /dev/ttyUSB0 "
+        "('' : no IMU); emulator+mavlink: udpin:127.0.0.1:PORT (default: a free port)",
+    )
     _telemetry_args(c)
     c.set_defaults(func=_lazy("rig.control:main"))
 
-    em = sub.add_parser("emulate", help="the scenario's robot as its own process: CiA 402 drives on CAN "
-                                        "(socketcand on 127.0.0.1), an IMU on MAVLink")
+    em = sub.add_parser(
+        "emulate",
+        help="the scenario's robot as its own process: CiA 402 drives on CAN "
+        "(socketcand on 127.0.0.1), an IMU on MAVLink",
+    )
     em.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
-    em.add_argument("--rate", type=_positive_hz, help="control rate, Hz (default: the scenario's); the "
-                                                      "controller's SYNC steps the emulated world at it")
+    em.add_argument(
+        "--rate",
+        type=_positive_hz,
+        help="control rate, Hz (default: the scenario's); the controller's SYNC steps the emulated world at it",
+    )
     em.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     em.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
-    em.add_argument("--can-interface", default="socketcand-server",
-                    help="socketcand-server (default: serve the bus on --can-host:--can-port) or any python-can "
-                         "interface the drives join")
+    em.add_argument(
+        "--can-interface",
+        default="socketcand-server",
+        help="socketcand-server (default: serve the bus on --can-host:--can-port) or any python-can "
+        "interface the drives join",
+    )
     em.add_argument("--can-channel", default="can0")
     em.add_argument("--can-host", default="127.0.0.1")
     em.add_argument("--can-port", type=int, default=29536)
@@ -201,38 +283,65 @@ def build_parser() -> argparse.ArgumentParser:
     em.add_argument("--imu-message", choices=("highres", "scaled", "raw"), default="highres")
     em.add_argument("--imu-rate", type=_positive_hz, default=100.0, help="IMU samples per second (default 100)")
     em.add_argument("--duration", type=_positive_seconds, help="stop after this much emulated time, s")
-    em.add_argument("--idle-exit", type=_positive_seconds, metavar="S",
-                    help="stop S seconds after the last SYNC, once a controller has run it")
+    em.add_argument(
+        "--idle-exit",
+        type=_positive_seconds,
+        metavar="S",
+        help="stop S seconds after the last SYNC, once a controller has run it",
+    )
     em.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     em.set_defaults(func=_lazy("rig.emulate:main"))
 
-    cal = sub.add_parser("calibrate", help="tilt: the pendulum's Kalman tilt covariances (Eq. 13) from a "
-                                           "stationary capture, as a scenario's [tilt] section")
+    cal = sub.add_parser(
+        "calibrate",
+        help="tilt: the pendulum's Kalman tilt covariances (Eq. 13) from a "
+        "stationary capture, as a scenario's [tilt] section",
+    )
     cal.add_argument("what", choices=("tilt",))
-    cal.add_argument("scenario", nargs="?", default="pendulum-steps",
-                     help="the pendulum scenario whose emulated robot is captured (default pendulum-steps)")
-    cal.add_argument("--seconds", type=_positive_seconds, default=10.0, help="capture length, s (at least 3; "
-                                                                             "default 10)")
-    cal.add_argument("--mavlink", help="capture an IMU on MAVLink (udpin:127.0.0.1:14550, /dev/ttyUSB0) instead "
-                                       "of the emulated pendulum")
-    cal.add_argument("--accel-digit", type=float, default=0.0, help="--mavlink: the accelerometer's resolution, "
-                                                                    "m/s^2 a digit (0: not quantised)")
-    cal.add_argument("--gyro-digit", type=float, default=0.0, help="--mavlink: the gyro's resolution, rad/s a "
-                                                                   "digit (0: not quantised)")
+    cal.add_argument(
+        "scenario",
+        nargs="?",
+        default="pendulum-steps",
+        help="the pendulum scenario whose emulated robot is captured (default pendulum-steps)",
+    )
+    cal.add_argument(
+        "--seconds", type=_positive_seconds, default=10.0, help="capture length, s (at least 3; default 10)"
+    )
+    cal.add_argument(
+        "--mavlink",
+        help="capture an IMU on MAVLink (udpin:127.0.0.1:14550, /dev/ttyUSB0) instead of the emulated pendulum",
+    )
+    cal.add_argument(
+        "--accel-digit",
+        type=float,
+        default=0.0,
+        help="--mavlink: the accelerometer's resolution, m/s^2 a digit (0: not quantised)",
+    )
+    cal.add_argument(
+        "--gyro-digit",
+        type=float,
+        default=0.0,
+        help="--mavlink: the gyro's resolution, rad/s a digit (0: not quantised)",
+    )
     cal.add_argument("--seed", type=int, help="the emulated pendulum's noise seed (default: the scenario's)")
     cal.add_argument("--json", action="store_true", help="print the estimate as JSON")
     cal.set_defaults(func=_lazy("rig.calibrate:main"))
 
-    rc = sub.add_parser("record", help="record the rig's telemetry to MCAP (its own process); "
-                                       "'record recover FILE' repairs a cut file")
+    rc = sub.add_parser(
+        "record", help="record the rig's telemetry to MCAP (its own process); 'record recover FILE' repairs a cut file"
+    )
     rc.add_argument("action", nargs="?", choices=("recover",), help="recover: repair a truncated recording")
     rc.add_argument("file", nargs="?", help="recover: the file")
     rc.add_argument("--key", default="rig/**", help="key expression to record (default rig/**)")
     rc.add_argument("--out", default="out/recordings", help="folder (default out/recordings)")
     rc.add_argument("--rotate-mb", type=float, default=0.0, help="start a new file after this many MB (0: never)")
     rc.add_argument("--rotate-s", type=float, default=0.0, help="start a new file after this many s (0: never)")
-    rc.add_argument("--flush-ms", type=float, default=100.0,
-                    help="close the chunk and fsync at least this often (the most a crash loses)")
+    rc.add_argument(
+        "--flush-ms",
+        type=float,
+        default=100.0,
+        help="close the chunk and fsync at least this often (the most a crash loses)",
+    )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.record:main"))
@@ -263,11 +372,19 @@ def build_parser() -> argparse.ArgumentParser:
     db.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     db.add_argument("--port", type=int, default=8050, help="port (default 8050)")
     db.add_argument("--refresh-ms", type=int, default=100, help="page refresh interval (default 100)")
-    db.add_argument("--display-hz", type=float, default=100.0,
-                    help="state samples kept per second for the plots, decimated on the server (default 100)")
+    db.add_argument(
+        "--display-hz",
+        type=float,
+        default=100.0,
+        help="state samples kept per second for the plots, decimated on the server (default 100)",
+    )
     db.add_argument("--window-s", type=float, default=30.0, help="seconds of history kept (default 30)")
-    db.add_argument("--stale-after-s", type=float, default=1.0,
-                    help="say the data stopped after this long without a message (default 1)")
+    db.add_argument(
+        "--stale-after-s",
+        type=float,
+        default=1.0,
+        help="say the data stopped after this long without a message (default 1)",
+    )
     db.set_defaults(func=_lazy("dashboards.web.server:main"))
 
     fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
@@ -291,18 +408,29 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="controller step, inference and lockstep speed")
     b.add_argument("--json", action="store_true")
     b.add_argument("--quick", action="store_true", help="fewer repetitions (--realtime: 10 s runs)")
-    b.add_argument("--realtime", action="store_true",
-                   help="the real-time loop's lateness and compute against a bare loop (several minutes)")
-    b.add_argument("--duration", type=_positive_seconds, default=60.0,
-                   help="--realtime: seconds per run (default 60)")
+    b.add_argument(
+        "--realtime",
+        action="store_true",
+        help="the real-time loop's lateness and compute against a bare loop (several minutes)",
+    )
+    b.add_argument("--duration", type=_positive_seconds, default=60.0, help="--realtime: seconds per run (default 60)")
     b.add_argument("--long", action="store_true", help="--realtime: add a 10 minute run for resident memory")
-    b.add_argument("--telemetry", action="store_true",
-                   help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry")
-    b.add_argument("--dashboard", action="store_true",
-                   help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU")
-    b.add_argument("--hil", action="store_true",
-                   help="the bench HIL (rig emulate + rig control over CAN and MAVLink) at 250 Hz-2 kHz beside "
-                        "the in-process run: highest rate sustained, round trip, bus load")
+    b.add_argument(
+        "--telemetry",
+        action="store_true",
+        help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry",
+    )
+    b.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU",
+    )
+    b.add_argument(
+        "--hil",
+        action="store_true",
+        help="the bench HIL (rig emulate + rig control over CAN and MAVLink) at 250 Hz-2 kHz beside "
+        "the in-process run: highest rate sustained, round trip, bus load",
+    )
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_cmd_bench)
     return p

@@ -54,8 +54,12 @@ class SignalRouter:
 
     @contextmanager
     def installed(self):
-        handlers = {signal.SIGINT: self._stop, signal.SIGTERM: self._stop,
-                    signal.SIGUSR1: self._estop, signal.SIGUSR2: self._rearm}
+        handlers = {
+            signal.SIGINT: self._stop,
+            signal.SIGTERM: self._stop,
+            signal.SIGUSR1: self._estop,
+            signal.SIGUSR2: self._rearm,
+        }
         old = {s: signal.signal(s, h) for s, h in handlers.items()}
         try:
             yield self
@@ -67,20 +71,35 @@ class SignalRouter:
 def summary(result, scenario, controller: str) -> dict:
     """The ``--json`` document: loop statistics, faults, metrics, and what was in effect."""
     out = result.loop_stats()
-    out.update({
-        "faults": result.faults,
-        "metrics": result.metrics,
-        "scenario": scenario.name, "controller": controller, "profile": scenario.run.profile,
-        "clock": result.clock, "rate_hz": result.rate_hz, "hardware": scenario.backend,
-        "safe_state": result.latched, "events": result.events, "metrics_from": result.metrics_source,
-        "diverged": result.diverged, "t_diverged": result.t_diverged, "rejected": result.rejected,
-        "clamped": result.clamped, "repeated_readings": result.repeated,
-        "hardware_stats": result.hardware_stats, "stopped_by": result.stopped_by, "error": result.error,
-        "last_command": {"torque": list(result.last_command.torque), "enable": result.last_command.enable},
-        "hardware_torque_target": None if result.hardware_torque is None else list(result.hardware_torque),
-        "rss_kb": result.rss_kb, "realtime": {"in_effect": result.in_effect, "notes": result.notes},
-        "simulated_s": result.simulated_s, "wall_s": result.wall_s,
-    })
+    out.update(
+        {
+            "faults": result.faults,
+            "metrics": result.metrics,
+            "scenario": scenario.name,
+            "controller": controller,
+            "profile": scenario.run.profile,
+            "clock": result.clock,
+            "rate_hz": result.rate_hz,
+            "hardware": scenario.backend,
+            "safe_state": result.latched,
+            "events": result.events,
+            "metrics_from": result.metrics_source,
+            "diverged": result.diverged,
+            "t_diverged": result.t_diverged,
+            "rejected": result.rejected,
+            "clamped": result.clamped,
+            "repeated_readings": result.repeated,
+            "hardware_stats": result.hardware_stats,
+            "stopped_by": result.stopped_by,
+            "error": result.error,
+            "last_command": {"torque": list(result.last_command.torque), "enable": result.last_command.enable},
+            "hardware_torque_target": None if result.hardware_torque is None else list(result.hardware_torque),
+            "rss_kb": result.rss_kb,
+            "realtime": {"in_effect": result.in_effect, "notes": result.notes},
+            "simulated_s": result.simulated_s,
+            "wall_s": result.wall_s,
+        }
+    )
     return out
 
 
@@ -90,28 +109,36 @@ def print_summary(s: dict) -> None:
     def f(key):
         v = m.get(key)
         return "n/a" if v is None else f"{v:.4g}"
+
     # no periods run (stopped during set-up): the statistics are None
     lat = {k: v or 0.0 for k, v in s["lateness_us"].items()}
     comp = {k: v or 0.0 for k, v in s["compute_us"].items()}
-    print(f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
-          f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall")
+    print(
+        f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
+        f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall"
+    )
     unit = s.get("metrics_unit", "mm")
-    print(f"  tracking ({s['metrics_from']}; {unit}): mean |e| {f('mean_abs_mm')}, max {f('max_mm')}, "
-          f"rms {f('rms_mm')}, mean x {f('mean_x_mm')}, mean y {f('mean_y_mm')}")
+    print(
+        f"  tracking ({s['metrics_from']}; {unit}): mean |e| {f('mean_abs_mm')}, max {f('max_mm')}, "
+        f"rms {f('rms_mm')}, mean x {f('mean_x_mm')}, mean y {f('mean_y_mm')}"
+    )
     if "arm" in s:
         r = s["arm"]["rmse_rad"]
         print("  joints: RMSE " + ", ".join("n/a" if v is None else f"{v:.4g}" for v in r) + " rad")
     if "pendulum" in s:
         p, e = s["pendulum"], s["pendulum"]["tilt_rms_error_deg"]
-        print(f"  tilt: Kalman {p['tilt_deg']:.2f} deg (truth {p['truth_tilt_deg']:.2f}), RMS error against the "
-              f"truth {e['kalman']:.3f} deg, the accelerometer alone {e['accelerometer']:.3f} deg")
+        print(
+            f"  tilt: Kalman {p['tilt_deg']:.2f} deg (truth {p['truth_tilt_deg']:.2f}), RMS error against the "
+            f"truth {e['kalman']:.3f} deg, the accelerometer alone {e['accelerometer']:.3f} deg"
+        )
     period_us = 1e6 / s["rate_hz"]
-    print(f"  loop: lateness p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p999']:.1f} us, "
-          f"max {lat['max']:.1f} us; compute p50 {comp['p50']:.1f} us, p99 {comp['p99']:.1f} us "
-          f"({100 * comp['p50'] / period_us:.1f} % of the period)")
+    print(
+        f"  loop: lateness p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p999']:.1f} us, "
+        f"max {lat['max']:.1f} us; compute p50 {comp['p50']:.1f} us, p99 {comp['p99']:.1f} us "
+        f"({100 * comp['p50'] / period_us:.1f} % of the period)"
+    )
     if s["overruns"]:
-        print(f"  OVERRUNS: {s['overruns']} periods ended after their next deadline "
-              f"({s['missed']} deadlines missed)")
+        print(f"  OVERRUNS: {s['overruns']} periods ended after their next deadline ({s['missed']} deadlines missed)")
     for note in s["realtime"]["notes"]:
         print(f"  note: {note}")
     for fault in s["faults"]:
@@ -122,8 +149,10 @@ def print_summary(s: dict) -> None:
         print(f"  limits changed {s['clamped']} commands")
     late = s["hardware_stats"].get("commands_after_their_period_began", 0)
     if s["repeated_readings"] or late:
-        print(f"  timing upsets: {s['repeated_readings']} readings seen twice (command held), "
-              f"{late} commands reached the drives after their period began")
+        print(
+            f"  timing upsets: {s['repeated_readings']} readings seen twice (command held), "
+            f"{late} commands reached the drives after their period began"
+        )
     if s["diverged"]:
         print(f"  DIVERGED at t = {s['t_diverged']:.3f} s (state left the scenario's bounds)")
     if s["stopped_by"]:
@@ -133,9 +162,11 @@ def print_summary(s: dict) -> None:
     hw = s["hardware_stats"]
     if "bus_load" in hw:
         b, can = hw["bus_load"], hw["can"]
-        print(f"  CAN: {100 * b['load']:.1f} % of {b['bitrate'] / 1e3:g} kbit/s ({b['frames_per_s']:.0f} frames/s); "
-              f"{can['samples']} samples of {can['syncs']} SYNCs, {can['incomplete_windows']} incomplete, "
-              f"{can['bad_length_frames']} wrong-length and {can['old_frames']} stale frames dropped")
+        print(
+            f"  CAN: {100 * b['load']:.1f} % of {b['bitrate'] / 1e3:g} kbit/s ({b['frames_per_s']:.0f} frames/s); "
+            f"{can['samples']} samples of {can['syncs']} SYNCs, {can['incomplete_windows']} incomplete, "
+            f"{can['bad_length_frames']} wrong-length and {can['old_frames']} stale frames dropped"
+        )
         if hw.get("invalid_reasons"):
             print(f"  readings flagged invalid: {hw['invalid_reasons']} (last: {hw['last_problem']})")
     if "imu" in hw:
@@ -175,21 +206,35 @@ def _run(args, router) -> int:
 
         return control_kind(args, router, *found)
     if args.scheme is not None:
-        print("rig control: --scheme is for the pendulum's and the arm's scenarios; the WMR's is --controller",
-              file=sys.stderr)
+        print(
+            "rig control: --scheme is for the pendulum's and the arm's scenarios; the WMR's is --controller",
+            file=sys.stderr,
+        )
         return 2
 
     sc = load_scenario(args.scenario, profile=args.profile)
     if args.rate is not None:
         sc = sc.with_run(rate_hz=args.rate)
-    bus = {key: v for key, v in (("can_interface", args.can_interface), ("can_channel", args.can_channel),
-                                 ("can_host", args.can_host), ("can_port", args.can_port),
-                                 ("can_bitrate", args.can_bitrate), ("mavlink", args.mavlink)) if v is not None}
+    bus = {
+        key: v
+        for key, v in (
+            ("can_interface", args.can_interface),
+            ("can_channel", args.can_channel),
+            ("can_host", args.can_host),
+            ("can_port", args.can_port),
+            ("can_bitrate", args.can_bitrate),
+            ("mavlink", args.mavlink),
+        )
+        if v is not None
+    }
     if args.hardware or bus:
         sc = sc.with_hardware(args.hardware or sc.backend, **bus)
     rt = sc.realtime
-    overrides = {k: v for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo),
-                                   ("overrun_policy", args.overrun)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo), ("overrun_policy", args.overrun))
+        if v is not None
+    }
     if args.mlock:
         overrides["lock_memory"] = True
     rt = replace(rt, **overrides)
@@ -197,25 +242,41 @@ def _run(args, router) -> int:
     pub = None
     with ExitStack() as stack:
         try:
-            loop = stack.enter_context(prepared(sc, clock=args.clock, controller=name,
-                                                disturbance=not args.no_disturbance,
-                                                duration_s=args.duration, realtime=rt))
+            loop = stack.enter_context(
+                prepared(
+                    sc,
+                    clock=args.clock,
+                    controller=name,
+                    disturbance=not args.no_disturbance,
+                    duration_s=args.duration,
+                    realtime=rt,
+                )
+            )
         except Exception as exc:  # a bus, a drive or an IMU that is not there: say which
             if sc.backend == "emulator":
                 raise
-            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
+            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}", file=sys.stderr)
             return EXIT_FAILED
         if args.telemetry:
             from telemetry.publisher import publish_run
             from telemetry.rows import WmrRows
 
-            pub = publish_run(stack, loop, sc, name, args.clock, layout=WmrRows(sc.controller.torque_constant),
-                              **telemetry_options(args))
+            pub = publish_run(
+                stack,
+                loop,
+                sc,
+                name,
+                args.clock,
+                layout=WmrRows(sc.controller.torque_constant),
+                **telemetry_options(args),
+            )
         router.attach(loop)
-        print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
-              f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
-              file=sys.stderr, flush=True)
+        print(
+            f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
+            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
+            file=sys.stderr,
+            flush=True,
+        )
         result = loop.run()
     s = summary(result, sc, name)
     if pub is not None:  # closed with the stack: its worker's final counts

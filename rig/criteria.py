@@ -29,8 +29,20 @@ from typing import Any
 from rig.runtime.safety import REASONS
 
 KINDS = ("metric", "settling", "no_fault", "fault", "loop")
-LOOP_STATS = ("periods", "overruns", "missed", "rejected", "clamped", "lateness_p50_us", "lateness_p99_us",
-              "lateness_p999_us", "lateness_max_us", "compute_p50_us", "compute_p99_us", "compute_max_us")
+LOOP_STATS = (
+    "periods",
+    "overruns",
+    "missed",
+    "rejected",
+    "clamped",
+    "lateness_p50_us",
+    "lateness_p99_us",
+    "lateness_p999_us",
+    "lateness_max_us",
+    "compute_p50_us",
+    "compute_p99_us",
+    "compute_max_us",
+)
 _FIELDS = {
     "metric": ("metric", "min", "max"),
     "settling": ("band_mm", "after_s", "max_s"),
@@ -56,7 +68,7 @@ class Criterion:
             return f"settles within {p['band_mm']:g} mm by {p['max_s']:g} s after t = {p.get('after_s', 0.0):g} s"
         if self.kind == "no_fault":
             return "no fault"
-        within = (f"{p['within_periods']} periods" if "within_periods" in p else f"{p['within_s']:g} s")
+        within = f"{p['within_periods']} periods" if "within_periods" in p else f"{p['within_s']:g} s"
         return f"fault {p['reason']} within {within} of t = {p.get('after_s', 0.0):g} s, safe state held"
 
 
@@ -213,9 +225,15 @@ def evaluate(criteria, result, sinks: dict) -> list[Verdict]:
     period = 1.0 / result.rate_hz
     out = []
     completed = not result.diverged and result.error is None and result.stopped_by is None
-    why = ("ran to the end" if completed else
-           f"diverged at t = {result.t_diverged:.3f} s" if result.diverged else
-           f"stopped by {result.stopped_by}" if result.stopped_by else f"failed: {result.error}")
+    why = (
+        "ran to the end"
+        if completed
+        else f"diverged at t = {result.t_diverged:.3f} s"
+        if result.diverged
+        else f"stopped by {result.stopped_by}"
+        if result.stopped_by
+        else f"failed: {result.error}"
+    )
     out.append(Verdict("run completes (no divergence, no exception)", completed, why))
     for i, c in enumerate(criteria):
         p, text = c.params, c.describe()
@@ -229,12 +247,20 @@ def evaluate(criteria, result, sinks: dict) -> list[Verdict]:
         elif c.kind == "settling":
             ts = sinks[i].settling_time()
             ok = ts is not None and ts <= p["max_s"]
-            out.append(Verdict(text, ok, "the run never reached after_s" if ts is None
-                               else f"settling time {ts:.3f} s"))
+            out.append(
+                Verdict(text, ok, "the run never reached after_s" if ts is None else f"settling time {ts:.3f} s")
+            )
         elif c.kind == "no_fault":
             faults = result.faults
-            out.append(Verdict(text, not faults, "none" if not faults else
-                               "; ".join(f"{f['reason']} at t = {f['t']:.4f} s ({f['detail']})" for f in faults[:3])))
+            out.append(
+                Verdict(
+                    text,
+                    not faults,
+                    "none"
+                    if not faults
+                    else "; ".join(f"{f['reason']} at t = {f['t']:.4f} s ({f['detail']})" for f in faults[:3]),
+                )
+            )
         else:
             out.append(_fault_verdict(text, p, result, period, sinks[i]))
     return out
@@ -251,11 +277,22 @@ def _fault_verdict(text: str, p: dict, result, period: float, drive: DriveMonito
     delay = f["t"] - t0
     periods = round(delay / period)
     if delay > limit + 1e-9:
-        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s: {delay * 1e3:.2f} ms "
-                                    f"({periods} periods) after t = {t0:g} s, limit {limit * 1e3:.2f} ms")
+        return Verdict(
+            text,
+            False,
+            f"{p['reason']} at t = {f['t']:.4f} s: {delay * 1e3:.2f} ms "
+            f"({periods} periods) after t = {t0:g} s, limit {limit * 1e3:.2f} ms",
+        )
     if drive.last_drive is not None and drive.last_drive[0] >= f["period"]:
         k, t = drive.last_drive
-        return Verdict(text, False, f"{p['reason']} at t = {f['t']:.4f} s (period {f['period']}) but the "
-                                    f"motors were driven until period {k} (t = {t:.4f} s)")
-    return Verdict(text, True, f"{p['reason']} at t = {f['t']:.4f} s, {periods} periods after "
-                               f"t = {t0:g} s; safe state held to the end")
+        return Verdict(
+            text,
+            False,
+            f"{p['reason']} at t = {f['t']:.4f} s (period {f['period']}) but the "
+            f"motors were driven until period {k} (t = {t:.4f} s)",
+        )
+    return Verdict(
+        text,
+        True,
+        f"{p['reason']} at t = {f['t']:.4f} s, {periods} periods after t = {t0:g} s; safe state held to the end",
+    )

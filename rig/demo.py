@@ -31,22 +31,31 @@ def main(args) -> int:
     figures = []
     for r in results:
         figures += plot_run(r, out, prefix=f"{r.controller}-")
-    figures += plot_comparison(results, out, "comparison",
-                               f"{sc.name}: realistic profile, payload step at 12 s")
-    summary = {"scenario": sc.name, "profile": sc.run.profile,
-               "controllers": {r.controller: r.summary() for r in results},
-               "figures": [str(f) for f in figures], "wall_s": time.perf_counter() - t0}
+    figures += plot_comparison(results, out, "comparison", f"{sc.name}: realistic profile, payload step at 12 s")
+    summary = {
+        "scenario": sc.name,
+        "profile": sc.run.profile,
+        "controllers": {r.controller: r.summary() for r in results},
+        "figures": [str(f) for f in figures],
+        "wall_s": time.perf_counter() - t0,
+    }
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
         return 1 if any(r.diverged or r.rejected for r in results) else 0
-    print(f"rig demo: {sc.name} ({sc.run.profile} profile: DC motors with friction, quantised "
-          f"encoders, noisy current sensors; a payload step at 12 s)")
-    print(f"{'controller':14s} {'mean x mm':>10s} {'mean y mm':>10s} {'mean |e| mm':>12s} {'max mm':>8s} {'rms mm':>8s}")
+    print(
+        f"rig demo: {sc.name} ({sc.run.profile} profile: DC motors with friction, quantised "
+        f"encoders, noisy current sensors; a payload step at 12 s)"
+    )
+    print(
+        f"{'controller':14s} {'mean x mm':>10s} {'mean y mm':>10s} {'mean |e| mm':>12s} {'max mm':>8s} {'rms mm':>8s}"
+    )
     for r in results:
         m = r.metrics
-        print(f"{r.controller:14s} {m['mean_x_mm']:10.3f} {m['mean_y_mm']:10.3f} {m['mean_abs_mm']:12.3f} "
-              f"{m['max_mm']:8.2f} {m['rms_mm']:8.2f}")
+        print(
+            f"{r.controller:14s} {m['mean_x_mm']:10.3f} {m['mean_y_mm']:10.3f} {m['mean_abs_mm']:12.3f} "
+            f"{m['max_mm']:8.2f} {m['rms_mm']:8.2f}"
+        )
     pd, qc = results[0].metrics["mean_abs_mm"], results[1].metrics["mean_abs_mm"]
     if pd and qc:
         print(f"PD-AFC-LS-QC's mean position error is {pd / qc:.0f} times smaller than PD's.")

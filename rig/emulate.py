@@ -44,32 +44,50 @@ def main(args) -> int:
     else:
         from drivers.can.master import open_bus
 
-        bus = open_bus(args.can_interface, args.can_channel, bitrate=args.can_bitrate, host=args.can_host,
-                       port=args.can_port)
+        bus = open_bus(
+            args.can_interface, args.can_channel, bitrate=args.can_bitrate, host=args.can_host, port=args.can_port
+        )
         where = f"{args.can_interface} {args.can_channel}"
     traj = sc.trajectory()
     ref0 = traj.sample(0.0)
-    settings = BusEmulatorSettings(node_ids=tuple(args.node_ids), mavlink=args.mavlink, imu_message=args.imu_message,
-                                   imu=ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed))
+    settings = BusEmulatorSettings(
+        node_ids=tuple(args.node_ids),
+        mavlink=args.mavlink,
+        imu_message=args.imu_message,
+        imu=ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed),
+    )
     metrics = TrackingAccumulator()
 
     def on_period(t, x, y):  # the true robot against the reference, as rig run does in-process
         ref = traj.sample(t)
         metrics.add(t, ref.x, ref.y, x, y)
+
     stop = threading.Event()
     why = []
 
     def on_signal(signum, _frame):
         why.append(signal.Signals(signum).name)
         stop.set()
+
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with BusEmulator(bus, sc.emulator, period=period, pose0=(ref0.x, ref0.y, ref0.phi),
-                         disturbance=sc.disturbance(not args.no_disturbance), faults=sc.faults, on_period=on_period,
-                         settings=settings, calibration_samples=sc.run.current_calibration_samples) as emu:
-            print(f"rig emulate: {sc.name} ({sc.run.profile} profile, {sc.run.rate_hz:g} Hz) ready: drives "
-                  f"{', '.join(map(str, settings.node_ids))} on {where}; IMU -> {args.mavlink or 'none'}",
-                  file=sys.stderr, flush=True)
+        with BusEmulator(
+            bus,
+            sc.emulator,
+            period=period,
+            pose0=(ref0.x, ref0.y, ref0.phi),
+            disturbance=sc.disturbance(not args.no_disturbance),
+            faults=sc.faults,
+            on_period=on_period,
+            settings=settings,
+            calibration_samples=sc.run.current_calibration_samples,
+        ) as emu:
+            print(
+                f"rig emulate: {sc.name} ({sc.run.profile} profile, {sc.run.rate_hz:g} Hz) ready: drives "
+                f"{', '.join(map(str, settings.node_ids))} on {where}; IMU -> {args.mavlink or 'none'}",
+                file=sys.stderr,
+                flush=True,
+            )
             while not stop.wait(0.05):
                 if emu.failure is not None:
                     why.append("error")
@@ -86,8 +104,15 @@ def main(args) -> int:
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
-    s.update({"scenario": sc.name, "profile": sc.run.profile, "rate_hz": sc.run.rate_hz,
-              "stopped_by": why[0] if why else None, "faults": [f.describe() for f in sc.faults]})
+    s.update(
+        {
+            "scenario": sc.name,
+            "profile": sc.run.profile,
+            "rate_hz": sc.run.rate_hz,
+            "stopped_by": why[0] if why else None,
+            "faults": [f.describe() for f in sc.faults],
+        }
+    )
     if args.json:
         print(dumps(s))
     else:

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 from rig.scenario import SCENARIO_DIR, ScenarioError, _dataclass_from, _read_document
 
@@ -91,13 +91,16 @@ def load(kind: Kind, path: Path) -> KindScenario:
     allowed = COMMON_SECTIONS + tuple(kind.sections)
     for key in doc:
         if key not in allowed:
-            raise ScenarioError(f"{source}: field {key!r}: bad value {doc[key]!r}: unknown section for a "
-                                f"{kind.name} scenario (known: {', '.join(allowed)})")
+            raise ScenarioError(
+                f"{source}: field {key!r}: bad value {doc[key]!r}: unknown section for a "
+                f"{kind.name} scenario (known: {', '.join(allowed)})"
+            )
     run_table = doc.get("run", {})
     scheme = run_table.get("controller", kind.run_cls.controller) if isinstance(run_table, dict) else None
     if scheme not in kind.schemes:
-        raise ScenarioError(f"{source}: field 'run.controller': bad value {scheme!r}: expected one of "
-                            f"{', '.join(kind.schemes)}")
+        raise ScenarioError(
+            f"{source}: field 'run.controller': bad value {scheme!r}: expected one of {', '.join(kind.schemes)}"
+        )
     try:
         run = _dataclass_from(kind.run_cls, run_table, source, "run")
         safety = _dataclass_from(SafetyConfig, doc.get("safety", {}), source, "safety")
@@ -109,10 +112,13 @@ def load(kind: Kind, path: Path) -> KindScenario:
     if kind.fault_kinds is not None:
         for i, f in enumerate(fault_list):
             if f.kind not in kind.fault_kinds:
-                raise ScenarioError(f"{source}: fault[{i}]: field 'kind': bad value {f.kind!r}: the {kind.name} "
-                                    f"emulator does not inject it (it does: {', '.join(kind.fault_kinds)})")
-    return KindScenario(kind, str(doc.get("name", path.stem)), source, run, safety, realtime, fault_list, sections,
-                        document=doc)
+                raise ScenarioError(
+                    f"{source}: fault[{i}]: field 'kind': bad value {f.kind!r}: the {kind.name} "
+                    f"emulator does not inject it (it does: {', '.join(kind.fault_kinds)})"
+                )
+    return KindScenario(
+        kind, str(doc.get("name", path.stem)), source, run, safety, realtime, fault_list, sections, document=doc
+    )
 
 
 def main(args, router, kind: Kind, path: Path) -> int:
@@ -124,14 +130,19 @@ def main(args, router, kind: Kind, path: Path) -> int:
 
     sc = load(kind, path)
     backend = args.hardware or sc.backend
-    if backend not in kind.backends or any(getattr(args, a) is not None for a in (
-            "can_interface", "can_channel", "can_host", "can_port", "can_bitrate")):
-        print(f"rig control: the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)",
-              file=sys.stderr)
+    if backend not in kind.backends or any(
+        getattr(args, a) is not None for a in ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate")
+    ):
+        print(
+            f"rig control: the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     if args.mavlink is not None and backend != "emulator+mavlink":
-        print(f"rig control: --mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)",
-              file=sys.stderr)
+        print(
+            f"rig control: --mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     if backend == "emulator+mavlink" and args.clock != "realtime":
         print("rig control: --hardware emulator+mavlink runs in real time (--clock realtime)", file=sys.stderr)
@@ -143,8 +154,11 @@ def main(args, router, kind: Kind, path: Path) -> int:
         return EXIT_USAGE
     if args.rate is not None:
         sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
-    overrides = {k: v for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo),
-                                   ("overrun_policy", args.overrun)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo), ("overrun_policy", args.overrun))
+        if v is not None
+    }
     rt = replace(sc.realtime, **overrides)
     pub = None
     with ExitStack() as stack:
@@ -155,8 +169,12 @@ def main(args, router, kind: Kind, path: Path) -> int:
 
             pub = publish_run(stack, loop, sc, name, args.clock, layout=kind.layout(sc), **telemetry_options(args))
         router.attach(loop)
-        print(f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
-              f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})", file=sys.stderr, flush=True)
+        print(
+            f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
+            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
+            file=sys.stderr,
+            flush=True,
+        )
         result = loop.run()
     s = summary(result, sc, name)
     if pub is not None:

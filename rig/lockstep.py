@@ -17,9 +17,34 @@ import numpy as np
 from rig.runtime.runner import prepared
 from rig.scenario import Scenario
 
-CHANNELS = ("t", "x_ref", "y_ref", "phi_ref", "x", "y", "phi", "x_est", "y_est", "phi_est",
-            "tau_cmd_r", "tau_cmd_l", "tau_r", "tau_l", "i_r", "i_l", "in_r", "in_l",
-            "td_est_r", "td_est_l", "td_r", "td_l", "w_r", "w_l", "a_r", "a_l")
+CHANNELS = (
+    "t",
+    "x_ref",
+    "y_ref",
+    "phi_ref",
+    "x",
+    "y",
+    "phi",
+    "x_est",
+    "y_est",
+    "phi_est",
+    "tau_cmd_r",
+    "tau_cmd_l",
+    "tau_r",
+    "tau_l",
+    "i_r",
+    "i_l",
+    "in_r",
+    "in_l",
+    "td_est_r",
+    "td_est_l",
+    "td_r",
+    "td_l",
+    "w_r",
+    "w_l",
+    "a_r",
+    "a_l",
+)
 
 
 @dataclass
@@ -37,12 +62,19 @@ class RunResult:
     faults: list = field(default_factory=list)  #: the watchdog's faults (see rig/runtime/safety.py)
 
     def summary(self) -> dict:
-        return {"scenario": self.scenario, "controller": self.controller, "profile": self.profile,
-                "disturbance": self.disturbance, "diverged": self.diverged,
-                "t_diverged": self.t_diverged, "rejected": self.rejected, "faults": self.faults,
-                "metrics": self.metrics,
-                "simulated_s": float(self.data["t"][-1]) if len(self.data["t"]) else 0.0,
-                "wall_s": self.wall_s}
+        return {
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "profile": self.profile,
+            "disturbance": self.disturbance,
+            "diverged": self.diverged,
+            "t_diverged": self.t_diverged,
+            "rejected": self.rejected,
+            "faults": self.faults,
+            "metrics": self.metrics,
+            "simulated_s": float(self.data["t"][-1]) if len(self.data["t"]) else 0.0,
+            "wall_s": self.wall_s,
+        }
 
 
 class Recorder:
@@ -50,8 +82,7 @@ class Recorder:
     plots and results). It holds the whole run in memory: real-time and long runs
     publish telemetry instead."""
 
-    def __init__(self, hardware, record_every: int = 1, progress: str | None = None,
-                 duration: float = 0.0) -> None:
+    def __init__(self, hardware, record_every: int = 1, progress: str | None = None, duration: float = 0.0) -> None:
         self.emu = hardware.emulator
         self.every = record_every
         self.rows: list = []
@@ -64,10 +95,36 @@ class Recorder:
             d = ctrl.diag
             tr, tl = emu.applied_torque()
             dr, dl = emu.disturbance_torque()
-            self.rows.append((t, ref.x, ref.y, ref.phi, x, y, emu.plant.phi, d.pose[0], d.pose[1], d.pose[2],
-                              cmd.torque[0], cmd.torque[1], tr, tl, meas.current[0], meas.current[1],
-                              d.inertia[0], d.inertia[1], d.disturbance[0], d.disturbance[1], dr, dl,
-                              d.wheel_speed[0], d.wheel_speed[1], d.wheel_accel[0], d.wheel_accel[1]))
+            self.rows.append(
+                (
+                    t,
+                    ref.x,
+                    ref.y,
+                    ref.phi,
+                    x,
+                    y,
+                    emu.plant.phi,
+                    d.pose[0],
+                    d.pose[1],
+                    d.pose[2],
+                    cmd.torque[0],
+                    cmd.torque[1],
+                    tr,
+                    tl,
+                    meas.current[0],
+                    meas.current[1],
+                    d.inertia[0],
+                    d.inertia[1],
+                    d.disturbance[0],
+                    d.disturbance[1],
+                    dr,
+                    dl,
+                    d.wheel_speed[0],
+                    d.wheel_speed[1],
+                    d.wheel_accel[0],
+                    d.wheel_accel[1],
+                )
+            )
         if self.progress and k % 1000 == 0 and time.perf_counter() > self.next_report:
             self.next_report = time.perf_counter() + 2.0
             print(f"  {self.progress}: {t:7.1f} / {self.duration:.0f} s", file=sys.stderr, flush=True)
@@ -77,9 +134,17 @@ class Recorder:
         return {c: table[:, i] for i, c in enumerate(CHANNELS)}
 
 
-def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturbance: bool = True,
-                 duration_s: float | None = None, record_every: int = 1, progress: bool = False,
-                 ate_window=None, telemetry: dict | None = None) -> RunResult:
+def run_lockstep(
+    scenario: Scenario,
+    controller: str | None = None,
+    *,
+    disturbance: bool = True,
+    duration_s: float | None = None,
+    record_every: int = 1,
+    progress: bool = False,
+    ate_window=None,
+    telemetry: dict | None = None,
+) -> RunResult:
     """Run one controller on one scenario in lockstep, recording ``CHANNELS``; the
     profile is the scenario's own. The loop is the runtime's (``rig.runtime.loop``).
     ``telemetry``: the keyword arguments of ``telemetry.publisher.publish_run`` to
@@ -87,20 +152,44 @@ def run_lockstep(scenario: Scenario, controller: str | None = None, *, disturban
     name = controller or scenario.run.controller
     duration = duration_s if duration_s is not None else scenario.run.duration_s
     with ExitStack() as stack:
-        loop = stack.enter_context(prepared(scenario, clock="lockstep", controller=name, disturbance=disturbance,
-                                            duration_s=duration, ate_window=ate_window))
+        loop = stack.enter_context(
+            prepared(
+                scenario,
+                clock="lockstep",
+                controller=name,
+                disturbance=disturbance,
+                duration_s=duration,
+                ate_window=ate_window,
+            )
+        )
         rec = Recorder(loop.hw, record_every, name if progress else None, duration)
         loop.add_sink(rec)
         if telemetry is not None:
             from telemetry.publisher import publish_run
-
             from telemetry.rows import WmrRows
 
-            publish_run(stack, loop, scenario, name, "lockstep", layout=WmrRows(scenario.controller.torque_constant),
-                        **telemetry)
+            publish_run(
+                stack,
+                loop,
+                scenario,
+                name,
+                "lockstep",
+                layout=WmrRows(scenario.controller.torque_constant),
+                **telemetry,
+            )
         res = loop.run()
     if res.error is not None:
         raise RuntimeError(f"{scenario.source}: the run failed: {res.error}")
-    return RunResult(scenario.name, name, scenario.run.profile, disturbance and bool(scenario.disturbance_specs),
-                     rec.data(), res.metrics, res.diverged, res.t_diverged, res.wall_s, res.rejected,
-                     res.faults)
+    return RunResult(
+        scenario.name,
+        name,
+        scenario.run.profile,
+        disturbance and bool(scenario.disturbance_specs),
+        rec.data(),
+        res.metrics,
+        res.diverged,
+        res.t_diverged,
+        res.wall_s,
+        res.rejected,
+        res.faults,
+    )

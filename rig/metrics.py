@@ -19,12 +19,17 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["tracking_metrics", "quality_metrics", "overall_quality", "average_tracking_error_pct",
-           "TrackingAccumulator"]
+__all__ = [
+    "tracking_metrics",
+    "quality_metrics",
+    "overall_quality",
+    "average_tracking_error_pct",
+    "TrackingAccumulator",
+]
 
 
 def _finite_prefix(*arrays: np.ndarray) -> int:
@@ -88,9 +93,16 @@ def _ate_indices(t: np.ndarray, window: tuple[float, float], period: float | Non
     return np.unique(idx)
 
 
-def tracking_metrics(t, x_ref, y_ref, x, y, window: tuple[float, float] | None = None,
-                     ate_sample_period: float | None = 1.0,
-                     window_y: tuple[float, float] | None = None) -> dict:
+def tracking_metrics(
+    t,
+    x_ref,
+    y_ref,
+    x,
+    y,
+    window: tuple[float, float] | None = None,
+    ate_sample_period: float | None = 1.0,
+    window_y: tuple[float, float] | None = None,
+) -> dict:
     """Tracking metrics of a run (positions in m, reported lengths in mm).
 
     Error e = reference - actual (module docstring).  Over the samples with
@@ -113,8 +125,7 @@ def tracking_metrics(t, x_ref, y_ref, x, y, window: tuple[float, float] | None =
     and "truncated" (True if the run held NaN/Inf: everything is computed from the
     samples before the first non-finite one).  Undefined values are None.
     """
-    arrays = [_as_1d(n, a) for n, a in
-              (("t", t), ("x_ref", x_ref), ("y_ref", y_ref), ("x", x), ("y", y))]
+    arrays = [_as_1d(n, a) for n, a in (("t", t), ("x_ref", x_ref), ("y_ref", y_ref), ("x", x), ("y", y))]
     n_in = arrays[0].size
     if any(a.size != n_in for a in arrays):
         raise ValueError(f"arrays differ in length: {[a.size for a in arrays]}")
@@ -216,8 +227,7 @@ def overall_quality(per_error: Sequence[dict]) -> dict:
     out: dict = {}
     for key in ("SAE", "SSE", "STAE", "STSE"):
         vals = [float(d[key]) for d in per_error]
-        out[key] = (float(sum(math.log10(v) for v in vals))
-                    if vals and all(v > 0.0 for v in vals) else None)
+        out[key] = float(sum(math.log10(v) for v in vals)) if vals and all(v > 0.0 for v in vals) else None
     return out
 
 
@@ -336,8 +346,21 @@ class _AteTargets:
     median step: the two are equal for uniform sampling, which the control loop gives.
     """
 
-    __slots__ = ("ta", "tb", "period", "last_j", "j", "low", "first", "n", "sums",
-                 "last_idx", "has0", "deferred", "next_event")
+    __slots__ = (
+        "ta",
+        "tb",
+        "period",
+        "last_j",
+        "j",
+        "low",
+        "first",
+        "n",
+        "sums",
+        "last_idx",
+        "has0",
+        "deferred",
+        "next_event",
+    )
 
     def __init__(self, window: tuple[float, float] | None, period: float) -> None:
         self.period = period
@@ -441,7 +464,6 @@ class _AteTargets:
         return self.n + len(extra), self.sums.totals(*(s[1:5] for s in extra.values()))
 
 
-
 class TrackingAccumulator:
     """``tracking_metrics`` and ``quality_metrics`` of a run fed one sample at a time,
     in O(1) memory, for a control loop that may run for hours.
@@ -477,13 +499,37 @@ class TrackingAccumulator:
     ``_AteTargets``.
     """
 
-    __slots__ = ("_ta", "_tb", "_ate_x", "_ate_y", "_ate", "_next_event", "_n_in", "_n", "_live",
-                 "_prev", "_last", "_t_part", "_t_sums", "_n_sel", "_max_d", "_band", "_cands",
-                 "_q_part", "_q_sums", "_track_out", "_qx_out", "_qy_out")
+    __slots__ = (
+        "_ta",
+        "_tb",
+        "_ate_x",
+        "_ate_y",
+        "_ate",
+        "_next_event",
+        "_n_in",
+        "_n",
+        "_live",
+        "_prev",
+        "_last",
+        "_t_part",
+        "_t_sums",
+        "_n_sel",
+        "_max_d",
+        "_band",
+        "_cands",
+        "_q_part",
+        "_q_sums",
+        "_track_out",
+        "_qx_out",
+        "_qy_out",
+    )
 
-    def __init__(self, window: tuple[float, float] | None = None,
-                 ate_sample_period: float | None = 1.0,
-                 window_y: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        window: tuple[float, float] | None = None,
+        ate_sample_period: float | None = 1.0,
+        window_y: tuple[float, float] | None = None,
+    ) -> None:
         period = ate_sample_period
         if period is not None and not (period > 0 and math.isfinite(period)):
             raise ValueError(f"ate_sample_period: bad value {period!r}: must be > 0 or None")
@@ -545,8 +591,16 @@ class TrackingAccumulator:
             ay = abs(pey)
             sy = pey * pey
             q1, q2, q3, q4, q5, q6, q7, q8 = self._q_part
-            self._q_part = (q1 + ax * w, q2 + sx * w, q3 + tp * ax * w, q4 + tp * sx * w,
-                            q5 + ay * w, q6 + sy * w, q7 + tp * ay * w, q8 + tp * sy * w)
+            self._q_part = (
+                q1 + ax * w,
+                q2 + sx * w,
+                q3 + tp * ax * w,
+                q4 + tp * sx * w,
+                q5 + ay * w,
+                q6 + sy * w,
+                q7 + tp * ay * w,
+                q8 + tp * sy * w,
+            )
         if self._ta <= t <= self._tb:
             ex *= 1000.0
             ey *= 1000.0
@@ -637,7 +691,7 @@ class TrackingAccumulator:
             w = tl - self._prev[0] if n > 1 else 0.0
             a, s = abs(e), e * e
             last_terms = (0.0,) * (4 * axis) + (a * w, s * w, tl * a * w, tl * s * w)
-            totals = self._q_sums.totals(self._q_part, last_terms)[4 * axis:4 * axis + 4]
+            totals = self._q_sums.totals(self._q_part, last_terms)[4 * axis : 4 * axis + 4]
         else:
             totals = [0.0] * 4
         out: dict = {k: _finite_or_none(v) for k, v in zip(("SAE", "SSE", "STAE", "STSE"), totals)}
@@ -648,6 +702,8 @@ class TrackingAccumulator:
     def result(self) -> dict:
         """The metrics of the samples added so far (see the class docstring)."""
         out = dict(self._track_out) if self._track_out is not None else self._tracking_result()
-        out["quality"] = {ax: dict(frozen) if frozen is not None else self._quality_result(k)
-                          for k, (ax, frozen) in enumerate((("x", self._qx_out), ("y", self._qy_out)))}
+        out["quality"] = {
+            ax: dict(frozen) if frozen is not None else self._quality_result(k)
+            for k, (ax, frozen) in enumerate((("x", self._qx_out), ("y", self._qy_out)))
+        }
         return out

@@ -69,15 +69,13 @@ def load(path: Path):
     return load_kind(PENDULUM, path)
 
 
-def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None,
-            realtime=None):
+def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
     """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
     from controller.pendulum.schemes import PendulumControllerConfig
     from drivers.interface import HardwareContext
     from drivers.virtual.faults import RUNTIME_KINDS
-    from drivers.virtual.pendulum_backend import (MavlinkPendulumHardware, PendulumHardware,
-                                                  ThreadedPendulumHardware)
+    from drivers.virtual.pendulum_backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
     from rig.runtime.clock import LockstepClock, RealtimeClock
     from rig.runtime.loop import ControlLoop
     from rig.runtime.safety import Watchdog
@@ -86,11 +84,22 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     period = 1.0 / run.rate_hz
     sec = sc.sections
     # the controller knows its encoders' resolution (the robot's Table VI it keeps nominal)
-    cfg = PendulumControllerConfig(rate_hz=run.rate_hz, tilt=sec["tilt"], lq=sec["lq"], fuzzy=sec["fuzzy"],
-                                   afc=sec["afc"], counts_per_motor_rev=sec["emulator"].encoder.counts_per_rev)
-    ctx = HardwareContext(period=period, emulator=sec["emulator"], faults=sc.faults,
-                          calibration_samples=int(round(run.calibration_s * run.rate_hz)),
-                          phase=(realtime or sc.realtime).emulator_phase, settings=sc.hardware)
+    cfg = PendulumControllerConfig(
+        rate_hz=run.rate_hz,
+        tilt=sec["tilt"],
+        lq=sec["lq"],
+        fuzzy=sec["fuzzy"],
+        afc=sec["afc"],
+        counts_per_motor_rev=sec["emulator"].encoder.counts_per_rev,
+    )
+    ctx = HardwareContext(
+        period=period,
+        emulator=sec["emulator"],
+        faults=sc.faults,
+        calibration_samples=int(round(run.calibration_s * run.rate_hz)),
+        phase=(realtime or sc.realtime).emulator_phase,
+        settings=sc.hardware,
+    )
     if sc.backend == "emulator+mavlink":
         if clock == "lockstep":
             raise ValueError("the emulator+mavlink backend runs in real time, not on the lockstep clock")
@@ -103,10 +112,16 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
     duration = duration_s if duration_s is not None else run.duration_s
-    loop = ControlLoop(hw, ctrl, PendulumSteps(run.step_s, run.v_steps, run.sigma_steps), clock=ticker,
-                       watchdog=Watchdog(sc.safety, period, rad_per_count), n_periods=max(2, int(round(duration / period))),
-                       runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
-                       max_position_error_m=run.max_position_error_m)
+    loop = ControlLoop(
+        hw,
+        ctrl,
+        PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
+        clock=ticker,
+        watchdog=Watchdog(sc.safety, period, rad_per_count),
+        n_periods=max(2, int(round(duration / period))),
+        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
+        max_position_error_m=run.max_position_error_m,
+    )
     loop.tilt_errors = TiltErrors(loop)
     loop.add_sink(loop.tilt_errors)
     return hw, loop
@@ -132,15 +147,24 @@ class TiltErrors:
 
     def rms_deg(self) -> dict:
         n = max(1, self.n)
-        return {"kalman": math.degrees(math.sqrt(self.kalman / n)), "accelerometer": math.degrees(
-            math.sqrt(self.accel / n)), "periods": self.n}
+        return {
+            "kalman": math.degrees(math.sqrt(self.kalman / n)),
+            "accelerometer": math.degrees(math.sqrt(self.accel / n)),
+            "periods": self.n,
+        }
 
 
 def _report(loop, hw, result) -> dict:
     d = loop.ctrl.diag
-    return {"pendulum": {"tilt_deg": math.degrees(d.theta3), "accel_tilt_deg": math.degrees(d.accel_tilt),
-                         "bias_rad_s": d.bias, "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
-                         "tilt_rms_error_deg": loop.tilt_errors.rms_deg()}}
+    return {
+        "pendulum": {
+            "tilt_deg": math.degrees(d.theta3),
+            "accel_tilt_deg": math.degrees(d.accel_tilt),
+            "bias_rad_s": d.bias,
+            "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
+            "tilt_rms_error_deg": loop.tilt_errors.rms_deg(),
+        }
+    }
 
 
 def _layout(sc):
@@ -156,9 +180,22 @@ def _sections() -> dict:
     from controller.pendulum.tilt import TiltConfig
     from drivers.virtual.pendulum import PendulumEmulatorConfig
 
-    return {"tilt": TiltConfig, "lq": LqWeights, "fuzzy": FuzzyConfig, "afc": AfcConfig,
-            "emulator": PendulumEmulatorConfig}
+    return {
+        "tilt": TiltConfig,
+        "lq": LqWeights,
+        "fuzzy": FuzzyConfig,
+        "afc": AfcConfig,
+        "emulator": PendulumEmulatorConfig,
+    }
 
 
-PENDULUM = Kind("pendulum", PendulumRun, tuple(SCHEMES), prepare, _layout, _report, sections=_sections(),
-                backends=("emulator", "emulator+mavlink"))
+PENDULUM = Kind(
+    "pendulum",
+    PendulumRun,
+    tuple(SCHEMES),
+    prepare,
+    _layout,
+    _report,
+    sections=_sections(),
+    backends=("emulator", "emulator+mavlink"),
+)

@@ -29,11 +29,16 @@ def main(args) -> int:
 
     try:
         with open_session(args.connect, args.zenoh_config, args.listen) as session:
-            rec = Recorder(session, args.out, args.key, flush_ms=args.flush_ms, rotate_mb=args.rotate_mb,
-                           rotate_s=args.rotate_s)
+            rec = Recorder(
+                session, args.out, args.key, flush_ms=args.flush_ms, rotate_mb=args.rotate_mb, rotate_s=args.rotate_s
+            )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
-            print(f"rig record: recording {args.key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
-                  f"SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
+            print(
+                f"rig record: recording {args.key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
+                f"SIGINT/SIGTERM to stop",
+                file=sys.stderr,
+                flush=True,
+            )
             try:
                 rec.run(args.duration)
             finally:
@@ -43,8 +48,10 @@ def main(args) -> int:
         print(f"rig record: {exc}", file=sys.stderr)
         return EXIT_FAILED
     bad = sum(rec.malformed.values())
-    print(f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped) "
-          f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}")
+    print(
+        f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped) "
+        f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}"
+    )
     return EXIT_OK
 
 

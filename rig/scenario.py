@@ -81,14 +81,13 @@ class Scenario:
         if not enabled or not self.disturbance_specs:
             return None
         specs = self.disturbance_specs
-        return disturbances.from_mapping(specs[0] if len(specs) == 1 else specs,
-                                         f"{self.source}: [[disturbance]]")
+        return disturbances.from_mapping(specs[0] if len(specs) == 1 else specs, f"{self.source}: [[disturbance]]")
 
-    def with_profile(self, profile: str) -> "Scenario":
+    def with_profile(self, profile: str) -> Scenario:
         """The same scenario file re-read for another fidelity profile."""
         return parse_scenario(self.document, self.source, profile=profile)
 
-    def with_hardware(self, backend: str, **settings) -> "Scenario":
+    def with_hardware(self, backend: str, **settings) -> Scenario:
         """The same scenario on another backend, ``[hardware]`` settings replaced (the
         command line's ``--hardware``, ``--can-...``, ``--mavlink``), validated again."""
         doc = dict(self.document)
@@ -96,7 +95,7 @@ class Scenario:
         doc["hardware"] = {**table, **settings, "backend": backend}
         return parse_scenario(doc, self.source, profile=self.run.profile)
 
-    def with_run(self, **overrides) -> "Scenario":
+    def with_run(self, **overrides) -> Scenario:
         """The same scenario with ``[run]`` fields replaced (e.g. ``rate_hz``), validated
         again (filters are designed for the rate; cut-offs must stay below Nyquist)."""
         doc = dict(self.document)
@@ -143,8 +142,11 @@ def _dataclass_from(cls, table: dict, source: str, path: str, skip=(), base=None
         elif isinstance(default, str) and not isinstance(value, str):
             _fail(source, f"{path}.{key}", value, "expected a string")
         elif isinstance(default, tuple) and default and all(isinstance(v, (int, float)) for v in default):
-            if not isinstance(value, list) or len(value) != len(default) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+            if (
+                not isinstance(value, list)
+                or len(value) != len(default)
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+            ):
                 _fail(source, f"{path}.{key}", value, f"expected {len(default)} finite numbers")
             value = tuple(float(v) for v in value)
         elif is_dataclass(default):
@@ -191,8 +193,12 @@ def _filter(table: dict, key: str, default: FilterSpec, source: str, path: str, 
     else:
         spec = _dataclass_from(FilterSpec, value, source, f"{path}.{key}")
     if spec.order > 0 and spec.cutoff_hz >= 0.5 * rate_hz:
-        _fail(source, f"{path}.{key}.cutoff_hz", spec.cutoff_hz,
-              f"must be below half the control rate ({0.5 * rate_hz} Hz)")
+        _fail(
+            source,
+            f"{path}.{key}.cutoff_hz",
+            spec.cutoff_hz,
+            f"must be below half the control rate ({0.5 * rate_hz} Hz)",
+        )
     return spec
 
 
@@ -206,11 +212,36 @@ def _deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-TOP_LEVEL = {"name", "description", "extends", "run", "robot", "motor", "encoder", "current_sensor",
-             "controller", "trajectory", "disturbance", "profile_overrides", "safety", "realtime",
-             "hardware", "fault", "acceptance"}
-CONTROLLER_KEYS = {"kp", "kd", "torque_constant", "qc_gain", "constant_inertia", "speed_filter",
-                   "accel_filter", "inertia", "nominal_robot"}
+TOP_LEVEL = {
+    "name",
+    "description",
+    "extends",
+    "run",
+    "robot",
+    "motor",
+    "encoder",
+    "current_sensor",
+    "controller",
+    "trajectory",
+    "disturbance",
+    "profile_overrides",
+    "safety",
+    "realtime",
+    "hardware",
+    "fault",
+    "acceptance",
+}
+CONTROLLER_KEYS = {
+    "kp",
+    "kd",
+    "torque_constant",
+    "qc_gain",
+    "constant_inertia",
+    "speed_filter",
+    "accel_filter",
+    "inertia",
+    "nominal_robot",
+}
 
 
 def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenario:
@@ -247,9 +278,16 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     encoder = _dataclass_from(EncoderParams, _table(doc, "encoder", source), source, "encoder")
     sensor = _dataclass_from(CurrentSensorParams, _table(doc, "current_sensor", source), source, "current_sensor")
     try:
-        emulator = EmulatorConfig(robot=robot, motor=motor, encoder=encoder, current_sensor=sensor,
-                                  profile=run.profile, substeps=run.substeps,
-                                  afc_algebraic=run.afc_algebraic, seed=run.seed)
+        emulator = EmulatorConfig(
+            robot=robot,
+            motor=motor,
+            encoder=encoder,
+            current_sensor=sensor,
+            profile=run.profile,
+            substeps=run.substeps,
+            afc_algebraic=run.afc_algebraic,
+            seed=run.seed,
+        )
     except ValueError as exc:
         _fail(source, "run", _table(doc, "run", source), str(exc))
 
@@ -257,25 +295,43 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     for key in ctl:
         if key not in CONTROLLER_KEYS:
             _fail(source, f"controller.{key}", ctl[key], f"unknown field (known: {', '.join(sorted(CONTROLLER_KEYS))})")
-    nominal = _dataclass_from(WMRParams, {**robot.__dict__, **_table(ctl, "nominal_robot", source, "controller.")},
-                              source, "controller.nominal_robot")
+    nominal = _dataclass_from(
+        WMRParams,
+        {**robot.__dict__, **_table(ctl, "nominal_robot", source, "controller.")},
+        source,
+        "controller.nominal_robot",
+    )
     inertia = _inertia(ctl, nominal, motor, emulator, source)
     realistic = run.profile == "realistic"
     try:
         controller = ControllerConfig(
-            rate_hz=run.rate_hz, robot=nominal,
+            rate_hz=run.rate_hz,
+            robot=nominal,
             kp=_triple(ctl, "kp", (1.0, 2.0, 1.0), source, "controller"),
             kd=_triple(ctl, "kd", (1.0, 2.0, 1.0), source, "controller"),
-            torque_constant=_number(ctl, "torque_constant", motor.wheel_torque_constant, source,
-                                    "controller", positive=True),
+            torque_constant=_number(
+                ctl, "torque_constant", motor.wheel_torque_constant, source, "controller", positive=True
+            ),
             rad_per_count=_rad_per_count(encoder),
             inertia=inertia,
             constant_inertia=_pair(ctl, "constant_inertia", source),
             qc_gain=_number(ctl, "qc_gain", 0.5, source, "controller"),
-            speed_filter=_filter(ctl, "speed_filter", REALISTIC_SPEED_FILTER if realistic else FilterSpec(),
-                                 source, "controller", run.rate_hz),
-            accel_filter=_filter(ctl, "accel_filter", REALISTIC_ACCEL_FILTER if realistic else FilterSpec(),
-                                 source, "controller", run.rate_hz),
+            speed_filter=_filter(
+                ctl,
+                "speed_filter",
+                REALISTIC_SPEED_FILTER if realistic else FilterSpec(),
+                source,
+                "controller",
+                run.rate_hz,
+            ),
+            accel_filter=_filter(
+                ctl,
+                "accel_filter",
+                REALISTIC_ACCEL_FILTER if realistic else FilterSpec(),
+                source,
+                "controller",
+                run.rate_hz,
+            ),
             afc_mode="algebraic" if run.afc_algebraic else "sampled",
         )
     except (ValueError, TypeError) as exc:
@@ -305,9 +361,13 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     hardware = _table(doc, "hardware", source)
     backend = hardware.get("backend", "emulator")
     if backend not in BACKENDS or backend == "emulator-threaded":
-        _fail(source, "hardware.backend", backend,
-              "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock) or "
-              "'can+mavlink' (CiA 402 drives over CAN, an IMU over MAVLink)")
+        _fail(
+            source,
+            "hardware.backend",
+            backend,
+            "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock) or "
+            "'can+mavlink' (CiA 402 drives over CAN, an IMU over MAVLink)",
+        )
     if backend == "can+mavlink":
         from drivers.bus import BusSettings
 
@@ -324,12 +384,23 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
         accept = criteria.parse(doc.get("acceptance", []), source)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    return Scenario(name=name, source=source, description=str(doc.get("description", "")), run=run,
-                    emulator=emulator, controller=controller, trajectory_spec=traj,
-                    disturbance_specs=dist, safety=_safety(doc, run, motor, source),
-                    realtime=realtime, backend=backend, hardware=dict(hardware), faults=fault_list,
-                    acceptance=accept,
-                    document=original)
+    return Scenario(
+        name=name,
+        source=source,
+        description=str(doc.get("description", "")),
+        run=run,
+        emulator=emulator,
+        controller=controller,
+        trajectory_spec=traj,
+        disturbance_specs=dist,
+        safety=_safety(doc, run, motor, source),
+        realtime=realtime,
+        backend=backend,
+        hardware=dict(hardware),
+        faults=fault_list,
+        acceptance=accept,
+        document=original,
+    )
 
 
 #: realistic-profile safety defaults, as fractions of the motor's ratings
@@ -355,8 +426,13 @@ def _safety(doc: dict, run: RunSettings, motor: MotorParams, source: str) -> Saf
         if key in ("stale_periods", "deadline_streak"):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 _fail(source, f"safety.{key}", value, "expected an integer >= 1")
-        elif isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value < 0 \
-                or (value == 0 and key != "stall_speed_rad_s"):
+        elif (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or math.isnan(value)
+            or value < 0
+            or (value == 0 and key != "stall_speed_rad_s")
+        ):
             _fail(source, f"safety.{key}", value, "expected a number > 0 (inf: off)")
         values[key] = value
     if run.profile == "realistic":
@@ -429,8 +505,7 @@ def _rad_per_count(encoder: EncoderParams) -> float:
     return 2.0 * math.pi / per_rev
 
 
-def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: EmulatorConfig,
-             source: str) -> InertiaConfig:
+def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: EmulatorConfig, source: str) -> InertiaConfig:
     """The estimator's ranges: Tables 4-5 by default, or derived for this robot.
 
     ``range = [lo, hi]`` (kg m^2) scales Table 5's layout onto that interval;
@@ -458,8 +533,11 @@ def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: Emulat
         lo, hi = derive[0] * m_diag, derive[1] * m_diag
     else:
         return cfg
-    return replace(cfg, inr_variables=scale_variables(cfg.inr_variables, lo, hi),
-                   inl_variables=scale_variables(cfg.inl_variables, lo, hi))
+    return replace(
+        cfg,
+        inr_variables=scale_variables(cfg.inr_variables, lo, hi),
+        inl_variables=scale_variables(cfg.inl_variables, lo, hi),
+    )
 
 
 def _resolve(path: str | Path, relative_to: Path | None = None) -> Path:

@@ -13,8 +13,9 @@ interpreter lock or its CPU:
   every ``flush_s`` it reads the rows it has not seen, builds the layout's per-period
   messages (the WMR's ``state``, the pendulum's ``balance`` and ``imu``; their ``seq`` is
   the sample's index, so a gap is a drop), encodes and ``put``s them on
-  ``rig/<robot>/<stream>``; it publishes the events, and the ``loop`` stream at about 10 Hz from its own histograms of the lateness and compute
-  figures each row carries (equal to the loop's own when nothing was dropped), with the
+  ``rig/<robot>/<stream>``; it publishes the events, and the ``loop`` stream at about
+  10 Hz from its own histograms of the lateness and compute figures each row carries
+  (equal to the loop's own when nothing was dropped), with the
   queue's length and the counts of dropped and published messages. It publishes the
   run's configuration on ``config`` and answers queries on that key for whoever starts
   later. It moves itself off the loop's CPU when the loop is pinned, and exits when its
@@ -60,9 +61,20 @@ class _Idle:
 
 
 class TelemetryPublisher:
-    def __init__(self, robot: str, layout, *, connect: str | None = None, config_file=None,
-                 listen: str | None = None, queue_size: int = 8192, flush_s: float = 0.005,
-                 loop_rate_hz: float = 10.0, avoid_cpu: int = -1, start_timeout_s: float = 30.0) -> None:
+    def __init__(
+        self,
+        robot: str,
+        layout,
+        *,
+        connect: str | None = None,
+        config_file=None,
+        listen: str | None = None,
+        queue_size: int = 8192,
+        flush_s: float = 0.005,
+        loop_rate_hz: float = 10.0,
+        avoid_cpu: int = -1,
+        start_timeout_s: float = 30.0,
+    ) -> None:
         if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
             raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
         from telemetry.session import key
@@ -82,10 +94,23 @@ class TelemetryPublisher:
         ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold threads
         self._conn, child_conn = ctx.Pipe()
         self.proc = ctx.Process(
-            target=_worker_main, name=f"rig-telemetry-{robot}", daemon=True,
-            args=(child_conn, self.ring.name, queue_size, self.event_ring.name, robot, layout,
-                  {"connect": connect, "config_file": config_file, "listen": listen}, flush_s,
-                  1.0 / loop_rate_hz, avoid_cpu, os.getpid()))
+            target=_worker_main,
+            name=f"rig-telemetry-{robot}",
+            daemon=True,
+            args=(
+                child_conn,
+                self.ring.name,
+                queue_size,
+                self.event_ring.name,
+                robot,
+                layout,
+                {"connect": connect, "config_file": config_file, "listen": listen},
+                flush_s,
+                1.0 / loop_rate_hz,
+                avoid_cpu,
+                os.getpid(),
+            ),
+        )
         self._closed = False
         try:
             self.proc.start()
@@ -132,7 +157,7 @@ class TelemetryPublisher:
         ring = self.event_ring
         off = ring.offset(ring.head)
         _LEN.pack_into(ring.buf, off, len(payload))
-        ring.buf[off + _LEN.size: off + _LEN.size + len(payload)] = payload
+        ring.buf[off + _LEN.size : off + _LEN.size + len(payload)] = payload
         ring.commit()
         self._event_seq += 1
 
@@ -158,10 +183,25 @@ class TelemetryPublisher:
         self.loop = loop
         self.wait_when_full = clock == "lockstep"
         loop.wd.listeners.append(self._on_record)
-        self._ask(("config", CONFIG.encode({
-            "seq": 0, "t": 0.0, "scenario": scenario.name, "source": scenario.source, "controller": controller,
-            "profile": scenario.run.profile, "clock": clock, "rate_hz": scenario.run.rate_hz,
-            "document": scenario.document})), 10.0)
+        self._ask(
+            (
+                "config",
+                CONFIG.encode(
+                    {
+                        "seq": 0,
+                        "t": 0.0,
+                        "scenario": scenario.name,
+                        "source": scenario.source,
+                        "controller": controller,
+                        "profile": scenario.run.profile,
+                        "clock": clock,
+                        "rate_hz": scenario.run.rate_hz,
+                        "document": scenario.document,
+                    }
+                ),
+            ),
+            10.0,
+        )
 
     def close(self, timeout_s: float = 20.0) -> None:
         if self._closed:
@@ -267,13 +307,28 @@ class _Worker:
         self.next_loop = now + self.loop_every_s
         row = dict(zip(self.layout.FIELDS, self.last))
         lat, comp = self.lateness.summary_us(), self.compute.summary_us()
-        self._put("loop", LOOP.encode({
-            "seq": self.loop_seq, "t": row["t"], "periods": self.ring.tail, "overruns": int(row["overruns"]),
-            "missed": int(row["missed"]), "lateness_p50_us": lat["p50"], "lateness_p99_us": lat["p99"],
-            "lateness_p999_us": lat["p999"], "lateness_max_us": lat["max"], "compute_p50_us": comp["p50"],
-            "compute_p99_us": comp["p99"], "queued": self.ring.backlog(),
-            "dropped": self.dropped, "published": self.published + 1,
-            "t0_unix_ns": self.ring.word(T0_WORD) or None}))
+        self._put(
+            "loop",
+            LOOP.encode(
+                {
+                    "seq": self.loop_seq,
+                    "t": row["t"],
+                    "periods": self.ring.tail,
+                    "overruns": int(row["overruns"]),
+                    "missed": int(row["missed"]),
+                    "lateness_p50_us": lat["p50"],
+                    "lateness_p99_us": lat["p99"],
+                    "lateness_p999_us": lat["p999"],
+                    "lateness_max_us": lat["max"],
+                    "compute_p50_us": comp["p50"],
+                    "compute_p99_us": comp["p99"],
+                    "queued": self.ring.backlog(),
+                    "dropped": self.dropped,
+                    "published": self.published + 1,
+                    "t0_unix_ns": self.ring.word(T0_WORD) or None,
+                }
+            ),
+        )
         self.loop_seq += 1
 
     @property
@@ -283,7 +338,7 @@ class _Worker:
 
 def _event_payload(buf, off: int) -> bytes:
     (n,) = _LEN.unpack_from(buf, off)
-    return bytes(buf[off + _LEN.size: off + _LEN.size + min(n, EVENT_SLOT_SIZE - _LEN.size)])
+    return bytes(buf[off + _LEN.size : off + _LEN.size + min(n, EVENT_SLOT_SIZE - _LEN.size)])
 
 
 def _avoid(cpu: int) -> None:
@@ -298,8 +353,9 @@ def _avoid(cpu: int) -> None:
             pass
 
 
-def _worker_main(conn, ring_name, slots, event_ring_name, robot, layout, session_kwargs, flush_s, loop_every_s,
-                 avoid_cpu, parent_pid) -> None:
+def _worker_main(
+    conn, ring_name, slots, event_ring_name, robot, layout, session_kwargs, flush_s, loop_every_s, avoid_cpu, parent_pid
+) -> None:
     from telemetry.session import open_session
 
     _avoid(avoid_cpu)  # before the session's threads start: they inherit it
@@ -323,8 +379,9 @@ def _worker_main(conn, ring_name, slots, event_ring_name, robot, layout, session
                 if msg[0] == "close":  # everything is in the rings by now
                     w.drain()
                     w.loop_stats(force=True)
-                    conn.send(("closed", {"published": w.published, "dropped": w.dropped,
-                                          "cpu_s": time.process_time()}))
+                    conn.send(
+                        ("closed", {"published": w.published, "dropped": w.dropped, "cpu_s": time.process_time()})
+                    )
                     return
                 conn.send(w.handle(msg))
             w.drain()
@@ -337,17 +394,37 @@ def _worker_main(conn, ring_name, slots, event_ring_name, robot, layout, session
         event_ring.close()
 
 
-def publish_run(stack, loop, scenario, controller: str, clock: str, *, layout, robot: str | None = None,
-                connect: str | None = None, config_file=None, listen: str | None = None,
-                wait_subscribers_s: float = 1.0, flush_s: float = 0.005) -> TelemetryPublisher:
+def publish_run(
+    stack,
+    loop,
+    scenario,
+    controller: str,
+    clock: str,
+    *,
+    layout,
+    robot: str | None = None,
+    connect: str | None = None,
+    config_file=None,
+    listen: str | None = None,
+    wait_subscribers_s: float = 1.0,
+    flush_s: float = 0.005,
+) -> TelemetryPublisher:
     """Start a publisher of ``layout``'s streams (``telemetry.rows``) on ``stack`` (an
     ``ExitStack``: it closes with it) and make it a sink of ``loop``: what
     ``--telemetry`` does. ``robot`` defaults to the layout's (wmr, pendulum)."""
     robot = robot or layout.robot
     settings = getattr(loop.clock, "settings", None)
-    pub = stack.enter_context(TelemetryPublisher(
-        robot, layout, connect=connect, config_file=config_file,
-        listen=listen, flush_s=flush_s, avoid_cpu=settings.cpu if settings is not None else -1))
+    pub = stack.enter_context(
+        TelemetryPublisher(
+            robot,
+            layout,
+            connect=connect,
+            config_file=config_file,
+            listen=listen,
+            flush_s=flush_s,
+            avoid_cpu=settings.cpu if settings is not None else -1,
+        )
+    )
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
         print(f"rig: nobody subscribes to rig/{robot}/{layout.streams[0]} yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)

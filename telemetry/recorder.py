@@ -18,8 +18,8 @@ from collections import deque
 from pathlib import Path
 
 import orjson
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
@@ -93,11 +93,22 @@ class McapSink:
 class Recorder:
     """Subscribes to ``key_expr`` and records to ``out_dir`` until ``stop()``."""
 
-    def __init__(self, session, out_dir: str | Path, key_expr: str = "rig/**", *, flush_ms: float = 100.0,
-                 rotate_mb: float = 0.0, rotate_s: float = 0.0, metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        session,
+        out_dir: str | Path,
+        key_expr: str = "rig/**",
+        *,
+        flush_ms: float = 100.0,
+        rotate_mb: float = 0.0,
+        rotate_s: float = 0.0,
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0:
-            raise RecorderError(f"flush_ms {flush_ms!r} must be > 0, rotate_mb {rotate_mb!r} and rotate_s "
-                                f"{rotate_s!r} >= 0 (0: never rotate)")
+            raise RecorderError(
+                f"flush_ms {flush_ms!r} must be > 0, rotate_mb {rotate_mb!r} and rotate_s "
+                f"{rotate_s!r} >= 0 (0: never rotate)"
+            )
         self.out = Path(out_dir)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -105,8 +116,13 @@ class Recorder:
             raise RecorderError(f"cannot create {self.out}: {exc.strerror}") from None
         self.key_expr, self.flush_s = key_expr, flush_ms * 1e-3
         self.rotate_bytes, self.rotate_s = rotate_mb * 1e6, rotate_s
-        self.meta = {"library": LIBRARY, "version": _version(), "key_expr": key_expr,
-                     "start_unix_ns": str(time.time_ns()), **(metadata or {})}
+        self.meta = {
+            "library": LIBRARY,
+            "version": _version(),
+            "key_expr": key_expr,
+            "start_unix_ns": str(time.time_ns()),
+            **(metadata or {}),
+        }
         self.inbox: deque = deque()
         self.received = self.recorded = 0
         self.counts: dict[str, int] = {}  #: messages recorded per key
@@ -142,8 +158,10 @@ class Recorder:
             if self.sink is None:
                 self.sink = self._open()
             if stream == "config":  # the run's scenario and parameters, as MCAP metadata too
-                self.sink.metadata("config", {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v)
-                                              for k, v in msg.items()})
+                self.sink.metadata(
+                    "config",
+                    {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v) for k, v in msg.items()},
+                )
             t = msg["t"]
             log_ns = int(round(t * 1e9)) if t is not None and t >= 0 else 0
             self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
@@ -154,8 +172,9 @@ class Recorder:
         s = self.sink
         if s is None:
             return
-        if (self.rotate_bytes and s.size() >= self.rotate_bytes) or \
-                (self.rotate_s and time.monotonic() - s.opened >= self.rotate_s):
+        if (self.rotate_bytes and s.size() >= self.rotate_bytes) or (
+            self.rotate_s and time.monotonic() - s.opened >= self.rotate_s
+        ):
             s.close()
             self.sink = None
 
@@ -204,11 +223,11 @@ def recover(src: str | Path, dst: str | Path | None = None) -> tuple[Path, int]:
                 if isinstance(rec, Schema):
                     schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
                 elif isinstance(rec, Channel):
-                    channel_ids[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
-                                                             schema_ids.get(rec.schema_id, 0), rec.metadata)
+                    channel_ids[rec.id] = w.register_channel(
+                        rec.topic, rec.message_encoding, schema_ids.get(rec.schema_id, 0), rec.metadata
+                    )
                 elif isinstance(rec, Message) and rec.channel_id in channel_ids:
-                    w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
-                                  rec.sequence)
+                    w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence)
                     n += 1
                 elif isinstance(rec, Metadata):
                     w.add_metadata(rec.name, rec.metadata)

@@ -29,8 +29,15 @@ def messages(path: str | Path, key_expr: str | None = None):
                 yield topic, msg.log_time, msg.publish_time, msg.data
 
 
-def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool = False,
-           key_expr: str | None = None, stop=lambda: False) -> int:
+def replay(
+    session,
+    path: str | Path,
+    *,
+    speed: float | None = 1.0,
+    loop: bool = False,
+    key_expr: str | None = None,
+    stop=lambda: False,
+) -> int:
     """Republish a recording on its own keys. ``speed`` scales the original spacing of
     the messages (log times); ``None`` publishes as fast as possible. Returns the number
     of messages published."""
@@ -57,11 +64,29 @@ def replay(session, path: str | Path, *, speed: float | None = 1.0, loop: bool =
 
 
 #: how ``rig run``'s channels (rig.lockstep.CHANNELS) come from a recorded state message
-_FROM_STATE = {"t": "t", "x_ref": "x_ref", "y_ref": "y_ref", "phi_ref": "phi_ref", "x_est": "x_est",
-               "y_est": "y_est", "phi_est": "phi_est", "tau_cmd_r": "tau_cmd_r", "tau_cmd_l": "tau_cmd_l",
-               "tau_r": "tau_meas_r", "tau_l": "tau_meas_l", "i_r": "i_r", "i_l": "i_l", "in_r": "in_r",
-               "in_l": "in_l", "td_est_r": "td_r", "td_est_l": "td_l", "w_r": "w_r", "w_l": "w_l",
-               "a_r": "a_r", "a_l": "a_l"}
+_FROM_STATE = {
+    "t": "t",
+    "x_ref": "x_ref",
+    "y_ref": "y_ref",
+    "phi_ref": "phi_ref",
+    "x_est": "x_est",
+    "y_est": "y_est",
+    "phi_est": "phi_est",
+    "tau_cmd_r": "tau_cmd_r",
+    "tau_cmd_l": "tau_cmd_l",
+    "tau_r": "tau_meas_r",
+    "tau_l": "tau_meas_l",
+    "i_r": "i_r",
+    "i_l": "i_l",
+    "in_r": "in_r",
+    "in_l": "in_l",
+    "td_est_r": "td_r",
+    "td_est_l": "td_l",
+    "w_r": "w_r",
+    "w_l": "w_l",
+    "a_r": "a_r",
+    "a_l": "a_l",
+}
 
 
 def stream_messages(path: str | Path, stream: str, robot: str | None = None) -> tuple[list[dict], dict]:
@@ -112,13 +137,21 @@ def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict
 
 #: the pendulum's log (``rig.reproduce.pendulum.COLUMNS``) from its recorded streams:
 #: (stream, field where the truth is recorded, field otherwise)
-_PENDULUM_LOG = {"t": ("balance", "t", "t"), "v_d": ("balance", "v_ref", "v_ref"),
-                 "v": ("balance", "v_true", "v_est"), "sigma_d": ("balance", "sigma_ref", "sigma_ref"),
-                 "sigma": ("balance", "sigma_true", "sigma_est"), "theta3": ("imu", "tilt_true", "tilt_est"),
-                 "theta3_kalman": ("imu", "tilt_est", "tilt_est"), "theta3_acc": ("imu", "accel_tilt", "accel_tilt"),
-                 "theta3_rate": ("imu", "tilt_rate_true", "gyro_rate"), "u1": ("balance", "u_cmd_r", "u_cmd_r"),
-                 "u2": ("balance", "u_cmd_l", "u_cmd_l"), "bias": ("imu", "bias_true", "bias_est"),
-                 "bias_kalman": ("imu", "bias_est", "bias_est")}
+_PENDULUM_LOG = {
+    "t": ("balance", "t", "t"),
+    "v_d": ("balance", "v_ref", "v_ref"),
+    "v": ("balance", "v_true", "v_est"),
+    "sigma_d": ("balance", "sigma_ref", "sigma_ref"),
+    "sigma": ("balance", "sigma_true", "sigma_est"),
+    "theta3": ("imu", "tilt_true", "tilt_est"),
+    "theta3_kalman": ("imu", "tilt_est", "tilt_est"),
+    "theta3_acc": ("imu", "accel_tilt", "accel_tilt"),
+    "theta3_rate": ("imu", "tilt_rate_true", "gyro_rate"),
+    "u1": ("balance", "u_cmd_r", "u_cmd_r"),
+    "u2": ("balance", "u_cmd_l", "u_cmd_l"),
+    "bias": ("imu", "bias_true", "bias_est"),
+    "bias_kalman": ("imu", "bias_est", "bias_est"),
+}
 
 
 def pendulum_log(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:

@@ -53,8 +53,9 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def make_config(connect: str | None = None, config_file: str | Path | None = None,
-                listen: str | None = None, mode: str = "peer") -> zenoh.Config:
+def make_config(
+    connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
+) -> zenoh.Config:
     """A Zenoh configuration with scouting off. Without ``connect``/``config_file`` it is
     the embedded default: listen on ``DEFAULT_ENDPOINT`` if free, else connect to it."""
     if config_file is not None:
@@ -91,8 +92,9 @@ class Session:
         """Reliable, and blocking rather than dropping under congestion: only telemetry's
         publishing process ever puts, never the control loop, and a recording must hold
         every message (the loop's ring is where drops happen, counted)."""
-        p = self.z.declare_publisher(key_expr, congestion_control=zenoh.CongestionControl.BLOCK,
-                                     reliability=zenoh.Reliability.RELIABLE)
+        p = self.z.declare_publisher(
+            key_expr, congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
+        )
         self._declared.append(p)
         return p
 
@@ -124,8 +126,9 @@ class Session:
 
 
 @contextmanager
-def open_session(connect: str | None = None, config_file: str | Path | None = None,
-                 listen: str | None = None, mode: str = "peer"):
+def open_session(
+    connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
+):
     s = Session(zenoh.open(make_config(connect, config_file, listen, mode)))
     try:
         yield s

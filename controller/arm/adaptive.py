@@ -96,11 +96,21 @@ class AdaptiveFuzzyConfig:
     norm_u: float = 10.0  #: theta_g's law is divided by 1 + (u / norm_u)^2 (0: not normalised)
 
     @classmethod
-    def section_6(cls, **kw) -> "AdaptiveFuzzyConfig":
+    def section_6(cls, **kw) -> AdaptiveFuzzyConfig:
         """The paper's laws as printed (section 6's rates, the sign compensator, no dead
         zone, no normalisation, gh bounded below only), the rig's other decisions kept."""
-        return cls(**{"gamma_f": 0.2, "gamma_g": 0.2, "boundary": 0.0, "deadzone_k": 0.0, "boundary_k": 0.0,
-                      "g_ratio": 0.0, "norm_u": 0.0, **kw})
+        return cls(
+            **{
+                "gamma_f": 0.2,
+                "gamma_g": 0.2,
+                "boundary": 0.0,
+                "deadzone_k": 0.0,
+                "boundary_k": 0.0,
+                "g_ratio": 0.0,
+                "norm_u": 0.0,
+                **kw,
+            }
+        )
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -115,8 +125,19 @@ class AdaptiveFuzzyConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} {v!r}: must be a finite number > 0")
-        for name in ("gamma_f", "gamma_g", "gamma_ef", "gamma_eg", "gamma_d", "eps", "sigma", "boundary",
-                     "deadzone_k", "boundary_k", "norm_u"):
+        for name in (
+            "gamma_f",
+            "gamma_g",
+            "gamma_ef",
+            "gamma_eg",
+            "gamma_d",
+            "eps",
+            "sigma",
+            "boundary",
+            "deadzone_k",
+            "boundary_k",
+            "norm_u",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} {v!r}: must be a finite number >= 0")
@@ -255,5 +276,7 @@ class AdaptiveFuzzyController:
         """The learned parameters' norms and the bounds (telemetry, the 10-minute test)."""
         nf = np.sqrt(np.einsum("ij,ij->i", self.theta_f, self.theta_f))
         ng = np.sqrt(np.einsum("ij,ij->i", self.theta_g, self.theta_g))
-        return {f"j{i + 1}": {"theta_f": float(nf[i]), "theta_g": float(ng[i]), "ef": j.ef, "eg": j.eg, "d": j.d}
-                for i, j in enumerate(self.joints)}
+        return {
+            f"j{i + 1}": {"theta_f": float(nf[i]), "theta_g": float(ng[i]), "ef": j.ef, "eg": j.eg, "d": j.d}
+            for i, j in enumerate(self.joints)
+        }

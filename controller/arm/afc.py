@@ -89,8 +89,9 @@ class ElbowInertia:
     stretched arm."""
 
     def __init__(self, config: ArmAfcConfig) -> None:
-        dist = [LinguisticVariable(n, max(0.0, d - 45.0), min(180.0, d + 45.0), d)
-                for n, d in zip(LV_NAMES, DISTANCES_DEG)]
+        dist = [
+            LinguisticVariable(n, max(0.0, d - 45.0), min(180.0, d + 45.0), d) for n, d in zip(LV_NAMES, DISTANCES_DEG)
+        ]
         outputs = {}
         for out, pts in (("IN1", config.in1_points), ("IN2", config.in2_points)):
             lo, hi = min(pts) - 1.0, max(pts) + 1.0  # only the middles (Y_i) enter the output
@@ -117,8 +118,13 @@ class ArmAfcController:
         self.afc = AFCLoop(c.torque_constant, c.accel_filter, c.rate_hz)
         self.qc = QCLoop(c.qc_gain)
         self.inertia = ElbowInertia(c)
-        self.diag = {"inertia": self.inertia.last, "disturbance": (0.0, 0.0), "accel_ref": (0.0, 0.0),
-                     "angles": (0.0, 0.0), "rates": (0.0, 0.0)}
+        self.diag = {
+            "inertia": self.inertia.last,
+            "disturbance": (0.0, 0.0),
+            "accel_ref": (0.0, 0.0),
+            "angles": (0.0, 0.0),
+            "rates": (0.0, 0.0),
+        }
 
     def reset(self) -> None:
         self.__init__(self.config)

@@ -80,7 +80,7 @@ class FuzzyBasis:
         self.kind, self.n_inputs, self.partition = kind, n_inputs, partition
         self.centres = np.asarray(partition.centres, dtype=float)
         n_sets = len(self.centres)
-        self.n_rules = n_sets ** n_inputs
+        self.n_rules = n_sets**n_inputs
         self.size = 2 * self.n_rules  #: len(theta): upper and lower consequents
         v, rho = partition.spreads, (1.0 if kind == "type1" else partition.footprint)
         if kind == "type3":
@@ -88,8 +88,10 @@ class FuzzyBasis:
         else:
             alphas = np.zeros(1)
         #: per level: (weight, upper spread, lower spread)
-        self.slices = [(float(a) if kind == "type3" else 1.0, v * (1 - a * (1 - rho) / 2), v * (rho + a * (1 - rho) / 2))
-                       for a in alphas]
+        self.slices = [
+            (float(a) if kind == "type3" else 1.0, v * (1 - a * (1 - rho) / 2), v * (rho + a * (1 - rho) / 2))
+            for a in alphas
+        ]
         self.lo, self.hi = float(self.centres[0]), float(self.centres[-1])
         self._w = np.array([w for w, _, _ in self.slices])
         #: (levels, 2): every level's upper and lower spread, for the vectorised basis

@@ -41,7 +41,7 @@ class ArmSine:
         if len(self.offset_rad) != 2 or not all(math.isfinite(v) for v in self.offset_rad):
             raise ValueError(f"offset_rad {self.offset_rad!r}: two finite angles, rad")
 
-    def sample(self, t: float) -> "ArmRef":
+    def sample(self, t: float) -> ArmRef:
         a, w = self.amplitude_rad, self.omega_rad_s
         s, c = math.sin(w * t), math.cos(w * t)
         o1, o2 = self.offset_rad
@@ -67,8 +67,9 @@ class Scheme:
     parameters' norms and bounds; None for AFC), ``inertia`` and ``disturbance`` (AFC's
     LS inertias and estimated disturbance torques; NaN for the fuzzy controllers)."""
 
-    def __init__(self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float,
-                 fuzzy=None, afc=None) -> None:
+    def __init__(
+        self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float, fuzzy=None, afc=None
+    ) -> None:
         if name not in SCHEMES:
             raise ValueError(f"controller {name!r}: expected one of {', '.join(SCHEMES)}")
         self.name, self.rad_per_count = name, rad_per_count
@@ -82,8 +83,9 @@ class Scheme:
 
             afc = afc or ArmAfcConfig()
             qc = (afc.qc_gain or QC_GAIN) if name.endswith("-QC") else 0.0
-            cfg = replace(afc, rate_hz=rate_hz, rad_per_count=rad_per_count, torque_constant=torque_constant,
-                          qc_gain=qc)
+            cfg = replace(
+                afc, rate_hz=rate_hz, rad_per_count=rad_per_count, torque_constant=torque_constant, qc_gain=qc
+            )
             self.fuzzy, self.afc = None, ArmAfcController(cfg)
         self.config = cfg
 
@@ -137,16 +139,16 @@ class RuntimeArmController:
     """A ``Scheme`` under the runtime: a reading that is invalid or not finite is
     rejected (zero torque, counted); a reading seen twice holds the last command."""
 
-    def __init__(self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float,
-                 fuzzy=None, afc=None) -> None:
+    def __init__(
+        self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float, fuzzy=None, afc=None
+    ) -> None:
         self.scheme = Scheme(name, rate_hz, rad_per_count, torque_constant, fuzzy, afc)
         self.name, self.rad_per_count = name, rad_per_count
         self.rejected = self.repeated = 0
         self._last_t: float | None = None
         self._last_cmd = ZERO_COMMAND
         self._angles = (0.0, 0.0)
-        self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2,
-                                   NAN2, NAN2)
+        self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2, NAN2, NAN2)
 
     def reset(self) -> None:
         """After a re-arm: the controller afresh from the last angles it saw."""
@@ -173,10 +175,20 @@ class RuntimeArmController:
             fh, gh, s = (j1.fh, j2.fh), (j1.gh, j2.gh), (j1.s, j2.s)
         else:
             fh = gh = s = NAN2
-        self.diag = ArmDiagnostics((q1, q2, 0.0), self._angles, (w1, w2), (float(u[0]), float(u[1])), fh, gh, s,
-                                   tuple(sc.inertia), tuple(sc.disturbance))
-        self._last_cmd = Command((float(u[0]), float(u[1]))) if math.isfinite(u[0]) and math.isfinite(u[1]) \
-            else ZERO_COMMAND
+        self.diag = ArmDiagnostics(
+            (q1, q2, 0.0),
+            self._angles,
+            (w1, w2),
+            (float(u[0]), float(u[1])),
+            fh,
+            gh,
+            s,
+            tuple(sc.inertia),
+            tuple(sc.disturbance),
+        )
+        self._last_cmd = (
+            Command((float(u[0]), float(u[1]))) if math.isfinite(u[0]) and math.isfinite(u[1]) else ZERO_COMMAND
+        )
         return self._last_cmd
 
     def learned(self) -> tuple:
@@ -185,5 +197,6 @@ class RuntimeArmController:
         n = self.scheme.norms()
         if n is None:
             return NO_NORMS
-        return tuple(n[j][k] for j in ("j1", "j2") for k in ("theta_f", "theta_g")) + \
-            tuple(n[j][k] for k in ("ef", "eg", "d") for j in ("j1", "j2"))
+        return tuple(n[j][k] for j in ("j1", "j2") for k in ("theta_f", "theta_g")) + tuple(
+            n[j][k] for k in ("ef", "eg", "d") for j in ("j1", "j2")
+        )

@@ -14,33 +14,51 @@ initially the middle of each consequent universe -- never NaN.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from controller.inference.laser import LaserSimulatorInference, LinguisticVariable
 from controller.inference.mamdani import MamdaniTriangles
 
 __all__ = [
-    "PAPER_HEADING_VARIABLES", "PAPER_INERTIA_VARIABLES", "PAPER_RULES",
-    "InertiaConfig", "scale_variables", "wrap_heading_deg",
-    "LaserSimulatorInertia", "FuzzyInertia", "ConstantInertia", "make_inertia_estimator",
+    "PAPER_HEADING_VARIABLES",
+    "PAPER_INERTIA_VARIABLES",
+    "PAPER_RULES",
+    "InertiaConfig",
+    "scale_variables",
+    "wrap_heading_deg",
+    "LaserSimulatorInertia",
+    "FuzzyInertia",
+    "ConstantInertia",
+    "make_inertia_estimator",
 ]
 
 LV = LinguisticVariable
 
 #: Table 4: heading phi in degrees.
 PAPER_HEADING_VARIABLES: tuple[LV, ...] = (
-    LV("VL", 0.0, 70.0), LV("L", 20.0, 160.0), LV("M", 80.0, 250.0),
-    LV("H", 150.0, 300.0), LV("VH", 280.0, 360.0),
+    LV("VL", 0.0, 70.0),
+    LV("L", 20.0, 160.0),
+    LV("M", 80.0, 250.0),
+    LV("H", 150.0, 300.0),
+    LV("VH", 280.0, 360.0),
 )
 #: Table 5: inertia moments in kg m^2 (used for both IN_R and IN_L).
 PAPER_INERTIA_VARIABLES: tuple[LV, ...] = (
-    LV("VS", 0.335, 0.360), LV("S", 0.345, 0.395), LV("M", 0.365, 0.415),
-    LV("L", 0.398, 0.435), LV("VL", 0.418, 0.440),
+    LV("VS", 0.335, 0.360),
+    LV("S", 0.345, 0.395),
+    LV("M", 0.365, 0.415),
+    LV("L", 0.398, 0.435),
+    LV("VL", 0.418, 0.440),
 )
 #: Rules (both papers agree): (heading LV, IN_R LV, IN_L LV).
 PAPER_RULES: tuple[tuple[str, str, str], ...] = (
-    ("VL", "VS", "VL"), ("L", "S", "L"), ("M", "M", "M"), ("H", "L", "S"), ("VH", "VL", "VS"),
+    ("VL", "VS", "VL"),
+    ("L", "S", "L"),
+    ("M", "M", "M"),
+    ("H", "L", "S"),
+    ("VH", "VL", "VS"),
 )
 
 
@@ -63,8 +81,7 @@ def scale_variables(variables: Sequence[LV], lo: float, hi: float) -> tuple[LV, 
     def f(x: float) -> float:
         return lo + (x - u0) * k
 
-    return tuple(LV(v.name, f(v.start), f(v.end), min(max(f(v.mid), f(v.start)), f(v.end)))
-                 for v in variables)
+    return tuple(LV(v.name, f(v.start), f(v.end), min(max(f(v.mid), f(v.start)), f(v.end))) for v in variables)
 
 
 def _is_num(v: Any) -> bool:
@@ -73,14 +90,18 @@ def _is_num(v: Any) -> bool:
 
 def _parse_lvs(d: Any, source: str, path: str) -> tuple[LV, ...]:
     if not isinstance(d, Mapping) or not d:
-        raise ValueError(f"{source}: field {path!r}: bad value {d!r}: expected a non-empty table "
-                         f"of NAME = [start, end] or [start, middle, end]")
+        raise ValueError(
+            f"{source}: field {path!r}: bad value {d!r}: expected a non-empty table "
+            f"of NAME = [start, end] or [start, middle, end]"
+        )
     out = []
     for name, val in d.items():
         p = f"{path}.{name}"
         if not isinstance(val, (list, tuple)) or len(val) not in (2, 3) or not all(map(_is_num, val)):
-            raise ValueError(f"{source}: field {p!r}: bad value {val!r}: expected [start, end] or "
-                             f"[start, middle, end] of finite numbers")
+            raise ValueError(
+                f"{source}: field {p!r}: bad value {val!r}: expected [start, end] or "
+                f"[start, middle, end] of finite numbers"
+            )
         start, end = float(val[0]), float(val[-1])
         mid = float(val[1]) if len(val) == 3 else None
         try:
@@ -114,7 +135,7 @@ class InertiaConfig:
         return {"INR": self.inr_variables, "INL": self.inl_variables}
 
     @classmethod
-    def from_mapping(cls, d: Mapping[str, Any], source: str) -> "InertiaConfig":
+    def from_mapping(cls, d: Mapping[str, Any], source: str) -> InertiaConfig:
         """Build from a TOML-like table; every field optional, errors name source/field/value.
 
         ``{"heading": {"VL": [0, 70], ...}, "inr": {...}, "inl": {...},
@@ -127,41 +148,43 @@ class InertiaConfig:
         known = {"heading", "inr", "inl", "rules", "output_resolution"}
         for key in d:
             if key not in known:
-                raise ValueError(f"{source}: field {key!r}: bad value {d[key]!r}: unknown field "
-                                 f"(expected one of {sorted(known)})")
+                raise ValueError(
+                    f"{source}: field {key!r}: bad value {d[key]!r}: unknown field (expected one of {sorted(known)})"
+                )
         kw: dict[str, Any] = {}
-        for key, attr in (("heading", "heading_variables"), ("inr", "inr_variables"),
-                          ("inl", "inl_variables")):
+        for key, attr in (("heading", "heading_variables"), ("inr", "inr_variables"), ("inl", "inl_variables")):
             if key in d:
                 kw[attr] = _parse_lvs(d[key], source, key)
         if "output_resolution" in d:
             r = d["output_resolution"]
             if not _is_num(r) or r <= 0:
-                raise ValueError(f"{source}: field 'output_resolution': bad value {r!r}: "
-                                 f"expected a positive number")
+                raise ValueError(f"{source}: field 'output_resolution': bad value {r!r}: expected a positive number")
             kw["output_resolution"] = float(r)
         cfg = cls(**kw)
         if "rules" in d:
             rules = d["rules"]
             if not isinstance(rules, (list, tuple)) or not rules:
-                raise ValueError(f"{source}: field 'rules': bad value {rules!r}: expected a "
-                                 f"non-empty list of [heading LV, INR LV, INL LV]")
+                raise ValueError(
+                    f"{source}: field 'rules': bad value {rules!r}: expected a "
+                    f"non-empty list of [heading LV, INR LV, INL LV]"
+                )
             parsed = []
             for n, r in enumerate(rules):
-                if (not isinstance(r, (list, tuple)) or len(r) != 3
-                        or not all(isinstance(x, str) for x in r)):
-                    raise ValueError(f"{source}: field 'rules[{n}]': bad value {r!r}: expected "
-                                     f"[heading LV, INR LV, INL LV] names")
+                if not isinstance(r, (list, tuple)) or len(r) != 3 or not all(isinstance(x, str) for x in r):
+                    raise ValueError(
+                        f"{source}: field 'rules[{n}]': bad value {r!r}: expected [heading LV, INR LV, INL LV] names"
+                    )
                 parsed.append(tuple(r))
             cfg.rules = tuple(parsed)
-        sets = (("heading", cfg.heading_variables), ("inr", cfg.inr_variables),
-                ("inl", cfg.inl_variables))
+        sets = (("heading", cfg.heading_variables), ("inr", cfg.inr_variables), ("inl", cfg.inl_variables))
         for n, r in enumerate(cfg.rules):
             for (key, lvs), name in zip(sets, r):
                 if name not in {v.name for v in lvs}:
-                    raise ValueError(f"{source}: field 'rules[{n}]': bad value {list(r)!r}: "
-                                     f"unknown {key} linguistic variable {name!r} "
-                                     f"(known: {[v.name for v in lvs]})")
+                    raise ValueError(
+                        f"{source}: field 'rules[{n}]': bad value {list(r)!r}: "
+                        f"unknown {key} linguistic variable {name!r} "
+                        f"(known: {[v.name for v in lvs]})"
+                    )
         return cfg
 
 
@@ -203,8 +226,11 @@ class FuzzyInertia(_RuleBasedInertia):
     def __init__(self, config: InertiaConfig | None = None) -> None:
         self.config = config or InertiaConfig()
         c = self.config
-        super().__init__(MamdaniTriangles(c.heading_variables, c.outputs(), c.inference_rules(),
-                                          output_resolution=c.output_resolution))
+        super().__init__(
+            MamdaniTriangles(
+                c.heading_variables, c.outputs(), c.inference_rules(), output_resolution=c.output_resolution
+            )
+        )
 
 
 @dataclass
@@ -217,8 +243,9 @@ class ConstantInertia:
 
     def __post_init__(self) -> None:
         if not (_is_num(self.in_r) and _is_num(self.in_l) and self.in_r > 0 and self.in_l > 0):
-            raise ValueError(f"ConstantInertia: need positive finite inertias, got "
-                             f"in_r={self.in_r!r}, in_l={self.in_l!r}")
+            raise ValueError(
+                f"ConstantInertia: need positive finite inertias, got in_r={self.in_r!r}, in_l={self.in_l!r}"
+            )
         self._value = (float(self.in_r), float(self.in_l))
 
     def estimate(self, heading_rad: float) -> tuple[float, float]:
@@ -228,8 +255,9 @@ class ConstantInertia:
         pass
 
 
-def make_inertia_estimator(kind: str, config: InertiaConfig | None = None,
-                           constant: tuple[float, float] = (0.3875, 0.3875)):
+def make_inertia_estimator(
+    kind: str, config: InertiaConfig | None = None, constant: tuple[float, float] = (0.3875, 0.3875)
+):
     """Factory: ``kind`` in {"ls", "fuzzy", "constant"}."""
     if kind == "ls":
         return LaserSimulatorInertia(config)

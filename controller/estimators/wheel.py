@@ -69,8 +69,7 @@ class WheelStateEstimator:
 
     __slots__ = ("rad_per_count", "period", "prev", "prev_t", "prev_speed", "n", "f_speed", "f_accel")
 
-    def __init__(self, rad_per_count: float, period: float, speed_filter: FilterSpec,
-                 accel_filter: FilterSpec) -> None:
+    def __init__(self, rad_per_count: float, period: float, speed_filter: FilterSpec, accel_filter: FilterSpec) -> None:
         rate = 1.0 / period
         self.rad_per_count = rad_per_count
         self.period = period

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import numbers
 from bisect import bisect_left
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 __all__ = ["LinguisticVariable", "LaserSimulator", "LaserSimulatorInference"]
 
@@ -38,9 +38,7 @@ class LinguisticVariable:
                 f"numbers, got start={self.start!r}, end={self.end!r}, middle={self.middle!r}"
             )
         if not self.start < self.end:
-            raise ValueError(
-                f"linguistic variable {self.name!r}: start {self.start!r} must be < end {self.end!r}"
-            )
+            raise ValueError(f"linguistic variable {self.name!r}: start {self.start!r} must be < end {self.end!r}")
         if self.middle is not None and not self.start <= self.middle <= self.end:
             raise ValueError(
                 f"linguistic variable {self.name!r}: middle {self.middle!r} must lie in "
@@ -112,8 +110,7 @@ class LaserSimulator:
                     partners[i] |= 1 << j
                     partners[j] |= 1 << i
         self.high_pairs: frozenset[frozenset[str]] = frozenset(
-            frozenset((names[i], names[j]))
-            for i in range(n) for j in range(i + 1, n) if partners[i] >> j & 1
+            frozenset((names[i], names[j])) for i in range(n) for j in range(i + 1, n) if partners[i] >> j & 1
         )
         # Elementary regions of the line: x < p0, x == p0, p0 < x < p1, x == p1, ...
         pts = sorted({float(v.start) for v in self.variables} | {float(v.end) for v in self.variables})
@@ -127,8 +124,9 @@ class LaserSimulator:
             act = [i for i, v in enumerate(self.variables) if v.start < x < v.end]
             mask = sum(1 << i for i in act)
             high = any(partners[i] & mask for i in act)
-            entry = tuple((i, float(self.variables[i].start), self.variables[i].mid,
-                           float(self.variables[i].end)) for i in act)
+            entry = tuple(
+                (i, float(self.variables[i].start), self.variables[i].mid, float(self.variables[i].end)) for i in act
+            )
             self._regions.append((entry, high))
 
     def _region(self, x: float):
@@ -205,8 +203,7 @@ def _compile_rules(
                 raise ValueError(f"rule {ante!r}: unknown output {out_name!r}")
             k = names.index(out_name)
             if lv_name not in by_name[k]:
-                raise ValueError(
-                    f"rule {ante!r}: unknown linguistic variable {lv_name!r} of output {out_name!r}")
+                raise ValueError(f"rule {ante!r}: unknown linguistic variable {lv_name!r} of output {out_name!r}")
             compiled.append((in_index[ante], k, by_name[k][lv_name]))
     return names, outputs, compiled
 
@@ -243,7 +240,8 @@ class LaserSimulatorInference:
     ) -> None:
         self.simulator = LaserSimulator(input_variables)
         self.output_names, self.output_variables, compiled = _compile_rules(
-            self.simulator.variables, output_variables, rules)
+            self.simulator.variables, output_variables, rules
+        )
         self.rules = tuple((r[0], dict(r[1])) for r in rules)
         n_in, n_out = len(self.simulator.variables), len(self.output_names)
         ysum = [[0.0] * n_out for _ in range(n_in)]

@@ -18,7 +18,7 @@ when both use the same universes, at a fraction of the cost.
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -76,14 +76,13 @@ class _Outputs:
             self.universes.append(x)
             blocks.append((off, n, x))
             for v in lvs:
-                self.terms.append((float(v.start), v.mid, float(v.end), k, off, lo,
-                                   resolution, off, off + n - 2))
+                self.terms.append((float(v.start), v.mid, float(v.end), k, off, lo, resolution, off, off + n - 2))
             off += n
         self.k = len(blocks)
         self.mf = np.zeros((len(self.terms), off))
         for t, (a, m, b, k, o, *_rest) in enumerate(self.terms):
             x = blocks[k][2]
-            self.mf[t, o:o + len(x)] = _trimf(x, a, m, b)
+            self.mf[t, o : o + len(x)] = _trimf(x, a, m, b)
         self.w = np.zeros((off, 2 * self.k))
         for k, (o, n, x) in enumerate(blocks):
             r = resolution
@@ -92,8 +91,8 @@ class _Outputs:
             wm = r * x
             wm[0] = r * (0.5 * x[0] + r / 6.0)
             wm[-1] = r * (0.5 * x[-1] - r / 6.0)
-            self.w[o:o + n, k] = wa
-            self.w[o:o + n, self.k + k] = wm
+            self.w[o : o + n, k] = wa
+            self.w[o : o + n, self.k + k] = wm
         self.firing: list[list[int]] = [[] for _ in self.terms]  # term -> input LV indices
 
     def centroids(self, mu: Sequence[float]) -> list[float | None]:
@@ -114,7 +113,7 @@ class _Outputs:
         cc = np.array(cuts)[:, None]
         yg = np.minimum(cc, self.mf).max(axis=0)
         am = yg @ self.w
-        area, moment = am[:self.k], am[self.k:]
+        area, moment = am[: self.k], am[self.k :]
         if ext:
             ext.sort()
             ext = [p for n, p in enumerate(ext) if n == 0 or p[0] != ext[n - 1][0]]
@@ -163,7 +162,8 @@ class MamdaniTriangles:
         if not self.input_variables:
             raise ValueError("MamdaniTriangles needs at least one input linguistic variable")
         self.output_names, self.output_variables, compiled = _compile_rules(
-            self.input_variables, output_variables, rules)
+            self.input_variables, output_variables, rules
+        )
         self.rules = tuple((r[0], dict(r[1])) for r in rules)
         self._out = _Outputs([self.output_variables[k] for k in self.output_names], output_resolution)
         first = np.cumsum([0] + [len(self.output_variables[k]) for k in self.output_names])

@@ -50,8 +50,8 @@ class ArmParams:
     @property
     def alphas(self) -> tuple[float, float, float, float]:
         d = math.radians(self.delta_e)
-        a1 = self.I1 + self.m1 * self.lc1 ** 2 + self.Ie + self.me * self.lce ** 2 + self.me * self.l1 ** 2
-        a2 = self.Ie + self.me * self.lce ** 2
+        a1 = self.I1 + self.m1 * self.lc1**2 + self.Ie + self.me * self.lce**2 + self.me * self.l1**2
+        a2 = self.Ie + self.me * self.lce**2
         return a1, a2, self.me * self.l1 * self.lce * math.cos(d), self.me * self.l1 * self.lce * math.sin(d)
 
 

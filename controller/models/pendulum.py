@@ -72,10 +72,10 @@ class PendulumModel:
         lrd = (p.l * p.r / p.d) ** 2 * p.m_b
         jb = p.J_B * (p.r / p.d) ** 2
         kj = p.k * p.k * p.J_r
-        m11 = 1.5 * p.m_w * p.r ** 2 + 0.25 * p.m_b * p.r ** 2 + kj + lrd * s2 + jb
-        m12 = 0.25 * p.m_b * p.r ** 2 - lrd * s2 - jb
+        m11 = 1.5 * p.m_w * p.r**2 + 0.25 * p.m_b * p.r**2 + kj + lrd * s2 + jb
+        m12 = 0.25 * p.m_b * p.r**2 - lrd * s2 - jb
         m13 = 0.5 * p.m_b * p.l * p.r * math.cos(th3) - kj
-        m33 = p.m_b * p.l ** 2 + p.J_A + 2 * kj
+        m33 = p.m_b * p.l**2 + p.J_A + 2 * kj
         return np.array([[m11, m12, m13], [m12, m11, m13], [m13, m13, m33]])
 
     def v_term(self, q, dq) -> np.ndarray:
@@ -86,8 +86,7 @@ class PendulumModel:
         a = 2 * (p.l * p.r / p.d) ** 2 * p.m_b * s3 * c3
         w12 = dq[0] - dq[1]
         cen = 0.5 * p.m_b * p.l * p.r * s3 * dq[2] ** 2
-        return np.array([a * dq[2] * w12 - cen, -a * dq[2] * w12 - cen,
-                         -0.5 * a * w12 ** 2 + p.m_b * p.g * p.l * s3])
+        return np.array([a * dq[2] * w12 - cen, -a * dq[2] * w12 - cen, -0.5 * a * w12**2 + p.m_b * p.g * p.l * s3])
 
     def accelerations(self, q, dq, current) -> np.ndarray:
         """q'' from Eq. 1 with tau_a of Eq. 2 and tau_f of Eq. 3."""
@@ -123,7 +122,9 @@ class PendulumModel:
         """Kinetic + potential energy (the Lagrangian's terms), J."""
         p = self.p
         dq = np.asarray(dq)
-        return 0.5 * dq @ self.mass_matrix(q[2]) @ dq + p.m_b * p.g * (p.r - p.l * math.cos(q[2])) + 2 * p.m_w * p.g * p.r
+        return (
+            0.5 * dq @ self.mass_matrix(q[2]) @ dq + p.m_b * p.g * (p.r - p.l * math.cos(q[2])) + 2 * p.m_w * p.g * p.r
+        )
 
     def transform(self) -> np.ndarray:
         """T with x~ = T x: x = (theta1, theta2, theta3, theta1', theta2', theta3') ->

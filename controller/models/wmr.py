@@ -71,8 +71,7 @@ class WMRModel:
     through its gearbox, J N^2).
     """
 
-    __slots__ = ("p", "r", "b", "d", "k_mc_d", "m11", "m12", "inv11", "inv12",
-                 "g_inv11", "g_inv12", "half_r", "e")
+    __slots__ = ("p", "r", "b", "d", "k_mc_d", "m11", "m12", "inv11", "inv12", "g_inv11", "g_inv12", "half_r", "e")
 
     def __init__(self, params: WMRParams, extra_wheel_inertia: float = 0.0) -> None:
         p = params
@@ -91,8 +90,8 @@ class WMRModel:
         self.half_r = 0.5 * p.r
         self.e = p.r / (2.0 * p.b)
         k = p.d * self.e
-        alpha = self.half_r ** 2 + k * k + self.e * self.e
-        beta = self.half_r ** 2 - k * k - self.e * self.e
+        alpha = self.half_r**2 + k * k + self.e * self.e
+        beta = self.half_r**2 - k * k - self.e * self.e
         gdet = alpha * alpha - beta * beta
         self.g_inv11 = alpha / gdet
         self.g_inv12 = -beta / gdet

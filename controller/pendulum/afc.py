@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from controller.inference.laser import LaserSimulatorInference, LinguisticVariable
 from controller.models.pendulum import PendulumModel, PendulumParams
 from controller.pendulum.design import discrete_lq
@@ -74,6 +75,7 @@ def acceleration_model(params: PendulumParams):
         dq = np.array([v / r - d / (2 * r) * sig, v / r + d / (2 * r) * sig, w3])
         acc = (a / r - d / (2 * r) * yaw_acc, a / r + d / (2 * r) * yaw_acc)
         return np.array([w3, a, body_acceleration(model, np.array([0.0, 0.0, th3]), dq, acc), yaw_acc])
+
     eps, z0, w0 = 1e-6, np.zeros(4), np.zeros(2)
     a_m = np.column_stack([(zdot(z0 + eps * e, w0) - zdot(z0 - eps * e, w0)) / (2 * eps) for e in np.eye(4)])
     b_m = np.column_stack([(zdot(z0, w0 + eps * e) - zdot(z0, w0 - eps * e)) / (2 * eps) for e in np.eye(2)])
@@ -88,8 +90,10 @@ class LsTiltInertia:
 
     def __init__(self, m11_nominal: float, scale=(0.4, 1.4)) -> None:
         lo, hi = scale[0] * m11_nominal, scale[1] * m11_nominal
-        tilt = [LinguisticVariable(n, 9.0 * k - 6.0 if k else 0.0, 9.0 * k + 15.0 if k < 4 else 45.0)
-                for k, n in enumerate(self.NAMES)]
+        tilt = [
+            LinguisticVariable(n, 9.0 * k - 6.0 if k else 0.0, 9.0 * k + 15.0 if k < 4 else 45.0)
+            for k, n in enumerate(self.NAMES)
+        ]
         step = (hi - lo) / 6.0
         out = [LinguisticVariable(n, lo + k * step, lo + (k + 2) * step) for k, n in enumerate(self.NAMES)]
         self.engine = LaserSimulatorInference(tilt, {"IN": out}, [(n, {"IN": n}) for n in self.NAMES])
@@ -121,7 +125,7 @@ class AfcScheme:
         p, afc = config.robot, config.afc
         self.p, self.cfg, self.rate = p, afc, config.rate_hz
         a_m, b_m = acceleration_model(p)
-        r = np.diag([afc.accel_max ** -2, afc.yaw_accel_max ** -2])
+        r = np.diag([afc.accel_max**-2, afc.yaw_accel_max**-2])
         _, _, self.k, self.n_x, self.n_u = discrete_lq(a_m, b_m, 1.0 / config.rate_hz, config.lq.q(), r)
         m11 = PendulumModel(p).mass_matrix(0.0)[0, 0]
         self.inertia = LsTiltInertia(m11, afc.inertia_scale)

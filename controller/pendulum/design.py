@@ -34,9 +34,13 @@ CONTROLLABLE = (1, 2, 3, 5)  #: z_C = (theta3, s', theta3', psi') within x~
 PAPER_K = np.array([[-1.75, -1.26, -0.2, -0.61], [-1.75, -1.26, -0.2, 0.61]])
 PAPER_NX = np.array([[-0.41, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
 PAPER_NU = np.array([[4.28, -0.37], [4.28, 0.37]])
-PAPER_EQ_D = {"A21": [[0.0, -0.08], [0.0, -136.5]], "A22": [[-25.9, 0.8], [2338.0, -73.6]],
-              "A33": [[0.0, 1.0], [0.0, -56.0]], "B2": [[3.0, 3.0], [-279.6, -279.6]],
-              "B3": [[0.0, 0.0], [-73.9, 73.9]]}
+PAPER_EQ_D = {
+    "A21": [[0.0, -0.08], [0.0, -136.5]],
+    "A22": [[-25.9, 0.8], [2338.0, -73.6]],
+    "A33": [[0.0, 1.0], [0.0, -56.0]],
+    "B2": [[3.0, 3.0], [-279.6, -279.6]],
+    "B3": [[0.0, 0.0], [-73.9, 73.9]],
+}
 
 
 @dataclass(frozen=True)
@@ -50,11 +54,10 @@ class LqWeights:
     voltage_v: float = 3.0
 
     def q(self) -> np.ndarray:
-        return np.diag([self.tilt_rad ** -2, self.speed_m_s ** -2, self.tilt_rate_rad_s ** -2,
-                        self.yaw_rate_rad_s ** -2])
+        return np.diag([self.tilt_rad**-2, self.speed_m_s**-2, self.tilt_rate_rad_s**-2, self.yaw_rate_rad_s**-2])
 
     def r(self) -> np.ndarray:
-        return np.diag([self.voltage_v ** -2] * 2)
+        return np.diag([self.voltage_v**-2] * 2)
 
 
 def linearise(model: PendulumModel, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -119,8 +122,9 @@ def discrete_lq(a_c: np.ndarray, b_c: np.ndarray, period: float, q: np.ndarray, 
     return a_d, b_d, k, nxu[:n], nxu[n:]
 
 
-def design(params: PendulumParams = PendulumParams(), rate_hz: float = 100.0,
-           weights: LqWeights = LqWeights()) -> LqDesign:
+def design(
+    params: PendulumParams = PendulumParams(), rate_hz: float = 100.0, weights: LqWeights = LqWeights()
+) -> LqDesign:
     model = PendulumModel(params)
     a, b = linearise(model)
     t = model.transform()

@@ -112,9 +112,19 @@ class RuntimePendulumController:
             p[2] += e.yaw_rate * dt
         self._last_t = m.t
         afc = getattr(self.inner.scheme, "diag", None)
-        self.diag = Diagnostics((*self._pose, e.speed, e.yaw_rate, e.theta3_rate), e.theta3, e.accel_tilt,
-                                e.gyro_rate, e.bias, (u1, u2), e.wheel_rates, self.inner.estimator.tilt.sd,
-                                afc["disturbance"] if afc else NO_AFC, afc["inertia"] if afc else math.nan)
-        self._last_cmd = Command((0.0, 0.0), True, (float(u1), float(u2))) if np.isfinite((u1, u2)).all() \
-            else ZERO_COMMAND
+        self.diag = Diagnostics(
+            (*self._pose, e.speed, e.yaw_rate, e.theta3_rate),
+            e.theta3,
+            e.accel_tilt,
+            e.gyro_rate,
+            e.bias,
+            (u1, u2),
+            e.wheel_rates,
+            self.inner.estimator.tilt.sd,
+            afc["disturbance"] if afc else NO_AFC,
+            afc["inertia"] if afc else math.nan,
+        )
+        self._last_cmd = (
+            Command((0.0, 0.0), True, (float(u1), float(u2))) if np.isfinite((u1, u2)).all() else ZERO_COMMAND
+        )
         return self._last_cmd

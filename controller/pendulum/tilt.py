@@ -116,8 +116,15 @@ class KalmanTilt:
         return math.sqrt(self.kf.P[0, 0])
 
 
-def estimate_covariances(gyro_rates, accel_angles, rate_hz: float = 100.0, *, accel_digit_rad: float = 0.0,
-                         gyro_digit: float = 0.0, min_q_bias: float = 1e-12) -> TiltConfig:
+def estimate_covariances(
+    gyro_rates,
+    accel_angles,
+    rate_hz: float = 100.0,
+    *,
+    accel_digit_rad: float = 0.0,
+    gyro_digit: float = 0.0,
+    min_q_bias: float = 1e-12,
+) -> TiltConfig:
     """The covariances of Eq. 13 from a stationary capture (at least 3 s): the gyro's
     pitch rates and the accelerometer's angles, sampled at ``rate_hz``. A sensor whose
     noise is below one digit reads the same code at rest, so each variance is at least
@@ -127,14 +134,18 @@ def estimate_covariances(gyro_rates, accel_angles, rate_hz: float = 100.0, *, ac
     a = np.asarray(accel_angles, float)
     n = int(rate_hz)
     if len(w) != len(a) or len(w) < 3 * n:
-        raise ValueError(f"a stationary capture of at least 3 s at {rate_hz:g} Hz is needed "
-                         f"({len(w)} gyro and {len(a)} accelerometer samples)")
+        raise ValueError(
+            f"a stationary capture of at least 3 s at {rate_hz:g} Hz is needed "
+            f"({len(w)} gyro and {len(a)} accelerometer samples)"
+        )
     dt = 1.0 / rate_hz
-    r_angle = max(float(np.var(a)), accel_digit_rad ** 2 / 12.0)
-    q_angle = max(float(np.var(w)), gyro_digit ** 2 / 12.0) * dt * dt
+    r_angle = max(float(np.var(a)), accel_digit_rad**2 / 12.0)
+    q_angle = max(float(np.var(w)), gyro_digit**2 / 12.0) * dt * dt
     if r_angle <= 0 or q_angle <= 0:
-        raise ValueError("the capture shows no noise at all (every sample the same code): give the sensors' "
-                         "resolutions (accel_digit_rad, gyro_digit)")
+        raise ValueError(
+            "the capture shows no noise at all (every sample the same code): give the sensors' "
+            "resolutions (accel_digit_rad, gyro_digit)"
+        )
     means = w[: len(w) // n * n].reshape(-1, n).mean(axis=1)
     drift_per_s = max(0.0, float(np.var(np.diff(means))) / 2.0 - float(np.var(w)) / n) if len(means) > 2 else 0.0
     q_bias = max(min_q_bias, drift_per_s * dt)  # per step of a random walk: (per s) * dt

@@ -39,8 +39,9 @@ class FoxgloveBridge:
         if ch is None:
             mt = MESSAGE_TYPES[stream]
             schema = self._foxglove.Schema(name=mt.name, encoding="jsonschema", data=mt.schema_bytes())
-            ch = self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="json",
-                                                               context=self.context)
+            ch = self.channels[topic] = self._foxglove.Channel(
+                topic, schema=schema, message_encoding="json", context=self.context
+            )
         return ch
 
     def _on_sample(self, sample) -> None:
@@ -75,12 +76,15 @@ def main(args) -> int:
     with open_session(args.connect, args.zenoh_config, args.listen) as session:
         bridge = FoxgloveBridge(session, key_expr=args.key, host=args.host, port=args.port)
         try:
-            print(f"rig foxglove: ws://{args.host}:{bridge.port}/ (open it in Foxglove: Open connection -> "
-                  "Foxglove WebSocket; layout dashboards/foxglove/afc-rig-layout.json)", file=sys.stderr, flush=True)
+            print(
+                f"rig foxglove: ws://{args.host}:{bridge.port}/ (open it in Foxglove: Open connection -> "
+                "Foxglove WebSocket; layout dashboards/foxglove/afc-rig-layout.json)",
+                file=sys.stderr,
+                flush=True,
+            )
             while not stopped.wait(1.0):
                 pass
         finally:
             bridge.close()
-    print(f"rig foxglove: forwarded {bridge.forwarded} messages, {bridge.malformed} malformed dropped",
-          file=sys.stderr)
+    print(f"rig foxglove: forwarded {bridge.forwarded} messages, {bridge.malformed} malformed dropped", file=sys.stderr)
     return 0

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from bokeh.layouts import column, gridplot, row
@@ -30,18 +30,96 @@ from bokeh.plotting import figure
 from dashboards.hub import LATENESS_BINS_US
 
 #: the state fields the WMR's plots draw, in the ``state`` source (null -> NaN)
-STATE_COLUMNS = ("seq", "t", "x_ref", "y_ref", "x_est", "y_est", "x_true", "y_true", "e_x", "e_y",
-                 "tau_cmd_r", "tau_cmd_l", "tau_meas_r", "tau_meas_l", "i_r", "i_l", "in_r", "in_l",
-                 "td_r", "td_l", "lateness_us")
-BALANCE_COLUMNS = ("seq", "t", "v_ref", "v_est", "v_true", "sigma_ref", "sigma_est", "sigma_true", "x_ref", "y_ref",
-                   "x_est", "y_est", "x_true", "y_true", "u_cmd_r", "u_cmd_l", "i_r", "i_l", "td_r", "td_l",
-                   "in_est", "lateness_us")
-IMU_COLUMNS = ("seq", "t", "accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
-               "bias_est", "bias_true")
-JOINT_COLUMNS = ("seq", "t", "q1_ref", "q2_ref", "q1_meas", "q2_meas", "q1_est", "q2_est", "q1_true", "q2_true",
-                 "e1", "e2", "u1", "u2", "i1", "i2", "f1_est", "f2_est", "g1_est", "g2_est", "theta_f1_norm",
-                 "theta_g1_norm", "theta_f2_norm", "theta_g2_norm", "in1_est", "in2_est", "td1_est", "td2_est",
-                 "lateness_us")
+STATE_COLUMNS = (
+    "seq",
+    "t",
+    "x_ref",
+    "y_ref",
+    "x_est",
+    "y_est",
+    "x_true",
+    "y_true",
+    "e_x",
+    "e_y",
+    "tau_cmd_r",
+    "tau_cmd_l",
+    "tau_meas_r",
+    "tau_meas_l",
+    "i_r",
+    "i_l",
+    "in_r",
+    "in_l",
+    "td_r",
+    "td_l",
+    "lateness_us",
+)
+BALANCE_COLUMNS = (
+    "seq",
+    "t",
+    "v_ref",
+    "v_est",
+    "v_true",
+    "sigma_ref",
+    "sigma_est",
+    "sigma_true",
+    "x_ref",
+    "y_ref",
+    "x_est",
+    "y_est",
+    "x_true",
+    "y_true",
+    "u_cmd_r",
+    "u_cmd_l",
+    "i_r",
+    "i_l",
+    "td_r",
+    "td_l",
+    "in_est",
+    "lateness_us",
+)
+IMU_COLUMNS = (
+    "seq",
+    "t",
+    "accel_tilt",
+    "tilt_est",
+    "tilt_true",
+    "tilt_sd",
+    "gyro_rate",
+    "tilt_rate_true",
+    "bias_est",
+    "bias_true",
+)
+JOINT_COLUMNS = (
+    "seq",
+    "t",
+    "q1_ref",
+    "q2_ref",
+    "q1_meas",
+    "q2_meas",
+    "q1_est",
+    "q2_est",
+    "q1_true",
+    "q2_true",
+    "e1",
+    "e2",
+    "u1",
+    "u2",
+    "i1",
+    "i2",
+    "f1_est",
+    "f2_est",
+    "g1_est",
+    "g2_est",
+    "theta_f1_norm",
+    "theta_g1_norm",
+    "theta_f2_norm",
+    "theta_g2_norm",
+    "in1_est",
+    "in2_est",
+    "td1_est",
+    "td2_est",
+    "lateness_us",
+)
 EVENT_COLUMNS = ("seq", "t", "kind", "reason", "detail")
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e")
 #: events the table leaves out: overruns come by the hundred on a busy machine and are
@@ -64,10 +142,16 @@ def _lines(fig, source, series) -> None:
 
 
 def _path(source):
-    path = figure(title="path on the floor: reference, estimate, truth", x_axis_label="x (m)", y_axis_label="y (m)",
-                  match_aspect=True, **KW)
-    for (x, y, label), color in zip((("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"),
-                                     ("x_true", "y_true", "truth")), PALETTE):
+    path = figure(
+        title="path on the floor: reference, estimate, truth",
+        x_axis_label="x (m)",
+        y_axis_label="y (m)",
+        match_aspect=True,
+        **KW,
+    )
+    for (x, y, label), color in zip(
+        (("x_ref", "y_ref", "reference"), ("x_est", "y_est", "estimate"), ("x_true", "y_true", "truth")), PALETTE
+    ):
         path.line(x, y, source=source, legend_label=label, color=color, line_width=1.5)
     path.legend.location = "top_left"
     return path
@@ -84,49 +168,131 @@ def _timed(title: str, unit: str, source, series, like=None):
 def _wmr_figures(src: dict) -> list:
     s = src["state"]
     errors = _timed("tracking errors", "m", s, (("e_x", "e_x"), ("e_y", "e_y")))
-    return [[_path(s), errors],
-            [_timed("wheel torques: commanded and measured (Kt i)", "N m", s,
-                    (("tau_cmd_r", "cmd right"), ("tau_cmd_l", "cmd left"), ("tau_meas_r", "meas right"),
-                     ("tau_meas_l", "meas left")), errors),
-             _timed("motor currents", "A", s, (("i_r", "right"), ("i_l", "left")), errors)],
-            [_timed("inertia estimates IN (Eq. 50)", "kg m^2", s, (("in_r", "right"), ("in_l", "left")), errors),
-             _timed("estimated disturbance torque (Eq. 46)", "N m", s, (("td_r", "right"), ("td_l", "left")),
-                    errors)]]
+    return [
+        [_path(s), errors],
+        [
+            _timed(
+                "wheel torques: commanded and measured (Kt i)",
+                "N m",
+                s,
+                (
+                    ("tau_cmd_r", "cmd right"),
+                    ("tau_cmd_l", "cmd left"),
+                    ("tau_meas_r", "meas right"),
+                    ("tau_meas_l", "meas left"),
+                ),
+                errors,
+            ),
+            _timed("motor currents", "A", s, (("i_r", "right"), ("i_l", "left")), errors),
+        ],
+        [
+            _timed("inertia estimates IN (Eq. 50)", "kg m^2", s, (("in_r", "right"), ("in_l", "left")), errors),
+            _timed("estimated disturbance torque (Eq. 46)", "N m", s, (("td_r", "right"), ("td_l", "left")), errors),
+        ],
+    ]
 
 
 def _pendulum_figures(src: dict) -> list:
     b, i = src["balance"], src["imu"]
     speed = _timed("forward speed", "m/s", b, (("v_ref", "reference"), ("v_est", "estimate"), ("v_true", "truth")))
-    return [[speed, _timed("yaw rate", "rad/s", b, (("sigma_ref", "reference"), ("sigma_est", "estimate"),
-                                                    ("sigma_true", "truth")), speed)],
-            [_timed("body tilt theta3: accelerometer only, Kalman (Eq. 13), truth", "deg", i,
-                    (("accel_tilt", "accelerometer"), ("tilt_est", "Kalman"), ("tilt_true", "truth")), speed),
-             _timed("gyro pitch rate and bias", "deg/s", i,
-                    (("gyro_rate", "gyro (raw)"), ("tilt_rate_true", "true rate"), ("bias_est", "bias estimate"),
-                     ("bias_true", "true bias")), speed)],
-            [_timed("motor voltages applied", "V", b, (("u_cmd_r", "right"), ("u_cmd_l", "left")), speed),
-             _timed("motor currents", "A", b, (("i_r", "right"), ("i_l", "left")), speed)],
-            [_path(b), _timed("AFC's estimated disturbance torque (AFC scheme only)", "N m", b,
-                              (("td_r", "right"), ("td_l", "left")), speed)]]
+    return [
+        [
+            speed,
+            _timed(
+                "yaw rate",
+                "rad/s",
+                b,
+                (("sigma_ref", "reference"), ("sigma_est", "estimate"), ("sigma_true", "truth")),
+                speed,
+            ),
+        ],
+        [
+            _timed(
+                "body tilt theta3: accelerometer only, Kalman (Eq. 13), truth",
+                "deg",
+                i,
+                (("accel_tilt", "accelerometer"), ("tilt_est", "Kalman"), ("tilt_true", "truth")),
+                speed,
+            ),
+            _timed(
+                "gyro pitch rate and bias",
+                "deg/s",
+                i,
+                (
+                    ("gyro_rate", "gyro (raw)"),
+                    ("tilt_rate_true", "true rate"),
+                    ("bias_est", "bias estimate"),
+                    ("bias_true", "true bias"),
+                ),
+                speed,
+            ),
+        ],
+        [
+            _timed("motor voltages applied", "V", b, (("u_cmd_r", "right"), ("u_cmd_l", "left")), speed),
+            _timed("motor currents", "A", b, (("i_r", "right"), ("i_l", "left")), speed),
+        ],
+        [
+            _path(b),
+            _timed(
+                "AFC's estimated disturbance torque (AFC scheme only)",
+                "N m",
+                b,
+                (("td_r", "right"), ("td_l", "left")),
+                speed,
+            ),
+        ],
+    ]
 
 
 def _arm_figures(src: dict) -> list:
     j = src["joints"]
-    q1 = _timed("joint 1: reference, measured, estimate, truth", "rad", j,
-                (("q1_ref", "reference"), ("q1_meas", "measured"), ("q1_est", "estimate"), ("q1_true", "truth")))
-    return [[q1, _timed("joint 2: reference, measured, estimate, truth", "rad", j,
-                        (("q2_ref", "reference"), ("q2_meas", "measured"), ("q2_est", "estimate"),
-                         ("q2_true", "truth")), q1)],
-            [_timed("tracking errors", "rad", j, (("e1", "joint 1"), ("e2", "joint 2")), q1),
-             _timed("joint torques applied", "N m", j, (("u1", "joint 1"), ("u2", "joint 2")), q1)],
-            [_timed("fuzzy estimates of f (q'' = f + g u)", "rad/s^2", j, (("f1_est", "f1"), ("f2_est", "f2")), q1),
-             _timed("learned parameters' norms |theta|", "", j,
-                    (("theta_f1_norm", "theta_f joint 1"), ("theta_g1_norm", "theta_g joint 1"),
-                     ("theta_f2_norm", "theta_f joint 2"), ("theta_g2_norm", "theta_g joint 2")), q1)],
-            [_timed("motor currents", "A", j, (("i1", "joint 1"), ("i2", "joint 2")), q1),
-             _timed("AFC: LS inertias and estimated disturbance (AFC only)", "kg m^2, N m", j,
-                    (("in1_est", "IN1"), ("in2_est", "IN2"), ("td1_est", "disturbance 1"),
-                     ("td2_est", "disturbance 2")), q1)]]
+    q1 = _timed(
+        "joint 1: reference, measured, estimate, truth",
+        "rad",
+        j,
+        (("q1_ref", "reference"), ("q1_meas", "measured"), ("q1_est", "estimate"), ("q1_true", "truth")),
+    )
+    return [
+        [
+            q1,
+            _timed(
+                "joint 2: reference, measured, estimate, truth",
+                "rad",
+                j,
+                (("q2_ref", "reference"), ("q2_meas", "measured"), ("q2_est", "estimate"), ("q2_true", "truth")),
+                q1,
+            ),
+        ],
+        [
+            _timed("tracking errors", "rad", j, (("e1", "joint 1"), ("e2", "joint 2")), q1),
+            _timed("joint torques applied", "N m", j, (("u1", "joint 1"), ("u2", "joint 2")), q1),
+        ],
+        [
+            _timed("fuzzy estimates of f (q'' = f + g u)", "rad/s^2", j, (("f1_est", "f1"), ("f2_est", "f2")), q1),
+            _timed(
+                "learned parameters' norms |theta|",
+                "",
+                j,
+                (
+                    ("theta_f1_norm", "theta_f joint 1"),
+                    ("theta_g1_norm", "theta_g joint 1"),
+                    ("theta_f2_norm", "theta_f joint 2"),
+                    ("theta_g2_norm", "theta_g joint 2"),
+                ),
+                q1,
+            ),
+        ],
+        [
+            _timed("motor currents", "A", j, (("i1", "joint 1"), ("i2", "joint 2")), q1),
+            _timed(
+                "AFC: LS inertias and estimated disturbance (AFC only)",
+                "kg m^2, N m",
+                j,
+                (("in1_est", "IN1"), ("in2_est", "IN2"), ("td1_est", "disturbance 1"), ("td2_est", "disturbance 2")),
+                q1,
+            ),
+        ],
+    ]
 
 
 @dataclass(frozen=True)
@@ -138,11 +304,15 @@ class View:
     degrees: tuple = ()  #: fields shown in degrees (published in radians)
 
 
-VIEWS = {"state": View({"state": STATE_COLUMNS}, _wmr_figures),
-         "balance": View({"balance": BALANCE_COLUMNS, "imu": IMU_COLUMNS}, _pendulum_figures,
-                         ("accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true",
-                          "bias_est", "bias_true")),
-         "joints": View({"joints": JOINT_COLUMNS}, _arm_figures)}
+VIEWS = {
+    "state": View({"state": STATE_COLUMNS}, _wmr_figures),
+    "balance": View(
+        {"balance": BALANCE_COLUMNS, "imu": IMU_COLUMNS},
+        _pendulum_figures,
+        ("accel_tilt", "tilt_est", "tilt_true", "tilt_sd", "gyro_rate", "tilt_rate_true", "bias_est", "bias_true"),
+    ),
+    "joints": View({"joints": JOINT_COLUMNS}, _arm_figures),
+}
 
 
 class DashboardSession:
@@ -157,22 +327,37 @@ class DashboardSession:
         self.view = View({}, lambda sources: [])
         self.sources: dict = {}
         self.events = ColumnDataSource({c: [] for c in EVENT_COLUMNS}, name="events")
-        self.hist = ColumnDataSource({"left": LATENESS_BINS_US[:-1], "right": LATENESS_BINS_US[1:],
-                                      "count": np.zeros(len(LATENESS_BINS_US) - 1)}, name="lateness_hist")
+        self.hist = ColumnDataSource(
+            {
+                "left": LATENESS_BINS_US[:-1],
+                "right": LATENESS_BINS_US[1:],
+                "count": np.zeros(len(LATENESS_BINS_US) - 1),
+            },
+            name="lateness_hist",
+        )
         self.status = Div(name="status", text="waiting for telemetry on rig/* ...", sizing_mode="stretch_width")
         self.chooser = Select(name="robot", title="robot", value=robot or "", options=[robot] if robot else [])
         self.chooser.on_change("value", self._choose)
-        self.lat_fig = figure(title="wake-up lateness (window)", x_axis_type="log", x_axis_label="us",
-                              y_axis_label="periods", **KW)
+        self.lat_fig = figure(
+            title="wake-up lateness (window)", x_axis_type="log", x_axis_label="us", y_axis_label="periods", **KW
+        )
         self.lat_fig.quad(left="left", right="right", top="count", bottom=0, source=self.hist, color=PALETTE[0])
-        self.table = DataTable(source=self.events, height=260, sizing_mode="stretch_width", index_position=None,
-                               columns=[TableColumn(field="t", title="t (s)", width=70),
-                                        TableColumn(field="kind", title="kind", width=90),
-                                        TableColumn(field="reason", title="reason", width=110),
-                                        TableColumn(field="detail", title="detail", width=500)])
+        self.table = DataTable(
+            source=self.events,
+            height=260,
+            sizing_mode="stretch_width",
+            index_position=None,
+            columns=[
+                TableColumn(field="t", title="t (s)", width=70),
+                TableColumn(field="kind", title="kind", width=90),
+                TableColumn(field="reason", title="reason", width=110),
+                TableColumn(field="detail", title="detail", width=500),
+            ],
+        )
         header = row(self.chooser, self.status, sizing_mode="stretch_width")
-        self.root = column(Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header, Div(),
-                           sizing_mode="stretch_width")  # the plots come with the robot's kind
+        self.root = column(
+            Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header, Div(), sizing_mode="stretch_width"
+        )  # the plots come with the robot's kind
         doc.title = "afc-rig dashboard"
         doc.add_root(self.root)
         doc.add_periodic_callback(self.refresh, refresh_ms)
@@ -180,8 +365,9 @@ class DashboardSession:
     def _grid(self, kind: str):
         """The plots of a kind of robot, with fresh sources (the page's models by name)."""
         self.kind, self.view = kind, VIEWS[kind]
-        self.sources = {stream: ColumnDataSource({c: [] for c in cols}, name=stream)
-                        for stream, cols in self.view.columns.items()}
+        self.sources = {
+            stream: ColumnDataSource({c: [] for c in cols}, name=stream) for stream, cols in self.view.columns.items()
+        }
         rows = self.view.figures(self.sources) + [[self.lat_fig, self.table]]
         return gridplot(rows, sizing_mode="stretch_width", merge_tools=False)
 
@@ -233,28 +419,39 @@ class DashboardSession:
         self.hist.data = {**self.hist.data, "count": counts.astype(float)}
         p99 = float(np.percentile(lat, 99)) if len(lat) else math.nan
         loop = snap["loop"] or {}
-        self.lat_fig.title.text = (f"wake-up lateness: window p99 {p99:.1f} us; run p99 "
-                                   f"{loop.get('lateness_p99_us') or math.nan:.1f} us, missed {loop.get('missed', 0)}")
+        self.lat_fig.title.text = (
+            f"wake-up lateness: window p99 {p99:.1f} us; run p99 "
+            f"{loop.get('lateness_p99_us') or math.nan:.1f} us, missed {loop.get('missed', 0)}"
+        )
         self.status.text = _status_html(snap)
 
 
 def _status_html(snap: dict) -> str:
     cfg, last, loop = snap["config"] or {}, snap["last"] or {}, snap["loop"] or {}
     if snap["stale"]:
-        data = (f"<b style='color:#b00'>NO DATA for {snap['age_s']:.1f} s</b>" if snap["age_s"] is not None
-                else "<b style='color:#b00'>NO DATA</b>")
+        data = (
+            f"<b style='color:#b00'>NO DATA for {snap['age_s']:.1f} s</b>"
+            if snap["age_s"] is not None
+            else "<b style='color:#b00'>NO DATA</b>"
+        )
     else:
         data = "<b style='color:#080'>live</b>"
     if snap["safe_state"]:
-        arm = (f"<b style='color:#b00'>SAFE STATE: {html.escape(snap['safe_state'])}</b> "
-               f"({html.escape(snap['safe_detail'][:120])})")
+        arm = (
+            f"<b style='color:#b00'>SAFE STATE: {html.escape(snap['safe_state'])}</b> "
+            f"({html.escape(snap['safe_detail'][:120])})"
+        )
     else:
         arm = "<b style='color:#080'>armed</b>" if last.get("enable") else "<b>disarmed</b>"
-    fields = [data, arm,
-              f"scheme <b>{html.escape(str(cfg.get('controller', '?')))}</b>",
-              f"profile <b>{html.escape(str(cfg.get('profile', '?')))}</b>",
-              f"scenario {html.escape(str(cfg.get('scenario', '?')))}",
-              f"{cfg.get('clock', '?')} clock, {cfg.get('rate_hz') or '?'} Hz",
-              f"t = {last.get('t', math.nan):.2f} s",
-              f"shown: 1 in {snap['every']}", f"dropped {loop.get('dropped', 0)}"]
+    fields = [
+        data,
+        arm,
+        f"scheme <b>{html.escape(str(cfg.get('controller', '?')))}</b>",
+        f"profile <b>{html.escape(str(cfg.get('profile', '?')))}</b>",
+        f"scenario {html.escape(str(cfg.get('scenario', '?')))}",
+        f"{cfg.get('clock', '?')} clock, {cfg.get('rate_hz') or '?'} Hz",
+        f"t = {last.get('t', math.nan):.2f} s",
+        f"shown: 1 in {snap['every']}",
+        f"dropped {loop.get('dropped', 0)}",
+    ]
     return " &nbsp;|&nbsp; ".join(fields)

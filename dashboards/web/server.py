@@ -15,8 +15,9 @@ from contextlib import contextmanager
 
 
 @contextmanager
-def dashboard_server(hub, *, host: str = "127.0.0.1", port: int = 8050, robot: str | None = None,
-                     refresh_ms: int = 100):
+def dashboard_server(
+    hub, *, host: str = "127.0.0.1", port: int = 8050, robot: str | None = None, refresh_ms: int = 100
+):
     """A started Bokeh server for ``hub`` (not yet looping: run ``server.io_loop.start()``,
     or let a test drive it from another thread); stopped on leaving the block."""
     from bokeh.application import Application
@@ -31,8 +32,13 @@ def dashboard_server(hub, *, host: str = "127.0.0.1", port: int = 8050, robot: s
         DashboardSession(doc, hub, robot=robot, refresh_ms=refresh_ms, window_points=window_points)
 
     origins = [f"{host}:{port}"] + ([f"localhost:{port}"] if host in ("127.0.0.1", "localhost") else [])
-    server = Server({"/": Application(FunctionHandler(make_doc))}, address=host, port=port,
-                    allow_websocket_origin=origins, num_procs=1)
+    server = Server(
+        {"/": Application(FunctionHandler(make_doc))},
+        address=host,
+        port=port,
+        allow_websocket_origin=origins,
+        num_procs=1,
+    )
     server.start()
     try:
         yield server
@@ -47,19 +53,25 @@ def main(args) -> int:
     if args.refresh_ms > 100:
         print("rig dashboard: --refresh-ms above 100 refreshes less than ten times a second", file=sys.stderr)
     with open_session(args.connect, args.zenoh_config, args.listen) as session:
-        hub = TelemetryHub(session, display_hz=args.display_hz, window_s=args.window_s,
-                           stale_after_s=args.stale_after_s)
+        hub = TelemetryHub(
+            session, display_hz=args.display_hz, window_s=args.window_s, stale_after_s=args.stale_after_s
+        )
         try:
-            with dashboard_server(hub, host=args.host, port=args.port, robot=args.robot,
-                                  refresh_ms=args.refresh_ms) as server:
+            with dashboard_server(
+                hub, host=args.host, port=args.port, robot=args.robot, refresh_ms=args.refresh_ms
+            ) as server:
                 loop = server.io_loop
 
                 def stop(*_):
                     loop.add_callback_from_signal(loop.stop)
+
                 for s in (signal.SIGINT, signal.SIGTERM):
                     signal.signal(s, stop)
-                print(f"rig dashboard: serving http://{args.host}:{args.port}/ (Ctrl-C stops)",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"rig dashboard: serving http://{args.host}:{args.port}/ (Ctrl-C stops)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 loop.start()
         finally:
             hub.close()

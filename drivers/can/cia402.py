@@ -40,8 +40,16 @@ FAULT_REACTION = "FAULT REACTION ACTIVE"
 FAULT = "FAULT"
 
 #: statusword bits 0-6 of each state (the table above)
-STATE_BITS = {NOT_READY: 0x00, SWITCH_ON_DISABLED: 0x40, READY: 0x21, SWITCHED_ON: 0x23,
-              OPERATION_ENABLED: 0x27, QUICK_STOP: 0x07, FAULT_REACTION: 0x0F, FAULT: 0x08}
+STATE_BITS = {
+    NOT_READY: 0x00,
+    SWITCH_ON_DISABLED: 0x40,
+    READY: 0x21,
+    SWITCHED_ON: 0x23,
+    OPERATION_ENABLED: 0x27,
+    QUICK_STOP: 0x07,
+    FAULT_REACTION: 0x0F,
+    FAULT: 0x08,
+}
 VOLTAGE_ENABLED = 0x0010  #: bit 4
 WARNING = 0x0080  #: bit 7
 REMOTE = 0x0200  #: bit 9: the drive follows the controlword

@@ -18,8 +18,14 @@ from canopen.objectdictionary import datatypes as dt
 
 SHIPPED_EDS = Path(__file__).resolve().parent / "afc-rig-drive.eds"
 
-_TYPE_NAMES = {dt.INTEGER8: "INTEGER8", dt.INTEGER16: "INTEGER16", dt.INTEGER32: "INTEGER32",
-               dt.UNSIGNED8: "UNSIGNED8", dt.UNSIGNED16: "UNSIGNED16", dt.UNSIGNED32: "UNSIGNED32"}
+_TYPE_NAMES = {
+    dt.INTEGER8: "INTEGER8",
+    dt.INTEGER16: "INTEGER16",
+    dt.INTEGER32: "INTEGER32",
+    dt.UNSIGNED8: "UNSIGNED8",
+    dt.UNSIGNED16: "UNSIGNED16",
+    dt.UNSIGNED32: "UNSIGNED32",
+}
 
 
 class EdsError(ValueError):
@@ -53,9 +59,14 @@ REQUIRED = (
     Required(0x6078, 0, "Current actual value", dt.INTEGER16, "r", True),
 )
 #: PDO communication and mapping records the driver configures (RPDO1, TPDO1, TPDO2)
-PDO_RECORDS = ((0x1400, "RPDO1 communication parameter"), (0x1600, "RPDO1 mapping parameter"),
-               (0x1800, "TPDO1 communication parameter"), (0x1A00, "TPDO1 mapping parameter"),
-               (0x1801, "TPDO2 communication parameter"), (0x1A01, "TPDO2 mapping parameter"))
+PDO_RECORDS = (
+    (0x1400, "RPDO1 communication parameter"),
+    (0x1600, "RPDO1 mapping parameter"),
+    (0x1800, "TPDO1 communication parameter"),
+    (0x1A00, "TPDO1 mapping parameter"),
+    (0x1801, "TPDO2 communication parameter"),
+    (0x1A01, "TPDO2 mapping parameter"),
+)
 
 
 def _where(path, index: int, subindex: int, name: str) -> str:
@@ -67,22 +78,27 @@ def check(od, source="EDS") -> None:
     for r in REQUIRED:
         where = _where(source, r.index, r.subindex, r.name)
         if r.index not in od:
-            raise EdsError(f"{where} is missing: the rig needs it ({_TYPE_NAMES[r.data_type]}, "
-                           f"{'written' if r.access == 'w' else 'read'} by the driver)")
+            raise EdsError(
+                f"{where} is missing: the rig needs it ({_TYPE_NAMES[r.data_type]}, "
+                f"{'written' if r.access == 'w' else 'read'} by the driver)"
+            )
         obj = od[r.index]
         if not isinstance(obj, canopen.objectdictionary.ODVariable):
-            raise EdsError(f"{where} is a {type(obj).__name__}: expected a variable of type "
-                           f"{_TYPE_NAMES[r.data_type]}")
+            raise EdsError(f"{where} is a {type(obj).__name__}: expected a variable of type {_TYPE_NAMES[r.data_type]}")
         if obj.data_type != r.data_type:
-            raise EdsError(f"{where} has data type {_TYPE_NAMES.get(obj.data_type, hex(obj.data_type))}: "
-                           f"expected {_TYPE_NAMES[r.data_type]}")
+            raise EdsError(
+                f"{where} has data type {_TYPE_NAMES.get(obj.data_type, hex(obj.data_type))}: "
+                f"expected {_TYPE_NAMES[r.data_type]}"
+            )
         if r.access == "w" and not obj.writable:
             raise EdsError(f"{where} is {obj.access_type}: the driver writes it, expected rw or wo")
         if r.access == "r" and not obj.readable:
             raise EdsError(f"{where} is {obj.access_type}: the driver reads it, expected ro, rw or const")
         if r.pdo and not obj.pdo_mappable:
-            raise EdsError(f"{where} is not PDO-mappable (PDOMapping=0): the driver exchanges it every "
-                           "period, expected PDOMapping=1")
+            raise EdsError(
+                f"{where} is not PDO-mappable (PDOMapping=0): the driver exchanges it every "
+                "period, expected PDOMapping=1"
+            )
     for index, name in PDO_RECORDS:
         if index not in od:
             raise EdsError(f"{_where(source, index, 0, name)} is missing: the rig maps its cyclic data there")

@@ -31,8 +31,16 @@ class EmulatedDrive:
     models first, then sends each drive's ``tpdo_frames()`` itself (through its bus
     faults)."""
 
-    def __init__(self, network, node_id: int, *, eds=SHIPPED_EDS, heartbeat_ms: int = 100,
-                 sync: bool = True, rated_torque_mnm: int | None = None) -> None:
+    def __init__(
+        self,
+        network,
+        node_id: int,
+        *,
+        eds=SHIPPED_EDS,
+        heartbeat_ms: int = 100,
+        sync: bool = True,
+        rated_torque_mnm: int | None = None,
+    ) -> None:
         od = load_drive_eds(eds, node_id)
         if rated_torque_mnm is not None:  # the motor model's own rating (kt x rated current)
             od[0x6076].default = int(rated_torque_mnm)
@@ -64,8 +72,8 @@ class EmulatedDrive:
         return self.target_permille * 1e-3 * self.rated_torque_mnm * 1e-3 if self.sm.enabled else 0.0
 
     def measured(self, *, counts: int, counts_per_s: float, torque_nm: float, current_a: float) -> None:
-        self.position = max(-2 ** 31, min(2 ** 31 - 1, int(counts)))
-        self.velocity = max(-2 ** 31, min(2 ** 31 - 1, int(round(counts_per_s))))
+        self.position = max(-(2**31), min(2**31 - 1, int(counts)))
+        self.velocity = max(-(2**31), min(2**31 - 1, int(round(counts_per_s))))
         self.torque_permille = _clamp16(torque_nm / (self.rated_torque_mnm * 1e-3) * 1e3)
         self.current_permille = _clamp16(current_a / (self.rated_current_ma * 1e-3) * 1e3)
 
@@ -95,9 +103,14 @@ class EmulatedDrive:
             self.target_permille = int.from_bytes(data, "little", signed=True)
 
     def _on_read(self, index, subindex, od):  # SDO upload of what changes at run time
-        return {0x6041: self.sm.statusword, 0x6064: self.position, 0x606C: self.velocity,
-                0x6077: self.torque_permille, 0x6078: self.current_permille,
-                0x6071: self.target_permille}.get(index)
+        return {
+            0x6041: self.sm.statusword,
+            0x6064: self.position,
+            0x606C: self.velocity,
+            0x6077: self.torque_permille,
+            0x6078: self.current_permille,
+            0x6071: self.target_permille,
+        }.get(index)
 
     def _on_rpdo(self, can_id, data, timestamp) -> None:
         if self.silent or not self.operational:
@@ -117,8 +130,14 @@ class EmulatedDrive:
         silent drive or one not OPERATIONAL."""
         if self.silent or not self.operational:
             return []
-        now = {0x6041: self.sm.statusword, 0x6064: self.position, 0x6077: self.torque_permille,
-               0x606C: self.velocity, 0x6078: self.current_permille, 0x2100: sync_counter & 0xFF}
+        now = {
+            0x6041: self.sm.statusword,
+            0x6064: self.position,
+            0x6077: self.torque_permille,
+            0x606C: self.velocity,
+            0x6078: self.current_permille,
+            0x2100: sync_counter & 0xFF,
+        }
         self.counts["tpdo"] += 2
         return [(self.tpdo1.cob_id, self.tpdo1.pack(now)), (self.tpdo2.cob_id, self.tpdo2.pack(now))]
 

@@ -72,8 +72,9 @@ def sync_counter(period_index: int) -> int:
     return period_index % SYNC_COUNTER_MAX + 1
 
 
-def open_bus(interface: str, channel: str, *, bitrate: int = 1_000_000, host: str = "127.0.0.1",
-             port: int = 29536) -> can.BusABC:
+def open_bus(
+    interface: str, channel: str, *, bitrate: int = 1_000_000, host: str = "127.0.0.1", port: int = 29536
+) -> can.BusABC:
     """A python-can bus from the rig's settings (socketcand needs host and port)."""
     if interface == "socketcand":
         # python-can logs a warning for every TCP read that ends mid-message (normal)
@@ -98,8 +99,17 @@ class DriveSample:
 
 
 class Cia402Drives:
-    def __init__(self, bus: can.BusABC, node_ids, eds, *, period: float, heartbeat_ms: int = 100,
-                 heartbeat_timeout_s: float = 0.35, sdo_timeout_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        bus: can.BusABC,
+        node_ids,
+        eds,
+        *,
+        period: float,
+        heartbeat_ms: int = 100,
+        heartbeat_timeout_s: float = 0.35,
+        sdo_timeout_s: float = 0.5,
+    ) -> None:
         self.node_ids = tuple(node_ids)
         if len(set(self.node_ids)) != len(self.node_ids) or not all(1 <= n <= 127 for n in self.node_ids):
             raise ValueError(f"node_ids {node_ids!r}: expected distinct CANopen node ids 1..127")
@@ -132,8 +142,17 @@ class Cia402Drives:
         self.emcy: list[tuple[int, int, float]] = []  #: (node id, code, time) of every EMCY
         self.emcy_active: dict[int, int] = {}  #: node id -> code of an EMCY not reset
         self.heartbeat: dict[int, float] = {}  #: node id -> monotonic time of the last heartbeat
-        self.counts = {"syncs": 0, "rpdos": 0, "samples": 0, "incomplete_windows": 0, "repeated_frames": 0,
-                       "old_frames": 0, "unpaired_frames": 0, "unknown_sync": 0, "late_answers": 0}
+        self.counts = {
+            "syncs": 0,
+            "rpdos": 0,
+            "samples": 0,
+            "incomplete_windows": 0,
+            "repeated_frames": 0,
+            "old_frames": 0,
+            "unpaired_frames": 0,
+            "unknown_sync": 0,
+            "late_answers": 0,
+        }
         self._sync_wall = 0.0  #: wall-clock time the last SYNC was handed to the bus
         self._sync_ns = 0
         self.round_trip_us: list[float] = []  #: SYNC sent -> its last TPDO in, the last RTT_KEPT
@@ -160,8 +179,10 @@ class Cia402Drives:
             while node.nmt.state != "OPERATIONAL":
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise DriveError(f"drive {node.id}: no heartbeat in OPERATIONAL within {boot_timeout_s:g} s "
-                                     f"(NMT state {node.nmt.state})")
+                    raise DriveError(
+                        f"drive {node.id}: no heartbeat in OPERATIONAL within {boot_timeout_s:g} s "
+                        f"(NMT state {node.nmt.state})"
+                    )
                 try:
                     node.nmt.wait_for_heartbeat(min(left, 0.2))
                 except canopen.nmt.NmtError:
@@ -178,13 +199,16 @@ class Cia402Drives:
             count = node.sdo[mapping][0].raw
             expected = od_map[0].default
             if count != expected:
-                raise EdsError(f"drive {node.id}: {name} mapping 0x{mapping:04X}:00 has {count} entries, "
-                               f"its EDS {expected}")
+                raise EdsError(
+                    f"drive {node.id}: {name} mapping 0x{mapping:04X}:00 has {count} entries, its EDS {expected}"
+                )
             for sub in range(1, count + 1):
                 got, want = node.sdo[mapping][sub].raw, od_map[sub].default
                 if got != want:
-                    raise EdsError(f"drive {node.id}: {name} mapping 0x{mapping:04X}:{sub:02X} is 0x{got:08X}, "
-                                   f"its EDS says 0x{want:08X}")
+                    raise EdsError(
+                        f"drive {node.id}: {name} mapping 0x{mapping:04X}:{sub:02X} is 0x{got:08X}, "
+                        f"its EDS says 0x{want:08X}"
+                    )
             cob = node.sdo[comm][1].raw & 0x7FF
             if cob != node.object_dictionary[comm][1].default & 0x7FF:
                 raise EdsError(f"drive {node.id}: {name} COB-ID 0x{comm:04X}:01 is 0x{cob:03X}, not its EDS's")
@@ -195,8 +219,10 @@ class Cia402Drives:
         self.rated_current_ma[i] = node.sdo[0x6075].raw
         self.rated_torque_mnm[i] = node.sdo[0x6076].raw
         if not (self.rated_current_ma[i] > 0 and self.rated_torque_mnm[i] > 0):
-            raise DriveError(f"drive {node.id}: rated current {self.rated_current_ma[i]} mA / torque "
-                             f"{self.rated_torque_mnm[i]} mN m (0x6075 / 0x6076) must be > 0")
+            raise DriveError(
+                f"drive {node.id}: rated current {self.rated_current_ma[i]} mA / torque "
+                f"{self.rated_torque_mnm[i]} mN m (0x6075 / 0x6076) must be > 0"
+            )
 
     def _walk(self, node, target: str, timeout_s: float = 1.0) -> None:
         """Walk the state machine to ``target`` over SDO (fault reset first if needed)."""
@@ -326,14 +352,19 @@ class Cia402Drives:
             self._publish(k, [per[j] for j in range(len(self.nodes))])
 
     def _publish(self, k: int, per: list[dict]) -> None:
-        self.sample = DriveSample(k, tuple(v[0x6041] for v in per), tuple(v[0x6064] for v in per),
-                                  tuple(v[0x606C] for v in per), tuple(v[0x6077] for v in per),
-                                  tuple(v[0x6078] for v in per))
+        self.sample = DriveSample(
+            k,
+            tuple(v[0x6041] for v in per),
+            tuple(v[0x6064] for v in per),
+            tuple(v[0x606C] for v in per),
+            tuple(v[0x6077] for v in per),
+            tuple(v[0x6078] for v in per),
+        )
         self.counts["samples"] += 1
         if k == self._window_index:
             rtt = self.round_trip_us
             if len(rtt) >= RTT_KEPT:
-                del rtt[:RTT_KEPT // 2]
+                del rtt[: RTT_KEPT // 2]
             rtt.append((time.perf_counter_ns() - self._sync_ns) * 1e-3)
             self._done.set()
 
@@ -370,10 +401,14 @@ class Cia402Drives:
         with self._lock:
             rtt = sorted(self.round_trip_us)
         pick = (lambda q: rtt[min(len(rtt) - 1, int(q * len(rtt)))]) if rtt else (lambda q: None)
-        return {**self.counts, "round_trip_us": {"p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0),
-                                                 "n": len(rtt)},
-                "tpdo_frames": d.decoded, "bad_length_frames": d.bad_length,
-                "other_frames": d.other, "emcy": [{"node": n, "code": f"0x{c:04X}"} for n, c, _ in self.emcy[:20]]}
+        return {
+            **self.counts,
+            "round_trip_us": {"p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0), "n": len(rtt)},
+            "tpdo_frames": d.decoded,
+            "bad_length_frames": d.bad_length,
+            "other_frames": d.other,
+            "emcy": [{"node": n, "code": f"0x{c:04X}"} for n, c, _ in self.emcy[:20]],
+        }
 
     def close(self, disable: bool = True) -> None:
         """Torque off (RPDO with target 0 and the hold controlword), NMT pre-operational,

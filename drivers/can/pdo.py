@@ -46,7 +46,7 @@ class PdoLayout:
         out, off = {}, 0
         for f in self.fields:
             n = f.bits // 8
-            out[f.index] = int.from_bytes(data[off:off + n], "little", signed=f.signed)
+            out[f.index] = int.from_bytes(data[off : off + n], "little", signed=f.signed)
             off += n
         return out
 
@@ -63,12 +63,16 @@ def _layout(od, name: str, comm: int, mapping: int) -> PdoLayout:
         entry = od[mapping][sub].default
         index, subindex, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
         if index not in od:
-            raise EdsError(f"{name} (0x{mapping:04X}:{sub:02X}) maps object 0x{index:04X}:{subindex:02X}, "
-                           "which the EDS does not have")
+            raise EdsError(
+                f"{name} (0x{mapping:04X}:{sub:02X}) maps object 0x{index:04X}:{subindex:02X}, "
+                "which the EDS does not have"
+            )
         obj = od[index] if subindex == 0 else od[index][subindex]
         if bits % 8 or bits != len(obj):
-            raise EdsError(f"{name} (0x{mapping:04X}:{sub:02X}) maps 0x{index:04X}:{subindex:02X} ({obj.name}) "
-                           f"with {bits} bits: expected {len(obj)}, whole bytes")
+            raise EdsError(
+                f"{name} (0x{mapping:04X}:{sub:02X}) maps 0x{index:04X}:{subindex:02X} ({obj.name}) "
+                f"with {bits} bits: expected {len(obj)}, whole bytes"
+            )
         fields.append(MappedField(index, subindex, obj.name, bits, obj.data_type in _SIGNED))
     layout = PdoLayout(name, cob_id, tuple(fields))
     if layout.size > 8:
@@ -78,8 +82,11 @@ def _layout(od, name: str, comm: int, mapping: int) -> PdoLayout:
 
 def layouts(od) -> dict[str, PdoLayout]:
     """RPDO1 (what the controller sends) and TPDO1, TPDO2 (what the drive sends)."""
-    return {"rpdo1": _layout(od, "RPDO1", 0x1400, 0x1600), "tpdo1": _layout(od, "TPDO1", 0x1800, 0x1A00),
-            "tpdo2": _layout(od, "TPDO2", 0x1801, 0x1A01)}
+    return {
+        "rpdo1": _layout(od, "RPDO1", 0x1400, 0x1600),
+        "tpdo1": _layout(od, "TPDO1", 0x1800, 0x1A00),
+        "tpdo2": _layout(od, "TPDO2", 0x1801, 0x1A01),
+    }
 
 
 class FrameDecoder:

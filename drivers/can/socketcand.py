@@ -49,8 +49,7 @@ class _Client:
 class SocketcandServer(can.BusABC):
     """A bus whose other end is any number of socketcand clients on TCP."""
 
-    def __init__(self, channel: str = "can0", host: str = "127.0.0.1", port: int = DEFAULT_PORT,
-                 **kwargs) -> None:
+    def __init__(self, channel: str = "can0", host: str = "127.0.0.1", port: int = DEFAULT_PORT, **kwargs) -> None:
         self._listener = socket.create_server((host, port), reuse_port=False)
         self._listener.setblocking(False)
         self.address = self._listener.getsockname()[:2]  #: (host, port) actually bound (port 0: any)
@@ -158,8 +157,8 @@ class SocketcandServer(can.BusABC):
                 break
             if buf[:start].strip():
                 self.counts["bad_messages"] += 1
-            self._handle(c, buf[start + 1:end].split())
-            buf = buf[end + 1:]
+            self._handle(c, buf[start + 1 : end].split())
+            buf = buf[end + 1 :]
         c.buf = buf
 
     def _handle(self, c: _Client, words: list[bytes]) -> None:

@@ -133,14 +133,16 @@ def _int16(x: float) -> int:
 class ImuEncoder:
     """The emulator's side: the same messages, from SI values."""
 
-    def __init__(self, system: int = 1, component: int = mavlink.MAV_COMP_ID_IMU,
-                 raw_scale: RawImuScale = RawImuScale()) -> None:
+    def __init__(
+        self, system: int = 1, component: int = mavlink.MAV_COMP_ID_IMU, raw_scale: RawImuScale = RawImuScale()
+    ) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
         self.raw_scale = raw_scale
 
     def highres_imu(self, t: float, accel, gyro) -> bytes:
-        return self.mav.highres_imu_encode(round(t * 1e6), *accel, *gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                           0b111111, 0).pack(self.mav)
+        return self.mav.highres_imu_encode(
+            round(t * 1e6), *accel, *gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0b111111, 0
+        ).pack(self.mav)
 
     def scaled_imu(self, t: float, accel, gyro, which: int = 1) -> bytes:
         k = 1e3 / G
@@ -150,12 +152,14 @@ class ImuEncoder:
 
     def raw_imu(self, t: float, accel, gyro) -> bytes:
         ka, kg = self.raw_scale.accel_m_s2_per_lsb, self.raw_scale.gyro_rad_s_per_lsb
-        return self.mav.raw_imu_encode(round(t * 1e6), *(_int16(a / ka) for a in accel),
-                                       *(_int16(w / kg) for w in gyro), 0, 0, 0).pack(self.mav)
+        return self.mav.raw_imu_encode(
+            round(t * 1e6), *(_int16(a / ka) for a in accel), *(_int16(w / kg) for w in gyro), 0, 0, 0
+        ).pack(self.mav)
 
     def attitude(self, t: float, euler, rates) -> bytes:
         return self.mav.attitude_encode(round(t * 1e3), *euler, *rates).pack(self.mav)
 
     def heartbeat(self) -> bytes:
-        return self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         mavlink.MAV_STATE_ACTIVE).pack(self.mav)
+        return self.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+        ).pack(self.mav)

@@ -35,8 +35,9 @@ class _Connection:
 
 
 class ImuLink(_Connection):
-    def __init__(self, device: str, *, baud: int = 115200, timeout_s: float = 0.05,
-                 raw_scale: RawImuScale = RawImuScale()) -> None:
+    def __init__(
+        self, device: str, *, baud: int = 115200, timeout_s: float = 0.05, raw_scale: RawImuScale = RawImuScale()
+    ) -> None:
         if timeout_s <= 0:
             raise ValueError(f"timeout_s {timeout_s!r}: must be > 0")
         self.device, self.timeout_s = device, timeout_s
@@ -71,8 +72,10 @@ class ImuLink(_Connection):
         end = time.monotonic() + timeout_s
         while self.poll(0.0) is None:
             if time.monotonic() > end:
-                raise TimeoutError(f"IMU on {self.device}: no valid sample within {timeout_s:g} s "
-                                   f"({self.decoder.bytes} bytes received)")
+                raise TimeoutError(
+                    f"IMU on {self.device}: no valid sample within {timeout_s:g} s "
+                    f"({self.decoder.bytes} bytes received)"
+                )
             time.sleep(0.001)
         return self.imu
 

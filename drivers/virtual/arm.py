@@ -35,12 +35,21 @@ from drivers.virtual.motor import MotorParams
 
 #: a direct-drive-sized joint motor: 3 N m/A at the joint (0.3 N m/A through a 10:1
 #: gear), 20 A (60 N m), 48 V; the arm's reference needs about 20 N m peak
-ARM_MOTOR = MotorParams(resistance_ohm=0.3, inductance_h=0.3e-3, kt_nm_per_a=0.3, gear_ratio=10.0,
-                        supply_voltage_v=48.0, current_limit_a=20.0, rotor_inertia_kgm2=2e-5,
-                        viscous_friction_nms_per_rad=0.05, coulomb_friction_nm=0.2)
+ARM_MOTOR = MotorParams(
+    resistance_ohm=0.3,
+    inductance_h=0.3e-3,
+    kt_nm_per_a=0.3,
+    gear_ratio=10.0,
+    supply_voltage_v=48.0,
+    current_limit_a=20.0,
+    rotor_inertia_kgm2=2e-5,
+    viscous_friction_nms_per_rad=0.05,
+    coulomb_friction_nm=0.2,
+)
 ARM_ENCODER = EncoderParams(counts_per_rev=4096, gear_ratio=10.0)
-ARM_CURRENT_SENSOR = CurrentSensorParams(gain_v_per_a=0.05, nominal_gain_v_per_a=0.05, offset_v=1.65,
-                                         nominal_offset_v=1.65, noise_std_a=0.02)
+ARM_CURRENT_SENSOR = CurrentSensorParams(
+    gain_v_per_a=0.05, nominal_gain_v_per_a=0.05, offset_v=1.65, nominal_offset_v=1.65, noise_std_a=0.02
+)
 
 
 @dataclass(frozen=True)
@@ -100,8 +109,9 @@ class VirtualArm(DriveTrain):
     def __init__(self, config: ArmEmulatorConfig = ArmEmulatorConfig()) -> None:
         self.config = config
         self.model = ArmModel(config.arm)
-        self._build_drives(config.profile, config.motor, config.encoder, config.current_sensor, config.substeps,
-                           config.seed)
+        self._build_drives(
+            config.profile, config.motor, config.encoder, config.current_sensor, config.substeps, config.seed
+        )
         self._noise = np.random.default_rng(10_007 + config.seed)
         self._noise_sd = math.sqrt(config.noise_variance)
         self.q = np.array(config.q0, dtype=float)
@@ -166,5 +176,15 @@ class VirtualArm(DriveTrain):
     def truth(self) -> ArmTruth:
         d = self.config.disturbance.torque(self.t) if self.config.disturbance is not None else (0.0, 0.0)
         tau = (self.actuators[0].torque, self.actuators[1].torque)
-        return ArmTruth(self.t, float(self.q[0]), float(self.q[1]), 0.0, float(self.dq[0]), float(self.dq[1]),
-                        tau[0], tau[1], d[0], d[1])
+        return ArmTruth(
+            self.t,
+            float(self.q[0]),
+            float(self.q[1]),
+            0.0,
+            float(self.dq[0]),
+            float(self.dq[1]),
+            tau[0],
+            tau[1],
+            d[0],
+            d[1],
+        )

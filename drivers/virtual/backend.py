@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement, Truth
 from drivers.virtual.emulator import VirtualWMR
@@ -34,14 +34,15 @@ class EmulatorHardware(HardwareInterface):
     lockstep = True
     name = "emulator"
 
-    def __init__(self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3,
-                 faults: Sequence[Fault] = ()) -> None:
+    def __init__(
+        self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3, faults: Sequence[Fault] = ()
+    ) -> None:
         super().__init__(limits, period)
         self.emulator = emulator
         self.faults = FaultInjector(faults)
 
     @classmethod
-    def open(cls, ctx: HardwareContext) -> "EmulatorHardware":
+    def open(cls, ctx: HardwareContext) -> EmulatorHardware:
         """The emulator a run describes: the true robot, motors and sensors, the
         disturbance and the sensor/plant faults, current sensors calibrated at zero
         current before the run."""
@@ -83,8 +84,14 @@ class ThreadedEmulatorHardware(EmulatorHardware):
     lockstep = False
     name = "emulator-threaded"
 
-    def __init__(self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3,
-                 faults: Sequence[Fault] = (), phase: float = 0.25) -> None:
+    def __init__(
+        self,
+        emulator: VirtualWMR,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+        faults: Sequence[Fault] = (),
+        phase: float = 0.25,
+    ) -> None:
         super().__init__(emulator, limits, period, faults)
         if not 0.0 < phase < 1.0:
             raise ValueError(f"phase {phase!r}: expected 0 < phase < 1 (a fraction of a period)")
@@ -158,8 +165,11 @@ class ThreadedEmulatorHardware(EmulatorHardware):
             self.emulator.write(cmd)
 
     def stats(self) -> dict:
-        return {**super().stats(), "emulator_late_ticks": self.late_ticks,
-                "commands_after_their_period_began": self.late_commands}
+        return {
+            **super().stats(),
+            "emulator_late_ticks": self.late_ticks,
+            "commands_after_their_period_began": self.late_commands,
+        }
 
     def advance(self, period: float) -> None:
         raise NotImplementedError("emulator-threaded runs on the wall clock; use the lockstep clock's emulator")

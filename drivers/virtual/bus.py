@@ -61,9 +61,19 @@ class BusEmulatorSettings:
 
 
 class BusEmulator:
-    def __init__(self, bus, config: EmulatorConfig, *, period: float, pose0=(0.0, 0.0, 0.0), disturbance=None,
-                 faults: tuple[Fault, ...] = (), on_period=None, settings: BusEmulatorSettings = BusEmulatorSettings(),
-                 calibration_samples: int = 0) -> None:
+    def __init__(
+        self,
+        bus,
+        config: EmulatorConfig,
+        *,
+        period: float,
+        pose0=(0.0, 0.0, 0.0),
+        disturbance=None,
+        faults: tuple[Fault, ...] = (),
+        on_period=None,
+        settings: BusEmulatorSettings = BusEmulatorSettings(),
+        calibration_samples: int = 0,
+    ) -> None:
         self.period = period
         self.settings = settings
         self.emu = VirtualWMR(config, pose0, disturbance, control_period=period)
@@ -79,15 +89,31 @@ class BusEmulator:
         rated_mnm = mp.kt_nm_per_a * rated_ma  # kt x rated current: the motor's rated torque
         self.bus = bus
         self.network = canopen.Network(bus)
-        self.drives = [EmulatedDrive(self.network, nid, eds=settings.eds, heartbeat_ms=settings.heartbeat_ms,
-                                     sync=False, rated_torque_mnm=round(rated_mnm)) for nid in settings.node_ids]
+        self.drives = [
+            EmulatedDrive(
+                self.network,
+                nid,
+                eds=settings.eds,
+                heartbeat_ms=settings.heartbeat_ms,
+                sync=False,
+                rated_torque_mnm=round(rated_mnm),
+            )
+            for nid in settings.node_ids
+        ]
         self.network.subscribe(SYNC_ID, self._on_sync)
         self.on_period = on_period  #: called with (t, x, y) of the true robot after every period
         self.lock = threading.Lock()
         self._last_counter: int | None = None
         self.periods = 0  #: control periods integrated
-        self.counts = {"syncs": 0, "syncs_without_counter": 0, "periods_skipped": 0, "frames_lost": 0,
-                       "frames_late": 0, "frames_corrupted": 0, "imu_messages": 0}
+        self.counts = {
+            "syncs": 0,
+            "syncs_without_counter": 0,
+            "periods_skipped": 0,
+            "frames_lost": 0,
+            "frames_late": 0,
+            "frames_corrupted": 0,
+            "imu_messages": 0,
+        }
         self.error: BaseException | None = None
         self.last_sync = 0.0  #: monotonic time of the last SYNC
         self.imu = ImuModel(settings.imu) if settings.mavlink else None
@@ -146,8 +172,12 @@ class BusEmulator:
         p = emu.plant
         torque = emu.applied_torque()
         for i, (d, w) in enumerate(zip(self.drives, (p.w_r, p.w_l))):
-            d.measured(counts=_counts(m.encoder_counts[i]), counts_per_s=w * self.counts_per_rad,
-                       torque_nm=torque[i] / g, current_a=_amps(m.current[i]))
+            d.measured(
+                counts=_counts(m.encoder_counts[i]),
+                counts_per_s=w * self.counts_per_rad,
+                torque_nm=torque[i] / g,
+                current_a=_amps(m.current[i]),
+            )
         t = emu.t
         for f in self.bus_faults:
             if f.kind in ("drive_silent", "drive_emcy") and t >= f.t_start and id(f) not in self._raised:
@@ -162,8 +192,12 @@ class BusEmulator:
 
     def _send(self, node: int, cob_id: int, frame: bytes, t: float) -> None:
         for f in self.bus_faults:
-            if f.kind in ("can_lost", "can_late", "can_corrupt") and t >= f.t_start and f.hits(node) \
-                    and self._frames_left[id(f)] > 0:
+            if (
+                f.kind in ("can_lost", "can_late", "can_corrupt")
+                and t >= f.t_start
+                and f.hits(node)
+                and self._frames_left[id(f)] > 0
+            ):
                 self._frames_left[id(f)] -= 1
                 if f.kind == "can_lost":
                     self.counts["frames_lost"] += 1
@@ -191,8 +225,13 @@ class BusEmulator:
         accel, gyro = self.imu.sample(f, w)
         enc = self.sender.encoder
         kind = self.settings.imu_message
-        msg = (enc.highres_imu(p.t, accel, gyro) if kind == "highres" else
-               enc.scaled_imu(p.t, accel, gyro) if kind == "scaled" else enc.raw_imu(p.t, accel, gyro))
+        msg = (
+            enc.highres_imu(p.t, accel, gyro)
+            if kind == "highres"
+            else enc.scaled_imu(p.t, accel, gyro)
+            if kind == "scaled"
+            else enc.raw_imu(p.t, accel, gyro)
+        )
         msg = self.mavlink_faults.apply(msg, p.t)
         self.sender.send(msg)
         self.counts["imu_messages"] += 1
@@ -203,11 +242,17 @@ class BusEmulator:
     def summary(self) -> dict:
         with self.lock:
             failure = self.failure
-            return {"periods": self.periods, "plant_t": self.emu.t, "counts": {**self.counts, **self.mavlink_faults.counts},
-                    "error": None if failure is None else repr(failure),
-                    "drives": {d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
-                               for d in self.drives},  # the SYNCs are the emulator's (counts)
-                    "bus": self.bus.stats() if hasattr(self.bus, "stats") else {}}
+            return {
+                "periods": self.periods,
+                "plant_t": self.emu.t,
+                "counts": {**self.counts, **self.mavlink_faults.counts},
+                "error": None if failure is None else repr(failure),
+                "drives": {
+                    d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
+                    for d in self.drives
+                },  # the SYNCs are the emulator's (counts)
+                "bus": self.bus.stats() if hasattr(self.bus, "stats") else {},
+            }
 
     @property
     def failure(self) -> BaseException | None:
@@ -237,7 +282,7 @@ class BusEmulator:
 # A drive's objects are integers: a NaN sensor fault reaches the bus as the extreme value
 # (the watchdog sees an encoder jump or an overcurrent), never as a number that looks sound.
 def _counts(x: float) -> int:
-    return int(x) if math.isfinite(x) else -2 ** 31
+    return int(x) if math.isfinite(x) else -(2**31)
 
 
 def _amps(x: float) -> float:

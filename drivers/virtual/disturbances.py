@@ -287,9 +287,7 @@ def _pair(
         if _is_num(v):
             x = _num(d, source, fld)
             return (x, x)
-        if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) != 2 or not all(
-            _is_num(x) for x in v
-        ):
+        if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) != 2 or not all(_is_num(x) for x in v):
             raise _err(source, fld, v, "expected [right, left] (two numbers) or one number")
         r, l = float(v[0]), float(v[1])
         if not (math.isfinite(r) and math.isfinite(l)):

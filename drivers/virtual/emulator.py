@@ -57,8 +57,15 @@ class DriveTrain:
     explicit midpoint rule (``realistic``). ``extra_inertia`` is the rotors' inertia
     the plant's axes carry (0 in the paper profile)."""
 
-    def _build_drives(self, profile: str, motor: MotorParams, encoder: EncoderParams,
-                      current_sensor: CurrentSensorParams, substeps: int, seed: int) -> None:
+    def _build_drives(
+        self,
+        profile: str,
+        motor: MotorParams,
+        encoder: EncoderParams,
+        current_sensor: CurrentSensorParams,
+        substeps: int,
+        seed: int,
+    ) -> None:
         ideal = profile == "paper"
         if ideal:
             self.actuators = (IdealActuator(motor), IdealActuator(motor))
@@ -76,8 +83,10 @@ class DriveTrain:
     def _currents(self) -> tuple[float, float]:
         """The current sensors' readings, their calibrated offset removed, A."""
         off = self.current_offset
-        return (self.sensors[0].read(self.actuators[0].current) - off[0],
-                self.sensors[1].read(self.actuators[1].current) - off[1])
+        return (
+            self.sensors[0].read(self.actuators[0].current) - off[0],
+            self.sensors[1].read(self.actuators[1].current) - off[1],
+        )
 
     def calibrate_current_offset(self, samples: int) -> tuple[float, float]:
         """Zero-current calibration, as a drive does before it enables its bridge.
@@ -100,17 +109,24 @@ class DriveTrain:
 class VirtualWMR(DriveTrain):
     """Emulated robot behind the driver interface: ``read()``, ``write()``, ``advance()``."""
 
-    def __init__(self, config: EmulatorConfig, pose=(0.0, 0.0, 0.0), disturbance=None,
-                 control_period: float | None = None) -> None:
+    def __init__(
+        self, config: EmulatorConfig, pose=(0.0, 0.0, 0.0), disturbance=None, control_period: float | None = None
+    ) -> None:
         self.config = config
         self.disturbance = disturbance
         mp = config.motor
         self._build_drives(config.profile, mp, config.encoder, config.current_sensor, config.substeps, config.seed)
-        visc, coul = (0.0, 0.0) if config.profile == "paper" else (mp.viscous_friction_nms_per_rad,
-                                                                   mp.coulomb_friction_nm)
-        self.plant = WMRPlant(config.robot, pose, extra_wheel_inertia=self.extra_inertia,
-                              viscous_friction=visc, coulomb_friction=coul,
-                              coulomb_smoothing=mp.coulomb_smoothing_rad_s)
+        visc, coul = (
+            (0.0, 0.0) if config.profile == "paper" else (mp.viscous_friction_nms_per_rad, mp.coulomb_friction_nm)
+        )
+        self.plant = WMRPlant(
+            config.robot,
+            pose,
+            extra_wheel_inertia=self.extra_inertia,
+            viscous_friction=visc,
+            coulomb_friction=coul,
+            coulomb_smoothing=mp.coulomb_smoothing_rad_s,
+        )
         self._period = control_period  # known up front so the first reading can carry it
         self.jammed = (False, False)  #: wheels held at zero speed (a motor stall fault)
         self._periods = 0

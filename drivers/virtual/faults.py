@@ -52,8 +52,9 @@ sensor at full scale does); each for ``duration_s`` from ``t_start``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from drivers.can.cia402 import EMCY_CODES
 from drivers.interface import Measurement
@@ -65,8 +66,13 @@ IMU_KINDS = ("imu_nan", "imu_frozen", "imu_saturation")
 BUS_KINDS = ("can_lost", "can_late", "can_corrupt", "drive_silent", "drive_emcy", "mavlink_garbage", "mavlink_crc")
 KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS + IMU_KINDS
 #: the arm names its joints as the WMR its wheels: joint1 is the first channel, joint2 the second
-WHEELS = {"right": (True, False), "left": (False, True), "both": (True, True),
-          "joint1": (True, False), "joint2": (False, True)}
+WHEELS = {
+    "right": (True, False),
+    "left": (False, True),
+    "both": (True, True),
+    "joint1": (True, False),
+    "joint2": (False, True),
+}
 _FIELDS = {
     "stale": ("t_start", "duration_s"),
     "nan": ("t_start", "duration_s", "sensor", "wheel"),
@@ -116,11 +122,16 @@ class Fault:
         return self.t_start <= t < self.t_end
 
     def describe(self) -> str:
-        extra = {"nan": f" {self.wheel} {self.sensor}", "encoder_jump": f" {self.wheel} {self.counts:+g} counts",
-                 "encoder_frozen": f" {self.wheel}",
-                 "current_spike": f" {self.wheel} {self.current_a:g} A", "motor_stall": f" {self.wheel}",
-                 "overrun": f" +{self.delay_ms:g} ms", "can_late": f" +{self.delay_ms:g} ms",
-                 "drive_emcy": f" {self.emcy}"}.get(self.kind, "")
+        extra = {
+            "nan": f" {self.wheel} {self.sensor}",
+            "encoder_jump": f" {self.wheel} {self.counts:+g} counts",
+            "encoder_frozen": f" {self.wheel}",
+            "current_spike": f" {self.wheel} {self.current_a:g} A",
+            "motor_stall": f" {self.wheel}",
+            "overrun": f" +{self.delay_ms:g} ms",
+            "can_late": f" +{self.delay_ms:g} ms",
+            "drive_emcy": f" {self.emcy}",
+        }.get(self.kind, "")
         if self.kind in BUS_KINDS and "node" in _FIELDS[self.kind]:
             extra += f" node {self.node or 'all'}"
         if "count" in _FIELDS[self.kind]:
@@ -139,8 +150,7 @@ def _number(d: Mapping, source: str, key: str, default=None, *, positive=False, 
             raise _err(source, key, None, "required field is missing")
         return default
     v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) \
-            or (math.isinf(v) and not allow_inf):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise _err(source, key, v, "expected a finite number")
     if v < 0 or (positive and v == 0):
         raise _err(source, key, v, "must be > 0" if positive else "must be >= 0")
@@ -175,8 +185,9 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
     if "wheel" in _FIELDS[kind]:
         wheel = d.get("wheel", "right")
         if wheel not in WHEELS:
-            raise _err(source, "wheel", wheel, "expected 'right', 'left' or 'both' (an arm: 'joint1', "
-                                               "'joint2' or 'both')")
+            raise _err(
+                source, "wheel", wheel, "expected 'right', 'left' or 'both' (an arm: 'joint1', 'joint2' or 'both')"
+            )
         kw["wheel"] = wheel
     if kind == "nan":
         sensor = d.get("sensor", "encoder")
@@ -196,7 +207,7 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
     if "node" in _FIELDS[kind]:
         kw["node"] = _int(d, source, "node", 0, 0, 127)
     if "count" in _FIELDS[kind]:
-        kw["count"] = _int(d, source, "count", 1, 1, 10 ** 6)
+        kw["count"] = _int(d, source, "count", 1, 1, 10**6)
     if kind == "can_late":
         kw["delay_ms"] = _number(d, source, "delay_ms", positive=True)
     elif kind == "drive_emcy":

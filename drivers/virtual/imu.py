@@ -45,8 +45,14 @@ class ImuParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ImuParams: field {name!r}: bad value {v!r}: must be a finite number > 0")
-        for name in ("accel_noise_density", "accel_bias_walk", "gyro_noise_density", "gyro_bias_walk",
-                     "accel_resolution", "gyro_resolution"):
+        for name in (
+            "accel_noise_density",
+            "accel_bias_walk",
+            "gyro_noise_density",
+            "gyro_bias_walk",
+            "accel_resolution",
+            "gyro_resolution",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"ImuParams: field {name!r}: bad value {v!r}: must be a finite number >= 0")

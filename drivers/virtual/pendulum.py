@@ -41,15 +41,24 @@ class PendulumEmulatorConfig:
     robot: PendulumParams = field(default_factory=PendulumParams)
     supply_v: float = 3.0  #: the motors' rated voltage: commands are clipped to +-supply_v
     substeps: int = 10  #: plant steps per control period
-    encoder: EncoderParams = field(default_factory=lambda: EncoderParams(counts_per_rev=400, on_motor_shaft=True,
-                                                                         gear_ratio=64.0))
-    current_sensor: CurrentSensorParams = field(default_factory=lambda: CurrentSensorParams(
-        gain_v_per_a=1.0, nominal_gain_v_per_a=1.0, noise_std_a=2e-3, adc_bits=12, adc_range_v=3.3))
+    encoder: EncoderParams = field(
+        default_factory=lambda: EncoderParams(counts_per_rev=400, on_motor_shaft=True, gear_ratio=64.0)
+    )
+    current_sensor: CurrentSensorParams = field(
+        default_factory=lambda: CurrentSensorParams(
+            gain_v_per_a=1.0, nominal_gain_v_per_a=1.0, noise_std_a=2e-3, adc_bits=12, adc_range_v=3.3
+        )
+    )
     #: LIS331DL at +-2 g (18 mg a digit); L3G4200D at its 500 dps range (17.5 mdps a digit):
     #: at 250 dps it saturates in the paper's own steps, where the body swings at 6 rad/s
-    imu: ImuParams = field(default_factory=lambda: ImuParams(
-        gyro_bias=(0.0, 0.0, math.radians(1.5)), accel_resolution=18e-3 * 9.80665,
-        gyro_range=math.radians(500.0), gyro_resolution=math.radians(17.5e-3)))
+    imu: ImuParams = field(
+        default_factory=lambda: ImuParams(
+            gyro_bias=(0.0, 0.0, math.radians(1.5)),
+            accel_resolution=18e-3 * 9.80665,
+            gyro_range=math.radians(500.0),
+            gyro_resolution=math.radians(17.5e-3),
+        )
+    )
     imu_l: float = 0.02  #: IMU below the axle along the body, m
     seed: int = 0
 
@@ -91,8 +100,10 @@ class VirtualPendulum:
         p = config.robot
         self._tau_e = p.L / p.R
         self.encoders = (QuadratureEncoder(config.encoder), QuadratureEncoder(config.encoder))
-        self.sensors = (CurrentSensor(config.current_sensor, seed=2 * config.seed),
-                        CurrentSensor(config.current_sensor, seed=2 * config.seed + 1))
+        self.sensors = (
+            CurrentSensor(config.current_sensor, seed=2 * config.seed),
+            CurrentSensor(config.current_sensor, seed=2 * config.seed + 1),
+        )
         self.imu = ImuModel(ImuParams(**{**config.imu.__dict__, "seed": config.imu.seed + 7 * config.seed}))
         self.imu_sample: ImuSample | None = None  #: the newest IMU sample
         self.pose = [0.0, 0.0]  #: the axle midpoint's (x, y) on the floor, heading psi
@@ -174,8 +185,10 @@ class VirtualPendulum:
         speed, yaw_rate = self.model.speed_and_yaw_rate(dq)
         px = sdd + lm * (c3 * qdd[2] - s3 * w * w)
         pz = lm * (s3 * qdd[2] + c3 * w * w) + p.g
-        return (np.array([-s3 * px + c3 * pz, c3 * px + s3 * pz, speed * yaw_rate]),
-                np.array([yaw_rate * c3, yaw_rate * s3, -w]))
+        return (
+            np.array([-s3 * px + c3 * pz, c3 * px + s3 * pz, speed * yaw_rate]),
+            np.array([yaw_rate * c3, yaw_rate * s3, -w]),
+        )
 
     def _sample_imu(self) -> None:
         """The sensors' decimation filters: each output is the mean of what they saw
@@ -201,5 +214,17 @@ class VirtualPendulum:
         q, dq = self.x[:3], self.x[3:6]
         v, sigma = self.model.speed_and_yaw_rate(dq)
         p = self.config.robot
-        return PendulumTruth(self.t, self.pose[0], self.pose[1], p.r * (q[1] - q[0]) / p.d, dq[0], dq[1], q[2],
-                             dq[2], v, sigma, 0.5 * p.r * (q[0] + q[1]), -self.imu.gyro_bias[2])
+        return PendulumTruth(
+            self.t,
+            self.pose[0],
+            self.pose[1],
+            p.r * (q[1] - q[0]) / p.d,
+            dq[0],
+            dq[1],
+            q[2],
+            dq[2],
+            v,
+            sigma,
+            0.5 * p.r * (q[0] + q[1]),
+            -self.imu.gyro_bias[2],
+        )

@@ -57,7 +57,7 @@ class _Pendulum(OwnTruth):
         return hw
 
     @classmethod
-    def _open_relay(cls, ctx: HardwareContext, faults) -> "ImuRelay | None":
+    def _open_relay(cls, ctx: HardwareContext, faults) -> ImuRelay | None:
         return None
 
     def hardware_torque_target(self) -> tuple[float, float]:
@@ -121,8 +121,10 @@ class ImuRelay:
             time.sleep(0.001)
             self.link.poll(0.0, got)
         if len(got) < len(samples):
-            raise TimeoutError(f"IMU on {self.device}: {len(got)} of the capture's {len(samples)} samples "
-                               f"came back within {timeout_s:g} s")
+            raise TimeoutError(
+                f"IMU on {self.device}: {len(got)} of the capture's {len(samples)} samples "
+                f"came back within {timeout_s:g} s"
+            )
         return got
 
     def stats(self) -> dict:

@@ -29,16 +29,38 @@ MIN_TRACTION = 0.05
 class WMRPlant:
     """The robot's body and wheels; ``step`` advances by ``h`` with held motor torques."""
 
-    __slots__ = ("model", "d", "t", "X", "Y", "phi", "psi_r", "psi_l", "w_r", "w_l",
-                 "slip_r", "slip_l", "visc", "coul", "smooth")
+    __slots__ = (
+        "model",
+        "d",
+        "t",
+        "X",
+        "Y",
+        "phi",
+        "psi_r",
+        "psi_l",
+        "w_r",
+        "w_l",
+        "slip_r",
+        "slip_l",
+        "visc",
+        "coul",
+        "smooth",
+    )
 
     #: smoothing used for Coulomb friction when the configured one is 0 ("hard sign"):
     #: small enough to be a sign at any speed a wheel moves at, finite for the integrator
     HARD_SIGN_SMOOTHING = 1e-9
 
-    def __init__(self, params: WMRParams, pose=(0.0, 0.0, 0.0), *, extra_wheel_inertia: float = 0.0,
-                 viscous_friction: float = 0.0, coulomb_friction: float = 0.0,
-                 coulomb_smoothing: float = 1e-3) -> None:
+    def __init__(
+        self,
+        params: WMRParams,
+        pose=(0.0, 0.0, 0.0),
+        *,
+        extra_wheel_inertia: float = 0.0,
+        viscous_friction: float = 0.0,
+        coulomb_friction: float = 0.0,
+        coulomb_smoothing: float = 1e-3,
+    ) -> None:
         self.model = WMRModel(params, extra_wheel_inertia)
         self.d = params.d
         self.visc, self.coul = viscous_friction, coulomb_friction
@@ -191,7 +213,8 @@ class WMRPlant:
             k_r, k_l = disturbance.traction(t)
             k_r, k_l = max(k_r, MIN_TRACTION), max(k_l, MIN_TRACTION)
         m = self.model
-        b_r, b_l = m.wheel_accelerations(self.w_r, self.w_l, d_r - self.friction(self.w_r),
-                                         d_l - self.friction(self.w_l))
+        b_r, b_l = m.wheel_accelerations(
+            self.w_r, self.w_l, d_r - self.friction(self.w_r), d_l - self.friction(self.w_l)
+        )
         a = ((m.inv11 * k_r, m.inv12 * k_l), (m.inv12 * k_r, m.inv11 * k_l))
         return a, (b_r, b_l)

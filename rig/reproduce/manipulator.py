@@ -53,8 +53,15 @@ def scheme(name: str, rate_hz: float, rad_per_count: float, torque_constant: flo
     return Scheme(name, rate_hz, rad_per_count, torque_constant)
 
 
-def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz: float = 1000.0,
-             seed: int = 1, norms_every_s: float = 1.0) -> dict:
+def simulate(
+    name: str,
+    noise_variance: float,
+    *,
+    seconds: float = 20.0,
+    rate_hz: float = 1000.0,
+    seed: int = 1,
+    norms_every_s: float = 1.0,
+) -> dict:
     """One controller, one noise variance: the run's log (``COLUMNS``), the learned
     parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
     from controller.arm.runtime import ArmSine
@@ -76,8 +83,18 @@ def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz
         ref = reference.sample(t)
         u = ctl.step(m.encoder_counts, m.current, m.t, ref.joints())
         est = ctl.estimate() if ctl.fuzzy is not None else NAN2
-        rows[k] = (t, ref.x, arm.q[0], arm.q[1], m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc,
-                   u[0], u[1], est[0], est[1])
+        rows[k] = (
+            t,
+            ref.x,
+            arm.q[0],
+            arm.q[1],
+            m.encoder_counts[0] * rpc,
+            m.encoder_counts[1] * rpc,
+            u[0],
+            u[1],
+            est[0],
+            est[1],
+        )
         if ctl.fuzzy is not None and k % every == 0:
             norms.append({"t": t, **ctl.norms()})
         if not (math.isfinite(u[0]) and math.isfinite(u[1])) or np.abs(arm.q).max() > DIVERGED_RAD:
@@ -86,8 +103,12 @@ def simulate(name: str, noise_variance: float, *, seconds: float = 20.0, rate_hz
         arm.write(Command(u))
         arm.advance(dt)
     rows = rows[: k + 1]
-    return {"log": {c: rows[:, i] for i, c in enumerate(COLUMNS)}, "diverged_at_s": diverged, "seconds": seconds,
-            "norms": norms}
+    return {
+        "log": {c: rows[:, i] for i, c in enumerate(COLUMNS)},
+        "diverged_at_s": diverged,
+        "seconds": seconds,
+        "norms": norms,
+    }
 
 
 def measures(run: dict) -> dict:
@@ -97,11 +118,14 @@ def measures(run: dict) -> dict:
     rmse = np.sqrt(np.nanmean(e * e, axis=1))
     span = max(log["t"][-1] - log["t"][0], 1e-9)
     est = np.stack((log["est1"] - log["q1"], log["est2"] - log["q2"]))
-    return {"rmse_rad": rmse.tolist(), "rmse_mean_rad": float(rmse.mean()),
-            "chattering_tv_per_s": (np.nansum(np.abs(np.diff(u, axis=1)), axis=1) / span).tolist(),
-            "max_torque_nm": np.nanmax(np.abs(u), axis=1).tolist(),
-            "observer_rmse_rad": None if np.isnan(est).all() else np.sqrt(np.nanmean(est * est, axis=1)).tolist(),
-            "diverged_at_s": run["diverged_at_s"]}
+    return {
+        "rmse_rad": rmse.tolist(),
+        "rmse_mean_rad": float(rmse.mean()),
+        "chattering_tv_per_s": (np.nansum(np.abs(np.diff(u, axis=1)), axis=1) / span).tolist(),
+        "max_torque_nm": np.nanmax(np.abs(u), axis=1).tolist(),
+        "observer_rmse_rad": None if np.isnan(est).all() else np.sqrt(np.nanmean(est * est, axis=1)).tolist(),
+        "diverged_at_s": run["diverged_at_s"],
+    }
 
 
 def _one(job) -> tuple:
@@ -127,8 +151,7 @@ def plot(logs: dict, var: float, out: Path) -> Path:
             ax[2, j].plot(log["t"], log[f"u{j + 1}"], label=name, lw=0.7)
             if not np.isnan(log[f"est{j + 1}"]).all():
                 ax[3, j].plot(log["t"], log[f"est{j + 1}"] - q, label=name)
-        for a, label in zip(ax[:, j], (f"q{j + 1} (rad)", "error (rad)", f"u{j + 1} (N m)",
-                                       "observer error (rad)")):
+        for a, label in zip(ax[:, j], (f"q{j + 1} (rad)", "error (rad)", f"u{j + 1} (N m)", "observer error (rad)")):
             a.set_ylabel(label)
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7)
@@ -141,14 +164,21 @@ def plot(logs: dict, var: float, out: Path) -> Path:
     return path
 
 
-def reproduce(out: Path, seconds: float = 20.0, controllers=CONTROLLERS, variances=NOISE_VARIANCES,
-              workers: int = 2) -> dict:
+def reproduce(
+    out: Path, seconds: float = 20.0, controllers=CONTROLLERS, variances=NOISE_VARIANCES, workers: int = 2
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(c, v, seconds) for v in variances for c in controllers]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         done = list(pool.map(_one, jobs))
-    res = {"seconds": seconds, "rate_hz": 1000.0, "profile": "paper", "paper_table_1": PAPER_TABLE_1,
-           "controllers": {c: {} for c in controllers}, "figures": []}
+    res = {
+        "seconds": seconds,
+        "rate_hz": 1000.0,
+        "profile": "paper",
+        "paper_table_1": PAPER_TABLE_1,
+        "controllers": {c: {} for c in controllers},
+        "figures": [],
+    }
     for name, var, m, _ in done:
         res["controllers"][name][f"{var:g}"] = m
     for var in variances:
@@ -158,33 +188,51 @@ def reproduce(out: Path, seconds: float = 20.0, controllers=CONTROLLERS, varianc
 
 def markdown(res: dict) -> str:
     vs = sorted({v for c in res["controllers"].values() for v in c}, key=float)
-    lines = [f"## Paper 002, Table 1: RMSE (rad, mean of the two joints; {res['seconds']:g} s of y_r = sin t)", "",
-             "| controller | " + " | ".join(f"var {v}: rig (paper)" for v in vs) + " |",
-             "|---|" + "---|" * len(vs)]
+    lines = [
+        f"## Paper 002, Table 1: RMSE (rad, mean of the two joints; {res['seconds']:g} s of y_r = sin t)",
+        "",
+        "| controller | " + " | ".join(f"var {v}: rig (paper)" for v in vs) + " |",
+        "|---|" + "---|" * len(vs),
+    ]
     for name, by_var in res["controllers"].items():
         paper = PAPER_TABLE_1.get(name.removesuffix(SECTION_6))
         cells = []
         for i, v in enumerate(vs):
             m = by_var[v]
-            cell = f"{m['rmse_mean_rad']:.4g}" + (f" (diverged at {m['diverged_at_s']:.2f} s)" if m["diverged_at_s"]
-                                                  is not None else "")
+            cell = f"{m['rmse_mean_rad']:.4g}" + (
+                f" (diverged at {m['diverged_at_s']:.2f} s)" if m["diverged_at_s"] is not None else ""
+            )
             cells.append(cell + (f" ({paper[i]})" if paper and i < len(paper) else ""))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", "Chattering: total variation of the control signals per second (N m/s, joint 1 / joint 2)", "",
-              "| controller | " + " | ".join(f"var {v}" for v in vs) + " |", "|---|" + "---|" * len(vs)]
+    lines += [
+        "",
+        "Chattering: total variation of the control signals per second (N m/s, joint 1 / joint 2)",
+        "",
+        "| controller | " + " | ".join(f"var {v}" for v in vs) + " |",
+        "|---|" + "---|" * len(vs),
+    ]
     for name, by_var in res["controllers"].items():
-        lines.append(f"| {name} | " + " | ".join(
-            "{:.3g} / {:.3g}".format(*by_var[v]["chattering_tv_per_s"]) for v in vs) + " |")
+        lines.append(
+            f"| {name} | " + " | ".join("{:.3g} / {:.3g}".format(*by_var[v]["chattering_tv_per_s"]) for v in vs) + " |"
+        )
     for suffix, laws in (("", "the rig's laws"), (SECTION_6, "section 6's laws as printed")):
         got = {k: res["controllers"].get(f"{k}{suffix}", {}).get("0.2") for k in ("T1", "T2", "T3")}
         if all(got.values()):
             t3, best = got["T3"]["rmse_mean_rad"], min(got["T1"]["rmse_mean_rad"], got["T2"]["rmse_mean_rad"])
             margin = 1.0 - t3 / best
-            verdict = ("does not hold" if margin <= 0 else f"holds by {100 * margin:.1f} % only (the paper's "
-                       "margin is a factor 2 over type-2)" if margin < CLAIM_MARGIN else "holds")
-            lines += ["", f"The paper's claim that type-3 beats type-2 and type-1 at noise variance 0.20, with "
-                          f"{laws}: {verdict} (T3 {t3:.4g} against T1 {got['T1']['rmse_mean_rad']:.4g}, "
-                          f"T2 {got['T2']['rmse_mean_rad']:.4g})."]
+            verdict = (
+                "does not hold"
+                if margin <= 0
+                else f"holds by {100 * margin:.1f} % only (the paper's margin is a factor 2 over type-2)"
+                if margin < CLAIM_MARGIN
+                else "holds"
+            )
+            lines += [
+                "",
+                f"The paper's claim that type-3 beats type-2 and type-1 at noise variance 0.20, with "
+                f"{laws}: {verdict} (T3 {t3:.4g} against T1 {got['T1']['rmse_mean_rad']:.4g}, "
+                f"T2 {got['T2']['rmse_mean_rad']:.4g}).",
+            ]
     return "\n".join(lines)
 
 

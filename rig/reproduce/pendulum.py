@@ -25,11 +25,10 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-
-from dataclasses import replace
 
 from controller.models.pendulum import PendulumParams
 from controller.pendulum.afc import AfcConfig
@@ -41,35 +40,65 @@ from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
 from rig.reproduce import finish
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
-PAPER_TABLE_IV = {"simulation": {"LQG": (0.73, 0.82, 0.0083, 29.9, 0.85), "FUZZY": (0.9, 1.78, 0.036, 25.6, 1.19)},
-                  "implementation": {"LQG": (0.38, 0.38, 0.018, 52.7, 0.71), "FUZZY": (0.27, 0.83, 0.14, 56.3, 0.91)}}
+PAPER_TABLE_IV = {
+    "simulation": {"LQG": (0.73, 0.82, 0.0083, 29.9, 0.85), "FUZZY": (0.9, 1.78, 0.036, 25.6, 1.19)},
+    "implementation": {"LQG": (0.38, 0.38, 0.018, 52.7, 0.71), "FUZZY": (0.27, 0.83, 0.14, 56.3, 0.91)},
+}
 #: Table V (the robot): {scheme: {measure: (e_v, e_sigma, e_omega3, log10 product)}}
 PAPER_TABLE_V = {
-    "FUZZY": {"SAE": (30.4780, 128.7299, 4.2689e3, 7.2240), "SSE": (6.5300, 218.3223, 1.1638e5, 8.2199),
-              "STAE": (85.6093, 512.2402, 9.4892e3, 8.6192), "STSE": (20.3829, 955.1933, 1.6724e5, 9.5127)},
-    "LQG": {"SAE": (30.8451, 150.3294, 3.7218e3, 7.2370), "SSE": (6.9708, 265.7726, 8.0833e4, 8.1754),
-            "STAE": (101.2168, 581.9903, 9.1477e3, 8.7315), "STSE": (23.8399, 1.169e3, 1.2966e5, 9.5579)},
+    "FUZZY": {
+        "SAE": (30.4780, 128.7299, 4.2689e3, 7.2240),
+        "SSE": (6.5300, 218.3223, 1.1638e5, 8.2199),
+        "STAE": (85.6093, 512.2402, 9.4892e3, 8.6192),
+        "STSE": (20.3829, 955.1933, 1.6724e5, 9.5127),
+    },
+    "LQG": {
+        "SAE": (30.8451, 150.3294, 3.7218e3, 7.2370),
+        "SSE": (6.9708, 265.7726, 8.0833e4, 8.1754),
+        "STAE": (101.2168, 581.9903, 9.1477e3, 8.7315),
+        "STSE": (23.8399, 1.169e3, 1.2966e5, 9.5579),
+    },
 }
 MEASURES = ("SAE", "SSE", "STAE", "STSE")
 #: The robustness case: the true robot heavier and on a rougher floor than the controllers'
 #: nominal model (Table VI): a 30 % heavier body (and its inertia), 5 x the ground friction,
 #: 3 x the bearing friction
 MISMATCH = {"m_b": 1.3, "J_A": 1.3, "f_v": 5.0, "b": 3.0}
-COLUMNS = ("t", "v_d", "v", "sigma_d", "sigma", "theta3", "theta3_kalman", "theta3_acc", "theta3_rate",
-           "u1", "u2", "bias", "bias_kalman")
+COLUMNS = (
+    "t",
+    "v_d",
+    "v",
+    "sigma_d",
+    "sigma",
+    "theta3",
+    "theta3_kalman",
+    "theta3_acc",
+    "theta3_rate",
+    "u1",
+    "u2",
+    "bias",
+    "bias_kalman",
+)
 
 
-def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, seed: int = 0,
-             emulator: PendulumEmulatorConfig | None = None,
-             controller: PendulumControllerConfig | None = None) -> dict:
+def simulate(
+    scheme: str,
+    *,
+    step_s: float = 5.0,
+    calibration_s: float = 5.0,
+    seed: int = 0,
+    emulator: PendulumEmulatorConfig | None = None,
+    controller: PendulumControllerConfig | None = None,
+) -> dict:
     """One scheme through the four steps; the log as arrays (``COLUMNS``)."""
     cfg = controller or PendulumControllerConfig()
     emu = VirtualPendulum(emulator or PendulumEmulatorConfig(seed=seed))
     period = 1.0 / cfg.rate_hz
     gyro, acc = capture_signals(emu.capture_at_rest(int(round(calibration_s * cfg.rate_hz)), period))
     imu = emu.config.imu
-    measured = estimate_covariances(gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / G,
-                                    gyro_digit=imu.gyro_resolution)
+    measured = estimate_covariances(
+        gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / G, gyro_digit=imu.gyro_resolution
+    )
     ctl = PendulumController(scheme, cfg)
     theta0, bias0 = initial_state(gyro, acc)
     ctl.estimator.tilt.reset(theta0, bias0, steady=True)
@@ -82,12 +111,26 @@ def simulate(scheme: str, *, step_s: float = 5.0, calibration_s: float = 5.0, se
         u = ctl.step(m, ref)
         emu.write(u)
         tr, e = emu.truth(), ctl.estimator.est
-        rows.append((k * period, ref[0], tr.speed, ref[1], tr.yaw_rate, tr.theta3, e.theta3, e.accel_tilt,
-                     tr.theta3_rate, u[0], u[1], tr.gyro_bias, e.bias))
+        rows.append(
+            (
+                k * period,
+                ref[0],
+                tr.speed,
+                ref[1],
+                tr.yaw_rate,
+                tr.theta3,
+                e.theta3,
+                e.accel_tilt,
+                tr.theta3_rate,
+                u[0],
+                u[1],
+                tr.gyro_bias,
+                e.bias,
+            )
+        )
         emu.advance(period)
     log = {c: np.array(v) for c, v in zip(COLUMNS, zip(*rows))}
-    log["measured_covariances"] = {"q_angle": measured.q_angle, "q_bias": measured.q_bias,
-                                   "r_angle": measured.r_angle}
+    log["measured_covariances"] = {"q_angle": measured.q_angle, "q_bias": measured.q_bias, "r_angle": measured.r_angle}
     log["step_s"] = step_s
     return log
 
@@ -99,8 +142,11 @@ def step_response(t, y, y0: float, y1: float) -> dict:
     i10, i90 = np.argmax(rel >= 0.1), np.argmax(rel >= 0.9)
     rise = float(t[i90] - t[i10]) if rel.max() >= 0.9 else None
     outside = np.where(np.abs(y - y1) > 0.05 * abs(span))[0]
-    settle = float(t[outside[-1] + 1] - t[0]) if len(outside) and outside[-1] + 1 < len(t) else (
-        0.0 if not len(outside) else None)
+    settle = (
+        float(t[outside[-1] + 1] - t[0])
+        if len(outside) and outside[-1] + 1 < len(t)
+        else (0.0 if not len(outside) else None)
+    )
     return {"rise_s": rise, "settling_s": settle, "overshoot": float(max(0.0, (y - y1).max() * math.copysign(1, span)))}
 
 
@@ -109,11 +155,16 @@ def table_iv(log: dict) -> dict:
     t, v, th = log["t"][:n], log["v"][:n], np.degrees(log["theta3"][:n])
     speed = step_response(t, v, 0.0, V_STEPS[0])
     peak = float(np.abs(th).max())
-    final = float(np.mean(th[-n // 10:]))
+    final = float(np.mean(th[-n // 10 :]))
     out = np.where(np.abs(th - final) > 0.05 * peak)[0]
     tilt_settle = float(t[out[-1] + 1]) if len(out) and out[-1] + 1 < n else None
-    return {"rise_s": speed["rise_s"], "settling_s": speed["settling_s"], "overshoot_m_s": speed["overshoot"],
-            "tilt_overshoot_deg": peak, "tilt_settling_s": tilt_settle}
+    return {
+        "rise_s": speed["rise_s"],
+        "settling_s": speed["settling_s"],
+        "overshoot_m_s": speed["overshoot"],
+        "tilt_overshoot_deg": peak,
+        "tilt_settling_s": tilt_settle,
+    }
 
 
 def table_v(log: dict) -> dict:
@@ -135,7 +186,7 @@ def tilt_quality(log: dict) -> dict:
     k2 = int(round(2.0 / (log["t"][1] - log["t"][0])))
     steps = np.zeros(len(log["t"]), bool)
     for s in range(4):
-        steps[s * n:s * n + k2] = True
+        steps[s * n : s * n + k2] = True
     out = {}
     for label, mask in (("run", np.ones_like(steps)), ("steps", steps)):
         kal = math.degrees(float(np.sqrt(np.mean((log["theta3_kalman"][mask] - log["theta3"][mask]) ** 2))))
@@ -178,63 +229,102 @@ def fmt(x) -> str:
 
 
 def markdown(res: dict) -> str:
-    lines = ["## Table IV: the first step (0 -> 0.4 m/s, 0 -> 0.5 rad/s)", "",
-             "| | " + " | ".join(f"rig {s}" for s in res["schemes"]) + " | paper sim LQG | paper sim FUZZY | "
-             "paper robot LQG | paper robot FUZZY |", "|---" * (len(res["schemes"]) + 5) + "|"]
+    lines = [
+        "## Table IV: the first step (0 -> 0.4 m/s, 0 -> 0.5 rad/s)",
+        "",
+        "| | " + " | ".join(f"rig {s}" for s in res["schemes"]) + " | paper sim LQG | paper sim FUZZY | "
+        "paper robot LQG | paper robot FUZZY |",
+        "|---" * (len(res["schemes"]) + 5) + "|",
+    ]
     keys = ("rise_s", "settling_s", "overshoot_m_s", "tilt_overshoot_deg", "tilt_settling_s")
     names = ("T_rise (s)", "T_5% (s)", "speed overshoot (m/s)", "tilt overshoot (deg)", "tilt T_5% (s)")
     for j, (key, name) in enumerate(zip(keys, names)):
         paper = [PAPER_TABLE_IV[src][s][j] for src in ("simulation", "implementation") for s in ("LQG", "FUZZY")]
-        lines.append(f"| {name} | " + " | ".join(fmt(res["schemes"][s]["table_iv"][key]) for s in res["schemes"])
-                     + " | " + " | ".join(fmt(p) for p in paper) + " |")
+        lines.append(
+            f"| {name} | "
+            + " | ".join(fmt(res["schemes"][s]["table_iv"][key]) for s in res["schemes"])
+            + " | "
+            + " | ".join(fmt(p) for p in paper)
+            + " |"
+        )
     lines += ["", "## Table V: error integrals of the whole run (e_v m/s, e_sigma rad/s, e_omega3 deg/s)", ""]
     for s, r in res["schemes"].items():
-        lines += [f"**{s}** (rig, then the paper's robot where it has this scheme)", "",
-                  "| | e_v | e_sigma | e_omega3 | log10 product |", "|---|---|---|---|---|"]
+        lines += [
+            f"**{s}** (rig, then the paper's robot where it has this scheme)",
+            "",
+            "| | e_v | e_sigma | e_omega3 | log10 product |",
+            "|---|---|---|---|---|",
+        ]
         for m in MEASURES:
             lines.append(f"| {m} | " + " | ".join(fmt(x) for x in r["table_v"][m]) + " |")
             if s in PAPER_TABLE_V:
                 lines.append(f"| {m} (paper) | " + " | ".join(fmt(x) for x in PAPER_TABLE_V[s][m]) + " |")
         lines.append("")
-    lines += ["## Robustness: the true robot off the nominal model",
-              f"(x {MISMATCH} of Table VI; the controllers keep the nominal model)", "",
-              "| scheme | steady speed error per step, nominal (m/s) | ... mismatched | largest tilt (deg) nominal / "
-              "mismatched | SAE overall nominal / mismatched |", "|---|---|---|---|---|"]
+    lines += [
+        "## Robustness: the true robot off the nominal model",
+        f"(x {MISMATCH} of Table VI; the controllers keep the nominal model)",
+        "",
+        "| scheme | steady speed error per step, nominal (m/s) | ... mismatched | largest tilt (deg) nominal / "
+        "mismatched | SAE overall nominal / mismatched |",
+        "|---|---|---|---|---|",
+    ]
     for s, r in res["schemes"].items():
         mm = r["mismatch"]
-        lines.append(f"| {s} | {', '.join(f'{x:.3f}' for x in r['steady_speed_error_m_s'])} | "
-                     f"{', '.join(f'{x:.3f}' for x in mm['steady_speed_error_m_s'])} | "
-                     f"{r['max_abs_tilt_deg']:.1f} / {mm['max_abs_tilt_deg']:.1f} | "
-                     f"{r['table_v']['SAE'][3]:.3f} / {mm['table_v']['SAE'][3]:.3f} |")
-    lines += ["", "## What the AFC loop adds",
-              "(AFC beside the same outer loop and QC with Q_i = 0, `AfcConfig.disturbance_feedback = false`)", "",
-              "| robot | scheme | SAE e_v | SAE e_sigma | SAE e_omega3 | steady speed error, 0.4 m/s step (m/s) | "
-              "largest tilt (deg) |", "|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {s} | {', '.join(f'{x:.3f}' for x in r['steady_speed_error_m_s'])} | "
+            f"{', '.join(f'{x:.3f}' for x in mm['steady_speed_error_m_s'])} | "
+            f"{r['max_abs_tilt_deg']:.1f} / {mm['max_abs_tilt_deg']:.1f} | "
+            f"{r['table_v']['SAE'][3]:.3f} / {mm['table_v']['SAE'][3]:.3f} |"
+        )
+    lines += [
+        "",
+        "## What the AFC loop adds",
+        "(AFC beside the same outer loop and QC with Q_i = 0, `AfcConfig.disturbance_feedback = false`)",
+        "",
+        "| robot | scheme | SAE e_v | SAE e_sigma | SAE e_omega3 | steady speed error, 0.4 m/s step (m/s) | "
+        "largest tilt (deg) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for robot, ablated in res["afc_without_disturbance_feedback"].items():
         full = res["schemes"]["AFC"] if robot == "nominal" else res["schemes"]["AFC"]["mismatch"]
         for name, r in (("AFC", full), ("AFC, Q_i = 0", ablated)):
             sae = r["table_v"]["SAE"]
-            lines.append(f"| {robot} | {name} | {sae[0]:.1f} | {sae[1]:.1f} | {sae[2]:.4g} | "
-                         f"{r['steady_speed_error_m_s'][0]:.4f} | {r['max_abs_tilt_deg']:.1f} |")
+            lines.append(
+                f"| {robot} | {name} | {sae[0]:.1f} | {sae[1]:.1f} | {sae[2]:.4g} | "
+                f"{r['steady_speed_error_m_s'][0]:.4f} | {r['max_abs_tilt_deg']:.1f} |"
+            )
     lines += ["", "## Which scheme wins which measure (lower is better; Table IV: faster and smaller)", ""]
     for key, wins in res["winners"].items():
         lines.append(f"- {key}: {wins}")
-    lines += ["", "## The Kalman tilt (Eq. 13) against the accelerometer alone", "",
-              "| scheme | window | Kalman RMS (deg) | accelerometer RMS (deg) | ratio | bias true / estimated (rad/s) |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## The Kalman tilt (Eq. 13) against the accelerometer alone",
+        "",
+        "| scheme | window | Kalman RMS (deg) | accelerometer RMS (deg) | ratio | bias true / estimated (rad/s) |",
+        "|---|---|---|---|---|---|",
+    ]
     for s, r in res["schemes"].items():
         q = r["tilt"]
         for w in ("steps", "run"):
-            lines.append(f"| {s} | {w} | {q[w]['kalman_rms_deg']:.3f} | {q[w]['accel_rms_deg']:.3f} | "
-                         f"{q[w]['ratio']:.1f} | {q['bias_final']['true']:.5f} / {q['bias_final']['kalman']:.5f} |")
+            lines.append(
+                f"| {s} | {w} | {q[w]['kalman_rms_deg']:.3f} | {q[w]['accel_rms_deg']:.3f} | "
+                f"{q[w]['ratio']:.1f} | {q['bias_final']['true']:.5f} / {q['bias_final']['kalman']:.5f} |"
+            )
     d = res["design"]
-    lines += ["", "## The LQ design beside Eq. 11-12", "",
-              f"- K (rig) = {d['K']}; paper {d['paper_K']}",
-              f"- N_x (rig) = {d['N_x']}; paper {d['paper_N_x']}",
-              f"- N_u (rig) = {d['N_u']}; paper {d['paper_N_u']}",
-              f"- controllability rank of (A~, B~): {d['rank']} (the paper: 4; see controller/pendulum/design.py)",
-              "", "## The linearisation at theta3 = 0 beside Eq. D", "",
-              "| block | entry | rig | paper | rig / paper |", "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## The LQ design beside Eq. 11-12",
+        "",
+        f"- K (rig) = {d['K']}; paper {d['paper_K']}",
+        f"- N_x (rig) = {d['N_x']}; paper {d['paper_N_x']}",
+        f"- N_u (rig) = {d['N_u']}; paper {d['paper_N_u']}",
+        f"- controllability rank of (A~, B~): {d['rank']} (the paper: 4; see controller/pendulum/design.py)",
+        "",
+        "## The linearisation at theta3 = 0 beside Eq. D",
+        "",
+        "| block | entry | rig | paper | rig / paper |",
+        "|---|---|---|---|---|",
+    ]
     for e in d["eq_d"]:
         ratio = "" if e["ratio"] is None else f"{e['ratio']:.3f}"
         lines.append(f"| {e['block']} | ({e['row']}, {e['col']}) | {e['rig']:.4g} | {e['paper']:.4g} | {ratio} |")
@@ -251,7 +341,9 @@ def eq_d_entries(d) -> list[dict]:
         for (i, j), pv in np.ndenumerate(np.asarray(paper, dtype=float)):
             if pv != 0.0:
                 rv = float(rig[name][i, j])
-                out.append({"block": name, "row": i + 1, "col": j + 1, "rig": rv, "paper": float(pv), "ratio": rv / float(pv)})
+                out.append(
+                    {"block": name, "row": i + 1, "col": j + 1, "rig": rv, "paper": float(pv), "ratio": rv / float(pv)}
+                )
     return out
 
 
@@ -271,8 +363,10 @@ def steady_errors(log: dict) -> list[float]:
     """|v_d - v| over the last second of each step, largest, m/s."""
     n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
     k = n // 5
-    return [float(np.abs(log["v"][(s + 1) * n - k:(s + 1) * n] - log["v_d"][(s + 1) * n - k:(s + 1) * n]).max())
-            for s in range(4)]
+    return [
+        float(np.abs(log["v"][(s + 1) * n - k : (s + 1) * n] - log["v_d"][(s + 1) * n - k : (s + 1) * n]).max())
+        for s in range(4)
+    ]
 
 
 def mismatched_robot() -> PendulumEmulatorConfig:
@@ -281,8 +375,12 @@ def mismatched_robot() -> PendulumEmulatorConfig:
 
 
 def _outcome(log: dict) -> dict:
-    return {"table_iv": table_iv(log), "table_v": table_v(log), "steady_speed_error_m_s": steady_errors(log),
-            "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max()))}
+    return {
+        "table_iv": table_iv(log),
+        "table_v": table_v(log),
+        "steady_speed_error_m_s": steady_errors(log),
+        "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max())),
+    }
 
 
 def reproduce(out: Path, step_s: float = 5.0) -> dict:
@@ -294,18 +392,29 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
         log = simulate(scheme, step_s=step_s)
         logs[scheme] = log
         off = simulate(scheme, step_s=step_s, emulator=mismatched_robot())
-        res["schemes"][scheme] = {**_outcome(log), "tilt": tilt_quality(log),
-                                  "measured_covariances": log["measured_covariances"], "mismatch": _outcome(off)}
+        res["schemes"][scheme] = {
+            **_outcome(log),
+            "tilt": tilt_quality(log),
+            "measured_covariances": log["measured_covariances"],
+            "mismatch": _outcome(off),
+        }
     # the ablation: AFC's outer loop and QC without the AFC loop proper (Q_i = 0)
     no_q = PendulumControllerConfig(afc=AfcConfig(disturbance_feedback=False))
     res["afc_without_disturbance_feedback"] = {
         robot: _outcome(simulate("AFC", step_s=step_s, emulator=emu, controller=no_q))
-        for robot, emu in (("nominal", None), ("mismatched", mismatched_robot()))}
+        for robot, emu in (("nominal", None), ("mismatched", mismatched_robot()))
+    }
     d = design()
-    res["design"] = {"K": np.round(d.k, 3).tolist(), "N_x": np.round(d.n_x, 3).tolist(),
-                     "N_u": np.round(d.n_u, 3).tolist(), "rank": d.rank, "paper_K": PAPER_K.tolist(),
-                     "paper_N_x": PAPER_NX.tolist(), "paper_N_u": PAPER_NU.tolist(),
-                     "eq_d": eq_d_entries(d)}
+    res["design"] = {
+        "K": np.round(d.k, 3).tolist(),
+        "N_x": np.round(d.n_x, 3).tolist(),
+        "N_u": np.round(d.n_u, 3).tolist(),
+        "rank": d.rank,
+        "paper_K": PAPER_K.tolist(),
+        "paper_N_x": PAPER_NX.tolist(),
+        "paper_N_u": PAPER_NU.tolist(),
+        "eq_d": eq_d_entries(d),
+    }
     res["winners"] = winners(res)
     res["figures"] = [str(plot(logs, out))]
     return res

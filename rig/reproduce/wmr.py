@@ -29,16 +29,24 @@ PAPER_SCHEMES = ("PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-
 #: Paper 000, mean tracking errors in mm: {path: {disturbance: {axis: per scheme}}}
 PAPER_TABLES = {
     "zigzag": {  # Table 6
-        False: {"x": (-125, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
-                "y": (-100, 0.115, 0.075, -0.05e-3, -0.55e-5, -0.5e-5)},
-        True: {"x": (-2.8e6, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
-               "y": (-4.25e6, 0.11, 0.075, -0.05e-3, -0.55e-5, -0.5e-5)},
+        False: {
+            "x": (-125, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
+            "y": (-100, 0.115, 0.075, -0.05e-3, -0.55e-5, -0.5e-5),
+        },
+        True: {
+            "x": (-2.8e6, 0.7, 0.06, -0.05e-3, 0.75e-5, 0.65e-5),
+            "y": (-4.25e6, 0.11, 0.075, -0.05e-3, -0.55e-5, -0.5e-5),
+        },
     },
     "circle": {  # Table 7
-        False: {"x": (-0.65, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
-                "y": (-2, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5)},
-        True: {"x": (-2.8e6, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
-               "y": (-4.25e6, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5)},
+        False: {
+            "x": (-0.65, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
+            "y": (-2, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5),
+        },
+        True: {
+            "x": (-2.8e6, 5e-3, 4e-3, 0.1e-5, 0.75e-5, 0.7e-5),
+            "y": (-4.25e6, 0.01e-3, 0.05e-4, -0.65e-5, -0.5e-5, -0.6e-5),
+        },
     },
 }
 PAPER_SCENARIOS = {"zigzag": "paper-zigzag", "circle": "paper-circle"}
@@ -47,14 +55,14 @@ PAPER_SCENARIOS = {"zigzag": "paper-zigzag", "circle": "paper-circle"}
 THESIS_SCHEMES = {"PD": "PD", "AFC": "AFC-FL", "PD+AFC": "PD-AFC-FL"}
 #: ATE % (Table 5.5 circle, 5.10 leaf): {path: {disturbance: {axis: (PD, AFC, PD+AFC)}}}
 THESIS_TABLES = {
-    "circle": {False: {"x": (0.42098, 0.42123, 0.41268), "y": (2.34, 1.3089, 1.3089),
-                       "avg": (1.38049, 0.865065, 0.86079)},
-               True: {"x": (3.2116, 0.364, 0.348), "y": (14.276, 1.7164, 0.6922),
-                      "avg": (8.7438, 1.0402, 0.5201)}},
-    "leaf": {False: {"x": (0.163, 0.364, 0.163), "y": (0.1108, 0.3807, 0.1107),
-                     "avg": (0.1369, 0.37235, 0.13685)},
-             True: {"x": (3.935, 0.348, 0.067), "y": (2.483, 0.3498, 0.1028),
-                    "avg": (3.209, 0.3489, 0.0849)}},
+    "circle": {
+        False: {"x": (0.42098, 0.42123, 0.41268), "y": (2.34, 1.3089, 1.3089), "avg": (1.38049, 0.865065, 0.86079)},
+        True: {"x": (3.2116, 0.364, 0.348), "y": (14.276, 1.7164, 0.6922), "avg": (8.7438, 1.0402, 0.5201)},
+    },
+    "leaf": {
+        False: {"x": (0.163, 0.364, 0.163), "y": (0.1108, 0.3807, 0.1107), "avg": (0.1369, 0.37235, 0.13685)},
+        True: {"x": (3.935, 0.348, 0.067), "y": (2.483, 0.3498, 0.1028), "avg": (3.209, 0.3489, 0.0849)},
+    },
 }
 #: The windows (s) of Tables 5.1-5.4 and 5.6-5.9 over which each ATE is averaged.
 THESIS_WINDOWS = {
@@ -108,8 +116,9 @@ def _job(spec):
     if algebraic:
         doc = {**sc.document, "run": {**sc.document.get("run", {}), "afc_algebraic": True}}
         sc = parse_scenario(doc, sc.source)
-    return run_lockstep(sc, controller, disturbance=disturbance, record_every=RECORD_EVERY,
-                        duration_s=duration[0] if duration else None)
+    return run_lockstep(
+        sc, controller, disturbance=disturbance, record_every=RECORD_EVERY, duration_s=duration[0] if duration else None
+    )
 
 
 def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
@@ -124,9 +133,12 @@ def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
     try:
         for spec, r in zip(specs, results):
             out[spec] = r
-            _progress(f"  {spec[0]:13s} {'disturbed' if spec[2] else 'nominal  '} "
-                      f"{'algebraic ' if spec[3] else ''}{spec[1]:13s} mean|e| {r.metrics['mean_abs_mm']:.4g} mm"
-                      f"{' DIVERGED' if r.diverged else ''} ({r.wall_s:.1f} s)", quiet)
+            _progress(
+                f"  {spec[0]:13s} {'disturbed' if spec[2] else 'nominal  '} "
+                f"{'algebraic ' if spec[3] else ''}{spec[1]:13s} mean|e| {r.metrics['mean_abs_mm']:.4g} mm"
+                f"{' DIVERGED' if r.diverged else ''} ({r.wall_s:.1f} s)",
+                quiet,
+            )
     finally:
         if workers > 1:
             pool.shutdown(cancel_futures=True)
@@ -136,8 +148,13 @@ def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
 def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) -> dict:
     cases = []
     modes = [False, True] if algebraic else [False]
-    specs = [(scen, name, dist, alg) for scen in PAPER_SCENARIOS.values() for alg in modes
-             for dist in (False, True) for name in PAPER_SCHEMES]
+    specs = [
+        (scen, name, dist, alg)
+        for scen in PAPER_SCENARIOS.values()
+        for alg in modes
+        for dist in (False, True)
+        for name in PAPER_SCHEMES
+    ]
     runs = run_jobs(specs, quiet)
     for path, scen_name in PAPER_SCENARIOS.items():
         for alg in modes:
@@ -148,18 +165,30 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
                     controllers[name] = _entry(r, r.metrics)
                     results.append(r)
                 tag = f"{path}-{'disturbed' if dist else 'nominal'}{'-algebraic' if alg else ''}"
-                figs = plot_comparison(results, out / "figures", tag,
-                                       f"paper 000, {path}, {'with' if dist else 'without'} disturbance"
-                                       f"{', AFC solved as algebraic loop' if alg else ''}")
+                figs = plot_comparison(
+                    results,
+                    out / "figures",
+                    tag,
+                    f"paper 000, {path}, {'with' if dist else 'without'} disturbance"
+                    f"{', AFC solved as algebraic loop' if alg else ''}",
+                )
                 table = PAPER_TABLES[path][dist]
-                case = {"path": path, "disturbance": dist, "profile": "paper",
-                        "afc": "algebraic" if alg else "sampled", "controllers": controllers,
-                        "paper": {"mean_x_mm": dict(zip(PAPER_SCHEMES, table["x"])),
-                                  "mean_y_mm": dict(zip(PAPER_SCHEMES, table["y"]))},
-                        "ordering_agrees": {
-                            ax: ordering_agreement([controllers[s][f"mean_{ax}_mm"] for s in PAPER_SCHEMES],
-                                                   table[ax]) for ax in ("x", "y")},
-                        "figures": [str(f) for f in figs]}
+                case = {
+                    "path": path,
+                    "disturbance": dist,
+                    "profile": "paper",
+                    "afc": "algebraic" if alg else "sampled",
+                    "controllers": controllers,
+                    "paper": {
+                        "mean_x_mm": dict(zip(PAPER_SCHEMES, table["x"])),
+                        "mean_y_mm": dict(zip(PAPER_SCHEMES, table["y"])),
+                    },
+                    "ordering_agrees": {
+                        ax: ordering_agreement([controllers[s][f"mean_{ax}_mm"] for s in PAPER_SCHEMES], table[ax])
+                        for ax in ("x", "y")
+                    },
+                    "figures": [str(f) for f in figs],
+                }
                 cases.append(case)
     return {"paper": "000", "cases": cases}
 
@@ -172,8 +201,12 @@ def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = 
     if seconds is not None and seconds < end:
         raise ValueError(f"--seconds {seconds:g}: the thesis's ATE windows run to {end} s")
     cases = []
-    specs = [(scen, name, dist, False, seconds) for scen in THESIS_SCENARIOS.values()
-             for dist in (False, True) for name in THESIS_SCHEMES.values()]
+    specs = [
+        (scen, name, dist, False, seconds)
+        for scen in THESIS_SCENARIOS.values()
+        for dist in (False, True)
+        for name in THESIS_SCHEMES.values()
+    ]
     runs = run_jobs(specs, quiet)
     for path, scen_name in THESIS_SCENARIOS.items():
         for dist in (False, True):
@@ -184,36 +217,54 @@ def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = 
                 d = r.data
                 m = tracking_metrics(d["t"], d["x_ref"], d["y_ref"], d["x"], d["y"], window=wx, window_y=wy)
                 entry = _entry(r, r.metrics)
-                entry.update({"ate_x_pct": m["ate_x_pct"], "ate_y_pct": m["ate_y_pct"], "ate_pct": m["ate_pct"],
-                              "thesis_name": thesis_name})
+                entry.update(
+                    {
+                        "ate_x_pct": m["ate_x_pct"],
+                        "ate_y_pct": m["ate_y_pct"],
+                        "ate_pct": m["ate_pct"],
+                        "thesis_name": thesis_name,
+                    }
+                )
                 controllers[name] = entry
                 results.append(r)
             tag = f"thesis-{path}-{'disturbed' if dist else 'nominal'}"
-            figs = plot_comparison(results, out / "figures", tag,
-                                   f"thesis 001, {path}, {'with' if dist else 'without'} disturbance")
+            figs = plot_comparison(
+                results, out / "figures", tag, f"thesis 001, {path}, {'with' if dist else 'without'} disturbance"
+            )
             table = THESIS_TABLES[path][dist]
             names = list(THESIS_SCHEMES.values())
-            case = {"path": path, "disturbance": dist, "profile": "paper", "afc": "sampled",
-                    "controllers": controllers,
-                    "paper": {f"ate_{ax}_pct": dict(zip(names, table[ax])) for ax in ("x", "y")}
-                    | {"ate_pct": dict(zip(names, table["avg"]))},
-                    "windows_s": {"x": wx, "y": wy},
-                    "ordering_agrees": {
-                        ax: ordering_agreement([controllers[s][key] for s in names], table[ax])
-                        for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct"))},
-                    "figures": [str(f) for f in figs]}
+            case = {
+                "path": path,
+                "disturbance": dist,
+                "profile": "paper",
+                "afc": "sampled",
+                "controllers": controllers,
+                "paper": {f"ate_{ax}_pct": dict(zip(names, table[ax])) for ax in ("x", "y")}
+                | {"ate_pct": dict(zip(names, table["avg"]))},
+                "windows_s": {"x": wx, "y": wy},
+                "ordering_agrees": {
+                    ax: ordering_agreement([controllers[s][key] for s in names], table[ax])
+                    for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct"))
+                },
+                "figures": [str(f) for f in figs],
+            }
             cases.append(case)
     return {"paper": "001", "cases": cases, "seconds": seconds}  # None: the scenarios' own 360 s
 
 
 # ------------------------------------------------------------------- report
 def _paper_markdown(res: dict) -> str:
-    lines = ["# Paper 000, Tables 6-7: mean tracking error (mm), rig beside paper", "",
-             "Error = reference - actual of the tracked point C, against the emulator's truth, "
-             "'paper' profile (ideal sensors and actuators, ODE3 at the control rate).", ""]
+    lines = [
+        "# Paper 000, Tables 6-7: mean tracking error (mm), rig beside paper",
+        "",
+        "Error = reference - actual of the tracked point C, against the emulator's truth, "
+        "'paper' profile (ideal sensors and actuators, ODE3 at the control rate).",
+        "",
+    ]
     for case in res["cases"]:
-        lines.append(f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance, "
-                     f"AFC {case['afc']}")
+        lines.append(
+            f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance, AFC {case['afc']}"
+        )
         lines.append("")
         lines.append("| axis | " + " | ".join(PAPER_SCHEMES) + " | ordering agrees |")
         lines.append("|---|" + "---|" * (len(PAPER_SCHEMES) + 1))
@@ -234,15 +285,24 @@ def _paper_markdown(res: dict) -> str:
 
 def _thesis_markdown(res: dict) -> str:
     names = list(THESIS_SCHEMES.values())
-    lines = ["# Thesis 001, Tables 5.5 and 5.10: average tracking error ATE %, rig beside thesis", "",
-             "ATE % = |mean(actual) - mean(reference)| / |mean(reference)| * 100, sampled at whole seconds "
-             "over the thesis's windows.", ""]
+    lines = [
+        "# Thesis 001, Tables 5.5 and 5.10: average tracking error ATE %, rig beside thesis",
+        "",
+        "ATE % = |mean(actual) - mean(reference)| / |mean(reference)| * 100, sampled at whole seconds "
+        "over the thesis's windows.",
+        "",
+    ]
     for case in res["cases"]:
-        lines.append(f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance "
-                     f"(windows x {case['windows_s']['x']} s, y {case['windows_s']['y']} s)")
+        lines.append(
+            f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance "
+            f"(windows x {case['windows_s']['x']} s, y {case['windows_s']['y']} s)"
+        )
         lines.append("")
-        lines.append("| | " + " | ".join(f"{n} ({case['controllers'][n]['thesis_name']})" for n in names)
-                     + " | ordering agrees |")
+        lines.append(
+            "| | "
+            + " | ".join(f"{n} ({case['controllers'][n]['thesis_name']})" for n in names)
+            + " | ordering agrees |"
+        )
         lines.append("|---|" + "---|" * (len(names) + 1))
         for ax, key in (("x", "ate_x_pct"), ("y", "ate_y_pct"), ("avg", "ate_pct")):
             cells = [f"{_fmt(case['controllers'][n][key])} / {_fmt(case['paper'][key][n])}" for n in names]
@@ -263,8 +323,11 @@ def main(args) -> int:
         print("rig reproduce wmr: --seconds is for wmr-thesis and manipulator", file=sys.stderr)
         return 2
     try:
-        res = reproduce_thesis(out, quiet=args.json, seconds=args.seconds) if thesis else reproduce_paper(
-            out, algebraic=args.algebraic, quiet=args.json)
+        res = (
+            reproduce_thesis(out, quiet=args.json, seconds=args.seconds)
+            if thesis
+            else reproduce_paper(out, algebraic=args.algebraic, quiet=args.json)
+        )
     except ValueError as exc:
         print(f"rig reproduce {args.paper}: {exc}", file=sys.stderr)
         return 2

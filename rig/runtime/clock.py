@@ -114,15 +114,19 @@ class RealtimeClock:
         s = self.settings
         if s.cpu >= 0:
             old_cpus = os.sched_getaffinity(0)
-            if self._try("cpu", lambda: os.sched_setaffinity(0, {s.cpu}), s.cpu,
-                         "CPU affinity {} refused ({}); running unpinned"):
+            if self._try(
+                "cpu", lambda: os.sched_setaffinity(0, {s.cpu}), s.cpu, "CPU affinity {} refused ({}); running unpinned"
+            ):
                 self._restore.append(lambda: os.sched_setaffinity(0, old_cpus))
         if s.fifo_priority:
             old = (os.sched_getscheduler(0), os.sched_getparam(0))
-            if self._try("fifo_priority", lambda: os.sched_setscheduler(0, os.SCHED_FIFO,
-                                                                         os.sched_param(s.fifo_priority)),
-                         s.fifo_priority, "SCHED_FIFO priority {} refused ({}); running on the normal "
-                         "scheduler (needs root or CAP_SYS_NICE / an rtprio limit)"):
+            if self._try(
+                "fifo_priority",
+                lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.fifo_priority)),
+                s.fifo_priority,
+                "SCHED_FIFO priority {} refused ({}); running on the normal "
+                "scheduler (needs root or CAP_SYS_NICE / an rtprio limit)",
+            ):
                 self._restore.append(lambda: os.sched_setscheduler(0, old[0], old[1]))
         if s.lock_memory:
             libc = []
@@ -132,8 +136,13 @@ class RealtimeClock:
                 if libc[0].mlockall(3) != 0:  # MCL_CURRENT | MCL_FUTURE
                     err = ctypes.get_errno()
                     raise OSError(err, os.strerror(err))
-            if self._try("lock_memory", lock, True, "memory locking refused ({1}); pages may be swapped "
-                         "(raise RLIMIT_MEMLOCK, ulimit -l)"):
+
+            if self._try(
+                "lock_memory",
+                lock,
+                True,
+                "memory locking refused ({1}); pages may be swapped (raise RLIMIT_MEMLOCK, ulimit -l)",
+            ):
                 self._restore.append(lambda: libc[0].munlockall())
         for note in self.notes:
             print(f"rig: {note}", file=sys.stderr, flush=True)
@@ -198,5 +207,3 @@ class RealtimeClock:
         end = time.perf_counter_ns() + delay_ns
         while time.perf_counter_ns() < end:
             pass
-
-

@@ -75,9 +75,13 @@ class LoopResult:
     def loop_stats(self) -> dict:
         """The loop statistics of ``rig control --json``."""
         lat, comp = self.lateness.summary_us(), self.compute.summary_us()
-        return {"periods": self.periods, "overruns": self.overruns, "missed": self.missed,
-                "lateness_us": {k: lat[k] for k in ("p50", "p99", "p999", "max")},
-                "compute_us": {k: comp[k] for k in ("p50", "p99", "p999", "max", "mean")}}
+        return {
+            "periods": self.periods,
+            "overruns": self.overruns,
+            "missed": self.missed,
+            "lateness_us": {k: lat[k] for k in ("p50", "p99", "p999", "max")},
+            "compute_us": {k: comp[k] for k in ("p50", "p99", "p999", "max", "mean")},
+        }
 
 
 @dataclass
@@ -95,15 +99,28 @@ class LiveStats:
 class ControlLoop:
     """Owns one run: the hardware, the controller, the clock, the watchdog."""
 
-    def __init__(self, hardware, controller, trajectory, *, clock, watchdog: Watchdog, n_periods: int,
-                 runtime_faults=(), sinks=(), max_position_error_m: float = math.inf,
-                 max_wheel_speed_rad_s: float = math.inf, ate_window=None) -> None:
+    def __init__(
+        self,
+        hardware,
+        controller,
+        trajectory,
+        *,
+        clock,
+        watchdog: Watchdog,
+        n_periods: int,
+        runtime_faults=(),
+        sinks=(),
+        max_position_error_m: float = math.inf,
+        max_wheel_speed_rad_s: float = math.inf,
+        ate_window=None,
+    ) -> None:
         self.hw, self.ctrl, self.traj = hardware, controller, trajectory
         self.clock, self.wd = clock, watchdog
         self.period = clock.period
         self.n_periods = n_periods
-        self.delays = tuple((f.t_start, f.t_end, int(round(f.delay_ms * 1e6))) for f in runtime_faults
-                            if f.kind == "overrun")
+        self.delays = tuple(
+            (f.t_start, f.t_end, int(round(f.delay_ms * 1e6))) for f in runtime_faults if f.kind == "overrun"
+        )
         self.estops = sorted(f.t_start for f in runtime_faults if f.kind == "estop")
         self.sinks = tuple(sinks)
         self.max_err, self.max_w = max_position_error_m, max_wheel_speed_rad_s
@@ -182,8 +199,9 @@ class ControlLoop:
                 add_metric(tm, ref.x, ref.y, x, y)
                 for sink in sinks:
                     sink(k, tm, meas, ref, applied, ctrl, x, y)
-                if has_truth and not (math.hypot(ref.x - x, ref.y - y) <= max_err
-                                      and abs(tr.w_r) <= max_w and abs(tr.w_l) <= max_w):
+                if has_truth and not (
+                    math.hypot(ref.x - x, ref.y - y) <= max_err and abs(tr.w_r) <= max_w and abs(tr.w_l) <= max_w
+                ):
                     diverged, t_div = True, t
                     break
                 if rss_times and now >= rss_times[0]:
@@ -210,12 +228,31 @@ class ControlLoop:
         rss["end"] = rss_kb()
         hw_torque = hw.hardware_torque_target() if hasattr(hw, "hardware_torque_target") else None
         return LoopResult(
-            clock=clock.name, rate_hz=1.0 / period, periods=periods, overruns=overruns,
-            missed=missed_total, lateness=lateness, compute=compute, faults=wd.faults, events=wd.events,
-            latched=wd.latched, metrics=self.metrics.result(),
-            metrics_source="truth" if has_truth else "estimate", diverged=diverged, t_diverged=t_div,
-            rejected=ctrl.rejected, clamped=hw.limiter.clamped, stopped_by=self._stop, error=error,
-            last_command=hw.last_command, hardware_torque=hw_torque, hardware_stats=hw.stats(),
-            repeated=ctrl.repeated, rss_kb=rss,
-            notes=list(clock.notes), in_effect=dict(getattr(clock, "in_effect", {})),
-            wall_s=time.perf_counter() - wall0, simulated_s=t)
+            clock=clock.name,
+            rate_hz=1.0 / period,
+            periods=periods,
+            overruns=overruns,
+            missed=missed_total,
+            lateness=lateness,
+            compute=compute,
+            faults=wd.faults,
+            events=wd.events,
+            latched=wd.latched,
+            metrics=self.metrics.result(),
+            metrics_source="truth" if has_truth else "estimate",
+            diverged=diverged,
+            t_diverged=t_div,
+            rejected=ctrl.rejected,
+            clamped=hw.limiter.clamped,
+            stopped_by=self._stop,
+            error=error,
+            last_command=hw.last_command,
+            hardware_torque=hw_torque,
+            hardware_stats=hw.stats(),
+            repeated=ctrl.repeated,
+            rss_kb=rss,
+            notes=list(clock.notes),
+            in_effect=dict(getattr(clock, "in_effect", {})),
+            wall_s=time.perf_counter() - wall0,
+            simulated_s=t,
+        )

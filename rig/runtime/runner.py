@@ -21,13 +21,18 @@ from rig.scenario import Scenario
 
 def limits_of(scenario: Scenario) -> Limits:
     s = scenario.safety
-    return Limits(torque_nm=s.torque_limit_nm, torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
-                  current_a=s.current_limit_a, current_rate_a_per_s=s.current_rate_limit_a_per_s,
-                  torque_constant=scenario.controller.torque_constant)
+    return Limits(
+        torque_nm=s.torque_limit_nm,
+        torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
+        current_a=s.current_limit_a,
+        current_rate_a_per_s=s.current_rate_limit_a_per_s,
+        torque_constant=scenario.controller.torque_constant,
+    )
 
 
-def open_hardware(scenario: Scenario, clock: str, pose0, *, disturbance: bool = True,
-                  realtime: RealtimeSettings | None = None):
+def open_hardware(
+    scenario: Scenario, clock: str, pose0, *, disturbance: bool = True, realtime: RealtimeSettings | None = None
+):
     """The scenario's backend for this clock: the emulator is stepped by the lockstep
     clock and runs in its own thread on the real-time one."""
     name = scenario.backend
@@ -37,18 +42,32 @@ def open_hardware(scenario: Scenario, clock: str, pose0, *, disturbance: bool = 
     if clock == "lockstep" and not cls.lockstep:
         raise ValueError(f"hardware backend {name!r} runs on its own time: use the real-time clock")
     ctx = HardwareContext(
-        period=1.0 / scenario.run.rate_hz, limits=limits_of(scenario), settings=scenario.hardware,
-        emulator=scenario.emulator, pose0=pose0, disturbance=scenario.disturbance(disturbance),
-        faults=scenario.faults, calibration_samples=scenario.run.current_calibration_samples,
-        phase=(realtime or scenario.realtime).emulator_phase)
+        period=1.0 / scenario.run.rate_hz,
+        limits=limits_of(scenario),
+        settings=scenario.hardware,
+        emulator=scenario.emulator,
+        pose0=pose0,
+        disturbance=scenario.disturbance(disturbance),
+        faults=scenario.faults,
+        calibration_samples=scenario.run.current_calibration_samples,
+        phase=(realtime or scenario.realtime).emulator_phase,
+    )
     return cls.open(ctx)
 
 
 @contextmanager
-def prepared(scenario: Scenario, *, clock: str = "lockstep", controller: str | None = None,
-             disturbance: bool = True, duration_s: float | None = None,
-             realtime: RealtimeSettings | None = None, sinks=(), estop: EStop | None = None,
-             ate_window=None):
+def prepared(
+    scenario: Scenario,
+    *,
+    clock: str = "lockstep",
+    controller: str | None = None,
+    disturbance: bool = True,
+    duration_s: float | None = None,
+    realtime: RealtimeSettings | None = None,
+    sinks=(),
+    estop: EStop | None = None,
+    ate_window=None,
+):
     """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after."""
     if clock not in CLOCKS:
         raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
@@ -65,7 +84,16 @@ def prepared(scenario: Scenario, *, clock: str = "lockstep", controller: str | N
     n_periods = max(2, int(round(duration / period)))
     runtime_faults = tuple(f for f in scenario.faults if f.kind in RUNTIME_KINDS)
     with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt) as hw:
-        yield ControlLoop(hw, ctrl, traj, clock=ticker, watchdog=watchdog, n_periods=n_periods,
-                          runtime_faults=runtime_faults, sinks=sinks,
-                          max_position_error_m=run.max_position_error_m,
-                          max_wheel_speed_rad_s=run.max_wheel_speed_rad_s, ate_window=ate_window)
+        yield ControlLoop(
+            hw,
+            ctrl,
+            traj,
+            clock=ticker,
+            watchdog=watchdog,
+            n_periods=n_periods,
+            runtime_faults=runtime_faults,
+            sinks=sinks,
+            max_position_error_m=run.max_position_error_m,
+            max_wheel_speed_rad_s=run.max_wheel_speed_rad_s,
+            ate_window=ate_window,
+        )

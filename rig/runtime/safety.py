@@ -35,8 +35,18 @@ from dataclasses import dataclass
 
 from drivers.interface import Measurement
 
-REASONS = ("estop", "stale", "non_finite", "invalid", "imu", "encoder_jump", "overcurrent", "stall",
-           "deadline", "exception")
+REASONS = (
+    "estop",
+    "stale",
+    "non_finite",
+    "invalid",
+    "imu",
+    "encoder_jump",
+    "overcurrent",
+    "stall",
+    "deadline",
+    "exception",
+)
 _INF = math.inf
 _isfinite = math.isfinite
 MAX_RECORDED = 1000  #: faults and events kept per run (counted beyond that)
@@ -69,10 +79,20 @@ class SafetyConfig:
     imu_gyro_range: float = _INF  #: |w| on any axis at or beyond this: saturated, rad/s
 
     def __post_init__(self) -> None:
-        for name in ("torque_limit_nm", "torque_rate_limit_nm_per_s", "current_limit_a",
-                     "current_rate_limit_a_per_s", "current_fault_a", "max_wheel_speed_rad_s",
-                     "stall_current_a", "stall_s", "encoder_slack_counts", "imu_stale_s", "imu_accel_range",
-                     "imu_gyro_range"):
+        for name in (
+            "torque_limit_nm",
+            "torque_rate_limit_nm_per_s",
+            "current_limit_a",
+            "current_rate_limit_a_per_s",
+            "current_fault_a",
+            "max_wheel_speed_rad_s",
+            "stall_current_a",
+            "stall_s",
+            "encoder_slack_counts",
+            "imu_stale_s",
+            "imu_accel_range",
+            "imu_gyro_range",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ValueError(f"field {name!r}: bad value {v!r}: must be > 0 (inf: off)")
@@ -108,8 +128,7 @@ class EStop:
 class Watchdog:
     """Checks each reading; latches the safe state with its reason."""
 
-    def __init__(self, config: SafetyConfig, period: float, rad_per_count: float,
-                 estop: EStop | None = None) -> None:
+    def __init__(self, config: SafetyConfig, period: float, rad_per_count: float, estop: EStop | None = None) -> None:
         self.config = config
         self.period = period
         self.estop = estop or EStop()
@@ -224,8 +243,13 @@ class Watchdog:
             (cr, cl), (pr, pl) = m.encoder_counts, last.encoder_counts
             bound = self.max_counts_per_s * dt + self.slack
             if abs(cr - pr) > bound or abs(cl - pl) > bound:
-                out.append(("encoder_jump", f"encoder moved ({cr - pr:+.0f}, {cl - pl:+.0f}) counts in "
-                                            f"{1e3 * dt:.2f} ms (limit {bound:.0f})"))
+                out.append(
+                    (
+                        "encoder_jump",
+                        f"encoder moved ({cr - pr:+.0f}, {cl - pl:+.0f}) counts in "
+                        f"{1e3 * dt:.2f} ms (limit {bound:.0f})",
+                    )
+                )
                 return out  # the counts are not to be trusted for the stall check
         if abs(ir) > cfg.current_fault_a or abs(il) > cfg.current_fault_a:
             out.append(("overcurrent", f"current ({ir:.3g}, {il:.3g}) A beyond {cfg.current_fault_a:.3g} A"))
@@ -247,8 +271,13 @@ class Watchdog:
                 if st[1] > self.stall_counts_per_s * (m.t - st[0]) + self.slack:
                     self._stall[i] = [m.t, 0.0]  # it moved: the window starts afresh
                 elif m.t - st[0] >= cfg.stall_s:
-                    out.append(("stall", f"current ({ir:.3g}, {il:.3g}) A with the {('first', 'second')[i]} "
-                                         f"encoder at rest for {m.t - st[0]:.3f} s"))
+                    out.append(
+                        (
+                            "stall",
+                            f"current ({ir:.3g}, {il:.3g}) A with the {('first', 'second')[i]} "
+                            f"encoder at rest for {m.t - st[0]:.3f} s",
+                        )
+                    )
                     break
         return out
 
@@ -264,8 +293,13 @@ class Watchdog:
             new = reason not in self._reasons_in_latch
             self._reasons_in_latch.add(reason)
         if new:
-            record = {"reason": reason, "t": now, "period": k, "detail": detail,
-                      "latched": reason == self.latched and self.latched_at == (k, now)}
+            record = {
+                "reason": reason,
+                "t": now,
+                "period": k,
+                "detail": detail,
+                "latched": reason == self.latched and self.latched_at == (k, now),
+            }
             if len(self.faults) < MAX_RECORDED:
                 self.faults.append(record)
             for listener in self.listeners:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left
+from collections.abc import Iterable
 from itertools import accumulate
-from typing import Iterable
 
 __all__ = ["LatencyHistogram"]
 
@@ -154,8 +154,7 @@ class LatencyHistogram:
         percentile's key is "p" and its digits without the point (99.9 -> "p999",
         50 -> "p50").  Empty histogram: every value None, count 0."""
         qs = tuple(percentiles)
-        keys = ["p" + (str(int(q)) if float(q).is_integer() else repr(float(q))).replace(".", "")
-                for q in qs]
+        keys = ["p" + (str(int(q)) if float(q).is_integer() else repr(float(q))).replace(".", "") for q in qs]
         if len(set(keys)) != len(keys):
             raise ValueError(f"percentiles: {qs!r} give the same key twice: {keys}")
         if self._count:
@@ -174,8 +173,10 @@ class LatencyHistogram:
         if not isinstance(other, LatencyHistogram):
             raise TypeError(f"merge: expected a LatencyHistogram, got {type(other).__name__}")
         if (other._bits, other._max_ns) != (self._bits, self._max_ns):
-            raise ValueError("merge: histograms differ in sub_bucket_bits or max_ns: "
-                             f"({self._bits}, {self._max_ns}) != ({other._bits}, {other._max_ns})")
+            raise ValueError(
+                "merge: histograms differ in sub_bucket_bits or max_ns: "
+                f"({self._bits}, {self._max_ns}) != ({other._bits}, {other._max_ns})"
+            )
         counts = self._counts
         for i, c in enumerate(other._counts):
             if c:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.arm.adaptive import A, B, AdaptiveFuzzyConfig, AdaptiveFuzzyController, lyapunov_gains
+from controller.arm.adaptive import A, AdaptiveFuzzyConfig, AdaptiveFuzzyController, B, lyapunov_gains
 from drivers.interface import Command
 from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
 

@@ -34,8 +34,9 @@ def test_the_ls_estimator_gives_the_points_at_its_middles():
             got = est.estimate(q2)
             assert got == pytest.approx((i1, i2), rel=2e-3)
     mid = est.estimate(math.radians(35.0 + 22.5))  # halfway between two middles: the mean
-    assert mid == pytest.approx(((cfg.in1_points[0] + cfg.in1_points[1]) / 2,
-                                 (cfg.in2_points[0] + cfg.in2_points[1]) / 2))
+    assert mid == pytest.approx(
+        ((cfg.in1_points[0] + cfg.in1_points[1]) / 2, (cfg.in2_points[0] + cfg.in2_points[1]) / 2)
+    )
 
 
 def _track(cfg, seconds=10.0, profile="paper"):

@@ -16,8 +16,8 @@ RNG = np.random.default_rng(2)
 
 def test_section_6_alphas_by_hand():
     a1, a2, a3, a4 = ArmParams().alphas
-    assert a1 == pytest.approx(0.15 + 2 * 0.5 ** 2 + 0.2 + 2 * 0.6 ** 2 + 2 * 2.0 ** 2)  # 9.57
-    assert a2 == pytest.approx(0.2 + 2 * 0.6 ** 2)  # 0.92
+    assert a1 == pytest.approx(0.15 + 2 * 0.5**2 + 0.2 + 2 * 0.6**2 + 2 * 2.0**2)  # 9.57
+    assert a2 == pytest.approx(0.2 + 2 * 0.6**2)  # 0.92
     assert a3 == pytest.approx(2 * 2.0 * 0.6 * math.cos(math.radians(35)))  # 1.966
     assert a4 == pytest.approx(2 * 2.0 * 0.6 * math.sin(math.radians(35)))  # 1.377
 

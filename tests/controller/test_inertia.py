@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from controller.estimators.inertia import (
-    PAPER_HEADING_VARIABLES, PAPER_INERTIA_VARIABLES, ConstantInertia, FuzzyInertia, InertiaConfig,
-    LaserSimulatorInertia, make_inertia_estimator, scale_variables, wrap_heading_deg,
+    PAPER_HEADING_VARIABLES,
+    PAPER_INERTIA_VARIABLES,
+    ConstantInertia,
+    FuzzyInertia,
+    InertiaConfig,
+    LaserSimulatorInertia,
+    make_inertia_estimator,
+    scale_variables,
+    wrap_heading_deg,
 )
 from controller.inference.laser import LinguisticVariable as LV
 
@@ -39,8 +46,9 @@ def test_ls_symmetric_rule_structure():
     assert r == pytest.approx(l, abs=1e-15)
     assert r == pytest.approx((5 * 0.37 + 75 * 0.39 + 5 * 0.4165) / 85, abs=1e-15)
     # Table 4 has no heading where M fires alone; narrow L and H so that it does (165-175 deg)
-    cfg = InertiaConfig.from_mapping({"heading": {"VL": [0, 70], "L": [20, 100], "M": [80, 250],
-                                                  "H": [240, 300], "VH": [280, 360]}}, "test")
+    cfg = InertiaConfig.from_mapping(
+        {"heading": {"VL": [0, 70], "L": [20, 100], "M": [80, 250], "H": [240, 300], "VH": [280, 360]}}, "test"
+    )
     for h in (110.0, 165.0, 200.0, 230.0):
         assert LaserSimulatorInertia(cfg).estimate(D(h)) == pytest.approx((0.39, 0.39), abs=1e-15)
         assert FuzzyInertia(cfg).estimate(D(h)) == pytest.approx((0.39, 0.39), abs=1e-9)
@@ -97,24 +105,28 @@ def test_scale_variables_eq48_range():
 
 def test_from_mapping_defaults_and_triples():
     assert InertiaConfig.from_mapping({}, "x.toml") == InertiaConfig()
-    cfg = InertiaConfig.from_mapping({"inr": {"A": [0.1, 0.15, 0.3], "B": [0.2, 0.4]},
-                                      "rules": [["VL", "A", "VL"], ["M", "B", "M"]]}, "x.toml")
+    cfg = InertiaConfig.from_mapping(
+        {"inr": {"A": [0.1, 0.15, 0.3], "B": [0.2, 0.4]}, "rules": [["VL", "A", "VL"], ["M", "B", "M"]]}, "x.toml"
+    )
     assert cfg.inr_variables == (LV("A", 0.1, 0.3, 0.15), LV("B", 0.2, 0.4))
     assert cfg.heading_variables == PAPER_HEADING_VARIABLES
     assert cfg.rules == (("VL", "A", "VL"), ("M", "B", "M"))
 
 
-@pytest.mark.parametrize("mapping, field, value", [
-    ({"heading": {"VL": [70, 0]}}, "heading.VL", "[70, 0]"),
-    ({"heading": {"VL": [0, 80, 70]}}, "heading.VL", "[0, 80, 70]"),
-    ({"inr": {"VS": "big"}}, "inr.VS", "'big'"),
-    ({"inl": []}, "inl", "[]"),
-    ({"rules": [["VL", "VS"]]}, "rules[0]", "['VL', 'VS']"),
-    ({"rules": [["VL", "VS", "XX"]]}, "rules[0]", "'XX'"),
-    ({"rules": [["Q", "VS", "VL"]]}, "rules[0]", "'Q'"),
-    ({"output_resolution": 0}, "output_resolution", "0"),
-    ({"inertia": 1}, "inertia", "1"),
-])
+@pytest.mark.parametrize(
+    "mapping, field, value",
+    [
+        ({"heading": {"VL": [70, 0]}}, "heading.VL", "[70, 0]"),
+        ({"heading": {"VL": [0, 80, 70]}}, "heading.VL", "[0, 80, 70]"),
+        ({"inr": {"VS": "big"}}, "inr.VS", "'big'"),
+        ({"inl": []}, "inl", "[]"),
+        ({"rules": [["VL", "VS"]]}, "rules[0]", "['VL', 'VS']"),
+        ({"rules": [["VL", "VS", "XX"]]}, "rules[0]", "'XX'"),
+        ({"rules": [["Q", "VS", "VL"]]}, "rules[0]", "'Q'"),
+        ({"output_resolution": 0}, "output_resolution", "0"),
+        ({"inertia": 1}, "inertia", "1"),
+    ],
+)
 def test_from_mapping_errors_name_source_field_value(mapping, field, value):
     with pytest.raises(ValueError) as exc:
         InertiaConfig.from_mapping(mapping, "scenarios/robot_b.toml")

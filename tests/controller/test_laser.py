@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from controller.inference.laser import LaserSimulator, LaserSimulatorInference, LinguisticVariable as LV
+from controller.inference.laser import LaserSimulator, LaserSimulatorInference
+from controller.inference.laser import LinguisticVariable as LV
 from controller.inference.mamdani import MamdaniTriangles, triangle
 
 
@@ -128,9 +129,9 @@ def _paper_system():
     from controller.estimators.inertia import PAPER_HEADING_VARIABLES, PAPER_INERTIA_VARIABLES, InertiaConfig
 
     c = InertiaConfig()
-    return LaserSimulatorInference(PAPER_HEADING_VARIABLES,
-                                   {"INR": PAPER_INERTIA_VARIABLES, "INL": PAPER_INERTIA_VARIABLES},
-                                   c.inference_rules())
+    return LaserSimulatorInference(
+        PAPER_HEADING_VARIABLES, {"INR": PAPER_INERTIA_VARIABLES, "INL": PAPER_INERTIA_VARIABLES}, c.inference_rules()
+    )
 
 
 def test_inference_weighted_average_not_literal_eq4():
@@ -161,10 +162,13 @@ def test_inference_default_and_name_validation():
 
 def test_generic_path_matches_two_output_fast_path():
     inf2 = _paper_system()
-    from controller.estimators.inertia import PAPER_HEADING_VARIABLES as H, PAPER_INERTIA_VARIABLES as I
+    from controller.estimators.inertia import PAPER_HEADING_VARIABLES as H
+    from controller.estimators.inertia import PAPER_INERTIA_VARIABLES as I
 
-    rules3 = [(h, {"a": r, "b": l, "c": r}) for h, r, l in (("VL", "VS", "VL"), ("L", "S", "L"),
-              ("M", "M", "M"), ("H", "L", "S"), ("VH", "VL", "VS"))]
+    rules3 = [
+        (h, {"a": r, "b": l, "c": r})
+        for h, r, l in (("VL", "VS", "VL"), ("L", "S", "L"), ("M", "M", "M"), ("H", "L", "S"), ("VH", "VL", "VS"))
+    ]
     inf3 = LaserSimulatorInference(H, {"a": I, "b": I, "c": I}, rules3)
     for x in np.arange(0.0, 360.0, 1.7):
         r2, r3 = inf2.infer(float(x)), inf3.infer(float(x))

@@ -29,11 +29,15 @@ def test_energy_is_conserved_without_input_and_friction():
 
     def f(y):
         return np.concatenate((y[3:], model.accelerations(y[:3], y[3:], zero)))
+
     y, h = np.concatenate((q, dq)), 1e-4
     e0 = model.energy(y[:3], y[3:])
     lowest = y[2]
     for _ in range(20000):  # 2 s of RK4
-        k1 = f(y); k2 = f(y + 0.5 * h * k1); k3 = f(y + 0.5 * h * k2); k4 = f(y + h * k3)
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         lowest = min(lowest, y[2])
     assert abs(model.energy(y[:3], y[3:]) - e0) < 1e-9 * abs(e0)
@@ -64,7 +68,9 @@ def test_the_lq_design_beside_eq_11_and_12():
 
 def _textbook_kf(dt, q, r, x0, p0, inputs):
     """The discrete Kalman filter's equations written out (Welch and Bishop, [24])."""
-    f = np.array([[1.0, -dt], [0.0, 1.0]]); b = np.array([dt, 0.0]); h = np.array([1.0, 0.0])
+    f = np.array([[1.0, -dt], [0.0, 1.0]])
+    b = np.array([dt, 0.0])
+    h = np.array([1.0, 0.0])
     x, p, out = np.array(x0, float), np.array(p0, float), []
     for rho, gamma in inputs:
         x = f @ x + b * rho
@@ -82,8 +88,14 @@ def test_the_kalman_tilt_is_the_textbook_filter():
     rng = np.random.default_rng(5)
     inputs = list(zip(rng.normal(0, 0.5, 300), rng.normal(0, 0.2, 300)))
     ours = np.array([kt.step(rho, gamma) for rho, gamma in inputs])
-    ref = _textbook_kf(0.01, np.diag([cfg.q_angle, cfg.q_bias]), cfg.r_angle, (0.1, -0.01),
-                       np.diag([cfg.p0_angle, cfg.p0_bias]), inputs)
+    ref = _textbook_kf(
+        0.01,
+        np.diag([cfg.q_angle, cfg.q_bias]),
+        cfg.r_angle,
+        (0.1, -0.01),
+        np.diag([cfg.p0_angle, cfg.p0_bias]),
+        inputs,
+    )
     assert np.allclose(ours, ref, rtol=1e-10, atol=1e-12)
 
 
@@ -101,14 +113,15 @@ def test_covariances_from_a_stationary_capture():
     gyro = 0.01 + rng.normal(0, 0.004, 1000)
     acc = rng.normal(0, 0.02, 1000)
     cfg = estimate_covariances(gyro, acc, 100.0)
-    assert cfg.r_angle == pytest.approx(0.02 ** 2, rel=0.1)
+    assert cfg.r_angle == pytest.approx(0.02**2, rel=0.1)
     assert cfg.q_angle == pytest.approx((0.004 * 0.01) ** 2, rel=0.1)
     with pytest.raises(ValueError, match="at least 3 s"):
         estimate_covariances(gyro[:100], acc[:100], 100.0)
     with pytest.raises(ValueError, match="no noise at all"):
         estimate_covariances(np.zeros(500), np.zeros(500), 100.0)
-    assert estimate_covariances(np.zeros(500), np.zeros(500), 100.0, accel_digit_rad=0.018,
-                                gyro_digit=3e-4).r_angle == pytest.approx(0.018 ** 2 / 12)
+    assert estimate_covariances(
+        np.zeros(500), np.zeros(500), 100.0, accel_digit_rad=0.018, gyro_digit=3e-4
+    ).r_angle == pytest.approx(0.018**2 / 12)
 
 
 def test_memberships_and_the_fuzzy_outputs_by_hand():

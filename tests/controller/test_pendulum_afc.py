@@ -14,11 +14,18 @@ from rig.reproduce.pendulum import mismatched_robot, simulate, steady_errors, ta
 
 
 def _run(robot, **afc):
-    log = simulate("AFC", controller=PendulumControllerConfig(afc=AfcConfig(**afc)),
-                   emulator=mismatched_robot() if robot == "mismatched" else None)
+    log = simulate(
+        "AFC",
+        controller=PendulumControllerConfig(afc=AfcConfig(**afc)),
+        emulator=mismatched_robot() if robot == "mismatched" else None,
+    )
     sae = table_v(log)["SAE"]
-    return {"e_v": sae[0], "e_sigma": sae[1], "steady": steady_errors(log),
-            "tilt_deg": float(np.degrees(np.abs(log["theta3"]).max()))}
+    return {
+        "e_v": sae[0],
+        "e_sigma": sae[1],
+        "steady": steady_errors(log),
+        "tilt_deg": float(np.degrees(np.abs(log["theta3"]).max())),
+    }
 
 
 @pytest.fixture(scope="module", params=["nominal", "mismatched"])

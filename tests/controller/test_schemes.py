@@ -4,22 +4,25 @@ import math
 
 import pytest
 
-from controller.schemes import SCHEMES, ControllerConfig, Controller, nominal_constant_inertia
 from controller.estimators.inertia import ConstantInertia, FuzzyInertia, LaserSimulatorInertia
+from controller.schemes import Controller, ControllerConfig, nominal_constant_inertia
 from controller.trajectories import Reference
 from drivers.interface import Measurement
 
 REST = Reference(0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
-@pytest.mark.parametrize("name,outer_kd,inertia,afc,qc", [
-    ("PD", True, ConstantInertia, False, False),
-    ("AFC-FL", False, FuzzyInertia, True, False),
-    ("AFC-LS", False, LaserSimulatorInertia, True, False),
-    ("PD-AFC-FL", True, FuzzyInertia, True, False),
-    ("PD-AFC-LS", True, LaserSimulatorInertia, True, False),
-    ("PD-AFC-LS-QC", True, LaserSimulatorInertia, True, True),
-])
+@pytest.mark.parametrize(
+    "name,outer_kd,inertia,afc,qc",
+    [
+        ("PD", True, ConstantInertia, False, False),
+        ("AFC-FL", False, FuzzyInertia, True, False),
+        ("AFC-LS", False, LaserSimulatorInertia, True, False),
+        ("PD-AFC-FL", True, FuzzyInertia, True, False),
+        ("PD-AFC-LS", True, LaserSimulatorInertia, True, False),
+        ("PD-AFC-LS-QC", True, LaserSimulatorInertia, True, True),
+    ],
+)
 def test_each_scheme_is_the_composition_papers_md_defines(name, outer_kd, inertia, afc, qc):
     c = Controller(name, ControllerConfig())
     assert (c.outer.kdx > 0) == outer_kd and (c.outer.kpx > 0)
@@ -56,11 +59,14 @@ def test_afc_adds_the_disturbance_estimate_of_eq46():
     assert cmd.torque == pytest.approx((0.263, 0.263))
 
 
-@pytest.mark.parametrize("bad", [
-    Measurement(0.0, (float("nan"), 0.0), (0.0, 0.0)),
-    Measurement(0.0, (0.0, 0.0), (0.0, float("inf"))),
-    Measurement(0.0, (0.0, 0.0), (0.0, 0.0), valid=False),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        Measurement(0.0, (float("nan"), 0.0), (0.0, 0.0)),
+        Measurement(0.0, (0.0, 0.0), (0.0, float("inf"))),
+        Measurement(0.0, (0.0, 0.0), (0.0, 0.0), valid=False),
+    ],
+)
 def test_invalid_or_non_finite_readings_never_reach_the_motors(bad):
     c = Controller("PD-AFC-LS-QC", ControllerConfig())
     cmd = c.step(bad, REST._replace(x=1.0))

@@ -18,17 +18,25 @@ from controller.trajectories import (
 
 TRAJECTORIES = {
     "circle": Circle(radius=1.5, speed=0.4, center=(1.0, -2.0), start_angle=0.3, ramp_s=2.0),
-    "circle_cw_noramp_down": Circle(radius=0.5, speed=0.15, ccw=False, laps=2.0, t0=1.0,
-                                    ramp_down=False),
+    "circle_cw_noramp_down": Circle(radius=0.5, speed=0.15, ccw=False, laps=2.0, t0=1.0, ramp_down=False),
     "thesis_circle": ThesisCircle(),
     "thesis_circle_ramped": ThesisCircle(ramp_s=3.0),
     "leaf": Leaf(),
     "leaf_tangent": Leaf(t_offset=0.0, heading="tangent", rate_deg_s=5.0),
     "leaf_ramped": Leaf(t_offset=0.5, ramp_s=4.0, rate_deg_s=3.0),
-    "zigzag": Zigzag(segment_length=2.0, angle_deg=30.0, n_segments=5, speed=0.5,
-                     ramp_s=1.5, turn_s=2.0, start=(1.0, 1.0), heading0=0.4),
-    "waypoints": Waypoints([(0, 0), (1, 0), (1, 1), (0.2, 0.1), (0.3, 0.1)], speed=0.3,
-                           ramp_s=1.0, turn_s=1.5, initial_heading=2.0),
+    "zigzag": Zigzag(
+        segment_length=2.0,
+        angle_deg=30.0,
+        n_segments=5,
+        speed=0.5,
+        ramp_s=1.5,
+        turn_s=2.0,
+        start=(1.0, 1.0),
+        heading0=0.4,
+    ),
+    "waypoints": Waypoints(
+        [(0, 0), (1, 0), (1, 1), (0.2, 0.1), (0.3, 0.1)], speed=0.3, ramp_s=1.0, turn_s=1.5, initial_heading=2.0
+    ),
 }
 
 
@@ -144,8 +152,18 @@ def test_circle_speed_ramp_and_radius():
 
 # Tables 5.1-5.4 (thesis 001), reference columns
 CIRCLE_X = {6: 3.984779, 7: 3.978088, 8: 3.970185, 9: 3.961072, 10: 3.950753}
-CIRCLE_Y = {41: 2.57115, 42: 2.624236, 43: 2.676522, 44: 2.727993, 45: 2.778633,
-            46: 2.828427, 47: 2.877359, 48: 2.925415, 49: 2.972579, 50: 3.018838}
+CIRCLE_Y = {
+    41: 2.57115,
+    42: 2.624236,
+    43: 2.676522,
+    44: 2.727993,
+    45: 2.778633,
+    46: 2.828427,
+    47: 2.877359,
+    48: 2.925415,
+    49: 2.972579,
+    50: 3.018838,
+}
 
 
 def test_thesis_circle_reproduces_tables():
@@ -161,8 +179,7 @@ def test_thesis_circle_reproduces_tables():
 
 
 # Tables 5.6-5.9 (thesis 001), reference columns (the thesis truncates its digits)
-LEAF_X = {4: 7.97809, 5: 7.96109, 6: 7.93928, 7: 7.91270,
-          14: 7.59773, 15: 7.53521, 16: 7.46858, 17: 7.39796}
+LEAF_X = {4: 7.97809, 5: 7.96109, 6: 7.93928, 7: 7.91270, 14: 7.59773, 15: 7.53521, 16: 7.46858, 17: 7.39796}
 LEAF_Y5 = {21: 3.91880, 22: 3.91841, 23: 3.91900, 24: 3.92063}
 LEAF_Y3 = {4: 3.995, 5: 3.991, 6: 3.987, 7: 3.982}
 
@@ -249,34 +266,43 @@ def test_waypoints_from_rows_validation():
 
 def test_make_trajectory_builds_every_kind():
     src = "scn.toml [trajectory]"
-    assert isinstance(make_trajectory({"kind": "circle", "radius": 1.0, "speed": 0.2,
-                                       "center": [1, 2]}, src), Circle)
+    assert isinstance(make_trajectory({"kind": "circle", "radius": 1.0, "speed": 0.2, "center": [1, 2]}, src), Circle)
     assert isinstance(make_trajectory({"kind": "thesis_circle"}, src), ThesisCircle)
     assert isinstance(make_trajectory({"kind": "leaf", "t_offset": 0.0}, src), Leaf)
-    z = make_trajectory({"kind": "zigzag", "segment_length": 2, "angle_deg": 45,
-                         "n_segments": 3, "speed": 0.3, "ramp_s": 1, "turn_s": 1,
-                         "start": [0, 0]}, src)
+    z = make_trajectory(
+        {
+            "kind": "zigzag",
+            "segment_length": 2,
+            "angle_deg": 45,
+            "n_segments": 3,
+            "speed": 0.3,
+            "ramp_s": 1,
+            "turn_s": 1,
+            "start": [0, 0],
+        },
+        src,
+    )
     assert isinstance(z, Zigzag) and len(z.waypoints) == 4
-    w = make_trajectory({"kind": "waypoints", "points": [[0, 0], [1, 0], [1, 1]],
-                         "speed": 0.2}, src)
+    w = make_trajectory({"kind": "waypoints", "points": [[0, 0], [1, 0], [1, 1]], "speed": 0.2}, src)
     assert isinstance(w, Waypoints)
 
 
-@pytest.mark.parametrize("spec,field,value", [
-    ({"kind": "square"}, "kind", "square"),
-    ({"kind": "circle", "radius": 1.0, "speed": 0.2, "colour": "red"}, "colour", "red"),
-    ({"kind": "circle", "radius": -1.0, "speed": 0.2}, "radius", -1.0),
-    ({"kind": "circle", "radius": 1.0, "speed": "fast"}, "speed", "fast"),
-    ({"kind": "circle", "radius": 1.0, "speed": 0.2, "center": [1]}, "center", (1,)),
-    ({"kind": "circle", "radius": 1.0, "speed": 0.2, "ccw": 1}, "ccw", 1),
-    ({"kind": "circle", "speed": 0.2}, "radius", None),
-    ({"kind": "leaf", "heading": "sideways"}, "heading", "sideways"),
-    ({"kind": "thesis_circle", "ramp_s": float("nan")}, "ramp_s", float("nan")),
-    ({"kind": "zigzag", "segment_length": 1, "angle_deg": 90, "n_segments": 2, "speed": 1},
-     "angle_deg", 90),
-    ({"kind": "zigzag", "segment_length": 1, "angle_deg": 30, "n_segments": 2.5, "speed": 1},
-     "n_segments", 2.5),
-])
+@pytest.mark.parametrize(
+    "spec,field,value",
+    [
+        ({"kind": "square"}, "kind", "square"),
+        ({"kind": "circle", "radius": 1.0, "speed": 0.2, "colour": "red"}, "colour", "red"),
+        ({"kind": "circle", "radius": -1.0, "speed": 0.2}, "radius", -1.0),
+        ({"kind": "circle", "radius": 1.0, "speed": "fast"}, "speed", "fast"),
+        ({"kind": "circle", "radius": 1.0, "speed": 0.2, "center": [1]}, "center", (1,)),
+        ({"kind": "circle", "radius": 1.0, "speed": 0.2, "ccw": 1}, "ccw", 1),
+        ({"kind": "circle", "speed": 0.2}, "radius", None),
+        ({"kind": "leaf", "heading": "sideways"}, "heading", "sideways"),
+        ({"kind": "thesis_circle", "ramp_s": float("nan")}, "ramp_s", float("nan")),
+        ({"kind": "zigzag", "segment_length": 1, "angle_deg": 90, "n_segments": 2, "speed": 1}, "angle_deg", 90),
+        ({"kind": "zigzag", "segment_length": 1, "angle_deg": 30, "n_segments": 2.5, "speed": 1}, "n_segments", 2.5),
+    ],
+)
 def test_make_trajectory_errors(spec, field, value):
     with pytest.raises(ValueError) as exc:
         make_trajectory(spec, "scn.toml")
@@ -286,14 +312,14 @@ def test_make_trajectory_errors(spec, field, value):
 
 def test_make_trajectory_bad_waypoint_row():
     with pytest.raises(ValueError) as exc:
-        make_trajectory({"kind": "waypoints", "points": [[0, 0], [0, 0]], "speed": 1},
-                        "scn.toml")
+        make_trajectory({"kind": "waypoints", "points": [[0, 0], [0, 0]], "speed": 1}, "scn.toml")
     assert str(exc.value).startswith("scn.toml: field 'points': bad value ")
     assert "row 1" in str(exc.value)
 
 
 def test_sample_is_fast():
     import time
+
     z = TRAJECTORIES["zigzag"]
     c = TRAJECTORIES["circle"]
     t0 = time.perf_counter()

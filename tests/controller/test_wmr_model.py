@@ -35,7 +35,7 @@ def _full_lagrange_accel(p: WMRParams, q, dq, tau):
     M[0, 2] = M[2, 0] = -mc * p.d * s
     M[1, 2] = M[2, 1] = mc * p.d * c
     dphi = dq[2]
-    V = np.array([-mc * p.d * c * dphi ** 2, -mc * p.d * s * dphi ** 2, 0, 0, 0])
+    V = np.array([-mc * p.d * c * dphi**2, -mc * p.d * s * dphi**2, 0, 0, 0])
     A = np.array([[-s, c, 0, 0, 0], [c, s, p.b, -p.r, 0], [c, s, -p.b, 0, -p.r]])
     dA = np.array([[-c * dphi, -s * dphi, 0, 0, 0], [-s * dphi, c * dphi, 0, 0, 0], [-s * dphi, c * dphi, 0, 0, 0]])
     E = np.zeros((5, 2))

@@ -63,8 +63,9 @@ def test_a_websocket_client_receives_what_was_published():
     assert bridge.malformed == 1 and bridge.forwarded == len(sent) + 1
 
 
-@pytest.mark.parametrize("kind, streams", [("wmr", {"state", "loop"}), ("pendulum", {"balance", "imu", "loop"}),
-                                           ("arm", {"joints", "loop"})])
+@pytest.mark.parametrize(
+    "kind, streams", [("wmr", {"state", "loop"}), ("pendulum", {"balance", "imu", "loop"}), ("arm", {"joints", "loop"})]
+)
 def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, streams):
     text = LAYOUTS[kind][1].read_text()
     assert text == render(kind), "regenerate: python -m dashboards.foxglove.layout"

@@ -17,8 +17,9 @@ def _wait(cond, timeout=5.0):
 
 
 def _config(rate_hz=1000.0):
-    return CONFIG.encode(CONFIG.blank(scenario="s", controller="PD-AFC-LS-QC", profile="realistic",
-                                      clock="realtime", rate_hz=rate_hz))
+    return CONFIG.encode(
+        CONFIG.blank(scenario="s", controller="PD-AFC-LS-QC", profile="realistic", clock="realtime", rate_hz=rate_hz)
+    )
 
 
 def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
@@ -32,8 +33,9 @@ def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
             pubs["config"].put(_config())
             n = 5000
             for k in range(n):
-                pubs["state"].put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=k * 1e-4, lateness_us=k % 7,
-                                                           enable=True)))
+                pubs["state"].put(
+                    STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=k * 1e-4, lateness_us=k % 7, enable=True))
+                )
             pubs["state"].put(b"\x00garbage")
             _wait(lambda: hub.robots.get("hub-bot") and hub.robots["hub-bot"].received >= n + 1)
             snap = hub.snapshot("hub-bot", -1, {}, 0)

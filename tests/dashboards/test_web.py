@@ -11,7 +11,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -28,8 +27,15 @@ SHOTS = ROOT / "out" / "screenshots"
 CHROMIUM = "/usr/bin/chromium"
 #: as root on these machines; without the background-networking flags Chromium keeps
 #: trying to reach the (closed) network
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 MODEL = "name => Bokeh.documents.length ? Bokeh.documents[0].get_model_by_name(name) : null"
 READ_SOURCE = f"""name => {{
@@ -43,8 +49,9 @@ def _free_port() -> int:
 
 
 def _rig(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "rig", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "rig", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw
+    )
 
 
 #: robot-circle with a current spike at 3 s long enough (200 ms) to be read even when a
@@ -62,8 +69,22 @@ duration_s = 0.2
 
 
 def _control(endpoint, duration_s, scenario):
-    return _rig("control", scenario, "--clock", "realtime", "--duration", str(duration_s), "--telemetry",
-                "--robot", "web-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
+    return _rig(
+        "control",
+        scenario,
+        "--clock",
+        "realtime",
+        "--duration",
+        str(duration_s),
+        "--telemetry",
+        "--robot",
+        "web-bot",
+        "--connect",
+        endpoint,
+        "--wait-subscribers",
+        "10",
+        "--json",
+    )
 
 
 def _same(a, b) -> bool:
@@ -73,8 +94,10 @@ def _same(a, b) -> bool:
 @pytest.fixture(scope="module")
 def browser():
     if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: the README's test command installs Debian's chromium "
-                    "(tests/dashboards/install-chromium.sh)")
+        pytest.fail(
+            f"{CHROMIUM} is missing: the README's test command installs Debian's chromium "
+            "(tests/dashboards/install-chromium.sh)"
+        )
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
@@ -93,19 +116,23 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
     try:
         assert "serving" in dash.stderr.readline()
         with open_session(connect=endpoint) as tap:
-            tap.subscriber("rig/web-bot/state", lambda s: published.__setitem__(
-                *(lambda m: (m["seq"], m))(STATE.decode(s.payload.to_bytes()))))
+            tap.subscriber(
+                "rig/web-bot/state",
+                lambda s: published.__setitem__(*(lambda m: (m["seq"], m))(STATE.decode(s.payload.to_bytes()))),
+            )
             tap.subscriber("rig/web-bot/events", lambda s: events.append(EVENT.decode(s.payload.to_bytes())))
             page = browser.new_page(viewport={"width": 1600, "height": 1200})
             page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
             ctl = _control(endpoint, 15, str(scenario))
-            page.wait_for_function(f"""() => {{ const m = ({MODEL})('state');
-                                     return m !== null && m.data.seq.length > 150 && ({MODEL})('status').text.includes('live'); }}""",
-                                   timeout=90_000)  # the page is live while the run goes on
+            page.wait_for_function(
+                f"""() => {{ const m = ({MODEL})('state');
+                        return m !== null && m.data.seq.length > 150
+                               && ({MODEL})('status').text.includes('live'); }}""",
+                timeout=90_000,
+            )  # the page is live while the run goes on
             page.screenshot(path=str(SHOTS / "dashboard-live.png"), timeout=120_000)
-            page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')",
-                                   timeout=90_000)
+            page.wait_for_function(f"() => ({MODEL})('events').data.reason.includes('overcurrent')", timeout=90_000)
             out, err = ctl.communicate(timeout=60)
             assert ctl.returncode in (0, 1), err  # 1: the run latched its fault, as it should
             page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=60_000)
@@ -126,14 +153,17 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             # the injected fault is in the event log, as published
             assert "overcurrent" in [r for k, r in zip(shown_events["kind"], shown_events["reason"]) if k == "fault"]
             listed = [e["seq"] for e in events if e["kind"] != "overrun"]  # overruns are counted, not listed
-            assert shown_events["seq"] == listed[-len(shown_events["seq"]):]
+            assert shown_events["seq"] == listed[-len(shown_events["seq"]) :]
             assert "SAFE STATE" in status and "PD-AFC-LS-QC" in status
 
             # the controller restarts: the page picks the new run up, from its start
             ctl = _control(endpoint, 3, scenario="robot-circle")
-            page.wait_for_function(f"""() => {{ const s = ({MODEL})('status').text, m = ({MODEL})('state');
+            page.wait_for_function(
+                f"""() => {{ const s = ({MODEL})('status').text, m = ({MODEL})('state');
                                      return s.includes('live') && m.data.seq.length > 50
-                                            && m.data.seq[0] === 0; }}""", timeout=90_000)
+                                            && m.data.seq[0] === 0; }}""",
+                timeout=90_000,
+            )
             page.screenshot(path=str(SHOTS / "dashboard-restarted.png"), timeout=120_000)
             status = page.evaluate(f"() => ({MODEL})('status').text")
             assert "overcurrent" not in status  # a new run: the old run's fault is not carried over
@@ -169,8 +199,12 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
         assert "serving" in dash.stderr.readline()
         with open_session(connect=endpoint) as tap:
             for stream, mt in (("balance", BALANCE), ("imu", IMU)):
-                tap.subscriber(f"rig/pend-bot/{stream}", lambda s, mt=mt, got=published[stream]: got.__setitem__(
-                    *(lambda m: (m["seq"], m))(mt.decode(s.payload.to_bytes()))))
+                tap.subscriber(
+                    f"rig/pend-bot/{stream}",
+                    lambda s, mt=mt, got=published[stream]: got.__setitem__(
+                        *(lambda m: (m["seq"], m))(mt.decode(s.payload.to_bytes()))
+                    ),
+                )
             page = browser.new_page(viewport={"width": 1600, "height": 1400})
             page.goto(f"http://127.0.0.1:{port}/")
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
@@ -178,21 +212,45 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
             # dashboard and the run share two vCPUs here, and a latched fault would drop the body
             scenario = tmp_path / "pendulum-dashboard.toml"
             text = (ROOT / "scenarios" / "pendulum" / "pendulum-steps.toml").read_text()
-            scenario.write_text(text.replace("stale_periods = 3", "stale_periods = 20\ndeadline_streak = 20")
-                                .replace("imu_stale_s = 0.05 ", "imu_stale_s = 0.2  "))
-            ctl = _rig("control", str(scenario), "--clock", "realtime", "--duration", "8", "--telemetry",
-                       "--robot", "pend-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
-            page.wait_for_function(f"""() => {{ const m = ({MODEL})('imu');
+            scenario.write_text(
+                text.replace("stale_periods = 3", "stale_periods = 20\ndeadline_streak = 20").replace(
+                    "imu_stale_s = 0.05 ", "imu_stale_s = 0.2  "
+                )
+            )
+            ctl = _rig(
+                "control",
+                str(scenario),
+                "--clock",
+                "realtime",
+                "--duration",
+                "8",
+                "--telemetry",
+                "--robot",
+                "pend-bot",
+                "--connect",
+                endpoint,
+                "--wait-subscribers",
+                "10",
+                "--json",
+            )
+            page.wait_for_function(
+                f"""() => {{ const m = ({MODEL})('imu');
                                      return m !== null && m.data.seq.length > 150
-                                            && ({MODEL})('status').text.includes('live'); }}""", timeout=90_000)
+                                            && ({MODEL})('status').text.includes('live'); }}""",
+                timeout=90_000,
+            )
             assert page.evaluate(f"() => ({MODEL})('state')") is None  # the WMR's plots are not on this page
             page.screenshot(path=str(SHOTS / "dashboard-pendulum.png"), timeout=120_000)
             out, err = ctl.communicate(timeout=60)
             # a loaded machine can still trip the widened timing limits (the run then latches
             # its safe state, exit 1): the page must show that run as published all the same
             run = json.loads(out)
-            why = {"faults": [f["reason"] for f in run["faults"]], "rejected": run["rejected"],
-                   "overruns": run["overruns"], "error": run["error"]}
+            why = {
+                "faults": [f["reason"] for f in run["faults"]],
+                "rejected": run["rejected"],
+                "overruns": run["overruns"],
+                "error": run["error"],
+            }
             assert ctl.returncode in (0, 1) and run["error"] is None, why
             assert {f["reason"] for f in run["faults"]} <= {"stale", "deadline", "imu"}, why
             page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=60_000)
@@ -204,8 +262,9 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
                 for i, seq in enumerate(data["seq"]):
                     msg = published[stream][int(seq)]
                     for c in cols:
-                        want = msg[c] * DEG if stream == "imu" and c not in ("seq", "t") and msg[c] is not None \
-                            else msg[c]
+                        want = (
+                            msg[c] * DEG if stream == "imu" and c not in ("seq", "t") and msg[c] is not None else msg[c]
+                        )
                         assert _same(want, data[c][i]), (stream, seq, c, want, data[c][i])
             page.close()
     finally:

@@ -51,8 +51,7 @@ def test_the_encoders_report_the_angle_with_the_configured_noise():
     m = quiet.read()
     assert [c * quiet.rad_per_count for c in m.encoder_counts] == pytest.approx([0.3, -0.7], abs=1e-12)
     noisy = VirtualArm(ArmEmulatorConfig(disturbance=None, q0=(0.3, -0.7), noise_variance=0.05, seed=3))
-    errs = np.array([[c * noisy.rad_per_count for c in noisy.read().encoder_counts] for _ in range(4000)]) \
-        - [0.3, -0.7]
+    errs = np.array([[c * noisy.rad_per_count for c in noisy.read().encoder_counts] for _ in range(4000)]) - [0.3, -0.7]
     assert np.var(errs, axis=0) == pytest.approx([0.05, 0.05], rel=0.1)
     assert abs(np.mean(errs)) < 0.02 and abs(np.corrcoef(errs.T)[0, 1]) < 0.05
 
@@ -61,7 +60,9 @@ def test_the_realistic_motors_deliver_the_torque_within_their_limits():
     arm = VirtualArm(ArmEmulatorConfig(profile="realistic", disturbance=None))
     _run(arm, (10.0, -4.0), 0.05)
     tr = arm.truth()
-    assert tr.tau1 == pytest.approx(10.0, rel=0.05) and tr.tau2 == pytest.approx(-4.0, rel=0.05)  # the PI against the back-EMF
+    assert tr.tau1 == pytest.approx(10.0, rel=0.05) and tr.tau2 == pytest.approx(
+        -4.0, rel=0.05
+    )  # the PI against the back-EMF
     m = arm.read()
     kt = arm.config.motor.wheel_torque_constant
     assert m.current[0] * kt == pytest.approx(10.0, rel=0.05)

@@ -36,8 +36,14 @@ class Bench:
         self.slave = canopen.Network()
         self.slave.connect(interface="virtual", channel=self.channel, receive_own_messages=False)
         self.drives = [EmulatedDrive(self.slave, nid, eds=drive_eds, heartbeat_ms=heartbeat_ms) for nid in (1, 2)]
-        self.master = Cia402Drives(open_bus("virtual", self.channel), (1, 2), master_eds, period=PERIOD,
-                                   heartbeat_ms=heartbeat_ms, heartbeat_timeout_s=0.1)
+        self.master = Cia402Drives(
+            open_bus("virtual", self.channel),
+            (1, 2),
+            master_eds,
+            period=PERIOD,
+            heartbeat_ms=heartbeat_ms,
+            heartbeat_timeout_s=0.1,
+        )
 
     def close(self):
         self.master.close()
@@ -86,7 +92,7 @@ def test_bring_up_and_the_cyclic_exchange(bench):
 
 
 def test_an_emcy_and_a_fault_statusword_are_reported(bench):
-    m, (d1, d2) = bench.master, bench.drives
+    m, (_, d2) = bench.master, bench.drives
     m.configure()
     m.start()
     d2.fault("overcurrent")
@@ -116,7 +122,7 @@ def test_a_lost_frame_leaves_a_reading_one_period_old_which_the_default_watchdog
 
 
 def test_a_silent_drive_loses_its_heartbeat_and_answers_no_sync(bench):
-    m, (d1, d2) = bench.master, bench.drives
+    m, (d1, _) = bench.master, bench.drives
     m.configure()
     m.start()
     _wait(lambda: len(m.heartbeat) == 2)
@@ -138,10 +144,13 @@ def _edited_eds(tmp_path, old, new):
 
 def test_a_drive_that_maps_differently_from_its_eds_is_named(tmp_path):
     # the drive maps torque actual where its EDS (which the master reads) has position actual
-    eds = _edited_eds(tmp_path, "DefaultValue=0x60640020\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
-                      "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60770010",
-                      "DefaultValue=0x60770010\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
-                      "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020")
+    eds = _edited_eds(
+        tmp_path,
+        "DefaultValue=0x60640020\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
+        "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60770010",
+        "DefaultValue=0x60770010\nPDOMapping=0\n\n[1A00sub3]\nParameterName=Mapped object 3\n"
+        "ObjectType=0x7\nDataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020",
+    )
     b = Bench(drive_eds=eds)
     try:
         with pytest.raises(EdsError, match=r"drive 1: TPDO1 mapping 0x1A00:02 is 0x60770010, its EDS says 0x60640020"):
@@ -191,8 +200,11 @@ def test_an_answer_after_the_next_sync_is_filed_under_its_own(bench):
 
 def test_without_the_counter_frames_from_before_the_sync_are_dropped(tmp_path):
     # a drive (and its EDS) that maps only the standard objects: association by time stamp
-    eds = _edited_eds(tmp_path, "AccessType=rw\nDefaultValue=3\nPDOMapping=0\n\n[1A01sub1]",
-                      "AccessType=rw\nDefaultValue=2\nPDOMapping=0\n\n[1A01sub1]")
+    eds = _edited_eds(
+        tmp_path,
+        "AccessType=rw\nDefaultValue=3\nPDOMapping=0\n\n[1A01sub1]",
+        "AccessType=rw\nDefaultValue=2\nPDOMapping=0\n\n[1A01sub1]",
+    )
     b = Bench(drive_eds=eds, master_eds=eds)
     try:
         m = b.master
@@ -241,8 +253,11 @@ def test_random_frames_never_break_the_driver(running, batch):
     m = running.master
     listener = m.network.listeners[0]
     for cid, data, stale in batch:
-        listener.on_message_received(can.Message(arbitration_id=cid, data=data, is_extended_id=False,
-                                                 timestamp=time.time() - (1.0 if stale else 0.0)))
+        listener.on_message_received(
+            can.Message(
+                arbitration_id=cid, data=data, is_extended_id=False, timestamp=time.time() - (1.0 if stale else 0.0)
+            )
+        )
     assert m.network.notifier.exception is None
     k = m.counts["syncs"] + 1
     for i, d in enumerate(running.drives):

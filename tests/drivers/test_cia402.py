@@ -13,8 +13,13 @@ def _drive_in(state: str) -> DriveStateMachine:
     """A drive brought to ``state`` the way a master would (or by a fault)."""
     d = DriveStateMachine()
     d.power_on()
-    path = {cia402.SWITCH_ON_DISABLED: [], cia402.READY: [0x06], cia402.SWITCHED_ON: [0x06, 0x07],
-            cia402.OPERATION_ENABLED: [0x06, 0x07, 0x0F], cia402.QUICK_STOP: [0x06, 0x07, 0x0F, 0x02]}
+    path = {
+        cia402.SWITCH_ON_DISABLED: [],
+        cia402.READY: [0x06],
+        cia402.SWITCHED_ON: [0x06, 0x07],
+        cia402.OPERATION_ENABLED: [0x06, 0x07, 0x0F],
+        cia402.QUICK_STOP: [0x06, 0x07, 0x0F, 0x02],
+    }
     if state in (cia402.FAULT, cia402.FAULT_REACTION):
         d.fault(0x2310)
         return d
@@ -70,7 +75,12 @@ def test_switch_on_and_enable_in_one_word_and_dont_care_bits():
     assert d.state == cia402.OPERATION_ENABLED
     # bits the standard marks "don't care" are ignored
     assert [cia402.command(cw) for cw in (0x0B, 0x0D, 0x0E, 0x7F, 0x86)] == [
-        "quick stop", "disable voltage", "shutdown", "enable operation", None]
+        "quick stop",
+        "disable voltage",
+        "shutdown",
+        "enable operation",
+        None,
+    ]
     d = _drive_in(cia402.SWITCH_ON_DISABLED)
     d.controlword(0x07)  # switch on from SWITCH ON DISABLED: not a transition
     assert d.state == cia402.SWITCH_ON_DISABLED

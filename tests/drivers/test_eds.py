@@ -27,21 +27,36 @@ def _without(text, index):
     return re.sub(rf"\[{index}(?:sub[0-9A-F]+)?\]\n[^\[]*", "", text)
 
 
-@pytest.mark.parametrize("edit,message", [
-    (lambda t: _without(t, "6077"), r"0x6077:00 \(Torque actual value\) is missing"),
-    (lambda t: t.replace("[6071]\nParameterName=Target torque\nObjectType=0x7\nDataType=0x0003",
-                         "[6071]\nParameterName=Target torque\nObjectType=0x7\nDataType=0x0007"),
-     r"0x6071:00 \(Target torque\) has data type UNSIGNED32: expected INTEGER16"),
-    (lambda t: t.replace("[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=0x0006\nAccessType=rw",
-                         "[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=0x0006\nAccessType=ro"),
-     r"0x6040:00 \(Controlword\) is ro: the driver writes it"),
-    (lambda t: t.replace("[6078]\nParameterName=Current actual value\nObjectType=0x7\nDataType=0x0003\nAccessType=ro\n"
-              "DefaultValue=0\nPDOMapping=1",
-              "[6078]\nParameterName=Current actual value\nObjectType=0x7\nDataType=0x0003\nAccessType=ro\n"
-              "DefaultValue=0\nPDOMapping=0"),
-     r"0x6078:00 \(Current actual value\) is not PDO-mappable"),
-    (lambda t: _without(t, "1A01"), r"0x1A01:00 \(TPDO2 mapping parameter\) is missing"),
-])
+@pytest.mark.parametrize(
+    "edit,message",
+    [
+        (lambda t: _without(t, "6077"), r"0x6077:00 \(Torque actual value\) is missing"),
+        (
+            lambda t: t.replace(
+                "[6071]\nParameterName=Target torque\nObjectType=0x7\nDataType=0x0003",
+                "[6071]\nParameterName=Target torque\nObjectType=0x7\nDataType=0x0007",
+            ),
+            r"0x6071:00 \(Target torque\) has data type UNSIGNED32: expected INTEGER16",
+        ),
+        (
+            lambda t: t.replace(
+                "[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=0x0006\nAccessType=rw",
+                "[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=0x0006\nAccessType=ro",
+            ),
+            r"0x6040:00 \(Controlword\) is ro: the driver writes it",
+        ),
+        (
+            lambda t: t.replace(
+                "[6078]\nParameterName=Current actual value\nObjectType=0x7\nDataType=0x0003\nAccessType=ro\n"
+                "DefaultValue=0\nPDOMapping=1",
+                "[6078]\nParameterName=Current actual value\nObjectType=0x7\nDataType=0x0003\nAccessType=ro\n"
+                "DefaultValue=0\nPDOMapping=0",
+            ),
+            r"0x6078:00 \(Current actual value\) is not PDO-mappable",
+        ),
+        (lambda t: _without(t, "1A01"), r"0x1A01:00 \(TPDO2 mapping parameter\) is missing"),
+    ],
+)
 def test_a_file_that_falls_short_names_the_object(tmp_path, edit, message):
     path = _edited(tmp_path, edit)
     with pytest.raises(EdsError, match=message) as err:

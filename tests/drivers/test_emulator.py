@@ -33,8 +33,7 @@ def test_paper_profile_is_ideal():
 
 def test_realistic_profile_quantises_and_limits():
     motor = MotorParams(current_limit_a=2.0)
-    cfg = EmulatorConfig(profile="realistic", motor=motor,
-                         current_sensor=CurrentSensorParams(noise_std_a=0.01))
+    cfg = EmulatorConfig(profile="realistic", motor=motor, current_sensor=CurrentSensorParams(noise_std_a=0.01))
     emu = VirtualWMR(cfg, control_period=T)
     _drive(emu, 300, torque=(5.0, -5.0))  # far beyond 2 A * 0.263 N m/A
     m = emu.read()
@@ -52,8 +51,7 @@ def test_disabled_command_applies_no_torque():
 
 def test_realistic_runs_are_reproducible_by_seed():
     def run(seed):
-        cfg = EmulatorConfig(profile="realistic", seed=seed,
-                             current_sensor=CurrentSensorParams(noise_std_a=0.05))
+        cfg = EmulatorConfig(profile="realistic", seed=seed, current_sensor=CurrentSensorParams(noise_std_a=0.05))
         emu = VirtualWMR(cfg, control_period=T)
         out = []
         for _ in range(50):
@@ -77,8 +75,9 @@ def test_current_offset_calibration_removes_the_sensor_offset():
 
 def test_encoder_counts_follow_the_wheel_through_the_gearbox():
     enc = EncoderParams(counts_per_rev=2000, on_motor_shaft=True, gear_ratio=30.0)
-    emu = VirtualWMR(EmulatorConfig(profile="realistic", encoder=enc, motor=MotorParams(gear_ratio=30.0)),
-                     control_period=T)
+    emu = VirtualWMR(
+        EmulatorConfig(profile="realistic", encoder=enc, motor=MotorParams(gear_ratio=30.0)), control_period=T
+    )
     _drive(emu, 400)
     th_r = emu.plant.wheel_angles[0]
     counts = emu.read().encoder_counts[0]

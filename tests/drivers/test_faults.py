@@ -45,8 +45,9 @@ def test_stale_returns_the_last_reading_with_its_old_timestamp():
 
 
 def test_nan_hits_only_the_chosen_sensor_and_wheel():
-    inj = FaultInjector([from_mapping({"kind": "nan", "t_start": 0.0, "duration_s": 1.0, "sensor": "current",
-                                       "wheel": "left"}, "x")])
+    inj = FaultInjector(
+        [from_mapping({"kind": "nan", "t_start": 0.0, "duration_s": 1.0, "sensor": "current", "wheel": "left"}, "x")]
+    )
     r = inj.on_read(m(0.5))
     assert r.encoder_counts == (10.0, 20.0) and r.current[0] == 1.0 and math.isnan(r.current[1])
     assert not r.finite()
@@ -54,9 +55,12 @@ def test_nan_hits_only_the_chosen_sensor_and_wheel():
 
 
 def test_encoder_jump_stays_offset_and_spike_is_windowed():
-    inj = FaultInjector([from_mapping({"kind": "encoder_jump", "t_start": 1.0, "counts": -500, "wheel": "both"}, "x"),
-                         from_mapping({"kind": "current_spike", "t_start": 1.0, "duration_s": 0.5,
-                                       "current_a": 40.0}, "x")])
+    inj = FaultInjector(
+        [
+            from_mapping({"kind": "encoder_jump", "t_start": 1.0, "counts": -500, "wheel": "both"}, "x"),
+            from_mapping({"kind": "current_spike", "t_start": 1.0, "duration_s": 0.5, "current_a": 40.0}, "x"),
+        ]
+    )
     assert inj.on_read(m(0.9)).encoder_counts == (10.0, 20.0)
     r = inj.on_read(m(1.2))
     assert r.encoder_counts == (-490.0, -480.0) and r.current == (40.0, 2.0)
@@ -67,8 +71,9 @@ def test_encoder_jump_stays_offset_and_spike_is_windowed():
 def test_motor_stall_holds_the_wheel_while_current_rises_to_the_drive_limit():
     motor = MotorParams(current_limit_a=5.0)
     emu = VirtualWMR(EmulatorConfig(profile="realistic", motor=motor), control_period=T)
-    hw = EmulatorHardware(emu, period=T, faults=[from_mapping({"kind": "motor_stall", "t_start": 0.1,
-                                                               "wheel": "right"}, "x")])
+    hw = EmulatorHardware(
+        emu, period=T, faults=[from_mapping({"kind": "motor_stall", "t_start": 0.1, "wheel": "right"}, "x")]
+    )
     for _ in range(100):
         hw.write(Command((1.0, 1.0)))
         hw.advance(T)

@@ -28,12 +28,17 @@ def test_bias_walk_variance_grows_linearly_with_time():
         for _ in range(400):  # 4 s
             imu.sample((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         finals.append(imu.gyro_bias[2])
-    assert np.var(finals) == pytest.approx(0.01 ** 2 * 4.0, rel=0.2)
+    assert np.var(finals) == pytest.approx(0.01**2 * 4.0, rel=0.2)
 
 
 def test_readings_saturate_at_the_range():
-    p = ImuParams(accel_noise_density=0.0, gyro_noise_density=0.0, accel_bias_walk=0.0, gyro_bias_walk=0.0,
-                  gyro_bias=(0.0, 0.0, 0.01))
+    p = ImuParams(
+        accel_noise_density=0.0,
+        gyro_noise_density=0.0,
+        accel_bias_walk=0.0,
+        gyro_bias_walk=0.0,
+        gyro_bias=(0.0, 0.0, 0.01),
+    )
     a, w = ImuModel(p).sample((3 * G, -3 * G, 0.5), (0.0, 10.0, 1.0))
     assert a == (pytest.approx(2 * G), pytest.approx(-2 * G), pytest.approx(0.5))
     assert w == (0.0, pytest.approx(math.radians(250)), pytest.approx(1.01))
@@ -45,8 +50,10 @@ def test_a_level_vehicle_s_specific_force_and_rate():
     assert f == (0.02, pytest.approx(-0.045), -G) and w == (0.0, 0.0, -0.3)
 
 
-@pytest.mark.parametrize("field,value", [("rate_hz", 0.0), ("gyro_noise_density", -1.0),
-                                         ("accel_bias", (0.0, 0.0)), ("accel_range", math.inf)])
+@pytest.mark.parametrize(
+    "field,value",
+    [("rate_hz", 0.0), ("gyro_noise_density", -1.0), ("accel_bias", (0.0, 0.0)), ("accel_range", math.inf)],
+)
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         ImuParams(**{field: value})

@@ -6,8 +6,7 @@ import math
 import pytest
 
 from drivers import BACKENDS, backend_class
-from drivers.interface import (ZERO_COMMAND, Command, CommandLimiter, HardwareInterface, Limits,
-                               Measurement)
+from drivers.interface import ZERO_COMMAND, Command, CommandLimiter, HardwareInterface, Limits, Measurement
 
 
 class Loopback(HardwareInterface):

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.mavlink.imu import G, MAX_PACKET, ImuDecoder, ImuEncoder, RawImuScale
+from drivers.mavlink.imu import MAX_PACKET, G, ImuDecoder, ImuEncoder, RawImuScale
 
 ACC, GYR = (0.12, -0.34, 9.81), (0.011, -0.022, 0.5)
 
@@ -78,7 +78,7 @@ def test_any_byte_stream_in_any_chunking(data, cuts):
     expected = whole.feed(data, 0.0)
     pieces, out, i = ImuDecoder(), [], 0
     for c in cuts + [len(data)]:
-        out += pieces.feed(data[i:i + c], 0.0)
+        out += pieces.feed(data[i : i + c], 0.0)
         assert pieces.pending <= MAX_PACKET
         i += c
     out += pieces.feed(data[i:], 0.0)

@@ -25,8 +25,7 @@ def _poll_until(link, cond, timeout=3.0):
 
 def test_an_imu_over_udp_on_loopback():
     port = _free_udp_port()
-    with ImuLink(f"udpin:127.0.0.1:{port}", timeout_s=0.05) as link, \
-            ImuSender(f"udpout:127.0.0.1:{port}") as imu:
+    with ImuLink(f"udpin:127.0.0.1:{port}", timeout_s=0.05) as link, ImuSender(f"udpout:127.0.0.1:{port}") as imu:
         enc = imu.encoder
         assert not link.fresh(time.monotonic())
         for k in range(20):

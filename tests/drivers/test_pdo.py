@@ -23,14 +23,19 @@ def test_the_shipped_mapping(pdos):
     # target torque is INTEGER16: -1 per mille goes out as 0xFFFF, controlword 0x000F first
     assert r.pack({0x6040: 0x0F, 0x6071: -1}) == bytes([0x0F, 0x00, 0xFF, 0xFF])
     assert t1.unpack(bytes([0x27, 0x02, 0x00, 0x00, 0x00, 0x80, 0x10, 0x00])) == {
-        0x6041: 0x0227, 0x6064: -(2 ** 31), 0x6077: 16}
+        0x6041: 0x0227,
+        0x6064: -(2**31),
+        0x6077: 16,
+    }
 
 
 def test_a_mapping_the_frame_cannot_hold_is_refused(tmp_path):
-    text = SHIPPED_EDS.read_text().replace("[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
-                                           "DataType=0x0007\nAccessType=rw\nDefaultValue=0x21000008",
-                                           "[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
-                                           "DataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020")
+    text = SHIPPED_EDS.read_text().replace(
+        "[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
+        "DataType=0x0007\nAccessType=rw\nDefaultValue=0x21000008",
+        "[1A01sub3]\nParameterName=Mapped object 3\nObjectType=0x7\n"
+        "DataType=0x0007\nAccessType=rw\nDefaultValue=0x60640020",
+    )
     p = tmp_path / "wide.eds"
     p.write_text(text)
     with pytest.raises(EdsError, match=r"TPDO2 \(0x1A01\) maps 10 bytes: a CAN frame holds 8"):
@@ -38,7 +43,7 @@ def test_a_mapping_the_frame_cannot_hold_is_refused(tmp_path):
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.integers(-2 ** 31, 2 ** 31 - 1), st.integers(-2 ** 15, 2 ** 15 - 1), st.integers(0, 0xFFFF))
+@given(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**15), 2**15 - 1), st.integers(0, 0xFFFF))
 def test_tpdo1_round_trips(pdos, position, torque, statusword):
     t1 = pdos["tpdo1"]
     values = {0x6041: statusword, 0x6064: position, 0x6077: torque}
@@ -46,8 +51,14 @@ def test_tpdo1_round_trips(pdos, position, torque, statusword):
 
 
 @settings(max_examples=500, deadline=None)
-@given(st.lists(st.tuples(st.sampled_from([0x080, 0x183, 0x283, 0x703, 0x083, 0x203]) | st.integers(0, 0x7FF),
-                          st.binary(max_size=8)), max_size=50))
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([0x080, 0x183, 0x283, 0x703, 0x083, 0x203]) | st.integers(0, 0x7FF), st.binary(max_size=8)
+        ),
+        max_size=50,
+    )
+)
 def test_random_frames_never_raise_and_are_all_counted(pdos, frames):
     dec = FrameDecoder([pdos["tpdo1"], pdos["tpdo2"]])
     for can_id, data in frames:

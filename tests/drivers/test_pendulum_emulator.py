@@ -23,7 +23,12 @@ def test_at_rest_it_stays_at_rest_and_the_imu_reads_gravity_along_the_body():
     assert abs(tr.theta3) < 1e-12 and abs(tr.speed) < 1e-12
     sample = emu.imu_sample
     t, accel, gyro = sample.t, sample.accel, sample.gyro
-    assert sample.valid and t == pytest.approx(1.0) and accel == pytest.approx((9.81, 0.0, 0.0)) and gyro == pytest.approx((0, 0, 0))
+    assert (
+        sample.valid
+        and t == pytest.approx(1.0)
+        and accel == pytest.approx((9.81, 0.0, 0.0))
+        and gyro == pytest.approx((0, 0, 0))
+    )
 
 
 def test_a_tilted_body_swings_at_the_linear_model_s_frequency():
@@ -93,7 +98,7 @@ def test_the_accelerometer_feels_its_mounting_points_own_acceleration():
     x = np.array(states)
     th = x[:, 2]
     point = np.column_stack([0.5 * p.r * (x[:, 0] + x[:, 1]) + l * np.sin(th), -l * np.cos(th)])
-    acc = (point[2:] - 2 * point[1:-1] + point[:-2]) / h ** 2  # world: forward, up
+    acc = (point[2:] - 2 * point[1:-1] + point[:-2]) / h**2  # world: forward, up
     th_k = th[1:-1]
     up, fwd = np.column_stack([-np.sin(th_k), np.cos(th_k)]), np.column_stack([np.cos(th_k), np.sin(th_k)])
     specific = acc + np.array([0.0, p.g])
@@ -103,4 +108,6 @@ def test_the_accelerometer_feels_its_mounting_points_own_acceleration():
     # the lever arm matters here: the axle's acceleration alone is off by more
     assert np.abs(np.array(forces)[:, 0] - p.g * np.cos(th)).max() > 0.05
     rate = (th[2:] - th[:-2]) / (2 * h)
-    assert np.array(gyros)[1:-1, 2] == pytest.approx(-rate, abs=5e-3 * np.abs(rate).max())  # the central difference: h^2 theta3''' / 6
+    assert np.array(gyros)[1:-1, 2] == pytest.approx(
+        -rate, abs=5e-3 * np.abs(rate).max()
+    )  # the central difference: h^2 theta3''' / 6

@@ -26,6 +26,7 @@ def server():
             m = srv.recv(0.02)
             if m is not None:
                 got.append(m)
+
     th = threading.Thread(target=pump, daemon=True)
     th.start()
     yield srv, got
@@ -45,8 +46,13 @@ def _wait(cond, timeout=2.0):
     assert cond()
 
 
-FRAMES = [(0x080, False, b""), (0x201, False, b"\x0f\x00\x9c\xff"), (0x7FF, False, bytes(range(8))),
-          (0x1ABCDEF0, True, b"\x01"), (0x000, False, b"\x01\x00")]
+FRAMES = [
+    (0x080, False, b""),
+    (0x201, False, b"\x0f\x00\x9c\xff"),
+    (0x7FF, False, bytes(range(8))),
+    (0x1ABCDEF0, True, b"\x01"),
+    (0x000, False, b"\x01\x00"),
+]
 
 
 def test_frames_cross_both_ways_unchanged(server):
@@ -84,8 +90,17 @@ def test_garbage_on_the_stream_is_counted_and_dropped(server):
         assert raw.recv(64) == b"< ok >"
         raw.sendall(b"< rawmode >")
         assert raw.recv(64) == b"< ok >"
-        junk = [b"< send 12 1 1 >", b"< send 123 2 1 >", b"< send 123 1 1ff >", b"< send 800 0 >",
-                b"< send zzz 1 1 >", b"< send 123 9 1 2 3 4 5 6 7 8 9 >", b"< bogus >", b"noise", b"<< >"]
+        junk = [
+            b"< send 12 1 1 >",
+            b"< send 123 2 1 >",
+            b"< send 123 1 1ff >",
+            b"< send 800 0 >",
+            b"< send zzz 1 1 >",
+            b"< send 123 9 1 2 3 4 5 6 7 8 9 >",
+            b"< bogus >",
+            b"noise",
+            b"<< >",
+        ]
         raw.sendall(b"".join(junk) + b"< send 123 2 a 1f >")
         _wait(lambda: len(got) == 1)
         assert (got[0].arbitration_id, bytes(got[0].data)) == (0x123, b"\x0a\x1f")

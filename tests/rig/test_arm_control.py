@@ -104,8 +104,13 @@ def test_bad_joint_readings_never_reach_the_motors(tmp_path, kind, scheme):
 def test_a_real_time_run(tmp_path):
     # the timing checks widened against this shared VM's pauses (50-90 ms now and then)
     sc = _scenario(tmp_path, "[run]\nrate_hz = 500.0\n[safety]\nstale_periods = 50\ndeadline_streak = 1000\n")
-    out = subprocess.run([sys.executable, "-m", "rig", "control", str(sc), "--duration", "3", "--scheme",
-                          "PD-AFC-LS-QC", "--json"], cwd=ROOT, capture_output=True, text=True, timeout=90)
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "control", str(sc), "--duration", "3", "--scheme", "PD-AFC-LS-QC", "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
     assert out.returncode == 0, out.stderr
     s = json.loads(out.stdout)
     assert s["clock"] == "realtime" and s["faults"] == [] and s["periods"] + s["missed"] == pytest.approx(1500, abs=1)
@@ -128,8 +133,14 @@ def test_malformed_arm_scenarios_name_the_file_the_field_and_the_value(tmp_path)
 
 
 def test_scenario_sections_reach_the_controller_and_the_emulator(tmp_path):
-    sc = load(ARM, _scenario(tmp_path, "[fuzzy]\ngamma_f = 3.0\ng0 = [0.25, 2.5]\n[afc]\nkp = 81.0\n"
-                                       "[disturbance]\nenabled = false\n[run]\nnoise_variance = 0.01\n"))
+    sc = load(
+        ARM,
+        _scenario(
+            tmp_path,
+            "[fuzzy]\ngamma_f = 3.0\ng0 = [0.25, 2.5]\n[afc]\nkp = 81.0\n"
+            "[disturbance]\nenabled = false\n[run]\nnoise_variance = 0.01\n",
+        ),
+    )
     hw, loop = ARM.prepare(sc, "lockstep", controller="T2", duration_s=0.01)
     with hw:
         cfg = loop.ctrl.scheme.config

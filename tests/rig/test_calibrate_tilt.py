@@ -38,7 +38,9 @@ def test_the_emulated_capture_gives_the_sensors_noise_and_the_gyros_bias(capsys)
 def test_the_printed_section_is_what_a_pendulum_scenario_reads(capsys, tmp_path):
     assert main(["calibrate", "tilt", "--seconds", "5"]) == 0
     text = capsys.readouterr().out
-    assert text.startswith("# rig calibrate tilt: 5.0 s at rest from the emulated pendulum of pendulum-steps (500 samples")
+    assert text.startswith(
+        "# rig calibrate tilt: 5.0 s at rest from the emulated pendulum of pendulum-steps (500 samples"
+    )
     p = tmp_path / "p.toml"
     p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n{text}')
     tilt = load(p).sections["tilt"]
@@ -95,7 +97,7 @@ def test_an_imu_on_mavlink_is_captured_by_its_own_time_stamps(capsys):
     sd = params.gyro_noise_density * math.sqrt(100.0)
     assert r["tilt"]["q_angle"] == pytest.approx((sd / 100.0) ** 2, rel=0.25)
     sd_a = params.accel_noise_density * math.sqrt(100.0) / G  # the angle's noise at rest, rad
-    assert r["tilt"]["r_angle"] == pytest.approx(sd_a ** 2, rel=0.25)
+    assert r["tilt"]["r_angle"] == pytest.approx(sd_a**2, rel=0.25)
     assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.02, abs=2e-3)
 
 
@@ -109,8 +111,10 @@ def test_a_capture_too_short_or_an_imu_not_there_is_one_clear_line(capsys):
 
 def test_the_capture_is_of_the_scenarios_emulated_robot(capsys, tmp_path):
     p = tmp_path / "p.toml"
-    p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n'
-                 "[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.05]\ngyro_noise_density = 0.001\n")
+    p.write_text(
+        f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n'
+        "[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.05]\ngyro_noise_density = 0.001\n"
+    )
     assert main(["calibrate", "tilt", str(p), "--seconds", "5", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.05, abs=1e-3)

@@ -27,8 +27,10 @@ def tolerant(tmp_path):
     multi-millisecond pause of the whole VM is common; the tests below are about the
     clock, the emulator thread and the signals, not about the machine's quietness."""
     p = tmp_path / "tolerant.toml"
-    p.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
-                 "[safety]\nstale_periods = 200\ndeadline_streak = 1000\n")
+    p.write_text(
+        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        "[safety]\nstale_periods = 200\ndeadline_streak = 1000\n"
+    )
     return str(p)
 
 
@@ -81,6 +83,7 @@ def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant):
 
         def tape(k, t, meas, ref, cmd, ctrl, x, y, rows=rows):
             rows[k] = (cmd.torque, meas.t, ctrl.repeated + getattr(loop.hw, "late_commands", 0))
+
         with prepared(load_scenario(tolerant), clock=clock, duration_s=2.0, sinks=(tape,)) as loop:
             res = loop.run()
         runs[clock] = (rows, res)
@@ -99,8 +102,9 @@ def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant):
 
 
 def _rig(*args):
-    return subprocess.Popen([sys.executable, "-m", "rig", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "rig", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _wait_running(proc, seconds=1.0):
@@ -155,10 +159,12 @@ def test_check_passes_on_the_fault_scenarios_and_writes_junit(tmp_path, capsys):
 
 def test_check_fails_readably_on_an_unmet_criterion(tmp_path, capsys):
     bad = tmp_path / "too-strict.toml"
-    bad.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
-                   '[run]\nduration_s = 2.0\n'
-                   '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 0.001\n'
-                   '[[acceptance]]\nkind = "no_fault"\n')
+    bad.write_text(
+        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        "[run]\nduration_s = 2.0\n"
+        '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 0.001\n'
+        '[[acceptance]]\nkind = "no_fault"\n'
+    )
     report = tmp_path / "junit.xml"
     assert main(["check", str(bad), "--junit", str(report)]) == 1
     out = capsys.readouterr().out
@@ -173,8 +179,10 @@ def test_check_fails_readably_on_an_unmet_criterion(tmp_path, capsys):
 
 def test_check_names_the_file_field_and_value_of_a_bad_criterion(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    bad.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
-                   '[[acceptance]]\nkind = "fault"\nreason = "gremlins"\nwithin_s = 1.0\n')
+    bad.write_text(
+        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        '[[acceptance]]\nkind = "fault"\nreason = "gremlins"\nwithin_s = 1.0\n'
+    )
     assert main(["check", str(bad)]) == 2
     out = capsys.readouterr().out
     assert str(bad) in out and "'reason'" in out and "'gremlins'" in out

@@ -27,9 +27,11 @@ def _scenario(tmp_path, faults=""):
     are about the buses. (That a lost frame leaves a reading one period old, which the
     default accepts, is tested in tests/drivers/test_can_master.py.)"""
     p = tmp_path / "hil.toml"
-    p.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
-                 f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = {IMU_TIMEOUT_MS}\n'
-                 f"[safety]\ndeadline_streak = 1000\nstale_periods = {STALE_PERIODS}\n{faults}")
+    p.write_text(
+        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = {IMU_TIMEOUT_MS}\n'
+        f"[safety]\ndeadline_streak = 1000\nstale_periods = {STALE_PERIODS}\n{faults}"
+    )
     return str(p)
 
 
@@ -44,18 +46,32 @@ def _skip_if_the_machine_paused(c, before=float("inf")):
     shared VM under load pausing a process, and says nothing about the buses."""
     first = next((f for f in c["faults"] if f["latched"]), None)
     if first is not None and first["reason"] in ("stale", "deadline") and first["t"] < before:
-        pytest.skip(f"the machine paused the run before the bus fault: {first['reason']} at {first['t']:.3f} s "
-                    f"({first['detail']})")
+        pytest.skip(
+            f"the machine paused the run before the bus fault: {first['reason']} at {first['t']:.3f} s "
+            f"({first['detail']})"
+        )
 
 
 @pytest.mark.slow
 def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
     sc_path = _scenario(tmp_path)
     c, e = _hil(sc_path, 30.0)
-    print("\nbench HIL :", {k: e["metrics"][k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
-          "\nperiods:", c["periods"], "missed:", c["missed"], "\nbus load:", c["hardware_stats"]["bus_load"],
-          "\nround trip:", c["hardware_stats"]["can"]["round_trip_us"],
-          "\nlateness us:", c["lateness_us"], "\ncompute us:", c["compute_us"])
+    print(
+        "\nbench HIL :",
+        {k: e["metrics"][k] for k in ("mean_abs_mm", "max_mm", "rms_mm")},
+        "\nperiods:",
+        c["periods"],
+        "missed:",
+        c["missed"],
+        "\nbus load:",
+        c["hardware_stats"]["bus_load"],
+        "\nround trip:",
+        c["hardware_stats"]["can"]["round_trip_us"],
+        "\nlateness us:",
+        c["lateness_us"],
+        "\ncompute us:",
+        c["compute_us"],
+    )
     assert c["faults"] == [] and c["error"] is None and e["error"] is None
     # every period of the 30 s either ran or was counted missed (the skip policy)
     assert c["periods"] + c["missed"] == pytest.approx(30.0 * RATE, abs=1)
@@ -71,8 +87,10 @@ def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
     # by `rig bench --hil`; here a run that lost more than 1 % of them compares nothing.
     complete = c["hardware_stats"]["can"]["samples"] / c["periods"]
     if c["missed"] > 0.01 * 30.0 * RATE or complete < 0.99:
-        pytest.skip(f"the machine kept {c['periods']} of {30.0 * RATE:.0f} periods, {100 * complete:.1f} % of "
-                    "them answered in time: no tracking to compare")
+        pytest.skip(
+            f"the machine kept {c['periods']} of {30.0 * RATE:.0f} periods, {100 * complete:.1f} % of "
+            "them answered in time: no tracking to compare"
+        )
     in_process = load_scenario(sc_path).with_hardware("emulator").with_run(rate_hz=RATE)
     ref = run_lockstep(in_process, None, duration_s=30.0, progress=False)
     print("in-process:", {k: ref.metrics[k] for k in ("mean_abs_mm", "max_mm", "rms_mm")})
@@ -114,7 +132,7 @@ def test_the_controller_rides_through_bus_upsets(tmp_path, kind):
 
 SAFE_STATE = {  # kind, fields, the latched reason, the bus's problem, its bound in periods
     # a silent drive: the watchdog's stale check, from the drive's last sample (t_start)
-    "drive_silent": ('node = 2', "stale", None, STALE_PERIODS + 3),
+    "drive_silent": ("node = 2", "stale", None, STALE_PERIODS + 3),
     # an EMCY: the first reading after the controller received it
     "drive_emcy": ('node = 1\nemcy = "overcurrent"', "invalid", "emcy", 3),
     # 40 IMU messages (400 ms) lost to CRC errors: the IMU is silent beyond imu_timeout_ms,

@@ -57,8 +57,8 @@ def test_hand_computed_tracking_metrics():
     t = np.array([0.0, 1.0, 2.0, 3.0])
     x_ref = np.array([1.0, 1.0, 1.0, 1.0])
     y_ref = np.array([2.0, 2.0, 2.0, 2.0])
-    x = np.array([1.0, 1.003, 0.996, 1.0])   # e_x = 0, -3, 4, 0 mm
-    y = np.array([2.0, 1.996, 2.003, 2.0])   # e_y = 0, 4, -3, 0 mm
+    x = np.array([1.0, 1.003, 0.996, 1.0])  # e_x = 0, -3, 4, 0 mm
+    y = np.array([2.0, 1.996, 2.003, 2.0])  # e_y = 0, 4, -3, 0 mm
     m = tracking_metrics(t, x_ref, y_ref, x, y)
     assert m["mean_x_mm"] == pytest.approx(0.25)
     assert m["mean_y_mm"] == pytest.approx(0.25)
@@ -79,7 +79,7 @@ def test_hand_computed_tracking_metrics():
 def test_sign_convention_reference_minus_actual():
     t = np.linspace(0, 1, 11)
     m = tracking_metrics(t, t, 0 * t, t - 0.01, 0 * t + 0.02)
-    assert m["mean_x_mm"] == pytest.approx(10.0)   # lagging robot: positive
+    assert m["mean_x_mm"] == pytest.approx(10.0)  # lagging robot: positive
     assert m["mean_y_mm"] == pytest.approx(-20.0)  # overshooting robot: negative
 
 
@@ -146,14 +146,19 @@ def test_quality_metrics_truncation_and_overall():
     assert q["SAE"] == pytest.approx(2.0)
     assert all(math.isfinite(q[k]) for k in ("SAE", "SSE", "STAE", "STSE"))
     assert quality_metrics(np.array([0.0]), np.array([2.0]))["SAE"] == 0.0
-    ov = overall_quality([{"SAE": 10.0, "SSE": 100.0, "STAE": 1.0, "STSE": 0.0},
-                          {"SAE": 1000.0, "SSE": 10.0, "STAE": 0.1, "STSE": 5.0}])
+    ov = overall_quality(
+        [{"SAE": 10.0, "SSE": 100.0, "STAE": 1.0, "STSE": 0.0}, {"SAE": 1000.0, "SSE": 10.0, "STAE": 0.1, "STSE": 5.0}]
+    )
     assert ov["SAE"] == pytest.approx(4.0)
     assert ov["SSE"] == pytest.approx(3.0)
     assert ov["STAE"] == pytest.approx(-1.0)
     assert ov["STSE"] is None
     # 004 Table V, LQG column: log10(30.4780 * 128.7299 * 4268.9) = 7.2240
-    ov2 = overall_quality([{"SAE": 30.4780, "SSE": 1, "STAE": 1, "STSE": 1},
-                           {"SAE": 128.7299, "SSE": 1, "STAE": 1, "STSE": 1},
-                           {"SAE": 4.2689e3, "SSE": 1, "STAE": 1, "STSE": 1}])
+    ov2 = overall_quality(
+        [
+            {"SAE": 30.4780, "SSE": 1, "STAE": 1, "STSE": 1},
+            {"SAE": 128.7299, "SSE": 1, "STAE": 1, "STSE": 1},
+            {"SAE": 4.2689e3, "SSE": 1, "STAE": 1, "STSE": 1},
+        ]
+    )
     assert ov2["SAE"] == pytest.approx(7.2240, abs=5e-4)

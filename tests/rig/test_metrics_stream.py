@@ -85,8 +85,13 @@ def test_whole_second_targets_on_the_thesis_grid():
     # targets exactly half a step outside the run, and ties between two samples
     t = np.arange(0.0, 3.0005, 0.001)
     data = trajectory(t.size, 0.001, seed=4)
-    for kw in ({"window": (-0.0005, 2.0)}, {"window": (0.0005, 3.0005)}, {"window": (0.0015, 2.9995)},
-               {"window": (-0.0006, 3.0006)}, {"window": (3.0005, 3.0005)}):
+    for kw in (
+        {"window": (-0.0005, 2.0)},
+        {"window": (0.0005, 3.0005)},
+        {"window": (0.0015, 2.9995)},
+        {"window": (-0.0006, 3.0006)},
+        {"window": (3.0005, 3.0005)},
+    ):
         check(t, *data[1:], **kw)
 
 
@@ -97,8 +102,11 @@ def test_irregular_steps_where_the_median_step_does_not_matter():
     data = trajectory(n, 1e-3, seed=6)[1:]
     span = t[-1] - t[0]
     for period in (None, 1.0, 0.37):
-        for kw in ({}, {"window": (t[0] + 0.1 * span, t[0] + 0.8 * span)},
-                   {"window": (t[0] + 0.3, t[-1] - 0.2), "window_y": (t[0] - 4.0, t[0] + 0.5 * span)}):
+        for kw in (
+            {},
+            {"window": (t[0] + 0.1 * span, t[0] + 0.8 * span)},
+            {"window": (t[0] + 0.3, t[-1] - 0.2), "window_y": (t[0] - 4.0, t[0] + 0.5 * span)},
+        ):
             check(t, *data, ate_sample_period=period, **kw)
     # a time base with a gap of many targets
     t2 = np.concatenate([np.arange(0.0, 2.0, 1e-3), 9.0 + np.arange(0.0, 2.0, 1e-3)])
@@ -119,7 +127,7 @@ def test_window_none_target_count_decided_at_the_last_sample():
     counts = []
     for extra in ([], [tau + dt], [tau + dt, tau + 2 * dt]):
         tt = np.concatenate([t, extra])
-        counts.append(check(tt, *(a[:tt.size] for a in full), ate_sample_period=period)["n_ate_x"])
+        counts.append(check(tt, *(a[: tt.size] for a in full), ate_sample_period=period)["n_ate_x"])
     assert counts == [j, j + 1, j + 1]
 
 
@@ -181,8 +189,12 @@ def test_max_is_numpys_where_math_hypot_differs():
     ex, ey = xr * 1000.0, yr * 1000.0  # as the metrics compute e (x = y = 0)
     h_np = np.hypot(ex, ey)
     h_py = np.array([math.hypot(a, b) for a, b in zip(ex.tolist(), ey.tolist())])
-    pairs = [(i, k) for i in np.flatnonzero(h_py > h_np)[:200] for k in np.flatnonzero(h_np > h_py)[:200]
-             if h_py[i] > h_py[k] and h_np[k] > h_np[i]]
+    pairs = [
+        (i, k)
+        for i in np.flatnonzero(h_py > h_np)[:200]
+        for k in np.flatnonzero(h_np > h_py)[:200]
+        if h_py[i] > h_py[k] and h_np[k] > h_np[i]
+    ]
     if not pairs:
         pytest.skip("this C library's hypot orders these vectors as math.hypot does")
     i, k = pairs[0]  # math.hypot puts i above k, numpy's hypot k above i
@@ -212,7 +224,7 @@ def test_result_mid_run_does_not_disturb_the_run():
     for i, sample in enumerate(zip(*(a.tolist() for a in data))):
         acc.add(*sample)
         if i in (0, 1, 2, 63, 64, 999, 2499, 2500, 2501):
-            assert_same(acc.result(), array_metrics(*(a[:i + 1] for a in data), **kw))
+            assert_same(acc.result(), array_metrics(*(a[: i + 1] for a in data), **kw))
             assert_same(acc.result(), acc.result())
     assert_same(acc.result(), array_metrics(*data, **kw))
 
@@ -235,8 +247,14 @@ def test_memory_does_not_grow():
 
 
 def test_bad_arguments_raise_like_the_array_function():
-    for kw in ({"window": (2.0, 1.0)}, {"window": (0.0, math.inf)}, {"window": (1.0,)},
-               {"window_y": (3.0, 2.0)}, {"ate_sample_period": 0.0}, {"ate_sample_period": math.nan}):
+    for kw in (
+        {"window": (2.0, 1.0)},
+        {"window": (0.0, math.inf)},
+        {"window": (1.0,)},
+        {"window_y": (3.0, 2.0)},
+        {"ate_sample_period": 0.0},
+        {"ate_sample_period": math.nan},
+    ):
         with pytest.raises(ValueError):
             tracking_metrics([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], **kw)
         with pytest.raises(ValueError):

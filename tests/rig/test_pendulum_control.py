@@ -69,8 +69,13 @@ def test_bad_imu_data_never_reaches_the_motors(tmp_path, kind):
 def test_a_real_time_run(tmp_path):
     # the timing checks widened against this shared VM's pauses (50-90 ms now and then)
     sc = _scenario(tmp_path, "[safety]\nstale_periods = 20\nimu_stale_s = 0.3\ndeadline_streak = 100\n")
-    out = subprocess.run([sys.executable, "-m", "rig", "control", str(sc), "--duration", "4", "--json"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "control", str(sc), "--duration", "4", "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     s = json.loads(out.stdout)
     assert out.returncode == 0, out.stderr
     # every period of the 4 s ran or was counted missed (a loaded machine misses some)
@@ -89,10 +94,15 @@ def test_a_malformed_pendulum_scenario_names_the_field(tmp_path):
 
 
 def test_the_scenarios_sections_reach_the_emulator_the_controller_and_the_steps(tmp_path):
-    sc = load(_scenario(tmp_path, "[run]\nv_steps = [0.2, 0.0, -0.1, 0.0]\nsigma_steps = [0.0, 0.3, 0.0, 0.0]\n"
-                                  "[emulator]\nseed = 4\nimu_l = 0.03\n[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.03]\n"
-                                  "[emulator.encoder]\ncounts_per_rev = 512\n[emulator.robot]\nm_b = 0.3\n"
-                                  "[lq]\nspeed_m_s = 0.1\n[afc]\nqc_gain = 0.3\n[fuzzy]\ntilt_voltage_v = 1.2\n"))
+    sc = load(
+        _scenario(
+            tmp_path,
+            "[run]\nv_steps = [0.2, 0.0, -0.1, 0.0]\nsigma_steps = [0.0, 0.3, 0.0, 0.0]\n"
+            "[emulator]\nseed = 4\nimu_l = 0.03\n[emulator.imu]\ngyro_bias = [0.0, 0.0, 0.03]\n"
+            "[emulator.encoder]\ncounts_per_rev = 512\n[emulator.robot]\nm_b = 0.3\n"
+            "[lq]\nspeed_m_s = 0.1\n[afc]\nqc_gain = 0.3\n[fuzzy]\ntilt_voltage_v = 1.2\n",
+        )
+    )
     hw, loop = prepare(sc, "lockstep", controller="AFC", duration_s=0.1)
     with hw:
         emu = hw.emulator.config

@@ -22,15 +22,20 @@ IMU_STALE_S = 0.3  # widened against this shared VM's pauses (50-90 ms now and t
 
 def _run(tmp_path, faults="", duration_s=4.0):
     p = tmp_path / "p.toml"
-    p.write_text(f'extends = "{STEPS}"\n[run]\ncalibration_s = 3.0\n'
-                 f"[safety]\nstale_periods = 20\nimu_stale_s = {IMU_STALE_S}\ndeadline_streak = 100\n{faults}")
+    p.write_text(
+        f'extends = "{STEPS}"\n[run]\ncalibration_s = 3.0\n'
+        f"[safety]\nstale_periods = 20\nimu_stale_s = {IMU_STALE_S}\ndeadline_streak = 100\n{faults}"
+    )
     sc = replace(load(p), backend="emulator+mavlink")
     hw, loop = prepare(sc, "realtime", duration_s=duration_s)
     sent, seen = [], []
     send = hw.relay.send
     hw.relay.send = lambda s: (sent.append(s), send(s))[1]
-    loop.add_sink(lambda k, t, meas, ref, cmd, ctrl, x, y: seen.append(
-        (t, meas.imu, cmd, ctrl.diag.theta3, hw.emulator.truth().theta3)))
+    loop.add_sink(
+        lambda k, t, meas, ref, cmd, ctrl, x, y: seen.append(
+            (t, meas.imu, cmd, ctrl.diag.theta3, hw.emulator.truth().theta3)
+        )
+    )
     with hw:
         result = loop.run()
     stats = hw.stats()["imu"]  # after close: the emulator stopped, every message sent read
@@ -45,13 +50,13 @@ def _paused_before(result, t: float) -> bool:
     shared VM under load) stopped it, which the watchdog's timing checks rightly call
     faults (deadline, stale, an IMU sample too old); a timing fault after such a pause
     says nothing about the MAVLink path."""
-    return any(e["event"] == "overrun" and e["missed"] * T >= PAUSE_S and e["t"] <= t + 1e-9
-               for e in result.events)
+    return any(e["event"] == "overrun" and e["missed"] * T >= PAUSE_S and e["t"] <= t + 1e-9 for e in result.events)
 
 
 def _faults_not_from_a_pause(result) -> list:
-    return [f for f in result.faults if not (f["reason"] in ("deadline", "stale", "imu")
-                                             and _paused_before(result, f["t"]))]
+    return [
+        f for f in result.faults if not (f["reason"] in ("deadline", "stale", "imu") and _paused_before(result, f["t"]))
+    ]
 
 
 def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_path):
@@ -65,7 +70,7 @@ def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_p
     assert len(sent) >= 0.95 * result.periods
     by_t = {round(s.t * 1e6): s for s in sent}
     by_t[0] = capture[-1]  # the capture's last sample, the newest as the run starts
-    for t, s, *_ in seen:
+    for _t, s, *_ in seen:
         assert s.source == "HIGHRES_IMU"
         # the values the emulator sent, to HIGHRES_IMU's float32
         orig = by_t[round(s.t * 1e6)]
@@ -78,10 +83,13 @@ def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_p
     assert math.degrees(math.sqrt(np.mean(np.square(err)))) < 1.0
 
 
-@pytest.mark.parametrize("kind, fields, counter, n", [
-    ("mavlink_crc", "count = 3", "mavlink_bad_crc", 3),
-    ("mavlink_garbage", "duration_s = 1.0\ngarbage_bytes = 40", "mavlink_garbage_bytes", 100 * 40),
-])
+@pytest.mark.parametrize(
+    "kind, fields, counter, n",
+    [
+        ("mavlink_crc", "count = 3", "mavlink_bad_crc", 3),
+        ("mavlink_garbage", "duration_s = 1.0\ngarbage_bytes = 40", "mavlink_garbage_bytes", 100 * 40),
+    ],
+)
 def test_bad_mavlink_packets_are_counted_and_ridden_through(tmp_path, kind, fields, counter, n):
     result, stats, sent, seen, _ = _run(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n', 3.0)
     assert _faults_not_from_a_pause(result) == [], result.faults
@@ -97,8 +105,7 @@ def test_a_silent_imu_latches_the_safe_state_before_the_motors_see_it(tmp_path):
     latched = [f for f in result.faults if f["latched"]]
     first = latched[0] if latched else None
     if first is not None and _paused_before(result, first["t"]) and (first["reason"] != "imu" or first["t"] < 1.0):
-        pytest.skip(f"the machine paused the loop before the fault (the safe state was already latched): "
-                    f"{latched[0]}")
+        pytest.skip(f"the machine paused the loop before the fault (the safe state was already latched): {latched[0]}")
     assert latched and latched[0]["reason"] == "imu" and "old" in latched[0]["detail"], result.faults
     t_latch = latched[0]["t"]
     # from the last valid sample the controller received: the watchdog's limit, then the
@@ -120,8 +127,10 @@ def test_the_mavlink_backend_is_refused_where_it_cannot_run(capsys):
 
 def test_the_summary_names_the_backend_and_the_links_counts(capsys, tmp_path):
     p = tmp_path / "p.toml"
-    p.write_text(f'extends = "{STEPS}"\n[run]\ncalibration_s = 3.0\n[safety]\nstale_periods = 20\n'
-                 f"imu_stale_s = {IMU_STALE_S}\ndeadline_streak = 100\n")
+    p.write_text(
+        f'extends = "{STEPS}"\n[run]\ncalibration_s = 3.0\n[safety]\nstale_periods = 20\n'
+        f"imu_stale_s = {IMU_STALE_S}\ndeadline_streak = 100\n"
+    )
     code = main(["control", str(p), "--hardware", "emulator+mavlink", "--duration", "1", "--json"])
     s = json.loads(capsys.readouterr().out)
     assert code == 0 and s["hardware"] == "emulator+mavlink", s["faults"]

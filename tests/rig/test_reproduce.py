@@ -23,8 +23,12 @@ pytestmark = pytest.mark.slow
 def _reproduce(which, tmp_path, *extra):
     # the timeout only guards against a hang: the thesis reproduction took over 600 s on a
     # slow day of this 2-vCPU machine (137 s on a normal one, BENCHMARKS.md)
-    r = subprocess.run([sys.executable, "-m", "rig", "reproduce", which, "--json", "--out", str(tmp_path), *extra],
-                       capture_output=True, text=True, timeout=1800)
+    r = subprocess.run(
+        [sys.executable, "-m", "rig", "reproduce", which, "--json", "--out", str(tmp_path), *extra],
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
@@ -41,7 +45,8 @@ def _case(res, path, dist, afc="sampled"):
 
 def test_wmr_json_shape(wmr):
     assert {(c["path"], c["disturbance"], c["afc"]) for c in wmr["cases"]} == {
-        (p, d, a) for p in ("zigzag", "circle") for d in (False, True) for a in ("sampled", "algebraic")}
+        (p, d, a) for p in ("zigzag", "circle") for d in (False, True) for a in ("sampled", "algebraic")
+    }
     for case in wmr["cases"]:
         assert case["profile"] == "paper"
         assert tuple(case["controllers"]) == SCHEMES
@@ -111,7 +116,8 @@ def test_wmr_thesis(tmp_path):
     res = _reproduce("wmr-thesis", tmp_path, "--seconds", "60")
     assert res["seconds"] == 60.0
     assert {(c["path"], c["disturbance"]) for c in res["cases"]} == {
-        (p, d) for p in ("circle", "leaf") for d in (False, True)}
+        (p, d) for p in ("circle", "leaf") for d in (False, True)
+    }
     for case in res["cases"]:
         assert tuple(case["controllers"]) == ("PD", "AFC-FL", "PD-AFC-FL")
         for entry in case["controllers"].values():
@@ -129,6 +135,10 @@ def test_wmr_thesis(tmp_path):
 
 
 def test_wmr_thesis_refuses_runs_shorter_than_its_windows(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "rig", "reproduce", "wmr-thesis", "--seconds", "30", "--out",
-                        str(tmp_path)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "rig", "reproduce", "wmr-thesis", "--seconds", "30", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "the thesis's ATE windows run to 50 s" in r.stderr, r.stderr

@@ -59,7 +59,9 @@ def test_under_table_1s_noise_the_rigs_laws_keep_the_fuzzy_controllers_tracking(
 def test_a_run_that_leaves_the_arm_is_stopped_and_marked():
     run = simulate("PD-AFC-LS", 0.20, seconds=1.0)  # the AFC's second differences of 0.45 rad of noise
     m = measures(run)
-    assert run["diverged_at_s"] is not None and run["diverged_at_s"] < 1.0 and m["diverged_at_s"] == run["diverged_at_s"]
+    assert (
+        run["diverged_at_s"] is not None and run["diverged_at_s"] < 1.0 and m["diverged_at_s"] == run["diverged_at_s"]
+    )
     line = markdown({"seconds": 1.0, "controllers": {"PD-AFC-LS": {"0.2": m}}})
     assert "diverged at" in line
 

@@ -73,8 +73,14 @@ def test_table_v_of_a_known_error():
     """Eq. 18-20 on a constant error: SAE = N c, SSE = N c^2, STAE = c sum t, STSE = c^2 sum t."""
     t = np.arange(200) * 0.01
     c = (0.1, 0.2, 0.5)  # e_v (m/s), e_sigma (rad/s), e_omega3 (deg/s)
-    log = {"t": t, "v_d": np.full(200, c[0]), "v": np.zeros(200), "sigma_d": np.full(200, c[1]),
-           "sigma": np.zeros(200), "theta3_rate": np.full(200, -np.radians(c[2]))}
+    log = {
+        "t": t,
+        "v_d": np.full(200, c[0]),
+        "v": np.zeros(200),
+        "sigma_d": np.full(200, c[1]),
+        "sigma": np.zeros(200),
+        "theta3_rate": np.full(200, -np.radians(c[2])),
+    }
     v = table_v(log)
     for j, cj in enumerate(c):
         assert v["SAE"][j] == pytest.approx(200 * cj)

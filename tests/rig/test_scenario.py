@@ -40,28 +40,31 @@ speed = 0.1
 """
 
 
-@pytest.mark.parametrize("body,field,value", [
-    ("[run]\nduration_s = 'long'\n" + BASE, "run.duration_s", "'long'"),
-    ("[run]\ncontroller = 'PID'\n" + BASE, "run.controller", "'PID'"),
-    ("[robot]\nr = -0.1\n" + BASE, "robot", "-0.1"),
-    ("[robot]\nwheel = 3\n" + BASE, "robot.wheel", "3"),
-    ("[motor]\nkt_nm_per_a = true\n" + BASE, "motor.kt_nm_per_a", "True"),
-    ("[controller]\nkp = [1, 2]\n" + BASE, "controller.kp", "[1, 2]"),
-    ("[controller]\ngain = 1\n" + BASE, "controller.gain", "1"),
-    ("[controller.inertia]\nderive = [0.1, 2.0]\n" + BASE, "controller.inertia.derive", "[0.1, 2.0]"),
-    ("[trajectory]\nkind = 'spiral'\n", "kind", "'spiral'"),
-    ("[trajectory]\nkind = 'circle'\nradius = 0\nspeed = 0.1\n", "radius", "0"),
-    (BASE + "[[disturbance]]\nkind = 'harmonic'\namplitude = 'big'\n", "amplitude", "'big'"),
-    ("[surprise]\nx = 1\n" + BASE, "surprise", "{'x': 1}"),
-    ("[controller]\ntorque_constant = nan\n" + BASE, "controller.torque_constant", "nan"),
-    ("[controller]\nqc_gain = -1\n" + BASE, "controller.qc_gain", "-1"),
-    ("[controller]\nkd = [1, -2, 1]\n" + BASE, "controller.kd", "[1, -2, 1]"),
-    ("[controller]\nafc_mode = 'algebraic'\n" + BASE, "controller.afc_mode", "'algebraic'"),
-    ("[profile_overrides]\npaper = 5\n" + BASE, "profile_overrides.paper", "5"),
-    ("[run]\nseed = -1\n" + BASE, "run.seed", "-1"),
-    ("[run]\nduration_s = 0.0001\n" + BASE, "run.duration_s", "0.0001"),
-    ("[run]\nrate_hz = 40.0\nprofile = 'realistic'\n" + BASE, "controller.speed_filter.cutoff_hz", "30.0"),
-])
+@pytest.mark.parametrize(
+    "body,field,value",
+    [
+        ("[run]\nduration_s = 'long'\n" + BASE, "run.duration_s", "'long'"),
+        ("[run]\ncontroller = 'PID'\n" + BASE, "run.controller", "'PID'"),
+        ("[robot]\nr = -0.1\n" + BASE, "robot", "-0.1"),
+        ("[robot]\nwheel = 3\n" + BASE, "robot.wheel", "3"),
+        ("[motor]\nkt_nm_per_a = true\n" + BASE, "motor.kt_nm_per_a", "True"),
+        ("[controller]\nkp = [1, 2]\n" + BASE, "controller.kp", "[1, 2]"),
+        ("[controller]\ngain = 1\n" + BASE, "controller.gain", "1"),
+        ("[controller.inertia]\nderive = [0.1, 2.0]\n" + BASE, "controller.inertia.derive", "[0.1, 2.0]"),
+        ("[trajectory]\nkind = 'spiral'\n", "kind", "'spiral'"),
+        ("[trajectory]\nkind = 'circle'\nradius = 0\nspeed = 0.1\n", "radius", "0"),
+        (BASE + "[[disturbance]]\nkind = 'harmonic'\namplitude = 'big'\n", "amplitude", "'big'"),
+        ("[surprise]\nx = 1\n" + BASE, "surprise", "{'x': 1}"),
+        ("[controller]\ntorque_constant = nan\n" + BASE, "controller.torque_constant", "nan"),
+        ("[controller]\nqc_gain = -1\n" + BASE, "controller.qc_gain", "-1"),
+        ("[controller]\nkd = [1, -2, 1]\n" + BASE, "controller.kd", "[1, -2, 1]"),
+        ("[controller]\nafc_mode = 'algebraic'\n" + BASE, "controller.afc_mode", "'algebraic'"),
+        ("[profile_overrides]\npaper = 5\n" + BASE, "profile_overrides.paper", "5"),
+        ("[run]\nseed = -1\n" + BASE, "run.seed", "-1"),
+        ("[run]\nduration_s = 0.0001\n" + BASE, "run.duration_s", "0.0001"),
+        ("[run]\nrate_hz = 40.0\nprofile = 'realistic'\n" + BASE, "controller.speed_filter.cutoff_hz", "30.0"),
+    ],
+)
 def test_malformed_scenarios_name_file_field_and_value(tmp_path, body, field, value):
     path = _write(tmp_path, body)
     with pytest.raises(ScenarioError) as exc:
@@ -92,6 +95,7 @@ def test_derived_inertia_ranges_follow_eq48():
     lo = min(v.start for v in sc.controller.inertia.inr_variables)
     hi = max(v.end for v in sc.controller.inertia.inr_variables)
     from controller.models.wmr import WMRModel
+
     m11 = WMRModel(sc.controller.robot, sc.emulator.motor.reflected_inertia).m11
     assert lo == pytest.approx(1.0 * m11) and hi == pytest.approx(1.3 * m11)
     assert 0.4 * m11 <= lo < hi <= 1.4 * m11

@@ -25,7 +25,7 @@ def _check_against_numpy(h: LatencyHistogram, data: np.ndarray, bits: int, qs=QS
         got = h.percentile(q)
         assert isinstance(got, float)
         assert got >= exact, (q, got, exact)
-        assert got - exact <= 2.0 ** -bits * exact, (q, got, exact)
+        assert got - exact <= 2.0**-bits * exact, (q, got, exact)
         if exact < 2 ** (bits + 1):
             assert got == exact, (q, got, exact)
     assert h.percentile(0) == h.min
@@ -38,17 +38,15 @@ def test_percentiles_match_numpy_on_random_data(bits):
     cases = {
         "lognormal": rng.lognormal(11.0, 1.5, 50_000),
         "uniform": rng.uniform(0, 5e6, 20_000),
-        "outliers": np.concatenate([rng.normal(20_000, 2_000, 30_000).clip(0),
-                                    rng.uniform(1e8, 9e9, 30)]),
-        "small": rng.integers(0, 2 ** bits, 5_000),
+        "outliers": np.concatenate([rng.normal(20_000, 2_000, 30_000).clip(0), rng.uniform(1e8, 9e9, 30)]),
+        "small": rng.integers(0, 2**bits, 5_000),
         "single": np.array([123_456_789]),
         "all_equal": np.full(1_000, 987_654),
     }
-    for name, data in cases.items():
+    for data in cases.values():
         data = np.asarray(data).astype(np.int64)
         rng.shuffle(data)
-        _check_against_numpy(_filled(data, sub_bucket_bits=bits), data, bits,
-                             qs=QS + tuple(rng.uniform(0, 100, 20)))
+        _check_against_numpy(_filled(data, sub_bucket_bits=bits), data, bits, qs=QS + tuple(rng.uniform(0, 100, 20)))
 
 
 def test_rank_is_numpys_for_every_percentile():
@@ -64,27 +62,27 @@ def test_rank_is_numpys_for_every_percentile():
 def test_resolution_is_attained_not_just_bounded():
     # 2**20 + 1 lies in the bucket [2**20, 2**20 + 2**13 - 1]: a median of it reads as
     # the bucket's top, 0.78 % above, just inside 2**-7
-    h = _filled([2 ** 20 + 1, 2 ** 20 + 1, 2 ** 21])
-    assert h.percentile(50) == 2 ** 20 + 2 ** 13 - 1
-    assert 0.0078 < (h.percentile(50) - (2 ** 20 + 1)) / (2 ** 20 + 1) < 2 ** -7
+    h = _filled([2**20 + 1, 2**20 + 1, 2**21])
+    assert h.percentile(50) == 2**20 + 2**13 - 1
+    assert 0.0078 < (h.percentile(50) - (2**20 + 1)) / (2**20 + 1) < 2**-7
     # the lowest rank reads as the exact min, the top of a bucket is clamped to the max
-    assert h.percentile(33) == 2 ** 20 + 1
-    assert _filled([2 ** 20 + 1] * 3).percentile(50) == 2 ** 20 + 1
+    assert h.percentile(33) == 2**20 + 1
+    assert _filled([2**20 + 1] * 3).percentile(50) == 2**20 + 1
 
 
 def test_values_above_max_ns_and_negative():
-    h = LatencyHistogram(max_ns=10 ** 6)
-    for v in (5, 7, 10 ** 6, 10 ** 6 + 1, 3 * 10 ** 9, -40):
+    h = LatencyHistogram(max_ns=10**6)
+    for v in (5, 7, 10**6, 10**6 + 1, 3 * 10**9, -40):
         h.record(v)
     assert h.count == 6
-    assert h.max == 3 * 10 ** 9 and h.min == 0  # the negative one is recorded as 0
-    assert h.total == 5 + 7 + 10 ** 6 + 10 ** 6 + 1 + 3 * 10 ** 9
+    assert h.max == 3 * 10**9 and h.min == 0  # the negative one is recorded as 0
+    assert h.total == 5 + 7 + 10**6 + 10**6 + 1 + 3 * 10**9
     assert h.percentile(0) == 0.0
-    assert h.percentile(100) == 3 * 10 ** 9
+    assert h.percentile(100) == 3 * 10**9
     assert h.percentile(50) == 7.0
     # ranks in the overflow bucket read as the exact max
-    assert h.percentile(90) == 3 * 10 ** 9
-    assert h.percentile(60) >= 10 ** 6 and h.percentile(60) <= 10 ** 6 * (1 + 2 ** -7)
+    assert h.percentile(90) == 3 * 10**9
+    assert h.percentile(60) >= 10**6 and h.percentile(60) <= 10**6 * (1 + 2**-7)
 
 
 def test_memory_is_independent_of_count():
@@ -94,7 +92,7 @@ def test_memory_is_independent_of_count():
     rng = np.random.default_rng(2)
     for v in rng.lognormal(12.0, 3.0, 200_000).astype(np.int64).tolist():
         h.record(v)
-    h.record(10 ** 15)
+    h.record(10**15)
     assert h.count == 200_001
     assert h.n_buckets == n0
     # bits 3, max_ns 1000: 16 exact buckets, 8 a doubling for widths 2..32, 8 for width 64
@@ -129,8 +127,7 @@ def test_empty_and_reset():
     assert h.count == 0 and h.total == 0
     assert h.min is None and h.max is None and h.mean_ns is None
     assert h.percentile(50) is None
-    assert h.summary_us() == {"p50": None, "p99": None, "p999": None, "max": None, "mean": None,
-                              "count": 0}
+    assert h.summary_us() == {"p50": None, "p99": None, "p999": None, "max": None, "mean": None, "count": 0}
     for v in (10, 20, 30):
         h.record(v)
     n = h.n_buckets
@@ -149,7 +146,7 @@ def test_summary_us():
     assert s["max"] == 250.0
     assert s["mean"] == pytest.approx((1_000 + 2_000 + 3_000 + 250_000) / 4 / 1000)
     assert s["p50"] == h.percentile(50) / 1000
-    assert 2.0 <= s["p50"] <= 2.0 * (1 + 2 ** -7)
+    assert 2.0 <= s["p50"] <= 2.0 * (1 + 2**-7)
     assert s["p99"] == s["p999"] == 250.0
     s2 = h.summary_us((50.0, 99.99, 0.5))
     assert list(s2) == ["p50", "p9999", "p05", "max", "mean", "count"]

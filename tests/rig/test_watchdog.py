@@ -41,14 +41,17 @@ def assert_safe_from(tape, k_latch):
     assert before[-1].enable and any(before[-1].torque)  # it was driving until then
 
 
-@pytest.mark.parametrize("name, reason, t_fault, periods", [
-    ("stale", "stale", 3.0, 3),           # the last reading (2.999 s) is 4 periods old at 3.003 s
-    ("nan", "non_finite", 3.0, 0),
-    ("encoder-jump", "encoder_jump", 3.0, 0),
-    ("current-spike", "overcurrent", 3.0, 0),
-    ("estop", "estop", 3.0, 0),
-    ("overrun", "deadline", 3.0, 8),      # two slow periods miss 3 + 3 >= 5 deadlines
-])
+@pytest.mark.parametrize(
+    "name, reason, t_fault, periods",
+    [
+        ("stale", "stale", 3.0, 3),  # the last reading (2.999 s) is 4 periods old at 3.003 s
+        ("nan", "non_finite", 3.0, 0),
+        ("encoder-jump", "encoder_jump", 3.0, 0),
+        ("current-spike", "overcurrent", 3.0, 0),
+        ("estop", "estop", 3.0, 0),
+        ("overrun", "deadline", 3.0, 8),  # two slow periods miss 3 + 3 >= 5 deadlines
+    ],
+)
 def test_fault_latches_its_reason_in_the_expected_period(name, reason, t_fault, periods):
     sc, res, tape = run(name)
     k_fault = round(t_fault / T)
@@ -211,8 +214,10 @@ def test_the_stall_check_measures_the_encoder_over_its_window():
     for k in range(1000):
         m = Measurement(k * T, (float(k // 2), 0.0), (8.0, 0.0))
         assert creeping.check(m, k * T, k) is None, (k, creeping.faults)
-    found = [jammed.check(Measurement(k * T, (0.0, 0.0), (0.0, 8.0) if k >= 100 else (0.0, 0.0)), k * T, k)
-             for k in range(1000)]
+    found = [
+        jammed.check(Measurement(k * T, (0.0, 0.0), (0.0, 8.0) if k >= 100 else (0.0, 0.0)), k * T, k)
+        for k in range(1000)
+    ]
     assert found.index("stall") == 99 + round(cfg.stall_s / T)
     assert "second encoder at rest for 0.300 s" in jammed.faults[0]["detail"]
 

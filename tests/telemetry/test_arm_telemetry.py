@@ -34,8 +34,17 @@ def recorded(tmp_path_factory):
         with ExitStack() as stack:
             hw, loop = ARM.prepare(sc, "lockstep", controller="T3", duration_s=2.0)
             stack.enter_context(hw)
-            pub = publish_run(stack, loop, sc, "T3", "lockstep", layout=ArmRows(), robot="arm-bot",
-                              connect=endpoint, wait_subscribers_s=5.0)
+            pub = publish_run(
+                stack,
+                loop,
+                sc,
+                "T3",
+                "lockstep",
+                layout=ArmRows(),
+                robot="arm-bot",
+                connect=endpoint,
+                wait_subscribers_s=5.0,
+            )
             res = loop.run()
             final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample, "norms": loop.ctrl.scheme.norms()}
         deadline = time.monotonic() + 20
@@ -72,7 +81,11 @@ def test_the_messages_carry_the_runs_own_values(recorded):
     assert (m["q1_true"], m["q2_true"], m["dq1_true"], m["dq2_true"]) == (tr.x, tr.y, tr.w_r, tr.w_l)
     assert (m["f1_est"], m["f2_est"], m["g1_est"], m["g2_est"]) == (*d.fh, *d.gh)
     assert (m["theta_f1_norm"], m["theta_g1_norm"], m["theta_f2_norm"], m["theta_g2_norm"]) == (
-        n["j1"]["theta_f"], n["j1"]["theta_g"], n["j2"]["theta_f"], n["j2"]["theta_g"])
+        n["j1"]["theta_f"],
+        n["j1"]["theta_g"],
+        n["j2"]["theta_f"],
+        n["j2"]["theta_g"],
+    )
     assert (m["ef1"], m["eg1"], m["d2"]) == (n["j1"]["ef"], n["j1"]["eg"], n["j2"]["d"])
     assert m["in1_est"] is None and m["td1_est"] is None  # AFC's, not the fuzzy controller's
     t = m["t"]

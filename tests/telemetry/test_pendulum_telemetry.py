@@ -37,8 +37,17 @@ def recorded(tmp_path_factory):
         with ExitStack() as stack:
             hw, loop = pendulum_control.prepare(sc, "lockstep", controller="AFC")
             stack.enter_context(hw)
-            pub = publish_run(stack, loop, sc, "AFC", "lockstep", layout=PendulumRows(), robot="pend-bot",
-                              connect=endpoint, wait_subscribers_s=5.0)
+            pub = publish_run(
+                stack,
+                loop,
+                sc,
+                "AFC",
+                "lockstep",
+                layout=PendulumRows(),
+                robot="pend-bot",
+                connect=endpoint,
+                wait_subscribers_s=5.0,
+            )
             res = loop.run()
             final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample}  # what the last period saw
         deadline = time.monotonic() + 10
@@ -89,8 +98,9 @@ def test_the_messages_carry_the_runs_own_values(recorded):
 def _tilt_rms(imu: list[dict]) -> dict:
     """RMS against the truth of the Kalman and the accelerometer tilt over the 2 s after
     each step (as rig reproduce pendulum measures), from the recorded messages alone."""
-    t, est, acc, true = (np.array([m[c] for m in imu], dtype=float)
-                         for c in ("t", "tilt_est", "accel_tilt", "tilt_true"))
+    t, est, acc, true = (
+        np.array([m[c] for m in imu], dtype=float) for c in ("t", "tilt_est", "accel_tilt", "tilt_true")
+    )
     during = np.zeros(len(t), dtype=bool)
     for t0 in (0.0, 5.0, 10.0, 15.0):
         during |= (t >= t0 - 1e-9) & (t < t0 + 2.0 - 1e-9)
@@ -100,8 +110,10 @@ def _tilt_rms(imu: list[dict]) -> dict:
 def test_the_recording_shows_the_kalman_tilt_beating_the_accelerometer(recorded):
     msgs = recorded[3]
     rms = _tilt_rms(msgs["imu"])
-    print(f"tilt RMS during the steps: kalman {rms['kalman']:.4g} rad, accelerometer {rms['accel']:.4g} rad, "
-          f"ratio {rms['accel'] / rms['kalman']:.2f}")
+    print(
+        f"tilt RMS during the steps: kalman {rms['kalman']:.4g} rad, accelerometer {rms['accel']:.4g} rad, "
+        f"ratio {rms['accel'] / rms['kalman']:.2f}"
+    )
     assert rms["accel"] >= 5.0 * rms["kalman"], rms
     last = msgs["imu"][-1]
     assert last["bias_est"] == pytest.approx(last["bias_true"], rel=0.05)

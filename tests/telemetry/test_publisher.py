@@ -34,8 +34,10 @@ def test_roundtrip_and_nan_becomes_null():
     assert msg["enable"] is True
 
 
-@pytest.mark.parametrize("payload", [b"", b"\x00\xff garbage", b"[1, 2]", b'{"seq": 1}',
-                                     orjson.dumps({"seq": "one", "t": 0.0}), os.urandom(64)])
+@pytest.mark.parametrize(
+    "payload",
+    [b"", b"\x00\xff garbage", b"[1, 2]", b'{"seq": 1}', orjson.dumps({"seq": "one", "t": 0.0}), os.urandom(64)],
+)
 def test_malformed_payloads_are_refused(payload):
     with pytest.raises(MalformedPayload):
         STATE.decode(payload)
@@ -80,8 +82,9 @@ def test_a_run_published_over_loopback_arrives_whole():
         b.subscriber("rig/test-bot/*", on_sample)
         sc.faults = ()
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
-            with TelemetryPublisher("test-bot", WmrRows(sc.controller.torque_constant), connect=endpoint,
-                                    queue_size=256) as pub:
+            with TelemetryPublisher(
+                "test-bot", WmrRows(sc.controller.torque_constant), connect=endpoint, queue_size=256
+            ) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
@@ -110,7 +113,10 @@ def test_a_run_published_over_loopback_arrives_whole():
     assert last["periods"] == res.periods and last["dropped"] == 0
     lat, comp = res.lateness.summary_us(), res.compute.summary_us()
     assert (last["lateness_p99_us"], last["compute_p50_us"], last["compute_p99_us"]) == (
-        lat["p99"], comp["p50"], comp["p99"])
+        lat["p99"],
+        comp["p50"],
+        comp["p99"],
+    )
     assert pub.published == res.periods + len(got["events"]) + len(got["loop"]) + 1
 
 
@@ -174,8 +180,9 @@ def test_the_ring_never_hands_over_a_torn_sample():
     row = struct.Struct("<16d")
     n = 200_000
     with Ring(8, row.size) as ring, Ring(8, row.size, ring.name) as reader:
-        proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("ring_producer.py")), ring.name,
-                                 "8", str(row.size), str(n)])
+        proc = subprocess.Popen(
+            [sys.executable, str(Path(__file__).with_name("ring_producer.py")), ring.name, "8", str(row.size), str(n)]
+        )
         seen = []
         deadline = time.monotonic() + 60
         while (not reader.closed or reader.backlog()) and time.monotonic() < deadline:
@@ -201,10 +208,13 @@ def test_sessions_close_and_the_process_exits():
     """A process that opens a session, subscribes and publishes exits promptly."""
     import subprocess
     import sys
-    code = ("from telemetry.session import free_endpoint, open_session\n"
-            "with open_session(listen='" + free_endpoint() + "') as s:\n"
-            "    s.subscriber('rig/x/state', lambda x: None)\n"
-            "    s.publisher('rig/x/state').put(b'{}')\n")
+
+    code = (
+        "from telemetry.session import free_endpoint, open_session\n"
+        "with open_session(listen='" + free_endpoint() + "') as s:\n"
+        "    s.subscriber('rig/x/state', lambda x: None)\n"
+        "    s.publisher('rig/x/state').put(b'{}')\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], timeout=20, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 
@@ -219,8 +229,10 @@ def test_every_event_is_published_beyond_the_runs_own_bound():
     got = []
     n = MAX_RECORDED + 200
     with open_session(listen=endpoint) as b:
-        b.subscriber("rig/ev-bot/*", lambda s: str(s.key_expr).endswith("/events")
-                     and got.append(EVENT.decode(s.payload.to_bytes())))
+        b.subscriber(
+            "rig/ev-bot/*",
+            lambda s: str(s.key_expr).endswith("/events") and got.append(EVENT.decode(s.payload.to_bytes())),
+        )
         with prepared(sc, clock="lockstep", duration_s=0.1) as loop:
             with TelemetryPublisher("ev-bot", WmrRows(1.0), connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)

@@ -6,21 +6,21 @@ import threading
 import time
 
 import pytest
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 from telemetry.publisher import TelemetryPublisher
-from telemetry.rows import WmrRows
 from telemetry.recorder import Recorder, RecorderError, recover
+from telemetry.rows import WmrRows
 from telemetry.session import free_endpoint, open_session
 
 
 def read_all(path):
     with open(path, "rb") as f:
         r = make_reader(f, validate_crcs=True)
-        return [(ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data)
-                for sch, ch, msg in r.iter_messages()]
+        return [(ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data) for sch, ch, msg in r.iter_messages()]
 
 
 def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
@@ -62,7 +62,7 @@ def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
     sink.f.close()  # as a SIGKILL would leave it: no summary, no footer
     with open(path, "r+b") as f:
         f.truncate(size - 10)
-    with pytest.raises(Exception):
+    with pytest.raises(McapError):
         read_all(path)
     fixed, n = recover(path)
     assert n == 200
@@ -80,15 +80,40 @@ def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
 
     root = Path(__file__).resolve().parents[2]
     endpoint = free_endpoint()
-    rec = subprocess.Popen([sys.executable, "-m", "rig", "record", "--out", str(tmp_path), "--flush-ms", "50",
-                            "--listen", endpoint], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "rig", "record", "--out", str(tmp_path), "--flush-ms", "50", "--listen", endpoint],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert "recording" in rec.stderr.readline()
-        ctl = subprocess.run([sys.executable, "-m", "rig", "control", "robot-circle", "--clock", "lockstep",
-                              "--duration", "2", "--telemetry", "--robot", "proc-bot", "--connect", endpoint,
-                              "--wait-subscribers", "10", "--json"],
-                             cwd=root, capture_output=True, text=True, timeout=60)
+        ctl = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rig",
+                "control",
+                "robot-circle",
+                "--clock",
+                "lockstep",
+                "--duration",
+                "2",
+                "--telemetry",
+                "--robot",
+                "proc-bot",
+                "--connect",
+                endpoint,
+                "--wait-subscribers",
+                "10",
+                "--json",
+            ],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert ctl.returncode == 0, ctl.stderr
         summary = json.loads(ctl.stdout)
         time.sleep(1.0)
@@ -118,8 +143,7 @@ def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
                 for payload in junk:
                     bad.put(payload)
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
-            with TelemetryPublisher(robot, WmrRows(sc.controller.torque_constant),
-                                    connect=endpoint) as pub:
+            with TelemetryPublisher(robot, WmrRows(sc.controller.torque_constant), connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 loop.add_sink(pub)
@@ -137,6 +161,7 @@ def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
     import json
 
     from rig.cli import main
+
     sc = load_scenario("robot-circle")
     res, rec = _record_run(tmp_path, sc, 2.0)
     path = rec.files[0]
@@ -174,9 +199,11 @@ def _proc(*args, root=None):
     import subprocess
     import sys
     from pathlib import Path
+
     root = root or Path(__file__).resolve().parents[2]
-    return subprocess.Popen([sys.executable, "-m", "rig", *args], cwd=root, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "rig", *args], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_path):
@@ -184,6 +211,7 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
     mid-run: `rig record recover` gives a valid file (CRCs checked) holding every state
     message up to its last closed chunk, in sequence."""
     import signal
+
     endpoint = free_endpoint()
     router = _proc("router", "--listen", endpoint)
     rec = ctl = None
@@ -191,9 +219,23 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
         assert "listening" in router.stderr.readline()
         rec = _proc("record", "--out", str(tmp_path), "--flush-ms", "50", "--connect", endpoint)
         assert "recording" in rec.stderr.readline()
-        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "20", "--telemetry",
-                    "--robot", "kill-bot", "--connect", endpoint, "--wait-subscribers", "10",
-                    "--no-disturbance", "--json")
+        ctl = _proc(
+            "control",
+            "robot-circle",
+            "--clock",
+            "realtime",
+            "--duration",
+            "20",
+            "--telemetry",
+            "--robot",
+            "kill-bot",
+            "--connect",
+            endpoint,
+            "--wait-subscribers",
+            "10",
+            "--no-disturbance",
+            "--json",
+        )
         assert "running" in ctl.stderr.readline()
         time.sleep(2.0)
         rec.send_signal(signal.SIGKILL)
@@ -205,7 +247,7 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
                 p.communicate(timeout=20)
     files = sorted(tmp_path.glob("*.mcap"))
     assert len(files) == 1
-    with pytest.raises(Exception):
+    with pytest.raises(McapError):
         read_all(files[0])  # cut: no summary, no footer
     fixed, n = recover(files[0])
     states = [m for m in read_all(fixed) if m[0] == "rig/kill-bot/state"]  # validates CRCs
@@ -221,6 +263,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
     import signal
 
     from rig.cli import main
+
     endpoint = free_endpoint()
     router = _proc("router", "--listen", endpoint)
     rec = None
@@ -228,8 +271,22 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
         assert "listening" in router.stderr.readline()
         rec = _proc("record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--connect", endpoint)
         assert "recording" in rec.stderr.readline()
-        ctl = _proc("control", "robot-circle", "--clock", "realtime", "--duration", "60", "--telemetry",
-                    "--robot", "rt-bot", "--connect", endpoint, "--wait-subscribers", "10", "--json")
+        ctl = _proc(
+            "control",
+            "robot-circle",
+            "--clock",
+            "realtime",
+            "--duration",
+            "60",
+            "--telemetry",
+            "--robot",
+            "rt-bot",
+            "--connect",
+            endpoint,
+            "--wait-subscribers",
+            "10",
+            "--json",
+        )
         out, err = ctl.communicate(timeout=180)
         run = json.loads(out)
         time.sleep(1.0)
@@ -310,6 +367,7 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
                 rec.run()
             except RecorderError as exc:
                 errors.append(str(exc))
+
         worker = threading.Thread(target=run)
         worker.start()
         pub = pub_s.publisher("rig/disk-bot/state")
