@@ -105,8 +105,14 @@ class Controller:
     def __init__(self, scheme: str, config: ControllerConfig, pose0=(0.0, 0.0, 0.0)) -> None:
         if scheme not in SCHEMES:
             raise ValueError(f"controller {scheme!r}: expected one of {', '.join(SCHEMES)}")
-        spec = SCHEMES[scheme]
-        self.name, self.spec, self.config = scheme, spec, config
+        self.name, self.spec, self.config = scheme, SCHEMES[scheme], config
+        self.rejected = 0  #: readings or commands refused as invalid or non-finite
+        self.repeated = 0  #: readings whose timestamp had not advanced (the command was held)
+        self._start(pose0)
+
+    def _start(self, pose0) -> None:
+        """The estimators, loops and last command afresh from ``pose0`` (the counters apart)."""
+        spec, config = self.spec, self.config
         period = 1.0 / config.rate_hz
         self.model = WMRModel(config.robot)
         self.wheels = WheelStateEstimator(config.rad_per_count, period, config.speed_filter, config.accel_filter)
@@ -121,8 +127,6 @@ class Controller:
         self.qc = QCLoop(config.qc_gain) if spec.qc else None
         zero = (0.0, 0.0)
         self.diag = Diagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
-        self.rejected = 0  #: readings or commands refused as invalid or non-finite
-        self.repeated = 0  #: readings whose timestamp had not advanced (the command was held)
         self._last_t = -math.inf
         self._last_cmd = Command.zero()
 
@@ -130,9 +134,7 @@ class Controller:
         """Start afresh from the current pose estimate (the runtime calls it when the
         safe state is re-armed): a new encoder baseline, the filters and loops cleared,
         the counters kept."""
-        rejected, repeated = self.rejected, self.repeated
-        self.__init__(self.name, self.config, self.diag.pose[:3])
-        self.rejected, self.repeated = rejected, repeated
+        self._start(self.diag.pose[:3])
 
     def step(self, meas: Measurement, ref) -> Command:
         """One period. A reading flagged invalid or holding NaN/Inf never reaches the

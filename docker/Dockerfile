@@ -1,7 +1,7 @@
 # afc-rig: the same set-up and commands as the README and CI.
 #   docker build -f docker/Dockerfile -t afc-rig .
 #   docker run --rm -v "$PWD/out:/rig/out" afc-rig                 # rig demo
-#   docker run --rm afc-rig sh -c 'sh tests/dashboards/install-chromium.sh && python3 -m uv run pytest -q'  # tests
+#   docker run --rm afc-rig sh -c 'sh tests/dashboards/install-chromium.sh && python3 -m uv run sh tests/run'  # tests
 #   docker run --rm --network host afc-rig python3 -m uv run rig dashboard        # http://127.0.0.1:8050/
 #   docker run --rm -v "$PWD/out:/rig/out" afc-rig python3 -m uv run rig reproduce wmr
 #   docker run --rm --cap-add SYS_NICE --ulimit rtprio=99 afc-rig \

@@ -70,4 +70,4 @@ services:
     volumes: ["../out:/rig/out"]
   tests:
     build: {context: .., dockerfile: docker/Dockerfile}
-    command: ["sh", "-c", "sh tests/dashboards/install-chromium.sh && python3 -m uv run pytest -q"]
+    command: ["sh", "-c", "sh tests/dashboards/install-chromium.sh && python3 -m uv run sh tests/run"]

@@ -19,6 +19,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
+from drivers.timebase import MONOTONIC, TimeSource
+
 _isfinite = math.isfinite
 _INF = math.inf
 
@@ -174,6 +176,7 @@ class HardwareContext:
     faults: tuple = ()
     calibration_samples: int = 0
     phase: float = 0.25  #: threaded emulator: its tick after each deadline, in periods
+    time_source: TimeSource = MONOTONIC  #: threaded emulator: the time it keeps (drivers.timebase)
 
 
 class HardwareInterface:

@@ -347,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.set_defaults(func=_lazy("rig.record:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
-    ro.add_argument("--listen", default="tcp/127.0.0.1:7447", help="endpoint (default tcp/127.0.0.1:7447)")
+    ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")
     ro.set_defaults(func=_lazy("rig.record:router"))
 
     rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")

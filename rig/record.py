@@ -61,13 +61,14 @@ def router(args) -> int:
     import time
 
     from rig.cli import EXIT_OK
-    from telemetry.session import open_session
+    from telemetry.session import default_endpoint, open_session
 
+    listen = args.listen or default_endpoint()
     stop = []
     old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with open_session(listen=args.listen, mode="router"):
-            print(f"rig router: listening on {args.listen}; SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
+        with open_session(listen=listen, mode="router"):
+            print(f"rig router: listening on {listen}; SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
             while not stop:
                 time.sleep(0.1)
     finally:

@@ -4,18 +4,23 @@ Keys are ``rig/<robot>/<stream>`` (``key(robot, stream)``); a subscriber to ever
 robot's state uses ``rig/*/state``.
 
 ``open_session()`` is a context manager. Its default is embedded: a peer on loopback
-that listens on ``DEFAULT_ENDPOINT`` if that port is free (so other local processes can
-connect to it, nothing to install) and otherwise a client that connects to it; multicast and gossip
-scouting are off in every configuration it builds, as this network is loopback only.
+that listens on the default endpoint if that port is free (so other local processes can
+connect to it, nothing to install) and otherwise a client that connects to it; multicast
+and gossip scouting are off in every configuration it builds, as this network is loopback only.
 ``connect=`` joins a router or another peer; ``config_file=`` takes a Zenoh JSON5
 configuration as is (scouting is still switched off). Leaving the ``with`` block
 undeclares what was declared through the session wrapper and closes the session, so no
 process hangs at exit.
+
+The default endpoint is ``DEFAULT_ENDPOINT`` (tcp/127.0.0.1:7447) unless the environment
+sets ``RIG_ZENOH_ENDPOINT``: two rigs on one machine that must not meet (two benches, the
+test suite's parallel workers) each take their own.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import socket
 from contextlib import contextmanager
@@ -24,6 +29,7 @@ from pathlib import Path
 import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_VARIABLE = "RIG_ZENOH_ENDPOINT"
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 
@@ -33,6 +39,11 @@ def key(robot: str, stream: str) -> str:
         if not _NAME.match(v):
             raise ValueError(f"{what} name {v!r}: letters, digits, '-' and '_' only")
     return f"rig/{robot}/{stream}"
+
+
+def default_endpoint() -> str:
+    """The embedded default's endpoint: ``RIG_ZENOH_ENDPOINT``, else ``DEFAULT_ENDPOINT``."""
+    return os.environ.get(ENDPOINT_VARIABLE) or DEFAULT_ENDPOINT
 
 
 def _port_free(endpoint: str) -> bool:
@@ -57,7 +68,7 @@ def make_config(
     connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
 ) -> zenoh.Config:
     """A Zenoh configuration with scouting off. Without ``connect``/``config_file`` it is
-    the embedded default: listen on ``DEFAULT_ENDPOINT`` if free, else connect to it."""
+    the embedded default: listen on ``default_endpoint()`` if free, else connect to it."""
     if config_file is not None:
         try:
             cfg = zenoh.Config.from_file(str(config_file))
@@ -66,10 +77,11 @@ def make_config(
     else:
         cfg = zenoh.Config()
         if connect is None and listen is None:
-            if _port_free(DEFAULT_ENDPOINT):
-                listen = DEFAULT_ENDPOINT
+            default = default_endpoint()
+            if _port_free(default):
+                listen = default
             else:
-                connect = DEFAULT_ENDPOINT
+                connect = default
         if mode == "peer" and connect and not listen:
             mode = "client"  # joining someone (a router, or the peer that listens): a client of it
         cfg.insert_json5("mode", json.dumps(mode))

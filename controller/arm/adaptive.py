@@ -170,7 +170,7 @@ class JointState:
         self.theta_f, self.theta_g = theta_f, theta_g
         self.ef = self.eg = self.d = 0.0  #: the bound estimates
         self.u = 0.0  #: the last control
-        self.e1 = None  #: the last output error (for its rate)
+        self.e1: float | None = None  #: the last output error (for its rate)
         self.e1_rate = 0.0
         self.fh = self.gh = self.s = self.us = 0.0
         self.s_last = 0.0  #: the last s (for its noise level)

@@ -48,8 +48,8 @@ class ArmAfcConfig:
     torque_constant: float = 3.0  #: Kt at the joint, N m/A (the emulated motor's 0.3 x 10)
     rad_per_count: float = 2 * math.pi / 40960  #: the joint encoders' (4096 counts x 10)
     #: 1 / (H^-1)_ii at elbow distances 0, 45, 90, 135, 180 deg from the stretched arm, kg m^2
-    in1_points: tuple = ()
-    in2_points: tuple = ()
+    in1_points: tuple[float, ...] = ()
+    in2_points: tuple[float, ...] = ()
     q2_peak_deg: float = 35.0  #: the elbow angle of the stretched arm
     speed_filter: FilterSpec = field(default_factory=lambda: FilterSpec(2, 100.0))
     accel_filter: FilterSpec = field(default_factory=lambda: FilterSpec(2, 50.0))
@@ -70,7 +70,7 @@ class ArmAfcConfig:
             raise ValueError(f"qc_gain {self.qc_gain!r}: must be a finite number >= 0")
 
 
-def nominal_points(params=None) -> tuple[tuple, tuple]:
+def nominal_points(params=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """1 / (H^-1)_11 and 1 / (H^-1)_22 of the nominal arm at the five LV middles."""
     from controller.models.arm import ArmModel, ArmParams
 
@@ -98,14 +98,15 @@ class ElbowInertia:
             outputs[out] = [LinguisticVariable(n, lo, hi, v) for n, v in zip(LV_NAMES, pts)]
         self.engine = LaserSimulatorInference(dist, outputs, [(n, {"IN1": n, "IN2": n}) for n in LV_NAMES])
         self.peak = math.radians(config.q2_peak_deg)
-        self.last = (config.in1_points[2], config.in2_points[2])
+        self.last: tuple[float, float] = (config.in1_points[2], config.in2_points[2])
 
     def estimate(self, q2: float) -> tuple[float, float]:
         if not math.isfinite(q2):
             return self.last
         d = abs(math.degrees(math.remainder(q2 - self.peak, 2 * math.pi)))
         # the LVs are open at their ends (a_i < x < b_i): keep 0 and 180 deg just inside
-        self.last = self.engine.infer_or(min(max(d, 1e-6), 180.0 - 1e-6), self.last)
+        in1, in2 = self.engine.infer_or(min(max(d, 1e-6), 180.0 - 1e-6), self.last)  # the two outputs
+        self.last = (in1, in2)
         return self.last
 
 
@@ -113,7 +114,12 @@ class ArmAfcController:
     """``step(counts, current, t, refs) -> (tau1, tau2)``; refs (y_r, y_r', y_r'') per joint."""
 
     def __init__(self, config: ArmAfcConfig = ArmAfcConfig()) -> None:
-        self.config = c = config
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Everything afresh from the configuration (estimators, loops, inertia, diag)."""
+        c = self.config
         self.joints = WheelStateEstimator(c.rad_per_count, 1.0 / c.rate_hz, c.speed_filter, c.accel_filter)
         self.afc = AFCLoop(c.torque_constant, c.accel_filter, c.rate_hz)
         self.qc = QCLoop(c.qc_gain)
@@ -125,9 +131,6 @@ class ArmAfcController:
             "angles": (0.0, 0.0),
             "rates": (0.0, 0.0),
         }
-
-    def reset(self) -> None:
-        self.__init__(self.config)
 
     def step(self, counts, current, t, refs) -> tuple[float, float]:
         c = self.config

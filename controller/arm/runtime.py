@@ -15,9 +15,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from drivers.interface import ZERO_COMMAND, Command
+
+if TYPE_CHECKING:  # imported where used, by the scheme built
+    from controller.arm.adaptive import AdaptiveFuzzyController
+    from controller.arm.afc import ArmAfcController
 
 SCHEMES = ("T1", "T2", "T3", "PD-AFC-LS", "PD-AFC-LS-QC")
 FUZZY_KINDS = {"T1": "type1", "T2": "type2", "T3": "type3"}
@@ -73,6 +77,8 @@ class Scheme:
         if name not in SCHEMES:
             raise ValueError(f"controller {name!r}: expected one of {', '.join(SCHEMES)}")
         self.name, self.rad_per_count = name, rad_per_count
+        self.fuzzy: AdaptiveFuzzyController | None
+        self.afc: ArmAfcController | None  #: exactly one of the two is set
         if name in FUZZY_KINDS:
             from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
 
@@ -93,18 +99,21 @@ class Scheme:
         if self.fuzzy is not None:
             self.fuzzy.reset(angles)
         else:
+            assert self.afc is not None  # the one of the two that is set
             self.afc.reset()
 
     def step(self, counts, current, t, refs) -> tuple[float, float]:
         if self.fuzzy is not None:
             rpc = self.rad_per_count
             return self.fuzzy.step((counts[0] * rpc, counts[1] * rpc), refs)
+        assert self.afc is not None  # the one of the two that is set
         return self.afc.step(counts, current, t, refs)
 
     def estimate(self) -> tuple[float, float, float, float]:
         if self.fuzzy is not None:
             j1, j2 = self.fuzzy.joints
             return float(j1.xh[0]), float(j2.xh[0]), float(j1.xh[1]), float(j2.xh[1])
+        assert self.afc is not None  # the one of the two that is set
         (q1, q2), (w1, w2) = self.afc.diag["angles"], self.afc.diag["rates"]
         return q1, q2, w1, w2
 

@@ -125,7 +125,7 @@ class InertiaConfig:
         self.heading_variables = tuple(self.heading_variables)
         self.inr_variables = tuple(self.inr_variables)
         self.inl_variables = tuple(self.inl_variables)
-        self.rules = tuple(tuple(r) for r in self.rules)
+        self.rules = tuple((*r,) for r in self.rules)  # (*r,): tuple(r), its length kept in the type
 
     def inference_rules(self) -> list[tuple[str, dict[str, str]]]:
         """Rules in the form of the inference engines: (heading LV, {INR: .., INL: ..})."""

@@ -115,9 +115,9 @@ class LaserSimulator:
         # Elementary regions of the line: x < p0, x == p0, p0 < x < p1, x == p1, ...
         pts = sorted({float(v.start) for v in self.variables} | {float(v.end) for v in self.variables})
         probes = [pts[0] - 1.0]
-        for k, p in enumerate(pts):
-            probes.append(p)
-            probes.append(0.5 * (p + pts[k + 1]) if k + 1 < len(pts) else p + 1.0)
+        for k, pt in enumerate(pts):
+            probes.append(pt)
+            probes.append(0.5 * (pt + pts[k + 1]) if k + 1 < len(pts) else pt + 1.0)
         self._points = pts
         self._regions: list[tuple[tuple[tuple[int, float, float, float], ...], bool]] = []
         for x in probes:
@@ -281,11 +281,11 @@ class LaserSimulatorInference:
                 else:
                     d = s + abs(m - x)
                     mu = s / (d if d > total else total)
-                y, c = ysum[i], cnt[i]
-                n0 += mu * y[0]
-                n1 += mu * y[1]
-                d0 += mu * c[0]
-                d1 += mu * c[1]
+                ys, cs = ysum[i], cnt[i]
+                n0 += mu * ys[0]
+                n1 += mu * ys[1]
+                d0 += mu * cs[0]
+                d1 += mu * cs[1]
             return (n0 / d0 if d0 > 0.0 else fallback[0], n1 / d1 if d1 > 0.0 else fallback[1])
         num = [0.0] * self._n_out
         den = [0.0] * self._n_out

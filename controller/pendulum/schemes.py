@@ -20,7 +20,9 @@ report what they asked for.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -33,6 +35,33 @@ from controller.pendulum.tilt import KalmanTilt, TiltConfig, accel_tilt, pitch_r
 TWO_PI = 2.0 * math.pi
 
 
+class ImuReading(Protocol):
+    """What the estimator reads of an IMU sample (``drivers.interface.ImuSample``)."""
+
+    @property
+    def t(self) -> float: ...  # the sender's own time stamp, s
+    @property
+    def accel(self) -> tuple[float, float, float]: ...  # m/s^2
+    @property
+    def gyro(self) -> tuple[float, float, float]: ...  # rad/s
+
+
+class Reading(Protocol):
+    """What the controller reads of a period's reading: a ``PendulumReading``, or the
+    runtime's ``drivers.interface.Measurement``."""
+
+    @property
+    def t(self) -> float: ...
+    @property
+    def encoder_counts(self) -> tuple[float, float]: ...
+    @property
+    def current(self) -> tuple[float, float]: ...
+    @property
+    def imu(self) -> ImuReading | None: ...
+    @property
+    def valid(self) -> bool: ...
+
+
 @dataclass(frozen=True)
 class PendulumReading:
     """What the controller gets each period."""
@@ -40,7 +69,7 @@ class PendulumReading:
     t: float
     encoder_counts: tuple[float, float]  #: motor-shaft counts (rotor against body)
     current: tuple[float, float]  #: A
-    imu: object  #: the newest IMU sample (``drivers.interface.ImuSample``), or None
+    imu: ImuReading | None  #: the newest IMU sample (``drivers.interface.ImuSample``), or None
     valid: bool = True
 
 
@@ -88,7 +117,7 @@ class StateEstimator:
         self._angles = None
         self._imu_t = None
 
-    def update(self, m: PendulumReading) -> Estimate:
+    def update(self, m: Reading) -> Estimate:
         e, p = self.est, self.config.robot
         imu = m.imu
         if imu is not None and imu.t != self._imu_t:  # a new IMU sample
@@ -140,7 +169,23 @@ class FuzzyScheme:
         return self.flc.step(ref[0] - est.speed, -est.theta3, -est.theta3_rate, ref[1] - est.yaw_rate)
 
 
-SCHEMES = {"LQG": LqgScheme, "FUZZY": FuzzyScheme, "AFC": AfcScheme}
+class PendulumScheme(Protocol):
+    """A control law behind the common estimate: ``LqgScheme``, ``FuzzyScheme``, ``AfcScheme``."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def voltages(
+        self, est: Estimate, ref: tuple[float, float], current: tuple[float, float]
+    ) -> tuple[float, float]: ...
+
+
+SCHEMES: dict[str, Callable[[PendulumControllerConfig], PendulumScheme]] = {
+    "LQG": LqgScheme,
+    "FUZZY": FuzzyScheme,
+    "AFC": AfcScheme,
+}
 
 
 class PendulumController:
@@ -159,7 +204,7 @@ class PendulumController:
         self.estimator.reset()
         self.scheme.reset()
 
-    def step(self, m: PendulumReading, ref) -> tuple[float, float]:
+    def step(self, m: Reading, ref) -> tuple[float, float]:
         if not m.valid:
             return 0.0, 0.0
         est = self.estimator.update(m)

@@ -26,8 +26,7 @@ class _Arm(OwnTruth):
         emu = VirtualArm(ctx.emulator or ArmEmulatorConfig())
         emu.calibrate_current_offset(ctx.calibration_samples)
         faults = tuple(f for f in ctx.faults if f.kind in FAULT_KINDS)
-        extra = {} if cls.lockstep else {"phase": ctx.phase}
-        return cls(emu, ctx.limits, ctx.period, faults, **extra)
+        return cls(emu, ctx.limits, ctx.period, faults, **cls.timing(ctx))
 
 
 class ArmHardware(_Arm, EmulatorHardware):

@@ -14,16 +14,19 @@
   would add its wake-up jitter to the sample times, which the acceleration estimate of
   Eq. 52 turns into noise: 20 x the error on this machine kind.)
 
-Both apply the scenario's injected faults (``faults.FaultInjector``).
+Both apply the scenario's injected faults (``faults.FaultInjector``). The threaded one
+keeps the time it is given (``drivers.timebase``): on virtual time (``ManualTime``) it
+starts no thread and catches its ticks up in the caller's thread before each read and
+write, the schedule the thread keeps when nothing is late, deterministically.
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Sequence
 
 from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement, Truth
+from drivers.timebase import MONOTONIC, TimeSource
 from drivers.virtual.emulator import VirtualWMR
 from drivers.virtual.faults import RUNTIME_KINDS, Fault, FaultInjector
 
@@ -49,8 +52,12 @@ class EmulatorHardware(HardwareInterface):
         emu = VirtualWMR(ctx.emulator, ctx.pose0, ctx.disturbance, control_period=ctx.period)
         emu.calibrate_current_offset(ctx.calibration_samples)
         faults = tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
-        extra = {} if cls.lockstep else {"phase": ctx.phase}
-        return cls(emu, ctx.limits, ctx.period, faults, **extra)
+        return cls(emu, ctx.limits, ctx.period, faults, **cls.timing(ctx))
+
+    @classmethod
+    def timing(cls, ctx: HardwareContext) -> dict:
+        """The keyword arguments of this flavour's timing (none in lockstep)."""
+        return {}
 
     def _read(self) -> Measurement:
         m = self.emulator.read()
@@ -91,11 +98,13 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         period: float = 1e-3,
         faults: Sequence[Fault] = (),
         phase: float = 0.25,
+        time_source: TimeSource = MONOTONIC,
     ) -> None:
         super().__init__(emulator, limits, period, faults)
         if not 0.0 < phase < 1.0:
             raise ValueError(f"phase {phase!r}: expected 0 < phase < 1 (a fraction of a period)")
         self.phase = phase
+        self.time = time_source
         emulator._period = period
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -104,44 +113,62 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         self._period_ns = int(round(period * 1e9))
         first = emulator.read()
         self._samples = (first, first)  #: the samples latched at the last two boundaries
-        self.ticks = 0  #: periods integrated
+        self.ticks = 0  #: periods integrated (the plant is integrated up to ticks T)
         self.late_ticks = 0  #: ticks that had to catch up more than one period
         self.late_commands = 0  #: commands written after their period was integrated
         self.error: BaseException | None = None
 
+    @classmethod
+    def timing(cls, ctx: HardwareContext) -> dict:
+        return {"phase": ctx.phase, "time_source": ctx.time_source}
+
     def start(self, t0_ns: int) -> None:
         self._t0_ns = t0_ns
+        if self.time.virtual:
+            return  # ticks are caught up by read() and write()
         self._thread = threading.Thread(target=self._run, name="emulator", daemon=True)
         self._thread.start()
 
+    def _next_tick_ns(self) -> int:
+        return self._t0_ns + int((self.ticks + self.phase) * self._period_ns)
+
+    def _tick_through(self, j: int) -> None:
+        """Integrate the periods up to period j's end (more than one at once: a late tick)."""
+        if j + 1 - self.ticks > 1:
+            self.late_ticks += 1
+        emu, period = self.emulator, self.period
+        while self.ticks <= j:
+            with self._lock:
+                self._jam()
+                emu.advance(period)
+                self._samples = (self._samples[1], emu.read())
+                self.ticks += 1
+                self._ticked()
+
     def _run(self) -> None:
-        period, period_ns = self.period, self._period_ns
-        emu = self.emulator
-        k = 0  # the plant has been integrated up to k periods
         try:
             while not self._stop.is_set():
-                delay = (self._t0_ns + int((k + self.phase) * period_ns) - time.perf_counter_ns()) * 1e-9
-                if delay > 0 and self._stop.wait(delay):
+                delay = (self._next_tick_ns() - self.time.now_ns()) * 1e-9
+                if delay > 0 and self.time.wait(self._stop, delay):
                     break
                 # the period now under way is [j T, (j+1) T]: integrate up to its end
-                j = (time.perf_counter_ns() - self._t0_ns) // period_ns
-                if j + 1 - k > 1:
-                    self.late_ticks += 1
-                while k <= j:
-                    with self._lock:
-                        self._jam()
-                        emu.advance(period)
-                        self._samples = (self._samples[1], emu.read())
-                        self.ticks += 1
-                        self._ticked()
-                    k += 1
+                self._tick_through((self.time.now_ns() - self._t0_ns) // self._period_ns)
         except BaseException as exc:  # surfaced by read(): a dead emulator must not look alive
             self.error = exc
+
+    def _catch_up(self) -> None:
+        """On virtual time (no thread), the ticks whose time has come: period i's at
+        (i + phase) T, as the thread runs them when it is on time."""
+        if self._thread is None and self._t0_ns:
+            due = (self.time.now_ns() - self._t0_ns) / self._period_ns - self.phase
+            if due >= self.ticks:
+                self._tick_through(int(due))
 
     def _read(self) -> Measurement:
         if self.error is not None:
             raise RuntimeError(f"the emulator thread failed: {self.error!r}") from self.error
-        now = (time.perf_counter_ns() - self._t0_ns) * 1e-9
+        self._catch_up()
+        now = (self.time.now_ns() - self._t0_ns) * 1e-9
         with self._lock:
             older, newest = self._samples
             m = newest if newest.t <= now + 1e-6 else older  # sample times are exact multiples of T
@@ -158,7 +185,8 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         return m
 
     def _write(self, cmd: Command) -> None:
-        j = (time.perf_counter_ns() - self._t0_ns) // self._period_ns  # the period under way
+        self._catch_up()
+        j = (self.time.now_ns() - self._t0_ns) // self._period_ns  # the period under way
         with self._lock:
             if self.ticks > j:  # its tick already ran with the previous command
                 self.late_commands += 1

@@ -43,8 +43,7 @@ class _Pendulum(OwnTruth):
             capture = raw if relay is None else relay.relay(raw)
             capture = [replace(s, t=s.t - capture[-1].t, rx=s.t - capture[-1].t) for s in capture]
             emu.imu_sample = capture[-1] if capture else None  # the IMU's newest, as the run starts
-            extra = {} if cls.lockstep else {"phase": ctx.phase}
-            hw = cls(emu, ctx.limits, ctx.period, faults, **extra)
+            hw = cls(emu, ctx.limits, ctx.period, faults, **cls.timing(ctx))
         except BaseException:
             if relay is not None:
                 relay.close()
@@ -158,7 +157,7 @@ class MavlinkPendulumHardware(ThreadedPendulumHardware):
     def _received(self, m: Measurement, now: float) -> Measurement:
         # stamped when read: the read may have waited (for the emulator's lock, for the
         # interpreter) since ``now``, and a sample sent meanwhile arrived after it
-        return m._replace(imu=self.relay.poll((time.perf_counter_ns() - self._t0_ns) * 1e-9))
+        return m._replace(imu=self.relay.poll((self.time.now_ns() - self._t0_ns) * 1e-9))
 
     def stats(self) -> dict:
         return {**super().stats(), "imu": self.relay.stats()}

@@ -4,8 +4,9 @@ Both answer the loop's two questions: ``wait(k)`` (when may period k start: retu
 the run's time and the wake-up lateness) and ``finish(k, ...)`` (which period comes
 next, and how many deadlines were missed).
 
-* ``RealtimeClock``: absolute deadlines t0 + k T on ``time.perf_counter_ns``
-  (CLOCK_MONOTONIC); it sleeps until ``spin_us`` before the deadline and spins the
+* ``RealtimeClock``: absolute deadlines t0 + k T on its time source (by default
+  ``time.perf_counter_ns``, CLOCK_MONOTONIC; ``drivers.timebase.ManualTime`` for
+  deterministic tests of its accounting); it sleeps until ``spin_us`` before the deadline and spins the
   rest. Optional CPU affinity, SCHED_FIFO and memory locking where the OS permits
   (and a clear message where it does not); the garbage collector is off during the
   run and collects its youngest generation only in slack time after a period's write.
@@ -26,6 +27,8 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+
+from drivers.timebase import MONOTONIC, TimeSource
 
 OVERRUN_POLICIES = ("skip", "late")
 CLOCKS = ("realtime", "lockstep")
@@ -58,6 +61,7 @@ class RealtimeSettings:
 
 class LockstepClock:
     name = "lockstep"
+    now_ns = staticmethod(time.perf_counter_ns)  #: the loop's compute time is the machine's
 
     def __init__(self, period: float) -> None:
         self.period = period
@@ -97,8 +101,12 @@ def rss_kb() -> int:
 class RealtimeClock:
     name = "realtime"
 
-    def __init__(self, period: float, settings: RealtimeSettings | None = None) -> None:
+    def __init__(
+        self, period: float, settings: RealtimeSettings | None = None, time_source: TimeSource = MONOTONIC
+    ) -> None:
         self.period = period
+        self.time = time_source
+        self.now_ns = time_source.now_ns
         self.settings = settings or RealtimeSettings()
         self.period_ns = int(round(period * 1e9))
         self.spin_ns = int(self.settings.spin_us * 1e3)
@@ -154,7 +162,7 @@ class RealtimeClock:
         gc.disable()
         self._restore.append(gc.unfreeze)
         self._restore.append(gc.enable)
-        self.t0 = time.perf_counter_ns() + 2 * self.period_ns  # a clean first deadline
+        self.t0 = self.now_ns() + 2 * self.period_ns  # a clean first deadline
         hardware.start(self.t0)
 
     def _try(self, key, action, value, message) -> bool:
@@ -179,10 +187,10 @@ class RealtimeClock:
     def wait(self, k: int) -> tuple[float, int]:
         """Sleep then spin until period k's deadline; (run time s, lateness ns)."""
         deadline = self.t0 + k * self.period_ns
-        clock = time.perf_counter_ns
+        clock = self.now_ns
         remaining = deadline - self.spin_ns - clock()
         if remaining > 0:
-            time.sleep(remaining * 1e-9)
+            self.time.sleep(remaining * 1e-9)
         now = clock()
         while now < deadline:
             now = clock()
@@ -192,7 +200,7 @@ class RealtimeClock:
         """After period k's write: the next period, and the deadlines newly missed
         (each counted once, also when the ``late`` policy runs behind for a while)."""
         next_deadline = self.t0 + (k + 1) * self.period_ns
-        now = time.perf_counter_ns()
+        now = self.now_ns()
         if now <= next_deadline:
             if k % self.settings.gc_every == 0 and next_deadline - now > self.settings.gc_slack_us * 1e3:
                 gc.collect(1)  # the young generations; what existed at the start is frozen
@@ -204,6 +212,7 @@ class RealtimeClock:
 
     def busy(self, delay_ns: int) -> None:
         """An injected overrun: the period's work takes ``delay_ns`` longer."""
-        end = time.perf_counter_ns() + delay_ns
-        while time.perf_counter_ns() < end:
+        clock = self.now_ns
+        end = clock() + delay_ns
+        while clock() < end:
             pass

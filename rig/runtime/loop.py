@@ -151,7 +151,7 @@ class ControlLoop:
         estops = list(self.estops)
         max_err, max_w = self.max_err, self.max_w
         has_truth = hw.truth() is not None
-        perf = time.perf_counter_ns
+        perf = clock.now_ns  #: the clock's time source: a period's compute time
         rss, rss_times = {}, list(RSS_TIMES)
         overruns = missed_total = 0
         diverged, t_div, error = False, None, None

@@ -12,6 +12,7 @@ from contextlib import contextmanager
 from controller.schemes import Controller
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
+from drivers.timebase import MONOTONIC, TimeSource
 from drivers.virtual.faults import RUNTIME_KINDS
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
 from rig.runtime.loop import ControlLoop
@@ -31,7 +32,13 @@ def limits_of(scenario: Scenario) -> Limits:
 
 
 def open_hardware(
-    scenario: Scenario, clock: str, pose0, *, disturbance: bool = True, realtime: RealtimeSettings | None = None
+    scenario: Scenario,
+    clock: str,
+    pose0,
+    *,
+    disturbance: bool = True,
+    realtime: RealtimeSettings | None = None,
+    time_source: TimeSource = MONOTONIC,
 ):
     """The scenario's backend for this clock: the emulator is stepped by the lockstep
     clock and runs in its own thread on the real-time one."""
@@ -51,6 +58,7 @@ def open_hardware(
         faults=scenario.faults,
         calibration_samples=scenario.run.current_calibration_samples,
         phase=(realtime or scenario.realtime).emulator_phase,
+        time_source=time_source,
     )
     return cls.open(ctx)
 
@@ -67,8 +75,11 @@ def prepared(
     sinks=(),
     estop: EStop | None = None,
     ate_window=None,
+    time_source: TimeSource = MONOTONIC,
 ):
-    """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after."""
+    """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after.
+    ``time_source``: the real-time clock's and the threaded emulator's time (virtual
+    time, ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
     if clock not in CLOCKS:
         raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
     run = scenario.run
@@ -77,13 +88,13 @@ def prepared(
     ref0 = traj.sample(0.0)
     pose0 = (ref0.x, ref0.y, ref0.phi)
     rt = realtime or scenario.realtime
-    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
+    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt, time_source)
     ctrl = Controller(controller or run.controller, scenario.controller, pose0)
     watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
     duration = duration_s if duration_s is not None else run.duration_s
     n_periods = max(2, int(round(duration / period)))
     runtime_faults = tuple(f for f in scenario.faults if f.kind in RUNTIME_KINDS)
-    with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt) as hw:
+    with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt, time_source=time_source) as hw:
         yield ControlLoop(
             hw,
             ctrl,

@@ -11,6 +11,7 @@ import math
 from bisect import bisect_left
 from collections.abc import Iterable
 from itertools import accumulate
+from typing import cast
 
 __all__ = ["LatencyHistogram"]
 
@@ -51,7 +52,8 @@ class LatencyHistogram:
         self._counts = [0] * (self._index(max_ns) + 2)
         self._count = 0
         self._total = 0
-        self._min = math.inf
+        #: the smallest recorded value (an int), inf while the histogram is empty
+        self._min: float = math.inf
         self._max = -1
 
     def _index(self, v: int) -> int:
@@ -106,7 +108,8 @@ class LatencyHistogram:
     @property
     def min(self) -> int | None:
         """Exact smallest recorded value; None if empty."""
-        return self._min if self._count else None
+        # non-empty: _min holds a recorded value, an int (inf only while empty)
+        return cast(int, self._min) if self._count else None
 
     @property
     def max(self) -> int | None:
@@ -154,6 +157,8 @@ class LatencyHistogram:
         percentile's key is "p" and its digits without the point (99.9 -> "p999",
         50 -> "p50").  Empty histogram: every value None, count 0."""
         qs = tuple(percentiles)
+        values: list[float | None]
+        tail: dict[str, float | None]
         keys = ["p" + (str(int(q)) if float(q).is_integer() else repr(float(q))).replace(".", "") for q in qs]
         if len(set(keys)) != len(keys):
             raise ValueError(f"percentiles: {qs!r} give the same key twice: {keys}")

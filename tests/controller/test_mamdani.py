@@ -52,14 +52,23 @@ def paper():
     return mam, sim
 
 
-def test_equals_skfuzzy_on_table_4_5_dense_grid(paper):
+def _worst_against_skfuzzy(paper, step_deg: float) -> float:
     mam, sim = paper
     worst = 0.0
-    for h in np.arange(0.25, 360.0, 0.25):  # 0 deg fires nothing (skfuzzy raises there)
+    for h in np.arange(step_deg, 360.0, step_deg):  # 0 deg fires nothing (skfuzzy raises there)
         ref = _sk(sim, ("INR", "INL"), float(h))
         got = mam.infer(float(h))
         worst = max(worst, abs(ref[0] - got[0]), abs(ref[1] - got[1]))
-    assert worst < 1e-6
+    return worst
+
+
+def test_equals_skfuzzy_on_table_4_5_every_2_5_deg(paper):
+    assert _worst_against_skfuzzy(paper, 2.5) < 1e-6
+
+
+@pytest.mark.slow
+def test_equals_skfuzzy_on_table_4_5_dense_grid(paper):
+    assert _worst_against_skfuzzy(paper, 0.25) < 1e-6
 
 
 def test_skfuzzy_reference_value_at_10_deg(paper):

@@ -12,6 +12,8 @@ from controller.pendulum.afc import AfcConfig
 from controller.pendulum.schemes import PendulumControllerConfig
 from rig.reproduce.pendulum import mismatched_robot, simulate, steady_errors, table_v
 
+pytestmark = pytest.mark.slow  # six 21 s runs of the steps in lockstep
+
 
 def _run(robot, **afc):
     log = simulate(

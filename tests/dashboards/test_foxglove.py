@@ -12,6 +12,8 @@ from dashboards.foxglove.layout import LAYOUTS, paths, render
 from telemetry.schemas import MESSAGE_TYPES, STATE
 from telemetry.session import free_endpoint, open_session
 
+pytestmark = pytest.mark.realtime
+
 
 def _recv_json(ws, op, timeout=10.0):
     end = time.monotonic() + timeout

@@ -4,9 +4,13 @@ are counted, the safe state follows the events, and silence is noticed."""
 
 import time
 
+import pytest
+
 from dashboards.hub import TelemetryHub
 from telemetry.schemas import CONFIG, EVENT, STATE
 from telemetry.session import free_endpoint, open_session
+
+pytestmark = pytest.mark.realtime
 
 
 def _wait(cond, timeout=5.0):

@@ -19,6 +19,8 @@ from dashboards.web.app import STATE_COLUMNS
 from telemetry.schemas import EVENT, STATE
 from telemetry.session import free_endpoint, open_session
 
+pytestmark = [pytest.mark.browser, pytest.mark.subprocess, pytest.mark.realtime]
+
 ROOT = Path(__file__).resolve().parents[2]
 SHOTS = ROOT / "out" / "screenshots"
 # the waits below are for a page to show a state, not timing assertions: on a loaded

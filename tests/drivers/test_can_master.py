@@ -18,6 +18,10 @@ from drivers.can.eds import SHIPPED_EDS, EdsError
 from drivers.can.emulated_drive import EmulatedDrive
 from drivers.can.master import Cia402Drives, DriveError, open_bus, state_of, sync_counter
 
+# a CANopen master and emulated drives on a virtual bus, with their own threads (python-can's
+# notifier, canopen's SDO timeouts): on the wall clock
+pytestmark = pytest.mark.realtime
+
 PERIOD = 2e-3
 
 

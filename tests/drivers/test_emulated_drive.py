@@ -13,6 +13,8 @@ from drivers.can import cia402
 from drivers.can.eds import SHIPPED_EDS
 from drivers.can.emulated_drive import EmulatedDrive
 
+pytestmark = pytest.mark.realtime
+
 
 @pytest.fixture
 def bus_pair():

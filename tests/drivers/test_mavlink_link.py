@@ -6,7 +6,11 @@ import math
 import socket
 import time
 
+import pytest
+
 from drivers.mavlink.link import ImuLink, ImuSender
+
+pytestmark = pytest.mark.realtime
 
 
 def _free_udp_port() -> int:

@@ -14,6 +14,8 @@ from hypothesis import strategies as st
 
 from drivers.can.socketcand import SocketcandServer
 
+pytestmark = pytest.mark.realtime
+
 
 @pytest.fixture
 def server():

@@ -63,6 +63,7 @@ def test_the_tilt_section_reaches_the_controller(tmp_path):
         load(p)
 
 
+@pytest.mark.realtime
 def test_an_imu_on_mavlink_is_captured_by_its_own_time_stamps(capsys):
     """A still IMU (its noise model, a bias) sending HIGHRES_IMU over UDP on loopback at
     100 Hz of its own time, faster than real time: the rate comes from the stamps."""
@@ -101,6 +102,7 @@ def test_an_imu_on_mavlink_is_captured_by_its_own_time_stamps(capsys):
     assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.02, abs=2e-3)
 
 
+@pytest.mark.realtime
 def test_a_capture_too_short_or_an_imu_not_there_is_one_clear_line(capsys):
     assert main(["calibrate", "tilt", "--seconds", "2"]) == 1
     assert "at least 3 s" in capsys.readouterr().err

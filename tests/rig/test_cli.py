@@ -13,12 +13,14 @@ def rig(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "rig", *args], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("sub", [[], ["run"], ["reproduce"], ["demo"], ["bench"]])
 def test_help_everywhere(sub):
     r = rig(*sub, "--help")
     assert r.returncode == 0 and "usage: rig" in r.stdout
 
 
+@pytest.mark.subprocess
 def test_run_writes_results_and_plots(tmp_path):
     r = rig("run", "paper-circle", "--duration", "5", "--controller", "PD-AFC-LS", "--json", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -37,6 +39,7 @@ def test_run_writes_results_and_plots(tmp_path):
         assert p.read_bytes()[:8] == PNG and p.stat().st_size > 10_000
 
 
+@pytest.mark.subprocess
 def test_diverged_run_exits_1_with_finite_json(tmp_path):
     bad = tmp_path / "s.toml"
     bad.write_text(
@@ -50,6 +53,7 @@ def test_diverged_run_exits_1_with_finite_json(tmp_path):
     assert out["diverged"] is True and out["t_diverged"] > 0
 
 
+@pytest.mark.subprocess
 def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[run]\nrate_hz = -5\n[trajectory]\nkind = 'circle'\nradius = 1\nspeed = 'fast'\n")
@@ -63,6 +67,7 @@ def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
     assert str(bad) in r.stderr and "'speed'" in r.stderr and "'fast'" in r.stderr
 
 
+@pytest.mark.subprocess
 def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
     r = rig("demo", "--json", "--out", str(tmp_path), timeout=600)  # a hang guard only: a loaded machine takes minutes
     assert r.returncode == 0, r.stderr
@@ -74,6 +79,7 @@ def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
     assert (tmp_path / "comparison.png").read_bytes()[:8] == PNG
 
 
+@pytest.mark.subprocess
 def test_bench_reports_every_figure(tmp_path):
     r = rig("bench", "--quick", "--json", timeout=900)  # a hang guard only
     assert r.returncode == 0, r.stderr

@@ -3,10 +3,10 @@ statistics in fixed memory."""
 
 import gc
 import sys
-import time
 
 import pytest
 
+from drivers.timebase import ManualTime
 from rig.runtime.clock import LockstepClock, RealtimeClock, RealtimeSettings
 
 
@@ -42,32 +42,71 @@ def test_the_garbage_collector_and_switch_interval_are_restored():
 
 @pytest.mark.parametrize("policy", ["skip", "late"])
 def test_an_overrun_is_counted_and_the_policy_picks_the_next_period(policy):
-    """A period whose work takes 3.5 periods misses at least 3 deadlines; "skip" resumes
-    at the next deadline still ahead, "late" runs the next period at once. (10 ms
-    periods: a loaded machine may miss a deadline of its own on the way, which the
-    clock must count the same way.)"""
+    """On virtual time: a period whose work takes 3.5 periods misses exactly 3 deadlines;
+    "skip" resumes at the next deadline still ahead, "late" runs the next period at once,
+    2.5 periods behind, and counts the deadlines it passes while catching up once each."""
     period = 10e-3
-    clock = RealtimeClock(period, RealtimeSettings(overrun_policy=policy))
+    now = ManualTime()
+    clock = RealtimeClock(period, RealtimeSettings(overrun_policy=policy), now)
     clock.start(NoHardware())
     try:
-        k = 0
-        for _ in range(3):
-            clock.wait(k)
-            nxt, missed = clock.finish(k)
-            assert nxt == (k + 1 + missed if policy == "skip" else k + 1)
-            k = nxt
-        clock.wait(k)
-        time.sleep(3.5 * period)  # a period whose work takes 3.5 periods
-        nxt, missed = clock.finish(k)
-        assert missed >= 3
-        assert nxt == (k + 1 + missed if policy == "skip" else k + 1)
-        _, late = clock.wait(nxt)
-        if policy == "late":
-            assert late > 1e9 * period  # the next period runs at once, behind its deadline
+        for k in range(3):
+            _, late = clock.wait(k)
+            assert 0 <= late < now.tick_ns
+            assert clock.finish(k) == (k + 1, 0)
+        clock.wait(3)
+        now.advance(int(3.5 * period * 1e9))  # a period whose work takes 3.5 periods
+        nxt, missed = clock.finish(3)
+        assert missed == 3
+        if policy == "skip":
+            assert nxt == 7
+            _, late = clock.wait(nxt)
+            assert 0 <= late < now.tick_ns
+            return
+        assert nxt == 4
+        _, late = clock.wait(4)
+        assert late == pytest.approx(2.5 * period * 1e9, abs=10 * now.tick_ns)  # at once, behind
+        # catching up: periods 4, 5, 6 end before deadline 7 was passed: no deadline counted twice
+        assert [clock.finish(k)[1] for k in (4, 5, 6)] == [0, 0, 0]
+        clock.wait(7)
+        now.advance(int(1.5 * period * 1e9))
+        assert clock.finish(7) == (8, 1)
     finally:
         clock.stop()
 
 
+def test_deadlines_are_absolute_on_virtual_time():
+    """Each wait ends at its deadline t0 + k T (to the time source's tick), however long
+    the period's work took, and sleeps all but spin_us of the way."""
+    now = ManualTime()
+    clock = RealtimeClock(2e-3, RealtimeSettings(spin_us=300.0), now)
+    clock.start(NoHardware())
+    times = []
+    try:
+        for k in range(20):
+            t, late = clock.wait(k)
+            assert 0 <= late < now.tick_ns
+            times.append(t - late * 1e-9)
+            now.advance(k * 50_000)  # work of 0 to 0.95 ms
+            assert clock.finish(k) == (k + 1, 0)
+    finally:
+        clock.stop()
+    assert times == pytest.approx([2e-3 * k for k in range(20)], abs=1e-9)
+    # it slept to t0 (two periods after start) and then each gap between a period's work
+    # and the next deadline, all but the spin
+    gaps = 2 * 2e-3 + sum(2e-3 - k * 50e-6 for k in range(19))
+    assert now.slept_s == pytest.approx(gaps - 20 * 300e-6, abs=1e-4)
+
+
+def test_an_injected_overrun_costs_its_delay_on_the_clocks_time():
+    now = ManualTime()
+    clock = RealtimeClock(1e-3, RealtimeSettings(), now)
+    t0 = now.ns
+    clock.busy(3_000_000)
+    assert 3_000_000 <= now.ns - t0 < 3_000_000 + 2 * now.tick_ns
+
+
+@pytest.mark.realtime
 def test_deadlines_are_absolute():
     clock = RealtimeClock(2e-3, RealtimeSettings())
     clock.start(NoHardware())

@@ -72,7 +72,9 @@ def test_rate_override_is_validated(capsys):
     assert "cutoff_hz" in capsys.readouterr().err
 
 
-def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant):
+@pytest.mark.realtime
+@pytest.mark.exclusive
+def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant, load_skip):
     """The threaded emulator samples on the period grid and a command acts from the sample
     it answers: in real time the loop computes exactly what lockstep does, until the
     machine upsets the timing (a missed deadline, a sample not ready at its deadline, or a
@@ -89,16 +91,16 @@ def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant):
         runs[clock] = (rows, res)
     (ls, ls_res), (rt, rt_res) = runs["lockstep"], runs["realtime"]
     assert rt_res.faults == [] and rt_res.error is None
+    assert rt_res.last_command == ZERO_COMMAND and rt_res.hardware_torque == (0.0, 0.0)
+    # after upsets the runs part, but the real-time one still tracks
+    assert rt_res.metrics["max_mm"] < 3 * ls_res.metrics["max_mm"] + 10.0
     upsets = [k for k, (_, _, rep) in rt.items() if rep] + [e["period"] for e in rt_res.events]
     first = min(upsets + [max(rt) + 1])
     if first <= 20:
-        pytest.skip(f"the machine upset the timing at period {first}: nothing to compare")
+        return load_skip(f"the machine upset the timing at period {first}: nothing to compare")
     for k in range(first):
         assert rt[k][0] == ls[k][0], f"period {k}: real time {rt[k][0]} != lockstep {ls[k][0]}"
         assert rt[k][1] == pytest.approx(ls[k][1], abs=1e-9)  # samples on the grid
-    # after upsets the runs part, but the real-time one still tracks
-    assert rt_res.metrics["max_mm"] < 3 * ls_res.metrics["max_mm"] + 10.0
-    assert rt_res.last_command == ZERO_COMMAND and rt_res.hardware_torque == (0.0, 0.0)
 
 
 def _rig(*args):
@@ -115,6 +117,8 @@ def _wait_running(proc, seconds=1.0):
     assert proc.poll() is None, proc.stderr.read()
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_mid_run_leaves_zero_torque(tolerant, sig, code):
     proc = _rig("control", tolerant, "--clock", "realtime", "--duration", "30", "--json")
@@ -129,6 +133,8 @@ def test_a_signal_mid_run_leaves_zero_torque(tolerant, sig, code):
     assert s["hardware_torque_target"] == [0.0, 0.0]  # what the emulated drives hold
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 def test_sigusr1_presses_the_emergency_stop_and_sigusr2_rearms(tolerant):
     proc = _rig("control", tolerant, "--clock", "realtime", "--duration", "4", "--json")
     _wait_running(proc)

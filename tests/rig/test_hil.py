@@ -11,6 +11,8 @@ from rig.bench_hil import hil_pair
 from rig.lockstep import run_lockstep
 from rig.scenario import load_scenario
 
+pytestmark = [pytest.mark.subprocess, pytest.mark.realtime, pytest.mark.exclusive]
+
 ROOT = Path(__file__).resolve().parents[2]
 RATE = 500.0
 T = 1.0 / RATE
@@ -39,21 +41,30 @@ def _hil(scenario, duration, *, emulate=(), control=()):
     return hil_pair(scenario, RATE, duration, emulate=emulate, control=control)
 
 
-def _skip_if_the_machine_paused(c, before=float("inf")):
+def _paused(c, before=float("inf")) -> str | None:
     """The timing limits here are 200 ms (a stale reading) and 1000 periods (missed
     deadlines), beyond anything a bus upset of these tests causes: a run that latched
     one of them (before ``before``, the fault's start) was stopped by the machine, a
     shared VM under load pausing a process, and says nothing about the buses."""
     first = next((f for f in c["faults"] if f["latched"]), None)
     if first is not None and first["reason"] in ("stale", "deadline") and first["t"] < before:
-        pytest.skip(
+        return (
             f"the machine paused the run before the bus fault: {first['reason']} at {first['t']:.3f} s "
             f"({first['detail']})"
         )
+    return None
 
 
-@pytest.mark.slow
-def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
+def _assert_safe_at_the_end(c, e):
+    """What holds however the machine treated the run: both processes ended without an
+    error, the controller's last command was zero torque with the motors disabled, and
+    no emulated drive was left enabled."""
+    assert c["error"] is None and e["error"] is None, (c["error"], e["error"])
+    assert c["last_command"] == {"torque": [0.0, 0.0], "enable": False}
+    assert all(d["state"] != "OPERATION ENABLED" for d in e["drives"].values()), e["drives"]
+
+
+def test_bench_hil_30_s_tracks_as_in_process(tmp_path, load_skip):
     sc_path = _scenario(tmp_path)
     c, e = _hil(sc_path, 30.0)
     print(
@@ -72,7 +83,8 @@ def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
         "\ncompute us:",
         c["compute_us"],
     )
-    assert c["faults"] == [] and c["error"] is None and e["error"] is None
+    _assert_safe_at_the_end(c, e)
+    assert c["faults"] == []
     # every period of the 30 s either ran or was counted missed (the skip policy)
     assert c["periods"] + c["missed"] == pytest.approx(30.0 * RATE, abs=1)
     # bus load: RPDO1 x2 (4 bytes), SYNC (1), TPDO1 x2 (8), TPDO2 x2 (7): 641 bits a period
@@ -87,10 +99,11 @@ def test_bench_hil_30_s_tracks_as_in_process(tmp_path):
     # by `rig bench --hil`; here a run that lost more than 1 % of them compares nothing.
     complete = c["hardware_stats"]["can"]["samples"] / c["periods"]
     if c["missed"] > 0.01 * 30.0 * RATE or complete < 0.99:
-        pytest.skip(
+        load_skip(
             f"the machine kept {c['periods']} of {30.0 * RATE:.0f} periods, {100 * complete:.1f} % of "
             "them answered in time: no tracking to compare"
         )
+        return
     in_process = load_scenario(sc_path).with_hardware("emulator").with_run(rate_hz=RATE)
     ref = run_lockstep(in_process, None, duration_s=30.0, progress=False)
     print("in-process:", {k: ref.metrics[k] for k in ("mean_abs_mm", "max_mm", "rms_mm")})
@@ -109,11 +122,13 @@ RIDE_THROUGH = {
 
 
 @pytest.mark.parametrize("kind", RIDE_THROUGH)
-def test_the_controller_rides_through_bus_upsets(tmp_path, kind):
+def test_the_controller_rides_through_bus_upsets(tmp_path, kind, load_skip):
     fields, counter, n = RIDE_THROUGH[kind]
     sc = _scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n')
     c, e = _hil(sc, 3.0)
-    _skip_if_the_machine_paused(c)
+    _assert_safe_at_the_end(c, e)
+    if why := _paused(c):
+        return load_skip(why)
     assert c["faults"] == [] and c["safe_state"] is None, c["faults"]
     assert e["counts"][counter] == pytest.approx(n, abs=40 if kind == "mavlink_garbage" else 0)
     hw = c["hardware_stats"]
@@ -128,6 +143,8 @@ def test_the_controller_rides_through_bus_upsets(tmp_path, kind):
     # that a loaded machine made miss many holds its commands for them (30.05 mm in a CI run)
     if c["missed"] <= 0.01 * 3.0 * RATE:
         assert e["metrics"]["max_mm"] < 30.0
+    else:
+        load_skip(f"the machine made the loop miss {c['missed']} periods: the tracking bound not judged")
 
 
 SAFE_STATE = {  # kind, fields, the latched reason, the bus's problem, its bound in periods
@@ -142,11 +159,14 @@ SAFE_STATE = {  # kind, fields, the latched reason, the bus's problem, its bound
 
 
 @pytest.mark.parametrize("kind", SAFE_STATE)
-def test_a_lost_or_faulted_drive_puts_the_robot_in_the_safe_state(tmp_path, kind):
+def test_a_lost_or_faulted_drive_puts_the_robot_in_the_safe_state(tmp_path, kind, load_skip):
     fields, reason, problem, periods = SAFE_STATE[kind]
     sc = _scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n')
     c, e = _hil(sc, 2.0)
-    _skip_if_the_machine_paused(c, before=1.0)
+    _assert_safe_at_the_end(c, e)
+    assert c["safe_state"] is not None  # paused or not, the fault (or the pause) latched the safe state
+    if why := _paused(c, before=1.0):
+        return load_skip(why)
     latched = [f for f in c["faults"] if f["latched"]]
     assert latched and latched[0]["reason"] == reason, c["faults"]
     latch = latched[0]

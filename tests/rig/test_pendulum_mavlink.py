@@ -53,15 +53,23 @@ def _paused_before(result, t: float) -> bool:
     return any(e["event"] == "overrun" and e["missed"] * T >= PAUSE_S and e["t"] <= t + 1e-9 for e in result.events)
 
 
-def _faults_not_from_a_pause(result) -> list:
-    return [
+def _faults_not_from_a_pause(result, load_skip) -> list:
+    """The run's faults but the timing faults a pause of the machine caused; those set
+    aside are a load-skip (the run ended in the safe state: that much is asserted)."""
+    kept = [
         f for f in result.faults if not (f["reason"] in ("deadline", "stale", "imu") and _paused_before(result, f["t"]))
     ]
+    assert result.last_command == ZERO_COMMAND
+    if len(kept) < len(result.faults):
+        load_skip(f"the machine paused the loop: {len(result.faults) - len(kept)} timing fault(s) set aside")
+    return kept
 
 
-def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_path):
+@pytest.mark.realtime
+@pytest.mark.exclusive
+def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_path, load_skip):
     result, stats, sent, seen, capture = _run(tmp_path)
-    assert _faults_not_from_a_pause(result) == [] and result.error is None, result.faults
+    assert _faults_not_from_a_pause(result, load_skip) == [] and result.error is None, result.faults
     assert result.periods + result.missed == pytest.approx(400, abs=1)
     # the capture came over the link too: 3 s of 100 Hz samples, decoded
     assert len(capture) == 300 and all(s.source == "HIGHRES_IMU" for s in capture)
@@ -83,6 +91,8 @@ def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_p
     assert math.degrees(math.sqrt(np.mean(np.square(err)))) < 1.0
 
 
+@pytest.mark.realtime
+@pytest.mark.exclusive
 @pytest.mark.parametrize(
     "kind, fields, counter, n",
     [
@@ -90,22 +100,27 @@ def test_the_imu_travels_over_mavlink_whole_and_the_tilt_follows_the_truth(tmp_p
         ("mavlink_garbage", "duration_s = 1.0\ngarbage_bytes = 40", "mavlink_garbage_bytes", 100 * 40),
     ],
 )
-def test_bad_mavlink_packets_are_counted_and_ridden_through(tmp_path, kind, fields, counter, n):
+def test_bad_mavlink_packets_are_counted_and_ridden_through(tmp_path, kind, fields, counter, n, load_skip):
     result, stats, sent, seen, _ = _run(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n', 3.0)
-    assert _faults_not_from_a_pause(result) == [], result.faults
+    assert _faults_not_from_a_pause(result, load_skip) == [], result.faults
     assert stats[counter] == pytest.approx(n, abs=40 if kind == "mavlink_garbage" else 0)
     assert stats["bad_data"] >= (3 if kind == "mavlink_crc" else 1)
     # the good messages all decoded: only the broken ones are lost
     assert stats["messages"]["HIGHRES_IMU"] == stats["sent"] - (3 if kind == "mavlink_crc" else 0)
 
 
-def test_a_silent_imu_latches_the_safe_state_before_the_motors_see_it(tmp_path):
+@pytest.mark.realtime
+@pytest.mark.exclusive
+def test_a_silent_imu_latches_the_safe_state_before_the_motors_see_it(tmp_path, load_skip):
     # 60 messages (600 ms) with a broken CRC: nothing valid arrives beyond imu_stale_s
     result, stats, sent, seen, _ = _run(tmp_path, '[[fault]]\nkind = "mavlink_crc"\nt_start = 1.0\ncount = 60\n')
     latched = [f for f in result.faults if f["latched"]]
     first = latched[0] if latched else None
     if first is not None and _paused_before(result, first["t"]) and (first["reason"] != "imu" or first["t"] < 1.0):
-        pytest.skip(f"the machine paused the loop before the fault (the safe state was already latched): {latched[0]}")
+        # the safe state came from the pause: it holds from its latch to the end all the same
+        assert all(cmd == ZERO_COMMAND for t, s, cmd, *_ in seen if t >= first["t"] - 1e-9)
+        assert result.last_command == ZERO_COMMAND
+        return load_skip(f"the machine paused the loop before the fault (the safe state was already latched): {first}")
     assert latched and latched[0]["reason"] == "imu" and "old" in latched[0]["detail"], result.faults
     t_latch = latched[0]["t"]
     # from the last valid sample the controller received: the watchdog's limit, then the
@@ -125,6 +140,8 @@ def test_the_mavlink_backend_is_refused_where_it_cannot_run(capsys):
     assert "the arm's backends are emulator" in capsys.readouterr().err
 
 
+@pytest.mark.realtime
+@pytest.mark.exclusive
 def test_the_summary_names_the_backend_and_the_links_counts(capsys, tmp_path):
     p = tmp_path / "p.toml"
     p.write_text(

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from drivers.interface import ZERO_COMMAND
+from drivers.timebase import ManualTime
 from rig.runtime.runner import prepared
 from rig.scenario import load_scenario
 
@@ -126,6 +127,28 @@ def test_an_exception_in_the_loop_ends_in_the_safe_state():
     assert res.last_command == ZERO_COMMAND and res.hardware_torque == (0.0, 0.0)
 
 
+@pytest.mark.parametrize("policy, latch", [("skip", 3008), ("late", 3002)])
+def test_deadline_streak_on_virtual_time(policy, latch):
+    """The real-time path (its clock, the threaded emulator, the watchdog) on virtual
+    time: the injected 3 ms periods at 1 kHz miss exactly 3 deadlines each. Under "skip"
+    periods 3000 and 3004 run and miss 3 + 3, and 'deadline' latches at 3008, as in
+    lockstep; under "late" period 3001 runs at once, misses deadlines 3004-3006, and the
+    streak of 6 latches at 3002. Nothing else is late: no stale reading, no late tick."""
+    sc = load_scenario(CHECKS / "overrun.toml")
+    rt = replace(sc.realtime, overrun_policy=policy)
+    with prepared(sc, clock="realtime", duration_s=3.1, realtime=rt, time_source=ManualTime()) as loop:
+        res = loop.run()
+    overruns = [(e["period"], e["missed"]) for e in res.events if e["event"] == "overrun"]
+    assert overruns[:2] == ([(3000, 3), (3004, 3)] if policy == "skip" else [(3000, 3), (3001, 3)])
+    assert [(f["reason"], f["period"]) for f in res.faults] == [("deadline", latch)]
+    assert res.last_command == ZERO_COMMAND
+    assert res.hardware_stats["emulator_late_ticks"] == len(overruns)  # the emulator caught up once per overrun
+    # skip: every period ran or was counted missed; late: every period ran, some late
+    assert res.periods + (res.missed if policy == "skip" else 0) == 3100
+
+
+@pytest.mark.exclusive
+@pytest.mark.realtime
 def test_deadline_streak_in_real_time():
     """On the real-time clock the watchdog latches 'deadline' at the first period after
     deadline_streak deadlines in a row were missed, counted from the loop's own overrun
@@ -230,8 +253,10 @@ def test_an_overrun_at_the_end_counts_only_the_runs_own_deadlines(clock):
     sc = load_scenario(CHECKS / "overrun.toml")
     sc.faults = tuple(replace(f, t_start=0.395, duration_s=1.0) for f in sc.faults)
     sc.safety = replace(sc.safety, stale_periods=200, deadline_streak=1000)
-    with prepared(sc, clock=clock, duration_s=0.4) as loop:
+    virtual = {"time_source": ManualTime()} if clock == "realtime" else {}
+    with prepared(sc, clock=clock, duration_s=0.4, **virtual) as loop:
         res = loop.run()
-    overruns = [e for e in res.events if e["event"] == "overrun"]
-    assert overruns and overruns[-1]["period"] >= 395, overruns
-    assert res.periods + res.missed == 400, (res.periods, res.missed, overruns[-3:])
+    overruns = [(e["period"], e["missed"]) for e in res.events if e["event"] == "overrun"]
+    # 395 misses 396-398; 399 runs and overruns past the end: its deadlines are not the run's
+    assert overruns == [(395, 3)], overruns
+    assert (res.periods, res.missed) == (397, 3)

@@ -63,6 +63,7 @@ def recorded(tmp_path_factory):
     return res, pub, final, msgs, schemas
 
 
+@pytest.mark.realtime
 def test_every_period_is_recorded_with_its_schema(recorded):
     res, pub, _, msgs, schemas = recorded
     assert not res.faults and res.error is None and pub.dropped == 0
@@ -72,6 +73,7 @@ def test_every_period_is_recorded_with_its_schema(recorded):
         assert JOINTS.decode(orjson.dumps(m)) == m
 
 
+@pytest.mark.realtime
 def test_the_messages_carry_the_runs_own_values(recorded):
     res, _, final, msgs, _ = recorded
     d, tr, n = final["diag"], final["truth"], final["norms"]

@@ -67,6 +67,7 @@ def recorded(tmp_path_factory):
     return res, pub, final, msgs, schemas, rec.files[0]
 
 
+@pytest.mark.realtime
 def test_every_period_is_recorded_with_its_schema(recorded):
     res, pub, _, msgs, schemas, _ = recorded
     assert not res.faults and res.error is None and pub.dropped == 0
@@ -78,6 +79,7 @@ def test_every_period_is_recorded_with_its_schema(recorded):
             assert mt.decode(orjson.dumps(m)) == m
 
 
+@pytest.mark.realtime
 def test_the_messages_carry_the_runs_own_values(recorded):
     res, _, final, msgs, _, _ = recorded
     d, tr = final["diag"], final["truth"]
@@ -107,6 +109,7 @@ def _tilt_rms(imu: list[dict]) -> dict:
     return {name: math.sqrt(np.mean((x[during] - true[during]) ** 2)) for name, x in (("kalman", est), ("accel", acc))}
 
 
+@pytest.mark.realtime
 def test_the_recording_shows_the_kalman_tilt_beating_the_accelerometer(recorded):
     msgs = recorded[3]
     rms = _tilt_rms(msgs["imu"])
@@ -119,6 +122,7 @@ def test_the_recording_shows_the_kalman_tilt_beating_the_accelerometer(recorded)
     assert last["bias_est"] == pytest.approx(last["bias_true"], rel=0.05)
 
 
+@pytest.mark.realtime
 def test_rig_report_on_the_recording_gives_the_pendulums_measures(recorded, tmp_path, capsys):
     import json
 

@@ -4,7 +4,7 @@ what it drops."""
 
 import json
 import math
-import os
+import random
 import time
 
 import orjson
@@ -36,7 +36,14 @@ def test_roundtrip_and_nan_becomes_null():
 
 @pytest.mark.parametrize(
     "payload",
-    [b"", b"\x00\xff garbage", b"[1, 2]", b'{"seq": 1}', orjson.dumps({"seq": "one", "t": 0.0}), os.urandom(64)],
+    [
+        b"",
+        b"\x00\xff garbage",
+        b"[1, 2]",
+        b'{"seq": 1}',
+        orjson.dumps({"seq": "one", "t": 0.0}),
+        random.Random(7).randbytes(64),  # the same bytes in every xdist worker
+    ],
 )
 def test_malformed_payloads_are_refused(payload):
     with pytest.raises(MalformedPayload):
@@ -62,6 +69,7 @@ def test_keys_and_configs():
     assert cfg is False
 
 
+@pytest.mark.realtime
 def test_a_run_published_over_loopback_arrives_whole():
     """A lockstep run publishes every period's state from the publishing process; a
     session subscribed over loopback receives every message, in order, decodable, and
@@ -141,6 +149,7 @@ def _hand_over(pub, n):
     return (time.perf_counter() - t0) / n * 1e6
 
 
+@pytest.mark.realtime
 def test_a_full_queue_drops_the_oldest_and_counts_it():
     """The worker asleep (flush every 10 s): 25 samples into a 10-sample queue; on close
     the 10 newest are published, the 15 oldest counted as dropped, and the state
@@ -166,6 +175,7 @@ def test_a_full_queue_drops_the_oldest_and_counts_it():
     assert LOOP.decode([p for k, p in got if k.endswith("/loop")][-1])["dropped"] == 15
 
 
+@pytest.mark.subprocess
 def test_the_ring_never_hands_over_a_torn_sample():
     """A producer process overwriting a small ring as fast as it can while this process
     reads it: every item read is whole (all its fields equal its index), in order, and
@@ -204,6 +214,8 @@ def test_a_bad_zenoh_configuration_is_a_clear_error(tmp_path):
         TelemetryPublisher("x", WmrRows(1.0), config_file=bad)
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 def test_sessions_close_and_the_process_exits():
     """A process that opens a session, subscribes and publishes exits promptly."""
     import subprocess
@@ -219,6 +231,7 @@ def test_sessions_close_and_the_process_exits():
     assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.realtime
 def test_every_event_is_published_beyond_the_runs_own_bound():
     """The run keeps its first MAX_RECORDED events; telemetry publishes every one, as it
     happens (the watchdog calls the publisher)."""

@@ -23,6 +23,7 @@ def read_all(path):
         return [(ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data) for sch, ch, msg in r.iter_messages()]
 
 
+@pytest.mark.realtime
 def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
     sc = load_scenario("robot-circle")
     junk = (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40))
@@ -69,6 +70,8 @@ def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
     assert [m[2] for m in read_all(fixed)] == list(range(200))
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
     """rig record and rig control --telemetry, two processes through a loopback peer:
     the recording holds every state message the controller published."""
@@ -157,6 +160,7 @@ def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
     return res, rec
 
 
+@pytest.mark.realtime
 def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
     import json
 
@@ -172,6 +176,7 @@ def test_report_on_a_recording_gives_the_runs_metrics(tmp_path, capsys):
     assert out["scenario"] == "robot-circle" and len(out["figures"]) >= 3
 
 
+@pytest.mark.realtime
 def test_replay_into_a_second_recorder_gives_the_same_messages(tmp_path):
     from telemetry.replay import replay
 
@@ -206,6 +211,8 @@ def _proc(*args, root=None):
     )
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_path):
     """Controller, router and recorder in three processes. The recorder is SIGKILLed
     mid-run: `rig record recover` gives a valid file (CRCs checked) holding every state
@@ -255,6 +262,8 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
     assert [m[2] for m in states] == list(range(len(states)))
 
 
+@pytest.mark.subprocess
+@pytest.mark.realtime
 def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same_metrics(tmp_path, capsys):
     """Router, recorder and a 60 s, 1 kHz real-time controller in three processes: the
     recording holds every message published (by count, and by sequence number on every
@@ -314,6 +323,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
     assert lat["messages"] == run["periods"] and 0 < lat["p50_us"] <= lat["p99_us"] <= lat["max_us"]
 
 
+@pytest.mark.realtime
 def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
     from telemetry.schemas import STATE
 
@@ -340,6 +350,7 @@ def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
     assert seqs == list(range(400))  # every message once, in order, across the files
 
 
+@pytest.mark.realtime
 def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file(tmp_path, monkeypatch):
     import errno
     import io
