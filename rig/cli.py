@@ -77,6 +77,17 @@ def _lazy(target: str):
     return run
 
 
+def _cmd_reproduce(args) -> int:
+    from rig.reproduce import SecondsError
+
+    target = {"pendulum": "rig.reproduce.pendulum:main", "manipulator": "rig.reproduce.manipulator:main"}
+    try:
+        return _lazy(target.get(args.paper, "rig.reproduce.wmr:main"))(args)
+    except SecondsError as exc:  # raised before anything runs
+        print(f"rig reproduce {args.paper}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
 def _cmd_bench(args) -> int:
     module = (
         "rig.bench_dashboard"
@@ -190,9 +201,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument(
         "--seconds",
         type=_positive_seconds,
-        help="manipulator: the run's length (default 20 s); "
-        "wmr-thesis: each run's (default 360 s; the ATE "
-        "windows end by 50 s)",
+        metavar="S",
+        help="a shorter run (default: the paper's length). wmr: stop each path at S s (default its end, "
+        "zigzag 56 s, circle 66 s; at least 14 s, past the zigzag's first corner); wmr-thesis: each run's "
+        "length (default 360 s; the ATE windows end by 50 s); pendulum: only the first S / 5 of section "
+        "VII's four 5 s steps (S = 5, 10, 15 or 20, the default); manipulator: the run's length (default 20 s)",
     )
     rp.add_argument("--out", default=None, help="output folder (default: out/reproduce-<paper>)")
     rp.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
@@ -203,13 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
         "beside the sampled AFC, labelled)",
     )
-    rp.set_defaults(
-        func=lambda args: _lazy(
-            {"pendulum": "rig.reproduce.pendulum:main", "manipulator": "rig.reproduce.manipulator:main"}.get(
-                args.paper, "rig.reproduce.wmr:main"
-            )
-        )(args)
-    )
+    rp.set_defaults(func=_cmd_reproduce)
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
     c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")

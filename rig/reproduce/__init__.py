@@ -5,6 +5,22 @@ from __future__ import annotations
 from pathlib import Path
 
 
+class SecondsError(ValueError):
+    """A ``--seconds`` a reproduction cannot use: ``rig reproduce`` prints it on one line
+    (``rig reproduce <paper>: --seconds S: why``) and exits 2, before anything runs."""
+
+    def __init__(self, seconds: float, why: str):
+        super().__init__(f"--seconds {seconds:g}: {why}")
+
+
+def need_seconds(seconds: float | None, need: float, why: str) -> None:
+    """Refuse (:class:`SecondsError`) a run of ``seconds`` shorter than ``need``, the time by
+    which what the tables are computed over has ended (``why`` says what); None: the
+    reproduction's own length, always enough."""
+    if seconds is not None and seconds < need:
+        raise SecondsError(seconds, why)
+
+
 def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None = None) -> int:
     """Write ``results.json`` and ``report.md`` into ``out`` and print the results (JSON,
     or ``shown``, by default the report, and where they went); ``res["wall_s"]`` is set."""

@@ -19,6 +19,10 @@ it stays within 5 % of that peak around its final value. Table V (Eq. 18-20, the
 run): SAE, SSE, STAE, STSE of e_v (m/s), e_sigma (rad/s) and e_omega3 = -theta3' (deg/s),
 and log10 of their product. The paper's Table V is from its robot; its Table IV has
 simulation and implementation columns: both are printed beside the rig's.
+
+``--seconds S`` (5, 10, 15 or 20, the default) runs only the first S / 5 steps: Table IV
+is unchanged (the first step's), Table V and the rest are over the steps run
+(``run_steps``).
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumCon
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
 from drivers.virtual.imu import G
 from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
-from rig.reproduce import finish
+from rig.reproduce import SecondsError, finish, need_seconds
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
 PAPER_TABLE_IV = {
@@ -85,12 +89,14 @@ def simulate(
     scheme: str,
     *,
     step_s: float = 5.0,
+    steps: int = len(V_STEPS),
     calibration_s: float = 5.0,
     seed: int = 0,
     emulator: PendulumEmulatorConfig | None = None,
     controller: PendulumControllerConfig | None = None,
 ) -> dict:
-    """One scheme through the four steps; the log as arrays (``COLUMNS``)."""
+    """One scheme through the first ``steps`` of the four steps (all by default); the log
+    as arrays (``COLUMNS``)."""
     cfg = controller or PendulumControllerConfig()
     emu = VirtualPendulum(emulator or PendulumEmulatorConfig(seed=seed))
     period = 1.0 / cfg.rate_hz
@@ -105,7 +111,7 @@ def simulate(
     n = int(round(step_s * cfg.rate_hz))
     rows = []
     t0 = emu.t
-    for k in range(4 * n):
+    for k in range(steps * n):
         ref = (V_STEPS[k // n], SIGMA_STEPS[k // n])
         m = PendulumReading(emu.t - t0, emu.read_encoders(), emu.read_currents(), emu.imu_sample)
         u = ctl.step(m, ref)
@@ -185,7 +191,7 @@ def tilt_quality(log: dict) -> dict:
     n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
     k2 = int(round(2.0 / (log["t"][1] - log["t"][0])))
     steps = np.zeros(len(log["t"]), bool)
-    for s in range(4):
+    for s in range(len(V_STEPS)):  # the steps past a shorter log's end are empty slices
         steps[s * n : s * n + k2] = True
     out = {}
     for label, mask in (("run", np.ones_like(steps)), ("steps", steps)):
@@ -247,7 +253,11 @@ def markdown(res: dict) -> str:
             + " | ".join(fmt(p) for p in paper)
             + " |"
         )
-    lines += ["", "## Table V: error integrals of the whole run (e_v m/s, e_sigma rad/s, e_omega3 deg/s)", ""]
+    lines += [
+        "",
+        f"## Table V: error integrals of the whole run ({res['seconds']:g} s; e_v m/s, e_sigma rad/s, e_omega3 deg/s)",
+        "",
+    ]
     for s, r in res["schemes"].items():
         lines += [
             f"**{s}** (rig, then the paper's robot where it has this scheme)",
@@ -359,14 +369,13 @@ def winners(res: dict) -> dict:
     return out
 
 
-def steady_errors(log: dict) -> list[float]:
-    """|v_d - v| over the last second of each step, largest, m/s."""
+def steady_errors(log: dict, reference: str = "v_d", actual: str = "v") -> list[float]:
+    """|reference - actual| over the last second of each step, largest (the speed's, m/s,
+    by default; ``"sigma_d", "sigma"``: the yaw rate's, rad/s)."""
     n = int(round(log["step_s"] / (log["t"][1] - log["t"][0])))
     k = n // 5
-    return [
-        float(np.abs(log["v"][(s + 1) * n - k : (s + 1) * n] - log["v_d"][(s + 1) * n - k : (s + 1) * n]).max())
-        for s in range(4)
-    ]
+    e = log[actual] - log[reference]
+    return [float(np.abs(e[(s + 1) * n - k : (s + 1) * n]).max()) for s in range(len(log["t"]) // n)]
 
 
 def mismatched_robot() -> PendulumEmulatorConfig:
@@ -375,23 +384,46 @@ def mismatched_robot() -> PendulumEmulatorConfig:
 
 
 def _outcome(log: dict) -> dict:
+    last_s = int(round(1.0 / (log["t"][1] - log["t"][0])))  # a second's samples
+    tilt = np.degrees(np.abs(log["theta3"]))
     return {
         "table_iv": table_iv(log),
         "table_v": table_v(log),
         "steady_speed_error_m_s": steady_errors(log),
-        "max_abs_tilt_deg": float(np.degrees(np.abs(log["theta3"]).max())),
+        "steady_yaw_rate_error_rad_s": steady_errors(log, "sigma_d", "sigma"),
+        "max_abs_tilt_deg": float(tilt.max()),
+        # over the run's last second: at rest again, when the run ends on a step to 0 m/s
+        "final_abs_tilt_deg": float(tilt[-last_s:].max()),
     }
 
 
-def reproduce(out: Path, step_s: float = 5.0) -> dict:
+def run_steps(seconds: float | None, step_s: float = 5.0) -> int:
+    """How many of the four steps a run of ``seconds`` holds (None: all four, the paper's
+    run). A shorter run is a prefix of whole steps: Table IV is the first step's, Table V
+    and the rest are computed over the steps run; anything else is refused
+    (:class:`rig.reproduce.SecondsError`)."""
+    if seconds is None:
+        return len(V_STEPS)
+    need_seconds(seconds, step_s, f"Table IV is the first step's, which ends at {step_s:g} s")
+    steps = round(seconds / step_s)
+    if steps > len(V_STEPS) or abs(seconds - steps * step_s) > 1e-9:
+        whole = ", ".join(f"{k * step_s:g}" for k in range(1, len(V_STEPS) + 1))
+        raise SecondsError(seconds, f"the run is a prefix of section VII's {step_s:g} s steps: {whole} s")
+    return steps
+
+
+def reproduce(out: Path, step_s: float = 5.0, seconds: float | None = None) -> dict:
+    """``seconds``: run only the first steps (``run_steps``) instead of all four."""
     from controller.pendulum.design import PAPER_K, PAPER_NU, PAPER_NX, design
 
+    steps = run_steps(seconds, step_s)
     out.mkdir(parents=True, exist_ok=True)
-    logs, res = {}, {"step_s": step_s, "rate_hz": PendulumControllerConfig().rate_hz, "schemes": {}}
+    rate_hz = PendulumControllerConfig().rate_hz
+    logs, res = {}, {"step_s": step_s, "seconds": steps * step_s, "rate_hz": rate_hz, "schemes": {}}
     for scheme in SCHEMES:
-        log = simulate(scheme, step_s=step_s)
+        log = simulate(scheme, step_s=step_s, steps=steps)
         logs[scheme] = log
-        off = simulate(scheme, step_s=step_s, emulator=mismatched_robot())
+        off = simulate(scheme, step_s=step_s, steps=steps, emulator=mismatched_robot())
         res["schemes"][scheme] = {
             **_outcome(log),
             "tilt": tilt_quality(log),
@@ -401,7 +433,7 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
     # the ablation: AFC's outer loop and QC without the AFC loop proper (Q_i = 0)
     no_q = PendulumControllerConfig(afc=AfcConfig(disturbance_feedback=False))
     res["afc_without_disturbance_feedback"] = {
-        robot: _outcome(simulate("AFC", step_s=step_s, emulator=emu, controller=no_q))
+        robot: _outcome(simulate("AFC", step_s=step_s, steps=steps, emulator=emu, controller=no_q))
         for robot, emu in (("nominal", None), ("mismatched", mismatched_robot()))
     }
     d = design()
@@ -423,6 +455,6 @@ def reproduce(out: Path, step_s: float = 5.0) -> dict:
 def main(args) -> int:
     out = Path(args.out or "out/reproduce-pendulum")
     t0 = time.perf_counter()
-    res = reproduce(out)
+    res = reproduce(out, seconds=args.seconds)
     res["wall_s"] = time.perf_counter() - t0
     return finish(out, res, markdown(res), args.json)

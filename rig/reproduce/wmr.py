@@ -3,7 +3,9 @@
 Every scheme runs on each path of the paper, with and without its disturbance, in the
 'paper' fidelity profile; the rig's table is printed beside the paper's with a column
 saying whether the schemes come out in the same order. What the paper's numbers can
-and cannot be compared with is in docs/reproduction-wmr.md.
+and cannot be compared with is in docs/reproduction-wmr.md. ``--seconds S`` stops each
+path's runs at S s (paper 000: at least ``PAPER_MIN_S``) or sets each run's length
+(thesis 001: past its ATE windows); a shorter run is refused before anything runs.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 from rig.lockstep import run_lockstep
 from rig.metrics import tracking_metrics
 from rig.plots import plot_comparison
-from rig.reproduce import finish
+from rig.reproduce import finish, need_seconds
 from rig.scenario import load_scenario, parse_scenario
 
 #: Reproductions record every 5th period (200 Hz at 1 kHz control): metrics and plots
@@ -50,6 +52,9 @@ PAPER_TABLES = {
     },
 }
 PAPER_SCENARIOS = {"zigzag": "paper-zigzag", "circle": "paper-circle"}
+#: The shortest ``--seconds`` of ``rig reproduce wmr``: the zigzag's reference turns at its
+#: first corner from 12 to 14 s (``Zigzag.corner_times``); a shorter run is a straight line
+PAPER_MIN_S = 14.0
 
 #: Thesis: PD, AFC, PD+AFC with fuzzy inertia; the rig's names for them.
 THESIS_SCHEMES = {"PD": "PD", "AFC": "AFC-FL", "PD+AFC": "PD-AFC-FL"}
@@ -145,11 +150,18 @@ def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
     return out
 
 
-def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) -> dict:
+def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False, seconds: float | None = None) -> dict:
+    """``seconds``: stop each path's runs there instead of at the path's end (zigzag 56 s,
+    circle 66 s): Tables 6-7 are then the mean errors over that first part of each path,
+    which must hold the zigzag's first corner (``PAPER_MIN_S``)."""
+    need_seconds(seconds, PAPER_MIN_S, f"Table 6's zigzag turns its first corner by {PAPER_MIN_S:g} s")
+    lengths = {scen: load_scenario(scen).run.duration_s for scen in PAPER_SCENARIOS.values()}
+    if seconds is not None:
+        lengths = {scen: min(seconds, s) for scen, s in lengths.items()}
     cases = []
     modes = [False, True] if algebraic else [False]
     specs = [
-        (scen, name, dist, alg)
+        (scen, name, dist, alg, lengths[scen])
         for scen in PAPER_SCENARIOS.values()
         for alg in modes
         for dist in (False, True)
@@ -161,7 +173,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
             for dist in (False, True):
                 results, controllers = [], {}
                 for name in PAPER_SCHEMES:
-                    r = runs[(scen_name, name, dist, alg)]
+                    r = runs[(scen_name, name, dist, alg, lengths[scen_name])]
                     controllers[name] = _entry(r, r.metrics)
                     results.append(r)
                 tag = f"{path}-{'disturbed' if dist else 'nominal'}{'-algebraic' if alg else ''}"
@@ -178,6 +190,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
                     "disturbance": dist,
                     "profile": "paper",
                     "afc": "algebraic" if alg else "sampled",
+                    "seconds": lengths[scen_name],
                     "controllers": controllers,
                     "paper": {
                         "mean_x_mm": dict(zip(PAPER_SCHEMES, table["x"])),
@@ -190,7 +203,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False) 
                     "figures": [str(f) for f in figs],
                 }
                 cases.append(case)
-    return {"paper": "000", "cases": cases}
+    return {"paper": "000", "cases": cases, "seconds": seconds}  # None: each path to its end
 
 
 def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = None) -> dict:
@@ -198,8 +211,7 @@ def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = 
     end by 50 s, so any length past them gives the same ATE tables (the whole-run errors,
     mean |e| and the rest, are of the shorter run)."""
     end = max(b for w in THESIS_WINDOWS.values() for pair in w.values() for _, b in pair)
-    if seconds is not None and seconds < end:
-        raise ValueError(f"--seconds {seconds:g}: the thesis's ATE windows run to {end} s")
+    need_seconds(seconds, end, f"the thesis's ATE windows run to {end:g} s")
     cases = []
     specs = [
         (scen, name, dist, False, seconds)
@@ -261,6 +273,12 @@ def _paper_markdown(res: dict) -> str:
         "'paper' profile (ideal sensors and actuators, ODE3 at the control rate).",
         "",
     ]
+    if res.get("seconds") is not None:
+        lines += [
+            f"Shortened run (--seconds {res['seconds']:g}): the means are over each path's first "
+            f"{res['seconds']:g} s, not the paper's whole paths.",
+            "",
+        ]
     for case in res["cases"]:
         lines.append(
             f"## {case['path']}, {'with' if case['disturbance'] else 'without'} disturbance, AFC {case['afc']}"
@@ -319,18 +337,11 @@ def main(args) -> int:
     thesis = args.paper == "wmr-thesis"
     out = Path(args.out or f"out/reproduce-{args.paper}")
     t0 = time.perf_counter()
-    if args.seconds is not None and not thesis:
-        print("rig reproduce wmr: --seconds is for wmr-thesis and manipulator", file=sys.stderr)
-        return 2
-    try:
-        res = (
-            reproduce_thesis(out, quiet=args.json, seconds=args.seconds)
-            if thesis
-            else reproduce_paper(out, algebraic=args.algebraic, quiet=args.json)
-        )
-    except ValueError as exc:
-        print(f"rig reproduce {args.paper}: {exc}", file=sys.stderr)
-        return 2
+    res = (
+        reproduce_thesis(out, quiet=args.json, seconds=args.seconds)
+        if thesis
+        else reproduce_paper(out, algebraic=args.algebraic, quiet=args.json, seconds=args.seconds)
+    )
     res["wall_s"] = time.perf_counter() - t0
     notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
     tables = _thesis_markdown(res) if thesis else _paper_markdown(res)

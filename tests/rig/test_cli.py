@@ -90,3 +90,26 @@ def test_bench_reports_every_figure(tmp_path):
     assert {"ls", "type1_mamdani", "scikit_fuzzy"} <= set(out["inference"])
     assert set(out["lockstep"]) == {"paper", "realistic"}
     assert out["baseline_us"] > 0
+
+
+def test_bench_dashboard_without_its_extra_says_how_to_install_it(monkeypatch, capsys):
+    """playwright and websockets are the 'bench' extra, not runtime dependencies."""
+    import importlib.util
+
+    from rig.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "playwright" else real(name, *a))
+    assert main(["bench", "--dashboard", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "playwright not installed" in err and "uv sync --extra bench" in err and "afc-rig[bench]" in err
+
+
+def test_the_runtime_dependencies_hold_no_test_or_bench_client():
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())["project"]
+    names = {d.split("=")[0].split(">")[0].split("[")[0].strip() for d in project["dependencies"]}
+    assert not names & {"playwright", "websockets", "pytest", "scikit-fuzzy", "hypothesis"}
+    assert {d.split("=")[0] for d in project["optional-dependencies"]["bench"]} == {"playwright", "websockets"}

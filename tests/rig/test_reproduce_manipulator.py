@@ -20,6 +20,7 @@ def result(tmp_path_factory):
     return json.loads((out / "results.json").read_text()), out
 
 
+@pytest.mark.reproduction
 def test_every_controller_and_variance_is_reported_beside_table_1(result):
     res, out = result
     assert res["paper_table_1"] == {k: list(v) for k, v in PAPER_TABLE_1.items()}
@@ -32,8 +33,26 @@ def test_every_controller_and_variance_is_reported_beside_table_1(result):
     report = (out / "report.md").read_text()
     assert "Table 1" in report and "(0.9214)" in report
     assert report.count("type-3 beats") == 2  # with the rig's laws and with section 6's
+    assert res["seconds"] == 3.0
 
 
+@pytest.mark.reproduction
+def test_noise_costs_the_rigs_laws_tracking_and_section_6s_chatter_most(result):
+    # as the 20 s run (docs/manipulator.md): the rig's laws track worse as the noise grows,
+    # yet below Table 1's RMSE at every variance; section 6's sign compensator switches on
+    # the noise, a control far busier than the rig's laws' boundary layer gives
+    res, _ = result
+    for k in ("T1", "T2", "T3"):
+        rig, s6 = res["controllers"][k], res["controllers"][f"{k}-s6"]
+        rmse = [rig[f"{v:g}"]["rmse_mean_rad"] for v in NOISE_VARIANCES]
+        assert rmse[0] < rmse[1] < rmse[2], (k, rmse)
+        assert all(r < paper for r, paper in zip(rmse, PAPER_TABLE_1[k])), (k, rmse)
+        for var in ("0.05", "0.2"):
+            for j in range(2):
+                assert s6[var]["chattering_tv_per_s"][j] > 10 * rig[var]["chattering_tv_per_s"][j], (k, var, j)
+
+
+@pytest.mark.reproduction
 def test_without_noise_every_controller_tracks_and_afc_tracks_closest(result):
     res, _ = result
     quiet = {name: res["controllers"][name]["0"] for name in CONTROLLERS}
@@ -45,6 +64,7 @@ def test_without_noise_every_controller_tracks_and_afc_tracks_closest(result):
         assert quiet[k]["rmse_mean_rad"] < 0.5 * quiet[f"{k}-s6"]["rmse_mean_rad"], k
 
 
+@pytest.mark.reproduction
 def test_under_table_1s_noise_the_rigs_laws_keep_the_fuzzy_controllers_tracking(result):
     """With section 6's laws the sign compensator bangs on noise (its bounds fed by |s|,
     mostly noise) and joint 2 is lost; the dead zone and boundary layer keep it."""
@@ -66,7 +86,7 @@ def test_a_run_that_leaves_the_arm_is_stopped_and_marked():
     assert "diverged at" in line
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # a long lockstep run (10 simulated minutes), not a reproduction
 def test_the_learning_laws_keep_the_parameters_bounded_over_ten_minutes():
     """T3 with the rig's laws, 10 minutes of y_r = sin t (250 Hz, without noise, where
     the dead zone stays open and every law adapts): every learned vector and bound stays

@@ -1,7 +1,13 @@
 """``rig reproduce pendulum``: every scheme keeps the body's sway bounded and tracks the
 steps of section VII; the Kalman tilt beats the accelerometer alone by five times during
 the steps and finds the gyro's bias; the report names a winner for every measure and
-puts the paper's numbers beside the rig's."""
+puts the paper's numbers beside the rig's.
+
+``rig reproduce pendulum --seconds 10``: the first two steps (0.4 m/s and 0.5 rad/s, then
+rest). Table IV is the first step's, the same as the full run's; every verdict and
+winner asserted here is the full 20 s run's too (compared when --seconds was added,
+docs/reproduction-pendulum.md; Table V's SSE overall is a near-tie that the shorter run
+gives the LQG, and 5 s, one step, changes two more)."""
 
 import json
 
@@ -9,30 +15,50 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.reproduce.pendulum import PAPER_TABLE_IV, simulate, table_iv, table_v
+from rig.reproduce.pendulum import PAPER_TABLE_IV, table_iv, table_v
+
+SECONDS = 10.0
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     out = tmp_path_factory.mktemp("pendulum")
-    assert main(["reproduce", "pendulum", "--json", "--out", str(out)]) == 0
+    assert main(["reproduce", "pendulum", "--seconds", f"{SECONDS:g}", "--json", "--out", str(out)]) == 0
     return json.loads((out / "results.json").read_text()), out
 
 
-def test_every_scheme_tracks_the_steps_with_the_sway_bounded():
-    for scheme in ("LQG", "FUZZY", "AFC"):
-        log = simulate(scheme, step_s=5.0)
-        n = 500
-        for s in range(4):  # the last second of each step: on the reference
-            sl = slice(s * n + 400, (s + 1) * n)
-            assert np.abs(log["v"][sl] - log["v_d"][sl]).max() < 0.01, (scheme, s)
-            assert np.abs(log["sigma"][sl] - log["sigma_d"][sl]).max() < 0.02, (scheme, s)
-        assert np.degrees(np.abs(log["theta3"])).max() < 45.0
+@pytest.mark.reproduction
+def test_every_scheme_tracks_the_steps_with_the_sway_bounded(result):
+    res, _ = result
+    assert res["seconds"] == SECONDS and res["step_s"] == 5.0
+    for scheme, r in res["schemes"].items():
+        # the last second of each step: on the reference
+        assert len(r["steady_speed_error_m_s"]) == len(r["steady_yaw_rate_error_rad_s"]) == SECONDS / 5.0
+        assert max(r["steady_speed_error_m_s"]) < 0.01, (scheme, r["steady_speed_error_m_s"])
+        assert max(r["steady_yaw_rate_error_rad_s"]) < 0.02, (scheme, r["steady_yaw_rate_error_rad_s"])
+        assert r["max_abs_tilt_deg"] < 45.0, scheme
         # at rest again the sway has died down to a small limit cycle at most (the fuzzy
         # scheme's PI integrators against the encoders' digits: about 0.1 deg)
-        assert np.degrees(np.abs(log["theta3"][-100:])).max() < 0.5
+        assert r["final_abs_tilt_deg"] < 0.5, (scheme, r["final_abs_tilt_deg"])
 
 
+@pytest.mark.reproduction
+def test_the_lqg_wins_the_transient_and_the_fuzzy_scheme_the_sway(result):
+    # docs/reproduction-pendulum.md: the LQG is faster and overshoots less than the fuzzy
+    # scheme; it wins SAE, STAE and STSE overall, the fuzzy scheme only the sway (e_omega3)
+    res, _ = result
+    iv = {s: r["table_iv"] for s, r in res["schemes"].items()}
+    assert iv["LQG"]["rise_s"] < iv["FUZZY"]["rise_s"] and iv["LQG"]["overshoot_m_s"] < iv["FUZZY"]["overshoot_m_s"]
+    wins = res["winners"]
+    assert wins["Table IV rise_s"] == wins["Table IV settling_s"] == "LQG"
+    for m in ("SAE", "SSE", "STAE", "STSE"):
+        assert wins[f"Table V {m} e_omega3"] == "FUZZY", m
+        assert wins[f"Table V {m} e_v"] == wins[f"Table V {m} e_sigma"] == "LQG", m
+    for m in ("SAE", "STAE", "STSE"):
+        assert wins[f"Table V {m} overall"] == "LQG", m
+
+
+@pytest.mark.reproduction
 def test_table_iv_beside_the_paper(result):
     res, _ = result
     # the paper's simulation of its two schemes (Table IV): rise time, speed overshoot and
@@ -56,6 +82,7 @@ def test_table_iv_beside_the_paper(result):
         assert wins == min(vals, key=vals.get), (key, vals)
 
 
+@pytest.mark.reproduction
 def test_the_linearisation_is_reported_beside_eq_d(result):
     res, out = result
     entries = res["design"]["eq_d"]
@@ -91,6 +118,7 @@ def test_table_v_of_a_known_error():
         assert v[m][3] == pytest.approx(np.log10(v[m][0] * v[m][1] * v[m][2]))
 
 
+@pytest.mark.reproduction
 def test_the_kalman_tilt_beats_the_accelerometer_and_finds_the_bias(result):
     res, _ = result
     for scheme, r in res["schemes"].items():
@@ -99,10 +127,12 @@ def test_the_kalman_tilt_beats_the_accelerometer_and_finds_the_bias(result):
         assert q["bias_final"]["kalman"] == pytest.approx(q["bias_final"]["true"], rel=0.02)
 
 
+@pytest.mark.reproduction
 def test_the_report_and_the_figure_are_written(result):
     res, out = result
     md = (out / "report.md").read_text()
     assert "Table IV" in md and "paper sim LQG" in md and "N_u (rig)" in md
+    assert f"error integrals of the whole run ({SECONDS:g} s;" in md
     # the AFC ablation is reported beside AFC, on both robots (tests/controller/test_pendulum_afc.py
     # asserts what it shows)
     assert "## What the AFC loop adds" in md and md.count("| AFC, Q_i = 0 |") == 2
@@ -119,3 +149,17 @@ def test_step_metrics_of_a_known_response():
     assert m["rise_s"] == pytest.approx(0.5 * np.log(9), abs=0.011)  # 10-90 % of a first-order lag
     assert m["settling_s"] == pytest.approx(-0.5 * np.log(0.05), abs=0.011)
     assert m["overshoot_m_s"] == 0.0
+
+
+@pytest.mark.parametrize(
+    "seconds, why",
+    [
+        ("4", "Table IV is the first step's, which ends at 5 s"),
+        ("12", "the run is a prefix of section VII's 5 s steps: 5, 10, 15, 20 s"),
+        ("25", "the run is a prefix of section VII's 5 s steps: 5, 10, 15, 20 s"),
+    ],
+)
+def test_runs_that_are_not_whole_steps_of_the_paper_are_refused(tmp_path, capsys, seconds, why):
+    assert main(["reproduce", "pendulum", "--seconds", seconds, "--out", str(tmp_path / "p")]) == 2
+    assert capsys.readouterr().err == f"rig reproduce pendulum: --seconds {seconds}: {why}\n"
+    assert not (tmp_path / "p").exists()
