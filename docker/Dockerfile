@@ -13,5 +13,5 @@ COPY pyproject.toml uv.lock README.md ./
 RUN python3 -m pip install --no-cache-dir uv==0.13.15 \
  && python3 -m uv sync --frozen --no-install-project
 COPY . .
-RUN python3 -m uv sync --frozen
+RUN python3 -m uv sync --frozen --compile-bytecode
 CMD ["python3", "-m", "uv", "run", "rig", "demo"]

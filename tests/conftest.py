@@ -36,10 +36,25 @@ def pytest_configure(config):
     config.pluginmanager.register(LoadSkips(), "afc-rig-load-skips")
 
 
+#: the order tests are handed to xdist's workers: the longest tiers first, so that the
+#: two workers end together (the fast tests fill in at the end)
+_FIRST = ("reproduction", "browser", "subprocess", "slow", "realtime")
+
+
+def _rank(item) -> int:
+    return next((i for i, m in enumerate(_FIRST) if item.get_closest_marker(m)), len(_FIRST))
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if not any(item.get_closest_marker(m) for m in NEEDS):
             item.add_marker(pytest.mark.fast)
+        # a module whose tests share a module-scoped fixture (a reproduction, a recorded
+        # run) stays on one worker (--dist loadgroup), so the fixture runs once
+        defs = item._fixtureinfo.name2fixturedefs.values()
+        if any(d[-1].scope == "module" for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    items.sort(key=_rank)
 
 
 @pytest.fixture(autouse=True)

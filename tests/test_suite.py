@@ -37,7 +37,7 @@ def test_every_tier_is_declared_and_named_in_the_readme():
 
 def test_tests_run_has_the_static_checks_before_the_tests():
     script = (ROOT / "tests" / "run").read_text()
-    steps = ("step ruff check", "step ruff format --check", "step mypy", 'step pytest -q -n 2 --dist loadscope -m "not')
+    steps = ("step ruff check", "step ruff format --check", "step mypy", 'step pytest -q -n 2 --dist loadgroup -m "not')
     order = [script.index(step) for step in steps]
     assert order == sorted(order)
     assert '-m "not exclusive"' in script and "-m exclusive" in script
@@ -68,7 +68,8 @@ def test_paused(load_skip):
 
 
 @pytest.mark.realtime  # its inner session sleeps: the guard under test is this test's own too
-def test_the_fast_tier_guards_itself_and_load_skips_are_counted(pytester):
+def test_the_fast_tier_guards_itself_and_load_skips_are_counted(pytester, monkeypatch):
+    monkeypatch.delenv("RIG_LOAD_SKIPS", raising=False)  # the inner run's are not this run's
     pytester.makeconftest("from tests.conftest import *  # noqa: F403\n")
     pytester.makepyfile(test_inner=INNER)
     pytester.syspathinsert(ROOT)

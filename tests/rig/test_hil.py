@@ -55,13 +55,15 @@ def _paused(c, before=float("inf")) -> str | None:
     return None
 
 
-def _assert_safe_at_the_end(c, e):
+def _assert_safe_at_the_end(c, e, silent=()):
     """What holds however the machine treated the run: both processes ended without an
     error, the controller's last command was zero torque with the motors disabled, and
-    no emulated drive was left enabled."""
+    no emulated drive that still listened was left enabled (a drive gone silent hears no
+    disable: stopping on its own is the drive's side, issue 18)."""
     assert c["error"] is None and e["error"] is None, (c["error"], e["error"])
     assert c["last_command"] == {"torque": [0.0, 0.0], "enable": False}
-    assert all(d["state"] != "OPERATION ENABLED" for d in e["drives"].values()), e["drives"]
+    listening = {n: d for n, d in e["drives"].items() if n not in silent}
+    assert all(d["state"] != "OPERATION ENABLED" for d in listening.values()), e["drives"]
 
 
 def test_bench_hil_30_s_tracks_as_in_process(tmp_path, load_skip):
@@ -163,7 +165,7 @@ def test_a_lost_or_faulted_drive_puts_the_robot_in_the_safe_state(tmp_path, kind
     fields, reason, problem, periods = SAFE_STATE[kind]
     sc = _scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 1.0\n{fields}\n')
     c, e = _hil(sc, 2.0)
-    _assert_safe_at_the_end(c, e)
+    _assert_safe_at_the_end(c, e, silent=("2",) if kind == "drive_silent" else ())
     assert c["safe_state"] is not None  # paused or not, the fault (or the pause) latched the safe state
     if why := _paused(c, before=1.0):
         return load_skip(why)
