@@ -12,8 +12,6 @@ from dashboards.foxglove.layout import LAYOUTS, paths, render
 from telemetry.schemas import MESSAGE_TYPES, STATE
 from telemetry.session import free_endpoint, open_session
 
-pytestmark = pytest.mark.realtime
-
 
 def _recv_json(ws, op, timeout=10.0):
     end = time.monotonic() + timeout
@@ -24,6 +22,7 @@ def _recv_json(ws, op, timeout=10.0):
     raise AssertionError(f"no {op!r} message")
 
 
+@pytest.mark.realtime
 def test_a_websocket_client_receives_what_was_published():
     from websockets.sync.client import connect
 

@@ -1,4 +1,5 @@
-"""The dashboards' hub over a real loopback Zenoh session: decimation by seq keeps exact
+"""The dashboards' hub, fed its subscriber's samples directly and over a real loopback
+Zenoh session: decimation by seq keeps exact
 values, every window is bounded, a new run starts a new generation, malformed payloads
 are counted, the safe state follows the events, and silence is noticed."""
 
@@ -9,8 +10,6 @@ import pytest
 from dashboards.hub import TelemetryHub
 from telemetry.schemas import CONFIG, EVENT, STATE
 from telemetry.session import free_endpoint, open_session
-
-pytestmark = pytest.mark.realtime
 
 
 def _wait(cond, timeout=5.0):
@@ -26,6 +25,7 @@ def _config(rate_hz=1000.0):
     )
 
 
+@pytest.mark.realtime
 def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as hub_s, open_session(connect=endpoint) as pub_s:
@@ -71,6 +71,7 @@ def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
             hub.close()
 
 
+@pytest.mark.realtime
 def test_a_dashboard_started_mid_run_asks_for_the_config():
     endpoint = free_endpoint()
     payload = _config(rate_hz=500.0)
@@ -86,3 +87,46 @@ def test_a_dashboard_started_mid_run_asks_for_the_config():
             assert hub.snapshot("late-bot", 0, {}, 0)["every"] == 5  # 500 Hz shown at 100 Hz
         finally:
             hub.close()
+
+
+class _Payload(bytes):
+    def to_bytes(self) -> bytes:
+        return bytes(self)
+
+
+class _Sample:
+    """What Zenoh hands a subscriber: a key expression and a payload."""
+
+    def __init__(self, key: str, payload: bytes) -> None:
+        self.key_expr, self.payload = key, _Payload(payload)
+
+
+class _Subscribing:
+    """The session side the hub uses: it declares one subscriber."""
+
+    def subscriber(self, key_expr, handler):
+        self.key_expr, self.handler = key_expr, handler
+
+
+def test_the_hub_decimates_by_seq_and_a_restart_starts_a_new_generation():
+    session = _Subscribing()
+    hub = TelemetryHub(session, display_hz=100.0, window_s=1.0, query_configs=False)
+    assert session.key_expr == "rig/*/*"
+    put = session.handler
+    put(_Sample("rig/bot/config", _config(rate_hz=500.0)))
+    for k in range(1200):
+        put(_Sample("rig/bot/state", STATE.encode(STATE.blank(seq=k, t=k * 2e-3, x_ref=k * 1e-4, lateness_us=k % 5))))
+    put(_Sample("rig/bot/state", b"\x00garbage"))
+    put(_Sample("rig/bot/no-such-stream", STATE.encode(STATE.blank())))
+    snap = hub.snapshot("bot", -1, {}, 0)
+    assert snap["every"] == 5 and snap["kind"] == "state"  # 500 Hz shown at 100 Hz
+    assert [m["seq"] for m in snap["series"]["state"]] == list(range(700, 1200, 5))  # 1 s: the newest 100
+    assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["series"]["state"])
+    assert len(snap["lateness_us"]) == 500  # every period of the window at 500 Hz
+    assert hub.malformed == 2
+    put(_Sample("rig/bot/events", EVENT.encode(EVENT.blank(kind="fault", reason="imu", detail="silent"))))
+    assert hub.snapshot("bot", 0, {}, 0)["safe_state"] == "imu"
+    put(_Sample("rig/bot/state", STATE.encode(STATE.blank(seq=3, t=0.006))))  # seq went back: a new run
+    fresh = hub.snapshot("bot", snap["generation"], snap["kept"], snap["events_seen"])
+    assert fresh["generation"] == snap["generation"] + 1 and fresh["reset"]
+    assert fresh["events"] == [] and fresh["safe_state"] is None
