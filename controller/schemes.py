@@ -28,13 +28,13 @@ from dataclasses import dataclass, field
 from math import isfinite
 from typing import NamedTuple
 
+from controller.contract import Command, Measurement
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.laws import AFCLoop, OuterLoop, QCLoop
 from controller.models.wmr import WMRModel, WMRParams
 from controller.odometry import Odometry
 from controller.reference import ConsistentHeading
-from drivers.interface import Command, Measurement
 
 
 @dataclass(frozen=True)

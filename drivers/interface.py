@@ -1,7 +1,8 @@
-"""The one hardware interface, and what crosses the boundary to the controller.
+"""The one hardware interface.
 
-The controller sees only ``Measurement`` and returns only ``Command``; it never knows
-whether the hardware is the emulator or a robot (design.md, "one interface").
+The controller sees only ``Measurement`` and returns only ``Command`` (defined with the
+controller, ``controller/contract.py``, and spoken here); it never knows whether the
+hardware is the emulator or a robot (design.md, "one interface").
 
 ``HardwareInterface`` is the base every backend derives from, in the spirit of
 python-can's ``BusABC`` and ros2_control's hardware interfaces: the base class owns
@@ -19,42 +20,23 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
+from controller.contract import ZERO_COMMAND, Command, ImuSample, Measurement
 from drivers.timebase import MONOTONIC, TimeSource
+
+__all__ = [
+    "ZERO_COMMAND",
+    "Command",
+    "CommandLimiter",
+    "HardwareContext",
+    "HardwareInterface",
+    "ImuSample",
+    "Limits",
+    "Measurement",
+    "Truth",
+]
 
 _isfinite = math.isfinite
 _INF = math.inf
-
-
-class Measurement(NamedTuple):
-    """One period's sensor readings, stamped with the time they were taken."""
-
-    t: float  #: time of the reading on the run's clock, s (the hardware stamps it)
-    encoder_counts: tuple[float, float]  #: (right, left) counts since start
-    current: tuple[float, float]  #: (right, left) measured motor currents, A
-    valid: bool = True  #: False when the driver knows a reading is bad
-    #: Idealised only (the 'paper' profile's algebraic-loop option): ((A), (b)) with
-    #: ddtheta = A tau + b over the coming period. None for every real sensor set.
-    accel_response: tuple | None = None
-    #: The IMU's newest sample (``ImuSample``) where the robot has one
-    imu: Any = None
-
-    def finite(self) -> bool:
-        """Every number of the encoder and current readings is finite (no NaN, no Inf;
-        the IMU's sample carries its own ``valid``)."""
-        c, i = self.encoder_counts, self.current
-        return _isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1]) and _isfinite(i[0]) and _isfinite(i[1])
-
-
-@dataclass(frozen=True)
-class ImuSample:
-    """One IMU sample: accelerometer and gyro in the IMU's body frame."""
-
-    source: str  #: where it came from (a MAVLink message type, "emulator")
-    t: float  #: the sender's own time stamp, s
-    rx: float  #: when it was received, on the run's clock, s
-    accel: tuple[float, float, float]  #: m/s^2
-    gyro: tuple[float, float, float]  #: rad/s
-    valid: bool  #: every value finite (and, where the driver knows, within the sensor's range)
 
 
 class Truth(NamedTuple):
@@ -67,22 +49,6 @@ class Truth(NamedTuple):
     phi: float
     w_r: float
     w_l: float
-
-
-class Command(NamedTuple):
-    """Wheel torques to apply, N m at the wheel (right, left); for a robot whose drives
-    are voltage-driven (the pendulum's), the motor voltages instead, V."""
-
-    torque: tuple[float, float]
-    enable: bool = True
-    voltage: tuple[float, float] | None = None
-
-    @classmethod
-    def zero(cls) -> Command:
-        return ZERO_COMMAND
-
-
-ZERO_COMMAND = Command((0.0, 0.0), False)  #: the safe state: zero torque, motors disabled
 
 
 @dataclass(frozen=True)

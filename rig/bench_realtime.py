@@ -21,7 +21,7 @@ import sys
 from contextlib import contextmanager
 
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
-from rig.runtime.stats import LatencyHistogram
+from telemetry.stats import LatencyHistogram
 
 SCENARIO = "robot-circle"
 

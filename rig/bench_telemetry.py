@@ -143,9 +143,9 @@ def recorder_rate(n: int) -> dict:
 def latency(duration_s: float) -> dict:
     """A real-time run publishing; a second session in this process timestamps arrivals."""
     from rig.runtime.runner import prepared
-    from rig.runtime.stats import LatencyHistogram
     from rig.scenario import load_scenario
     from telemetry.publisher import TelemetryPublisher
+    from telemetry.stats import LatencyHistogram
 
     sc = load_scenario(SCENARIO)
     ep = free_endpoint()

@@ -38,6 +38,7 @@ import time
 
 from telemetry.ring import Ring
 from telemetry.schemas import CONFIG, EVENT, LOOP
+from telemetry.stats import LatencyHistogram
 
 _LEN = struct.Struct("<I")
 EVENT_SLOTS, EVENT_SLOT_SIZE = 256, 2048
@@ -241,7 +242,6 @@ class _Worker:
     """The publishing process's side: rows in, messages out."""
 
     def __init__(self, session, robot: str, layout, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
-        from rig.runtime.stats import LatencyHistogram
         from telemetry.session import key
 
         self.session, self.robot, self.layout = session, robot, layout

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
-from drivers.interface import ZERO_COMMAND, Command
+from controller.contract import ZERO_COMMAND, Command
 
 if TYPE_CHECKING:  # imported where used, by the scheme built
     from controller.arm.adaptive import AdaptiveFuzzyController

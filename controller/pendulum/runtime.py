@@ -12,9 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from controller.contract import ZERO_COMMAND, Command
 from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
 from controller.pendulum.tilt import capture_signals, initial_state
-from drivers.interface import ZERO_COMMAND, Command
 
 V_STEPS = (0.4, 0.0, -0.2, 0.0)
 SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)

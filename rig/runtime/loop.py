@@ -36,7 +36,7 @@ from drivers.interface import ZERO_COMMAND
 from rig.metrics import TrackingAccumulator
 from rig.runtime.clock import rss_kb
 from rig.runtime.safety import Watchdog
-from rig.runtime.stats import LatencyHistogram
+from telemetry.stats import LatencyHistogram
 
 #: run times (s) at which resident memory is sampled
 RSS_TIMES = (1.0, 10.0, 60.0, 600.0, 3600.0)

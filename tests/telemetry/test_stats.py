@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from rig.runtime.stats import LatencyHistogram
+from telemetry.stats import LatencyHistogram
 
 QS = (0, 0.1, 1, 5, 10, 25, 50, 75, 90, 95, 99, 99.5, 99.9, 99.99, 100)
 

@@ -1,0 +1,61 @@
+"""What crosses the boundary between the controller and the hardware: the runtime
+contract every controller is written against (``step(Measurement, reference) ->
+Command``). The hardware interface (``drivers/interface.py``) speaks these types; they
+live here, below it, so that nothing in ``controller`` imports from ``drivers``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+_isfinite = math.isfinite
+
+
+class Measurement(NamedTuple):
+    """One period's sensor readings, stamped with the time they were taken."""
+
+    t: float  #: time of the reading on the run's clock, s (the hardware stamps it)
+    encoder_counts: tuple[float, float]  #: (right, left) counts since start
+    current: tuple[float, float]  #: (right, left) measured motor currents, A
+    valid: bool = True  #: False when the driver knows a reading is bad
+    #: Idealised only (the 'paper' profile's algebraic-loop option): ((A), (b)) with
+    #: ddtheta = A tau + b over the coming period. None for every real sensor set.
+    accel_response: tuple | None = None
+    #: The IMU's newest sample (``ImuSample``) where the robot has one
+    imu: Any = None
+
+    def finite(self) -> bool:
+        """Every number of the encoder and current readings is finite (no NaN, no Inf;
+        the IMU's sample carries its own ``valid``)."""
+        c, i = self.encoder_counts, self.current
+        return _isfinite(self.t) and _isfinite(c[0]) and _isfinite(c[1]) and _isfinite(i[0]) and _isfinite(i[1])
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU sample: accelerometer and gyro in the IMU's body frame."""
+
+    source: str  #: where it came from (a MAVLink message type, "emulator")
+    t: float  #: the sender's own time stamp, s
+    rx: float  #: when it was received, on the run's clock, s
+    accel: tuple[float, float, float]  #: m/s^2
+    gyro: tuple[float, float, float]  #: rad/s
+    valid: bool  #: every value finite (and, where the driver knows, within the sensor's range)
+
+
+class Command(NamedTuple):
+    """Wheel torques to apply, N m at the wheel (right, left); for a robot whose drives
+    are voltage-driven (the pendulum's), the motor voltages instead, V."""
+
+    torque: tuple[float, float]
+    enable: bool = True
+    voltage: tuple[float, float] | None = None
+
+    @classmethod
+    def zero(cls) -> Command:
+        return ZERO_COMMAND
+
+
+ZERO_COMMAND = Command((0.0, 0.0), False)  #: the safe state: zero torque, motors disabled
