@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from rig import criteria
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.runtime.runner import prepared
 from rig.scenario import ScenarioError, load_scenario
 
@@ -67,7 +68,6 @@ def junit(suites: list, path: Path) -> None:
 
 
 def main(args) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
     suites, any_failed, bad_input = [], False, False
     for path in args.scenarios:

@@ -1,5 +1,4 @@
-"""The ``rig`` command line. Exit codes: 0 ok, 1 a run failed its checks or diverged,
-2 bad usage or a bad scenario file, 130 interrupted."""
+"""The ``rig`` command line (exit codes: ``rig.exits``)."""
 
 from __future__ import annotations
 
@@ -7,9 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-#: exit 1: a run diverged or faulted, the controller refused a reading or a command, or
-#: (rig check) a criterion failed; rig control exits 128 + the signal that stopped it
+from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 
 def _cmd_run(args) -> int:

@@ -12,10 +12,9 @@ import sys
 from contextlib import ExitStack, contextmanager
 from dataclasses import replace
 
+from rig.exits import EXIT_FAILED, EXIT_OK, SIGNAL_EXIT
 from rig.results import dumps
 from rig.runtime.runner import prepared
-
-SIGNAL_EXIT = {"SIGINT": 130, "SIGTERM": 143}
 
 
 class SignalRouter:
@@ -183,7 +182,6 @@ def main(args) -> int:
 def exit_code(result) -> int:
     """``rig control``'s exit status for a run: the signal's, or failed on an error, a
     fault, a divergence or a rejected reading."""
-    from rig.cli import EXIT_FAILED, EXIT_OK
 
     if result.stopped_by in SIGNAL_EXIT:
         return SIGNAL_EXIT[result.stopped_by]
@@ -196,7 +194,7 @@ def telemetry_summary(pub) -> dict:
 
 
 def _run(args, router) -> int:
-    from rig.cli import EXIT_FAILED, telemetry_options
+    from rig.cli import telemetry_options
     from rig.kinds import find
     from rig.scenario import load_scenario
 

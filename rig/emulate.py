@@ -22,13 +22,13 @@ import sys
 import threading
 import time
 
+from rig.exits import EXIT_FAILED, EXIT_OK
 from rig.results import dumps
 
 
 def main(args) -> int:
     from drivers.virtual.bus import BusEmulator, BusEmulatorSettings
     from drivers.virtual.imu import ImuParams
-    from rig.cli import EXIT_FAILED, EXIT_OK
     from rig.metrics import TrackingAccumulator
     from rig.scenario import load_scenario
 

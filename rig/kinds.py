@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from rig.exits import EXIT_USAGE
 from rig.scenario import SCENARIO_DIR, ScenarioError, _dataclass_from, _read_document
 
 COMMON_SECTIONS = ("kind", "name", "description", "run", "safety", "realtime", "fault")
@@ -124,7 +125,7 @@ def load(kind: Kind, path: Path) -> KindScenario:
 def main(args, router, kind: Kind, path: Path) -> int:
     from contextlib import ExitStack
 
-    from rig.cli import EXIT_USAGE, telemetry_options
+    from rig.cli import telemetry_options
     from rig.control import exit_code, print_summary, summary, telemetry_summary
     from rig.results import dumps
 

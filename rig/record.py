@@ -9,9 +9,10 @@ from __future__ import annotations
 import signal
 import sys
 
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+
 
 def main(args) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
     from telemetry.recorder import Recorder, RecorderError, recover
 
     if args.action == "recover":
@@ -60,7 +61,6 @@ def router(args) -> int:
     whose controller, recorders and dashboards are separate processes."""
     import time
 
-    from rig.cli import EXIT_OK
     from telemetry.session import default_endpoint, open_session
 
     listen = args.listen or default_endpoint()

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.exits import EXIT_FAILED, EXIT_OK
+
 
 def _config(path) -> dict:
     from telemetry.replay import messages
@@ -23,7 +25,6 @@ def _config(path) -> dict:
 
 
 def report(args) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK
     from rig.lockstep import RunResult
     from rig.metrics import TrackingAccumulator
     from rig.plots import plot_run
@@ -93,7 +94,6 @@ def _pendulum_report(args) -> int:
     """A pendulum recording: the measures ``rig reproduce pendulum`` gives a run (Table
     IV's step response, Table V's sums, the Kalman tilt against the accelerometer's and
     the truth, a Fig. 5 plot), from the recorded balance and imu streams."""
-    from rig.cli import EXIT_OK
     from rig.reproduce import pendulum as rp
     from rig.results import dumps, write_json
     from telemetry.replay import delivery_latency, pendulum_log
@@ -148,7 +148,6 @@ def _pendulum_report(args) -> int:
 
 
 def replay(args) -> int:
-    from rig.cli import EXIT_FAILED, EXIT_OK
     from telemetry.replay import replay as run_replay
     from telemetry.session import open_session
 
