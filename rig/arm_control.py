@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from controller.arm.runtime import SCHEMES
 from drivers.virtual.arm_backend import FAULT_KINDS
 from drivers.virtual.faults import RUNTIME_KINDS
-from rig.kinds import Kind
+from rig.kind import Kind
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES
-from rig.kinds import Kind
+from rig.kind import Kind, find_in
+from rig.kind import load as load_kind
 from rig.scenario import SCENARIO_DIR
 
 PENDULUM_DIR = SCENARIO_DIR / "pendulum"
@@ -57,15 +58,11 @@ class PendulumRun:
 
 def find(path: str) -> Path | None:
     """The pendulum scenario ``path`` names, or None if it is not one."""
-    from rig.kinds import find as find_kind
-
-    found = find_kind(path)
-    return found[1] if found and found[0].name == "pendulum" else None
+    found = find_in({"pendulum": PENDULUM}, path)
+    return found[1] if found else None
 
 
 def load(path: Path):
-    from rig.kinds import load as load_kind
-
     return load_kind(PENDULUM, path)
 
 

@@ -1,19 +1,13 @@
 """The layers, bottom to top: controller (the laws, the models, the runtime contract),
 drivers (the hardware interface, the real drivers, the emulator), telemetry, dashboards,
 rig. No module imports from a layer above its own, at module level or inside a
-function; and no modules import each other round in a cycle but the one issue 17's
-registry of robot kinds is to break (listed here: a new cycle fails, and so does the
-listed one once it is gone, so that the list is kept true)."""
+function, and no modules import each other round in a cycle."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ("controller", "drivers", "telemetry", "dashboards", "rig")
-
-#: import cycles still in the tree (issue 17: rig.kinds imports each kind's module and
-#: they import its Kind; rig.control and rig.kinds call each other's run flows)
-KNOWN_CYCLES = [{"rig.arm_control", "rig.control", "rig.kinds", "rig.pendulum_control"}]
 
 
 def _modules() -> dict[str, Path]:
@@ -95,9 +89,8 @@ def test_no_module_imports_from_a_layer_above_its_own():
     assert upward == []
 
 
-def test_the_only_import_cycles_are_the_known_ones():
-    found = _cycles(_imports(_modules()))
-    assert sorted(map(sorted, found)) == sorted(map(sorted, KNOWN_CYCLES))
+def test_no_import_cycles():
+    assert _cycles(_imports(_modules())) == []
 
 
 def test_the_walk_finds_imports_and_cycles():
@@ -106,4 +99,4 @@ def test_the_walk_finds_imports_and_cycles():
     assert _cycles({"a": {"b"}, "b": set()}) == []
     edges = _imports(_modules())
     assert "controller.contract" in edges["drivers.interface"]  # a module-level import
-    assert "rig.kinds" in edges["rig.control"]  # an import inside a function
+    assert "rig.cli" in edges["rig.control"]  # an import inside a function
