@@ -59,3 +59,49 @@ class Command(NamedTuple):
 
 
 ZERO_COMMAND = Command((0.0, 0.0), False)  #: the safe state: zero torque, motors disabled
+
+
+class Guard:
+    """The one guard in front of every controller (``step`` begins with ``admit`` and ends
+    with ``command``):
+
+    * a reading flagged invalid, holding NaN/Inf, or without a sensor the controller
+      needs (``needs_imu``) never reaches it: zero torque, motors disabled, counted in
+      ``rejected`` (the runtime's watchdog decides what happens next);
+    * a reading whose time has not advanced (a driver with nothing new) carries no
+      information: the last command holds, counted in ``repeated``, and no estimator
+      differentiates over zero time;
+    * a command that is not finite becomes zero torque, motors disabled, counted in
+      ``rejected``.
+    """
+
+    def __init__(self, needs_imu: bool = False) -> None:
+        self.needs_imu = needs_imu
+        self.rejected = 0  #: readings or commands refused as invalid or non-finite
+        self.repeated = 0  #: readings whose timestamp had not advanced (the command held)
+        self.last_t = -math.inf  #: the time of the last reading the controller stepped on
+        self.last = ZERO_COMMAND  #: the last command it gave
+
+    def admit(self, m: Measurement) -> Command | None:
+        """None if the controller may step on ``m``; else the command to return instead."""
+        if not (m.valid and m.finite()) or (self.needs_imu and m.imu is None):
+            self.rejected += 1
+            return ZERO_COMMAND
+        if m.t <= self.last_t:
+            self.repeated += 1
+            return self.last
+        self.last_t = m.t
+        return None
+
+    def command(self, cmd: Command) -> Command:
+        """The controller's command, or zero torque if it is not finite; kept as ``last``."""
+        v = cmd.voltage if cmd.voltage is not None else cmd.torque
+        if not (_isfinite(v[0]) and _isfinite(v[1])):
+            self.rejected += 1
+            cmd = ZERO_COMMAND
+        self.last = cmd
+        return cmd
+
+    def restart(self) -> None:
+        """After a re-arm: the next reading is stepped on whatever its time."""
+        self.last_t, self.last = -math.inf, ZERO_COMMAND

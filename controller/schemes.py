@@ -23,12 +23,10 @@ Eq. 46]. Pure: a measurement and a reference in, a command out.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from math import isfinite
 from typing import NamedTuple
 
-from controller.contract import Command, Measurement
+from controller.contract import Command, Guard, Measurement
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.laws import AFCLoop, OuterLoop, QCLoop
@@ -106,9 +104,18 @@ class Controller:
         if scheme not in SCHEMES:
             raise ValueError(f"controller {scheme!r}: expected one of {', '.join(SCHEMES)}")
         self.name, self.spec, self.config = scheme, SCHEMES[scheme], config
-        self.rejected = 0  #: readings or commands refused as invalid or non-finite
-        self.repeated = 0  #: readings whose timestamp had not advanced (the command was held)
+        self.guard = Guard()
         self._start(pose0)
+
+    @property
+    def rejected(self) -> int:
+        """Readings or commands refused as invalid or non-finite (``Guard``)."""
+        return self.guard.rejected
+
+    @property
+    def repeated(self) -> int:
+        """Readings whose timestamp had not advanced: the command held (``Guard``)."""
+        return self.guard.repeated
 
     def _start(self, pose0) -> None:
         """The estimators, loops and last command afresh from ``pose0`` (the counters apart)."""
@@ -127,8 +134,7 @@ class Controller:
         self.qc = QCLoop(config.qc_gain) if spec.qc else None
         zero = (0.0, 0.0)
         self.diag = Diagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
-        self._last_t = -math.inf
-        self._last_cmd = Command.zero()
+        self.guard.restart()
 
     def reset(self) -> None:
         """Start afresh from the current pose estimate (the runtime calls it when the
@@ -137,21 +143,11 @@ class Controller:
         self._start(self.diag.pose[:3])
 
     def step(self, meas: Measurement, ref) -> Command:
-        """One period. A reading flagged invalid or holding NaN/Inf never reaches the
-        motors: the command is zero torque, motors disabled, and ``rejected`` counts it
-        (the runtime's watchdog decides what happens next)."""
-        c, i = meas.encoder_counts, meas.current
-        if not (
-            meas.valid and isfinite(meas.t) and isfinite(c[0]) and isfinite(c[1]) and isfinite(i[0]) and isfinite(i[1])
-        ):
-            self.rejected += 1
-            return Command.zero()
-        if meas.t <= self._last_t:
-            # the same sample again (a driver with nothing new): no new information, so
-            # the command holds and no estimator differentiates over zero time
-            self.repeated += 1
-            return self._last_cmd
-        self._last_t = meas.t
+        """One period, behind the ``Guard`` (an invalid or non-finite reading never
+        reaches the motors; a repeated one holds the command)."""
+        held = self.guard.admit(meas)
+        if held is not None:
+            return held
         ref = self.heading_ref.apply(ref, meas.t)
         angles, speeds, accel = self.wheels.update(meas.encoder_counts, meas.t)
         est = self.odometry.update(angles, speeds)
@@ -177,9 +173,4 @@ class Controller:
             tau_r += dist[0]
             tau_l += dist[1]
         self.diag = Diagnostics(est, speeds, accel, (a_r, a_l), inertia, dist, (tau_r, tau_l))
-        if not (isfinite(tau_r) and isfinite(tau_l)):
-            self.rejected += 1
-            self._last_cmd = Command.zero()
-        else:
-            self._last_cmd = Command((tau_r, tau_l))
-        return self._last_cmd
+        return self.guard.command(Command((tau_r, tau_l)))

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
-from controller.contract import ZERO_COMMAND, Command
+from controller.contract import Command, Guard
 
 if TYPE_CHECKING:  # imported where used, by the scheme built
     from controller.arm.adaptive import AdaptiveFuzzyController
@@ -145,38 +145,40 @@ NO_NORMS = (math.nan,) * 10
 
 
 class RuntimeArmController:
-    """A ``Scheme`` under the runtime: a reading that is invalid or not finite is
-    rejected (zero torque, counted); a reading seen twice holds the last command."""
+    """A ``Scheme`` under the runtime, behind the ``Guard``."""
 
     def __init__(
         self, name: str, rate_hz: float, rad_per_count: float, torque_constant: float, fuzzy=None, afc=None
     ) -> None:
         self.scheme = Scheme(name, rate_hz, rad_per_count, torque_constant, fuzzy, afc)
         self.name, self.rad_per_count = name, rad_per_count
-        self.rejected = self.repeated = 0
-        self._last_t: float | None = None
-        self._last_cmd = ZERO_COMMAND
+        self.guard = Guard()
         self._angles = (0.0, 0.0)
         self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2, NAN2, NAN2)
 
     def reset(self) -> None:
         """After a re-arm: the controller afresh from the last angles it saw."""
         self.scheme.reset(self._angles)
-        self._last_t = None
+        self.guard.restart()
+
+    @property
+    def rejected(self) -> int:
+        return self.guard.rejected
+
+    @property
+    def repeated(self) -> int:
+        return self.guard.repeated
 
     def step(self, m, ref) -> Command:
-        if not m.valid or not m.finite():
-            self.rejected += 1
-            return ZERO_COMMAND
-        if m.t == self._last_t:
-            self.repeated += 1
-            return self._last_cmd
+        first = self.guard.last_t == -math.inf  # the first reading (or the first after a re-arm)
+        held = self.guard.admit(m)
+        if held is not None:
+            return held
         rpc = self.rad_per_count
         self._angles = (m.encoder_counts[0] * rpc, m.encoder_counts[1] * rpc)
         sc = self.scheme
-        if self._last_t is None:  # the first reading (or the first after a re-arm)
+        if first:
             sc.reset(self._angles)
-        self._last_t = m.t
         u = sc.step(m.encoder_counts, m.current, m.t, ref.joints())
         q1, q2, w1, w2 = sc.estimate()
         if sc.fuzzy is not None:
@@ -195,10 +197,7 @@ class RuntimeArmController:
             tuple(sc.inertia),
             tuple(sc.disturbance),
         )
-        self._last_cmd = (
-            Command((float(u[0]), float(u[1]))) if math.isfinite(u[0]) and math.isfinite(u[1]) else ZERO_COMMAND
-        )
-        return self._last_cmd
+        return self.guard.command(Command((float(u[0]), float(u[1]))))
 
     def learned(self) -> tuple:
         """|theta_f|, |theta_g| per joint, then Ef, Eg, d per joint (NaN for AFC): read by

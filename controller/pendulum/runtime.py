@@ -10,9 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
-
-from controller.contract import ZERO_COMMAND, Command
+from controller.contract import Command, Guard
 from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
 from controller.pendulum.tilt import capture_signals, initial_state
 
@@ -75,10 +73,8 @@ class RuntimePendulumController:
     def __init__(self, scheme: str, config: PendulumControllerConfig = PendulumControllerConfig()) -> None:
         self.inner = PendulumController(scheme, config)
         self.name = scheme
-        self.rejected = self.repeated = 0
+        self.guard = Guard(needs_imu=True)
         self._pose = [0.0, 0.0, 0.0]
-        self._last_t: float | None = None
-        self._last_cmd = ZERO_COMMAND
         self.diag = Diagnostics((0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), math.nan, NO_AFC, math.nan)
 
     def calibrate(self, capture) -> None:
@@ -93,24 +89,29 @@ class RuntimePendulumController:
         tilt filter keeps its state (it never stopped seeing the IMU)."""
         self.inner.scheme.reset()
         self.inner.estimator._angles = None
-        self._last_t = None
+        self.guard.restart()
+
+    @property
+    def rejected(self) -> int:
+        return self.guard.rejected
+
+    @property
+    def repeated(self) -> int:
+        return self.guard.repeated
 
     def step(self, m, ref) -> Command:
-        if not m.valid or not m.finite() or m.imu is None:
-            self.rejected += 1
-            return ZERO_COMMAND
-        if m.t == self._last_t:
-            self.repeated += 1
-            return self._last_cmd
+        last_t = self.guard.last_t
+        held = self.guard.admit(m)
+        if held is not None:
+            return held
         u1, u2 = self.inner.step(m, (ref.v, ref.sigma))
         e = self.inner.estimator.est
-        if self._last_t is not None:
-            dt = m.t - self._last_t
+        if last_t != -math.inf:
+            dt = m.t - last_t
             p = self._pose
             p[0] += e.speed * math.cos(p[2]) * dt
             p[1] += e.speed * math.sin(p[2]) * dt
             p[2] += e.yaw_rate * dt
-        self._last_t = m.t
         afc = getattr(self.inner.scheme, "diag", None)
         self.diag = Diagnostics(
             (*self._pose, e.speed, e.yaw_rate, e.theta3_rate),
@@ -124,7 +125,4 @@ class RuntimePendulumController:
             afc["disturbance"] if afc else NO_AFC,
             afc["inertia"] if afc else math.nan,
         )
-        self._last_cmd = (
-            Command((0.0, 0.0), True, (float(u1), float(u2))) if np.isfinite((u1, u2)).all() else ZERO_COMMAND
-        )
-        return self._last_cmd
+        return self.guard.command(Command((0.0, 0.0), True, (float(u1), float(u2))))
