@@ -16,6 +16,7 @@ import numpy as np
 from controller.estimators.inertia import FuzzyInertia, InertiaConfig, LaserSimulatorInertia
 from controller.schemes import SCHEME_NAMES, Controller
 from drivers.virtual.emulator import VirtualWMR
+from rig.exits import EXIT_OK
 from rig.lockstep import run_lockstep
 from rig.results import dumps
 from rig.scenario import load_scenario
@@ -144,7 +145,7 @@ def main(args) -> int:
     }
     if args.json:
         print(dumps(res))
-        return 0
+        return EXIT_OK
     print(f"baseline kernel: {baseline:.2f} us (ratios below are against it)")
     print("controller step (us):")
     for name, s in res["controller_step"].items():
@@ -170,4 +171,4 @@ def main(args) -> int:
             f"lockstep {profile:9s}: {s['realtime_factor']:.1f} x real time"
             f" ({s['controller']} at {s['rate_hz']:.0f} Hz)"
         )
-    return 0
+    return EXIT_OK

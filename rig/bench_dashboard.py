@@ -17,6 +17,7 @@ import sys
 import time
 
 from rig.bench_telemetry import _control, _cpu_s, _elsewhere
+from rig.exits import EXIT_OK, EXIT_USAGE
 from telemetry.session import free_endpoint
 
 #: the watchers' client side: a Chromium page on the dashboard and a Foxglove client on
@@ -130,7 +131,7 @@ def main(args) -> int:
             "install the 'bench' extra: python3 -m uv sync --extra bench (or pip install 'afc-rig[bench]')",
             file=sys.stderr,
         )
-        return 2
+        return EXIT_USAGE
     d, rounds = (5.0, 1) if args.quick else (10.0, 5)
     runs = {"off": [], "watched": [], "watched_browser": []}
     for _ in range(rounds):
@@ -150,7 +151,7 @@ def main(args) -> int:
         res[side]["lateness_p99_within"] = on99 - off99 <= max(10.0, 0.1 * off99)
     if args.json:
         print(dumps(res))
-        return 0
+        return EXIT_OK
     print(f"loop, medians of {rounds} alternating rounds of {d:g} s (loop on CPU 0, watchers on the other):")
     for side in runs:
         print(
@@ -164,4 +165,4 @@ def main(args) -> int:
             f"publishing {w['publisher_cpu_pct']:.1f} %; lateness p99 within 10 % or 10 us: "
             f"{w['lateness_p99_within']}"
         )
-    return 0
+    return EXIT_OK

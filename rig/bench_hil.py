@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rig.exits import EXIT_OK
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = "robot-circle"
 RATES = (250.0, 500.0, 1000.0, 2000.0)
@@ -141,7 +143,7 @@ def main(args) -> int:
     res["highest_sustained_hz"] = max(ok) if ok else None
     if args.json:
         print(dumps(res))
-        return 0
+        return EXIT_OK
     print(f"bench HIL ({SCENARIO}, {d:g} s per rate; in-process = the same run with the threaded emulator):")
     for r in res["rates"]:
         rt, lat, cmp_, base = r["round_trip_us"], r["lateness_us"], r["compute_us"], r["in_process"]
@@ -160,4 +162,4 @@ def main(args) -> int:
             f"(in-process {base['max_mm']:.2f})"
         )
     print(f"highest rate sustained: {res['highest_sustained_hz']} Hz")
-    return 0
+    return EXIT_OK

@@ -20,6 +20,7 @@ import subprocess
 import sys
 from contextlib import contextmanager
 
+from rig.exits import EXIT_OK
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
 from telemetry.stats import LatencyHistogram
 
@@ -131,7 +132,7 @@ def main(args) -> int:
         keep("long", control(1000.0, 600.0))
     if args.json:
         print(dumps(res))
-        return 0
+        return EXIT_OK
 
     def row(label, s):
         lat = s["lateness_us"]
@@ -162,4 +163,4 @@ def main(args) -> int:
         print(f"resident memory of a 10 min run: {res['long']['rss_kb']}")
     else:
         print(f"resident memory (1 kHz run): {res['control'][0]['rss_kb']}")
-    return 0
+    return EXIT_OK

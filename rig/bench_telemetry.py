@@ -23,6 +23,7 @@ import tempfile
 import time
 from dataclasses import replace
 
+from rig.exits import EXIT_OK
 from telemetry.rows import WmrRows
 from telemetry.schemas import STATE
 from telemetry.session import free_endpoint, open_session
@@ -303,7 +304,7 @@ def main(args) -> int:
     res["loop"] = loop_side_by_side(min(d, 10.0), rounds)
     if args.json:
         print(dumps(res))
-        return 0
+        return EXIT_OK
     print(f"raw put ({res['raw_put']['bytes']} B): {raw:,.0f}/s")
     p, r = res["publisher"], res["recorder"]
     print(
@@ -336,4 +337,4 @@ def main(args) -> int:
         f"  added compute p50: {lo['added_compute_p50_us']:.1f} us; lateness p99 within 10 % or 10 us: "
         f"{lo['lateness_p99_within']}"
     )
-    return 0
+    return EXIT_OK

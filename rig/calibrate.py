@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from drivers.virtual.imu import G
+from rig.exits import EXIT_FAILED, EXIT_OK
 
 
 def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:
@@ -123,8 +124,8 @@ def main(args) -> int:
         result = estimate(samples, rate, **digits)
     except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     print(
         dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
     )
-    return 0
+    return EXIT_OK

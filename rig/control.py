@@ -13,7 +13,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import replace
 
 from rig import kinds
-from rig.exits import EXIT_FAILED
+from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.results import dumps
 from rig.runtime.runner import prepared
 from rig.summary import exit_code, print_summary, summary, telemetry_summary
@@ -86,7 +86,7 @@ def _run(args, router) -> int:
             "rig control: --scheme is for the pendulum's and the arm's scenarios; the WMR's is --controller",
             file=sys.stderr,
         )
-        return 2
+        return EXIT_USAGE
 
     sc = load_scenario(args.scenario, profile=args.profile)
     if args.rate is not None:

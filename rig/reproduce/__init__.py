@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rig.exits import EXIT_OK
+
 
 class SecondsError(ValueError):
     """A ``--seconds`` a reproduction cannot use: ``rig reproduce`` prints it on one line
@@ -33,4 +35,4 @@ def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None =
     else:
         print(report if shown is None else shown)
         print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and the figures in {res['wall_s']:.0f} s")
-    return 0
+    return EXIT_OK
