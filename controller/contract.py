@@ -105,3 +105,40 @@ class Guard:
     def restart(self) -> None:
         """After a re-arm: the next reading is stepped on whatever its time."""
         self.last_t, self.last = -math.inf, ZERO_COMMAND
+
+
+class Guarded:
+    """A controller from outside the rig behind the ``Guard``. It needs only
+    ``step(measurement, reference) -> Command``; its ``reset()`` (after a re-arm) and its
+    ``diag`` (what the rig records and, without an emulator's truth, tracks) are used
+    where it has them, ``no_diag`` otherwise."""
+
+    def __init__(self, inner, name: str, no_diag=None, needs_imu: bool = False) -> None:
+        if not callable(getattr(inner, "step", None)):
+            raise TypeError(f"controller {name}: {type(inner).__name__} has no step(measurement, reference) method")
+        self.inner, self.name, self._no_diag = inner, name, no_diag
+        self.guard = Guard(needs_imu)
+
+    @property
+    def rejected(self) -> int:
+        return self.guard.rejected
+
+    @property
+    def repeated(self) -> int:
+        return self.guard.repeated
+
+    @property
+    def diag(self):
+        return getattr(self.inner, "diag", self._no_diag)
+
+    def reset(self) -> None:
+        self.guard.restart()
+        reset = getattr(self.inner, "reset", None)
+        if reset is not None:
+            reset()
+
+    def step(self, m: Measurement, ref) -> Command:
+        held = self.guard.admit(m)
+        if held is not None:
+            return held
+        return self.guard.command(self.inner.step(m, ref))

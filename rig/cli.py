@@ -61,6 +61,15 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _controller(text: str) -> str:
+    from rig.plugins import check_controller
+
+    why = check_controller(text)
+    if why is not None:
+        raise argparse.ArgumentTypeError(f"{text!r}: {why}")
+    return text
+
+
 def _lazy(target: str):
     """A subcommand's entry point ``module:function``, imported only when it runs (so
     ``rig --help`` and one command do not load every library)."""
@@ -173,12 +182,17 @@ def _session_args(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from controller.schemes import SCHEME_NAMES
 
+    controller_help = (
+        f"override the scenario's controller: {', '.join(SCHEME_NAMES)}, or your own class as module:Class "
+        "(an importable module or a .py file, then the class; docs/python-api.md)"
+    )
+
     p = argparse.ArgumentParser(prog="rig", description="afc-rig: PD-AFC-LS-QC test rig for wheeled robots")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")
     r.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
-    r.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
+    r.add_argument("--controller", type=_controller, help=controller_help)
     r.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
     r.add_argument("--duration", type=_positive_seconds, help="override the run's duration, s")
@@ -226,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
         "lockstep: the emulator advances one period per tick (default: realtime)",
     )
-    c.add_argument("--controller", choices=SCHEME_NAMES, help="override the scenario's controller")
+    c.add_argument("--controller", type=_controller, help=controller_help)
     c.add_argument(
         "--scheme",
         help="a pendulum's (scenarios/pendulum/: LQG, FUZZY, AFC) or an arm's scenario "

@@ -19,7 +19,7 @@ from typing import Any
 from controller.estimators.inertia import InertiaConfig, scale_variables
 from controller.estimators.wheel import FilterSpec
 from controller.models.wmr import WMRModel, WMRParams
-from controller.schemes import SCHEME_NAMES, ControllerConfig
+from controller.schemes import ControllerConfig
 from controller.trajectories import make_trajectory
 from drivers import BACKENDS
 from drivers.virtual import disturbances, faults
@@ -28,6 +28,7 @@ from drivers.virtual.emulator import FIDELITY_PROFILES, EmulatorConfig
 from drivers.virtual.encoder import EncoderParams
 from drivers.virtual.motor import MotorParams
 from rig import criteria
+from rig.plugins import check_controller
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
 
@@ -262,8 +263,9 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
     if chosen in overrides:
         doc = _deep_merge({k: v for k, v in doc.items() if k != "profile_overrides"}, overrides[chosen])
     run = _dataclass_from(RunSettings, {**_table(doc, "run", source), "profile": chosen}, source, "run")
-    if run.controller not in SCHEME_NAMES:
-        _fail(source, "run.controller", run.controller, f"expected one of {', '.join(SCHEME_NAMES)}")
+    why = check_controller(run.controller)
+    if why is not None:
+        _fail(source, "run.controller", run.controller, why)
     for key in ("duration_s", "rate_hz", "max_position_error_m", "max_wheel_speed_rad_s", "substeps"):
         if getattr(run, key) <= 0:
             _fail(source, f"run.{key}", getattr(run, key), "must be > 0")

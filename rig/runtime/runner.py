@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
-from controller.schemes import Controller
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource
 from drivers.virtual.faults import RUNTIME_KINDS
+from rig.plugins import make_controller
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
 from rig.runtime.loop import ControlLoop
 from rig.runtime.safety import EStop, Watchdog
@@ -68,7 +68,7 @@ def prepared(
     scenario: Scenario,
     *,
     clock: str = "lockstep",
-    controller: str | None = None,
+    controller: str | type | None = None,
     disturbance: bool = True,
     duration_s: float | None = None,
     realtime: RealtimeSettings | None = None,
@@ -78,6 +78,8 @@ def prepared(
     time_source: TimeSource = MONOTONIC,
 ):
     """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after.
+    ``controller``: a scheme's name, ``module:Class`` or a class of your own
+    (``rig.plugins``; default: the scenario's).
     ``time_source``: the real-time clock's and the threaded emulator's time (virtual
     time, ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
     if clock not in CLOCKS:
@@ -89,7 +91,7 @@ def prepared(
     pose0 = (ref0.x, ref0.y, ref0.phi)
     rt = realtime or scenario.realtime
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt, time_source)
-    ctrl = Controller(controller or run.controller, scenario.controller, pose0)
+    ctrl = make_controller(controller or run.controller, scenario.controller, pose0)
     watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
     duration = duration_s if duration_s is not None else run.duration_s
     n_periods = max(2, int(round(duration / period)))
