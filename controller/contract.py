@@ -107,7 +107,24 @@ class Guard:
         self.last_t, self.last = -math.inf, ZERO_COMMAND
 
 
-class Guarded:
+class Guards:
+    """A controller behind a ``Guard`` (its ``guard``): ``rejected`` and ``repeated`` are
+    the guard's counts, as the runtime reads them."""
+
+    guard: Guard
+
+    @property
+    def rejected(self) -> int:
+        """Readings or commands refused as invalid or non-finite."""
+        return self.guard.rejected
+
+    @property
+    def repeated(self) -> int:
+        """Readings whose timestamp had not advanced: the command held."""
+        return self.guard.repeated
+
+
+class Guarded(Guards):
     """A controller from outside the rig behind the ``Guard``. It needs only
     ``step(measurement, reference) -> Command``; its ``reset()`` (after a re-arm) and its
     ``diag`` (what the rig records and, without an emulator's truth, tracks) are used
@@ -118,14 +135,6 @@ class Guarded:
             raise TypeError(f"controller {name}: {type(inner).__name__} has no step(measurement, reference) method")
         self.inner, self.name, self._no_diag = inner, name, no_diag
         self.guard = Guard(needs_imu)
-
-    @property
-    def rejected(self) -> int:
-        return self.guard.rejected
-
-    @property
-    def repeated(self) -> int:
-        return self.guard.repeated
 
     @property
     def diag(self):

@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from controller.contract import Command, Guard, Measurement
+from controller.contract import Command, Guard, Guards, Measurement
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.laws import AFCLoop, OuterLoop, QCLoop
@@ -97,7 +97,7 @@ class Diagnostics(NamedTuple):
     torque: tuple
 
 
-class Controller:
+class Controller(Guards):
     """A scheme, assembled from its pieces; ``step(measurement, reference) -> Command``."""
 
     def __init__(self, scheme: str, config: ControllerConfig, pose0=(0.0, 0.0, 0.0)) -> None:
@@ -106,16 +106,6 @@ class Controller:
         self.name, self.spec, self.config = scheme, SCHEMES[scheme], config
         self.guard = Guard()
         self._start(pose0)
-
-    @property
-    def rejected(self) -> int:
-        """Readings or commands refused as invalid or non-finite (``Guard``)."""
-        return self.guard.rejected
-
-    @property
-    def repeated(self) -> int:
-        """Readings whose timestamp had not advanced: the command held (``Guard``)."""
-        return self.guard.repeated
 
     def _start(self, pose0) -> None:
         """The estimators, loops and last command afresh from ``pose0`` (the counters apart)."""

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
-from controller.contract import Command, Guard
+from controller.contract import Command, Guard, Guards
 
 if TYPE_CHECKING:  # imported where used, by the scheme built
     from controller.arm.adaptive import AdaptiveFuzzyController
@@ -144,7 +144,7 @@ class ArmDiagnostics(NamedTuple):
 NO_NORMS = (math.nan,) * 10
 
 
-class RuntimeArmController:
+class RuntimeArmController(Guards):
     """A ``Scheme`` under the runtime, behind the ``Guard``."""
 
     def __init__(
@@ -160,14 +160,6 @@ class RuntimeArmController:
         """After a re-arm: the controller afresh from the last angles it saw."""
         self.scheme.reset(self._angles)
         self.guard.restart()
-
-    @property
-    def rejected(self) -> int:
-        return self.guard.rejected
-
-    @property
-    def repeated(self) -> int:
-        return self.guard.repeated
 
     def step(self, m, ref) -> Command:
         first = self.guard.last_t == -math.inf  # the first reading (or the first after a re-arm)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from controller.contract import Command, Guard
+from controller.contract import Command, Guard, Guards
 from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
 from controller.pendulum.tilt import capture_signals, initial_state
 
@@ -69,7 +69,7 @@ class Diagnostics(NamedTuple):
     inertia: float  #: the AFC scheme's LS inertia estimate, kg m^2 (NaN for the others)
 
 
-class RuntimePendulumController:
+class RuntimePendulumController(Guards):
     def __init__(self, scheme: str, config: PendulumControllerConfig = PendulumControllerConfig()) -> None:
         self.inner = PendulumController(scheme, config)
         self.name = scheme
@@ -90,14 +90,6 @@ class RuntimePendulumController:
         self.inner.scheme.reset()
         self.inner.estimator._angles = None
         self.guard.restart()
-
-    @property
-    def rejected(self) -> int:
-        return self.guard.rejected
-
-    @property
-    def repeated(self) -> int:
-        return self.guard.repeated
 
     def step(self, m, ref) -> Command:
         last_t = self.guard.last_t
