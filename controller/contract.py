@@ -57,6 +57,12 @@ class Command(NamedTuple):
     def zero(cls) -> Command:
         return ZERO_COMMAND
 
+    def finite(self) -> bool:
+        """Every number it holds is finite (the torques, and the voltages where given)."""
+        r, l = self.torque
+        v = self.voltage
+        return _isfinite(r) and _isfinite(l) and (v is None or (_isfinite(v[0]) and _isfinite(v[1])))
+
 
 ZERO_COMMAND = Command((0.0, 0.0), False)  #: the safe state: zero torque, motors disabled
 
@@ -95,8 +101,7 @@ class Guard:
 
     def command(self, cmd: Command) -> Command:
         """The controller's command, or zero torque if it is not finite; kept as ``last``."""
-        v = cmd.voltage if cmd.voltage is not None else cmd.torque
-        if not (_isfinite(v[0]) and _isfinite(v[1])):
+        if not cmd.finite():
             self.rejected += 1
             cmd = ZERO_COMMAND
         self.last = cmd

@@ -108,14 +108,13 @@ class CommandLimiter:
         if not cmd.enable:
             self.last = (0.0, 0.0)
             return ZERO_COMMAND
-        r, l = cmd.torque
-        v = cmd.voltage
-        if not (_isfinite(r) and _isfinite(l)) or (v is not None and not (_isfinite(v[0]) and _isfinite(v[1]))):
+        if not cmd.finite():
             self.refused += 1
             self.last = (0.0, 0.0)
             return ZERO_COMMAND
         if self.unlimited:
             return cmd
+        r, l = cmd.torque
         m, s = self.max_tau, self.max_step
         lr, ll = self.last
         cr = min(max(r, -m, lr - s), m, lr + s)

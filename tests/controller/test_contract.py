@@ -47,7 +47,13 @@ def test_a_reading_whose_time_has_not_advanced_holds_the_last_command():
 
 
 @pytest.mark.parametrize(
-    "cmd", [Command((math.nan, 0.0)), Command((0.0, math.inf)), Command((0.0, 0.0), True, (math.nan, 1.0))]
+    "cmd",
+    [
+        Command((math.nan, 0.0)),
+        Command((0.0, math.inf)),
+        Command((0.0, 0.0), True, (math.nan, 1.0)),
+        Command((math.nan, 0.0), True, (1.0, 1.0)),  # as the command limiter judges it: every number
+    ],
 )
 def test_a_non_finite_command_becomes_the_safe_state(cmd):
     g = Guard()
