@@ -24,28 +24,29 @@ def is_plugin(name) -> bool:
     return isinstance(name, type) or (isinstance(name, str) and ":" in name)
 
 
+def _from_file(path: Path):
+    """A ``.py`` file as a module, imported once per process (keyed by its resolved path)."""
+    key = f"rig_plugin:{path.resolve()}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, path.resolve())
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        sys.modules[key] = module  # only once it imported whole
+    return sys.modules[key]
+
+
 def controller_class(spec: str) -> type:
     """The class ``module:Class`` names; ``ValueError`` says what is wrong."""
     module_name, _, cls_name = spec.rpartition(":")
     if not module_name or not cls_name:
         raise ValueError("expected module:Class (a module or a .py file, then the class)")
+    if module_name.endswith(".py") and not Path(module_name).is_file():
+        raise ValueError(f"no file {module_name}")
     try:
-        if module_name.endswith(".py"):
-            path = Path(module_name)
-            if not path.is_file():
-                raise ValueError(f"no file {module_name}")
-            mod_id = f"rig_plugin_{path.stem}"
-            module = sys.modules.get(mod_id)
-            if module is None or getattr(module, "__file__", None) != str(path.resolve()):
-                loader_spec = importlib.util.spec_from_file_location(mod_id, path.resolve())
-                assert loader_spec is not None and loader_spec.loader is not None
-                module = importlib.util.module_from_spec(loader_spec)
-                sys.modules[mod_id] = module
-                loader_spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"cannot import {module_name}: {exc}") from None
+        module = _from_file(Path(module_name)) if module_name.endswith(".py") else importlib.import_module(module_name)
+    except Exception as exc:  # the user's module failed to import: say so in one line
+        raise ValueError(f"cannot import {module_name}: {type(exc).__name__}: {exc}") from None
     cls = getattr(module, cls_name, None)
     if not isinstance(cls, type):
         raise ValueError(f"{module_name} has no class {cls_name}")

@@ -39,10 +39,14 @@ def test_module_class_on_the_command_line_and_in_a_scenario(tmp_path, capsys):
         ("no_such_module_here:Ctl", "cannot import no_such_module_here"),
         (f"{ROOT / 'docs' / 'examples' / 'pd_controller.py'}:Missing", "has no class Missing"),
         ("nowhere/at/all.py:Ctl", "no file nowhere/at/all.py"),
+        ("BROKEN:Ctl", "cannot import BROKEN: ZeroDivisionError: division by zero"),
         ("PD-AFC-XX", "expected one of PD,"),
     ],
 )
 def test_a_controller_that_is_not_there_is_refused_when_the_scenario_loads(tmp_path, capsys, spec, why):
+    broken = tmp_path / "broken.py"
+    broken.write_text("1 / 0\n")  # a user's module that fails as it imports
+    spec, why = spec.replace("BROKEN", str(broken)), why.replace("BROKEN", str(broken))
     sc = tmp_path / "bad.toml"
     sc.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n[run]\ncontroller = "{spec}"\n')
     with pytest.raises(ScenarioError) as exc:
