@@ -12,9 +12,9 @@ from __future__ import annotations
 import importlib
 
 BACKENDS = {
-    "emulator": "drivers.virtual.backend:EmulatorHardware",
-    "emulator-threaded": "drivers.virtual.backend:ThreadedEmulatorHardware",
-    "can+mavlink": "drivers.bus:BusHardware",
+    "emulator": "drivers.sim.backend:EmulatorHardware",
+    "emulator-threaded": "drivers.sim.backend:ThreadedEmulatorHardware",
+    "can+mavlink": "drivers.bus_hardware:BusHardware",
 }
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 from drivers.timebase import MONOTONIC, TimeSource
 from rig.runtime.loop import LoopResult
 from rig.runtime.runner import prepared
-from rig.scenario import Scenario, ScenarioError, load_scenario
+from rig.scenario.wmr import Scenario, ScenarioError, load_scenario
 
 __all__ = ["LoopResult", "Scenario", "ScenarioError", "load_scenario", "run"]
 

@@ -10,10 +10,10 @@ from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 
 def _cmd_run(args) -> int:
-    from rig.lockstep import run_lockstep
-    from rig.plots import plot_run
-    from rig.results import dumps, write_json
-    from rig.scenario import load_scenario
+    from rig.analysis.plots import plot_run
+    from rig.analysis.results import dumps, write_json
+    from rig.runtime.lockstep import run_lockstep
+    from rig.scenario.wmr import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)
     result = run_lockstep(
@@ -62,7 +62,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def _controller(text: str) -> str:
-    from rig.plugins import check_controller
+    from rig.runtime.plugins import check_controller
 
     why = check_controller(text)
     if why is not None:
@@ -96,15 +96,15 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_bench(args) -> int:
     module = (
-        "rig.bench_dashboard"
+        "rig.bench.dashboard"
         if args.dashboard
-        else "rig.bench_telemetry"
+        else "rig.bench.telemetry"
         if args.telemetry
-        else "rig.bench_hil"
+        else "rig.bench.hil"
         if args.hil
-        else "rig.bench_realtime"
+        else "rig.bench.realtime"
         if args.realtime
-        else "rig.bench"
+        else "rig.bench.suite"
     )
     return _lazy(f"{module}:main")(args)
 
@@ -271,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
         "('' : no IMU); emulator+mavlink: udpin:127.0.0.1:PORT (default: a free port)",
     )
     _telemetry_args(c)
-    c.set_defaults(func=_lazy("rig.control:main"))
+    c.set_defaults(func=_lazy("rig.commands.control:main"))
 
     em = sub.add_parser(
         "emulate",
@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="stop S seconds after the last SYNC, once a controller has run it",
     )
     em.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    em.set_defaults(func=_lazy("rig.emulate:main"))
+    em.set_defaults(func=_lazy("rig.commands.emulate:main"))
 
     cal = sub.add_parser(
         "calibrate",
@@ -343,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--seed", type=int, help="the emulated pendulum's noise seed (default: the scenario's)")
     cal.add_argument("--json", action="store_true", help="print the estimate as JSON")
-    cal.set_defaults(func=_lazy("rig.calibrate:main"))
+    cal.set_defaults(func=_lazy("rig.commands.calibrate:main"))
 
     rc = sub.add_parser(
         "record", help="record the rig's telemetry to MCAP (its own process); 'record recover FILE' repairs a cut file"
@@ -362,18 +362,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
     _session_args(rc)
-    rc.set_defaults(func=_lazy("rig.record:main"))
+    rc.set_defaults(func=_lazy("rig.commands.record:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
     ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")
-    ro.set_defaults(func=_lazy("rig.record:router"))
+    ro.set_defaults(func=_lazy("rig.commands.record:router"))
 
     rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
     rr.add_argument("file", help="an MCAP recording (rig record)")
     rr.add_argument("--robot", help="the robot, if several published state")
     rr.add_argument("--out", default="out/report", help="output folder (default out/report)")
     rr.add_argument("--json", action="store_true")
-    rr.set_defaults(func=_lazy("rig.report:report"))
+    rr.set_defaults(func=_lazy("rig.commands.report:report"))
 
     ry = sub.add_parser("replay", help="republish a recording on its keys with its original timing")
     ry.add_argument("file", help="an MCAP recording")
@@ -382,7 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     ry.add_argument("--loop", action="store_true", help="start again at the end, until a signal")
     ry.add_argument("--key", help="only the keys matching this expression")
     _session_args(ry)
-    ry.set_defaults(func=_lazy("rig.report:replay"))
+    ry.set_defaults(func=_lazy("rig.commands.report:replay"))
 
     db = sub.add_parser("dashboard", help="the live web dashboard (a Zenoh subscriber; open it in a browser)")
     _session_args(db)
@@ -415,13 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")
     k.add_argument("--junit", metavar="FILE", help="write the verdicts as JUnit XML")
-    k.set_defaults(func=_lazy("rig.check:main"))
+    k.set_defaults(func=_lazy("rig.commands.check:main"))
 
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--json", action="store_true")
     _telemetry_args(d, default=True)
-    d.set_defaults(func=_lazy("rig.demo:main"))
+    d.set_defaults(func=_lazy("rig.commands.demo:main"))
 
     b = sub.add_parser("bench", help="controller step, inference and lockstep speed")
     b.add_argument("--json", action="store_true")
@@ -455,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from rig.scenario import ScenarioError
+    from rig.scenario.wmr import ScenarioError
 
     parser = build_parser()
     args = parser.parse_args(argv)

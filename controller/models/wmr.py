@@ -1,6 +1,6 @@
 """Wheeled mobile robot (WMR) model: kinematics and reduced wheel-space dynamics.
 
-Written once and used twice: the emulator (``drivers.virtual``) integrates it with
+Written once and used twice: the emulator (``drivers.sim``) integrates it with
 the robot's *true* parameters, the controller designs with *nominal* ones.
 
 Conventions (see ``docs/decisions.md``):

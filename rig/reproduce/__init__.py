@@ -26,7 +26,7 @@ def need_seconds(seconds: float | None, need: float, why: str) -> None:
 def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None = None) -> int:
     """Write ``results.json`` and ``report.md`` into ``out`` and print the results (JSON,
     or ``shown``, by default the report, and where they went); ``res["wall_s"]`` is set."""
-    from rig.results import dumps, write_json
+    from rig.analysis.results import dumps, write_json
 
     write_json(out / "results.json", res)
     (out / "report.md").write_text(report + "\n")

@@ -1,5 +1,5 @@
 """``rig reproduce manipulator``: paper 002's Table 1 on the rig's emulated arm
-(``drivers.virtual.arm``, the paper profile: ideal torque, the model integrated with
+(``drivers.sim.arm.plant``, the paper profile: ideal torque, the model integrated with
 ODE3 at the control rate), and the rig's PD-AFC-LS beside the fuzzy controllers.
 
 Every controller tracks y_r = sin t on both joints from rest for ``seconds`` (20 by
@@ -66,7 +66,7 @@ def simulate(
     parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
     from controller.arm.runtime import ArmSine
     from drivers.interface import Command
-    from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
+    from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
 
     arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
     dt, rpc = 1.0 / rate_hz, arm.rad_per_count

@@ -1,5 +1,5 @@
 """``rig reproduce pendulum``: paper 004, section VII and Tables IV-V, on the rig's
-emulated pendulum (``drivers.virtual.pendulum``) at the paper's 100 Hz.
+emulated pendulum (``drivers.sim.pendulum.plant``) at the paper's 100 Hz.
 
 Each scheme runs the references of section VII, v_d = {0.4, 0, -0.2, 0} m/s and sigma_d
 = {0.5, 0, -1.2, 0} rad/s, each held ``step_s`` (the paper gives no step lengths: 5 s),
@@ -39,8 +39,8 @@ from controller.pendulum.afc import AfcConfig
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
-from drivers.virtual.imu import G
-from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
+from drivers.sim.components.imu import G
+from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
 from rig.reproduce import SecondsError, finish, need_seconds
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
@@ -176,7 +176,7 @@ def table_iv(log: dict) -> dict:
 def table_v(log: dict) -> dict:
     """Eq. 18-20 as Table V gives them: the sums over the 100 Hz samples (not dt-scaled)
     of e_v, e_sigma and e_omega3 (deg/s), and log10 of their product (None if one is 0)."""
-    from rig.metrics import overall_quality, quality_metrics
+    from rig.analysis.metrics import overall_quality, quality_metrics
 
     t = log["t"]
     errors = (log["v_d"] - log["v"], log["sigma_d"] - log["sigma"], -np.degrees(log["theta3_rate"]))

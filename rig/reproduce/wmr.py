@@ -17,11 +17,11 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from rig.lockstep import run_lockstep
-from rig.metrics import tracking_metrics
-from rig.plots import plot_comparison
+from rig.analysis.metrics import tracking_metrics
+from rig.analysis.plots import plot_comparison
 from rig.reproduce import finish, need_seconds
-from rig.scenario import load_scenario, parse_scenario
+from rig.runtime.lockstep import run_lockstep
+from rig.scenario.wmr import load_scenario, parse_scenario
 
 #: Reproductions record every 5th period (200 Hz at 1 kHz control): metrics and plots
 #: come from those samples, which keeps 360 s runs light to move between processes.

@@ -33,7 +33,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from drivers.interface import ZERO_COMMAND
-from rig.metrics import TrackingAccumulator
+from rig.analysis.metrics import TrackingAccumulator
 from rig.runtime.clock import rss_kb
 from rig.runtime.safety import Watchdog
 from telemetry.stats import LatencyHistogram

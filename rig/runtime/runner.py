@@ -11,13 +11,13 @@ from contextlib import contextmanager
 
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
+from drivers.sim.faults import RUNTIME_KINDS
 from drivers.timebase import MONOTONIC, TimeSource
-from drivers.virtual.faults import RUNTIME_KINDS
-from rig.plugins import make_controller
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
 from rig.runtime.loop import ControlLoop
+from rig.runtime.plugins import make_controller
 from rig.runtime.safety import EStop, Watchdog
-from rig.scenario import Scenario
+from rig.scenario.wmr import Scenario
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -79,7 +79,7 @@ def prepared(
 ):
     """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after.
     ``controller``: a scheme's name, ``module:Class`` or a class of your own
-    (``rig.plugins``; default: the scenario's).
+    (``rig.runtime.plugins``; default: the scenario's).
     ``time_source``: the real-time clock's and the threaded emulator's time (virtual
     time, ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
     if clock not in CLOCKS:

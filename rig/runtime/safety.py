@@ -57,7 +57,7 @@ class SafetyConfig:
     """The watchdog's thresholds and the command limits, all resolved to numbers.
 
     ``inf`` disables a limit or check. Scenarios give these in ``[safety]``; missing
-    values come from the motor in the realistic profile (rig/scenario.py,
+    values come from the motor in the realistic profile (rig/scenario/wmr.py,
     ``derive_safety``) and are off in the idealised paper profile, whose actuators and
     robot are unlimited by definition.
     """

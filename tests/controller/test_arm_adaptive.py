@@ -10,7 +10,7 @@ import pytest
 
 from controller.arm.adaptive import A, AdaptiveFuzzyConfig, AdaptiveFuzzyController, B, lyapunov_gains
 from drivers.interface import Command
-from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
+from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
 
 
 def test_the_lyapunov_gains_beside_the_printed_ones():

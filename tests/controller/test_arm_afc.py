@@ -12,7 +12,7 @@ import pytest
 from controller.arm.afc import DISTANCES_DEG, ArmAfcConfig, ArmAfcController, ElbowInertia, nominal_points
 from controller.models.arm import ArmModel, ArmParams
 from drivers.interface import Command
-from drivers.virtual.arm import ArmEmulatorConfig, VirtualArm
+from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
 
 
 def test_the_inertia_points_are_the_joints_own_inertias():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from controller.models.wmr import WMRModel, WMRParams
-from drivers.virtual.plant import WMRPlant
+from drivers.sim.wmr.plant import WMRPlant
 
 PAPER = WMRParams()  # section 7 of paper 000
 
@@ -126,7 +126,7 @@ def test_point_velocity_and_bias_are_derivatives_of_the_point_pose():
 
 def test_midpoint_and_ode3_agree_on_a_driven_robot_with_friction():
     """The realistic profile's written-out midpoint step against the generic ODE3 one."""
-    from drivers.virtual.disturbances import Harmonic
+    from drivers.sim.disturbances import Harmonic
 
     a = WMRPlant(PAPER, viscous_friction=0.05, coulomb_friction=0.3, coulomb_smoothing=0.01)
     b = WMRPlant(PAPER, viscous_friction=0.05, coulomb_friction=0.3, coulomb_smoothing=0.01)

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from controller.models.arm import ArmModel
 from drivers.interface import Command
-from drivers.virtual.arm import ArmDisturbance, ArmEmulatorConfig, VirtualArm
+from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig, VirtualArm
 
 
 def _run(arm, tau, seconds, period=1e-3):

@@ -5,7 +5,7 @@ import statistics
 
 import pytest
 
-from drivers.virtual.current_sensor import CurrentSensor, CurrentSensorParams
+from drivers.sim.components.current_sensor import CurrentSensor, CurrentSensorParams
 
 LSB = 6.6 / 4096  # 1.611328125 mV for 12 bits over +/-3.3 V
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from drivers.virtual.disturbances import (
+from drivers.sim.disturbances import (
     Bump,
     Constant,
     Disturbance,

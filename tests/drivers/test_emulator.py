@@ -6,11 +6,11 @@ import pytest
 
 from controller.models.wmr import WMRModel, WMRParams
 from drivers.interface import Command
-from drivers.virtual.current_sensor import CurrentSensorParams
-from drivers.virtual.disturbances import Constant, Harmonic
-from drivers.virtual.emulator import EmulatorConfig, VirtualWMR
-from drivers.virtual.encoder import EncoderParams
-from drivers.virtual.motor import MotorParams
+from drivers.sim.components.current_sensor import CurrentSensorParams
+from drivers.sim.components.encoder import EncoderParams
+from drivers.sim.components.motor import MotorParams
+from drivers.sim.disturbances import Constant, Harmonic
+from drivers.sim.wmr.emulator import EmulatorConfig, VirtualWMR
 
 T = 1e-3
 

@@ -5,7 +5,7 @@ import random
 
 import pytest
 
-from drivers.virtual.encoder import EncoderParams, QuadratureEncoder
+from drivers.sim.components.encoder import EncoderParams, QuadratureEncoder
 
 # default: 2000 counts/motor rev * 10 = 20000 counts per wheel rev
 RPC = 2 * math.pi / 20000.0

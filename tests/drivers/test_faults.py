@@ -6,10 +6,10 @@ import math
 import pytest
 
 from drivers.interface import Command, Measurement
-from drivers.virtual.backend import EmulatorHardware
-from drivers.virtual.emulator import EmulatorConfig, VirtualWMR
-from drivers.virtual.faults import FaultInjector, from_mapping, from_mappings
-from drivers.virtual.motor import MotorParams
+from drivers.sim.backend import EmulatorHardware
+from drivers.sim.components.motor import MotorParams
+from drivers.sim.faults import FaultInjector, from_mapping, from_mappings
+from drivers.sim.wmr.emulator import EmulatorConfig, VirtualWMR
 
 T = 1e-3
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from drivers.virtual.imu import G, ImuModel, ImuParams, planar_body_motion
+from drivers.sim.components.imu import G, ImuModel, ImuParams, planar_body_motion
 
 
 def test_white_noise_has_the_density_s_spread():

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from drivers.virtual.motor import DCMotor, IdealActuator, MotorParams
+from drivers.sim.components.motor import DCMotor, IdealActuator, MotorParams
 
 R, L, KT, N = 0.6, 0.5e-3, 0.0263, 10.0
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from controller.pendulum.design import design
-from drivers.virtual.imu import ImuParams
-from drivers.virtual.pendulum import PendulumEmulatorConfig, VirtualPendulum
+from drivers.sim.components.imu import ImuParams
+from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
 
 QUIET = ImuParams(accel_noise_density=0.0, gyro_noise_density=0.0, accel_bias_walk=0.0, gyro_bias_walk=0.0)
 

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drivers.can.socketcand import SocketcandServer
+from drivers.sim.bus.socketcand import SocketcandServer
 
 pytestmark = pytest.mark.realtime
 

@@ -8,7 +8,7 @@ import pytest
 from drivers.interface import Command
 from drivers.timebase import ManualTime
 from rig.runtime.runner import open_hardware
-from rig.scenario import load_scenario
+from rig.scenario.wmr import load_scenario
 
 T = 1e-3
 NS = 1_000_000  # one period, ns

@@ -13,10 +13,10 @@ import pytest
 
 from controller.arm.runtime import SCHEMES
 from drivers.interface import ZERO_COMMAND
-from rig.arm_control import ARM
 from rig.cli import main
-from rig.kinds import find, load
-from rig.scenario import ScenarioError
+from rig.robots.arm import ARM
+from rig.robots.registry import find, load
+from rig.scenario.wmr import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[2]
 SINE = ARM.directory / "arm-sine.toml"

@@ -43,7 +43,7 @@ def test_run_writes_results_and_plots(tmp_path):
 def test_diverged_run_exits_1_with_finite_json(tmp_path):
     bad = tmp_path / "s.toml"
     bad.write_text(
-        (__import__("rig.scenario", fromlist=["x"]).SCENARIO_DIR / "paper-circle.toml")
+        (__import__("rig.scenario.wmr", fromlist=["x"]).SCENARIO_DIR / "paper-circle.toml")
         .read_text()
         .replace("[run]", "[run]\nmax_position_error_m = 0.2")
     )

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from rig.bench_hil import hil_pair
-from rig.lockstep import run_lockstep
-from rig.scenario import load_scenario
+from rig.bench.hil import hil_pair
+from rig.runtime.lockstep import run_lockstep
+from rig.scenario.wmr import load_scenario
 
 pytestmark = [pytest.mark.subprocess, pytest.mark.realtime, pytest.mark.exclusive]
 

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from rig.lockstep import run_lockstep
-from rig.scenario import load_scenario, parse_scenario
+from rig.runtime.lockstep import run_lockstep
+from rig.scenario.wmr import load_scenario, parse_scenario
 
 
 def _variant(name, **sections):

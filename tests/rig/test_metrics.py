@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from rig.metrics import (
+from rig.analysis.metrics import (
     average_tracking_error_pct,
     overall_quality,
     quality_metrics,

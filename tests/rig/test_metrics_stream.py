@@ -4,7 +4,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from rig.metrics import TrackingAccumulator, quality_metrics, tracking_metrics
+from rig.analysis.metrics import TrackingAccumulator, quality_metrics, tracking_metrics
 
 REL = 1e-12
 EXACT_KEYS = {"max_mm"}  # besides None, bools and ints

@@ -12,8 +12,8 @@ import pytest
 
 from drivers.interface import ZERO_COMMAND
 from rig.cli import main
-from rig.pendulum_control import PENDULUM_DIR, find, load, prepare
-from rig.scenario import ScenarioError
+from rig.robots.pendulum import PENDULUM_DIR, find, load, prepare
+from rig.scenario.wmr import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[2]
 STEPS = PENDULUM_DIR / "pendulum-steps.toml"

@@ -1,4 +1,4 @@
-"""The rig from Python and a controller from outside it (rig.api, rig.plugins): the
+"""The rig from Python and a controller from outside it (rig.api, rig.runtime.plugins): the
 example of docs/python-api.md run as a user runs it, by class, by module:Class on the
 command line and in a scenario; a bad name refused at load; the Guard in front."""
 
@@ -10,7 +10,7 @@ import pytest
 from controller.contract import ZERO_COMMAND, Command
 from rig.api import ScenarioError, load_scenario, run
 from rig.cli import main
-from rig.plugins import controller_class
+from rig.runtime.plugins import controller_class
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = f"{ROOT / 'docs' / 'examples' / 'pd_controller.py'}:WheelPD"

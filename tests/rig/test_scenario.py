@@ -5,7 +5,7 @@ import textwrap
 
 import pytest
 
-from rig.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, load_scenario
 
 BUNDLED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 

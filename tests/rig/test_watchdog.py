@@ -10,7 +10,7 @@ import pytest
 from drivers.interface import ZERO_COMMAND
 from drivers.timebase import ManualTime
 from rig.runtime.runner import prepared
-from rig.scenario import load_scenario
+from rig.scenario.wmr import load_scenario
 
 CHECKS = Path(__file__).resolve().parents[2] / "scenarios" / "checks"
 T = 1e-3

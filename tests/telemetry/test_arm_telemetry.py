@@ -13,8 +13,8 @@ import orjson
 import pytest
 from mcap.reader import make_reader
 
-from rig.arm_control import ARM
-from rig.kinds import load
+from rig.robots.arm import ARM
+from rig.robots.registry import load
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
 from telemetry.rows import ArmRows

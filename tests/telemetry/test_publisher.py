@@ -11,7 +11,7 @@ import orjson
 import pytest
 
 from rig.runtime.runner import prepared
-from rig.scenario import load_scenario
+from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.rows import WmrRows
 from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload

@@ -10,7 +10,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from rig.runtime.runner import prepared
-from rig.scenario import load_scenario
+from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
 from telemetry.rows import WmrRows

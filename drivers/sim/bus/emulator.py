@@ -1,0 +1,289 @@
+"""The emulated robot on its buses: what ``rig emulate`` runs, in its own process.
+
+Each wheel's drive is an ``EmulatedDrive`` (a CiA 402 slave served by canopen from its
+EDS) on a CANopen network over any python-can bus; by default the bus is a
+``SocketcandServer`` on 127.0.0.1, which the controller reaches with python-can's
+``socketcand`` interface. The IMU sends MAVLink over UDP (or serial) from ``ImuModel``.
+
+The drives run in cyclic synchronous mode: the emulated world is stepped by the
+master's SYNC, as such drives are. A SYNC's counter (1..240) tells which period
+boundary it marks, so the emulator knows how many control periods have passed (more
+than one when the master skipped periods, or a SYNC was lost). On each SYNC, in this
+order:
+
+1. the targets the drives hold (RPDO1 received since the last SYNC, zero unless
+   OPERATION ENABLED) become the motors' torque commands;
+2. the motors, plant, encoders and current sensors (``VirtualWMR``) advance by those
+   periods, the true pose goes to ``on_period`` (``rig emulate`` compares it with the
+   scenario's reference), and the IMU samples at its own rate on the way;
+3. the sensor faults of the scenario apply to the readings, which the drives latch
+   (position, velocity, torque and current actual) and send as TPDO1 and TPDO2, through
+   the bus faults (lost, late, one byte short), a silent drive sending nothing;
+4. a drive fault (EMCY) due by now is raised.
+
+The command computed from the sample of period k thus acts over [kT, (k+1)T], as in
+the in-process lockstep emulator; the wire sits between the two.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import canopen
+
+from drivers.can.eds import SHIPPED_EDS, load_drive_eds
+from drivers.can.master import SYNC_COUNTER_MAX
+from drivers.interface import Command
+from drivers.sim.bus.drive import SYNC_ID, EmulatedDrive
+from drivers.sim.components.imu import ImuModel, ImuParams, planar_body_motion
+from drivers.sim.faults import BUS_KINDS, PLANT_KINDS, SENSOR_KINDS, Fault, FaultInjector, MavlinkFaults
+from drivers.sim.wmr.emulator import EmulatorConfig, VirtualWMR
+
+IMU_MESSAGES = ("highres", "scaled", "raw")
+
+
+@dataclass(frozen=True)
+class BusEmulatorSettings:
+    node_ids: tuple[int, int] = (1, 2)  #: (right, left) drives
+    eds: str | Path = SHIPPED_EDS
+    heartbeat_ms: int = 100  #: until the master writes 0x1017
+    mavlink: str = "udpout:127.0.0.1:14550"  #: where the IMU sends ("" : no IMU)
+    imu_message: str = "highres"  #: HIGHRES_IMU, SCALED_IMU or RAW_IMU
+    imu: ImuParams = field(default_factory=ImuParams)
+
+    def __post_init__(self) -> None:
+        if self.imu_message not in IMU_MESSAGES:
+            raise ValueError(f"imu_message {self.imu_message!r}: expected one of {', '.join(IMU_MESSAGES)}")
+
+
+class BusEmulator:
+    def __init__(
+        self,
+        bus,
+        config: EmulatorConfig,
+        *,
+        period: float,
+        pose0=(0.0, 0.0, 0.0),
+        disturbance=None,
+        faults: tuple[Fault, ...] = (),
+        on_period=None,
+        settings: BusEmulatorSettings = BusEmulatorSettings(),
+        calibration_samples: int = 0,
+    ) -> None:
+        self.period = period
+        self.settings = settings
+        self.emu = VirtualWMR(config, pose0, disturbance, control_period=period)
+        self.emu.calibrate_current_offset(calibration_samples)
+        self.faults = FaultInjector([f for f in faults if f.kind in SENSOR_KINDS + PLANT_KINDS])
+        self.bus_faults = [f for f in faults if f.kind in BUS_KINDS]
+        self._frames_left = {id(f): f.count for f in self.bus_faults}
+        self._raised: set[int] = set()
+        mp = config.motor
+        self.gear = mp.gear_ratio * mp.gear_efficiency  #: motor torque -> wheel torque
+        self.counts_per_rad = 1.0 / self.emu.wheel_rad_per_count
+        rated_ma = load_drive_eds(settings.eds, settings.node_ids[0])[0x6075].default
+        rated_mnm = mp.kt_nm_per_a * rated_ma  # kt x rated current: the motor's rated torque
+        self.bus = bus
+        self.network = canopen.Network(bus)
+        self.drives = [
+            EmulatedDrive(
+                self.network,
+                nid,
+                eds=settings.eds,
+                heartbeat_ms=settings.heartbeat_ms,
+                sync=False,
+                rated_torque_mnm=round(rated_mnm),
+            )
+            for nid in settings.node_ids
+        ]
+        self.network.subscribe(SYNC_ID, self._on_sync)
+        self.on_period = on_period  #: called with (t, x, y) of the true robot after every period
+        self.lock = threading.Lock()
+        self._last_counter: int | None = None
+        self.periods = 0  #: control periods integrated
+        self.counts = {
+            "syncs": 0,
+            "syncs_without_counter": 0,
+            "periods_skipped": 0,
+            "frames_lost": 0,
+            "frames_late": 0,
+            "frames_corrupted": 0,
+            "imu_messages": 0,
+        }
+        self.error: BaseException | None = None
+        self.last_sync = 0.0  #: monotonic time of the last SYNC
+        self.imu = ImuModel(settings.imu) if settings.mavlink else None
+        self.mavlink_faults = MavlinkFaults(faults, seed=settings.imu.seed + 1)
+        self.sender = None
+        if self.imu is not None:
+            from drivers.mavlink.link import ImuSender
+
+            self.sender = ImuSender(settings.mavlink)
+            self._imu_every = max(1, round(1.0 / (settings.imu.rate_hz * period)))
+            self._v_prev = 0.0
+        self.network.connect()
+
+    # ------------------------------------------------------------------ the SYNC
+    def _on_sync(self, can_id, data, timestamp) -> None:
+        try:
+            with self.lock:
+                self._step(bytes(data))
+        except BaseException as exc:  # surfaced by the command: a dead emulator must say so
+            self.error = exc
+            raise
+
+    def _step(self, data: bytes) -> None:
+        self.counts["syncs"] += 1
+        self.last_sync = time.monotonic()
+        first = self._last_counter is None
+        if data:
+            c = data[0]
+            n = 0 if first else (c - self._last_counter) % SYNC_COUNTER_MAX
+            self._last_counter = c
+        else:
+            self.counts["syncs_without_counter"] += 1
+            n = 1
+        if n > 1:
+            self.counts["periods_skipped"] += n - 1
+        emu, period = self.emu, self.period
+        g = self.gear
+        r, l = self.drives
+        emu.write(Command((r.torque_command_nm * g, l.torque_command_nm * g), True))
+        on_period = self.on_period
+        for _ in range(n):
+            if self.faults.stalls:
+                emu.jammed = self.faults.stalled(emu.t)
+            emu.advance(period)
+            self.periods += 1
+            if on_period is not None:
+                x, y, _ = emu.truth()
+                on_period(emu.t, x, y)
+            if self.sender is not None and self.periods % self._imu_every == 0:
+                self._send_imu()
+        if first and self.sender is not None:
+            self._send_imu()  # the IMU is up when the drives are
+        m = emu.read()
+        if self.faults:
+            m = self.faults.on_read(m)
+        p = emu.plant
+        torque = emu.applied_torque()
+        for i, (d, w) in enumerate(zip(self.drives, (p.w_r, p.w_l))):
+            d.measured(
+                counts=_counts(m.encoder_counts[i]),
+                counts_per_s=w * self.counts_per_rad,
+                torque_nm=torque[i] / g,
+                current_a=_amps(m.current[i]),
+            )
+        t = emu.t
+        for f in self.bus_faults:
+            if f.kind in ("drive_silent", "drive_emcy") and t >= f.t_start and id(f) not in self._raised:
+                self._raised.add(id(f))
+                for d in self.drives:
+                    if f.hits(d.node.id):
+                        d.go_silent() if f.kind == "drive_silent" else d.fault(f.emcy)
+        counter = data[0] if data else 0
+        for d in self.drives:
+            for cob_id, frame in d.tpdo_frames(counter):
+                self._send(d.node.id, cob_id, frame, t)
+
+    def _send(self, node: int, cob_id: int, frame: bytes, t: float) -> None:
+        for f in self.bus_faults:
+            if (
+                f.kind in ("can_lost", "can_late", "can_corrupt")
+                and t >= f.t_start
+                and f.hits(node)
+                and self._frames_left[id(f)] > 0
+            ):
+                self._frames_left[id(f)] -= 1
+                if f.kind == "can_lost":
+                    self.counts["frames_lost"] += 1
+                    return
+                if f.kind == "can_late":
+                    self.counts["frames_late"] += 1
+                    timer = threading.Timer(f.delay_ms * 1e-3, self.network.send_message, (cob_id, frame))
+                    timer.daemon = True
+                    timer.start()
+                    return
+                self.counts["frames_corrupted"] += 1
+                frame = frame[:-1]
+                break
+        self.network.send_message(cob_id, frame)
+
+    # ------------------------------------------------------------------ the IMU
+    def _send_imu(self) -> None:
+        emu, p = self.emu, self.emu.plant
+        rp = emu.config.robot
+        v = 0.5 * rp.r * (p.w_r + p.w_l)
+        yaw_rate = rp.r * (p.w_r - p.w_l) / (2.0 * rp.b)
+        dt = self.imu.dt
+        f, w = planar_body_motion(v, (v - self._v_prev) / dt, yaw_rate)
+        self._v_prev = v
+        accel, gyro = self.imu.sample(f, w)
+        enc = self.sender.encoder
+        kind = self.settings.imu_message
+        msg = (
+            enc.highres_imu(p.t, accel, gyro)
+            if kind == "highres"
+            else enc.scaled_imu(p.t, accel, gyro)
+            if kind == "scaled"
+            else enc.raw_imu(p.t, accel, gyro)
+        )
+        msg = self.mavlink_faults.apply(msg, p.t)
+        self.sender.send(msg)
+        self.counts["imu_messages"] += 1
+        if self.periods % max(1, round(1.0 / self.period)) < self._imu_every:
+            self.sender.send(enc.heartbeat())  # about once a second of plant time
+
+    # ------------------------------------------------------------------ results
+    def summary(self) -> dict:
+        with self.lock:
+            failure = self.failure
+            return {
+                "periods": self.periods,
+                "plant_t": self.emu.t,
+                "counts": {**self.counts, **self.mavlink_faults.counts},
+                "error": None if failure is None else repr(failure),
+                "drives": {
+                    d.node.id: {"state": d.sm.state, **{k: v for k, v in d.counts.items() if k != "sync"}}
+                    for d in self.drives
+                },  # the SYNCs are the emulator's (counts)
+                "bus": self.bus.stats() if hasattr(self.bus, "stats") else {},
+            }
+
+    @property
+    def failure(self) -> BaseException | None:
+        """What stopped the emulator: its own SYNC handling, or the bus's receive thread."""
+        notifier = self.network.notifier
+        return self.error or (notifier.exception if notifier is not None else None)
+
+    def close(self) -> None:
+        try:
+            for d in self.drives:
+                d.node.nmt.stop_heartbeat()
+            self.network.disconnect()
+        except Exception as exc:  # a receive thread that died: reported, the rest still closed
+            self.error = self.error or exc
+        finally:
+            if self.sender is not None:
+                self.sender.close()
+            self.bus.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# A drive's objects are integers: a NaN sensor fault reaches the bus as the extreme value
+# (the watchdog sees an encoder jump or an overcurrent), never as a number that looks sound.
+def _counts(x: float) -> int:
+    return int(x) if math.isfinite(x) else -(2**31)
+
+
+def _amps(x: float) -> float:
+    return x if math.isfinite(x) else 1e9

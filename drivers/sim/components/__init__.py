@@ -1,0 +1,1 @@
+"""Motor, encoder, current sensor and IMU models, shared by every plant."""

@@ -1,0 +1,1 @@
+"""``rig bench``: the benchmarks."""

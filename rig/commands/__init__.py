@@ -1,0 +1,1 @@
+"""The ``rig`` subcommands, one module each."""

@@ -1,0 +1,131 @@
+"""``rig calibrate tilt``: the Kalman tilt's covariances (paper 004, Eq. 13) and initial
+state from a stationary capture, printed as the ``[tilt]`` section of a pendulum
+scenario (``controller.pendulum.tilt.TiltConfig``).
+
+Hold the robot still, motors off, and capture its IMU for ``--seconds`` (at least 3):
+from a pendulum scenario's emulated robot (its ``[emulator]``; the bundled pendulum-steps
+by default), or from an IMU on MAVLink
+(``--mavlink udpin:127.0.0.1:14550``, ``/dev/ttyUSB0``: a real robot's, or
+``rig emulate``'s). ``tilt.estimate_covariances`` does the estimate: R is the
+accelerometer angle's variance at rest, Q the gyro's white noise integrated over a
+step and its drift (the one-second means' random walk).
+
+R from a capture is the sensor's noise at rest. In motion the accelerometer angle's
+error is the robot's own acceleration, far larger, so a filter with the capture's R
+follows the accelerometer through every speed step; the bundled default R, (5 deg)^2,
+is that judgement (docs/reproduction-pendulum.md). The command prints both.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from drivers.sim.components.imu import G
+from rig.exits import EXIT_FAILED, EXIT_OK
+
+
+def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:
+    """(samples, rate, the digits) of the emulated pendulum (``PendulumEmulatorConfig``)
+    held at rest."""
+    from drivers.sim.pendulum.plant import VirtualPendulum
+
+    emu = VirtualPendulum(cfg)
+    rate = cfg.imu.rate_hz
+    samples = emu.capture_at_rest(int(round(seconds * rate)), 1.0 / rate)
+    return samples, rate, {"accel_digit_rad": cfg.imu.accel_resolution / G, "gyro_digit": cfg.imu.gyro_resolution}
+
+
+def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0) -> tuple[list, float]:
+    """(samples, rate) of an IMU on MAVLink over ``seconds`` of its own time stamps; the
+    rate from those stamps."""
+    from drivers.mavlink.link import ImuLink
+
+    samples: list = []
+    with ImuLink(device) as link:
+        first = link.wait_first(start_timeout_s)
+        samples.append(first)
+        end = time.monotonic() + seconds + start_timeout_s
+        while samples[-1].t - first.t < seconds and time.monotonic() < end:
+            link.poll(time.monotonic(), samples)
+            time.sleep(0.002)
+    samples = [s for s in samples if s.t - first.t < seconds]
+    span = samples[-1].t - samples[0].t
+    if len(samples) < 2 or span <= 0:
+        raise ValueError(f"IMU on {device}: {len(samples)} samples, no time span to measure a rate from")
+    return samples, (len(samples) - 1) / span
+
+
+def estimate(samples, rate_hz: float, **digits) -> dict:
+    from controller.pendulum.tilt import TiltConfig, capture_signals, estimate_covariances, initial_state
+
+    gyro, acc = capture_signals(samples)
+    cfg = estimate_covariances(gyro, acc, rate_hz, **digits)
+    theta0, bias0 = initial_state(gyro, acc)
+    default = TiltConfig()
+    return {
+        "samples": len(samples),
+        "rate_hz": rate_hz,
+        "seconds": len(samples) / rate_hz,
+        "tilt": {"rate_hz": cfg.rate_hz, "q_angle": cfg.q_angle, "q_bias": cfg.q_bias, "r_angle": cfg.r_angle},
+        "initial": {"theta3_rad": theta0, "gyro_bias_rad_s": bias0},
+        "noise": {
+            "accel_angle_sd_deg": math.degrees(math.sqrt(cfg.r_angle)),
+            "gyro_sd_rad_s": math.sqrt(cfg.q_angle) * rate_hz,
+        },
+        "default": {"q_angle": default.q_angle, "q_bias": default.q_bias, "r_angle": default.r_angle},
+    }
+
+
+def section(result: dict, source: str) -> str:
+    """The ``[tilt]`` section of a scenario, with what it came from as comments."""
+    t, i, n = result["tilt"], result["initial"], result["noise"]
+    return "\n".join(
+        [
+            f"# rig calibrate tilt: {result['seconds']:.1f} s at rest from {source} "
+            f"({result['samples']} samples at {result['rate_hz']:.2f} Hz)",
+            f"# at rest: tilt {math.degrees(i['theta3_rad']):.3f} deg, gyro bias {i['gyro_bias_rad_s']:.5f} rad/s; "
+            f"accelerometer angle noise {n['accel_angle_sd_deg']:.3f} deg, gyro noise {n['gyro_sd_rad_s']:.5f} rad/s",
+            f"# the bundled default r_angle is {result['default']['r_angle']:.4g} ((5 deg)^2): in motion the "
+            "accelerometer's error is the robot's acceleration, not this noise",
+            "[tilt]",
+            f"rate_hz = {t['rate_hz']!r}",
+            f"q_angle = {t['q_angle']!r}",
+            f"q_bias = {t['q_bias']!r}",
+            f"r_angle = {t['r_angle']!r}",
+            "",
+        ]
+    )
+
+
+def main(args) -> int:
+    from rig.analysis.results import dumps
+
+    try:
+        if args.mavlink:
+            samples, rate = capture_mavlink(args.mavlink, args.seconds)
+            digits = {"accel_digit_rad": args.accel_digit / G, "gyro_digit": args.gyro_digit}
+            source = f"the IMU on {args.mavlink}"
+        else:
+            from dataclasses import replace
+
+            from rig.robots.pendulum import find, load
+
+            path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
+            if path is None:  # a file that is there is loaded, so its own error names the field
+                raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
+            sc = load(path)
+            cfg = sc.sections["emulator"]
+            cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
+            samples, rate, digits = capture_emulated(args.seconds, cfg)
+            source = f"the emulated pendulum of {sc.name}"
+        result = estimate(samples, rate, **digits)
+    except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
+        print(f"rig calibrate tilt: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(
+        dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
+    )
+    return EXIT_OK

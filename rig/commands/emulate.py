@@ -1,0 +1,128 @@
+"""``rig emulate SCENARIO``: the scenario's robot as its own process, answering on the
+protocols a real robot speaks: CiA 402 wheel drives on CAN, an IMU on MAVLink
+(``drivers.sim.bus.emulator``). ``rig control SCENARIO --hardware can+mavlink`` drives it.
+
+By default the CAN bus is served in socketcand's protocol on 127.0.0.1:29536 (channel
+can0), which python-can's ``socketcand`` interface reaches; ``--can-interface`` puts the
+drives on any python-can bus instead (a real adapter, for a HIL bench with two
+machines). The IMU sends to ``--mavlink`` (default udpout:127.0.0.1:14550).
+
+The emulated world is stepped by the controller's SYNC (cyclic synchronous mode), so it
+waits, motors off, until a controller starts it. SIGINT or SIGTERM end it; so do
+``--idle-exit S`` seconds without a SYNC once it has run, or ``--duration`` seconds of
+emulated time. It then prints what it saw: periods, the tracking metrics of the true
+robot against the scenario's reference (what ``rig run`` reports in-process), bus and
+drive counters, and exits 1 if its own code failed.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+from rig.analysis.results import dumps
+from rig.exits import EXIT_FAILED, EXIT_OK
+
+
+def main(args) -> int:
+    from drivers.sim.bus.emulator import BusEmulator, BusEmulatorSettings
+    from drivers.sim.components.imu import ImuParams
+    from rig.analysis.metrics import TrackingAccumulator
+    from rig.scenario.wmr import load_scenario
+
+    sc = load_scenario(args.scenario, profile=args.profile)
+    if args.rate is not None:
+        sc = sc.with_run(rate_hz=args.rate)
+    period = 1.0 / sc.run.rate_hz
+    if args.can_interface == "socketcand-server":
+        from drivers.sim.bus.socketcand import SocketcandServer
+
+        bus = SocketcandServer(args.can_channel, args.can_host, args.can_port)
+        where = f"socketcand on {bus.address[0]}:{bus.address[1]} (channel {args.can_channel})"
+    else:
+        from drivers.can.master import open_bus
+
+        bus = open_bus(
+            args.can_interface, args.can_channel, bitrate=args.can_bitrate, host=args.can_host, port=args.can_port
+        )
+        where = f"{args.can_interface} {args.can_channel}"
+    traj = sc.trajectory()
+    ref0 = traj.sample(0.0)
+    settings = BusEmulatorSettings(
+        node_ids=tuple(args.node_ids),
+        mavlink=args.mavlink,
+        imu_message=args.imu_message,
+        imu=ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed),
+    )
+    metrics = TrackingAccumulator()
+
+    def on_period(t, x, y):  # the true robot against the reference, as rig run does in-process
+        ref = traj.sample(t)
+        metrics.add(t, ref.x, ref.y, x, y)
+
+    stop = threading.Event()
+    why = []
+
+    def on_signal(signum, _frame):
+        why.append(signal.Signals(signum).name)
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with BusEmulator(
+            bus,
+            sc.emulator,
+            period=period,
+            pose0=(ref0.x, ref0.y, ref0.phi),
+            disturbance=sc.disturbance(not args.no_disturbance),
+            faults=sc.faults,
+            on_period=on_period,
+            settings=settings,
+            calibration_samples=sc.run.current_calibration_samples,
+        ) as emu:
+            print(
+                f"rig emulate: {sc.name} ({sc.run.profile} profile, {sc.run.rate_hz:g} Hz) ready: drives "
+                f"{', '.join(map(str, settings.node_ids))} on {where}; IMU -> {args.mavlink or 'none'}",
+                file=sys.stderr,
+                flush=True,
+            )
+            while not stop.wait(0.05):
+                if emu.failure is not None:
+                    why.append("error")
+                    break
+                if args.duration and emu.emu.t >= args.duration:
+                    why.append("duration")
+                    break
+                if args.idle_exit and emu.periods and time.monotonic() - emu.last_sync > args.idle_exit:
+                    why.append("idle")
+                    break
+            s = emu.summary()
+            with emu.lock:
+                s["metrics"] = metrics.result()
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    s.update(
+        {
+            "scenario": sc.name,
+            "profile": sc.run.profile,
+            "rate_hz": sc.run.rate_hz,
+            "stopped_by": why[0] if why else None,
+            "faults": [f.describe() for f in sc.faults],
+        }
+    )
+    if args.json:
+        print(dumps(s))
+    else:
+        m = s["metrics"]
+        fmt = {k: "n/a" if m.get(k) is None else f"{m[k]:.4g}" for k in ("mean_abs_mm", "max_mm", "rms_mm")}
+        print(f"rig emulate: {s['periods']} periods, {s['plant_t']:.2f} s emulated (stopped by {s['stopped_by']})")
+        print(f"  true tracking: mean |e| {fmt['mean_abs_mm']} mm, max {fmt['max_mm']} mm, rms {fmt['rms_mm']} mm")
+        print(f"  counts: {s['counts']}")
+        for nid, d in s["drives"].items():
+            print(f"  drive {nid}: {d}")
+        if s["error"]:
+            print(f"  ERROR: {s['error']}")
+    return EXIT_FAILED if s["error"] else EXIT_OK

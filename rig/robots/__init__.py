@@ -1,0 +1,1 @@
+"""The robot kinds: each one's definition, and the registry of them."""

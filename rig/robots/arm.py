@@ -1,0 +1,166 @@
+"""``rig control`` for the 2-DOF arm of paper 002 (scenario files with ``kind = "arm"``,
+bundled in ``scenarios/arm/``): the same runtime as the WMR's (``rig.robots.registry``), over the
+emulated arm (``drivers.sim.arm.backend``) and the arm's controllers
+(``controller.arm.runtime``).
+
+A scenario: ``[run]`` (``ArmRun``: rate, duration, controller T1/T2/T3/PD-AFC-LS/
+PD-AFC-LS-QC, fidelity profile, joint-angle noise variance, the reference's amplitude
+and frequency, the divergence bounds); ``[fuzzy]`` any ``AdaptiveFuzzyConfig`` field
+(its kind and rate come from the controller and the run); ``[afc]`` any
+``ArmAfcConfig`` field; ``[disturbance]`` (``ArmDisturbance``, ``enabled = false``
+for none); ``[safety]`` any ``SafetyConfig`` field (the encoder-jump bound, the
+overcurrent and the stall checks, the joint torque limit); ``[realtime]``; ``[[fault]]``
+(the sensor faults ``stale``, ``nan``, ``encoder_jump``, ``encoder_frozen``,
+``current_spike`` with ``wheel`` = ``joint1``, ``joint2`` or ``both``; ``overrun``,
+``estop``). Errors name the file, the field and the value.
+
+The loop's tracking metrics compare the joint angles with their references: its
+"mm" figures are milliradians of the joint-space error |(e1, e2)|; the summary adds
+each joint's RMSE in rad and the fuzzy controllers' learned parameters' norms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controller.arm.runtime import SCHEMES
+from drivers.sim.arm.backend import FAULT_KINDS
+from drivers.sim.faults import RUNTIME_KINDS
+from rig.robots.kind import Kind
+
+
+@dataclass(frozen=True)
+class ArmRun:
+    rate_hz: float = 1000.0
+    duration_s: float = 20.0
+    controller: str = "T3"
+    profile: str = "paper"  #: the emulator's fidelity profile (paper, realistic)
+    noise_variance: float = 0.0  #: of the measured joint angles, rad^2 (paper 002 Table 1: 0, 0.05, 0.20)
+    amplitude_rad: float = 1.0  #: y_r = amplitude sin(omega t) on both joints
+    omega_rad_s: float = 1.0
+    calibration_s: float = 0.1  #: the current sensors' zero-current calibration before the run
+    max_joint_error_rad: float = 3.0  #: |(e1, e2)| beyond this: the run diverged (stopped)
+    max_joint_rate_rad_s: float = 50.0  #: a joint faster than this: diverged
+    seed: int = 0  #: the emulator's noise streams
+
+    def __post_init__(self) -> None:
+        from drivers.sim.wmr.emulator import FIDELITY_PROFILES
+
+        if self.controller not in SCHEMES:
+            raise ValueError(f"controller {self.controller!r}: expected one of {', '.join(SCHEMES)}")
+        if self.profile not in FIDELITY_PROFILES:
+            raise ValueError(f"profile {self.profile!r}: expected one of {', '.join(FIDELITY_PROFILES)}")
+        for name in ("rate_hz", "duration_s", "max_joint_error_rad", "max_joint_rate_rad_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} {v!r}: must be a finite number > 0")
+        for name in ("noise_variance", "amplitude_rad", "omega_rad_s", "calibration_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} {v!r}: must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class DisturbanceSection:
+    """``[disturbance]``: the paper's sinusoidal joint disturbance (``ArmDisturbance``)."""
+
+    enabled: bool = True
+    amplitude_nm: tuple[float, float] = (1.0, 1.0)
+    omega_rad_s: float = 1.0
+    phase_rad: tuple[float, float] = (0.0, math.pi / 2)
+
+    def disturbance(self):
+        from drivers.sim.arm.plant import ArmDisturbance
+
+        return ArmDisturbance(self.amplitude_nm, self.omega_rad_s, self.phase_rad) if self.enabled else None
+
+
+def _sections() -> dict:
+    from controller.arm.adaptive import AdaptiveFuzzyConfig
+    from controller.arm.afc import ArmAfcConfig
+
+    return {"fuzzy": AdaptiveFuzzyConfig, "afc": ArmAfcConfig, "disturbance": DisturbanceSection}
+
+
+def emulator_config(sc):
+    from drivers.sim.arm.plant import ArmEmulatorConfig
+
+    run = sc.run
+    return ArmEmulatorConfig(
+        profile=run.profile,
+        noise_variance=run.noise_variance,
+        seed=run.seed,
+        disturbance=sc.sections["disturbance"].disturbance(),
+    )
+
+
+def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
+    """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
+    from controller.arm.runtime import ArmSine, RuntimeArmController
+    from drivers.interface import HardwareContext, Limits
+    from drivers.sim.arm.backend import ArmHardware, ThreadedArmHardware
+    from rig.runtime.clock import LockstepClock, RealtimeClock
+    from rig.runtime.loop import ControlLoop
+    from rig.runtime.safety import Watchdog
+
+    run, s = sc.run, sc.safety
+    period = 1.0 / run.rate_hz
+    emu = emulator_config(sc)
+    kt = emu.motor.wheel_torque_constant
+    limits = Limits(
+        torque_nm=s.torque_limit_nm,
+        torque_rate_nm_per_s=s.torque_rate_limit_nm_per_s,
+        current_a=s.current_limit_a,
+        current_rate_a_per_s=s.current_rate_limit_a_per_s,
+        torque_constant=kt,
+    )
+    rt = realtime or sc.realtime
+    ctx = HardwareContext(
+        period=period,
+        limits=limits,
+        emulator=emu,
+        faults=sc.faults,
+        calibration_samples=int(round(run.calibration_s * run.rate_hz)),
+        phase=rt.emulator_phase,
+    )
+    hw = (ArmHardware if clock == "lockstep" else ThreadedArmHardware).open(ctx)
+    rpc = hw.emulator.rad_per_count
+    ctrl = RuntimeArmController(
+        controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"], sc.sections["afc"]
+    )
+    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
+    duration = duration_s if duration_s is not None else run.duration_s
+    loop = ControlLoop(
+        hw,
+        ctrl,
+        ArmSine(run.amplitude_rad, run.omega_rad_s),
+        clock=ticker,
+        watchdog=Watchdog(s, period, rpc),
+        n_periods=max(2, int(round(duration / period))),
+        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
+        max_position_error_m=run.max_joint_error_rad,
+        max_wheel_speed_rad_s=run.max_joint_rate_rad_s,
+    )
+    return hw, loop
+
+
+def _report(loop, hw, result) -> dict:
+    """Each joint's RMSE (rad, from the loop's error integrals), the last learned
+    parameters' norms (the fuzzy controllers), the metrics' unit."""
+    q = result.metrics.get("quality") or {}
+    span = max(result.simulated_s, 1e-9)
+    rmse = [math.sqrt(q[ax]["SSE"] / span) if q.get(ax) and q[ax].get("SSE") is not None else None for ax in ("x", "y")]
+    return {
+        "metrics_unit": "mrad (joint-space error |(e1, e2)|)",
+        "arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()},
+    }
+
+
+def _layout(sc):
+    from telemetry.rows import ArmRows
+
+    return ArmRows()
+
+
+ARM = Kind("arm", ArmRun, SCHEMES, prepare, _layout, _report, _sections(), FAULT_KINDS + RUNTIME_KINDS)

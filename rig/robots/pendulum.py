@@ -1,0 +1,198 @@
+"""``rig control`` for the pendulum robot (scenario files with ``kind = "pendulum"``,
+bundled in ``scenarios/pendulum/``): the same runtime as the WMR's, its clocks, watchdog
+and limits (``rig.runtime.loop.ControlLoop``), over the emulated pendulum
+(``drivers.sim.pendulum.backend``) and the pendulum's controllers
+(``controller.pendulum.runtime``).
+
+A scenario: ``[run]`` rate_hz, duration_s, controller (LQG, FUZZY, AFC), step_s,
+calibration_s (the stationary capture before the run), max_position_error_m;
+v_steps and sigma_steps (the four steps' references); ``[tilt]`` the Kalman tilt's
+covariances (``TiltConfig``; ``rig calibrate tilt`` prints them from a stationary
+capture); ``[lq]`` the Bryson bounds (``LqWeights``), ``[fuzzy]`` FLC1-FLC3's universes
+(``FuzzyConfig``), ``[afc]`` the AFC scheme's (``AfcConfig``); ``[emulator]`` the emulated
+robot (``PendulumEmulatorConfig``: ``[emulator.robot]`` Table VI, ``[emulator.imu]``,
+``[emulator.encoder]``, ``[emulator.current_sensor]``, supply_v, imu_l, seed);
+``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
+imu_gyro_range); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan, imu_frozen,
+imu_saturation, the encoder/current faults, overrun, estop). Errors name the file, the
+field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
+from controller.pendulum.schemes import SCHEMES
+from rig.robots.kind import Kind, find_in
+from rig.robots.kind import load as load_kind
+from rig.scenario.wmr import SCENARIO_DIR
+
+PENDULUM_DIR = SCENARIO_DIR / "pendulum"
+
+
+@dataclass(frozen=True)
+class PendulumRun:
+    rate_hz: float = 100.0
+    duration_s: float = 21.0
+    controller: str = "LQG"
+    step_s: float = 5.0
+    calibration_s: float = 3.0
+    max_position_error_m: float = 5.0
+    profile: str = "realistic"  #: the emulated pendulum has one fidelity (reported as such)
+    v_steps: tuple = V_STEPS  #: v_d of each step, m/s (section VII)
+    sigma_steps: tuple = SIGMA_STEPS  #: sigma_d of each step, rad/s
+
+    def __post_init__(self) -> None:
+        if self.controller not in SCHEMES:
+            raise ValueError(f"controller {self.controller!r}: expected one of {', '.join(SCHEMES)}")
+        for name in ("rate_hz", "duration_s", "step_s", "max_position_error_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} {v!r}: must be a finite number > 0")
+        if not (self.calibration_s >= 0):
+            raise ValueError(f"calibration_s {self.calibration_s!r}: must be >= 0")
+
+
+def find(path: str) -> Path | None:
+    """The pendulum scenario ``path`` names, or None if it is not one."""
+    found = find_in({"pendulum": PENDULUM}, path)
+    return found[1] if found else None
+
+
+def load(path: Path):
+    return load_kind(PENDULUM, path)
+
+
+def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
+    """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
+    from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
+    from controller.pendulum.schemes import PendulumControllerConfig
+    from drivers.interface import HardwareContext
+    from drivers.sim.faults import RUNTIME_KINDS
+    from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
+    from rig.runtime.clock import LockstepClock, RealtimeClock
+    from rig.runtime.loop import ControlLoop
+    from rig.runtime.safety import Watchdog
+
+    run = sc.run
+    period = 1.0 / run.rate_hz
+    sec = sc.sections
+    # the controller knows its encoders' resolution (the robot's Table VI it keeps nominal)
+    cfg = PendulumControllerConfig(
+        rate_hz=run.rate_hz,
+        tilt=sec["tilt"],
+        lq=sec["lq"],
+        fuzzy=sec["fuzzy"],
+        afc=sec["afc"],
+        counts_per_motor_rev=sec["emulator"].encoder.counts_per_rev,
+    )
+    ctx = HardwareContext(
+        period=period,
+        emulator=sec["emulator"],
+        faults=sc.faults,
+        calibration_samples=int(round(run.calibration_s * run.rate_hz)),
+        phase=(realtime or sc.realtime).emulator_phase,
+        settings=sc.hardware,
+    )
+    if sc.backend == "emulator+mavlink":
+        if clock == "lockstep":
+            raise ValueError("the emulator+mavlink backend runs in real time, not on the lockstep clock")
+        cls = MavlinkPendulumHardware
+    else:
+        cls = PendulumHardware if clock == "lockstep" else ThreadedPendulumHardware
+    hw = cls.open(ctx)
+    ctrl = RuntimePendulumController(controller or run.controller, cfg)
+    ctrl.calibrate(hw.capture)
+    rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
+    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
+    duration = duration_s if duration_s is not None else run.duration_s
+    loop = ControlLoop(
+        hw,
+        ctrl,
+        PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
+        clock=ticker,
+        watchdog=Watchdog(sc.safety, period, rad_per_count),
+        n_periods=max(2, int(round(duration / period))),
+        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
+        max_position_error_m=run.max_position_error_m,
+    )
+    loop.tilt_errors = TiltErrors(loop)
+    loop.add_sink(loop.tilt_errors)
+    return hw, loop
+
+
+class TiltErrors:
+    """A loop sink: the Kalman tilt's and the accelerometer-only tilt's errors against the
+    emulator's truth (the loop's ``truth_sample``), every period, as RMS."""
+
+    __slots__ = ("loop", "n", "kalman", "accel")
+
+    def __init__(self, loop) -> None:
+        self.loop, self.n, self.kalman, self.accel = loop, 0, 0.0, 0.0
+
+    def __call__(self, k, t, meas, ref, applied, ctrl, x, y) -> None:
+        tr = self.loop.truth_sample
+        if tr is not None:
+            d = ctrl.diag
+            e, a = d.theta3 - tr.theta3, d.accel_tilt - tr.theta3
+            self.kalman += e * e
+            self.accel += a * a
+            self.n += 1
+
+    def rms_deg(self) -> dict:
+        n = max(1, self.n)
+        return {
+            "kalman": math.degrees(math.sqrt(self.kalman / n)),
+            "accelerometer": math.degrees(math.sqrt(self.accel / n)),
+            "periods": self.n,
+        }
+
+
+def _report(loop, hw, result) -> dict:
+    d = loop.ctrl.diag
+    return {
+        "pendulum": {
+            "tilt_deg": math.degrees(d.theta3),
+            "accel_tilt_deg": math.degrees(d.accel_tilt),
+            "bias_rad_s": d.bias,
+            "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
+            "tilt_rms_error_deg": loop.tilt_errors.rms_deg(),
+        }
+    }
+
+
+def _layout(sc):
+    from telemetry.rows import PendulumRows
+
+    return PendulumRows()
+
+
+def _sections() -> dict:
+    from controller.pendulum.afc import AfcConfig
+    from controller.pendulum.design import LqWeights
+    from controller.pendulum.fuzzy import FuzzyConfig
+    from controller.pendulum.tilt import TiltConfig
+    from drivers.sim.pendulum.plant import PendulumEmulatorConfig
+
+    return {
+        "tilt": TiltConfig,
+        "lq": LqWeights,
+        "fuzzy": FuzzyConfig,
+        "afc": AfcConfig,
+        "emulator": PendulumEmulatorConfig,
+    }
+
+
+PENDULUM = Kind(
+    "pendulum",
+    PendulumRun,
+    tuple(SCHEMES),
+    prepare,
+    _layout,
+    _report,
+    sections=_sections(),
+    backends=("emulator", "emulator+mavlink"),
+)
