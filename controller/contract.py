@@ -1,14 +1,15 @@
-"""What crosses the boundary between the controller and the hardware: the runtime
-contract every controller is written against (``step(Measurement, reference) ->
-Command``). The hardware interface (``drivers/interface.py``) speaks these types; they
-live here, below it, so that nothing in ``controller`` imports from ``drivers``.
+"""The runtime contract, naming no robot: what a controller reads (``Measurement``) and
+returns (``Command``), the ``Guard`` in front of every controller, and what the loop hands
+each sink once a period (``Sample``, ``Sink``; ``Monitor``, the sink that may end a run).
+The hardware interface (``drivers/interface.py``) speaks these types; they live here,
+below it, so that nothing in ``controller`` imports from ``drivers``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 _isfinite = math.isfinite
 
@@ -156,3 +157,39 @@ class Guarded(Guards):
         if held is not None:
             return held
         return self.guard.command(self.inner.step(m, ref))
+
+
+class Sample(NamedTuple):
+    """One period as every sink receives it. ``t`` is k T, except for a real-time
+    emulator whose truth came from off the period: then its own time, rounded to the
+    period, and ``reference`` is sampled there (truth and reference compared at like
+    times)."""
+
+    k: int  #: the period's index
+    t: float  #: s
+    reading: Measurement
+    reference: Any  #: the kind's reference at ``t``
+    command: Command  #: as written, after the hardware's limits
+    controller: Any  #: the controller (its ``diag``: what it estimated this period)
+    truth: Any  #: the emulator's truth (a NamedTuple with ``t``), None on real hardware
+    late_ns: int  #: this period's wake-up lateness
+    compute_ns: int  #: read to write
+    overruns: int  #: the run's overruns and missed deadlines so far
+    missed: int
+
+
+class Sink(Protocol):
+    """Called once a period with that period's ``Sample``; it must not block (telemetry
+    packs into a ring, a recorder appends). A sink with a ``finish(result)`` method is
+    called once after the run with the loop's result."""
+
+    def __call__(self, sample: Sample, /) -> None: ...
+
+
+class Monitor(Protocol):
+    """A kind's tracking: called before the sinks, it returns why the run diverged (it
+    then ends) or None; its ``finish(result)`` writes the metrics into the result."""
+
+    def __call__(self, sample: Sample, /) -> str | None: ...
+
+    def finish(self, result: Any, /) -> None: ...

@@ -36,8 +36,8 @@ def run(
     """One run of a scenario (a name, a path or a loaded ``Scenario``) on its emulator:
     ``controller`` a scheme's name, ``module:Class`` or a class (default: the
     scenario's); ``clock`` "lockstep" (deterministic, as fast as the machine allows) or
-    "realtime"; ``sinks`` called each period as ``sink(k, t, measurement, reference,
-    command, controller, x, y)``."""
+    "realtime"; ``sinks`` called each period as ``sink(sample)``
+    (``controller.contract.Sample``)."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     with prepared(
         sc,

@@ -52,13 +52,8 @@ class TelemetryError(RuntimeError):
 class _Idle:
     """Stands for a loop before ``attach`` (or for none, in benchmarks)."""
 
-    class stats:
-        late_ns = compute_ns = overruns = missed = 0
-
     class wd:
         listeners: list = []
-
-    truth_sample = None
 
 
 class TelemetryPublisher:
@@ -124,12 +119,11 @@ class TelemetryPublisher:
             raise
 
     # ------------------------------------------------------------ loop side (hot)
-    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+    def __call__(self, sample) -> None:
         ring = self.ring
         if self.wait_when_full and ring.queued() >= ring.slots:
             ring.wait_for_room(5.0)  # a dead worker: drop after all rather than hang
-        loop = self.loop
-        self._pack(ring.buf, ring.offset(ring.head), k, t, meas, ref, cmd, ctrl, x, y, loop.truth_sample, loop.stats)
+        self._pack(ring.buf, ring.offset(ring.head), sample)
         ring.commit()
         if self._t0_pending:
             self._stamp_t0()

@@ -4,7 +4,7 @@ the publishing process builds from it.
 A layout (``WmrRows``, ``PendulumRows``, ``ArmRows``) has two halves, one per process of
 ``telemetry.publisher``:
 
-* ``pack(buf, off, k, t, meas, ref, cmd, ctrl, x, y, truth, stats)``, in the loop's
+* ``pack(buf, off, sample)`` (a ``controller.contract.Sample``), in the loop's
   process: the period's numbers packed as float64 into the ring slot at ``off``, no
   encoding, no allocation beyond the call;
 * ``messages(seq, row)``, in the publishing process: ``(stream, payload)`` for each
@@ -71,7 +71,9 @@ class WmrRows:
     )
     ROW = _struct(FIELDS)
 
-    def pack(self, buf, off, k, t, meas, ref, cmd, ctrl, x, y, tr, st) -> None:
+    def pack(self, buf, off, s) -> None:
+        k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
+        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
         d = ctrl.diag
         pose, ws, wa, cur, tq, inn, td = (
             d.pose,
@@ -110,10 +112,10 @@ class WmrRows:
             td[0],
             td[1],
             cmd.enable,
-            st.late_ns,
-            st.compute_ns,
-            st.overruns,
-            st.missed,
+            s.late_ns,
+            s.compute_ns,
+            s.overruns,
+            s.missed,
         )
 
     def messages(self, seq: int, row: tuple):
@@ -246,7 +248,9 @@ class PendulumRows:
     )
     ROW = _struct(FIELDS)
 
-    def pack(self, buf, off, k, t, meas, ref, cmd, ctrl, x, y, tr, st) -> None:
+    def pack(self, buf, off, s) -> None:
+        k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
+        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
         d = ctrl.diag
         pose, wr, td, u = d.pose, d.wheel_rates, d.disturbance, cmd.voltage or (0.0, 0.0)
         imu, cur = meas.imu, meas.current
@@ -306,10 +310,10 @@ class PendulumRows:
             d.gyro_rate,
             d.tilt_sd,
             d.bias,
-            st.late_ns,
-            st.compute_ns,
-            st.overruns,
-            st.missed,
+            s.late_ns,
+            s.compute_ns,
+            s.overruns,
+            s.missed,
         )
 
     def messages(self, seq: int, row: tuple):
@@ -487,7 +491,9 @@ class ArmRows:
     )
     ROW = _struct(FIELDS)
 
-    def pack(self, buf, off, k, t, meas, ref, cmd, ctrl, x, y, tr, st) -> None:
+    def pack(self, buf, off, s) -> None:
+        k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
+        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
         d = ctrl.diag
         (qm1, qm2), (qe1, qe2, _), (w1, w2), cur, tq = d.angles, d.pose, d.rates, meas.current, cmd.torque
         dq1, dq2 = (NAN, NAN) if tr is None else (tr.w_r, tr.w_l)
@@ -521,10 +527,10 @@ class ArmRows:
             *d.inertia,
             *d.disturbance,
             cmd.enable,
-            st.late_ns,
-            st.compute_ns,
-            st.overruns,
-            st.missed,
+            s.late_ns,
+            s.compute_ns,
+            s.overruns,
+            s.missed,
         )
 
     def messages(self, seq: int, row: tuple):

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from rig.analysis.tracking import tracked_point
 from rig.runtime.safety import REASONS
 
 KINDS = ("metric", "settling", "no_fault", "fault", "loop")
@@ -159,11 +160,12 @@ class SettlingMonitor:
         self.last_outside: float | None = None
         self.seen = False
 
-    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
-        if t >= self.after_s:
+    def __call__(self, s) -> None:
+        if s.t >= self.after_s:
             self.seen = True
-            if not math.hypot(ref.x - x, ref.y - y) <= self.band_m:
-                self.last_outside = t
+            x, y = tracked_point(s)
+            if not math.hypot(s.reference.x - x, s.reference.y - y) <= self.band_m:
+                self.last_outside = s.t
 
     def settling_time(self) -> float | None:
         """Seconds after ``after_s`` until the error stayed in the band (0: it never
@@ -180,9 +182,10 @@ class DriveMonitor:
     def __init__(self) -> None:
         self.last_drive: tuple[int, float] | None = None
 
-    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+    def __call__(self, s) -> None:
+        cmd = s.command
         if cmd.enable or cmd.torque[0] or cmd.torque[1]:
-            self.last_drive = (k, t)
+            self.last_drive = (s.k, s.t)
 
 
 def monitors(criteria) -> dict:

@@ -97,6 +97,7 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
     """``TelemetryPublisher`` fed as fast as Python can with one robot's period (``wmr``
     or ``pendulum``): the loop side's cost per sample, and messages/s from the first
     hand-over to the last arrival at a subscriber."""
+    from controller.contract import Sample
     from telemetry.publisher import TelemetryPublisher
 
     (meas, ref, cmd, ctrl), layout = (_wmr_sample if robot == "wmr" else _pendulum_sample)()
@@ -108,9 +109,10 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
             b.subscriber(f"rig/bench/{stream}", lambda s: got.__setitem__(0, got[0] + 1))
         with TelemetryPublisher("bench", layout, connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
             pub.wait_for_subscribers(5.0)
+            samples = [Sample(k, k * 1e-3, meas, ref, cmd, ctrl, None, 0, 0, 0, 0) for k in range(n)]
             t0 = time.perf_counter()
-            for k in range(n):
-                pub(k, k * 1e-3, meas, ref, cmd, ctrl, 0.0, 0.0)
+            for s in samples:
+                pub(s)
             handed = time.perf_counter() - t0
             while got[0] < want and time.perf_counter() - t0 < 60:
                 time.sleep(0.001)

@@ -100,8 +100,9 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from controller.arm.runtime import ArmSine, RuntimeArmController
     from drivers.interface import HardwareContext, Limits
     from drivers.sim.arm.backend import ArmHardware, ThreadedArmHardware
+    from rig.analysis.tracking import PlanarTracking
     from rig.runtime.clock import LockstepClock, RealtimeClock
-    from rig.runtime.loop import ControlLoop
+    from rig.runtime.runner import make_loop
     from rig.runtime.safety import Watchdog
 
     run, s = sc.run, sc.safety
@@ -131,16 +132,15 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     )
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
     duration = duration_s if duration_s is not None else run.duration_s
-    loop = ControlLoop(
+    loop = make_loop(
         hw,
         ctrl,
         ArmSine(run.amplitude_rad, run.omega_rad_s),
         clock=ticker,
         watchdog=Watchdog(s, period, rpc),
-        n_periods=max(2, int(round(duration / period))),
-        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
-        max_position_error_m=run.max_joint_error_rad,
-        max_wheel_speed_rad_s=run.max_joint_rate_rad_s,
+        duration_s=duration,
+        faults=sc.faults,
+        monitor=PlanarTracking(run.max_joint_error_rad, run.max_joint_rate_rad_s),
     )
     return hw, loop
 

@@ -71,10 +71,10 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
     from controller.pendulum.schemes import PendulumControllerConfig
     from drivers.interface import HardwareContext
-    from drivers.sim.faults import RUNTIME_KINDS
     from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
+    from rig.analysis.tracking import PlanarTracking
     from rig.runtime.clock import LockstepClock, RealtimeClock
-    from rig.runtime.loop import ControlLoop
+    from rig.runtime.runner import make_loop
     from rig.runtime.safety import Watchdog
 
     run = sc.run
@@ -109,34 +109,33 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
     ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
     duration = duration_s if duration_s is not None else run.duration_s
-    loop = ControlLoop(
+    loop = make_loop(
         hw,
         ctrl,
         PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
         clock=ticker,
         watchdog=Watchdog(sc.safety, period, rad_per_count),
-        n_periods=max(2, int(round(duration / period))),
-        runtime_faults=tuple(f for f in sc.faults if f.kind in RUNTIME_KINDS),
-        max_position_error_m=run.max_position_error_m,
+        duration_s=duration,
+        faults=sc.faults,
+        monitor=PlanarTracking(run.max_position_error_m),
+        sinks=(TiltErrors(),),
     )
-    loop.tilt_errors = TiltErrors(loop)
-    loop.add_sink(loop.tilt_errors)
     return hw, loop
 
 
 class TiltErrors:
     """A loop sink: the Kalman tilt's and the accelerometer-only tilt's errors against the
-    emulator's truth (the loop's ``truth_sample``), every period, as RMS."""
+    emulator's truth, every period, as RMS (``result.extra["tilt_rms_error_deg"]``)."""
 
-    __slots__ = ("loop", "n", "kalman", "accel")
+    __slots__ = ("n", "kalman", "accel")
 
-    def __init__(self, loop) -> None:
-        self.loop, self.n, self.kalman, self.accel = loop, 0, 0.0, 0.0
+    def __init__(self) -> None:
+        self.n, self.kalman, self.accel = 0, 0.0, 0.0
 
-    def __call__(self, k, t, meas, ref, applied, ctrl, x, y) -> None:
-        tr = self.loop.truth_sample
+    def __call__(self, sample) -> None:
+        tr = sample.truth
         if tr is not None:
-            d = ctrl.diag
+            d = sample.controller.diag
             e, a = d.theta3 - tr.theta3, d.accel_tilt - tr.theta3
             self.kalman += e * e
             self.accel += a * a
@@ -150,6 +149,9 @@ class TiltErrors:
             "periods": self.n,
         }
 
+    def finish(self, result) -> None:
+        result.extra["tilt_rms_error_deg"] = self.rms_deg()
+
 
 def _report(loop, hw, result) -> dict:
     d = loop.ctrl.diag
@@ -159,7 +161,7 @@ def _report(loop, hw, result) -> dict:
             "accel_tilt_deg": math.degrees(d.accel_tilt),
             "bias_rad_s": d.bias,
             "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
-            "tilt_rms_error_deg": loop.tilt_errors.rms_deg(),
+            "tilt_rms_error_deg": result.extra["tilt_rms_error_deg"],
         }
     }
 

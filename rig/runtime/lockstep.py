@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rig.analysis.tracking import tracked_point
 from rig.runtime.runner import prepared
 from rig.scenario.wmr import Scenario
 
@@ -89,10 +90,12 @@ class Recorder:
         self.progress, self.duration = progress, duration
         self.next_report = time.perf_counter() + 2.0
 
-    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y) -> None:
+    def __call__(self, s) -> None:
+        k, t = s.k, s.t
         if k % self.every == 0:
-            emu = self.emu
-            d = ctrl.diag
+            emu, ref, cmd, meas = self.emu, s.reference, s.command, s.reading
+            x, y = tracked_point(s)
+            d = s.controller.diag
             tr, tl = emu.applied_torque()
             dr, dl = emu.disturbance_torque()
             self.rows.append(

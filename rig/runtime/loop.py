@@ -1,40 +1,40 @@
 """The control loop: the one runner of every run (``rig run``, ``rig control``,
-``rig check``, the reproductions, the demo).
+``rig check``, the reproductions, the demo), for every robot kind.
 
-Each period is read -> check -> update -> write, as ros2_control's controller manager
-runs it over its hardware interfaces:
+Each period is read -> check -> update -> write -> sinks, as ros2_control's controller
+manager runs it over its hardware interfaces:
 
-1. ``clock.wait(k)``: real time sleeps to the deadline; lockstep returns at once;
+1. ``clock.wait(k)``: real time sleeps to the deadline; lockstep returns at once; the
+   scenario's e-stops are pressed at their times (``rig.runtime.faults``);
 2. ``hardware.read()``; the reference at t = k T;
 3. the watchdog checks the reading (``safety.Watchdog``); a reading that is stale,
    non-finite, invalid or jumped never reaches the controller (under an e-stop,
-   overcurrent, stall or deadline fault it does, so the odometry keeps up; after a
-   re-arm the controller starts afresh from its pose estimate);
+   overcurrent, stall or deadline fault it does, so the estimate keeps up; after a
+   re-arm the controller starts afresh from its estimate);
 4. ``controller.step(measurement, reference)``; while the safe state is latched its
    command is replaced by zero torque with the motors disabled;
-5. ``hardware.write(command)`` (the interface applies its limits);
-6. statistics (wake-up lateness, compute time), tracking metrics against the
-   emulator's truth where there is one (else the controller's estimate), then each
-   sink as ``sink(k, t, measurement, reference, command, controller, x, y)`` with
-   the time, reference and (x, y) the metrics used (t = k T but for a real-time
-   emulator sample off its period, whose own time it is);
+5. ``hardware.write(command)`` (the interface applies its limits); a scenario's
+   overrun adds busy time before it;
+6. the period's ``Sample`` (``controller.contract``) to the kind's monitor, its
+   tracking, which may end a diverged run, then to each sink;
 7. ``clock.finish(k)``: the next period, and overruns (never silent: counted, kept as
    events, fed to the watchdog's deadline streak).
 
 Whatever ends the run (its duration, ``stop()`` from a signal handler, a divergence,
-an exception), the last command written is zero torque with the motors disabled.
+an exception), the last command written is zero torque with the motors disabled. After
+it, the monitor and every sink with a ``finish(result)`` complete the result (the
+tracking metrics, memory).
 """
 
 from __future__ import annotations
 
-import math
 import time
 import traceback
 from dataclasses import dataclass, field
 
-from drivers.interface import ZERO_COMMAND
-from rig.analysis.metrics import TrackingAccumulator
+from controller.contract import ZERO_COMMAND, Sample
 from rig.runtime.clock import rss_kb
+from rig.runtime.faults import FaultSchedule
 from rig.runtime.safety import Watchdog
 from telemetry.stats import LatencyHistogram
 
@@ -54,8 +54,6 @@ class LoopResult:
     faults: list
     events: list
     latched: str | None
-    metrics: dict
-    metrics_source: str  #: "truth" (the emulator's) or "estimate" (the controller's)
     diverged: bool = False
     t_diverged: float | None = None
     rejected: int = 0
@@ -71,6 +69,9 @@ class LoopResult:
     in_effect: dict = field(default_factory=dict)
     wall_s: float = 0.0
     simulated_s: float = 0.0
+    metrics: dict = field(default_factory=dict)  #: the kind's tracking metrics (its monitor's)
+    metrics_source: str | None = None  #: "truth" (the emulator's) or "estimate" (the controller's)
+    extra: dict = field(default_factory=dict)  #: what the kind's sinks add to its summary
 
     def loop_stats(self) -> dict:
         """The loop statistics of ``rig control --json``."""
@@ -84,50 +85,50 @@ class LoopResult:
         }
 
 
-@dataclass
-class LiveStats:
-    """What the loop knows of its timing while it runs (read by telemetry's thread)."""
+class MemorySampler:
+    """A sink: resident memory at the run times of ``RSS_TIMES`` and at the end."""
 
-    lateness: LatencyHistogram
-    compute: LatencyHistogram
-    overruns: int = 0
-    missed: int = 0
-    late_ns: int = 0  #: this period's lateness and compute time (for sinks: telemetry)
-    compute_ns: int = 0
+    __slots__ = ("times", "rss")
+
+    def __init__(self, times=RSS_TIMES) -> None:
+        self.times = list(times)
+        self.rss: dict[str, int] = {}
+
+    def __call__(self, sample: Sample) -> None:
+        if self.times and sample.t >= self.times[0]:
+            self.rss[f"{self.times.pop(0):g}s"] = rss_kb()
+
+    def finish(self, result: LoopResult) -> None:
+        self.rss["end"] = rss_kb()
+        result.rss_kb = self.rss
 
 
 class ControlLoop:
-    """Owns one run: the hardware, the controller, the clock, the watchdog."""
+    """Owns one run: the hardware, the controller, the clock, the watchdog; the kind's
+    ``monitor`` (its tracking, ``rig.analysis.tracking``), the scenario's runtime
+    ``faults`` (``FaultSchedule``) and the ``sinks``."""
 
     def __init__(
         self,
         hardware,
         controller,
-        trajectory,
+        reference,
         *,
         clock,
         watchdog: Watchdog,
         n_periods: int,
-        runtime_faults=(),
+        monitor=None,
+        faults: FaultSchedule | None = None,
         sinks=(),
-        max_position_error_m: float = math.inf,
-        max_wheel_speed_rad_s: float = math.inf,
-        ate_window=None,
     ) -> None:
-        self.hw, self.ctrl, self.traj = hardware, controller, trajectory
+        self.hw, self.ctrl, self.traj = hardware, controller, reference
         self.clock, self.wd = clock, watchdog
         self.period = clock.period
         self.n_periods = n_periods
-        self.delays = tuple(
-            (f.t_start, f.t_end, int(round(f.delay_ms * 1e6))) for f in runtime_faults if f.kind == "overrun"
-        )
-        self.estops = sorted(f.t_start for f in runtime_faults if f.kind == "estop")
+        self.monitor = monitor
+        self.faults = faults or FaultSchedule()
         self.sinks = tuple(sinks)
-        self.max_err, self.max_w = max_position_error_m, max_wheel_speed_rad_s
-        self.metrics = TrackingAccumulator(window=ate_window)
         self._stop: str | None = None
-        self.stats: LiveStats | None = None  #: set when the run starts
-        self.truth_sample = None  #: this period's emulator truth, for sinks (None without one)
 
     def add_sink(self, sink) -> None:
         self.sinks += (sink,)
@@ -136,23 +137,16 @@ class ControlLoop:
         """End the run at the next period (safe from a signal handler)."""
         self._stop = why
 
-    def _delay_ns(self, t: float) -> int:
-        return sum(d for t0, t1, d in self.delays if t0 <= t < t1)
-
     def run(self) -> LoopResult:
         hw, ctrl, traj, clock, wd = self.hw, self.ctrl, self.traj, self.clock, self.wd
         period, n = self.period, self.n_periods
         half = 0.5 * period
         lateness, compute = LatencyHistogram(), LatencyHistogram()
-        self.stats = live = LiveStats(lateness, compute)
-        add_metric = self.metrics.add
-        sinks = self.sinks
-        delays = self.delays
-        estops = list(self.estops)
-        max_err, max_w = self.max_err, self.max_w
-        has_truth = hw.truth() is not None
+        monitor, sinks = self.monitor, self.sinks
+        faults = self.faults if self.faults else None
+        lockstep = clock.name == "lockstep"
+        truth = hw.truth
         perf = clock.now_ns  #: the clock's time source: a period's compute time
-        rss, rss_times = {}, list(RSS_TIMES)
         overruns = missed_total = 0
         diverged, t_div, error = False, None, None
         k = periods = 0
@@ -164,48 +158,38 @@ class ControlLoop:
                 now, late_ns = clock.wait(k)
                 w0 = perf()
                 t = k * period
-                if estops and t >= estops[0]:
-                    estops.pop(0)
-                    wd.estop.trigger(f"scenario fault at {t:g} s")
+                if faults is not None:
+                    faults.press_due(t, wd)
                 meas = hw.read()
                 ref = traj.sample(t)
                 wd.check(meas, now, k)
                 if wd.rearmed:
-                    ctrl.reset()  # afresh from its pose estimate: new encoder baseline, filters
+                    ctrl.reset()  # afresh from its estimate: new encoder baseline, filters
                 if wd.reading_ok:
                     cmd = ctrl.step(meas, ref)
                     if wd.latched is not None:
                         cmd = ZERO_COMMAND
                 else:
                     cmd = ZERO_COMMAND
-                delay = self._delay_ns(t) if delays else 0
+                delay = faults.delay_ns(t) if faults is not None else 0
                 if delay:
                     clock.busy(delay)
                 applied = hw.write(cmd)
-                live.compute_ns = c_ns = perf() - w0 + (delay if clock.name == "lockstep" else 0)
+                c_ns = perf() - w0 + (delay if lockstep else 0)
                 compute.record(c_ns)
                 lateness.record(late_ns)
-                live.late_ns = late_ns
                 periods += 1
-                tm = t
-                if has_truth:
-                    self.truth_sample = tr = hw.truth()
-                    x, y = tr.x, tr.y
-                    if abs(tr.t - t) > half:  # a real-time emulator off its period: compare like times
-                        tm = round(tr.t / period) * period
-                        ref = traj.sample(tm)
-                else:
-                    x, y = ctrl.diag.pose[0], ctrl.diag.pose[1]
-                add_metric(tm, ref.x, ref.y, x, y)
+                tm, tr = t, truth()
+                if tr is not None and abs(tr.t - t) > half:  # a real-time emulator off its period
+                    tm = round(tr.t / period) * period
+                    ref = traj.sample(tm)
+                sample = Sample(k, tm, meas, ref, applied, ctrl, tr, late_ns, c_ns, overruns, missed_total)
+                why = monitor(sample) if monitor is not None else None
                 for sink in sinks:
-                    sink(k, tm, meas, ref, applied, ctrl, x, y)
-                if has_truth and not (
-                    math.hypot(ref.x - x, ref.y - y) <= max_err and abs(tr.w_r) <= max_w and abs(tr.w_l) <= max_w
-                ):
+                    sink(sample)
+                if why is not None:
                     diverged, t_div = True, t
                     break
-                if rss_times and now >= rss_times[0]:
-                    rss[f"{rss_times.pop(0):g}s"] = rss_kb()
                 k_done = k
                 k, missed = clock.finish(k, delay)
                 if k > n:  # a last overrun skipped past the run's end: those deadlines are not the run's
@@ -215,7 +199,6 @@ class ControlLoop:
                 if missed:
                     overruns += 1
                     missed_total += missed
-                    live.overruns, live.missed = overruns, missed_total
                     wd.event({"event": "overrun", "t": t, "period": k_done, "missed": missed})
         except Exception as exc:  # the run ends in the safe state and says why
             error = f"{type(exc).__name__}: {exc}"
@@ -225,9 +208,8 @@ class ControlLoop:
                 hw.write(ZERO_COMMAND)
             finally:
                 clock.stop()
-        rss["end"] = rss_kb()
         hw_torque = hw.hardware_torque_target() if hasattr(hw, "hardware_torque_target") else None
-        return LoopResult(
+        result = LoopResult(
             clock=clock.name,
             rate_hz=1.0 / period,
             periods=periods,
@@ -238,8 +220,6 @@ class ControlLoop:
             faults=wd.faults,
             events=wd.events,
             latched=wd.latched,
-            metrics=self.metrics.result(),
-            metrics_source="truth" if has_truth else "estimate",
             diverged=diverged,
             t_diverged=t_div,
             rejected=ctrl.rejected,
@@ -250,9 +230,13 @@ class ControlLoop:
             hardware_torque=hw_torque,
             hardware_stats=hw.stats(),
             repeated=ctrl.repeated,
-            rss_kb=rss,
             notes=list(clock.notes),
             in_effect=dict(getattr(clock, "in_effect", {})),
             wall_s=time.perf_counter() - wall0,
             simulated_s=t,
         )
+        for s in (monitor, *sinks):
+            finish = getattr(s, "finish", None)
+            if finish is not None:
+                finish(result)
+        return result

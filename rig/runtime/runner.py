@@ -13,11 +13,32 @@ from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.timebase import MONOTONIC, TimeSource
+from rig.analysis.tracking import PlanarTracking
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
-from rig.runtime.loop import ControlLoop
+from rig.runtime.faults import FaultSchedule
+from rig.runtime.loop import ControlLoop, MemorySampler
 from rig.runtime.plugins import make_controller
 from rig.runtime.safety import EStop, Watchdog
 from rig.scenario.wmr import Scenario
+
+
+def make_loop(
+    hardware, controller, reference, *, clock, watchdog, duration_s: float, faults=(), monitor=None, sinks=()
+) -> ControlLoop:
+    """The loop of a run of ``duration_s`` (at least two periods) over open hardware: the
+    scenario's runtime faults (e-stops, overruns) as its schedule, the kind's ``monitor``
+    first, resident memory sampled (``MemorySampler``), then ``sinks``."""
+    return ControlLoop(
+        hardware,
+        controller,
+        reference,
+        clock=clock,
+        watchdog=watchdog,
+        n_periods=max(2, int(round(duration_s / clock.period))),
+        monitor=monitor,
+        faults=FaultSchedule(tuple(f for f in faults if f.kind in RUNTIME_KINDS)),
+        sinks=(MemorySampler(), *sinks),
+    )
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -94,19 +115,16 @@ def prepared(
     ctrl = make_controller(controller or run.controller, scenario.controller, pose0)
     watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
     duration = duration_s if duration_s is not None else run.duration_s
-    n_periods = max(2, int(round(duration / period)))
-    runtime_faults = tuple(f for f in scenario.faults if f.kind in RUNTIME_KINDS)
+    tracking = PlanarTracking(run.max_position_error_m, run.max_wheel_speed_rad_s, window=ate_window)
     with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt, time_source=time_source) as hw:
-        yield ControlLoop(
+        yield make_loop(
             hw,
             ctrl,
             traj,
             clock=ticker,
             watchdog=watchdog,
-            n_periods=n_periods,
-            runtime_faults=runtime_faults,
+            duration_s=duration,
+            faults=scenario.faults,
+            monitor=tracking,
             sinks=sinks,
-            max_position_error_m=run.max_position_error_m,
-            max_wheel_speed_rad_s=run.max_wheel_speed_rad_s,
-            ate_window=ate_window,
         )

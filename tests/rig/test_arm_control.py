@@ -32,7 +32,7 @@ def _run(sc, duration_s, controller=None):
     """A lockstep run; what every period applied and what the controller was fed."""
     hw, loop = ARM.prepare(sc, "lockstep", controller=controller, duration_s=duration_s)
     applied, fed = [], []
-    loop.add_sink(lambda k, t, meas, ref, cmd, ctrl, x, y: applied.append((t, cmd)))
+    loop.add_sink(lambda s: applied.append((s.t, s.command)))
     step = loop.ctrl.scheme.step
     loop.ctrl.scheme.step = lambda counts, current, t, refs: (fed.append(counts), step(counts, current, t, refs))[1]
     with hw:
@@ -63,7 +63,7 @@ def test_the_per_joint_rmse_is_the_loops_own_error():
     sc = load(ARM, SINE)
     hw, loop = ARM.prepare(sc, "lockstep", controller="PD-AFC-LS", duration_s=2.0)
     errs = []
-    loop.add_sink(lambda k, t, meas, ref, cmd, ctrl, x, y: errs.append((ref.x - x, ref.y - y)))
+    loop.add_sink(lambda s: errs.append((s.reference.x - s.truth.x, s.reference.y - s.truth.y)))
     with hw:
         result = loop.run()
     rmse = ARM.report(loop, hw, result)["arm"]["rmse_rad"]

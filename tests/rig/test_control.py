@@ -83,8 +83,8 @@ def test_real_time_equals_lockstep_until_the_first_timing_upset(tolerant, load_s
     for clock in ("lockstep", "realtime"):
         rows = {}
 
-        def tape(k, t, meas, ref, cmd, ctrl, x, y, rows=rows):
-            rows[k] = (cmd.torque, meas.t, ctrl.repeated + getattr(loop.hw, "late_commands", 0))
+        def tape(s, rows=rows):
+            rows[s.k] = (s.command.torque, s.reading.t, s.controller.repeated + getattr(loop.hw, "late_commands", 0))
 
         with prepared(load_scenario(tolerant), clock=clock, duration_s=2.0, sinks=(tape,)) as loop:
             res = loop.run()

@@ -51,7 +51,7 @@ def test_bad_imu_data_never_reaches_the_motors(tmp_path, kind):
     sc = load(_scenario(tmp_path, f'[[fault]]\nkind = "{kind}"\nt_start = 2.0\n{fields}\n'))
     hw, loop = prepare(sc, "lockstep", duration_s=4.0)
     applied, seen = [], []
-    loop.add_sink(lambda k, t, meas, ref, cmd, ctrl, x, y: applied.append((t, cmd)))
+    loop.add_sink(lambda s: applied.append((s.t, s.command)))
     inner = loop.ctrl.inner.step
     loop.ctrl.inner.step = lambda m, ref: (seen.append(m.imu), inner(m, ref))[1]
     with hw:

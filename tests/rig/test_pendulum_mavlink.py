@@ -32,9 +32,7 @@ def _run(tmp_path, faults="", duration_s=4.0):
     send = hw.relay.send
     hw.relay.send = lambda s: (sent.append(s), send(s))[1]
     loop.add_sink(
-        lambda k, t, meas, ref, cmd, ctrl, x, y: seen.append(
-            (t, meas.imu, cmd, ctrl.diag.theta3, hw.emulator.truth().theta3)
-        )
+        lambda s: seen.append((s.t, s.reading.imu, s.command, s.controller.diag.theta3, hw.emulator.truth().theta3))
     )
     with hw:
         result = loop.run()

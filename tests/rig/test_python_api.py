@@ -70,8 +70,6 @@ class _Diverging:
 
 def test_a_users_nan_command_never_reaches_the_motors():
     seen = []
-    result = run(
-        "robot-circle", controller=_Diverging, duration_s=1.0, sinks=(lambda k, t, m, r, cmd, *_: seen.append(cmd),)
-    )
+    result = run("robot-circle", controller=_Diverging, duration_s=1.0, sinks=(lambda s: seen.append(s.command),))
     assert result.rejected == 500  # every period from 0.5 s, counted by the Guard
     assert all(c == ZERO_COMMAND for c in seen[500:]) and seen[499] == Command((0.1, 0.1))

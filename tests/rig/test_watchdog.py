@@ -23,8 +23,8 @@ class Tape:
     def __init__(self):
         self.rows = []
 
-    def __call__(self, k, t, meas, ref, cmd, ctrl, x, y):
-        self.rows.append((k, t, cmd, meas))
+    def __call__(self, s):
+        self.rows.append((s.k, s.t, s.command, s.reading))
 
 
 def run(name, sinks=(), **kw):
@@ -87,12 +87,13 @@ def test_stall_is_detected_after_stall_s_of_current_with_the_wheel_at_rest():
 def test_estop_from_code_takes_effect_at_the_next_period_and_rearm_needs_asking():
     events = {}
 
-    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+    def operator(s):
+        k = s.k
         if k == 1000:
             loop.wd.estop.trigger("test")
         if k == 1500:
             loop.wd.rearm()
-        events[k] = cmd
+        events[k] = s.command
 
     sc = load_scenario(CHECKS / "stale.toml")  # only for its robot: drop the fault
     sc.faults = ()
@@ -106,7 +107,8 @@ def test_estop_from_code_takes_effect_at_the_next_period_and_rearm_needs_asking(
 
 
 def test_rearm_is_refused_while_the_fault_persists():
-    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+    def operator(s):
+        k = s.k
         if k == 3100:
             loop.wd.rearm()
 
@@ -118,7 +120,8 @@ def test_rearm_is_refused_while_the_fault_persists():
 
 
 def test_an_exception_in_the_loop_ends_in_the_safe_state():
-    def broken(k, t, meas, ref, cmd, ctrl, x, y):
+    def broken(s):
+        k = s.k
         if k == 200:
             raise ZeroDivisionError("a bug")
 
@@ -176,7 +179,8 @@ def test_deadline_streak_in_real_time():
 
 
 def test_a_rearm_asked_during_a_fault_is_not_honoured_when_the_fault_ends():
-    def operator(k, t, meas, ref, cmd, ctrl, x, y):
+    def operator(s):
+        k = s.k
         if k == 3004:  # while the encoder still reads NaN (3.000-3.010 s)
             loop.wd.rearm()
 
@@ -188,7 +192,8 @@ def test_a_rearm_asked_during_a_fault_is_not_honoured_when_the_fault_ends():
 
 
 def test_estop_and_an_encoder_jump_in_the_same_period_are_both_recorded():
-    def press(k, t, meas, ref, cmd, ctrl, x, y):
+    def press(s):
+        k = s.k
         if k == 2999:
             loop.wd.estop.trigger("test")
 

@@ -45,8 +45,10 @@ def recorded(tmp_path_factory):
                 connect=endpoint,
                 wait_subscribers_s=5.0,
             )
+            last = [None]
+            loop.add_sink(lambda s: last.__setitem__(0, s))  # the last period's sample
             res = loop.run()
-            final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample, "norms": loop.ctrl.scheme.norms()}
+            final = {"diag": loop.ctrl.diag, "truth": last[0].truth, "norms": loop.ctrl.scheme.norms()}
         deadline = time.monotonic() + 20
         while rec.counts.get("rig/arm-bot/joints", 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -48,8 +48,10 @@ def recorded(tmp_path_factory):
                 connect=endpoint,
                 wait_subscribers_s=5.0,
             )
+            last = [None]
+            loop.add_sink(lambda s: last.__setitem__(0, s))  # the last period's sample
             res = loop.run()
-            final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample}  # what the last period saw
+            final = {"diag": loop.ctrl.diag, "truth": last[0].truth}  # what the last period saw
         deadline = time.monotonic() + 10
         while rec.counts.get("rig/pend-bot/imu", 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -130,8 +130,8 @@ def test_a_run_published_over_loopback_arrives_whole():
 
 def _hand_over(pub, n):
     """Call the publisher as the loop would, ``n`` times; the mean time per call, us."""
+    from controller.contract import Command, Measurement, Sample
     from controller.trajectories import Reference
-    from drivers.interface import Command, Measurement
 
     class D:  # the controller's diagnostics, as the loop hands them over
         pose = (0.0, 0.0, 0.0)
@@ -143,9 +143,10 @@ def _hand_over(pub, n):
     ref = Reference(*([0.0] * len(Reference._fields)))
     m = Measurement(0.0, (0.0, 0.0), (0.0, 0.0))
     cmd = Command((0.0, 0.0))
+    samples = [Sample(k, k * 1e-3, m, ref, cmd, C, None, 0, 0, 0, 0) for k in range(n)]
     t0 = time.perf_counter()
-    for k in range(n):
-        pub(k, k * 1e-3, m, ref, cmd, C, 0.0, 0.0)
+    for s in samples:
+        pub(s)
     return (time.perf_counter() - t0) / n * 1e6
 
 

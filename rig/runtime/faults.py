@@ -1,0 +1,25 @@
+"""A scenario's runtime faults as the loop applies them: e-stops pressed at their times,
+overruns (busy time added to a period's compute) over their windows."""
+
+from __future__ import annotations
+
+
+class FaultSchedule:
+    """``estop`` and ``overrun`` faults (``drivers.sim.faults``), by time."""
+
+    def __init__(self, faults=()) -> None:
+        self.estops = sorted(f.t_start for f in faults if f.kind == "estop")
+        self.delays = tuple((f.t_start, f.t_end, int(round(f.delay_ms * 1e6))) for f in faults if f.kind == "overrun")
+
+    def __bool__(self) -> bool:
+        return bool(self.estops or self.delays)
+
+    def press_due(self, t: float, watchdog) -> None:
+        """Press the e-stop when the next e-stop fault's time has come (one a period)."""
+        if self.estops and t >= self.estops[0]:
+            self.estops.pop(0)
+            watchdog.estop.trigger(f"scenario fault at {t:g} s")
+
+    def delay_ns(self, t: float) -> int:
+        """The busy time the overrun faults add to the period at ``t``."""
+        return sum(d for t0, t1, d in self.delays if t0 <= t < t1)
