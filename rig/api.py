@@ -16,8 +16,8 @@ your own, read the result. The same loop, watchdog, limits and emulator as
 from __future__ import annotations
 
 from drivers.timebase import MONOTONIC, TimeSource
+from rig.robots.wmr.robot import prepared
 from rig.runtime.loop import LoopResult
-from rig.runtime.runner import prepared
 from rig.scenario.wmr import Scenario, ScenarioError, load_scenario
 
 __all__ = ["LoopResult", "Scenario", "ScenarioError", "load_scenario", "run"]

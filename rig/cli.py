@@ -12,7 +12,7 @@ from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 def _cmd_run(args) -> int:
     from rig.analysis.plots import plot_run
     from rig.analysis.results import dumps, write_json
-    from rig.runtime.lockstep import run_lockstep
+    from rig.robots.wmr.record import run_lockstep
     from rig.scenario.wmr import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)
@@ -240,11 +240,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="realtime: deadlines on the monotonic clock, the emulator in its own thread; "
         "lockstep: the emulator advances one period per tick (default: realtime)",
     )
-    c.add_argument("--controller", type=_controller, help=controller_help)
     c.add_argument(
+        "--controller",
         "--scheme",
-        help="a pendulum's (scenarios/pendulum/: LQG, FUZZY, AFC) or an arm's scenario "
-        "(scenarios/arm/: T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC): override its controller",
+        dest="controller",
+        help="override the scenario's controller: the WMR's "
+        f"({', '.join(SCHEME_NAMES)}, or your own class as module:Class, docs/python-api.md), "
+        "the pendulum's (LQG, FUZZY, AFC) or the arm's (T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC)",
     )
     c.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     c.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")

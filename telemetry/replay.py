@@ -63,7 +63,7 @@ def replay(
             return n
 
 
-#: how ``rig run``'s channels (rig.runtime.lockstep.CHANNELS) come from a recorded state message
+#: how ``rig run``'s channels (rig.robots.wmr.record.CHANNELS) come from a recorded state message
 _FROM_STATE = {
     "t": "t",
     "x_ref": "x_ref",

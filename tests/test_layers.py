@@ -99,4 +99,4 @@ def test_the_walk_finds_imports_and_cycles():
     assert _cycles({"a": {"b"}, "b": set()}) == []
     edges = _imports(_modules())
     assert "controller.contract" in edges["drivers.interface"]  # a module-level import
-    assert "rig.cli" in edges["rig.commands.control"]  # an import inside a function
+    assert "rig.cli" in edges["rig.robots.registry"]  # an import inside a function

@@ -18,7 +18,7 @@ from controller.schemes import SCHEME_NAMES, Controller
 from drivers.sim.wmr.emulator import VirtualWMR
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
-from rig.runtime.lockstep import run_lockstep
+from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
 
 

@@ -81,7 +81,7 @@ def _wmr_sample():
 def _pendulum_sample():
     """A pendulum period's sink arguments, taken from a short lockstep run of
     pendulum-steps (a real reading with its IMU sample, the controller's diagnostics)."""
-    from rig.robots import pendulum as pendulum_control
+    from rig.robots.pendulum import robot as pendulum_control
     from telemetry.rows import PendulumRows
 
     sc = pendulum_control.load(pendulum_control.find("pendulum-steps"))
@@ -145,7 +145,7 @@ def recorder_rate(n: int) -> dict:
 
 def latency(duration_s: float) -> dict:
     """A real-time run publishing; a second session in this process timestamps arrivals."""
-    from rig.runtime.runner import prepared
+    from rig.robots.wmr.robot import prepared
     from rig.scenario.wmr import load_scenario
     from telemetry.publisher import TelemetryPublisher
     from telemetry.stats import LatencyHistogram

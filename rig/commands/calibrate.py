@@ -111,7 +111,7 @@ def main(args) -> int:
         else:
             from dataclasses import replace
 
-            from rig.robots.pendulum import find, load
+            from rig.robots.pendulum.robot import find, load
 
             path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
             if path is None:  # a file that is there is loaded, so its own error names the field

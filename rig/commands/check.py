@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rig.analysis import criteria
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import ScenarioError, load_scenario
 
 

@@ -6,17 +6,10 @@ exit 130 / 143); SIGUSR1 presses the emergency stop; SIGUSR2 re-arms the watchdo
 
 from __future__ import annotations
 
-import os
 import signal
-import sys
-from contextlib import ExitStack, contextmanager
-from dataclasses import replace
+from contextlib import contextmanager
 
-from rig.analysis.results import dumps
-from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.robots import registry as kinds
-from rig.runtime.runner import prepared
-from rig.runtime.summary import exit_code, print_summary, summary, telemetry_summary
 
 
 class SignalRouter:
@@ -75,92 +68,4 @@ def main(args) -> int:
 
 
 def _run(args, router) -> int:
-    from rig.cli import telemetry_options
-    from rig.scenario.wmr import load_scenario
-
-    found = kinds.find(args.scenario)
-    if found is not None:  # kind = "pendulum", "arm": its own robot, the same runtime
-        return kinds.main(args, router, *found)
-    if args.scheme is not None:
-        print(
-            "rig control: --scheme is for the pendulum's and the arm's scenarios; the WMR's is --controller",
-            file=sys.stderr,
-        )
-        return EXIT_USAGE
-
-    sc = load_scenario(args.scenario, profile=args.profile)
-    if args.rate is not None:
-        sc = sc.with_run(rate_hz=args.rate)
-    bus = {
-        key: v
-        for key, v in (
-            ("can_interface", args.can_interface),
-            ("can_channel", args.can_channel),
-            ("can_host", args.can_host),
-            ("can_port", args.can_port),
-            ("can_bitrate", args.can_bitrate),
-            ("mavlink", args.mavlink),
-        )
-        if v is not None
-    }
-    if args.hardware or bus:
-        sc = sc.with_hardware(args.hardware or sc.backend, **bus)
-    rt = sc.realtime
-    overrides = {
-        k: v
-        for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo), ("overrun_policy", args.overrun))
-        if v is not None
-    }
-    if args.mlock:
-        overrides["lock_memory"] = True
-    rt = replace(rt, **overrides)
-    name = args.controller or sc.run.controller
-    pub = None
-    with ExitStack() as stack:
-        try:
-            loop = stack.enter_context(
-                prepared(
-                    sc,
-                    clock=args.clock,
-                    controller=name,
-                    disturbance=not args.no_disturbance,
-                    duration_s=args.duration,
-                    realtime=rt,
-                )
-            )
-        except Exception as exc:  # a bus, a drive or an IMU that is not there: say which
-            if sc.backend == "emulator":
-                raise
-            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}", file=sys.stderr)
-            return EXIT_FAILED
-        if args.telemetry:
-            from telemetry.publisher import publish_run
-            from telemetry.rows import WmrRows
-
-            pub = publish_run(
-                stack,
-                loop,
-                sc,
-                name,
-                args.clock,
-                layout=WmrRows(sc.controller.torque_constant),
-                **telemetry_options(args),
-            )
-        router.attach(loop)
-        print(
-            f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
-            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
-            file=sys.stderr,
-            flush=True,
-        )
-        result = loop.run()
-    s = summary(result, sc, name)
-    if pub is not None:  # closed with the stack: its worker's final counts
-        s["telemetry"] = telemetry_summary(pub)
-    if args.json:
-        print(dumps(s))
-    else:
-        print_summary(s)
-    if result.error:
-        print(f"rig control: the run failed: {result.error}", file=sys.stderr)
-    return exit_code(result)
+    return kinds.main(args, router, *kinds.find(args.scenario))

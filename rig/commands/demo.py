@@ -13,7 +13,7 @@ from pathlib import Path
 
 from rig.analysis.plots import plot_comparison, plot_run
 from rig.analysis.results import dumps, write_json
-from rig.runtime.lockstep import run_lockstep
+from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
 
 DEMO_SCENARIO = "demo-zigzag"

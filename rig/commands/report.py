@@ -28,7 +28,7 @@ def report(args) -> int:
     from rig.analysis.metrics import TrackingAccumulator
     from rig.analysis.plots import plot_run
     from rig.analysis.results import dumps, write_json
-    from rig.runtime.lockstep import RunResult
+    from rig.robots.wmr.record import RunResult
     from telemetry.replay import delivery_latency, state_arrays
 
     try:

@@ -20,7 +20,7 @@ from pathlib import Path
 from rig.analysis.metrics import tracking_metrics
 from rig.analysis.plots import plot_comparison
 from rig.reproduce import finish, need_seconds
-from rig.runtime.lockstep import run_lockstep
+from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario, parse_scenario
 
 #: Reproductions record every 5th period (200 Hz at 1 kHz control): metrics and plots

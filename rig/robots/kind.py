@@ -1,21 +1,26 @@
-"""A robot kind beside the WMR, and its scenarios: what a kind is (``Kind``: its
-``[run]``, schemes, sections, fault kinds, how a run is prepared, its telemetry layout,
-what its summary adds), its scenario as loaded (``KindScenario``), and the loading and
-validation every kind's scenario goes through (errors name the file, the field and the
-value). The kinds themselves are defined in ``rig.robots.pendulum`` and
-``rig.robots.arm`` and registered in ``rig.robots.registry``.
+"""What a robot kind is (``Kind``: its ``[run]``, controllers, sections, fault kinds,
+backends, how its scenario loads and its run is prepared, its telemetry layout, what its
+summary adds), a kind's scenario as loaded (``KindScenario``), and the loading and
+validation the scenarios with a ``kind`` go through (errors name the file, the field and
+the value). The kinds are defined in ``rig/robots/<kind>/robot.py`` and registered in
+``rig.robots.registry``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from drivers.sim import faults
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
 from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _dataclass_from, _read_document
+
+
+class UsageError(ValueError):
+    """A command-line option the kind cannot honour (``rig control`` exits 2 with it)."""
+
 
 COMMON_SECTIONS = ("kind", "name", "description", "run", "safety", "realtime", "fault")
 
@@ -33,10 +38,30 @@ class Kind:
     #: the backends ``prepare`` opens (``KindScenario.backend``): "emulator" (lockstep or
     #: threaded), and the pendulum's "emulator+mavlink" (real time, its IMU over MAVLink)
     backends: tuple = ("emulator",)
+    #: (path) -> its scenario; None: ``load`` (the scenario files with a ``kind``)
+    loader: Callable | None = None
+    #: (scenario, args) -> the scenario with ``rig control``'s kind-specific options
+    #: applied (``UsageError`` for one it cannot honour); None: ``configure``
+    configure: Callable | None = None
+    scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
+    #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
+    controller_check: Callable | None = None
 
     @property
     def directory(self) -> Path:
-        return SCENARIO_DIR / self.name
+        return self.scenario_dir or SCENARIO_DIR / self.name
+
+    def load(self, path: Path):
+        return self.loader(path) if self.loader is not None else load(self, path)
+
+    def check_controller(self, name) -> str | None:
+        """Why ``name`` names none of the kind's controllers (None: it does)."""
+        if self.controller_check is not None:
+            return self.controller_check(name)
+        return None if name in self.schemes else f"the {self.name}'s controllers are {', '.join(self.schemes)}"
+
+    def apply_options(self, sc, args):
+        return (self.configure or configure)(self, sc, args)
 
 
 @dataclass(frozen=True)
@@ -68,6 +93,29 @@ def find_in(known: dict[str, Kind], path: str) -> tuple[Kind, Path] | None:
     except ScenarioError:
         return None
     return (known[kind], p) if kind in known else None
+
+
+_BUS_OPTIONS = ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate")
+
+
+def configure(kind: Kind, sc: KindScenario, args) -> KindScenario:
+    """``rig control``'s options for a kind on the emulator: ``--hardware`` among its
+    backends, ``--mavlink`` for ``emulator+mavlink`` (real time only); no CAN bus, no
+    fidelity profile, no ``--no-disturbance`` (its scenario's sections say that)."""
+    backend = args.hardware or sc.backend
+    if backend not in kind.backends or any(getattr(args, a, None) is not None for a in _BUS_OPTIONS):
+        raise UsageError(f"the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)")
+    if args.mavlink is not None and backend != "emulator+mavlink":
+        raise UsageError(f"--mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)")
+    if backend == "emulator+mavlink" and args.clock != "realtime":
+        raise UsageError("--hardware emulator+mavlink runs in real time (--clock realtime)")
+    for flag, given in (("--profile", args.profile), ("--no-disturbance", args.no_disturbance)):
+        if given:
+            raise UsageError(f"{flag} is for the WMR's scenarios; the {kind.name}'s [run] and sections say it")
+    sc = replace(sc, backend=backend, hardware={"mavlink": args.mavlink} if args.mavlink else {})
+    if args.rate is not None:
+        sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
+    return sc
 
 
 def load(kind: Kind, path: Path) -> KindScenario:

@@ -1,11 +1,8 @@
-"""``rig control`` for the robots beside the WMR: scenario files with a ``kind`` (the
-pendulum's ``kind = "pendulum"``, bundled in ``scenarios/pendulum/``; the arm's
-``kind = "arm"``, in ``scenarios/arm/``), each run by the same runtime as the WMR's,
-its clocks, watchdog and limits (``rig.runtime.loop.ControlLoop``).
-
-The registry of kinds (``KINDS``) and ``rig control``'s flow for them are here, once;
-what a kind is and how its scenarios load is ``rig.robots.kind``; ``rig.robots.pendulum`` and
-``rig.robots.arm`` define the kinds.
+"""The registry of robot kinds (``KINDS``: the WMR, the pendulum, the arm) and ``rig
+control``'s one flow for every kind: load the scenario, apply the kind's options, build
+its run (``Kind.prepare``), publish it if asked, run it on the one loop
+(``rig.runtime.loop.ControlLoop``), summarise it. What a kind is, is ``rig.robots.kind``;
+each kind is defined in ``rig/robots/<kind>/robot.py``.
 """
 
 from __future__ import annotations
@@ -15,20 +12,23 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from rig.exits import EXIT_USAGE
-from rig.robots.arm import ARM
-from rig.robots.kind import Kind, KindScenario, find_in, load
-from rig.robots.pendulum import PENDULUM
+from rig.exits import EXIT_FAILED, EXIT_USAGE
+from rig.robots.arm.robot import ARM
+from rig.robots.kind import Kind, KindScenario, UsageError, find_in, load
+from rig.robots.pendulum.robot import PENDULUM
+from rig.robots.wmr.robot import WMR
 from rig.runtime.summary import exit_code, print_summary, summary, telemetry_summary
 
-KINDS: dict[str, Kind] = {k.name: k for k in (PENDULUM, ARM)}
+KINDS: dict[str, Kind] = {k.name: k for k in (WMR, PENDULUM, ARM)}
 
 __all__ = ["KINDS", "Kind", "KindScenario", "find", "load", "main"]
 
 
-def find(path: str) -> tuple[Kind, Path] | None:
-    """The registered kind and file a scenario argument names, or None (a WMR scenario)."""
-    return find_in(KINDS, path)
+def find(path: str) -> tuple[Kind, Path]:
+    """The kind and file a scenario argument names (a path, or a bundled scenario's
+    name); a file without a ``kind`` is the WMR's (its loader says what is wrong with a
+    path that names no scenario)."""
+    return find_in({k: v for k, v in KINDS.items() if k != WMR.name}, path) or (WMR, Path(path))
 
 
 def main(args, router, kind: Kind, path: Path) -> int:
@@ -37,41 +37,33 @@ def main(args, router, kind: Kind, path: Path) -> int:
     from rig.analysis.results import dumps
     from rig.cli import telemetry_options
 
-    sc = load(kind, path)
-    backend = args.hardware or sc.backend
-    if backend not in kind.backends or any(
-        getattr(args, a) is not None for a in ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate")
-    ):
-        print(
-            f"rig control: the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)",
-            file=sys.stderr,
-        )
+    try:
+        sc = kind.apply_options(kind.load(path), args)
+    except UsageError as exc:
+        print(f"rig control: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    if args.mavlink is not None and backend != "emulator+mavlink":
-        print(
-            f"rig control: --mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)",
-            file=sys.stderr,
-        )
+    name = args.controller or sc.run.controller
+    why = kind.check_controller(name)
+    if why is not None:
+        print(f"rig control: --controller {name}: {why}", file=sys.stderr)
         return EXIT_USAGE
-    if backend == "emulator+mavlink" and args.clock != "realtime":
-        print("rig control: --hardware emulator+mavlink runs in real time (--clock realtime)", file=sys.stderr)
-        return EXIT_USAGE
-    sc = replace(sc, backend=backend, hardware={"mavlink": args.mavlink} if args.mavlink else {})
-    name = args.scheme or sc.run.controller
-    if name not in kind.schemes:
-        print(f"rig control: --scheme {name}: the {kind.name} has {', '.join(kind.schemes)}", file=sys.stderr)
-        return EXIT_USAGE
-    if args.rate is not None:
-        sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
     overrides = {
         k: v
         for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo), ("overrun_policy", args.overrun))
         if v is not None
     }
+    if args.mlock:
+        overrides["lock_memory"] = True
     rt = replace(sc.realtime, **overrides)
     pub = None
     with ExitStack() as stack:
-        hw, loop = kind.prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
+        try:
+            hw, loop = kind.prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
+        except Exception as exc:  # a bus, a drive or an IMU that is not there: say which
+            if sc.backend == "emulator":
+                raise
+            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}", file=sys.stderr)
+            return EXIT_FAILED
         stack.enter_context(hw)
         if args.telemetry:
             from telemetry.publisher import publish_run
@@ -86,11 +78,13 @@ def main(args, router, kind: Kind, path: Path) -> int:
         )
         result = loop.run()
     s = summary(result, sc, name)
-    if pub is not None:
+    if pub is not None:  # closed with the stack: its worker's final counts
         s["telemetry"] = telemetry_summary(pub)
     s.update(kind.report(loop, hw, result))
     if args.json:
         print(dumps(s))
     else:
         print_summary(s)
+    if result.error:
+        print(f"rig control: the run failed: {result.error}", file=sys.stderr)
     return exit_code(result)

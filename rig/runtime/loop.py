@@ -240,3 +240,22 @@ class ControlLoop:
             if finish is not None:
                 finish(result)
         return result
+
+
+def make_loop(
+    hardware, controller, reference, *, clock, watchdog, duration_s: float, faults=(), monitor=None, sinks=()
+) -> ControlLoop:
+    """The loop of a run of ``duration_s`` (at least two periods) over open hardware: the
+    scenario's runtime faults (e-stops, overruns) as its schedule, the kind's ``monitor``
+    first, resident memory sampled (``MemorySampler``), then ``sinks``."""
+    return ControlLoop(
+        hardware,
+        controller,
+        reference,
+        clock=clock,
+        watchdog=watchdog,
+        n_periods=max(2, int(round(duration_s / clock.period))),
+        monitor=monitor,
+        faults=FaultSchedule(faults),
+        sinks=(MemorySampler(), *sinks),
+    )

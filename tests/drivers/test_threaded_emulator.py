@@ -7,7 +7,7 @@ import pytest
 
 from drivers.interface import Command
 from drivers.timebase import ManualTime
-from rig.runtime.runner import open_hardware
+from rig.robots.wmr.robot import open_hardware
 from rig.scenario.wmr import load_scenario
 
 T = 1e-3

@@ -14,7 +14,7 @@ import pytest
 from controller.arm.runtime import SCHEMES
 from drivers.interface import ZERO_COMMAND
 from rig.cli import main
-from rig.robots.arm import ARM
+from rig.robots.arm.robot import ARM
 from rig.robots.registry import find, load
 from rig.scenario.wmr import ScenarioError
 

@@ -13,7 +13,7 @@ from drivers.mavlink.link import ImuSender
 from drivers.sim.components.imu import ImuModel, ImuParams
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.cli import main
-from rig.robots.pendulum import PENDULUM_DIR, load
+from rig.robots.pendulum.robot import PENDULUM_DIR, load
 
 G = 9.80665
 
@@ -50,7 +50,7 @@ def test_the_printed_section_is_what_a_pendulum_scenario_reads(capsys, tmp_path)
 
 
 def test_the_tilt_section_reaches_the_controller(tmp_path):
-    from rig.robots.pendulum import prepare
+    from rig.robots.pendulum.robot import prepare
 
     p = tmp_path / "p.toml"
     p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n[tilt]\nr_angle = 1e-4\nq_bias = 1e-10\n')

@@ -13,7 +13,7 @@ import pytest
 
 from drivers.interface import ZERO_COMMAND
 from rig.cli import main
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

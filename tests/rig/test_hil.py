@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from rig.bench.hil import hil_pair
-from rig.runtime.lockstep import run_lockstep
+from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
 
 pytestmark = [pytest.mark.subprocess, pytest.mark.realtime, pytest.mark.exclusive]

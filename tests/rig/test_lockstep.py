@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from rig.runtime.lockstep import run_lockstep
+from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario, parse_scenario
 
 

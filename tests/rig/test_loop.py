@@ -4,7 +4,7 @@ first (it may end the run), ``finish(result)`` once after."""
 import pytest
 
 from controller.contract import ZERO_COMMAND, Sample
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from drivers.interface import ZERO_COMMAND
 from rig.cli import main
-from rig.robots.pendulum import PENDULUM_DIR, find, load, prepare
+from rig.robots.pendulum.robot import PENDULUM_DIR, find, load, prepare
 from rig.scenario.wmr import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[2]

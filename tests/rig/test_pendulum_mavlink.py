@@ -13,7 +13,7 @@ import pytest
 
 from drivers.interface import ZERO_COMMAND
 from rig.cli import main
-from rig.robots.pendulum import PENDULUM_DIR, load, prepare
+from rig.robots.pendulum.robot import PENDULUM_DIR, load, prepare
 
 STEPS = PENDULUM_DIR / "pendulum-steps.toml"
 T = 0.01

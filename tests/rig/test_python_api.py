@@ -10,6 +10,7 @@ import pytest
 from controller.contract import ZERO_COMMAND, Command
 from rig.api import ScenarioError, load_scenario, run
 from rig.cli import main
+from rig.exits import EXIT_USAGE
 from rig.runtime.plugins import controller_class
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,9 +54,8 @@ def test_a_controller_that_is_not_there_is_refused_when_the_scenario_loads(tmp_p
         load_scenario(str(sc))
     assert str(sc) in str(exc.value) and "run.controller" in str(exc.value) and spec in str(exc.value)
     assert why in str(exc.value)
-    with pytest.raises(SystemExit) as ex:
-        main(["control", "robot-circle", "--controller", spec])
-    assert ex.value.code == 2 and why in capsys.readouterr().err
+    assert main(["control", "robot-circle", "--controller", spec]) == EXIT_USAGE
+    assert why in capsys.readouterr().err
 
 
 class _Diverging:

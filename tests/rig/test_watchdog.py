@@ -9,7 +9,7 @@ import pytest
 
 from drivers.interface import ZERO_COMMAND
 from drivers.timebase import ManualTime
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 
 CHECKS = Path(__file__).resolve().parents[2] / "scenarios" / "checks"

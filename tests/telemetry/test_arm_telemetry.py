@@ -13,7 +13,7 @@ import orjson
 import pytest
 from mcap.reader import make_reader
 
-from rig.robots.arm import ARM
+from rig.robots.arm.robot import ARM
 from rig.robots.registry import load
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder

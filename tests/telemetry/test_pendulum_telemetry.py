@@ -17,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 
 from controller.pendulum.runtime import V_STEPS
-from rig.robots import pendulum as pendulum_control
+from rig.robots.pendulum import robot as pendulum_control
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
 from telemetry.rows import PendulumRows

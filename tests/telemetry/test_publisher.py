@@ -10,7 +10,7 @@ import time
 import orjson
 import pytest
 
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.rows import WmrRows

@@ -9,7 +9,7 @@ import pytest
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover

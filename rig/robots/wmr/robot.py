@@ -1,4 +1,6 @@
-"""From a scenario to a ready control loop: hardware, controller, clock, watchdog.
+"""The differential-drive robot (WMR) as a kind (``WMR``): from its scenario to a ready
+control loop (hardware, controller, clock, watchdog, its tracking), and ``rig
+control``'s options for it.
 
 ``prepared(scenario, clock=...)`` is a context manager: inside it the hardware is open
 and the loop ready to ``run()``; leaving it, by any path, closes the hardware, which
@@ -8,37 +10,19 @@ writes zero torque with the motors disabled.
 from __future__ import annotations
 
 from contextlib import contextmanager
+from dataclasses import replace
 
+from controller.schemes import SCHEME_NAMES
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
-from drivers.sim.faults import RUNTIME_KINDS
 from drivers.timebase import MONOTONIC, TimeSource
 from rig.analysis.tracking import PlanarTracking
+from rig.robots.kind import Kind, UsageError
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
-from rig.runtime.faults import FaultSchedule
-from rig.runtime.loop import ControlLoop, MemorySampler
-from rig.runtime.plugins import make_controller
+from rig.runtime.loop import make_loop
+from rig.runtime.plugins import check_controller, make_controller
 from rig.runtime.safety import EStop, Watchdog
-from rig.scenario.wmr import Scenario
-
-
-def make_loop(
-    hardware, controller, reference, *, clock, watchdog, duration_s: float, faults=(), monitor=None, sinks=()
-) -> ControlLoop:
-    """The loop of a run of ``duration_s`` (at least two periods) over open hardware: the
-    scenario's runtime faults (e-stops, overruns) as its schedule, the kind's ``monitor``
-    first, resident memory sampled (``MemorySampler``), then ``sinks``."""
-    return ControlLoop(
-        hardware,
-        controller,
-        reference,
-        clock=clock,
-        watchdog=watchdog,
-        n_periods=max(2, int(round(duration_s / clock.period))),
-        monitor=monitor,
-        faults=FaultSchedule(tuple(f for f in faults if f.kind in RUNTIME_KINDS)),
-        sinks=(MemorySampler(), *sinks),
-    )
+from rig.scenario.wmr import SCENARIO_DIR, RunSettings, Scenario, load_scenario
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -84,11 +68,10 @@ def open_hardware(
     return cls.open(ctx)
 
 
-@contextmanager
-def prepared(
+def prepare(
     scenario: Scenario,
-    *,
     clock: str = "lockstep",
+    *,
     controller: str | type | None = None,
     disturbance: bool = True,
     duration_s: float | None = None,
@@ -98,11 +81,11 @@ def prepared(
     ate_window=None,
     time_source: TimeSource = MONOTONIC,
 ):
-    """Yield a ``ControlLoop`` over the scenario's hardware; close the hardware after.
-    ``controller``: a scheme's name, ``module:Class`` or a class of your own
-    (``rig.runtime.plugins``; default: the scenario's).
-    ``time_source``: the real-time clock's and the threaded emulator's time (virtual
-    time, ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
+    """(hardware, ControlLoop) for the scenario, the hardware open: close it (``with
+    hw``). ``controller``: a scheme's name, ``module:Class`` or a class of your own
+    (``rig.runtime.plugins``; default: the scenario's). ``time_source``: the real-time
+    clock's and the threaded emulator's time (virtual time,
+    ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
     if clock not in CLOCKS:
         raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
     run = scenario.run
@@ -116,15 +99,66 @@ def prepared(
     watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
     duration = duration_s if duration_s is not None else run.duration_s
     tracking = PlanarTracking(run.max_position_error_m, run.max_wheel_speed_rad_s, window=ate_window)
-    with open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt, time_source=time_source) as hw:
-        yield make_loop(
-            hw,
-            ctrl,
-            traj,
-            clock=ticker,
-            watchdog=watchdog,
-            duration_s=duration,
-            faults=scenario.faults,
-            monitor=tracking,
-            sinks=sinks,
-        )
+    hw = open_hardware(scenario, clock, pose0, disturbance=disturbance, realtime=rt, time_source=time_source)
+    loop = make_loop(
+        hw,
+        ctrl,
+        traj,
+        clock=ticker,
+        watchdog=watchdog,
+        duration_s=duration,
+        faults=scenario.faults,
+        monitor=tracking,
+        sinks=sinks,
+    )
+    return hw, loop
+
+
+@contextmanager
+def prepared(scenario: Scenario, *, clock: str = "lockstep", **options):
+    """Yield a ``ControlLoop`` over the scenario's hardware (``prepare``'s options);
+    close the hardware after, by any path: zero torque, motors disabled."""
+    hw, loop = prepare(scenario, clock, **options)
+    with hw:
+        yield loop
+
+
+_BUS = ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate", "mavlink")
+
+
+def configure(kind: Kind, sc: Scenario, args) -> Scenario:
+    """``rig control``'s options for a WMR scenario: ``--profile``, ``--rate``,
+    ``--hardware`` and the bus's (``--can-...``, ``--mavlink``), ``--no-disturbance``."""
+    if args.profile:
+        sc = sc.with_profile(args.profile)
+    if args.rate is not None:
+        sc = sc.with_run(rate_hz=args.rate)
+    bus = {key: getattr(args, key) for key in _BUS if getattr(args, key, None) is not None}
+    if args.hardware or bus:
+        if (args.hardware or sc.backend) not in kind.backends:
+            raise UsageError(f"the WMR's backends are {', '.join(kind.backends)}")
+        sc = sc.with_hardware(args.hardware or sc.backend, **bus)
+    if args.no_disturbance:
+        sc = replace(sc, disturbance_specs=[])
+    return sc
+
+
+def _layout(sc: Scenario):
+    from telemetry.rows import WmrRows
+
+    return WmrRows(sc.controller.torque_constant)
+
+
+WMR = Kind(
+    "wmr",
+    RunSettings,
+    SCHEME_NAMES,
+    prepare,
+    _layout,
+    lambda loop, hw, result: {},
+    backends=("emulator", "can+mavlink"),
+    loader=load_scenario,
+    configure=configure,
+    scenario_dir=SCENARIO_DIR,
+    controller_check=check_controller,  # a scheme, or a class of your own (module:Class)
+)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rig.analysis.tracking import tracked_point
-from rig.runtime.runner import prepared
+from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import Scenario
 
 CHANNELS = (

@@ -74,7 +74,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
     from rig.analysis.tracking import PlanarTracking
     from rig.runtime.clock import LockstepClock, RealtimeClock
-    from rig.runtime.runner import make_loop
+    from rig.runtime.loop import make_loop
     from rig.runtime.safety import Watchdog
 
     run = sc.run

@@ -1,0 +1,1 @@
+"""The 2-DOF arm of paper 002: its kind."""

@@ -1,0 +1,1 @@
+"""The two-wheeled inverted pendulum of paper 004: its kind."""
