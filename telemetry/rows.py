@@ -493,17 +493,16 @@ class ArmRows:
 
     def pack(self, buf, off, s) -> None:
         k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
-        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
+        q1, q2, dq1, dq2 = (NAN, NAN, NAN, NAN) if tr is None else (tr.q1, tr.q2, tr.dq1, tr.dq2)
         d = ctrl.diag
-        (qm1, qm2), (qe1, qe2, _), (w1, w2), cur, tq = d.angles, d.pose, d.rates, meas.current, cmd.torque
-        dq1, dq2 = (NAN, NAN) if tr is None else (tr.w_r, tr.w_l)
+        (qm1, qm2), (qe1, qe2), (w1, w2), cur, tq = d.angles, d.estimate, d.rates, meas.current, cmd.torque
         self.ROW.pack_into(
             buf,
             off,
             k,
             t,
-            ref.x,
-            ref.y,
+            ref.q1,
+            ref.q2,
             ref.rate,
             qm1,
             qm2,
@@ -512,8 +511,8 @@ class ArmRows:
             w1,
             w2,
             tr is not None,
-            x,
-            y,
+            q1,
+            q2,
             dq1,
             dq2,
             tq[0],

@@ -2,8 +2,8 @@
 (``rig.runtime.loop.ControlLoop``): ``step(measurement, reference) -> Command`` with the
 joint torques, ``reset()``, ``diag``, ``rejected`` and ``repeated`` counters, as the
 WMR's ``controller.schemes.Controller``; and paper 002's reference y_r = A sin(w t) on
-both joints as a reference the loop samples (its ``x, y`` are the two joints' angles,
-which the loop's tracking metrics compare with the emulator's ``ArmTruth.x, y``).
+both joints as a reference the loop samples (``ArmRef``: each joint's angle, ``q1``,
+``q2``, which the arm's tracking compares with the emulator's truth).
 
 One factory, ``Scheme``, builds every controller of the comparison from its name
 (T1, T2, T3: the adaptive fuzzy controller on type-1, interval type-2 and type-3
@@ -49,20 +49,19 @@ class ArmSine:
         a, w = self.amplitude_rad, self.omega_rad_s
         s, c = math.sin(w * t), math.cos(w * t)
         o1, o2 = self.offset_rad
-        return ArmRef(t, a * s + o1, a * s + o2, 0.0, a * w * c, -a * w * w * s)
+        return ArmRef(t, a * s + o1, a * s + o2, a * w * c, -a * w * w * s)
 
 
 class ArmRef(NamedTuple):
     t: float
-    x: float  #: joint 1's reference angle, rad
-    y: float  #: joint 2's
-    phi: float  #: unused (0): the loop's reference fields
+    q1: float  #: joint 1's reference angle, rad
+    q2: float  #: joint 2's
     rate: float  #: y_r' on both joints, rad/s
     accel: float  #: y_r'', rad/s^2
 
     def joints(self) -> tuple:
         """(y_r, y_r', y_r'') per joint, as the controllers take them."""
-        return (self.x, self.rate, self.accel), (self.y, self.rate, self.accel)
+        return (self.q1, self.rate, self.accel), (self.q2, self.rate, self.accel)
 
 
 class Scheme:
@@ -130,7 +129,7 @@ class Scheme:
 
 
 class ArmDiagnostics(NamedTuple):
-    pose: tuple  #: (q1, q2, 0) as the controller estimates them (the loop's metrics without truth)
+    estimate: tuple  #: (q1, q2) as the controller estimates them (the tracking without a truth)
     angles: tuple  #: the measured joint angles, rad
     rates: tuple  #: the estimated joint rates, rad/s
     torque: tuple  #: the controller's output, N m
@@ -154,7 +153,7 @@ class RuntimeArmController(Guards):
         self.name, self.rad_per_count = name, rad_per_count
         self.guard = Guard()
         self._angles = (0.0, 0.0)
-        self.diag = ArmDiagnostics((0.0, 0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2, NAN2, NAN2)
+        self.diag = ArmDiagnostics((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), NAN2, NAN2, NAN2, NAN2, NAN2)
 
     def reset(self) -> None:
         """After a re-arm: the controller afresh from the last angles it saw."""
@@ -179,7 +178,7 @@ class RuntimeArmController(Guards):
         else:
             fh = gh = s = NAN2
         self.diag = ArmDiagnostics(
-            (q1, q2, 0.0),
+            (q1, q2),
             self._angles,
             (w1, w2),
             (float(u[0]), float(u[1])),

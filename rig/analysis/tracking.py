@@ -2,11 +2,11 @@
 ``rig.analysis.metrics`` fed each period, and the bounds beyond which a run has
 diverged.
 
-``PlanarTracking`` compares two coordinates of the reference with the same two of the
-tracked point: the floor position of the WMR and the pendulum (m; metrics in mm), the
-arm's two joint angles (rad; the same figures are then mrad). The tracked point is the
+``PlanarTracking`` compares the reference's floor position (x, y) with the tracked
+point's, for the WMR and the pendulum (m; metrics in mm); ``JointTracking`` the arm's two
+joint angles (q1, q2: rad; metrics in mrad, named so). The tracked point is the
 emulator's truth where there is one (``metrics_source`` "truth"), else the controller's
-estimate, ``diag.pose``.
+estimate (``diag.pose``, the arm's ``diag.estimate``).
 """
 
 from __future__ import annotations
@@ -54,3 +54,45 @@ class PlanarTracking:
     def finish(self, result) -> None:
         result.metrics = self.acc.result()
         result.metrics_source = self.source or "estimate"
+        result.extra["metrics_unit"], result.extra["metrics_axes"] = "mm", ("x", "y")
+
+
+def _named(metrics: dict, unit: str, axes: tuple[str, str]) -> dict:
+    """``TrackingAccumulator``'s result with its unit (mm) and axes (x, y) renamed."""
+    out = {}
+    for key, v in metrics.items():
+        if key == "quality":
+            v = {axes[0]: v["x"], axes[1]: v["y"]} if v is not None else None
+        key = key.replace("_mm", f"_{unit}").replace("_x", f"_{axes[0]}").replace("_y", f"_{axes[1]}")
+        out[key] = v
+    return out
+
+
+class JointTracking(PlanarTracking):
+    """Tracking over the arm's two joint angles (``q1``, ``q2``): ``max_error`` (rad)
+    bounds |(e1, e2)| and ``max_speed`` (rad/s) each joint's rate. The metrics are
+    ``PlanarTracking``'s in mrad: ``mean_abs_mrad``, ``max_mrad``, ``rms_mrad``,
+    ``mean_q1_mrad``, ``ate_q1_pct``, ``quality.q1``..."""
+
+    __slots__ = ()
+
+    def __call__(self, sample) -> str | None:
+        ref, tr = sample.reference, sample.truth
+        if tr is not None:
+            q1, q2 = tr.q1, tr.q2
+        else:
+            q1, q2 = sample.controller.diag.estimate
+        if self.source is None:
+            self.source = "estimate" if tr is None else "truth"
+        self.acc.add(sample.t, ref.q1, ref.q2, q1, q2)
+        self.error = e = math.hypot(ref.q1 - q1, ref.q2 - q2)
+        if tr is not None:
+            w = self.max_speed
+            if not (e <= self.max_error and abs(tr.dq1) <= w and abs(tr.dq2) <= w):
+                return "diverged"
+        return None
+
+    def finish(self, result) -> None:
+        super().finish(result)
+        result.metrics = _named(result.metrics, "mrad", ("q1", "q2"))
+        result.extra["metrics_unit"], result.extra["metrics_axes"] = "mrad", ("q1", "q2")

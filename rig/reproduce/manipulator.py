@@ -85,7 +85,7 @@ def simulate(
         est = ctl.estimate() if ctl.fuzzy is not None else NAN2
         rows[k] = (
             t,
-            ref.x,
+            ref.q1,
             arm.q[0],
             arm.q[1],
             m.encoder_counts[0] * rpc,

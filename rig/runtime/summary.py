@@ -22,6 +22,8 @@ def summary(result, scenario, controller: str) -> dict:
             "safe_state": result.latched,
             "events": result.events,
             "metrics_from": result.metrics_source,
+            "metrics_unit": result.extra.get("metrics_unit"),
+            "metrics_axes": list(result.extra.get("metrics_axes", ())),
             "diverged": result.diverged,
             "t_diverged": result.t_diverged,
             "rejected": result.rejected,
@@ -55,10 +57,10 @@ def print_summary(s: dict) -> None:
         f"{s['controller']} on {s['scenario']} ({s['profile']} profile, {s['clock']} clock, "
         f"{s['rate_hz']:g} Hz): {s['periods']} periods, {s['simulated_s']:.2f} s in {s['wall_s']:.2f} s wall"
     )
-    unit = s.get("metrics_unit", "mm")
+    u, (a, b) = s["metrics_unit"] or "mm", s["metrics_axes"] or ("x", "y")
     print(
-        f"  tracking ({s['metrics_from']}; {unit}): mean |e| {f('mean_abs_mm')}, max {f('max_mm')}, "
-        f"rms {f('rms_mm')}, mean x {f('mean_x_mm')}, mean y {f('mean_y_mm')}"
+        f"  tracking ({s['metrics_from']}; {u}): mean |e| {f(f'mean_abs_{u}')}, max {f(f'max_{u}')}, "
+        f"rms {f(f'rms_{u}')}, mean {a} {f(f'mean_{a}_{u}')}, mean {b} {f(f'mean_{b}_{u}')}"
     )
     if "arm" in s:
         r = s["arm"]["rmse_rad"]

@@ -85,7 +85,7 @@ def test_each_kind_tracks_the_paper_reference_on_the_emulated_arm(kind):
         arm.write(Command(u))
         arm.advance(dt)
         tr = arm.truth()
-        err.append((math.sin(t + dt) - tr.x, math.sin(t + dt) - tr.y))
+        err.append((math.sin(t + dt) - tr.q1, math.sin(t + dt) - tr.q2))
     rmse = np.sqrt(np.mean(np.square(err), axis=0))
     assert rmse[0] < 0.1 and rmse[1] < 0.2, rmse
     assert max(abs(e) for pair in err for e in pair) < 1.5

@@ -48,12 +48,12 @@ def _track(cfg, seconds=10.0, profile="paper"):
         m = arm.read()
         ref = (math.sin(t), math.cos(t), -math.sin(t))
         u = ctl.step(m.encoder_counts, m.current, m.t, (ref, ref))
-        if not all(map(math.isfinite, u)) or abs(arm.truth().x) > 100:
+        if not all(map(math.isfinite, u)) or abs(arm.truth().q1) > 100:
             return np.array([math.inf, math.inf])
         arm.write(Command(u))
         arm.advance(dt)
         tr = arm.truth()
-        err.append((math.sin(t + dt) - tr.x, math.sin(t + dt) - tr.y))
+        err.append((math.sin(t + dt) - tr.q1, math.sin(t + dt) - tr.q2))
     return np.sqrt(np.mean(np.square(err), axis=0))
 
 

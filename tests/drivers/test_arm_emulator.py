@@ -33,7 +33,7 @@ def test_the_paper_profile_follows_scipys_solution():
     ref = solve_ivp(rhs, (0.0, 2.0), [0.2, -0.4, 0.0, 0.0], rtol=1e-10, atol=1e-12).y[:, -1]
     tr = arm.truth()
     assert tr.t == pytest.approx(2.0)
-    assert [tr.x, tr.y, tr.w_r, tr.w_l] == pytest.approx(ref, abs=1e-6)
+    assert [tr.q1, tr.q2, tr.dq1, tr.dq2] == pytest.approx(ref, abs=1e-6)
 
 
 def test_energy_is_conserved_with_the_motors_off():
@@ -68,7 +68,7 @@ def test_the_realistic_motors_deliver_the_torque_within_their_limits():
     assert m.current[0] * kt == pytest.approx(10.0, rel=0.05)
     _run(arm, (500.0, 0.0), 0.05)  # beyond the 20 A limit: 60 N m
     assert arm.truth().tau1 == pytest.approx(20.0 * kt, rel=0.01)
-    assert math.isfinite(arm.truth().x)
+    assert math.isfinite(arm.truth().q1)
 
 
 def test_bad_configuration_is_refused():

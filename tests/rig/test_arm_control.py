@@ -63,7 +63,7 @@ def test_the_per_joint_rmse_is_the_loops_own_error():
     sc = load(ARM, SINE)
     hw, loop = ARM.prepare(sc, "lockstep", controller="PD-AFC-LS", duration_s=2.0)
     errs = []
-    loop.add_sink(lambda s: errs.append((s.reference.x - s.truth.x, s.reference.y - s.truth.y)))
+    loop.add_sink(lambda s: errs.append((s.reference.q1 - s.truth.q1, s.reference.q2 - s.truth.q2)))
     with hw:
         result = loop.run()
     rmse = ARM.report(loop, hw, result)["arm"]["rmse_rad"]

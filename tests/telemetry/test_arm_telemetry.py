@@ -80,9 +80,9 @@ def test_the_messages_carry_the_runs_own_values(recorded):
     res, _, final, msgs, _ = recorded
     d, tr, n = final["diag"], final["truth"], final["norms"]
     m = msgs[-1]
-    assert (m["q1_meas"], m["q2_meas"]) == d.angles and (m["q1_est"], m["q2_est"]) == d.pose[:2]
+    assert (m["q1_meas"], m["q2_meas"]) == d.angles and (m["q1_est"], m["q2_est"]) == d.estimate
     assert (m["dq1_est"], m["dq2_est"]) == d.rates
-    assert (m["q1_true"], m["q2_true"], m["dq1_true"], m["dq2_true"]) == (tr.x, tr.y, tr.w_r, tr.w_l)
+    assert (m["q1_true"], m["q2_true"], m["dq1_true"], m["dq2_true"]) == (tr.q1, tr.q2, tr.dq1, tr.dq2)
     assert (m["f1_est"], m["f2_est"], m["g1_est"], m["g2_est"]) == (*d.fh, *d.gh)
     assert (m["theta_f1_norm"], m["theta_g1_norm"], m["theta_f2_norm"], m["theta_g2_norm"]) == (
         n["j1"]["theta_f"],

@@ -89,16 +89,13 @@ class ArmEmulatorConfig:
 
 
 class ArmTruth(NamedTuple):
-    """What only the emulator knows at plant time ``t``. ``x, y`` are the joint angles
-    and ``w_r, w_l`` the joint rates (the runtime loop's tracking metrics and speed bound
-    read these names); ``phi`` is unused (0)."""
+    """What only the emulator knows at plant time ``t``."""
 
     t: float
-    x: float  #: q1, rad
-    y: float  #: q2, rad
-    phi: float
-    w_r: float  #: q1', rad/s
-    w_l: float  #: q2', rad/s
+    q1: float  #: the joint angles, rad
+    q2: float
+    dq1: float  #: the joint rates, rad/s
+    dq2: float
     tau1: float  #: the torques the motors apply, N m
     tau2: float
     d1: float  #: the disturbance torques, N m
@@ -180,7 +177,6 @@ class VirtualArm(DriveTrain):
             self.t,
             float(self.q[0]),
             float(self.q[1]),
-            0.0,
             float(self.dq[0]),
             float(self.dq[1]),
             tau[0],

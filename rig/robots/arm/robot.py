@@ -14,9 +14,10 @@ overcurrent and the stall checks, the joint torque limit); ``[realtime]``; ``[[f
 ``current_spike`` with ``wheel`` = ``joint1``, ``joint2`` or ``both``; ``overrun``,
 ``estop``). Errors name the file, the field and the value.
 
-The loop's tracking metrics compare the joint angles with their references: its
-"mm" figures are milliradians of the joint-space error |(e1, e2)|; the summary adds
-each joint's RMSE in rad and the fuzzy controllers' learned parameters' norms.
+Its tracking (``rig.analysis.tracking.JointTracking``) compares the joint angles with
+their references, in mrad (``mean_abs_mrad``, ``max_mrad``, ... of the joint-space error
+|(e1, e2)|); the summary adds each joint's RMSE in rad and the fuzzy controllers'
+learned parameters' norms.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from controller.arm.runtime import ArmSine, RuntimeArmController
     from drivers.interface import HardwareContext, Limits
     from drivers.sim.arm.backend import ArmHardware, ThreadedArmHardware
-    from rig.analysis.tracking import PlanarTracking
+    from rig.analysis.tracking import JointTracking
     from rig.runtime.clock import LockstepClock, RealtimeClock
     from rig.runtime.loop import make_loop
     from rig.runtime.safety import Watchdog
@@ -140,7 +141,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         watchdog=Watchdog(s, period, rpc),
         duration_s=duration,
         faults=sc.faults,
-        monitor=PlanarTracking(run.max_joint_error_rad, run.max_joint_rate_rad_s),
+        monitor=JointTracking(run.max_joint_error_rad, run.max_joint_rate_rad_s),
     )
     return hw, loop
 
@@ -150,9 +151,8 @@ def _report(loop, hw, result) -> dict:
     parameters' norms (the fuzzy controllers), the metrics' unit."""
     q = result.metrics.get("quality") or {}
     span = max(result.simulated_s, 1e-9)
-    rmse = [math.sqrt(q[ax]["SSE"] / span) if q.get(ax) and q[ax].get("SSE") is not None else None for ax in ("x", "y")]
+    rmse = [math.sqrt(q[j]["SSE"] / span) if q.get(j) and q[j].get("SSE") is not None else None for j in ("q1", "q2")]
     return {
-        "metrics_unit": "mrad (joint-space error |(e1, e2)|)",
         "arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()},
     }
 
