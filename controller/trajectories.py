@@ -23,6 +23,7 @@ acceleration is continuous.
 from __future__ import annotations
 
 import bisect
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -37,6 +38,9 @@ __all__ = [
     "Zigzag",
     "waypoints_from_rows",
     "make_trajectory",
+    "kind_fields",
+    "KINDS",
+    "ALIASES",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -604,6 +608,20 @@ _KINDS: dict[str, tuple[type, set[str]]] = {
 }
 
 
+#: other spellings of a kind (docs/scenarios.md names the thesis circle ``thesis-circle``)
+ALIASES = {"thesis-circle": "thesis_circle"}
+#: every ``kind`` a ``[trajectory]`` may name
+KINDS = (*_KINDS, *ALIASES)
+
+
+def kind_fields(kind: str) -> dict[str, Any]:
+    """The fields a trajectory ``kind`` takes, each with its constructor's default
+    (``inspect.Parameter.empty``: required)."""
+    cls, allowed = _KINDS[ALIASES.get(kind, kind)]
+    params = inspect.signature(cls).parameters
+    return {name: params[name].default for name in params if name in allowed}
+
+
 def make_trajectory(spec: dict, source: str):
     """Build a trajectory from a TOML-like dict {"kind": ..., <constructor fields>}.
 
@@ -615,9 +633,9 @@ def make_trajectory(spec: dict, source: str):
     if not isinstance(spec, dict):
         raise ValueError(f"{source}: field 'trajectory': bad value {spec!r}: must be a table")
     kind = spec.get("kind")
-    if kind not in _KINDS:
-        raise ValueError(f"{source}: field 'kind': bad value {kind!r}: must be one of {sorted(_KINDS)}")
-    cls, allowed = _KINDS[kind]
+    if kind not in KINDS:
+        raise ValueError(f"{source}: field 'kind': bad value {kind!r}: must be one of {sorted(KINDS)}")
+    cls, allowed = _KINDS[ALIASES.get(kind, kind)]
     kwargs = {}
     for key, value in spec.items():
         if key == "kind":

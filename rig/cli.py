@@ -417,6 +417,13 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--junit", metavar="FILE", help="write the verdicts as JUnit XML")
     k.set_defaults(func=_lazy("rig.commands.check:main"))
 
+    scn = sub.add_parser("scenario", help="scenario files: their JSON Schema, for editors")
+    scn_sub = scn.add_subparsers(dest="scenario_command", required=True, metavar="COMMAND")
+    sch = scn_sub.add_parser("schema", help="print (or write) the JSON Schema of a kind's scenario files")
+    sch.add_argument("--kind", choices=("wmr", "pendulum", "arm"), default="wmr", help="the robot (default: wmr)")
+    sch.add_argument("-o", "--out", metavar="FILE", help="write it to FILE (default: standard output)")
+    sch.set_defaults(func=_lazy("rig.commands.scenario:schema"))
+
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--json", action="store_true")

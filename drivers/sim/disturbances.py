@@ -300,6 +300,18 @@ def _pair(
     return default
 
 
+#: the fields each kind's table takes (beside ``kind``)
+FIELDS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "harmonic": ("amplitude", "omega", "phase_r", "phase_l"),
+    "constant": ("torque", "tau_r", "tau_l"),
+    "step": ("t_start", "t_end", "torque", "tau_r", "tau_l"),
+    "bump": ("t_start", "duration", "peak", "peak_r", "peak_l"),
+    "slip": ("wheel", "t_start", "t_end", "traction"),
+    "sum": ("terms",),
+}
+
+
 def _check_fields(d: Mapping[str, Any], source: str, kind: str, allowed: Iterable[str]) -> None:
     allowed = ("kind", *allowed)
     for k, v in d.items():
@@ -316,12 +328,12 @@ def _window(d: Mapping[str, Any], source: str, start_required: bool) -> tuple[fl
 
 
 def _none(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "none", ())
+    _check_fields(d, source, "none", FIELDS["none"])
     return NoDisturbance()
 
 
 def _harmonic(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "harmonic", ("amplitude", "omega", "phase_r", "phase_l"))
+    _check_fields(d, source, "harmonic", FIELDS["harmonic"])
     return Harmonic(
         amplitude=_num(d, source, "amplitude", 1e4),
         omega=_num(d, source, "omega", 1.0),
@@ -331,20 +343,20 @@ def _harmonic(d: Mapping[str, Any], source: str) -> Disturbance:
 
 
 def _constant(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "constant", ("torque", "tau_r", "tau_l"))
+    _check_fields(d, source, "constant", FIELDS["constant"])
     r, l = _pair(d, source, "torque", "tau_r", "tau_l", (0.005, 0.005))
     return Constant(r, l)
 
 
 def _step(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "step", ("t_start", "t_end", "torque", "tau_r", "tau_l"))
+    _check_fields(d, source, "step", FIELDS["step"])
     t0, t1 = _window(d, source, start_required=True)
     r, l = _pair(d, source, "torque", "tau_r", "tau_l", None)
     return Step(t0, r, l, t1)
 
 
 def _bump(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "bump", ("t_start", "duration", "peak", "peak_r", "peak_l"))
+    _check_fields(d, source, "bump", FIELDS["bump"])
     t0 = _num(d, source, "t_start")
     dur = _num(d, source, "duration", lo=0.0, lo_open=True)
     r, l = _pair(d, source, "peak", "peak_r", "peak_l", None)
@@ -352,7 +364,7 @@ def _bump(d: Mapping[str, Any], source: str) -> Disturbance:
 
 
 def _slip(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "slip", ("wheel", "t_start", "t_end", "traction"))
+    _check_fields(d, source, "slip", FIELDS["slip"])
     if "wheel" not in d:
         raise _err(source, "wheel", None, "required field is missing ('right' or 'left')")
     wheel = d["wheel"]
@@ -364,7 +376,7 @@ def _slip(d: Mapping[str, Any], source: str) -> Disturbance:
 
 
 def _sum(d: Mapping[str, Any], source: str) -> Disturbance:
-    _check_fields(d, source, "sum", ("terms",))
+    _check_fields(d, source, "sum", FIELDS["sum"])
     terms = d.get("terms", _MISSING)
     if terms is _MISSING:
         raise _err(source, "terms", None, "required field is missing (a list of tables)")

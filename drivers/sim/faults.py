@@ -73,7 +73,8 @@ WHEELS = {
     "joint1": (True, False),
     "joint2": (False, True),
 }
-_FIELDS = {
+#: the fields each kind's table takes (beside ``kind``)
+FIELDS = {
     "stale": ("t_start", "duration_s"),
     "nan": ("t_start", "duration_s", "sensor", "wheel"),
     "encoder_jump": ("t_start", "counts", "wheel"),
@@ -132,9 +133,9 @@ class Fault:
             "can_late": f" +{self.delay_ms:g} ms",
             "drive_emcy": f" {self.emcy}",
         }.get(self.kind, "")
-        if self.kind in BUS_KINDS and "node" in _FIELDS[self.kind]:
+        if self.kind in BUS_KINDS and "node" in FIELDS[self.kind]:
             extra += f" node {self.node or 'all'}"
-        if "count" in _FIELDS[self.kind]:
+        if "count" in FIELDS[self.kind]:
             extra += f" x{self.count}"
         until = "" if math.isinf(self.duration_s) else f" for {self.duration_s:g} s"
         return f"{self.kind}{extra} at {self.t_start:g} s{until}"
@@ -175,14 +176,14 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
     kind = d.get("kind")
     if kind not in KINDS:
         raise _err(source, "kind", kind, f"expected one of {', '.join(KINDS)}")
-    allowed = ("kind",) + _FIELDS[kind]
+    allowed = ("kind",) + FIELDS[kind]
     for key, value in d.items():
         if key not in allowed:
             raise _err(source, key, value, f"unknown field for kind {kind!r} (allowed: {', '.join(allowed)})")
     kw: dict[str, Any] = {"kind": kind, "t_start": _number(d, source, "t_start")}
-    if "duration_s" in _FIELDS[kind]:
+    if "duration_s" in FIELDS[kind]:
         kw["duration_s"] = _number(d, source, "duration_s", math.inf, positive=True, allow_inf=True)
-    if "wheel" in _FIELDS[kind]:
+    if "wheel" in FIELDS[kind]:
         wheel = d.get("wheel", "right")
         if wheel not in WHEELS:
             raise _err(
@@ -204,9 +205,9 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise _err(source, "current_a", v, "expected a finite current, A")
         kw["current_a"] = float(v)
-    if "node" in _FIELDS[kind]:
+    if "node" in FIELDS[kind]:
         kw["node"] = _int(d, source, "node", 0, 0, 127)
-    if "count" in _FIELDS[kind]:
+    if "count" in FIELDS[kind]:
         kw["count"] = _int(d, source, "count", 1, 1, 10**6)
     if kind == "can_late":
         kw["delay_ms"] = _number(d, source, "delay_ms", positive=True)

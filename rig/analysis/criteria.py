@@ -17,7 +17,9 @@ kind           passes when
                ``compute_p99_us``, ...) is within ``[min, max]``
 =============  ====================================================================
 
-Every check also requires that the run completed (no divergence, no exception).
+Every check also requires that the run completed (no divergence, no exception). A
+scenario's tables are validated by its schema (``rig.scenario.schema``: the names of
+metrics, statistics and fault reasons too, at load) and handed over as ``Criterion``s.
 """
 
 from __future__ import annotations
@@ -25,8 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from typing import Any
-
-from rig.runtime.safety import REASONS
 
 KINDS = ("metric", "settling", "no_fault", "fault", "loop")
 LOOP_STATS = (
@@ -43,13 +43,6 @@ LOOP_STATS = (
     "compute_p99_us",
     "compute_max_us",
 )
-_FIELDS = {
-    "metric": ("metric", "min", "max"),
-    "settling": ("band_mm", "after_s", "max_s"),
-    "no_fault": (),
-    "fault": ("reason", "after_s", "within_s", "within_periods"),
-    "loop": ("stat", "min", "max"),
-}
 
 
 @dataclass(frozen=True)
@@ -77,78 +70,6 @@ class Verdict:
     criterion: str
     passed: bool
     detail: str
-
-
-def _err(source: str, field: str, value: Any, why: str) -> ValueError:
-    return ValueError(f"{source}: field {field!r}: bad value {value!r}: {why}")
-
-
-def _real(d: dict, key: str, source: str, *, required: bool = False, positive: bool = False):
-    if key not in d:
-        if required:
-            raise _err(source, key, None, "required field is missing")
-        return None
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise _err(source, key, v, "expected a finite number")
-    if positive and v <= 0:
-        raise _err(source, key, v, "must be > 0")
-    return float(v)
-
-
-def parse(tables, source: str) -> tuple[Criterion, ...]:
-    """``[[acceptance]]`` tables; errors name the file, the field and the value."""
-    if isinstance(tables, dict):
-        tables = [tables]
-    if not isinstance(tables, list):
-        raise _err(source, "acceptance", tables, "expected [[acceptance]] tables")
-    out = []
-    for i, d in enumerate(tables):
-        src = f"{source}: acceptance[{i}]"
-        if not isinstance(d, dict):
-            raise _err(src, "acceptance", d, "expected a table")
-        kind = d.get("kind")
-        if kind not in KINDS:
-            raise _err(src, "kind", kind, f"expected one of {', '.join(KINDS)}")
-        allowed = ("kind", "name") + _FIELDS[kind]
-        for key, value in d.items():
-            if key not in allowed:
-                raise _err(src, key, value, f"unknown field for kind {kind!r} (allowed: {', '.join(allowed)})")
-        p: dict = {}
-        if kind in ("metric", "loop"):
-            key = "metric" if kind == "metric" else "stat"
-            name = d.get(key)
-            if not isinstance(name, str) or (kind == "loop" and name not in LOOP_STATS):
-                choices = "a metric name, e.g. max_mm or quality.x.SAE" if kind == "metric" else ", ".join(LOOP_STATS)
-                raise _err(src, key, name, f"expected {choices}")
-            p[key] = name
-            for bound in ("min", "max"):
-                v = _real(d, bound, src)
-                if v is not None:
-                    p[bound] = v
-            if "min" not in p and "max" not in p:
-                raise _err(src, "max", None, "give a min, a max or both")
-        elif kind == "settling":
-            p["band_mm"] = _real(d, "band_mm", src, required=True, positive=True)
-            p["max_s"] = _real(d, "max_s", src, required=True)
-            p["after_s"] = _real(d, "after_s", src) or 0.0
-        elif kind == "fault":
-            reason = d.get("reason")
-            if reason not in REASONS:
-                raise _err(src, "reason", reason, f"expected one of {', '.join(REASONS)}")
-            p["reason"] = reason
-            p["after_s"] = _real(d, "after_s", src) or 0.0
-            if ("within_s" in d) == ("within_periods" in d):
-                raise _err(src, "within_s", d.get("within_s"), "give exactly one of within_s, within_periods")
-            if "within_s" in d:
-                p["within_s"] = _real(d, "within_s", src, positive=True)
-            else:
-                v = d["within_periods"]
-                if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                    raise _err(src, "within_periods", v, "expected an integer >= 0")
-                p["within_periods"] = v
-        out.append(Criterion(kind, p))
-    return tuple(out)
 
 
 class SettlingMonitor:

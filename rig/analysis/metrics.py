@@ -29,7 +29,26 @@ __all__ = [
     "overall_quality",
     "average_tracking_error_pct",
     "TrackingAccumulator",
+    "METRIC_NAMES",
 ]
+
+#: the numbers a run's metrics hold (``TrackingAccumulator.result``), as ``[[acceptance]]``
+#: names them: a quality figure by its path, ``quality.x.SAE``
+TRACKING_NAMES = (
+    "n_samples",
+    "mean_x_mm",
+    "mean_y_mm",
+    "mean_abs_mm",
+    "max_mm",
+    "rms_mm",
+    "n_ate_x",
+    "n_ate_y",
+    "ate_x_pct",
+    "ate_y_pct",
+    "ate_pct",
+)
+QUALITY_NAMES = ("SAE", "SSE", "STAE", "STSE", "n_samples")
+METRIC_NAMES = TRACKING_NAMES + tuple(f"quality.{ax}.{q}" for ax in ("x", "y") for q in QUALITY_NAMES)
 
 
 def _finite_prefix(*arrays: np.ndarray) -> int:

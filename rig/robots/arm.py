@@ -27,38 +27,28 @@ from dataclasses import dataclass
 from controller.arm.runtime import SCHEMES
 from drivers.sim.arm.backend import FAULT_KINDS
 from drivers.sim.faults import RUNTIME_KINDS
+from drivers.sim.wmr.emulator import FIDELITY_PROFILES
 from rig.robots.kind import Kind
+from rig.scenario.bounds import bound, check
 
 
 @dataclass(frozen=True)
 class ArmRun:
-    rate_hz: float = 1000.0
-    duration_s: float = 20.0
-    controller: str = "T3"
-    profile: str = "paper"  #: the emulator's fidelity profile (paper, realistic)
-    noise_variance: float = 0.0  #: of the measured joint angles, rad^2 (paper 002 Table 1: 0, 0.05, 0.20)
-    amplitude_rad: float = 1.0  #: y_r = amplitude sin(omega t) on both joints
-    omega_rad_s: float = 1.0
-    calibration_s: float = 0.1  #: the current sensors' zero-current calibration before the run
-    max_joint_error_rad: float = 3.0  #: |(e1, e2)| beyond this: the run diverged (stopped)
-    max_joint_rate_rad_s: float = 50.0  #: a joint faster than this: diverged
+    rate_hz: float = bound(1000.0, gt=0)
+    duration_s: float = bound(20.0, gt=0)
+    controller: str = bound("T3", choices=SCHEMES)
+    profile: str = bound("paper", choices=FIDELITY_PROFILES)  #: the emulator's fidelity profile
+    #: of the measured joint angles, rad^2 (paper 002 Table 1: 0, 0.05, 0.20)
+    noise_variance: float = bound(0.0, ge=0)
+    amplitude_rad: float = bound(1.0, ge=0)  #: y_r = amplitude sin(omega t) on both joints
+    omega_rad_s: float = bound(1.0, ge=0)
+    calibration_s: float = bound(0.1, ge=0)  #: the current sensors' zero-current calibration before the run
+    max_joint_error_rad: float = bound(3.0, gt=0)  #: |(e1, e2)| beyond this: the run diverged (stopped)
+    max_joint_rate_rad_s: float = bound(50.0, gt=0)  #: a joint faster than this: diverged
     seed: int = 0  #: the emulator's noise streams
 
     def __post_init__(self) -> None:
-        from drivers.sim.wmr.emulator import FIDELITY_PROFILES
-
-        if self.controller not in SCHEMES:
-            raise ValueError(f"controller {self.controller!r}: expected one of {', '.join(SCHEMES)}")
-        if self.profile not in FIDELITY_PROFILES:
-            raise ValueError(f"profile {self.profile!r}: expected one of {', '.join(FIDELITY_PROFILES)}")
-        for name in ("rate_hz", "duration_s", "max_joint_error_rad", "max_joint_rate_rad_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} {v!r}: must be a finite number > 0")
-        for name in ("noise_variance", "amplitude_rad", "omega_rad_s", "calibration_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} {v!r}: must be a finite number >= 0")
+        check(self)
 
 
 @dataclass(frozen=True)

@@ -11,13 +11,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, create_model
 
 from drivers.sim import faults
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
-from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _dataclass_from, _read_document
-
-COMMON_SECTIONS = ("kind", "name", "description", "run", "safety", "realtime", "fault")
+from rig.scenario.schema import Document, Text, build, choice, fault_list, section_model, tables, validate
+from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _read_document
 
 
 @dataclass(frozen=True)
@@ -70,37 +72,53 @@ def find_in(known: dict[str, Kind], path: str) -> tuple[Kind, Path] | None:
     return (known[kind], p) if kind in known else None
 
 
+_MODELS: dict[str, type[Document]] = {}
+
+
+def model(kind: Kind) -> type[Document]:
+    """The pydantic model of a kind's scenario files: ``kind``, ``name``, ``description``,
+    ``[run]`` (its ``run_cls``, ``controller`` one of its schemes), ``[safety]``,
+    ``[realtime]``, ``[[fault]]`` (the kinds its emulator injects) and its own sections,
+    each from its dataclass (``rig.scenario.schema.section_model``)."""
+    if kind.name not in _MODELS:
+        prefix = kind.name.title()
+
+        def section(cls: type, name: str, **kw) -> tuple:
+            sub = section_model(cls, name=f"{prefix}_{name}", **kw)
+            return (sub, Field(default_factory=sub, description=sub.__doc__))
+
+        defs: dict = {
+            "kind": (Literal[kind.name], ...),
+            "name": (Text | None, Field(None, description="default: the file's name")),
+            "description": (Text, ""),
+            "run": section(kind.run_cls, "run", types={"controller": choice(kind.schemes)}),
+            "safety": section(SafetyConfig, "safety"),
+            "realtime": section(RealtimeSettings, "realtime"),
+            "fault": (fault_list(kind.fault_kinds if kind.fault_kinds is not None else faults.KINDS), []),
+        }
+        defs.update({name: section(cls, name) for name, cls in kind.sections.items()})
+        base = type(f"{prefix}Document", (Document,), {"robot_kind": kind.name, "__module__": __name__})
+        _MODELS[kind.name] = create_model(
+            f"{prefix}Scenario", __base__=base, __doc__=f"A {kind.name} scenario file (docs/scenarios.md).", **defs
+        )
+    return _MODELS[kind.name]
+
+
 def load(kind: Kind, path: Path) -> KindScenario:
     source = str(path)
     doc = _read_document(path)
-    allowed = COMMON_SECTIONS + tuple(kind.sections)
-    for key in doc:
-        if key not in allowed:
-            raise ScenarioError(
-                f"{source}: field {key!r}: bad value {doc[key]!r}: unknown section for a "
-                f"{kind.name} scenario (known: {', '.join(allowed)})"
-            )
-    run_table = doc.get("run", {})
-    scheme = run_table.get("controller", kind.run_cls.controller) if isinstance(run_table, dict) else None
-    if scheme not in kind.schemes:
-        raise ScenarioError(
-            f"{source}: field 'run.controller': bad value {scheme!r}: expected one of {', '.join(kind.schemes)}"
-        )
-    try:
-        run = _dataclass_from(kind.run_cls, run_table, source, "run")
-        safety = _dataclass_from(SafetyConfig, doc.get("safety", {}), source, "safety")
-        realtime = _dataclass_from(RealtimeSettings, doc.get("realtime", {}), source, "realtime")
-        sections = {name: _dataclass_from(cls, doc.get(name, {}), source, name) for name, cls in kind.sections.items()}
-        fault_list = faults.from_mappings(doc.get("fault", []), f"{source}: fault")
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
-    if kind.fault_kinds is not None:
-        for i, f in enumerate(fault_list):
-            if f.kind not in kind.fault_kinds:
-                raise ScenarioError(
-                    f"{source}: fault[{i}]: field 'kind': bad value {f.kind!r}: the {kind.name} "
-                    f"emulator does not inject it (it does: {', '.join(kind.fault_kinds)})"
-                )
+    checked = {k: tables(v) if k == "fault" else v for k, v in doc.items()}
+    m = validate(model(kind), checked, source)
+    sub = {k: v if isinstance(v, dict) else {} for k, v in doc.items()}
+    sections = {name: build(getattr(m, name), source, name, sub.get(name, {})) for name in kind.sections}
     return KindScenario(
-        kind, str(doc.get("name", path.stem)), source, run, safety, realtime, fault_list, sections, document=doc
+        kind,
+        Path(source).stem if m.name is None else m.name,
+        source,
+        build(m.run, source, "run", sub.get("run", {})),
+        build(m.safety, source, "safety", sub.get("safety", {})),
+        build(m.realtime, source, "realtime", sub.get("realtime", {})),
+        tuple(f.fault() for f in m.fault),
+        sections,
+        document=doc,
     )

@@ -26,8 +26,11 @@ from pathlib import Path
 
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.schemes import SCHEMES
+from drivers.sim.faults import RUNTIME_KINDS
+from drivers.sim.pendulum.backend import FAULT_KINDS
 from rig.robots.kind import Kind, find_in
 from rig.robots.kind import load as load_kind
+from rig.scenario.bounds import bound, check
 from rig.scenario.wmr import SCENARIO_DIR
 
 PENDULUM_DIR = SCENARIO_DIR / "pendulum"
@@ -35,25 +38,19 @@ PENDULUM_DIR = SCENARIO_DIR / "pendulum"
 
 @dataclass(frozen=True)
 class PendulumRun:
-    rate_hz: float = 100.0
-    duration_s: float = 21.0
-    controller: str = "LQG"
-    step_s: float = 5.0
-    calibration_s: float = 3.0
-    max_position_error_m: float = 5.0
-    profile: str = "realistic"  #: the emulated pendulum has one fidelity (reported as such)
+    rate_hz: float = bound(100.0, gt=0)
+    duration_s: float = bound(21.0, gt=0)
+    controller: str = bound("LQG", choices=tuple(SCHEMES))
+    step_s: float = bound(5.0, gt=0)
+    calibration_s: float = bound(3.0, ge=0)
+    max_position_error_m: float = bound(5.0, gt=0)
+    #: the emulated pendulum has one fidelity (reported as such)
+    profile: str = bound("realistic", choices=("realistic",))
     v_steps: tuple = V_STEPS  #: v_d of each step, m/s (section VII)
     sigma_steps: tuple = SIGMA_STEPS  #: sigma_d of each step, rad/s
 
     def __post_init__(self) -> None:
-        if self.controller not in SCHEMES:
-            raise ValueError(f"controller {self.controller!r}: expected one of {', '.join(SCHEMES)}")
-        for name in ("rate_hz", "duration_s", "step_s", "max_position_error_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} {v!r}: must be a finite number > 0")
-        if not (self.calibration_s >= 0):
-            raise ValueError(f"calibration_s {self.calibration_s!r}: must be >= 0")
+        check(self)
 
 
 def find(path: str) -> Path | None:
@@ -71,7 +68,6 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
     from controller.pendulum.schemes import PendulumControllerConfig
     from drivers.interface import HardwareContext
-    from drivers.sim.faults import RUNTIME_KINDS
     from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
     from rig.runtime.clock import LockstepClock, RealtimeClock
     from rig.runtime.loop import ControlLoop
@@ -194,5 +190,6 @@ PENDULUM = Kind(
     _layout,
     _report,
     sections=_sections(),
+    fault_kinds=FAULT_KINDS + RUNTIME_KINDS,
     backends=("emulator", "emulator+mavlink"),
 )

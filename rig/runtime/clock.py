@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 
 from drivers.timebase import MONOTONIC, TimeSource
+from rig.scenario.bounds import bound, check
 
 OVERRUN_POLICIES = ("skip", "late")
 CLOCKS = ("realtime", "lockstep")
@@ -38,25 +39,19 @@ CLOCKS = ("realtime", "lockstep")
 class RealtimeSettings:
     """Scenario ``[realtime]``; the command line overrides (``rig control --cpu ...``)."""
 
-    overrun_policy: str = "skip"
-    spin_us: float = 300.0  #: sleep until this long before a deadline, then spin
-    cpu: int = -1  #: pin the process to this CPU (-1: no affinity)
-    fifo_priority: int = 0  #: SCHED_FIFO priority 1-99 (0: the normal scheduler)
+    overrun_policy: str = bound("skip", choices=OVERRUN_POLICIES)
+    spin_us: float = bound(300.0, ge=0)  #: sleep until this long before a deadline, then spin
+    cpu: int = bound(-1, ge=-1)  #: pin the process to this CPU (-1: no affinity)
+    fifo_priority: int = bound(0, ge=0, le=99)  #: SCHED_FIFO priority 1-99 (0: the normal scheduler)
     lock_memory: bool = False  #: mlockall(MCL_CURRENT | MCL_FUTURE)
-    gc_every: int = 100  #: collect the youngest GC generation every N periods, in slack
-    gc_slack_us: float = 200.0  #: only when at least this long remains before the deadline
-    switch_interval_us: float = 200.0  #: the interpreter's thread switch interval
-    emulator_phase: float = 0.25  #: the threaded emulator's tick offset after each deadline, in periods
+    gc_every: int = bound(100, ge=1)  #: collect the youngest GC generation every N periods, in slack
+    gc_slack_us: float = bound(200.0, ge=0)  #: only when at least this long remains before the deadline
+    switch_interval_us: float = bound(200.0, gt=0)  #: the interpreter's thread switch interval
+    #: the threaded emulator's tick offset after each deadline, in periods
+    emulator_phase: float = bound(0.25, gt=0, lt=1)
 
     def __post_init__(self) -> None:
-        if self.overrun_policy not in OVERRUN_POLICIES:
-            raise ValueError(f"overrun_policy {self.overrun_policy!r}: expected one of {OVERRUN_POLICIES}")
-        if not 0 <= self.fifo_priority <= 99:
-            raise ValueError(f"fifo_priority {self.fifo_priority!r}: expected 0 (off) or 1-99")
-        if self.spin_us < 0 or self.gc_every < 1 or self.gc_slack_us < 0 or self.switch_interval_us <= 0:
-            raise ValueError("spin_us and gc_slack_us must be >= 0, gc_every >= 1, switch_interval_us > 0")
-        if not 0 < self.emulator_phase < 1:
-            raise ValueError(f"emulator_phase {self.emulator_phase!r}: must be in (0, 1)")
+        check(self)
 
 
 class LockstepClock:

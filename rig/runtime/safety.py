@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 from drivers.interface import Measurement
+from rig.scenario.bounds import bound, check
 
 REASONS = (
     "estop",
@@ -62,46 +63,24 @@ class SafetyConfig:
     robot are unlimited by definition.
     """
 
-    torque_limit_nm: float = _INF
-    torque_rate_limit_nm_per_s: float = _INF
-    current_limit_a: float = _INF
-    current_rate_limit_a_per_s: float = _INF
-    current_fault_a: float = _INF
-    max_wheel_speed_rad_s: float = _INF
-    stall_current_a: float = _INF
-    stall_speed_rad_s: float = 0.05
-    stall_s: float = 0.3
-    stale_periods: int = 3
-    deadline_streak: int = 5  #: deadlines missed in a row
-    encoder_slack_counts: float = 2.0  #: quantisation slack of the jump and stall checks
-    imu_stale_s: float = _INF  #: an IMU sample received longer ago than this is stale (inf: off)
-    imu_accel_range: float = _INF  #: |a| on any axis at or beyond this: saturated, m/s^2
-    imu_gyro_range: float = _INF  #: |w| on any axis at or beyond this: saturated, rad/s
+    torque_limit_nm: float = bound(_INF, gt=0)
+    torque_rate_limit_nm_per_s: float = bound(_INF, gt=0)
+    current_limit_a: float = bound(_INF, gt=0)
+    current_rate_limit_a_per_s: float = bound(_INF, gt=0)
+    current_fault_a: float = bound(_INF, gt=0)
+    max_wheel_speed_rad_s: float = bound(_INF, gt=0)
+    stall_current_a: float = bound(_INF, gt=0)
+    stall_speed_rad_s: float = bound(0.05, ge=0)
+    stall_s: float = bound(0.3, gt=0)
+    stale_periods: int = bound(3, ge=1)
+    deadline_streak: int = bound(5, ge=1)  #: deadlines missed in a row
+    encoder_slack_counts: float = bound(2.0, gt=0)  #: quantisation slack of the jump and stall checks
+    imu_stale_s: float = bound(_INF, gt=0)  #: an IMU sample received longer ago than this is stale (inf: off)
+    imu_accel_range: float = bound(_INF, gt=0)  #: |a| on any axis at or beyond this: saturated, m/s^2
+    imu_gyro_range: float = bound(_INF, gt=0)  #: |w| on any axis at or beyond this: saturated, rad/s
 
     def __post_init__(self) -> None:
-        for name in (
-            "torque_limit_nm",
-            "torque_rate_limit_nm_per_s",
-            "current_limit_a",
-            "current_rate_limit_a_per_s",
-            "current_fault_a",
-            "max_wheel_speed_rad_s",
-            "stall_current_a",
-            "stall_s",
-            "encoder_slack_counts",
-            "imu_stale_s",
-            "imu_accel_range",
-            "imu_gyro_range",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0):
-                raise ValueError(f"field {name!r}: bad value {v!r}: must be > 0 (inf: off)")
-        if not (self.stall_speed_rad_s >= 0 and _isfinite(self.stall_speed_rad_s)):
-            raise ValueError(f"field 'stall_speed_rad_s': bad value {self.stall_speed_rad_s!r}: must be >= 0")
-        for name in ("stale_periods", "deadline_streak"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ValueError(f"field {name!r}: bad value {v!r}: must be an integer >= 1")
+        check(self)
 
 
 class EStop:

@@ -5,6 +5,8 @@ ones the controller designs with (default: the true ones), motors, sensors, the
 controller's gains and estimator, the trajectory, the disturbances and the run's
 settings. ``[profile_overrides.<profile>]`` is merged over the document when the run
 uses that fidelity profile (e.g. encoder filters that only the realistic one needs).
+The document is validated by one pydantic model, ``WmrScenario`` (its sections'
+models: ``rig.scenario.schema``), then converted to the runtime's dataclasses.
 """
 
 from __future__ import annotations
@@ -12,9 +14,12 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import BeforeValidator, Field, WithJsonSchema, create_model, model_validator
+from pydantic_core import PydanticCustomError
 
 from controller.estimators.inertia import InertiaConfig, scale_variables
 from controller.estimators.wheel import FilterSpec
@@ -22,15 +27,36 @@ from controller.models.wmr import WMRModel, WMRParams
 from controller.schemes import ControllerConfig
 from controller.trajectories import make_trajectory
 from drivers import BACKENDS
+from drivers.bus_hardware import BusSettings
 from drivers.sim import disturbances, faults
 from drivers.sim.components.current_sensor import CurrentSensorParams
 from drivers.sim.components.encoder import EncoderParams
 from drivers.sim.components.motor import MotorParams
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES, EmulatorConfig
-from rig.analysis import criteria
 from rig.runtime.clock import RealtimeSettings
-from rig.runtime.plugins import check_controller
+from rig.runtime.plugins import SCHEME_NAMES, check_controller
 from rig.runtime.safety import SafetyConfig
+from rig.scenario.bounds import bound, check
+from rig.scenario.schema import (
+    HERE,
+    AcceptanceList,
+    DisturbanceList,
+    Document,
+    Real,
+    ScenarioError,
+    Section,
+    Text,
+    Trajectory,
+    build,
+    choice,
+    fail,
+    fault_list,
+    numbers,
+    rehomed,
+    section_model,
+    tables,
+    validate,
+)
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -38,23 +64,24 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 REALISTIC_SPEED_FILTER = FilterSpec(order=2, cutoff_hz=30.0)
 REALISTIC_ACCEL_FILTER = FilterSpec(order=4, cutoff_hz=15.0)
 
-
-class ScenarioError(ValueError):
-    """A scenario file is malformed; the message names the file, field and value."""
+__all__ = ["SCENARIO_DIR", "RunSettings", "Scenario", "ScenarioError", "WmrScenario", "load_scenario", "parse_scenario"]
 
 
 @dataclass(frozen=True)
 class RunSettings:
-    duration_s: float = 20.0
-    rate_hz: float = 1000.0
-    profile: str = "paper"
-    controller: str = "PD-AFC-LS-QC"
-    seed: int = 0
-    substeps: int = 10
+    duration_s: float = bound(20.0, gt=0)
+    rate_hz: float = bound(1000.0, gt=0)
+    profile: str = bound("paper", choices=FIDELITY_PROFILES)
+    controller: str = "PD-AFC-LS-QC"  #: one of the six schemes, or module:Class (rig.runtime.plugins)
+    seed: int = bound(0, ge=0)
+    substeps: int = bound(10, gt=0)
     afc_algebraic: bool = False
-    max_position_error_m: float = 1.0e7  #: a run whose error exceeds this has diverged
-    max_wheel_speed_rad_s: float = 1.0e9
-    current_calibration_samples: int = 500  #: zero-current readings averaged before the run
+    max_position_error_m: float = bound(1.0e7, gt=0)  #: a run whose error exceeds this has diverged
+    max_wheel_speed_rad_s: float = bound(1.0e9, gt=0)
+    current_calibration_samples: int = bound(500, ge=0)  #: zero-current readings averaged before the run
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 @dataclass
@@ -92,7 +119,7 @@ class Scenario:
         """The same scenario on another backend, ``[hardware]`` settings replaced (the
         command line's ``--hardware``, ``--can-...``, ``--mavlink``), validated again."""
         doc = dict(self.document)
-        table = _table(doc, "hardware", self.source) if backend == self.backend else {}
+        table = self.hardware if backend == self.backend else {}
         doc["hardware"] = {**table, **settings, "backend": backend}
         return parse_scenario(doc, self.source, profile=self.run.profile)
 
@@ -100,106 +127,144 @@ class Scenario:
         """The same scenario with ``[run]`` fields replaced (e.g. ``rate_hz``), validated
         again (filters are designed for the rate; cut-offs must stay below Nyquist)."""
         doc = dict(self.document)
-        doc["run"] = {**_table(doc, "run", self.source), **overrides}
+        run = doc.get("run", {})
+        doc["run"] = {**(run if isinstance(run, dict) else {}), **overrides}
         return parse_scenario(doc, self.source, profile=self.run.profile)
 
 
-# ---------------------------------------------------------------- validation
-def _fail(source: str, path: str, value: Any, why: str) -> None:
-    raise ScenarioError(f"{source}: field {path!r}: bad value {value!r}: {why}")
+# ---------------------------------------------------------------- the schema
+def _controller_name(v: Any) -> str:
+    if not isinstance(v, str):
+        raise PydanticCustomError("scenario", "{why}", {"why": "expected a string"})
+    why = check_controller(v)
+    if why is not None:
+        raise PydanticCustomError("scenario", "{why}", {"why": why})
+    return v
 
 
-def _table(doc: dict, key: str, source: str, prefix: str = "") -> dict:
-    value = doc.get(key, {})
-    if not isinstance(value, dict):
-        _fail(source, prefix + key, value, "expected a table")
-    return value
+PLUGIN_PATTERN = "^.+:[A-Za-z_][A-Za-z0-9_]*$"  #: module:Class, or path/to/file.py:Class
+#: ``run.controller``: a scheme, or a class of the user's as ``module:Class`` (checked at load)
+ControllerName = Annotated[
+    str,
+    BeforeValidator(_controller_name),
+    WithJsonSchema({"anyOf": [{"enum": list(SCHEME_NAMES)}, {"type": "string", "pattern": PLUGIN_PATTERN}]}),
+]
+Gains = numbers(3, ge=0, why="expected three finite gains >= 0 [x, y, phi]")
+InertiaPair = numbers(2, gt=0, why="expected two positive numbers [IN_R, IN_L] in kg m^2")
+_CONTROLLER = {f.name: f.default for f in fields(ControllerConfig)}
+_INERTIA_KEYS = ("heading", "inr", "inl", "rules", "output_resolution")  #: InertiaConfig.from_mapping's
+
+FilterTable = section_model(FilterSpec)
 
 
-def _dataclass_from(cls, table: dict, source: str, path: str, skip=(), base=None):
-    """Build a frozen dataclass from a table: unknown keys and wrong types are errors.
-    ``base``: the instance whose values the table replaces (a nested table starts from
-    its parent's default, which may differ from its class's)."""
-    kwargs = {}
-    known = {f.name: f for f in fields(cls)}
-    defaults = cls() if base is None else base
-    for key, value in table.items():
-        if key in skip:
-            continue
-        if key not in known:
-            _fail(source, f"{path}.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
-        default = getattr(defaults, key)
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                _fail(source, f"{path}.{key}", value, "expected true or false")
-        elif isinstance(default, (int, float)) and not isinstance(default, bool):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                _fail(source, f"{path}.{key}", value, "expected a number")
-            if not math.isfinite(value):
-                _fail(source, f"{path}.{key}", value, "must be finite")
-            if isinstance(default, int) and not isinstance(value, int):
-                _fail(source, f"{path}.{key}", value, "expected an integer")
-            value = type(default)(value)
-        elif isinstance(default, str) and not isinstance(value, str):
-            _fail(source, f"{path}.{key}", value, "expected a string")
-        elif isinstance(default, tuple) and default and all(isinstance(v, (int, float)) for v in default):
-            if (
-                not isinstance(value, list)
-                or len(value) != len(default)
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-            ):
-                _fail(source, f"{path}.{key}", value, f"expected {len(default)} finite numbers")
-            value = tuple(float(v) for v in value)
-        elif is_dataclass(default):
-            if not isinstance(value, dict):
-                _fail(source, f"{path}.{key}", value, "expected a table")
-            value = _dataclass_from(type(default), value, source, f"{path}.{key}", base=default)
-        kwargs[key] = value
-    try:
-        return cls(**kwargs) if base is None else replace(base, **kwargs)
-    except (ValueError, TypeError) as exc:
-        _fail(source, path, table, str(exc))
+class InertiaSection(Section):
+    """``[controller.inertia]``: the LS/fuzzy estimator's variables and rules
+    (``InertiaConfig.from_mapping``, Tables 4-5 by default), or its ranges."""
+
+    heading: Any = Field(None, description="{LV = [start, end] or [start, middle, end]}, deg")
+    inr: Any = Field(None, description="the right wheel's inertia variables, kg m^2")
+    inl: Any = Field(None, description="the left wheel's inertia variables, kg m^2")
+    rules: Any = Field(None, description="[[heading LV, INR LV, INL LV], ...]")
+    output_resolution: Any = Field(None, description="kg m^2 (default: InertiaConfig's)")
+    range: numbers(2) | None = Field(None, description="[lo, hi] kg m^2: Table 5's layout scaled onto it")  # type: ignore[valid-type]
+    derive: numbers(2) | None = Field(  # type: ignore[valid-type]
+        None, description="[lo, hi] x this robot's reduced inertia (Eq. 48: 0.4 <= lo < hi <= 1.4)"
+    )
+
+    @model_validator(mode="after")
+    def _ranges(self) -> InertiaSection:
+        if self.range is not None:
+            if self.derive is not None:
+                raise _err("give either range or derive, not both", "range", list(self.range))
+            if not 0 < self.range[0] < self.range[1]:
+                raise _err("expected [lo, hi] in kg m^2 with 0 < lo < hi", "range", list(self.range))
+        if self.derive is not None and not 0.4 <= self.derive[0] < self.derive[1] <= 1.4:
+            raise _err("expected [lo, hi] with 0.4 <= lo < hi <= 1.4 (Eq. 48)", "derive", list(self.derive))
+        return self
 
 
-def _is_real(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+NominalRobot = section_model(WMRParams, name="NominalRobot")
 
 
-def _reals(v, n: int) -> bool:
-    """``v`` is a list of ``n`` finite numbers."""
-    return isinstance(v, (list, tuple)) and len(v) == n and all(_is_real(x) for x in v)
+class ControllerSection(Section):
+    """``[controller]``: the gains, the QC gain, the filters, the inertia estimator and
+    the nominal robot the controller designs with (default: ``[robot]``)."""
+
+    kp: Gains = _CONTROLLER["kp"]  # type: ignore[valid-type]
+    kd: Gains = _CONTROLLER["kd"]  # type: ignore[valid-type]
+    torque_constant: Real | None = Field(None, gt=0, description="N m/A at the wheel (default: the motor's)")
+    qc_gain: Real = Field(_CONTROLLER["qc_gain"], ge=0)
+    constant_inertia: InertiaPair | None = None  # type: ignore[valid-type]
+    speed_filter: FilterTable | None = Field(None, description="default: none (paper), 2nd order 30 Hz (realistic)")  # type: ignore[valid-type]
+    accel_filter: FilterTable | None = Field(None, description="default: none (paper), 4th order 15 Hz (realistic)")  # type: ignore[valid-type]
+    inertia: InertiaSection = Field(default_factory=InertiaSection)
+    nominal_robot: NominalRobot = Field(default_factory=NominalRobot, description="default: [robot]")  # type: ignore[valid-type]
 
 
-def _number(table: dict, key: str, default: float, source: str, path: str, *, positive: bool = False) -> float:
-    """A finite number >= 0 (> 0 if ``positive``), or the default when absent."""
-    value = table.get(key, default)
-    if not _is_real(value) or value < 0 or (positive and value == 0):
-        _fail(source, f"{path}.{key}", value, f"expected a finite number {'> 0' if positive else '>= 0'}")
-    return float(value)
+#: ``[hardware] backend``: in-process emulator (lockstep or threaded) or the bus
+HARDWARE_BACKENDS = tuple(b for b in BACKENDS if b != "emulator-threaded")
+_Bus = section_model(BusSettings, types={"node_ids": numbers(2)})
 
 
-def _triple(table: dict, key: str, default, source: str, path: str):
-    value = table.get(key, default)
-    if not _reals(value, 3) or min(value) < 0:
-        _fail(source, f"{path}.{key}", value, "expected three finite gains >= 0 [x, y, phi]")
-    return tuple(float(v) for v in value)
+class HardwareSection(_Bus):  # type: ignore[misc,valid-type]
+    """``[hardware]``: the backend, and the bus's settings for ``can+mavlink``."""
+
+    backend: choice(HARDWARE_BACKENDS) = "emulator"  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _bus_only(self) -> HardwareSection:
+        extra = [k for k in type(self).model_fields if k in self.model_fields_set and k != "backend"]
+        if self.backend != "can+mavlink" and extra:
+            raise _err("unknown field for backend 'emulator' (known: backend)", extra[0], getattr(self, extra[0]))
+        return self
 
 
-def _filter(table: dict, key: str, default: FilterSpec, source: str, path: str, rate_hz: float) -> FilterSpec:
-    value = table.get(key)
-    if value is None:
-        spec = default
-    elif not isinstance(value, dict):
-        _fail(source, f"{path}.{key}", value, "expected a table {order = N, cutoff_hz = F}")
-    else:
-        spec = _dataclass_from(FilterSpec, value, source, f"{path}.{key}")
+class ProfileOverrides(Section):
+    """``[profile_overrides.<profile>]``: tables merged over the document for that profile."""
+
+    paper: dict[str, Any] | None = None
+    realistic: dict[str, Any] | None = None
+
+
+assert set(ProfileOverrides.model_fields) == set(FIDELITY_PROFILES)
+
+
+def _err(why: str, key: str, value: Any) -> PydanticCustomError:
+    return PydanticCustomError("scenario", "{why}", {"why": why, "key": key, "value": value})
+
+
+def _section(model: Any) -> Any:
+    return (model, Field(default_factory=model, description=model.__doc__))
+
+
+WmrScenario = create_model(
+    "WmrScenario",
+    __base__=Document,
+    __doc__="A WMR scenario file (docs/scenarios.md).",
+    name=(Text | None, Field(None, description="default: the file's name")),
+    description=(Text, ""),
+    run=_section(section_model(RunSettings, types={"controller": ControllerName})),
+    robot=_section(section_model(WMRParams)),
+    motor=_section(section_model(MotorParams)),
+    encoder=_section(section_model(EncoderParams)),
+    current_sensor=_section(section_model(CurrentSensorParams)),
+    controller=_section(ControllerSection),
+    trajectory=(Trajectory, ...),
+    disturbance=(DisturbanceList, []),
+    profile_overrides=_section(ProfileOverrides),
+    safety=_section(section_model(SafetyConfig)),
+    realtime=_section(section_model(RealtimeSettings)),
+    hardware=_section(HardwareSection),
+    fault=(fault_list(faults.KINDS), []),
+    acceptance=(AcceptanceList, []),
+)
+ARRAYS = ("fault", "acceptance", "disturbance")  #: arrays of tables (one table is an array of one)
+
+
+def _filter(spec: Any, table: Any, default: FilterSpec, source: str, path: str, rate_hz: float) -> FilterSpec:
+    spec = default if spec is None else build(spec, source, path, table)
     if spec.order > 0 and spec.cutoff_hz >= 0.5 * rate_hz:
-        _fail(
-            source,
-            f"{path}.{key}.cutoff_hz",
-            spec.cutoff_hz,
-            f"must be below half the control rate ({0.5 * rate_hz} Hz)",
-        )
+        fail(source, f"{path}.cutoff_hz", spec.cutoff_hz, f"must be below half the control rate ({0.5 * rate_hz} Hz)")
     return spec
 
 
@@ -213,72 +278,33 @@ def _deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-TOP_LEVEL = {
-    "name",
-    "description",
-    "extends",
-    "run",
-    "robot",
-    "motor",
-    "encoder",
-    "current_sensor",
-    "controller",
-    "trajectory",
-    "disturbance",
-    "profile_overrides",
-    "safety",
-    "realtime",
-    "hardware",
-    "fault",
-    "acceptance",
-}
-CONTROLLER_KEYS = {
-    "kp",
-    "kd",
-    "torque_constant",
-    "qc_gain",
-    "constant_inertia",
-    "speed_filter",
-    "accel_filter",
-    "inertia",
-    "nominal_robot",
-}
+def _effective(doc: dict, profile: str | None) -> tuple[dict, str]:
+    """The document a run of ``profile`` (default: its ``run.profile``) validates: its
+    ``[profile_overrides.<profile>]`` merged over it, its arrays of tables as lists."""
+    run = doc.get("run", {})
+    chosen = profile or (run.get("profile", "paper") if isinstance(run, dict) else "paper")
+    overrides = doc.get("profile_overrides", {})
+    if isinstance(overrides, dict) and isinstance(overrides.get(chosen), dict):
+        rest = {k: v for k, v in doc.items() if k != "profile_overrides"}
+        doc = {**_deep_merge(rest, overrides[chosen]), "profile_overrides": overrides}
+    doc = {k: tables(v) if k in ARRAYS else v for k, v in doc.items()}
+    if isinstance(doc.get("run", {}), dict):
+        doc["run"] = {**doc.get("run", {}), "profile": chosen}
+    return doc, chosen
 
 
 def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenario:
-    for key in doc:
-        if key not in TOP_LEVEL:
-            _fail(source, key, doc[key], f"unknown section (known: {', '.join(sorted(TOP_LEVEL))})")
     original = doc
-    run_table = _table(doc, "run", source)
-    chosen = profile or run_table.get("profile", "paper")
-    if chosen not in FIDELITY_PROFILES:
-        _fail(source, "run.profile", chosen, f"expected one of {FIDELITY_PROFILES}")
-    overrides = _table(doc, "profile_overrides", source)
-    for key in overrides:
-        if key not in FIDELITY_PROFILES:
-            _fail(source, f"profile_overrides.{key}", overrides[key], f"expected one of {FIDELITY_PROFILES}")
-        if not isinstance(overrides[key], dict):
-            _fail(source, f"profile_overrides.{key}", overrides[key], "expected a table of overrides")
-    if chosen in overrides:
-        doc = _deep_merge({k: v for k, v in doc.items() if k != "profile_overrides"}, overrides[chosen])
-    run = _dataclass_from(RunSettings, {**_table(doc, "run", source), "profile": chosen}, source, "run")
-    why = check_controller(run.controller)
-    if why is not None:
-        _fail(source, "run.controller", run.controller, why)
-    for key in ("duration_s", "rate_hz", "max_position_error_m", "max_wheel_speed_rad_s", "substeps"):
-        if getattr(run, key) <= 0:
-            _fail(source, f"run.{key}", getattr(run, key), "must be > 0")
+    doc, _ = _effective(doc, profile)
+    m = validate(WmrScenario, doc, source)
+    sub = {k: v if isinstance(v, dict) else {} for k, v in doc.items()}
+    run = build(m.run, source, "run", sub.get("run", {}))
     if run.duration_s * run.rate_hz < 2:
-        _fail(source, "run.duration_s", run.duration_s, f"shorter than two control periods at {run.rate_hz} Hz")
-    for key in ("current_calibration_samples", "seed"):
-        if getattr(run, key) < 0:
-            _fail(source, f"run.{key}", getattr(run, key), "must be >= 0")
-
-    robot = _dataclass_from(WMRParams, _table(doc, "robot", source), source, "robot")
-    motor = _dataclass_from(MotorParams, _table(doc, "motor", source), source, "motor")
-    encoder = _dataclass_from(EncoderParams, _table(doc, "encoder", source), source, "encoder")
-    sensor = _dataclass_from(CurrentSensorParams, _table(doc, "current_sensor", source), source, "current_sensor")
+        fail(source, "run.duration_s", run.duration_s, f"shorter than two control periods at {run.rate_hz} Hz")
+    robot = build(m.robot, source, "robot", sub.get("robot", {}))
+    motor = build(m.motor, source, "motor", sub.get("motor", {}))
+    encoder = build(m.encoder, source, "encoder", sub.get("encoder", {}))
+    sensor = build(m.current_sensor, source, "current_sensor", sub.get("current_sensor", {}))
     try:
         emulator = EmulatorConfig(
             robot=robot,
@@ -291,116 +317,67 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
             seed=run.seed,
         )
     except ValueError as exc:
-        _fail(source, "run", _table(doc, "run", source), str(exc))
+        fail(source, "run", sub.get("run", {}), str(exc))
 
-    ctl = _table(doc, "controller", source)
-    for key in ctl:
-        if key not in CONTROLLER_KEYS:
-            _fail(source, f"controller.{key}", ctl[key], f"unknown field (known: {', '.join(sorted(CONTROLLER_KEYS))})")
-    nominal = _dataclass_from(
-        WMRParams,
-        {**robot.__dict__, **_table(ctl, "nominal_robot", source, "controller.")},
-        source,
-        "controller.nominal_robot",
-    )
-    inertia = _inertia(ctl, nominal, motor, emulator, source)
+    ctl, ctl_table = m.controller, sub.get("controller", {})
+    nested = {k: v if isinstance(v, dict) else {} for k, v in ctl_table.items()}
+    nominal = build(ctl.nominal_robot, source, "controller.nominal_robot", nested.get("nominal_robot", {}), robot)
+    inertia = _inertia(ctl.inertia, nested.get("inertia", {}), nominal, motor, emulator, source)
     realistic = run.profile == "realistic"
+    speed = REALISTIC_SPEED_FILTER if realistic else FilterSpec()
+    accel = REALISTIC_ACCEL_FILTER if realistic else FilterSpec()
+    speed = _filter(ctl.speed_filter, nested.get("speed_filter"), speed, source, "controller.speed_filter", run.rate_hz)
+    accel = _filter(ctl.accel_filter, nested.get("accel_filter"), accel, source, "controller.accel_filter", run.rate_hz)
     try:
         controller = ControllerConfig(
             rate_hz=run.rate_hz,
             robot=nominal,
-            kp=_triple(ctl, "kp", (1.0, 2.0, 1.0), source, "controller"),
-            kd=_triple(ctl, "kd", (1.0, 2.0, 1.0), source, "controller"),
-            torque_constant=_number(
-                ctl, "torque_constant", motor.wheel_torque_constant, source, "controller", positive=True
-            ),
+            kp=ctl.kp,
+            kd=ctl.kd,
+            torque_constant=motor.wheel_torque_constant if ctl.torque_constant is None else ctl.torque_constant,
             rad_per_count=_rad_per_count(encoder),
             inertia=inertia,
-            constant_inertia=_pair(ctl, "constant_inertia", source),
-            qc_gain=_number(ctl, "qc_gain", 0.5, source, "controller"),
-            speed_filter=_filter(
-                ctl,
-                "speed_filter",
-                REALISTIC_SPEED_FILTER if realistic else FilterSpec(),
-                source,
-                "controller",
-                run.rate_hz,
-            ),
-            accel_filter=_filter(
-                ctl,
-                "accel_filter",
-                REALISTIC_ACCEL_FILTER if realistic else FilterSpec(),
-                source,
-                "controller",
-                run.rate_hz,
-            ),
+            constant_inertia=ctl.constant_inertia,
+            qc_gain=ctl.qc_gain,
+            speed_filter=speed,
+            accel_filter=accel,
             afc_mode="algebraic" if run.afc_algebraic else "sampled",
         )
     except (ValueError, TypeError) as exc:
-        _fail(source, "controller", ctl, str(exc))
+        fail(source, "controller", ctl_table, str(exc))
 
-    traj = _waypoint_file(_table(doc, "trajectory", source), source)
-    if "kind" not in traj:
-        _fail(source, "trajectory.kind", None, "a scenario needs a [trajectory] with a kind")
+    traj = _waypoint_file(dict(doc["trajectory"]), source)
     try:
-        make_trajectory(traj, f"{source}: [trajectory]")
+        make_trajectory(traj, HERE)
     except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
+        raise rehomed(exc, source, "trajectory") from None
     dist = doc.get("disturbance", [])
-    if isinstance(dist, dict):
-        dist = [dist]
-    if not isinstance(dist, list):
-        _fail(source, "disturbance", dist, "expected [[disturbance]] tables")
-    if dist:
+    for i, table in enumerate(dist):
         try:
-            disturbances.from_mapping(dist, f"{source}: [[disturbance]]")
+            disturbances.from_mapping(table, HERE)
         except ValueError as exc:
-            raise ScenarioError(str(exc)) from None
-    name = doc.get("name", Path(source).stem)
-    if not isinstance(name, str):
-        _fail(source, "name", name, "expected a string")
-    realtime = _dataclass_from(RealtimeSettings, _table(doc, "realtime", source), source, "realtime")
-    hardware = _table(doc, "hardware", source)
-    backend = hardware.get("backend", "emulator")
-    if backend not in BACKENDS or backend == "emulator-threaded":
-        _fail(
-            source,
-            "hardware.backend",
-            backend,
-            "expected 'emulator' (stepped in lockstep, or threaded on the real-time clock) or "
-            "'can+mavlink' (CiA 402 drives over CAN, an IMU over MAVLink)",
-        )
-    if backend == "can+mavlink":
-        from drivers.bus_hardware import BusSettings
-
+            raise rehomed(exc, source, f"disturbance[{i}]") from None
+    hardware = sub.get("hardware", {})
+    if m.hardware.backend == "can+mavlink":
         try:
             BusSettings.from_mapping(hardware, source)
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
-    else:
-        for key in hardware:
-            if key != "backend":
-                _fail(source, f"hardware.{key}", hardware[key], "unknown field (known: backend)")
-    try:
-        fault_list = faults.from_mappings(doc.get("fault", []), f"{source}: fault")
-        accept = criteria.parse(doc.get("acceptance", []), source)
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
     return Scenario(
-        name=name,
+        name=Path(source).stem if m.name is None else m.name,
         source=source,
-        description=str(doc.get("description", "")),
+        description=m.description,
         run=run,
         emulator=emulator,
         controller=controller,
         trajectory_spec=traj,
         disturbance_specs=dist,
-        safety=_safety(doc, run, motor, source),
-        realtime=realtime,
-        backend=backend,
+        safety=_safety(m.safety, sub.get("safety", {}), run, motor, source),
+        realtime=build(m.realtime, source, "realtime", sub.get("realtime", {})),
+        backend=m.hardware.backend,
         hardware=dict(hardware),
-        faults=fault_list,
-        acceptance=accept,
+        faults=tuple(f.fault() for f in m.fault),
+        acceptance=tuple(c.criterion() for c in m.acceptance),
         document=original,
     )
 
@@ -412,31 +389,14 @@ STALL_FRACTION = 0.8  #: a stall: above 0.8 x the current limit with the wheel a
 OVERSPEED_FRACTION = 1.5  #: an encoder moving faster than 1.5 x no-load speed has jumped
 
 
-def _safety(doc: dict, run: RunSettings, motor: MotorParams, source: str) -> SafetyConfig:
+def _safety(sec: Section, table: dict, run: RunSettings, motor: MotorParams, source: str) -> SafetyConfig:
     """``[safety]``: given values, else the motor's ratings (realistic) or off (paper).
 
     The paper profile's actuators are ideal (torque = command, no current limit), so its
     limits and motion checks are off unless given; the staleness, NaN, e-stop and
     deadline checks are on in both.
     """
-    table = _table(doc, "safety", source)
-    known = {f.name: f for f in fields(SafetyConfig)}
-    values: dict = {}
-    for key, value in table.items():
-        if key not in known:
-            _fail(source, f"safety.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
-        if key in ("stale_periods", "deadline_streak"):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                _fail(source, f"safety.{key}", value, "expected an integer >= 1")
-        elif (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or math.isnan(value)
-            or value < 0
-            or (value == 0 and key != "stall_speed_rad_s")
-        ):
-            _fail(source, f"safety.{key}", value, "expected a number > 0 (inf: off)")
-        values[key] = value
+    values = {k: getattr(sec, k) for k in sec.model_fields_set}
     if run.profile == "realistic":
         i_max, kt = motor.current_limit_a, motor.wheel_torque_constant
         derived = {
@@ -452,7 +412,7 @@ def _safety(doc: dict, run: RunSettings, motor: MotorParams, source: str) -> Saf
     try:
         return SafetyConfig(**values)
     except ValueError as exc:
-        _fail(source, "safety", table, str(exc))
+        fail(source, "safety", table, str(exc))
 
 
 def _waypoint_file(traj: dict, source: str) -> dict:
@@ -465,21 +425,21 @@ def _waypoint_file(traj: dict, source: str) -> dict:
 
     name = traj["file"]
     if not isinstance(name, str):
-        _fail(source, "trajectory.file", name, "expected a path to a CSV file of x, y rows")
+        fail(source, "trajectory.file", name, "expected a path to a CSV file of x, y rows")
     path = Path(name) if Path(name).is_absolute() else Path(source).resolve().parent / name
     try:
         with open(path, newline="") as f:
             rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
     except OSError as exc:
-        _fail(source, "trajectory.file", name, f"cannot read it: {exc.strerror}")
+        fail(source, "trajectory.file", name, f"cannot read it: {exc.strerror}")
     except UnicodeDecodeError:
-        _fail(source, "trajectory.file", name, "not a text (UTF-8) CSV file")
+        fail(source, "trajectory.file", name, "not a text (UTF-8) CSV file")
     if rows and not _is_number(rows[0][0]):
         rows = rows[1:]  # a header line
     try:
         points = waypoints_from_rows(rows)
     except ValueError as exc:
-        _fail(source, "trajectory.file", name, f"{path}: {exc}")
+        fail(source, "trajectory.file", name, f"{path}: {exc}")
     out = {k: v for k, v in traj.items() if k != "file"}
     out["points"] = [list(p) for p in points]
     return out
@@ -493,46 +453,30 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _pair(table: dict, key: str, source: str):
-    if key not in table:
-        return None
-    v = table[key]
-    if not _reals(v, 2) or min(v) <= 0:
-        _fail(source, f"controller.{key}", v, "expected two positive numbers [IN_R, IN_L] in kg m^2")
-    return (float(v[0]), float(v[1]))
-
-
 def _rad_per_count(encoder: EncoderParams) -> float:
     per_rev = encoder.counts_per_rev * (encoder.gear_ratio if encoder.on_motor_shaft else 1.0)
     return 2.0 * math.pi / per_rev
 
 
-def _inertia(ctl: dict, nominal: WMRParams, motor: MotorParams, emulator: EmulatorConfig, source: str) -> InertiaConfig:
+def _inertia(
+    sec: InertiaSection, table: dict, nominal: WMRParams, motor: MotorParams, emulator: EmulatorConfig, source: str
+) -> InertiaConfig:
     """The estimator's ranges: Tables 4-5 by default, or derived for this robot.
 
     ``range = [lo, hi]`` (kg m^2) scales Table 5's layout onto that interval;
     ``derive = [lo, hi]`` scales Table 5's layout onto [lo, hi] times this robot's
     reduced inertia diagonal (Eq. 48 bounds it to 0.4 M <= IN <= 1.4 M).
     """
-    table = dict(_table(ctl, "inertia", source, "controller."))
-    derive = table.pop("derive", None)
-    absolute = table.pop("range", None)
     try:
-        cfg = InertiaConfig.from_mapping(table, f"{source}: controller.inertia")
+        cfg = InertiaConfig.from_mapping({k: v for k, v in table.items() if k not in ("range", "derive")}, HERE)
     except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
-    if absolute is not None:
-        if derive is not None:
-            _fail(source, "controller.inertia.range", absolute, "give either range or derive, not both")
-        if not _reals(absolute, 2) or not 0 < absolute[0] < absolute[1]:
-            _fail(source, "controller.inertia.range", absolute, "expected [lo, hi] in kg m^2 with 0 < lo < hi")
-        lo, hi = float(absolute[0]), float(absolute[1])
-    elif derive is not None:
-        if not _reals(derive, 2) or not 0.4 <= derive[0] < derive[1] <= 1.4:
-            _fail(source, "controller.inertia.derive", derive, "expected [lo, hi] with 0.4 <= lo < hi <= 1.4 (Eq. 48)")
+        raise rehomed(exc, source, "controller.inertia") from None
+    if sec.range is not None:
+        lo, hi = sec.range
+    elif sec.derive is not None:
         extra = motor.reflected_inertia if emulator.profile == "realistic" else 0.0
         m_diag = WMRModel(nominal, extra).m11
-        lo, hi = derive[0] * m_diag, derive[1] * m_diag
+        lo, hi = sec.derive[0] * m_diag, sec.derive[1] * m_diag
     else:
         return cfg
     return replace(
@@ -571,13 +515,13 @@ def _read_document(p: Path, chain: tuple = ()) -> dict:
     if base is None:
         return doc
     if not isinstance(base, str):
-        _fail(str(p), "extends", base, "expected the path of a scenario file")
+        fail(str(p), "extends", base, "expected the path of a scenario file")
     try:
         base_path = _resolve(base, p.resolve().parent)
     except ScenarioError as exc:
-        _fail(str(p), "extends", base, str(exc))
+        fail(str(p), "extends", base, str(exc))
     if base_path.resolve() in chain:
-        _fail(str(p), "extends", base, "a scenario cannot extend itself (a cycle of extends)")
+        fail(str(p), "extends", base, "a scenario cannot extend itself (a cycle of extends)")
     parent = _read_document(base_path, chain + (p.resolve(),))
     traj = parent.get("trajectory")
     if "trajectory" in doc:

@@ -123,7 +123,7 @@ def test_a_real_time_run(tmp_path):
 def test_malformed_arm_scenarios_name_the_file_the_field_and_the_value(tmp_path):
     with pytest.raises(ScenarioError, match=r"a.toml.*run.controller.*'PID'"):
         load(ARM, _scenario(tmp_path, '[run]\ncontroller = "PID"\n'))
-    with pytest.raises(ScenarioError, match=r"a.toml.*run.*noise_variance -0.1"):
+    with pytest.raises(ScenarioError, match=r"a.toml: field 'run.noise_variance': bad value -0.1: must be >= 0"):
         load(ARM, _scenario(tmp_path, "[run]\nnoise_variance = -0.1\n"))
     with pytest.raises(ScenarioError, match=r"a.toml.*fuzzy.kc.*\[1, 2, 3\].*2 finite numbers"):
         load(ARM, _scenario(tmp_path, "[fuzzy]\nkc = [1, 2, 3]\n"))
@@ -131,7 +131,8 @@ def test_malformed_arm_scenarios_name_the_file_the_field_and_the_value(tmp_path)
         load(ARM, _scenario(tmp_path, "[fuzzy.partition]\nlevels = 2.5\n"))
     with pytest.raises(ScenarioError, match=r"a.toml.*'robot'.*unknown section"):
         load(ARM, _scenario(tmp_path, "[robot]\nmass = 1.0\n"))
-    with pytest.raises(ScenarioError, match=r"a.toml: fault\[0\].*'motor_stall'.*does not inject"):
+    not_injected = r"a.toml: field 'fault\[0\].kind': bad value 'motor_stall': the arm emulator does not inject"
+    with pytest.raises(ScenarioError, match=not_injected):
         load(ARM, _scenario(tmp_path, '[[fault]]\nkind = "motor_stall"\nt_start = 1.0\nwheel = "joint1"\n'))
 
 

@@ -191,4 +191,4 @@ def test_check_names_the_file_field_and_value_of_a_bad_criterion(tmp_path, capsy
     )
     assert main(["check", str(bad)]) == 2
     out = capsys.readouterr().out
-    assert str(bad) in out and "'reason'" in out and "'gremlins'" in out
+    assert f"{bad}: field 'acceptance[0].reason': bad value 'gremlins': expected one of 'estop'," in out

@@ -91,7 +91,7 @@ def test_a_real_time_run(tmp_path):
 def test_a_malformed_pendulum_scenario_names_the_field(tmp_path):
     with pytest.raises(ScenarioError, match=r"p.toml.*run.controller.*'PID'"):
         load(_scenario(tmp_path, '[run]\ncontroller = "PID"\n'))
-    with pytest.raises(ScenarioError, match=r"'imu_stale_s'.*-1"):
+    with pytest.raises(ScenarioError, match=r"p.toml: field 'safety.imu_stale_s': bad value -1.0: must be > 0"):
         load(_scenario(tmp_path, "[safety]\nimu_stale_s = -1.0\n"))
     assert find("pendulum-steps") == STEPS and find("robot-circle") is None
 

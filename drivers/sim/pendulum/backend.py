@@ -23,8 +23,12 @@ from dataclasses import replace
 
 from drivers.interface import HardwareContext, Measurement
 from drivers.sim.backend import EmulatorHardware, OwnTruth, ThreadedEmulatorHardware
-from drivers.sim.faults import RUNTIME_KINDS, ImuFaultInjector, MavlinkFaults
+from drivers.sim.faults import IMU_KINDS, MAVLINK_KINDS, RUNTIME_KINDS, SENSOR_KINDS, ImuFaultInjector, MavlinkFaults
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
+
+#: the faults the emulated pendulum injects: its sensors', its IMU's and (emulator+mavlink)
+#: its MAVLink link's; the runtime's own (overrun, estop) are the loop's
+FAULT_KINDS = SENSOR_KINDS + IMU_KINDS + MAVLINK_KINDS
 
 
 class _Pendulum(OwnTruth):
