@@ -180,7 +180,7 @@ def _session_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from controller.schemes import SCHEME_NAMES
+    from controller.wmr.schemes import SCHEME_NAMES
 
     controller_help = (
         f"override the scenario's controller: {', '.join(SCHEME_NAMES)}, or your own class as module:Class "

@@ -33,7 +33,7 @@ import numpy as np
 
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.inference.laser import LaserSimulatorInference, LinguisticVariable
-from controller.laws import AFCLoop, QCLoop
+from controller.wmr.laws import AFCLoop, QCLoop
 
 LV_NAMES = ("D0", "D45", "D90", "D135", "D180")  #: the elbow's distance from the stretched arm
 DISTANCES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0)

@@ -1,7 +1,7 @@
 """The arm's controllers as the runtime's control loop drives them
 (``rig.runtime.loop.ControlLoop``): ``step(measurement, reference) -> Command`` with the
 joint torques, ``reset()``, ``diag``, ``rejected`` and ``repeated`` counters, as the
-WMR's ``controller.schemes.Controller``; and paper 002's reference y_r = A sin(w t) on
+WMR's ``controller.wmr.schemes.Controller``; and paper 002's reference y_r = A sin(w t) on
 both joints as a reference the loop samples (``ArmRef``: each joint's angle, ``q1``,
 ``q2``, which the arm's tracking compares with the emulator's truth).
 

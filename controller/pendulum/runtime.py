@@ -1,7 +1,7 @@
 """The pendulum's controller as the runtime's control loop drives it
 (``rig.runtime.loop.ControlLoop``): ``step(measurement, reference) -> Command`` with the
 voltages, ``reset()``, ``diag.pose``, ``rejected`` and ``repeated`` counters, as the WMR's
-``controller.schemes.Controller``; and the section VII step profile as a reference the
+``controller.wmr.schemes.Controller``; and the section VII step profile as a reference the
 loop samples (speed and yaw rate, and the floor path they trace, for the loop's metrics).
 """
 
@@ -11,7 +11,7 @@ import math
 from typing import NamedTuple
 
 from controller.contract import Command, Guard, Guards
-from controller.pendulum.schemes import PendulumController, PendulumControllerConfig
+from controller.pendulum.controllers import PendulumController, PendulumControllerConfig
 from controller.pendulum.tilt import capture_signals, initial_state
 
 V_STEPS = (0.4, 0.0, -0.2, 0.0)
@@ -56,7 +56,7 @@ class PendulumSteps:
         return StepRef(t, x, y, phi, self.v[k], self.sigma[k])
 
 
-class Diagnostics(NamedTuple):
+class PendulumDiagnostics(NamedTuple):
     pose: tuple  #: (x, y, psi, ...) by dead reckoning from the estimated speed and yaw rate
     theta3: float  #: the Kalman tilt
     accel_tilt: float  #: the accelerometer-only tilt
@@ -75,7 +75,9 @@ class RuntimePendulumController(Guards):
         self.name = scheme
         self.guard = Guard(needs_imu=True)
         self._pose = [0.0, 0.0, 0.0]
-        self.diag = Diagnostics((0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), math.nan, NO_AFC, math.nan)
+        self.diag = PendulumDiagnostics(
+            (0.0,) * 6, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), math.nan, NO_AFC, math.nan
+        )
 
     def calibrate(self, capture) -> None:
         """Start the tilt filter from a stationary capture of IMU samples (at rest)."""
@@ -105,7 +107,7 @@ class RuntimePendulumController(Guards):
             p[1] += e.speed * math.sin(p[2]) * dt
             p[2] += e.yaw_rate * dt
         afc = getattr(self.inner.scheme, "diag", None)
-        self.diag = Diagnostics(
+        self.diag = PendulumDiagnostics(
             (*self._pose, e.speed, e.yaw_rate, e.theta3_rate),
             e.theta3,
             e.accel_tilt,

@@ -112,7 +112,7 @@ def control(rate_hz: float, duration_s: float, controller: str = "PD-AFC-LS-QC",
 def main(args) -> int:
     from pathlib import Path
 
-    from controller.schemes import SCHEME_NAMES
+    from controller.wmr.schemes import SCHEME_NAMES
     from rig.analysis.results import dumps
 
     d = 10.0 if args.quick else args.duration

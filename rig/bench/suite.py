@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from controller.estimators.inertia import FuzzyInertia, InertiaConfig, LaserSimulatorInertia
-from controller.schemes import SCHEME_NAMES, Controller
+from controller.wmr.schemes import SCHEME_NAMES, Controller
 from drivers.sim.wmr.emulator import VirtualWMR
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK

@@ -64,7 +64,7 @@ def raw_put(n: int) -> dict:
 
 def _wmr_sample():
     """A WMR period's sink arguments (constant numbers), its layout and its streams."""
-    from controller.trajectories import Reference
+    from controller.wmr.trajectories import Reference
     from drivers.interface import Command, Measurement
 
     class Diag:

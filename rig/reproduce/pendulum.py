@@ -36,8 +36,8 @@ import numpy as np
 
 from controller.models.pendulum import PendulumParams
 from controller.pendulum.afc import AfcConfig
+from controller.pendulum.controllers import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
-from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum

@@ -13,11 +13,11 @@ import sys
 from pathlib import Path
 
 from controller.contract import Guarded
-from controller.schemes import SCHEME_NAMES, Controller, ControllerConfig, Diagnostics
+from controller.wmr.schemes import SCHEME_NAMES, Controller, ControllerConfig, WmrDiagnostics
 
 _NAN2 = (float("nan"), float("nan"))
 #: what the rig records of a controller that keeps no diagnostics of its own
-NO_DIAGNOSTICS = Diagnostics((float("nan"),) * 6, _NAN2, _NAN2, _NAN2, _NAN2, _NAN2, _NAN2)
+NO_DIAGNOSTICS = WmrDiagnostics((float("nan"),) * 6, _NAN2, _NAN2, _NAN2, _NAN2, _NAN2, _NAN2)
 
 
 def is_plugin(name) -> bool:

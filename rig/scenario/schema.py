@@ -28,7 +28,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 from pydantic import model_validator as _model_validator
 from pydantic_core import PydanticCustomError
 
-from controller import trajectories
+from controller.wmr import trajectories
 from drivers.sim import disturbances
 from drivers.sim import faults as fault_defs
 from drivers.sim.bus.cia402 import EMCY_CODES
@@ -346,7 +346,7 @@ AcceptanceList = list[Annotated[Union[_CRITERIA], Field(discriminator="kind")]] 
 def _trajectory_model(kinds: tuple[str, ...]) -> type[Section]:
     defs: dict[str, Any] = {"kind": (Literal[kinds], ...)}  # type: ignore[valid-type]
     for key, default in trajectories.kind_fields(kinds[0]).items():
-        # the values are the constructors' to check (controller.trajectories), at load
+        # the values are the constructors' to check (controller.wmr.trajectories), at load
         required = default is inspect.Parameter.empty and not (kinds[0] == "waypoints" and key == "points")
         defs[key] = (Any, Field(...) if required else Field(None if default is inspect.Parameter.empty else default))
     if kinds[0] == "waypoints":

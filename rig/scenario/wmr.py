@@ -24,8 +24,8 @@ from pydantic_core import PydanticCustomError
 from controller.estimators.inertia import InertiaConfig, scale_variables
 from controller.estimators.wheel import FilterSpec
 from controller.models.wmr import WMRModel, WMRParams
-from controller.schemes import ControllerConfig
-from controller.trajectories import make_trajectory
+from controller.wmr.schemes import ControllerConfig
+from controller.wmr.trajectories import make_trajectory
 from drivers import BACKENDS
 from drivers.bus_hardware import BusSettings
 from drivers.sim import disturbances, faults
@@ -421,7 +421,7 @@ def _waypoint_file(traj: dict, source: str) -> dict:
         return traj
     import csv
 
-    from controller.trajectories import waypoints_from_rows
+    from controller.wmr.trajectories import waypoints_from_rows
 
     name = traj["file"]
     if not isinstance(name, str):

@@ -5,10 +5,10 @@ import math
 import pytest
 
 from controller.estimators.wheel import FilterSpec
-from controller.laws import AFCLoop, OuterLoop, QCLoop
 from controller.models.wmr import WMRModel, WMRParams
-from controller.reference import ConsistentHeading
-from controller.trajectories import Circle, Reference
+from controller.wmr.laws import AFCLoop, OuterLoop, QCLoop
+from controller.wmr.reference import ConsistentHeading
+from controller.wmr.trajectories import Circle, Reference
 
 
 def test_outer_pd_hand_case_eq43_45():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controller.pendulum.afc import AfcConfig
-from controller.pendulum.schemes import PendulumControllerConfig
+from controller.pendulum.controllers import PendulumControllerConfig
 from rig.reproduce.pendulum import mismatched_robot, simulate, steady_errors, table_v
 
 pytestmark = pytest.mark.slow  # six 21 s runs of the steps in lockstep

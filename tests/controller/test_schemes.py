@@ -5,8 +5,8 @@ import math
 import pytest
 
 from controller.estimators.inertia import ConstantInertia, FuzzyInertia, LaserSimulatorInertia
-from controller.schemes import Controller, ControllerConfig, nominal_constant_inertia
-from controller.trajectories import Reference
+from controller.wmr.schemes import Controller, ControllerConfig, nominal_constant_inertia
+from controller.wmr.trajectories import Reference
 from drivers.interface import Measurement
 
 REST = Reference(0, 0, 0, 0, 0, 0, 0, 0, 0)

@@ -4,7 +4,7 @@ import zlib
 
 import pytest
 
-from controller.trajectories import (
+from controller.wmr.trajectories import (
     ArcLengthProfile,
     Circle,
     Leaf,

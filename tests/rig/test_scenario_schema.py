@@ -9,7 +9,7 @@ import tomllib
 import jsonschema
 import pytest
 
-from controller.trajectories import ThesisCircle
+from controller.wmr.trajectories import ThesisCircle
 from rig.analysis.metrics import METRIC_NAMES, TrackingAccumulator
 from rig.cli import main
 from rig.commands.scenario import KINDS, document_model, schema_text

@@ -131,7 +131,7 @@ def test_a_run_published_over_loopback_arrives_whole():
 def _hand_over(pub, n):
     """Call the publisher as the loop would, ``n`` times; the mean time per call, us."""
     from controller.contract import Command, Measurement, Sample
-    from controller.trajectories import Reference
+    from controller.wmr.trajectories import Reference
 
     class D:  # the controller's diagnostics, as the loop hands them over
         pose = (0.0, 0.0, 0.0)

@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.pendulum.controllers import SCHEMES
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
-from controller.pendulum.schemes import SCHEMES
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.pendulum.backend import FAULT_KINDS
 from rig.robots.kind import Kind, find_in
@@ -65,8 +65,8 @@ def load(path: Path):
 
 def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
     """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
+    from controller.pendulum.controllers import PendulumControllerConfig
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
-    from controller.pendulum.schemes import PendulumControllerConfig
     from drivers.interface import HardwareContext
     from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
     from rig.analysis.tracking import PlanarTracking

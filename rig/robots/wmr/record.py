@@ -78,7 +78,7 @@ class RunResult:
         }
 
 
-class Recorder:
+class RunRecorder:
     """A loop sink keeping every ``record_every``-th period's ``CHANNELS`` (``rig run``'s
     plots and results). It holds the whole run in memory: real-time and long runs
     publish telemetry instead."""
@@ -165,7 +165,7 @@ def run_lockstep(
                 ate_window=ate_window,
             )
         )
-        rec = Recorder(loop.hw, record_every, name if progress else None, duration)
+        rec = RunRecorder(loop.hw, record_every, name if progress else None, duration)
         loop.add_sink(rec)
         if telemetry is not None:
             from telemetry.publisher import publish_run

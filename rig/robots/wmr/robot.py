@@ -12,7 +12,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from dataclasses import replace
 
-from controller.schemes import SCHEME_NAMES
+from controller.wmr.schemes import SCHEME_NAMES
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource

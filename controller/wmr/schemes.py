@@ -29,10 +29,10 @@ from typing import NamedTuple
 from controller.contract import Command, Guard, Guards, Measurement
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
-from controller.laws import AFCLoop, OuterLoop, QCLoop
 from controller.models.wmr import WMRModel, WMRParams
-from controller.odometry import Odometry
-from controller.reference import ConsistentHeading
+from controller.wmr.laws import AFCLoop, OuterLoop, QCLoop
+from controller.wmr.odometry import Odometry
+from controller.wmr.reference import ConsistentHeading
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ def nominal_constant_inertia(inertia: InertiaConfig) -> tuple[float, float]:
     return middle(inertia.inr_variables), middle(inertia.inl_variables)
 
 
-class Diagnostics(NamedTuple):
+class WmrDiagnostics(NamedTuple):
     pose: tuple  #: controller's estimate of C: (x, y, phi, dx, dy, dphi)
     wheel_speed: tuple
     wheel_accel: tuple
@@ -123,7 +123,7 @@ class Controller(Guards):
         self.algebraic = spec.afc and config.afc_mode == "algebraic"
         self.qc = QCLoop(config.qc_gain) if spec.qc else None
         zero = (0.0, 0.0)
-        self.diag = Diagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
+        self.diag = WmrDiagnostics((*pose0, 0.0, 0.0, 0.0), zero, zero, zero, zero, zero, zero)
         self.guard.restart()
 
     def reset(self) -> None:
@@ -162,5 +162,5 @@ class Controller(Guards):
                 dist = self.afc.disturbance_estimate(meas.current, accel, inertia)
             tau_r += dist[0]
             tau_l += dist[1]
-        self.diag = Diagnostics(est, speeds, accel, (a_r, a_l), inertia, dist, (tau_r, tau_l))
+        self.diag = WmrDiagnostics(est, speeds, accel, (a_r, a_l), inertia, dist, (tau_r, tau_l))
         return self.guard.command(Command((tau_r, tau_l)))
