@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+from telemetry.schemas import CONFIG, MESSAGE_TYPES, MalformedPayload
 
 DEFAULT_RATE_HZ = 1000.0  #: assumed for decimation until the run's config says otherwise
 #: the histogram's bins: log-spaced from 0.01 us to 100 ms, as lateness spans that range
@@ -163,7 +163,6 @@ class TelemetryHub:
 
     def _fetch_configs(self) -> None:
         """Ask for the config of robots seen without one (a dashboard started mid-run)."""
-        from telemetry.schemas import CONFIG
         from telemetry.session import key
 
         while not self._stop.wait(0.5):

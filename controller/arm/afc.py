@@ -33,6 +33,7 @@ import numpy as np
 
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.inference.laser import LaserSimulatorInference, LinguisticVariable
+from controller.models.arm import ArmModel, ArmParams
 from controller.wmr.laws import AFCLoop, QCLoop
 
 LV_NAMES = ("D0", "D45", "D90", "D135", "D180")  #: the elbow's distance from the stretched arm
@@ -72,7 +73,6 @@ class ArmAfcConfig:
 
 def nominal_points(params=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """1 / (H^-1)_11 and 1 / (H^-1)_22 of the nominal arm at the five LV middles."""
-    from controller.models.arm import ArmModel, ArmParams
 
     p = params or ArmParams()
     m = ArmModel(p)

@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
+from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
+from controller.arm.afc import ArmAfcConfig, ArmAfcController
 from controller.contract import Command, Guard, Guards
 
 if TYPE_CHECKING:  # imported where used, by the scheme built
@@ -79,13 +81,9 @@ class Scheme:
         self.fuzzy: AdaptiveFuzzyController | None
         self.afc: ArmAfcController | None  #: exactly one of the two is set
         if name in FUZZY_KINDS:
-            from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
-
             cfg = replace(fuzzy or AdaptiveFuzzyConfig(), kind=FUZZY_KINDS[name], rate_hz=rate_hz)
             self.fuzzy, self.afc = AdaptiveFuzzyController(cfg), None
         else:
-            from controller.arm.afc import ArmAfcConfig, ArmAfcController
-
             afc = afc or ArmAfcConfig()
             qc = (afc.qc_gain or QC_GAIN) if name.endswith("-QC") else 0.0
             cfg = replace(

@@ -13,6 +13,8 @@ import signal
 import sys
 from contextlib import contextmanager
 
+from dashboards.hub import TelemetryHub
+
 
 @contextmanager
 def dashboard_server(
@@ -47,7 +49,6 @@ def dashboard_server(
 
 
 def main(args) -> int:
-    from dashboards.hub import TelemetryHub
     from telemetry.session import open_session
 
     if args.refresh_ms > 100:

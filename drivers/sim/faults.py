@@ -56,6 +56,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
 from drivers.interface import Measurement
 from drivers.sim.bus.cia402 import EMCY_CODES
 
@@ -303,7 +305,6 @@ class MavlinkFaults:
     to every message in its window. Counted (``counts``)."""
 
     def __init__(self, faults: Sequence[Fault], seed: int = 0) -> None:
-        import numpy as np
 
         self.faults = tuple(f for f in faults if f.kind in MAVLINK_KINDS)
         self._left = {id(f): f.count for f in self.faults}

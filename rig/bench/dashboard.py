@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+from rig.analysis.results import dumps
 from rig.bench.telemetry import _control, _cpu_s, _elsewhere
 from rig.exits import EXIT_OK, EXIT_USAGE
 from telemetry.session import free_endpoint
@@ -122,7 +123,6 @@ def _clients_missing() -> list[str]:
 
 
 def main(args) -> int:
-    from rig.analysis.results import dumps
 
     missing = _clients_missing()
     if missing:

@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rig.analysis.results import dumps
+from rig.bench.realtime import control as in_process
 from rig.exits import EXIT_OK
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -102,7 +104,6 @@ def hil_pair(scenario: str, rate_hz: float, duration_s: float, *, emulate=(), co
 
 
 def measure(rate_hz: float, duration_s: float) -> dict:
-    from rig.bench.realtime import control as in_process
 
     c, e = hil_pair(SCENARIO, rate_hz, duration_s)
     if isinstance(c, int):
@@ -135,7 +136,6 @@ def measure(rate_hz: float, duration_s: float) -> dict:
 
 
 def main(args) -> int:
-    from rig.analysis.results import dumps
 
     d = 5.0 if args.quick else 15.0
     res = {"duration_s": d, "rates": [measure(r, d) for r in RATES]}

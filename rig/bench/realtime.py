@@ -20,6 +20,8 @@ import subprocess
 import sys
 from contextlib import contextmanager
 
+from controller.wmr.schemes import SCHEME_NAMES
+from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
 from telemetry.stats import LatencyHistogram
@@ -111,9 +113,6 @@ def control(rate_hz: float, duration_s: float, controller: str = "PD-AFC-LS-QC",
 
 def main(args) -> int:
     from pathlib import Path
-
-    from controller.wmr.schemes import SCHEME_NAMES
-    from rig.analysis.results import dumps
 
     d = 10.0 if args.quick else args.duration
     out = Path(args.out or "out/bench-realtime.json")

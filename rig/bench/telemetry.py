@@ -23,10 +23,16 @@ import tempfile
 import time
 from dataclasses import replace
 
+from controller.contract import Sample
+from controller.wmr.trajectories import Reference
+from drivers.interface import Command, Measurement
+from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
-from telemetry.rows import WmrRows
+from telemetry.publisher import TelemetryPublisher
+from telemetry.rows import PendulumRows, WmrRows
 from telemetry.schemas import STATE
 from telemetry.session import free_endpoint, open_session
+from telemetry.stats import LatencyHistogram
 
 N_MESSAGES = 100_000
 
@@ -64,8 +70,6 @@ def raw_put(n: int) -> dict:
 
 def _wmr_sample():
     """A WMR period's sink arguments (constant numbers), its layout and its streams."""
-    from controller.wmr.trajectories import Reference
-    from drivers.interface import Command, Measurement
 
     class Diag:
         pose = (0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
@@ -82,7 +86,6 @@ def _pendulum_sample():
     """A pendulum period's sink arguments, taken from a short lockstep run of
     pendulum-steps (a real reading with its IMU sample, the controller's diagnostics)."""
     from rig.robots.pendulum import robot as pendulum_control
-    from telemetry.rows import PendulumRows
 
     sc = pendulum_control.load(pendulum_control.find("pendulum-steps"))
     sc = replace(sc, run=replace(sc.run, calibration_s=0.1))
@@ -97,8 +100,6 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
     """``TelemetryPublisher`` fed as fast as Python can with one robot's period (``wmr``
     or ``pendulum``): the loop side's cost per sample, and messages/s from the first
     hand-over to the last arrival at a subscriber."""
-    from controller.contract import Sample
-    from telemetry.publisher import TelemetryPublisher
 
     (meas, ref, cmd, ctrl), layout = (_wmr_sample if robot == "wmr" else _pendulum_sample)()
     ep = free_endpoint()
@@ -147,8 +148,6 @@ def latency(duration_s: float) -> dict:
     """A real-time run publishing; a second session in this process timestamps arrivals."""
     from rig.robots.wmr.robot import prepared
     from rig.scenario.wmr import load_scenario
-    from telemetry.publisher import TelemetryPublisher
-    from telemetry.stats import LatencyHistogram
 
     sc = load_scenario(SCENARIO)
     ep = free_endpoint()
@@ -287,7 +286,6 @@ def loop_side_by_side(duration_s: float, rounds: int, pinned: bool = True) -> di
 
 
 def main(args) -> int:
-    from rig.analysis.results import dumps
 
     n = 20_000 if args.quick else N_MESSAGES
     d = 10.0 if args.quick else min(args.duration, 60.0)

@@ -24,13 +24,14 @@ import time
 from pathlib import Path
 
 from drivers.sim.components.imu import G
+from drivers.sim.pendulum.plant import VirtualPendulum
+from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
 def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:
     """(samples, rate, the digits) of the emulated pendulum (``PendulumEmulatorConfig``)
     held at rest."""
-    from drivers.sim.pendulum.plant import VirtualPendulum
 
     emu = VirtualPendulum(cfg)
     rate = cfg.imu.rate_hz
@@ -101,7 +102,6 @@ def section(result: dict, source: str) -> str:
 
 
 def main(args) -> int:
-    from rig.analysis.results import dumps
 
     try:
         if args.mavlink:

@@ -22,14 +22,14 @@ import sys
 import threading
 import time
 
+from drivers.sim.components.imu import ImuParams
+from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
 def main(args) -> int:
     from drivers.sim.bus.emulator import BusEmulator, BusEmulatorSettings
-    from drivers.sim.components.imu import ImuParams
-    from rig.analysis.metrics import TrackingAccumulator
     from rig.scenario.wmr import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)

@@ -9,12 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.analysis.metrics import TrackingAccumulator
+from rig.analysis.results import dumps, write_json
 from rig.exits import EXIT_FAILED, EXIT_OK
+from telemetry.schemas import CONFIG, MalformedPayload
 
 
 def _config(path) -> dict:
     from telemetry.replay import messages
-    from telemetry.schemas import CONFIG, MalformedPayload
 
     for _, _, _, payload in messages(path, "rig/*/config"):
         try:
@@ -25,9 +27,7 @@ def _config(path) -> dict:
 
 
 def report(args) -> int:
-    from rig.analysis.metrics import TrackingAccumulator
     from rig.analysis.plots import plot_run
-    from rig.analysis.results import dumps, write_json
     from rig.robots.wmr.record import RunResult
     from telemetry.replay import delivery_latency, state_arrays
 
@@ -94,7 +94,6 @@ def _pendulum_report(args) -> int:
     """A pendulum recording: the measures ``rig reproduce pendulum`` gives a run (Table
     IV's step response, Table V's sums, the Kalman tilt against the accelerometer's and
     the truth, a Fig. 5 plot), from the recorded balance and imu streams."""
-    from rig.analysis.results import dumps, write_json
     from rig.reproduce import pendulum as rp
     from telemetry.replay import delivery_latency, pendulum_log
 

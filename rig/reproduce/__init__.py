@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rig.analysis.results import dumps, write_json
 from rig.exits import EXIT_OK
 
 
@@ -26,7 +27,6 @@ def need_seconds(seconds: float | None, need: float, why: str) -> None:
 def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None = None) -> int:
     """Write ``results.json`` and ``report.md`` into ``out`` and print the results (JSON,
     or ``shown``, by default the report, and where they went); ``res["wall_s"]`` is set."""
-    from rig.analysis.results import dumps, write_json
 
     write_json(out / "results.json", res)
     (out / "report.md").write_text(report + "\n")

@@ -26,6 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.arm.adaptive import AdaptiveFuzzyConfig
+from controller.arm.runtime import ArmSine, Scheme
+from drivers.interface import Command
+from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
 from rig.reproduce import finish
 
 #: T1/T2/T3 with the rig's laws (dead zone, boundary layer, learning rates that learn);
@@ -45,8 +49,6 @@ NAN2 = (math.nan, math.nan)
 
 def scheme(name: str, rate_hz: float, rad_per_count: float, torque_constant: float):
     """The controller a reproduction's name stands for (``CONTROLLERS``)."""
-    from controller.arm.adaptive import AdaptiveFuzzyConfig
-    from controller.arm.runtime import Scheme
 
     if name.endswith(SECTION_6):
         return Scheme(name[: -len(SECTION_6)], rate_hz, rad_per_count, torque_constant, AdaptiveFuzzyConfig.section_6())
@@ -64,9 +66,6 @@ def simulate(
 ) -> dict:
     """One controller, one noise variance: the run's log (``COLUMNS``), the learned
     parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
-    from controller.arm.runtime import ArmSine
-    from drivers.interface import Command
-    from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
 
     arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
     dt, rpc = 1.0 / rate_hz, arm.rad_per_count

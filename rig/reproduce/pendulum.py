@@ -41,6 +41,7 @@ from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
 from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
+from rig.analysis.metrics import overall_quality, quality_metrics
 from rig.reproduce import SecondsError, finish, need_seconds
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
@@ -176,7 +177,6 @@ def table_iv(log: dict) -> dict:
 def table_v(log: dict) -> dict:
     """Eq. 18-20 as Table V gives them: the sums over the 100 Hz samples (not dt-scaled)
     of e_v, e_sigma and e_omega3 (deg/s), and log10 of their product (None if one is 0)."""
-    from rig.analysis.metrics import overall_quality, quality_metrics
 
     t = log["t"]
     errors = (log["v_d"] - log["v"], log["sigma_d"] - log["sigma"], -np.degrees(log["theta3_rate"]))

@@ -12,12 +12,14 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.robots.arm.robot import ARM
 from rig.robots.kind import Kind, KindScenario, UsageError, find_in, load
 from rig.robots.pendulum.robot import PENDULUM
 from rig.robots.wmr.robot import WMR
 from rig.runtime.summary import exit_code, print_summary, summary, telemetry_summary
+from telemetry.publisher import publish_run
 
 KINDS: dict[str, Kind] = {k.name: k for k in (WMR, PENDULUM, ARM)}
 
@@ -34,7 +36,6 @@ def find(path: str) -> tuple[Kind, Path]:
 def main(args, router, kind: Kind, path: Path) -> int:
     from contextlib import ExitStack
 
-    from rig.analysis.results import dumps
     from rig.cli import telemetry_options
 
     try:
@@ -66,8 +67,6 @@ def main(args, router, kind: Kind, path: Path) -> int:
             return EXIT_FAILED
         stack.enter_context(hw)
         if args.telemetry:
-            from telemetry.publisher import publish_run
-
             pub = publish_run(stack, loop, sc, name, args.clock, layout=kind.layout(sc), **telemetry_options(args))
         router.attach(loop)
         print(

@@ -25,7 +25,7 @@ from controller.estimators.inertia import InertiaConfig, scale_variables
 from controller.estimators.wheel import FilterSpec
 from controller.models.wmr import WMRModel, WMRParams
 from controller.wmr.schemes import ControllerConfig
-from controller.wmr.trajectories import make_trajectory
+from controller.wmr.trajectories import make_trajectory, waypoints_from_rows
 from drivers import BACKENDS
 from drivers.bus_hardware import BusSettings
 from drivers.sim import disturbances, faults
@@ -420,8 +420,6 @@ def _waypoint_file(traj: dict, source: str) -> dict:
     if traj.get("kind") != "waypoints" or "file" not in traj:
         return traj
     import csv
-
-    from controller.wmr.trajectories import waypoints_from_rows
 
     name = traj["file"]
     if not isinstance(name, str):

@@ -25,12 +25,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller.arm.runtime import SCHEMES
-from drivers.sim.arm.backend import FAULT_KINDS
+from controller.arm.adaptive import AdaptiveFuzzyConfig
+from controller.arm.afc import ArmAfcConfig
+from controller.arm.runtime import SCHEMES, ArmSine, RuntimeArmController
+from drivers.interface import HardwareContext, Limits
+from drivers.sim.arm.backend import FAULT_KINDS, ArmHardware, ThreadedArmHardware
+from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES
+from rig.analysis.tracking import JointTracking
 from rig.robots.kind import Kind
+from rig.runtime.clock import LockstepClock, RealtimeClock
+from rig.runtime.loop import make_loop
+from rig.runtime.safety import Watchdog
 from rig.scenario.bounds import bound, check
+from telemetry.rows import ArmRows
 
 
 @dataclass(frozen=True)
@@ -62,20 +71,16 @@ class DisturbanceSection:
     phase_rad: tuple[float, float] = (0.0, math.pi / 2)
 
     def disturbance(self):
-        from drivers.sim.arm.plant import ArmDisturbance
 
         return ArmDisturbance(self.amplitude_nm, self.omega_rad_s, self.phase_rad) if self.enabled else None
 
 
 def _sections() -> dict:
-    from controller.arm.adaptive import AdaptiveFuzzyConfig
-    from controller.arm.afc import ArmAfcConfig
 
     return {"fuzzy": AdaptiveFuzzyConfig, "afc": ArmAfcConfig, "disturbance": DisturbanceSection}
 
 
 def emulator_config(sc):
-    from drivers.sim.arm.plant import ArmEmulatorConfig
 
     run = sc.run
     return ArmEmulatorConfig(
@@ -88,13 +93,6 @@ def emulator_config(sc):
 
 def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
     """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
-    from controller.arm.runtime import ArmSine, RuntimeArmController
-    from drivers.interface import HardwareContext, Limits
-    from drivers.sim.arm.backend import ArmHardware, ThreadedArmHardware
-    from rig.analysis.tracking import JointTracking
-    from rig.runtime.clock import LockstepClock, RealtimeClock
-    from rig.runtime.loop import make_loop
-    from rig.runtime.safety import Watchdog
 
     run, s = sc.run, sc.safety
     period = 1.0 / run.rate_hz
@@ -148,7 +146,6 @@ def _report(loop, hw, result) -> dict:
 
 
 def _layout(sc):
-    from telemetry.rows import ArmRows
 
     return ArmRows()
 

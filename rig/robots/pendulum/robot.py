@@ -25,13 +25,26 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controller.pendulum.controllers import SCHEMES
+from controller.pendulum.fuzzy import FuzzyConfig
 from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
+from drivers.interface import HardwareContext
 from drivers.sim.faults import RUNTIME_KINDS
-from drivers.sim.pendulum.backend import FAULT_KINDS
+from drivers.sim.pendulum.backend import (
+    FAULT_KINDS,
+    MavlinkPendulumHardware,
+    PendulumHardware,
+    ThreadedPendulumHardware,
+)
+from drivers.sim.pendulum.plant import PendulumEmulatorConfig
+from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import Kind, find_in
 from rig.robots.kind import load as load_kind
+from rig.runtime.clock import LockstepClock, RealtimeClock
+from rig.runtime.loop import make_loop
+from rig.runtime.safety import Watchdog
 from rig.scenario.bounds import bound, check
 from rig.scenario.wmr import SCENARIO_DIR
+from telemetry.rows import PendulumRows
 
 PENDULUM_DIR = SCENARIO_DIR / "pendulum"
 
@@ -67,12 +80,6 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
     from controller.pendulum.controllers import PendulumControllerConfig
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
-    from drivers.interface import HardwareContext
-    from drivers.sim.pendulum.backend import MavlinkPendulumHardware, PendulumHardware, ThreadedPendulumHardware
-    from rig.analysis.tracking import PlanarTracking
-    from rig.runtime.clock import LockstepClock, RealtimeClock
-    from rig.runtime.loop import make_loop
-    from rig.runtime.safety import Watchdog
 
     run = sc.run
     period = 1.0 / run.rate_hz
@@ -164,7 +171,6 @@ def _report(loop, hw, result) -> dict:
 
 
 def _layout(sc):
-    from telemetry.rows import PendulumRows
 
     return PendulumRows()
 
@@ -172,9 +178,7 @@ def _layout(sc):
 def _sections() -> dict:
     from controller.pendulum.afc import AfcConfig
     from controller.pendulum.design import LqWeights
-    from controller.pendulum.fuzzy import FuzzyConfig
     from controller.pendulum.tilt import TiltConfig
-    from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 
     return {
         "tilt": TiltConfig,

@@ -17,6 +17,8 @@ import numpy as np
 from rig.analysis.tracking import tracked_point
 from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import Scenario
+from telemetry.publisher import publish_run
+from telemetry.rows import WmrRows
 
 CHANNELS = (
     "t",
@@ -168,9 +170,6 @@ def run_lockstep(
         rec = RunRecorder(loop.hw, record_every, name if progress else None, duration)
         loop.add_sink(rec)
         if telemetry is not None:
-            from telemetry.publisher import publish_run
-            from telemetry.rows import WmrRows
-
             publish_run(
                 stack,
                 loop,

@@ -23,6 +23,7 @@ from rig.runtime.loop import make_loop
 from rig.runtime.plugins import check_controller, make_controller
 from rig.runtime.safety import EStop, Watchdog
 from rig.scenario.wmr import SCENARIO_DIR, RunSettings, Scenario, load_scenario
+from telemetry.rows import WmrRows
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -144,7 +145,6 @@ def configure(kind: Kind, sc: Scenario, args) -> Scenario:
 
 
 def _layout(sc: Scenario):
-    from telemetry.rows import WmrRows
 
     return WmrRows(sc.controller.torque_constant)
 
