@@ -1,7 +1,12 @@
 """What a dashboard knows of the rig: a Zenoh subscriber that keeps, per robot, a
-bounded window of the run.
+bounded window of the run it follows.
 
-``TelemetryHub`` subscribes to ``rig/*/*`` (every robot, every stream). For each robot
+``TelemetryHub`` subscribes to every run in its namespace (``<ns>/*/*/*``:
+``telemetry.session.runs_expr``), or to one run (``run=``: pinned). Per robot it follows
+one run: the pinned one, else the newest it has seen (run ids sort by start time). A
+newer run of the robot appearing is a switch, never silent: the view restarts, keeps
+the run it left (``switched_from``) and logs a ``run`` event saying so; messages of
+older runs of the robot are counted (``other_runs``) and not shown. For each robot
 (``RobotView``) it keeps the messages of each per-period stream (the WMR's ``state``, the
 pendulum's ``balance`` and ``imu``: ``MessageType.periodic``) decimated to ``display_hz``
 (every n-th by ``seq``, so what a plot shows are exact published values, not averages),
@@ -9,9 +14,10 @@ the lateness of every period in the window (from the robot's pulse stream, ``sta
 ``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the
 last ``loop`` message, the event log, the run's ``config`` (asked for with a query when
 the dashboard starts in the middle of a run) and the run's status (armed, safe state and
-its reason). Everything is bounded: memory does not grow with the run. A new run of the same robot (its config arrives
-again, or ``seq`` goes back) starts a new ``generation`` and clears the window. Payloads
-that are not valid messages are counted and skipped.
+its reason). Everything is bounded: memory does not grow with the run. A new run of the
+same robot (a newer run id; within one run, its config arriving again or ``seq`` going
+back, as a looped replay does) starts a new ``generation`` and clears the window.
+Payloads that are not valid messages are counted and skipped.
 
 The Zenoh callback only decodes and appends under a lock; readers (the web dashboard's
 sessions, the Foxglove bridge's status) take what is new since their cursor.
@@ -26,7 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+from telemetry.schemas import EVENT, MESSAGE_TYPES, MalformedPayload
+from telemetry.session import RunKey, parse_key, resolve_namespace, run_expr, runs_expr
 
 DEFAULT_RATE_HZ = 1000.0  #: assumed for decimation until the run's config says otherwise
 #: the histogram's bins: log-spaced from 0.01 us to 100 ms, as lateness spans that range
@@ -40,6 +47,11 @@ class RobotView:
     window_points: int
     lateness_points: int
     events_kept: int
+    namespace: str = ""
+    run: str | None = None  #: the run shown: the pinned one, or the newest seen
+    pinned: bool = False
+    switched_from: str | None = None  #: the run this view left for ``run``, if it switched
+    other_runs: int = 0  #: messages of the robot's other (older) runs, not shown
     generation: int = 0
     config: dict | None = None
     loop: dict | None = None
@@ -81,7 +93,8 @@ class TelemetryHub:
         self,
         session,
         *,
-        key_expr: str = "rig/*/*",
+        namespace: str | None = None,
+        run: str | None = None,
         display_hz: float = 100.0,
         window_s: float = 30.0,
         events_kept: int = 200,
@@ -90,6 +103,9 @@ class TelemetryHub:
     ) -> None:
         if display_hz <= 0 or window_s <= 0 or events_kept < 1 or stale_after_s <= 0:
             raise ValueError("display_hz, window_s and stale_after_s must be > 0, events_kept >= 1")
+        self.namespace = resolve_namespace(namespace)
+        self.pinned_run = run
+        self.key_expr = run_expr(self.namespace, "*", run) if run else runs_expr(self.namespace)
         self.display_hz, self.window_s = display_hz, window_s
         self.events_kept, self.stale_after_s = events_kept, stale_after_s
         self.lock = threading.Lock()
@@ -97,7 +113,7 @@ class TelemetryHub:
         self.malformed = 0
         self.session = session
         self._stop = threading.Event()
-        session.subscriber(key_expr, self._on_sample)
+        session.subscriber(self.key_expr, self._on_sample)
         self._fetcher = None
         if query_configs:
             self._fetcher = threading.Thread(target=self._fetch_configs, name="dashboard-config", daemon=True)
@@ -112,23 +128,52 @@ class TelemetryHub:
                 int(self.window_s * self.display_hz),
                 int(self.window_s * DEFAULT_RATE_HZ),
                 self.events_kept,
+                namespace=self.namespace,
+                run=self.pinned_run,
+                pinned=self.pinned_run is not None,
             )
         return v
 
     # ------------------------------------------------------------ Zenoh's thread
     def _on_sample(self, sample) -> None:
-        parts = str(sample.key_expr).split("/")
-        mt = MESSAGE_TYPES.get(parts[-1]) if len(parts) == 3 else None
+        parsed = parse_key(str(sample.key_expr))
+        mt = MESSAGE_TYPES.get(parsed[1]) if parsed is not None else None
         try:
-            if mt is None:
+            if parsed is None or mt is None:
                 raise MalformedPayload(f"no message type for {sample.key_expr}")
             msg = mt.decode(sample.payload.to_bytes())
         except MalformedPayload:
             with self.lock:
                 self.malformed += 1
             return
+        rk = parsed[0]
         with self.lock:
-            self._take(self._view(parts[1]), mt, msg)
+            v = self._view(rk.robot)
+            if v.run != rk.run:
+                if v.pinned or (v.run is not None and rk.run < v.run):
+                    v.other_runs += 1  # an older run of this robot (still going, or replayed)
+                    return
+                self._switch(v, rk)
+            self._take(v, mt, msg)
+
+    def _switch(self, v: RobotView, rk: RunKey) -> None:
+        """Follow ``rk``, the robot's newest run: a new generation that says which run it
+        left, in the view and as a ``run`` event in its log."""
+        old = v.run
+        if old is not None:
+            v.restart()
+            v.config = None
+        v.run, v.switched_from = rk.run, old
+        if old is not None:
+            v.events.append(
+                EVENT.blank(
+                    seq=-1,
+                    kind="run",
+                    reason="newer run",
+                    detail=f"now showing run {rk.run} of {rk.robot} in {rk.namespace} (was {old})",
+                )
+            )
+            v.events_seen += 1
 
     def _take(self, v: RobotView, mt, msg: dict) -> None:
         v.last_rx = time.monotonic()
@@ -162,16 +207,15 @@ class TelemetryHub:
                 v.safe_state, v.safe_detail = None, ""
 
     def _fetch_configs(self) -> None:
-        """Ask for the config of robots seen without one (a dashboard started mid-run)."""
+        """Ask for the config of the runs shown without one (a dashboard started mid-run)."""
         from telemetry.schemas import CONFIG
-        from telemetry.session import key
 
         while not self._stop.wait(0.5):
             with self.lock:
-                missing = [r for r, v in self.robots.items() if v.config is None]
-            for robot in missing:
+                missing = [(r, v.run) for r, v in self.robots.items() if v.config is None and v.run is not None]
+            for robot, run in missing:
                 try:
-                    replies = self.session.get(key(robot, "config"), timeout_s=1.0)
+                    replies = self.session.get(RunKey(self.namespace, robot, run).key("config"), timeout_s=1.0)
                 except Exception:  # the session is closing
                     return
                 for _, payload in replies:
@@ -181,7 +225,7 @@ class TelemetryHub:
                         continue
                     with self.lock:
                         v = self.robots[robot]
-                        if v.config is None:
+                        if v.config is None and v.run == run:
                             v.config = msg
                     break
 
@@ -208,6 +252,11 @@ class TelemetryHub:
             lat = np.fromiter(v.lateness_us, dtype=float, count=len(v.lateness_us))
             return {
                 "robot": robot,
+                "namespace": v.namespace,
+                "run": v.run,
+                "pinned": v.pinned,
+                "switched_from": v.switched_from,
+                "other_runs": v.other_runs,
                 "generation": v.generation,
                 "reset": generation != v.generation,
                 "kind": v.kind,

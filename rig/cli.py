@@ -120,12 +120,17 @@ def _positive_hz(text: str) -> float:
 
 
 def telemetry_options(args) -> dict | None:
-    """``publish_run``'s keyword arguments from the command line, or None (no telemetry)."""
+    """``publish_run``'s keyword arguments from the command line, or None (no telemetry):
+    the namespace is ``--namespace``, else ``RIG_NAMESPACE``, else the default; the
+    endpoint ``--connect``, else ``RIG_CONNECT`` (``telemetry.session``)."""
     if not args.telemetry:
         return None
+    from telemetry.session import resolve_connect, resolve_namespace
+
     return {
         "robot": args.robot,
-        "connect": args.connect,
+        "namespace": resolve_namespace(args.namespace),
+        "connect": resolve_connect(args.connect),
         "config_file": args.zenoh_config,
         "listen": args.listen,
         "wait_subscribers_s": args.wait_subscribers,
@@ -145,15 +150,17 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
         p.add_argument(
             "--telemetry",
             action="store_true",
-            help="publish state, loop, events and config over Zenoh on rig/<robot>/<stream>",
+            help="publish state, loop, events and config over Zenoh on <namespace>/<robot>/<run>/<stream>",
         )
     p.add_argument(
         "--robot", help="the robot's name in the key space (default: wmr, or pendulum for a pendulum scenario)"
     )
+    _namespace_arg(p, "publish in this namespace")
     p.add_argument(
         "--connect",
         metavar="ENDPOINT",
-        help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 (default: an embedded peer on loopback)",
+        help="a Zenoh router or peer, e.g. tcp/127.0.0.1:7447 (default: $RIG_CONNECT, else an embedded peer "
+        "on loopback)",
     )
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
     p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers (default: the embedded peer)")
@@ -173,8 +180,38 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
     )
 
 
-def _session_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: the embedded peer)")
+def _namespace(text: str) -> str:
+    from telemetry.session import NamespaceError, check_chunk
+
+    try:
+        return check_chunk(text)
+    except NamespaceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _run_id(text: str) -> str:
+    from telemetry.session import NamespaceError, check_chunk
+
+    try:
+        return check_chunk(text, "run id")
+    except NamespaceError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _namespace_arg(p: argparse.ArgumentParser, what: str) -> None:
+    default = "" if "default:" in what else " (default: $RIG_NAMESPACE, else rig-<your login name>)"
+    p.add_argument("--namespace", type=_namespace, metavar="NS", help=what + default)
+
+
+def _run_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--run", type=_run_id, metavar="RUN", help=what)
+
+
+def _session_args(p: argparse.ArgumentParser, namespace: str = "the namespace whose runs to take") -> None:
+    _namespace_arg(p, namespace)
+    p.add_argument(
+        "--connect", metavar="ENDPOINT", help="a Zenoh router or peer (default: $RIG_CONNECT, else the embedded peer)"
+    )
     p.add_argument("--listen", metavar="ENDPOINT", help="listen here for other peers")
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
 
@@ -350,7 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rc.add_argument("action", nargs="?", choices=("recover",), help="recover: repair a truncated recording")
     rc.add_argument("file", nargs="?", help="recover: the file")
-    rc.add_argument("--key", default="rig/**", help="key expression to record (default rig/**)")
+    rc.add_argument(
+        "--key", help="record this key expression instead (default: every run in the namespace, or --run's)"
+    )
+    _run_arg(rc, "record only this run (default: every run in the namespace)")
     rc.add_argument("--out", default="out/recordings", help="folder (default out/recordings)")
     rc.add_argument("--rotate-mb", type=float, default=0.0, help="start a new file after this many MB (0: never)")
     rc.add_argument("--rotate-s", type=float, default=0.0, help="start a new file after this many s (0: never)")
@@ -371,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
     rr.add_argument("file", help="an MCAP recording (rig record)")
     rr.add_argument("--robot", help="the robot, if several published state")
+    _run_arg(rr, "the run, if the recording holds several (whatever their namespace)")
     rr.add_argument("--out", default="out/report", help="output folder (default out/report)")
     rr.add_argument("--json", action="store_true")
     rr.set_defaults(func=_lazy("rig.commands.report:report"))
@@ -380,12 +421,17 @@ def build_parser() -> argparse.ArgumentParser:
     ry.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: the original timing)")
     ry.add_argument("--max", action="store_true", help="as fast as possible")
     ry.add_argument("--loop", action="store_true", help="start again at the end, until a signal")
-    ry.add_argument("--key", help="only the keys matching this expression")
-    _session_args(ry)
+    ry.add_argument("--key", help="only the keys matching this expression (the recorded keys)")
+    _session_args(
+        ry,
+        "republish in this namespace (default: the recording's own; for a recording made before namespaces, "
+        "$RIG_NAMESPACE or the default)",
+    )
     ry.set_defaults(func=_lazy("rig.commands.report:replay"))
 
     db = sub.add_parser("dashboard", help="the live web dashboard (a Zenoh subscriber; open it in a browser)")
     _session_args(db)
+    _run_arg(db, "show this run (default: follow the newest run of each robot in the namespace, and say so)")
     db.add_argument("--robot", help="the robot to show first (default: the first that publishes)")
     db.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     db.add_argument("--port", type=int, default=8050, help="port (default 8050)")
@@ -407,7 +453,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
     _session_args(fx)
-    fx.add_argument("--key", default="rig/**", help="key expression to bridge (default rig/**)")
+    _run_arg(fx, "bridge this run (default: follow the newest run of each robot in the namespace)")
+    fx.add_argument("--key", help="subscribe to this key expression instead (default: the namespace's runs)")
     fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     fx.add_argument("--port", type=int, default=8765, help="port (default 8765, Foxglove's)")
     fx.set_defaults(func=_lazy("dashboards.foxglove.bridge:main"))
@@ -456,12 +503,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from rig.scenario.wmr import ScenarioError
+    from telemetry.session import NamespaceError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, NamespaceError) as exc:  # NamespaceError: a bad $RIG_NAMESPACE
         print(f"rig: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -13,10 +13,11 @@ interpreter lock or its CPU:
   every ``flush_s`` it reads the rows it has not seen, builds the layout's per-period
   messages (the WMR's ``state``, the pendulum's ``balance`` and ``imu``; their ``seq`` is
   the sample's index, so a gap is a drop), encodes and ``put``s them on
-  ``rig/<robot>/<stream>``; it publishes the events, and the ``loop`` stream at about
-  10 Hz from its own histograms of the lateness and compute figures each row carries
-  (equal to the loop's own when nothing was dropped), with the
-  queue's length and the counts of dropped and published messages. It publishes the
+  ``<ns>/<robot>/<run>/<stream>`` (``telemetry.session``: the namespace given or resolved,
+  the run id made when the publisher starts, ``publisher.run_key``); it publishes the
+  events, and the ``loop`` stream at about 10 Hz from its own histograms of the lateness
+  and compute figures each row carries (equal to the loop's own when nothing was
+  dropped), with the queue's length and the counts of dropped and published messages. It publishes the
   run's configuration on ``config`` and answers queries on that key for whoever starts
   later. It moves itself off the loop's CPU when the loop is pinned, and exits when its
   parent goes away.
@@ -67,6 +68,8 @@ class TelemetryPublisher:
         robot: str,
         layout,
         *,
+        namespace: str | None = None,
+        run: str | None = None,
         connect: str | None = None,
         config_file=None,
         listen: str | None = None,
@@ -78,9 +81,10 @@ class TelemetryPublisher:
     ) -> None:
         if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
             raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
-        from telemetry.session import key
+        from telemetry.session import RunKey, new_run_id, resolve_namespace
 
-        key(robot, "state")  # a bad robot name fails here, not in the worker
+        #: where this run publishes: a bad namespace or robot name fails here, not in the worker
+        self.run_key = RunKey(resolve_namespace(namespace), robot, run or new_run_id())
         self.robot, self.layout = robot, layout
         self._pack = layout.pack
         self.loop = _Idle
@@ -103,7 +107,7 @@ class TelemetryPublisher:
                 self.ring.name,
                 queue_size,
                 self.event_ring.name,
-                robot,
+                self.run_key,
                 layout,
                 {"connect": connect, "config_file": config_file, "listen": listen},
                 flush_s,
@@ -198,6 +202,9 @@ class TelemetryPublisher:
                         "clock": clock,
                         "rate_hz": scenario.run.rate_hz,
                         "document": scenario.document,
+                        "namespace": self.run_key.namespace,
+                        "robot": self.run_key.robot,
+                        "run": self.run_key.run,
                     }
                 ),
             ),
@@ -241,13 +248,11 @@ class TelemetryPublisher:
 class _Worker:
     """The publishing process's side: rows in, messages out."""
 
-    def __init__(self, session, robot: str, layout, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
-        from telemetry.session import key
-
-        self.session, self.robot, self.layout = session, robot, layout
+    def __init__(self, session, run_key, layout, ring: Ring, event_ring: Ring, loop_every_s: float) -> None:
+        self.session, self.run_key, self.layout = session, run_key, layout
         self.ring, self.event_ring = ring, event_ring
         self.pulse = layout.streams[0]  #: the stream whose subscribers a run waits for
-        self.pubs = {s: session.publisher(key(robot, s)) for s in (*layout.streams, "loop", "events", "config")}
+        self.pubs = {s: session.publisher(run_key.key(s)) for s in (*layout.streams, "loop", "events", "config")}
         self.lateness, self.compute = LatencyHistogram(), LatencyHistogram()
         self.loop_every_s = loop_every_s
         self.next_loop = time.monotonic()
@@ -266,12 +271,10 @@ class _Worker:
                 time.sleep(0.01)
             return ("matched", pub.matching_status.matching)
         if kind == "config":
-            from telemetry.session import key
-
             self.config_payload = msg[1]
             self._put("config", self.config_payload)
             if self.queryable is None:  # a dashboard started later asks for it
-                k = key(self.robot, "config")
+                k = self.run_key.key("config")
                 self.queryable = self.session.queryable(k, lambda q: q.reply(k, self.config_payload))
             return ("ok",)
         raise ValueError(f"telemetry worker: unknown request {kind!r}")
@@ -354,7 +357,7 @@ def _avoid(cpu: int) -> None:
 
 
 def _worker_main(
-    conn, ring_name, slots, event_ring_name, robot, layout, session_kwargs, flush_s, loop_every_s, avoid_cpu, parent_pid
+    conn, ring_name, slots, event_ring_name, rk, layout, session_kwargs, flush_s, loop_every_s, avoid_cpu, parent_pid
 ) -> None:
     from telemetry.session import open_session
 
@@ -368,7 +371,7 @@ def _worker_main(
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
     try:
-        w = _Worker(session, robot, layout, ring, event_ring, loop_every_s)
+        w = _Worker(session, rk, layout, ring, event_ring, loop_every_s)
         conn.send(("ready",))
         while True:
             if conn.poll(flush_s):
@@ -403,6 +406,8 @@ def publish_run(
     *,
     layout,
     robot: str | None = None,
+    namespace: str | None = None,
+    run: str | None = None,
     connect: str | None = None,
     config_file=None,
     listen: str | None = None,
@@ -411,13 +416,17 @@ def publish_run(
 ) -> TelemetryPublisher:
     """Start a publisher of ``layout``'s streams (``telemetry.rows``) on ``stack`` (an
     ``ExitStack``: it closes with it) and make it a sink of ``loop``: what
-    ``--telemetry`` does. ``robot`` defaults to the layout's (wmr, pendulum)."""
+    ``--telemetry`` does. ``robot`` defaults to the layout's (wmr, pendulum);
+    ``namespace`` to ``RIG_NAMESPACE`` or the default (``telemetry.session``); ``run``
+    (the run id) to a new one: each call is a new run."""
     robot = robot or layout.robot
     settings = getattr(loop.clock, "settings", None)
     pub = stack.enter_context(
         TelemetryPublisher(
             robot,
             layout,
+            namespace=namespace,
+            run=run,
             connect=connect,
             config_file=config_file,
             listen=listen,
@@ -426,7 +435,7 @@ def publish_run(
         )
     )
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):
-        print(f"rig: nobody subscribes to rig/{robot}/{layout.streams[0]} yet; publishing anyway", file=sys.stderr)
+        print(f"rig: nobody subscribes to {pub.run_key.key(layout.streams[0])} yet; publishing anyway", file=sys.stderr)
     pub.attach(loop, scenario, controller, clock)
     loop.add_sink(pub)
     return pub

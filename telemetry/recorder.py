@@ -1,7 +1,10 @@
 """The MCAP recorder: a Zenoh subscriber that streams the rig's messages to disk.
 
-Each key becomes an MCAP channel (topic = the key, message encoding ``json``) with the
-JSON Schema of its stream (``telemetry.schemas``), so Foxglove opens the file as is.
+Each key becomes an MCAP channel (topic = the key, ``<ns>/<robot>/<run>/<stream>``, with
+the namespace, robot, run and stream in the channel's metadata; message encoding
+``json``) with the JSON Schema of its stream (``telemetry.schemas``), so Foxglove opens
+the file as is. By default the recorder takes every run of its namespace
+(``telemetry.session.runs_expr``), each run on its own keys.
 Chunks are zstd-compressed and closed at least every ``flush_ms`` (then the file is
 flushed and fsynced): a SIGKILL or a power cut loses at most that window, and
 ``recover()`` turns the truncated file into a valid one. A message's log time is its own
@@ -64,7 +67,15 @@ class McapSink:
             sid = self.schemas.get(stream)
             if sid is None:
                 sid = self.schemas[stream] = self.w.register_schema(mt.name, "jsonschema", mt.schema_bytes())
-            cid = self.channels[key] = self.w.register_channel(key, "json", sid)
+            from telemetry.session import parse_key
+
+            parsed = parse_key(key)
+            meta = (
+                {"namespace": parsed[0].namespace, "robot": parsed[0].robot, "run": parsed[0].run, "stream": stream}
+                if parsed
+                else {}
+            )
+            cid = self.channels[key] = self.w.register_channel(key, "json", sid, meta)
         return cid
 
     def write(self, cid: int, seq: int, log_ns: int, publish_ns: int, payload: bytes) -> None:
@@ -91,13 +102,14 @@ class McapSink:
 
 
 class Recorder:
-    """Subscribes to ``key_expr`` and records to ``out_dir`` until ``stop()``."""
+    """Subscribes to ``key_expr`` (default: every run in ``RIG_NAMESPACE``'s or the default
+    namespace) and records to ``out_dir`` until ``stop()``."""
 
     def __init__(
         self,
         session,
         out_dir: str | Path,
-        key_expr: str = "rig/**",
+        key_expr: str | None = None,
         *,
         flush_ms: float = 100.0,
         rotate_mb: float = 0.0,
@@ -109,6 +121,10 @@ class Recorder:
                 f"flush_ms {flush_ms!r} must be > 0, rotate_mb {rotate_mb!r} and rotate_s "
                 f"{rotate_s!r} >= 0 (0: never rotate)"
             )
+        if key_expr is None:
+            from telemetry.session import resolve_namespace, runs_expr
+
+            key_expr = runs_expr(resolve_namespace())
         self.out = Path(out_dir)
         try:
             self.out.mkdir(parents=True, exist_ok=True)

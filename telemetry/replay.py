@@ -1,6 +1,12 @@
 """Reading recordings back: replay onto Zenoh with the original timing, and the robots'
 per-period streams as arrays for reports (the WMR's state, the pendulum's balance and
 imu).
+
+A recording's keys are ``<ns>/<robot>/<run>/<stream>`` (``telemetry.session``); one
+made before run ids has ``rig/<robot>/<stream>`` and reads the same, as one run. The
+readers take whatever namespace and run the file holds; where it holds several runs of
+the robot they need ``run=`` (and ``robot=`` where several robots publish the stream).
+``replay`` republishes on the recorded keys, or moves the runs into ``namespace=``.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import zenoh
 from mcap.reader import make_reader
 
 from telemetry.schemas import LOOP, MESSAGE_TYPES, MalformedPayload
+from telemetry.session import LEGACY_RUN, RunKey, new_run_id, parse_key, resolve_namespace
 
 
 def messages(path: str | Path, key_expr: str | None = None):
@@ -36,16 +43,33 @@ def replay(
     speed: float | None = 1.0,
     loop: bool = False,
     key_expr: str | None = None,
+    namespace: str | None = None,
     stop=lambda: False,
 ) -> int:
-    """Republish a recording on its own keys. ``speed`` scales the original spacing of
-    the messages (log times); ``None`` publishes as fast as possible. Returns the number
-    of messages published."""
+    """Republish a recording on its own keys (``key_expr`` selects among them), or in
+    ``namespace`` (each run keeps its robot, run id and streams). A recording made
+    before run ids (``rig/<robot>/<stream>``) goes to ``namespace`` (default: the
+    resolved one, ``RIG_NAMESPACE`` or the default) under a run id made from its first
+    message's time. ``speed`` scales the original spacing of the messages (log times);
+    ``None`` publishes as fast as possible. Returns the number of messages published."""
     pubs: dict[str, object] = {}
+    legacy_run: list[str] = []
     n = 0
+
+    def moved(topic: str, rx_ns: int) -> str:
+        parsed = parse_key(topic)
+        if parsed is None:
+            return topic  # not the rig's key space: as recorded
+        rk, stream = parsed
+        if rk.run == LEGACY_RUN:
+            if not legacy_run:
+                legacy_run.append(new_run_id(rx_ns or None))
+            return RunKey(namespace or resolve_namespace(), rk.robot, legacy_run[0]).key(stream)
+        return RunKey(namespace, rk.robot, rk.run).key(stream) if namespace else topic
+
     while True:
         t_first = wall0 = None
-        for topic, log_ns, _, payload in messages(path, key_expr):
+        for topic, log_ns, rx_ns, payload in messages(path, key_expr):
             if stop():
                 return n
             if speed is not None:
@@ -56,7 +80,7 @@ def replay(
                     time.sleep(delay)
             pub = pubs.get(topic)
             if pub is None:
-                pub = pubs[topic] = session.publisher(topic)
+                pub = pubs[topic] = session.publisher(moved(topic, rx_ns))
             pub.put(payload)
             n += 1
         if not loop:
@@ -89,17 +113,50 @@ _FROM_STATE = {
 }
 
 
-def stream_messages(path: str | Path, stream: str, robot: str | None = None) -> tuple[list[dict], dict]:
-    """The decoded messages of one robot's ``stream`` and counts: messages, malformed ones
-    skipped, gaps in the sequence numbers, the topic. A recording where several robots
-    publish that stream needs ``robot``."""
+def run_messages(path: str | Path, streams, robot: str | None = None, run: str | None = None):
+    """(run key, stream, topic, log_time_ns, publish_time_ns, payload) of the messages of
+    ``streams`` (None: every stream) whose robot and run are those given (None: any),
+    whatever their namespace; old ``rig/<robot>/<stream>`` keys too (run ``""``)."""
+    wanted: dict[str, tuple | None] = {}
+    for topic, log_ns, rx_ns, payload in messages(path):
+        hit = wanted.get(topic, False)
+        if hit is False:
+            parsed = parse_key(topic)
+            ok = (
+                parsed is not None
+                and (streams is None or parsed[1] in streams)
+                and robot in (None, parsed[0].robot)
+                and run in (None, parsed[0].run)
+            )
+            hit = wanted[topic] = parsed if ok else None
+        if hit is not None:
+            yield hit[0], hit[1], topic, log_ns, rx_ns, payload
+
+
+def _one_run(path, stream: str, seen: RunKey, other: RunKey) -> ValueError:
+    if other.robot != seen.robot:
+        return ValueError(f"{path}: several robots publish {stream} ({seen.robot}, {other.robot}): name one (--robot)")
+    return ValueError(
+        f"{path}: several runs of {seen.robot} publish {stream} ({seen.run or 'no run id'}, "
+        f"{other.run or 'no run id'}): name one (--run)"
+    )
+
+
+def stream_messages(
+    path: str | Path, stream: str, robot: str | None = None, run: str | None = None
+) -> tuple[list[dict], dict]:
+    """The decoded messages of one robot's ``stream`` in one run and counts: messages,
+    malformed ones skipped, gaps in the sequence numbers, the topic, the namespace and
+    the run. A recording where several robots publish that stream needs ``robot``, one
+    with several runs of it ``run``."""
     mt = MESSAGE_TYPES[stream]
     rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
-    for topic, _, _, payload in messages(path, f"rig/{robot or '*'}/{stream}"):
-        if topic_seen is None:
-            topic_seen = topic
-        elif topic != topic_seen:
-            raise ValueError(f"{path}: several robots publish {stream} ({topic_seen}, {topic}): name one")
+    seen: RunKey | None = None
+    for rk, _, topic, _, _, payload in run_messages(path, (stream,), robot, run):
+        if seen is None:
+            seen, topic_seen = rk, topic
+        elif rk != seen:
+            raise _one_run(path, stream, seen, rk)
         try:
             m = mt.decode(payload)
         except MalformedPayload:
@@ -110,8 +167,21 @@ def stream_messages(path: str | Path, stream: str, robot: str | None = None) -> 
         last_seq = m["seq"]
         rows.append(m)
     if not rows:
-        raise ValueError(f"{path}: no {stream} messages" + (f" for robot {robot!r}" if robot else ""))
-    return rows, {"messages": len(rows), "malformed": bad, "sequence_gaps": gaps, "topic": topic_seen}
+        raise ValueError(
+            f"{path}: no {stream} messages"
+            + (f" for robot {robot!r}" if robot else "")
+            + (f" in run {run!r}" if run else "")
+        )
+    assert seen is not None
+    return rows, {
+        "messages": len(rows),
+        "malformed": bad,
+        "sequence_gaps": gaps,
+        "topic": topic_seen,
+        "namespace": seen.namespace,
+        "robot": seen.robot,
+        "run": seen.run,
+    }
 
 
 def _column(rows: list[dict], name: str) -> np.ndarray:
@@ -119,14 +189,14 @@ def _column(rows: list[dict], name: str) -> np.ndarray:
     return np.array([nan if r[name] is None else r[name] for r in rows], dtype=float)
 
 
-def state_arrays(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
+def state_arrays(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
     """The WMR's state stream as arrays named like ``rig run``'s channels, and the
     counts of ``stream_messages``.
 
     x, y, phi are the truth where the recording has it, else the controller's estimate:
     what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
     are not published and come back as NaN."""
-    rows, counts = stream_messages(path, "state", robot)
+    rows, counts = stream_messages(path, "state", robot, run)
     data = {c: _column(rows, f) for c, f in _FROM_STATE.items()}
     truth = rows[0]["x_true"] is not None
     for ax in ("x", "y", "phi"):
@@ -154,12 +224,12 @@ _PENDULUM_LOG = {
 }
 
 
-def pendulum_log(path: str | Path, robot: str | None = None) -> tuple[dict, dict]:
+def pendulum_log(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
     """The pendulum's balance and imu streams as the log ``rig reproduce pendulum``
     analyses (the periods both streams hold), and the counts of each. Where the
     recording has no truth (a real robot) the truth columns are the estimates."""
-    bal, bal_counts = stream_messages(path, "balance", robot)
-    imu, imu_counts = stream_messages(path, "imu", robot)
+    bal, bal_counts = stream_messages(path, "balance", robot, run)
+    imu, imu_counts = stream_messages(path, "imu", bal_counts["robot"], bal_counts["run"])
     by_seq = {m["seq"]: m for m in imu}
     pairs = [(b, by_seq[b["seq"]]) for b in bal if b["seq"] in by_seq]
     rows = {"balance": [b for b, _ in pairs], "imu": [i for _, i in pairs]}
@@ -168,14 +238,13 @@ def pendulum_log(path: str | Path, robot: str | None = None) -> tuple[dict, dict
     return log, {"balance": bal_counts, "imu": imu_counts, "periods": len(pairs), "truth": truth}
 
 
-def delivery_latency(path: str | Path, robot: str | None = None) -> dict | None:
+def delivery_latency(path: str | Path, robot: str | None = None, run: str | None = None) -> dict | None:
     """End-to-end latency of the pulse messages (state, balance) of a real-time run: from each sample's own
     time (its period's deadline, mapped to the wall clock by the ``loop`` stream's
     ``t0_unix_ns``) to the recorder's receive time (the MCAP publish time), in us: p50,
     p99, max and the count. None when the recording cannot say (a lockstep run)."""
     t0, lat = None, []
-    for topic, log_ns, rx_ns, payload in messages(path, f"rig/{robot or '*'}/*"):
-        stream = topic.rsplit("/", 1)[1]
+    for _, stream, _, log_ns, rx_ns, payload in run_messages(path, None, robot, run):
         if stream == "loop" and t0 is None:
             try:
                 t0 = LOOP.decode(payload)["t0_unix_ns"]

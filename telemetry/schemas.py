@@ -48,12 +48,13 @@ class Field:
     kind: str  #: number, integer, string, boolean, object, array
     description: str
     nullable: bool = False  #: may be null (e.g. the truth, absent on a real robot)
+    optional: bool = False  #: may be missing (a field added later: older recordings lack it)
 
 
 @dataclass(frozen=True)
 class MessageType:
     name: str  #: schema name, e.g. "afc_rig.State"
-    stream: str  #: the key's last part: rig/<robot>/<stream>
+    stream: str  #: the key's last part: <ns>/<robot>/<run>/<stream>
     description: str
     fields: tuple[Field, ...]
     #: one message a control period, ``seq`` the period's index (dashboards decimate it by
@@ -75,7 +76,7 @@ class MessageType:
             "description": self.description,
             "type": "object",
             "properties": props,
-            "required": list(self.field_names),
+            "required": [f.name for f in self.fields if not f.optional],
         }
 
     def blank(self, **values) -> dict:
@@ -108,6 +109,8 @@ class MessageType:
             raise MalformedPayload(f"{self.name}: expected a JSON object, got {type(msg).__name__}")
         for f in self.fields:
             if f.name not in msg:
+                if f.optional:
+                    continue
                 raise MalformedPayload(f"{self.name}: field {f.name!r} missing")
             v = msg[f.name]
             if v is None:
@@ -377,6 +380,9 @@ CONFIG = MessageType(
         Field("clock", "string", "realtime or lockstep"),
         Field("rate_hz", "number", "control rate, Hz"),
         Field("document", "object", "the scenario document as loaded (extends merged)"),
+        Field("namespace", "string", "the key space's namespace the run publishes in", optional=True),
+        Field("robot", "string", "the robot's name in the key space", optional=True),
+        Field("run", "string", "the run id (UTC start time and random digits), the key's run chunk", optional=True),
     ),
 )
 

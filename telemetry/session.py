@@ -1,44 +1,196 @@
-"""Zenoh sessions for the rig: the key space and a session that always closes.
+"""Zenoh sessions for the rig: the key space, defined once, and a session that always closes.
 
-Keys are ``rig/<robot>/<stream>`` (``key(robot, stream)``); a subscriber to every
-robot's state uses ``rig/*/state``.
+The key space (``key``, ``RunKey``)::
+
+    <ns>/<robot>/<run>/<stream>     a run's telemetry (state, balance, imu, joints, loop, events, config)
+    <ns>/<robot>/@cmd/<name>        commands to a robot, per robot and not per run (``command_key``)
+
+``ns`` is the namespace: ``--namespace``, else ``RIG_NAMESPACE``, else
+``default_namespace()`` (``rig-<login name>``, so two users' runs on one machine do not
+meet; docs/decisions.md). ``run`` is made when a run starts (``new_run_id``: its UTC start
+time to the millisecond and four random hex digits, so run ids sort by start time and
+two processes never make the same one); it is in the run's ``config`` message too.
+``@cmd`` is a Zenoh verbatim chunk: no ``*`` or ``**`` matches it, so a subscriber to
+every run (``runs_expr``) never receives a command and a command key never looks like a
+run. Key expressions: ``runs_expr(ns)`` every run in a namespace, ``robot_runs_expr(ns,
+robot)`` one robot's runs, ``run_expr(ns, robot, run)`` one run. ``parse_key`` reads a
+key back, including the single-run keys ``rig/<robot>/<stream>`` of older recordings
+(run ``LEGACY_RUN``).
 
 ``open_session()`` is a context manager. Its default is embedded: a peer on loopback
 that listens on the default endpoint if that port is free (so other local processes can
 connect to it, nothing to install) and otherwise a client that connects to it; multicast
 and gossip scouting are off in every configuration it builds, as this network is loopback only.
-``connect=`` joins a router or another peer; ``config_file=`` takes a Zenoh JSON5
+``connect=`` joins a router or another peer (the command line's ``--connect``, else
+``RIG_CONNECT``: ``resolve_connect``); ``config_file=`` takes a Zenoh JSON5
 configuration as is (scouting is still switched off). Leaving the ``with`` block
 undeclares what was declared through the session wrapper and closes the session, so no
 process hangs at exit.
 
 The default endpoint is ``DEFAULT_ENDPOINT`` (tcp/127.0.0.1:7447) unless the environment
-sets ``RIG_ZENOH_ENDPOINT``: two rigs on one machine that must not meet (two benches, the
-test suite's parallel workers) each take their own.
+sets ``RIG_ZENOH_ENDPOINT``: two rigs on one machine that must not meet at all (two
+benches, the test suite's parallel workers) each take their own.
 """
 
 from __future__ import annotations
 
+import getpass
 import json
 import os
 import re
+import secrets
 import socket
+import time
 from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ENDPOINT_VARIABLE = "RIG_ZENOH_ENDPOINT"
+NAMESPACE_VARIABLE = "RIG_NAMESPACE"
+CONNECT_VARIABLE = "RIG_CONNECT"
+COMMANDS = "@cmd"  #: the per-robot command chunk (verbatim: no wildcard matches it)
+LEGACY_RUN = ""  #: the run of a ``rig/<robot>/<stream>`` key (recordings made before run ids)
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
+_FORBIDDEN = "/*$?#"
 
 
-def key(robot: str, stream: str) -> str:
-    """``rig/<robot>/<stream>``; robot and stream are plain names (no / * $ #)."""
-    for what, v in (("robot", robot), ("stream", stream)):
-        if not _NAME.match(v):
-            raise ValueError(f"{what} name {v!r}: letters, digits, '-' and '_' only")
-    return f"rig/{robot}/{stream}"
+class NamespaceError(ValueError):
+    """A namespace or run id that is not one Zenoh key chunk (the message names the value)."""
+
+
+def check_chunk(value: str, what: str = "namespace") -> str:
+    """``value`` if it is one plain Zenoh key chunk: not empty, none of ``/ * $ ? #``, no
+    space, not starting with ``@`` (verbatim chunks are the rig's own: ``@cmd``)."""
+    bad = sorted({c for c in value if c in _FORBIDDEN or c.isspace()})
+    if not value or bad or value.startswith("@"):
+        why = (
+            "it is empty"
+            if not value
+            else f"it contains {' '.join(repr(c) for c in bad)}"
+            if bad
+            else "it starts with '@' (reserved)"
+        )
+        raise NamespaceError(f"{what} {value!r}: not one Zenoh key chunk ({why}; no / * $ ? # or spaces)")
+    return value
+
+
+def _name(what: str, v: str) -> str:
+    if not _NAME.match(v):
+        raise ValueError(f"{what} name {v!r}: letters, digits, '-' and '_' only")
+    return v
+
+
+def default_namespace() -> str:
+    """``rig-<login name>`` (characters a key chunk cannot hold become ``_``; ``rig-uid<N>``
+    where the login name is unknown): one user's processes on one machine meet, another
+    user's do not."""
+    try:
+        user = getpass.getuser()
+    except Exception:  # no USER/LOGNAME and no passwd entry (a bare container)
+        user = ""
+    user = re.sub(r"[^A-Za-z0-9_.\-]", "_", user).strip("_") or f"uid{os.getuid()}"
+    return f"rig-{user}"
+
+
+def resolve_namespace(flag: str | None = None) -> str:
+    """The namespace: ``flag`` (``--namespace``), else ``RIG_NAMESPACE``, else
+    ``default_namespace()``; ``NamespaceError`` naming the value and where it came from."""
+    if flag is not None:
+        return check_chunk(flag)
+    env = os.environ.get(NAMESPACE_VARIABLE)
+    if env is not None:
+        try:
+            return check_chunk(env)
+        except NamespaceError as exc:
+            raise NamespaceError(f"{NAMESPACE_VARIABLE}: {exc}") from None
+    return default_namespace()
+
+
+def resolve_connect(flag: str | None = None) -> str | None:
+    """The endpoint to connect to: ``flag`` (``--connect``), else ``RIG_CONNECT``, else
+    None (the embedded default)."""
+    return flag or os.environ.get(CONNECT_VARIABLE) or None
+
+
+def new_run_id(unix_ns: int | None = None) -> str:
+    """A run id: ``YYYYmmddTHHMMSS.mmmZ-xxxx``, the UTC start time to the millisecond and
+    four random hex digits. Sorted as strings, run ids are in start order (to the ms)."""
+    ns = time.time_ns() if unix_ns is None else unix_ns
+    s, ms = divmod(ns // 1_000_000, 1000)
+    return f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime(s))}.{ms:03d}Z-{secrets.token_hex(2)}"
+
+
+@dataclass(frozen=True, order=True)
+class RunKey:
+    """One run in the key space: ``<namespace>/<robot>/<run>/<stream>``."""
+
+    namespace: str
+    robot: str
+    run: str
+
+    def __post_init__(self) -> None:
+        check_chunk(self.namespace)
+        _name("robot", self.robot)
+        if self.run != LEGACY_RUN:
+            check_chunk(self.run, "run id")
+
+    def key(self, stream: str) -> str:
+        return key(self.namespace, self.robot, self.run, stream)
+
+    @property
+    def expr(self) -> str:
+        """Every stream of this run."""
+        return run_expr(self.namespace, self.robot, self.run)
+
+
+def key(ns: str, robot: str, run: str, stream: str) -> str:
+    """``<ns>/<robot>/<run>/<stream>``; robot and stream are plain names (no / * $ #)."""
+    check_chunk(ns)
+    _name("robot", robot)
+    check_chunk(run, "run id")
+    _name("stream", stream)
+    return f"{ns}/{robot}/{run}/{stream}"
+
+
+def command_key(ns: str, robot: str, name: str) -> str:
+    """``<ns>/<robot>/@cmd/<name>``: a command to a robot, whichever run it is in."""
+    check_chunk(ns)
+    return f"{ns}/{_name('robot', robot)}/{COMMANDS}/{_name('command', name)}"
+
+
+def runs_expr(ns: str) -> str:
+    """Every stream of every run in a namespace (commands excluded: ``@cmd`` is verbatim)."""
+    return f"{check_chunk(ns)}/*/*/*"
+
+
+def robot_runs_expr(ns: str, robot: str) -> str:
+    """Every stream of one robot's runs in a namespace."""
+    return f"{check_chunk(ns)}/{_name('robot', robot)}/*/*"
+
+
+def run_expr(ns: str, robot: str, run: str) -> str:
+    """Every stream of one run (``robot`` may be ``*``: a run id is unique on its own)."""
+    return f"{check_chunk(ns)}/{robot if robot == '*' else _name('robot', robot)}/{check_chunk(run, 'run id')}/*"
+
+
+@lru_cache(maxsize=4096)  # a subscriber parses the same few keys at every sample
+def parse_key(k: str) -> tuple[RunKey, str] | None:
+    """(the run, the stream) of a telemetry key; ``rig/<robot>/<stream>`` (older
+    recordings) is run ``LEGACY_RUN`` of namespace ``rig``; None for anything else (a
+    command, a foreign key)."""
+    parts = k.split("/")
+    try:
+        if len(parts) == 4 and parts[2] != COMMANDS:
+            return RunKey(parts[0], parts[1], parts[2]), parts[3]
+        if len(parts) == 3 and parts[0] == "rig":
+            return RunKey("rig", parts[1], LEGACY_RUN), parts[2]
+    except ValueError:
+        return None
+    return None
 
 
 def default_endpoint() -> str:

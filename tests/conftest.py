@@ -9,7 +9,8 @@
   naming the mark it needs.
 * Zenoh: each pytest process (each xdist worker) gets an embedded default endpoint of
   its own (``RIG_ZENOH_ENDPOINT``, inherited by the rig processes a test starts), so
-  parallel workers never meet on tcp/127.0.0.1:7447.
+  parallel workers never meet on tcp/127.0.0.1:7447; a namespace of its own
+  (``RIG_NAMESPACE``, unless set), and no ``RIG_CONNECT`` from the shell that started it.
 * Load-skips: a real-time test that cannot judge a comparison because the machine
   paused the run calls ``load_skip(reason)`` after asserting its safety invariants; it
   still passes or fails on those. Every run ends with the count of load-skips and their
@@ -33,6 +34,8 @@ def pytest_configure(config):
         from telemetry.session import free_endpoint
 
         os.environ["RIG_ZENOH_ENDPOINT"] = free_endpoint()
+    os.environ.setdefault("RIG_NAMESPACE", f"rig-test-{os.getpid()}")
+    os.environ.pop("RIG_CONNECT", None)  # a developer's endpoint is not the suite's
     config.pluginmanager.register(LoadSkips(), "afc-rig-load-skips")
 
 

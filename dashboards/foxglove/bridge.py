@@ -1,14 +1,19 @@
 """``rig foxglove``: the rig's Zenoh streams, live, on Foxglove's WebSocket protocol.
 
-A Zenoh subscriber (``rig/**`` by default) in front of a ``foxglove-sdk`` WebSocket
-server. Each key becomes a Foxglove channel on the same topic (``rig/wmr/state``...)
-with its stream's JSON Schema (``telemetry.schemas``: the same schema the MCAP recorder
-writes, so the layout in ``dashboards/foxglove/afc-rig-layout.json`` works on a live
-bridge and on a recording alike). Payloads are forwarded as they arrived (JSON, not
-decoded and re-encoded), after a check that they are valid messages of their stream:
-malformed ones are counted and dropped. The log time is the receive time (Unix ns), as
-Foxglove expects of a live source; the layout plots against each message's own ``t``.
-The server binds to 127.0.0.1 unless told otherwise.
+A Zenoh subscriber to every run in its namespace (``<ns>/*/*/*``), or to one run
+(``--run``), in front of a ``foxglove-sdk`` WebSocket server. Per robot it follows one
+run, the pinned one or else the newest it has seen (run ids sort by start time), and
+republishes that run's streams on stable Foxglove topics ``<robot>/<stream>``
+(``topic()``: ``wmr/state``...), so the layouts in ``dashboards/foxglove/`` name topics
+that exist whichever run is live. Which run that is goes on ``<robot>/run`` (namespace,
+robot, run, the run it switched from, pinned or not): sent at each switch and every
+second for clients that connect later; a switch is printed too. Messages of a robot's
+older runs are counted (``other_runs``) and dropped. Each topic has its stream's JSON
+Schema (``telemetry.schemas``: the same schema the MCAP recorder writes). Payloads are
+forwarded as they arrived (JSON, not decoded and re-encoded), after a check that they
+are valid messages of their stream: malformed ones are counted and dropped. The log time
+is the receive time (Unix ns), as Foxglove expects of a live source; the layout plots
+against each message's own ``t``. The server binds to 127.0.0.1 unless told otherwise.
 """
 
 from __future__ import annotations
@@ -18,48 +23,128 @@ import sys
 import threading
 import time
 
+import orjson
+
 from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+from telemetry.session import parse_key, resolve_namespace, run_expr, runs_expr
+
+RUN = "run"  #: the topic ``<robot>/run``: the run the bridge shows for that robot
+RUN_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "afc_rig.BridgedRun",
+    "description": "The run whose streams the bridge republishes on <robot>/<stream>.",
+    "type": "object",
+    "properties": {
+        "namespace": {"type": "string", "description": "the namespace"},
+        "robot": {"type": "string", "description": "the robot"},
+        "run": {"type": "string", "description": "the run id shown"},
+        "switched_from": {"type": ["string", "null"], "description": "the run shown before it, if any"},
+        "pinned": {"type": "boolean", "description": "chosen with --run (else the newest run seen)"},
+        "other_runs": {"type": "integer", "description": "messages of the robot's older runs dropped"},
+    },
+    "required": ["namespace", "robot", "run", "switched_from", "pinned", "other_runs"],
+}
+
+
+def topic(robot: str, stream: str) -> str:
+    """The Foxglove topic of a robot's stream (``wmr/state``) or of its run (``wmr/run``)."""
+    return f"{robot}/{stream}"
 
 
 class FoxgloveBridge:
-    def __init__(self, session, *, key_expr: str = "rig/**", host: str = "127.0.0.1", port: int = 8765) -> None:
+    def __init__(
+        self,
+        session,
+        *,
+        namespace: str | None = None,
+        run: str | None = None,
+        key_expr: str | None = None,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+    ) -> None:
         import foxglove
 
         self._foxglove = foxglove
+        self.namespace = resolve_namespace(namespace)
+        self.pinned_run = run
+        self.key_expr = key_expr or (run_expr(self.namespace, "*", run) if run else runs_expr(self.namespace))
         self.context = foxglove.Context()  # its own: several bridges (tests) never share channels
         self.server = foxglove.start_server(name="afc-rig", host=host, port=port, context=self.context)
         self.port = self.server.port
         self.channels: dict[str, object] = {}
-        self.forwarded = self.malformed = 0
+        self.runs: dict[str, dict] = {}  #: robot -> what its <robot>/run topic says
+        self.forwarded = self.malformed = self.other_runs = 0
         self.lock = threading.Lock()
-        session.subscriber(key_expr, self._on_sample)
+        session.subscriber(self.key_expr, self._on_sample)
 
-    def _channel(self, topic: str, stream: str):
-        ch = self.channels.get(topic)
+    def _channel(self, name: str, mt=None):
+        ch = self.channels.get(name)
         if ch is None:
-            mt = MESSAGE_TYPES[stream]
-            schema = self._foxglove.Schema(name=mt.name, encoding="jsonschema", data=mt.schema_bytes())
-            ch = self.channels[topic] = self._foxglove.Channel(
-                topic, schema=schema, message_encoding="json", context=self.context
+            if mt is None:
+                data = orjson.dumps(RUN_SCHEMA)
+                schema = self._foxglove.Schema(name=RUN_SCHEMA["title"], encoding="jsonschema", data=data)
+            else:
+                schema = self._foxglove.Schema(name=mt.name, encoding="jsonschema", data=mt.schema_bytes())
+            ch = self.channels[name] = self._foxglove.Channel(
+                name, schema=schema, message_encoding="json", context=self.context
             )
         return ch
 
     def _on_sample(self, sample) -> None:
-        topic = str(sample.key_expr)
+        key = str(sample.key_expr)
         payload = sample.payload.to_bytes()
-        mt = MESSAGE_TYPES.get(topic.rsplit("/", 1)[-1])
+        parsed = parse_key(key)
+        mt = MESSAGE_TYPES.get(parsed[1]) if parsed is not None else None
         try:
-            if mt is None:
-                raise MalformedPayload(f"no message type for {topic}")
+            if parsed is None or mt is None:
+                raise MalformedPayload(f"no message type for {key}")
             mt.decode(payload)
         except MalformedPayload:
             with self.lock:
                 self.malformed += 1
             return
+        rk = parsed[0]
+        announce = None
         with self.lock:
-            ch = self._channel(topic, mt.stream)
+            shown = self.runs.get(rk.robot)
+            if shown is None or shown["run"] != rk.run:
+                pinned_out = self.pinned_run is not None and rk.run != self.pinned_run
+                if pinned_out or (shown is not None and rk.run < shown["run"]):
+                    self.other_runs += 1
+                    if shown:
+                        shown["other_runs"] += 1
+                    return
+                announce = self.runs[rk.robot] = {
+                    "namespace": rk.namespace,
+                    "robot": rk.robot,
+                    "run": rk.run,
+                    "switched_from": shown["run"] if shown else None,
+                    "pinned": self.pinned_run is not None,
+                    "other_runs": shown["other_runs"] if shown else 0,
+                }
+            ch = self._channel(topic(rk.robot, mt.stream), mt)
             self.forwarded += 1
+        if announce is not None:
+            self._log_run(announce)
+            was = f" (was {announce['switched_from']})" if announce["switched_from"] else ""
+            print(
+                f"rig foxglove: {rk.robot}/* shows run {rk.run} of namespace {rk.namespace}{was}",
+                file=sys.stderr,
+                flush=True,
+            )
         ch.log(payload, log_time=time.time_ns())
+
+    def _log_run(self, info: dict) -> None:
+        with self.lock:
+            ch = self._channel(topic(info["robot"], RUN))
+        ch.log(orjson.dumps(info), log_time=time.time_ns())
+
+    def announce(self) -> None:
+        """Say again which run each robot's topics show (for clients that came later)."""
+        with self.lock:
+            shown = [dict(v) for v in self.runs.values()]
+        for info in shown:
+            self._log_run(info)
 
     def close(self) -> None:
         for ch in self.channels.values():
@@ -68,23 +153,31 @@ class FoxgloveBridge:
 
 
 def main(args) -> int:
-    from telemetry.session import open_session
+    from telemetry.session import open_session, resolve_connect
 
     stopped = threading.Event()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: stopped.set())
-    with open_session(args.connect, args.zenoh_config, args.listen) as session:
-        bridge = FoxgloveBridge(session, key_expr=args.key, host=args.host, port=args.port)
+    with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
+        bridge = FoxgloveBridge(
+            session, namespace=args.namespace, run=args.run, key_expr=args.key, host=args.host, port=args.port
+        )
         try:
+            which = f"run {args.run}" if args.run else "the newest run of each robot"
             print(
                 f"rig foxglove: ws://{args.host}:{bridge.port}/ (open it in Foxglove: Open connection -> "
-                "Foxglove WebSocket; layout dashboards/foxglove/afc-rig-layout.json)",
+                f"Foxglove WebSocket; layout dashboards/foxglove/afc-rig-layout.json); {bridge.key_expr}, {which} "
+                "on <robot>/<stream>, which run on <robot>/run",
                 file=sys.stderr,
                 flush=True,
             )
             while not stopped.wait(1.0):
-                pass
+                bridge.announce()
         finally:
             bridge.close()
-    print(f"rig foxglove: forwarded {bridge.forwarded} messages, {bridge.malformed} malformed dropped", file=sys.stderr)
+    print(
+        f"rig foxglove: forwarded {bridge.forwarded} messages, {bridge.malformed} malformed and "
+        f"{bridge.other_runs} of older runs dropped",
+        file=sys.stderr,
+    )
     return 0

@@ -5,10 +5,13 @@ voltages) and ``afc-rig-arm-layout.json`` (the arm: joints, errors, torques, wha
 controller learned).
 
 ``python -m dashboards.foxglove.layout [--kind wmr|pendulum|arm] [--robot NAME] [--out FILE]``
-regenerates them; a test checks the committed files are what this builds and that every message path names a
-field of the rig's schemas. Time plots use each message's own ``t`` as the x axis, so the
-layout reads the same on a live bridge (log time = receive time) and on an MCAP
-recording (log time = ``t``).
+regenerates them; a test checks the committed files are what this builds, that every message path names a
+field of the rig's schemas and every topic one the bridge serves. The topics are the
+bridge's stable ``<robot>/<stream>`` (``dashboards.foxglove.bridge.topic``: the run it
+follows, whichever that is) and ``<robot>/run`` (which run that is, in a panel). Time
+plots use each message's own ``t`` as the x axis (log time is the receive time on a live
+bridge). An MCAP recording keeps the Zenoh keys, ``<ns>/<robot>/<run>/<stream>``: for
+these layouts, ``rig replay`` it with ``rig foxglove`` running.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import json
 from pathlib import Path
 
 import foxglove.layouts as fl
+
+from dashboards.foxglove.bridge import RUN, topic
 
 HERE = Path(__file__).resolve().parent
 LAYOUT_FILE = HERE / "afc-rig-layout.json"
@@ -86,12 +91,12 @@ def _split(direction, *panels):
 
 def _run_panels(robot: str, pulse: str) -> tuple:
     """The panels every robot's layout has: motors enabled (from its pulse stream), the
-    run's configuration, the event log, the loop's lateness."""
-    loop = f"rig/{robot}/loop"
+    run shown and its configuration, the event log, the loop's lateness."""
+    loop = topic(robot, "loop")
     status = fl.IndicatorPanel(
         title="motors",
         config=fl.IndicatorConfig(
-            path=f"rig/{robot}/{pulse}.enable",
+            path=f"{topic(robot, pulse)}.enable",
             style="background",
             fallback_color="#b00000",
             fallback_label="no data",
@@ -113,15 +118,19 @@ def _run_panels(robot: str, pulse: str) -> tuple:
             show_legend=True,
         ),
     )
-    event_log = fl.TablePanel(title="faults and events", config=fl.TableConfig(topic_path=f"rig/{robot}/events"))
+    event_log = fl.TablePanel(title="faults and events", config=fl.TableConfig(topic_path=topic(robot, "events")))
     config = fl.RawMessagesPanel(
-        title="run configuration", config=fl.RawMessagesConfig(topic_path=f"rig/{robot}/config")
+        title="run configuration", config=fl.RawMessagesConfig(topic_path=topic(robot, "config"))
     )
-    return status, config, event_log, lat
+    run = fl.RawMessagesPanel(
+        title="run shown (namespace, run id, the run it switched from)",
+        config=fl.RawMessagesConfig(topic_path=topic(robot, RUN)),
+    )
+    return status, _split("column", run, config), event_log, lat
 
 
 def build(robot: str = "wmr") -> fl.Layout:
-    state = f"rig/{robot}/state"
+    state = topic(robot, "state")
     path = _xy(
         state,
         "path of C: reference, estimate, truth",
@@ -169,7 +178,7 @@ PENDULUM_IMU_PLOTS = (
 
 
 def build_pendulum(robot: str = "pendulum") -> fl.Layout:
-    balance, imu = f"rig/{robot}/balance", f"rig/{robot}/imu"
+    balance, imu = topic(robot, "balance"), topic(robot, "imu")
     speed, yaw, volts, amps = _timed(balance, PENDULUM_BALANCE_PLOTS)
     tilt, gyro = _timed(imu, PENDULUM_IMU_PLOTS)
     status, config, event_log, lat = _run_panels(robot, "balance")
@@ -219,7 +228,7 @@ ARM_PLOTS = (
 
 
 def build_arm(robot: str = "arm") -> fl.Layout:
-    q1, q2, err, tq, f, norms, amps, afc = _timed(f"rig/{robot}/joints", ARM_PLOTS)
+    q1, q2, err, tq, f, norms, amps, afc = _timed(topic(robot, "joints"), ARM_PLOTS)
     status, config, event_log, lat = _run_panels(robot, "joints")
     return fl.Layout(
         content=_split(

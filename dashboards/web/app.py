@@ -11,8 +11,10 @@ estimate, truth), errors, torques, fuzzy estimates and learned norms, currents a
 estimates from ``joints``. The models a test or a person can inspect by
 name: one source per stream, named as the stream (``state``; ``balance`` and ``imu``; ``joints``),
 their published values; ``events`` (faults, re-arms and refusals; overruns are counted,
-not listed), ``lateness_hist``, ``status`` (the run's state as text) and ``robot`` (the
-chooser).
+not listed; a switch to a newer run is listed, as a ``run`` event), ``lateness_hist``,
+``status`` (the run's state as text: it starts with the namespace, the robot and the run
+shown, says whether that run is pinned or the newest followed, and names the run it
+switched from) and ``robot`` (the chooser).
 """
 
 from __future__ import annotations
@@ -335,7 +337,11 @@ class DashboardSession:
             },
             name="lateness_hist",
         )
-        self.status = Div(name="status", text="waiting for telemetry on rig/* ...", sizing_mode="stretch_width")
+        self.status = Div(
+            name="status",
+            text=f"waiting for telemetry in namespace {html.escape(hub.namespace)} ...",
+            sizing_mode="stretch_width",
+        )
         self.chooser = Select(name="robot", title="robot", value=robot or "", options=[robot] if robot else [])
         self.chooser.on_change("value", self._choose)
         self.lat_fig = figure(
@@ -394,7 +400,9 @@ class DashboardSession:
             return
         snap = self.hub.snapshot(self.robot, self.generation, self.kept, self.events_seen)
         if snap is None:
-            self.status.text = f"waiting for telemetry on rig/{html.escape(self.robot)}/* ..."
+            self.status.text = (
+                f"waiting for telemetry of {html.escape(self.robot)} in namespace {html.escape(self.hub.namespace)} ..."
+            )
             return
         if snap["generation"] != self.generation or (snap["kind"] is not None and snap["kind"] != self.kind):
             self._clear(snap["kind"])
@@ -443,7 +451,20 @@ def _status_html(snap: dict) -> str:
         )
     else:
         arm = "<b style='color:#080'>armed</b>" if last.get("enable") else "<b>disarmed</b>"
+    run = html.escape(str(snap["run"]))
+    if snap["pinned"]:
+        which = f"run <b>{run}</b> (pinned)"
+    elif snap["switched_from"]:
+        which = (
+            f"run <b>{run}</b> <b style='color:#b60'>(switched to the newest run from "
+            f"{html.escape(snap['switched_from'])})</b>"
+        )
+    else:
+        which = f"run <b>{run}</b> (the newest)"
     fields = [
+        f"namespace <b>{html.escape(snap['namespace'])}</b>",
+        f"robot <b>{html.escape(snap['robot'])}</b>",
+        which,
         data,
         arm,
         f"scheme <b>{html.escape(str(cfg.get('controller', '?')))}</b>",

@@ -48,13 +48,19 @@ def dashboard_server(
 
 def main(args) -> int:
     from dashboards.hub import TelemetryHub
-    from telemetry.session import open_session
+    from telemetry.session import open_session, resolve_connect, resolve_namespace
 
     if args.refresh_ms > 100:
         print("rig dashboard: --refresh-ms above 100 refreshes less than ten times a second", file=sys.stderr)
-    with open_session(args.connect, args.zenoh_config, args.listen) as session:
+    ns = resolve_namespace(args.namespace)
+    with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
         hub = TelemetryHub(
-            session, display_hz=args.display_hz, window_s=args.window_s, stale_after_s=args.stale_after_s
+            session,
+            namespace=ns,
+            run=args.run,
+            display_hz=args.display_hz,
+            window_s=args.window_s,
+            stale_after_s=args.stale_after_s,
         )
         try:
             with dashboard_server(
@@ -67,8 +73,9 @@ def main(args) -> int:
 
                 for s in (signal.SIGINT, signal.SIGTERM):
                     signal.signal(s, stop)
+                which = f"run {args.run}" if args.run else "the newest run of each robot"
                 print(
-                    f"rig dashboard: serving http://{args.host}:{args.port}/ (Ctrl-C stops)",
+                    f"rig dashboard: serving http://{args.host}:{args.port}/ (Ctrl-C stops); namespace {ns}, {which}",
                     file=sys.stderr,
                     flush=True,
                 )

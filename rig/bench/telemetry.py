@@ -26,7 +26,7 @@ from dataclasses import replace
 from rig.exits import EXIT_OK
 from telemetry.rows import WmrRows
 from telemetry.schemas import STATE
-from telemetry.session import free_endpoint, open_session
+from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 
 N_MESSAGES = 100_000
 
@@ -105,7 +105,7 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
     want = n * len(layout.streams)
     with open_session(listen=ep) as b:
         for stream in layout.streams:
-            b.subscriber(f"rig/bench/{stream}", lambda s: got.__setitem__(0, got[0] + 1))
+            b.subscriber(f"{resolve_namespace()}/bench/*/{stream}", lambda s: got.__setitem__(0, got[0] + 1))
         with TelemetryPublisher("bench", layout, connect=ep, queue_size=n + 1, flush_s=0.001) as pub:
             pub.wait_for_subscribers(5.0)
             t0 = time.perf_counter()
@@ -130,8 +130,9 @@ def recorder_rate(n: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp, open_session(listen=free_endpoint()) as s:
         rec = Recorder(s, tmp, "bench/none")
         now = time.time_ns()
+        state = key(resolve_namespace(), "bench", new_run_id(), "state")
         for k in range(n):
-            rec.inbox.append(("rig/bench/state", _state_payload(k), now))
+            rec.inbox.append((state, _state_payload(k), now))
         t0 = time.perf_counter()
         rec._write_pending()
         rec.sink.flush()
@@ -152,7 +153,10 @@ def latency(duration_s: float) -> dict:
     ep = free_endpoint()
     arrivals: list = []
     with open_session(listen=ep) as b:
-        b.subscriber("rig/lat/state", lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())))
+        b.subscriber(
+            f"{resolve_namespace()}/lat/*/state",
+            lambda s: arrivals.append((time.perf_counter_ns(), s.payload.to_bytes())),
+        )
         with prepared(sc, clock="realtime", duration_s=duration_s) as loop:
             with TelemetryPublisher("lat", WmrRows(sc.controller.torque_constant), connect=ep) as pub:
                 pub.wait_for_subscribers(5.0)

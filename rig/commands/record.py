@@ -26,16 +26,24 @@ def main(args) -> int:
             return EXIT_FAILED
         print(f"wrote {dst}: {n} messages recovered")
         return EXIT_OK
-    from telemetry.session import open_session
+    from telemetry.session import open_session, resolve_connect, resolve_namespace, run_expr, runs_expr
 
+    ns = resolve_namespace(args.namespace)
+    key = args.key or (run_expr(ns, "*", args.run) if args.run else runs_expr(ns))
     try:
-        with open_session(args.connect, args.zenoh_config, args.listen) as session:
+        with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
             rec = Recorder(
-                session, args.out, args.key, flush_ms=args.flush_ms, rotate_mb=args.rotate_mb, rotate_s=args.rotate_s
+                session,
+                args.out,
+                key,
+                flush_ms=args.flush_ms,
+                rotate_mb=args.rotate_mb,
+                rotate_s=args.rotate_s,
+                metadata={"namespace": ns},
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
             print(
-                f"rig record: recording {args.key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
+                f"rig record: recording {key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
                 f"SIGINT/SIGTERM to stop",
                 file=sys.stderr,
                 flush=True,

@@ -12,11 +12,12 @@ import numpy as np
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
-def _config(path) -> dict:
-    from telemetry.replay import messages
+def _config(path, counts: dict) -> dict:
+    """The config message of the run whose stream ``counts`` describe."""
+    from telemetry.replay import run_messages
     from telemetry.schemas import CONFIG, MalformedPayload
 
-    for _, _, _, payload in messages(path, "rig/*/config"):
+    for *_, payload in run_messages(path, ("config",), counts["robot"], counts["run"]):
         try:
             return CONFIG.decode(payload)
         except MalformedPayload:
@@ -32,9 +33,9 @@ def report(args) -> int:
     from telemetry.replay import delivery_latency, state_arrays
 
     try:
-        if _has(args.file, "balance", args.robot):
+        if _has(args.file, "balance", args.robot, args.run):
             return _pendulum_report(args)
-        data, counts = state_arrays(args.file, args.robot)
+        data, counts = state_arrays(args.file, args.robot, args.run)
     except (OSError, ValueError) as exc:
         print(f"rig report: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -43,7 +44,7 @@ def report(args) -> int:
         data["t"].tolist(), data["x_ref"].tolist(), data["y_ref"].tolist(), data["x"].tolist(), data["y"].tolist()
     ):
         acc.add(*row)
-    cfg = _config(args.file)
+    cfg = _config(args.file, counts)
     result = RunResult(
         cfg.get("scenario", Path(args.file).stem),
         cfg.get("controller", "?"),
@@ -58,7 +59,7 @@ def report(args) -> int:
         "recording": str(args.file),
         "counts": counts,
         "metrics_from": "truth" if counts["truth"] else "estimate",
-        "delivery_latency": delivery_latency(args.file, args.robot),
+        "delivery_latency": delivery_latency(args.file, counts["robot"], counts["run"]),
         "figures": [str(p) for p in plot_run(result, out)],
     }
     write_json(out / "results.json", summary)
@@ -67,7 +68,8 @@ def report(args) -> int:
     else:
         m = result.metrics
         print(
-            f"{result.controller} on {result.scenario} from {args.file}: {counts['messages']} state messages "
+            f"{result.controller} on {result.scenario} from {args.file} (run {counts['run'] or '-'} of "
+            f"{counts['robot']}): {counts['messages']} state messages "
             f"({counts['malformed']} malformed skipped, {counts['sequence_gaps']} gaps in the sequence)"
         )
         print(
@@ -84,10 +86,10 @@ def report(args) -> int:
     return EXIT_OK
 
 
-def _has(path, stream: str, robot: str | None) -> bool:
-    from telemetry.replay import messages
+def _has(path, stream: str, robot: str | None, run: str | None) -> bool:
+    from telemetry.replay import run_messages
 
-    return next(iter(messages(path, f"rig/{robot or '*'}/{stream}")), None) is not None
+    return next(iter(run_messages(path, (stream,), robot, run)), None) is not None
 
 
 def _pendulum_report(args) -> int:
@@ -98,8 +100,8 @@ def _pendulum_report(args) -> int:
     from rig.reproduce import pendulum as rp
     from telemetry.replay import delivery_latency, pendulum_log
 
-    log, counts = pendulum_log(args.file, args.robot)
-    cfg = _config(args.file)
+    log, counts = pendulum_log(args.file, args.robot, args.run)
+    cfg = _config(args.file, counts["balance"])
     run = (cfg.get("document") or {}).get("run", {})
     log["step_s"] = float(run.get("step_s", 5.0))
     out = Path(args.out)
@@ -115,7 +117,7 @@ def _pendulum_report(args) -> int:
         "table_v": rp.table_v(log),
         "tilt": rp.tilt_quality(log) if counts["truth"] else None,
         "max_abs_tilt_deg": float(np.degrees(np.nanmax(np.abs(log["theta3"])))),
-        "delivery_latency": delivery_latency(args.file, args.robot),
+        "delivery_latency": delivery_latency(args.file, counts["balance"]["robot"], counts["balance"]["run"]),
         "figures": [str(rp.plot({name: log}, out))],
     }
     write_json(out / "results.json", summary)
@@ -149,18 +151,19 @@ def _pendulum_report(args) -> int:
 
 def replay(args) -> int:
     from telemetry.replay import replay as run_replay
-    from telemetry.session import open_session
+    from telemetry.session import open_session, resolve_connect
 
     stopped = []
     old = {s: signal.signal(s, lambda *_: stopped.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with open_session(args.connect, args.zenoh_config, args.listen) as session:
+        with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
             n = run_replay(
                 session,
                 args.file,
                 speed=None if args.max else args.speed,
                 loop=args.loop,
                 key_expr=args.key,
+                namespace=args.namespace,
                 stop=lambda: bool(stopped),
             )
     except (OSError, ValueError) as exc:

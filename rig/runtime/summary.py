@@ -124,4 +124,10 @@ def exit_code(result) -> int:
 
 def telemetry_summary(pub) -> dict:
     """A closed publisher's final counts, for the run's summary."""
-    return {"published": pub.published, "dropped": pub.dropped, "error": pub.error, "publisher_cpu_s": pub.cpu_s}
+    return {
+        "published": pub.published,
+        "dropped": pub.dropped,
+        "error": pub.error,
+        "publisher_cpu_s": pub.cpu_s,
+        "keys": pub.run_key.expr,  #: <ns>/<robot>/<run>/*: where the run published
+    }

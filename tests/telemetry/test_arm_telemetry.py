@@ -28,7 +28,7 @@ def recorded(tmp_path_factory):
     sc = load(ARM, ARM.directory / "arm-sine.toml")
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as rec_s:
-        rec = Recorder(rec_s, out, "rig/**", flush_ms=50)
+        rec = Recorder(rec_s, out, flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
         with ExitStack() as stack:
@@ -48,7 +48,7 @@ def recorded(tmp_path_factory):
             res = loop.run()
             final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample, "norms": loop.ctrl.scheme.norms()}
         deadline = time.monotonic() + 20
-        while rec.counts.get("rig/arm-bot/joints", 0) < res.periods and time.monotonic() < deadline:
+        while rec.counts.get(pub.run_key.key("joints"), 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)
         rec.stop()

@@ -31,7 +31,7 @@ def recorded(tmp_path_factory):
     sc = pendulum_control.load(pendulum_control.find("pendulum-steps"))
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as rec_s:
-        rec = Recorder(rec_s, out, "rig/**", flush_ms=50)
+        rec = Recorder(rec_s, out, flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
         with ExitStack() as stack:
@@ -51,7 +51,7 @@ def recorded(tmp_path_factory):
             res = loop.run()
             final = {"diag": loop.ctrl.diag, "truth": loop.truth_sample}  # what the last period saw
         deadline = time.monotonic() + 10
-        while rec.counts.get("rig/pend-bot/imu", 0) < res.periods and time.monotonic() < deadline:
+        while rec.counts.get(pub.run_key.key("imu"), 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)
         rec.stop()

@@ -15,14 +15,15 @@ from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.rows import WmrRows
 from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
-from telemetry.session import free_endpoint, key, make_config, open_session
+from telemetry.session import free_endpoint, make_config, open_session
 
 
 def test_every_schema_describes_every_field():
     for stream, mt in MESSAGE_TYPES.items():
         schema = mt.json_schema()
         assert schema["title"] == mt.name and mt.stream == stream
-        assert schema["required"] == list(mt.field_names) == list(schema["properties"])
+        assert list(schema["properties"]) == list(mt.field_names)
+        assert schema["required"] == [f.name for f in mt.fields if not f.optional]
         assert all(p["description"] for p in schema["properties"].values())
         json.loads(mt.schema_bytes())
 
@@ -61,10 +62,7 @@ def test_wrong_type_and_truncation_are_refused():
         LOOP.decode(orjson.dumps({**{f: 1 for f in LOOP.field_names}, "seq": True}))
 
 
-def test_keys_and_configs():
-    assert key("wmr", "state") == "rig/wmr/state"
-    with pytest.raises(ValueError, match="robot name"):
-        key("a/b", "state")
+def test_configs_turn_scouting_off():
     cfg = json.loads(make_config(connect="tcp/127.0.0.1:1").get_json("scouting/multicast/enabled"))
     assert cfg is False
 
@@ -87,11 +85,15 @@ def test_a_run_published_over_loopback_arrives_whole():
             bad.append(exc)
 
     with open_session(listen=endpoint) as b:
-        b.subscriber("rig/test-bot/*", on_sample)
+        b.subscriber("t-pub/test-bot/*/*", on_sample)
         sc.faults = ()
         with prepared(sc, clock="lockstep", duration_s=1.0) as loop:
             with TelemetryPublisher(
-                "test-bot", WmrRows(sc.controller.torque_constant), connect=endpoint, queue_size=256
+                "test-bot",
+                WmrRows(sc.controller.torque_constant),
+                namespace="t-pub",
+                connect=endpoint,
+                queue_size=256,
             ) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
@@ -99,7 +101,7 @@ def test_a_run_published_over_loopback_arrives_whole():
                 res = loop.run()
                 loop.wd.estop.trigger("test")  # an event after the run, published on close
                 loop.wd.check(loop.hw.read(), res.simulated_s + 1e-3, res.periods)
-                replies = b.get("rig/test-bot/config")  # asked after the run: the queryable answers
+                replies = b.get("t-pub/test-bot/*/config")  # asked after the run: the queryable answers
         deadline = time.monotonic() + 5.0
         while len(got["state"]) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -114,7 +116,15 @@ def test_a_run_published_over_loopback_arrives_whole():
     assert s["tau_meas_r"] == pytest.approx(sc.controller.torque_constant * s["i_r"])
     assert s["lateness_us"] == 0.0 and s["compute_us"] > 0  # lockstep: no deadline to be late for
     assert got["config"][0]["scenario"] == "robot-circle"
-    assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [("rig/test-bot/config", sc.run.controller)]
+    run = pub.run_key.run
+    assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [
+        (f"t-pub/test-bot/{run}/config", sc.run.controller)
+    ]
+    assert (got["config"][0]["namespace"], got["config"][0]["robot"], got["config"][0]["run"]) == (
+        "t-pub",
+        "test-bot",
+        run,
+    )
     assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
     assert [e["reason"] for e in got["events"]] == ["estop"]
     last = got["loop"][-1]
@@ -157,8 +167,8 @@ def test_a_full_queue_drops_the_oldest_and_counts_it():
     endpoint = free_endpoint()
     got = []
     with open_session(listen=endpoint) as b:
-        b.subscriber("rig/q/*", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
-        pub = TelemetryPublisher("q", WmrRows(1.0), connect=endpoint, queue_size=10, flush_s=10.0)
+        b.subscriber("t-q/q/*/*", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
+        pub = TelemetryPublisher("q", WmrRows(1.0), namespace="t-q", connect=endpoint, queue_size=10, flush_s=10.0)
         try:
             assert pub.wait_for_subscribers(5.0)
             per_call_us = _hand_over(pub, 25)
@@ -243,11 +253,11 @@ def test_every_event_is_published_beyond_the_runs_own_bound():
     n = MAX_RECORDED + 200
     with open_session(listen=endpoint) as b:
         b.subscriber(
-            "rig/ev-bot/*",
+            "t-ev/ev-bot/*/*",
             lambda s: str(s.key_expr).endswith("/events") and got.append(EVENT.decode(s.payload.to_bytes())),
         )
         with prepared(sc, clock="lockstep", duration_s=0.1) as loop:
-            with TelemetryPublisher("ev-bot", WmrRows(1.0), connect=endpoint) as pub:
+            with TelemetryPublisher("ev-bot", WmrRows(1.0), namespace="t-ev", connect=endpoint) as pub:
                 assert pub.wait_for_subscribers(5.0)
                 pub.attach(loop, sc, sc.run.controller, "lockstep")
                 for k in range(n):

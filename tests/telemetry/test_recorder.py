@@ -14,7 +14,13 @@ from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
 from telemetry.rows import WmrRows
-from telemetry.session import free_endpoint, open_session
+from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace
+
+
+def _is(topic, robot, stream=None):
+    """Whether a recorded topic is ``robot``'s (``stream``'s, if given), whatever its run."""
+    parsed = parse_key(topic)
+    return parsed is not None and parsed[0].robot == robot and stream in (None, parsed[1])
 
 
 def read_all(path):
@@ -28,13 +34,13 @@ def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
     sc = load_scenario("robot-circle")
     junk = (b"", b"\x00\x01garbage", b'{"seq": 1}', os.urandom(40))
     res, rec = _record_run(tmp_path, sc, robot="rec-bot", junk=junk)
-    assert rec.malformed == {"rig/rec-bot/state": 4}
+    assert rec.malformed == {key(resolve_namespace(), "rec-bot", "junk", "state"): 4}
     msgs = read_all(rec.files[0])
-    states = [m for m in msgs if m[0] == "rig/rec-bot/state"]
+    states = [m for m in msgs if _is(m[0], "rec-bot", "state")]
     assert [m[2] for m in states] == list(range(res.periods))  # every one, in order
     assert states[100][3] == 100_000_000  # log time = the sample's own t, ns
     assert {m[1] for m in msgs} == {"jsonschema"}
-    assert any(m[0] == "rig/rec-bot/config" for m in msgs)
+    assert any(_is(m[0], "rec-bot", "config") for m in msgs)
 
 
 def test_an_unwritable_folder_is_a_clear_error(tmp_path):
@@ -125,7 +131,7 @@ def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
         out, err = rec.communicate(timeout=20)
     assert rec.returncode == 0, err
     files = sorted(tmp_path.glob("*.mcap"))
-    states = [m for f in files for m in read_all(f) if m[0] == "rig/proc-bot/state"]
+    states = [m for f in files for m in read_all(f) if _is(m[0], "proc-bot", "state")]
     assert len(states) == summary["periods"] == 2000
     assert [m[2] for m in states] == list(range(2000))
 
@@ -136,13 +142,13 @@ def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
     and the (stopped) recorder."""
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as rec_s:
-        rec = Recorder(rec_s, tmp_path / "rec", "rig/**", flush_ms=50)
+        rec = Recorder(rec_s, tmp_path / "rec", flush_ms=50)  # every run in this process's namespace
         worker = threading.Thread(target=rec.run)
         worker.start()
         if junk:
             with open_session(connect=endpoint) as pub_s:
                 time.sleep(0.3)
-                bad = pub_s.publisher(f"rig/{robot}/state")
+                bad = pub_s.publisher(key(resolve_namespace(), robot, "junk", "state"))
                 for payload in junk:
                     bad.put(payload)
         with prepared(sc, clock="lockstep", duration_s=seconds) as loop:
@@ -152,7 +158,7 @@ def _record_run(tmp_path, sc, seconds=1.0, robot="rep-bot", junk=()):
                 loop.add_sink(pub)
                 res = loop.run()
         deadline = time.monotonic() + 5
-        while rec.counts.get(f"rig/{robot}/state", 0) < res.periods and time.monotonic() < deadline:
+        while rec.counts.get(pub.run_key.key("state"), 0) < res.periods and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.2)  # the events and loop messages of the publisher's close
         rec.stop()
@@ -185,7 +191,7 @@ def test_replay_into_a_second_recorder_gives_the_same_messages(tmp_path):
     first = first_rec.files[0]
     endpoint = free_endpoint()
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
-        rec = Recorder(rec_s, tmp_path / "second", "rig/**", flush_ms=50)
+        rec = Recorder(rec_s, tmp_path / "second", flush_ms=50)
         worker = threading.Thread(target=rec.run)
         worker.start()
         time.sleep(0.5)
@@ -257,7 +263,7 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
     with pytest.raises(McapError):
         read_all(files[0])  # cut: no summary, no footer
     fixed, n = recover(files[0])
-    states = [m for m in read_all(fixed) if m[0] == "rig/kill-bot/state"]  # validates CRCs
+    states = [m for m in read_all(fixed) if _is(m[0], "kill-bot", "state")]  # validates CRCs
     assert n > 0 and len(states) > 500  # about 2 s at 1 kHz, less the last 50 ms window
     assert [m[2] for m in states] == list(range(len(states)))
 
@@ -308,14 +314,14 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
                 p.send_signal(signal.SIGTERM)
                 p.communicate(timeout=20)
     (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
-    msgs = [m for m in read_all(path) if m[0].startswith("rig/rt-bot/")]
+    msgs = [m for m in read_all(path) if _is(m[0], "rt-bot")]
     # deadlines missed on this shared machine are skipped (the skip policy), not run late
     assert run["periods"] + run["missed"] == 60_000 and run["telemetry"]["dropped"] == 0
     assert len(msgs) == run["telemetry"]["published"]
     for stream in ("state", "loop", "events", "config"):
-        seqs = [m[2] for m in msgs if m[0] == f"rig/rt-bot/{stream}"]
+        seqs = [m[2] for m in msgs if _is(m[0], "rt-bot", stream)]
         assert sorted(seqs) == list(range(len(seqs))), stream  # none missing (read in log-time order)
-    assert len([m for m in msgs if m[0] == "rig/rt-bot/state"]) == run["periods"]
+    assert len([m for m in msgs if _is(m[0], "rt-bot", "state")]) == run["periods"]
     assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["metrics"] == run["metrics"]
