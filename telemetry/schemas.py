@@ -6,7 +6,7 @@ Foxglove decodes natively (MCAP ``message_encoding = "json"``, ``schema_encoding
 "jsonschema"``); docs/decisions.md says why. Encoding uses orjson (about 1.6 us for a
 state message here, against 37 us for the standard library).
 
-A stream name means one message type whatever the robot (``rig/<robot>/<stream>``): the
+A stream name means one message type whatever the robot (``<ns>/<robot>/<run>/<stream>``): the
 WMR publishes ``state``, the pendulum ``balance`` and ``imu``; every robot ``loop``,
 ``events`` and ``config``.
 

@@ -2,8 +2,10 @@
 
 Runs on the embedded defaults (bundled scenario, in-process emulator): no router, no
 hardware. Prints the comparison and writes results.json and plots into ``--out``, and
-publishes both runs over Zenoh on ``rig/wmr/*`` from an embedded loopback peer (a
-``rig record`` or dashboard started before it sees them; ``--no-telemetry`` to skip).
+publishes both runs over Zenoh on ``<ns>/wmr/<run>/*`` (two run ids) from an embedded
+loopback peer (a ``rig record`` or dashboard of the same namespace started before it sees
+them, nothing of another namespace does; ``--namespace``, ``RIG_NAMESPACE``;
+``--no-telemetry`` to skip).
 """
 
 from __future__ import annotations

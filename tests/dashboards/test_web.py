@@ -17,11 +17,12 @@ import pytest
 
 from dashboards.web.app import STATE_COLUMNS
 from telemetry.schemas import EVENT, STATE
-from telemetry.session import free_endpoint, open_session
+from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 
 pytestmark = [pytest.mark.browser, pytest.mark.subprocess, pytest.mark.realtime]
 
 ROOT = Path(__file__).resolve().parents[2]
+NS = resolve_namespace()  #: this pytest process's (tests/conftest.py), inherited by the rig processes
 SHOTS = ROOT / "out" / "screenshots"
 # the waits below are for a page to show a state, not timing assertions: on a loaded
 # 2-vCPU machine the browser, the dashboard and the run crawl (a CI run here took 40 min),
@@ -119,10 +120,10 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
         assert "serving" in dash.stderr.readline()
         with open_session(connect=endpoint) as tap:
             tap.subscriber(
-                "rig/web-bot/state",
+                f"{NS}/web-bot/*/state",
                 lambda s: published.__setitem__(*(lambda m: (m["seq"], m))(STATE.decode(s.payload.to_bytes()))),
             )
-            tap.subscriber("rig/web-bot/events", lambda s: events.append(EVENT.decode(s.payload.to_bytes())))
+            tap.subscriber(f"{NS}/web-bot/*/events", lambda s: events.append(EVENT.decode(s.payload.to_bytes())))
             page = browser.new_page(viewport={"width": 1600, "height": 1200})
             page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
@@ -157,6 +158,9 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             listed = [e["seq"] for e in events if e["kind"] != "overrun"]  # overruns are counted, not listed
             assert shown_events["seq"] == listed[-len(shown_events["seq"]) :]
             assert "SAFE STATE" in status and "PD-AFC-LS-QC" in status
+            assert f"namespace <b>{NS}</b>" in status and "robot <b>web-bot</b>" in status and "(the newest)" in status
+            first_run = json.loads(out)["telemetry"]["keys"].split("/")[2]
+            assert f"run <b>{first_run}</b>" in status
 
             # the controller restarts: the page picks the new run up, from its start
             ctl = _control(endpoint, 3, scenario="robot-circle")
@@ -169,10 +173,13 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page.screenshot(path=str(SHOTS / "dashboard-restarted.png"), timeout=120_000)
             status = page.evaluate(f"() => ({MODEL})('status').text")
             assert "overcurrent" not in status  # a new run: the old run's fault is not carried over
+            assert f"switched to the newest run from {first_run}" in status  # said, not silent
+            shown = page.evaluate(READ_SOURCE, "events")
+            assert "run" in shown["kind"] and any(first_run in d for d in shown["detail"])
             ctl.communicate(timeout=60)
 
             # a second robot publishes: the chooser offers it, and choosing it shows its data
-            other = tap.publisher("rig/other-bot/state")
+            other = tap.publisher(key(NS, "other-bot", new_run_id(), "state"))
             for k in range(0, 30, 10):
                 other.put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=7.0 + k, enable=True)))
             page.wait_for_function(f"() => ({MODEL})('robot').options.includes('other-bot')", timeout=60_000)
@@ -202,7 +209,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
         with open_session(connect=endpoint) as tap:
             for stream, mt in (("balance", BALANCE), ("imu", IMU)):
                 tap.subscriber(
-                    f"rig/pend-bot/{stream}",
+                    f"{NS}/pend-bot/*/{stream}",
                     lambda s, mt=mt, got=published[stream]: got.__setitem__(
                         *(lambda m: (m["seq"], m))(mt.decode(s.payload.to_bytes()))
                     ),

@@ -404,3 +404,110 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
     fixed, n = recover(rec.files[0])
     seqs = [m[2] for m in read_all(fixed)]
     assert n > 0 and seqs == list(range(n))  # what reached the disk before it filled
+
+
+RA, RB, RC = "20260101T000000.000Z-aaaa", "20260101T000001.000Z-bbbb", "20260101T000002.000Z-cccc"
+
+
+def _put_run(session, ns, run, n=20):
+    """A run's config and ``n`` state messages, put on its keys (x_ref tells the runs apart)."""
+    from telemetry.schemas import CONFIG, STATE
+
+    pubs = {s: session.publisher(key(ns, "bot", run, s)) for s in ("config", "state")}
+    end = time.monotonic() + 10
+    while not pubs["state"].matching_status.matching and time.monotonic() < end:
+        time.sleep(0.01)
+    pubs["config"].put(CONFIG.encode(CONFIG.blank(scenario="s", namespace=ns, robot="bot", run=run, rate_hz=1e3)))
+    for k in range(n):
+        pubs["state"].put(STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_ref=float(run[-1] == "b"), enable=True)))
+
+
+def _recording(session, out, key_expr, want):
+    rec = Recorder(session, out, key_expr, flush_ms=20)
+    worker = threading.Thread(target=rec.run)
+    worker.start()
+    return rec, worker, want
+
+
+@pytest.mark.realtime
+def test_the_recorder_takes_a_namespace_or_one_run_and_replay_moves_a_run(tmp_path):
+    """Runs RA and RB in namespace t-r and RC in t-other: a recorder of t-r holds RA and
+    RB on their own keys, one of run RA holds RA only; the readers need --run for the
+    first file and read either run with it; replay of the second into namespace t-moved
+    gives RA's messages on RA's keys there."""
+    from telemetry.replay import replay, stream_messages
+    from telemetry.session import run_expr, runs_expr
+
+    endpoint = free_endpoint()
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
+        recs = [
+            _recording(rec_s, tmp_path / "all", runs_expr("t-r"), 42),
+            _recording(rec_s, tmp_path / "one", run_expr("t-r", "*", RA), 21),
+            _recording(rec_s, tmp_path / "moved", runs_expr("t-moved"), 21),
+        ]
+        other = []  # RC's messages reach a subscriber of their own namespace, and only that one
+        rec_s.subscriber("t-other/**", lambda sample: other.append(str(sample.key_expr)))
+        for ns, run in (("t-r", RA), ("t-r", RB), ("t-other", RC)):
+            _put_run(pub_s, ns, run)
+        deadline = time.monotonic() + 10
+        while (any(r.recorded < n for r, _, n in recs[:2]) or len(other) < 21) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for r, w, _ in recs[:2]:
+            r.stop()
+            w.join()
+        (one,) = recs[1][0].files
+        assert replay(pub_s, one, speed=None, namespace="t-moved") == 21
+        moved, worker, _ = recs[2]
+        while moved.recorded < 21 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        moved.stop()
+        worker.join()
+    assert set(other) == {key("t-other", "bot", RC, s) for s in ("config", "state")} and len(other) == 21
+    (every,) = recs[0][0].files
+    assert {m[0] for m in read_all(every)} == {key("t-r", "bot", r, s) for r in (RA, RB) for s in ("config", "state")}
+    assert {m[0] for m in read_all(one)} == {key("t-r", "bot", RA, s) for s in ("config", "state")}
+    with pytest.raises(ValueError, match=f"several runs of bot publish state \\({RA}, {RB}\\).*--run"):
+        stream_messages(every, "state")
+    rows, counts = stream_messages(every, "state", run=RB)
+    assert [m["seq"] for m in rows] == list(range(20)) and {m["x_ref"] for m in rows} == {1.0}
+    assert (counts["namespace"], counts["robot"], counts["run"]) == ("t-r", "bot", RB)
+    a = sorted((m[0].replace("t-r/", "t-moved/", 1), m[2], m[4]) for m in read_all(one))
+    assert sorted((m[0], m[2], m[4]) for m in read_all(moved.files[0])) == a  # same run id, streams, payloads
+
+
+class _Collecting:
+    """The session side replay uses: publishers that keep what was put on them."""
+
+    def __init__(self) -> None:
+        self.put: list[tuple[str, bytes]] = []
+
+    def publisher(self, k):
+        collected = self.put
+
+        class P:
+            def put(self, payload):
+                collected.append((k, payload))
+
+        return P()
+
+
+def test_a_recording_made_before_run_ids_still_reads_and_replays_into_a_namespace(tmp_path):
+    from telemetry.recorder import McapSink
+    from telemetry.replay import replay, stream_messages
+    from telemetry.schemas import STATE
+
+    path = tmp_path / "old.mcap"
+    sink = McapSink(path, {})
+    cid = sink.channel("rig/old-bot/state", "state")  # the keys of recordings made before namespaces
+    for k in range(5):
+        sink.write(cid, k, k * 1_000_000, 1_800_000_000_000_000_000 + k, STATE.encode(STATE.blank(seq=k, t=k * 1e-3)))
+    sink.close()
+    rows, counts = stream_messages(path, "state")
+    assert [m["seq"] for m in rows] == list(range(5))
+    assert (counts["namespace"], counts["robot"], counts["run"]) == ("rig", "old-bot", "")
+    s = _Collecting()
+    assert replay(s, path, speed=None, namespace="t-legacy") == 5
+    (k,) = {k for k, _ in s.put}
+    rk, stream = parse_key(k)
+    assert (rk.namespace, rk.robot, stream) == ("t-legacy", "old-bot", "state")
+    assert rk.run.startswith("20270115T080000.000Z-")  # a run id from the recording's first message

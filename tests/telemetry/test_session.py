@@ -1,0 +1,105 @@
+"""The key space (telemetry.session): keys, run ids, key expressions, the namespace and
+the endpoint from flags and the environment, with their precedence and validation."""
+
+import re
+
+import pytest
+import zenoh
+
+from rig.cli import build_parser, main, telemetry_options
+from telemetry.session import (
+    LEGACY_RUN,
+    NamespaceError,
+    RunKey,
+    command_key,
+    default_namespace,
+    key,
+    new_run_id,
+    parse_key,
+    resolve_connect,
+    resolve_namespace,
+    robot_runs_expr,
+    run_expr,
+    runs_expr,
+)
+
+
+def _matches(expr: str, k: str) -> bool:
+    return zenoh.KeyExpr(expr).intersects(zenoh.KeyExpr(k))
+
+
+def test_keys_expressions_and_commands():
+    run = "20260101T000000.000Z-abcd"
+    k = key("lab", "wmr", run, "state")
+    assert k == f"lab/wmr/{run}/state" == RunKey("lab", "wmr", run).key("state")
+    assert parse_key(k) == (RunKey("lab", "wmr", run), "state")
+    assert parse_key("rig/wmr/state") == (RunKey("rig", "wmr", LEGACY_RUN), "state")  # an older recording's
+    assert parse_key("lab/wmr/@cmd/heartbeat") is None and parse_key("elsewhere/x") is None
+    assert all(_matches(e, k) for e in (runs_expr("lab"), robot_runs_expr("lab", "wmr"), run_expr("lab", "*", run)))
+    assert not _matches(runs_expr("lab2"), k) and not _matches(robot_runs_expr("lab", "arm"), k)
+    assert not _matches(run_expr("lab", "wmr", "20260101T000000.000Z-abce"), k)
+    cmd = command_key("lab", "wmr", "heartbeat")
+    assert cmd == "lab/wmr/@cmd/heartbeat"
+    # a command is per robot, never a run's: no telemetry subscription receives it
+    assert not any(_matches(e, cmd) for e in (runs_expr("lab"), robot_runs_expr("lab", "wmr"), "lab/**"))
+    assert _matches("lab/wmr/@cmd/*", cmd)
+    with pytest.raises(ValueError, match="robot name 'a/b'"):
+        key("lab", "a/b", run, "state")
+
+
+@pytest.mark.parametrize("bad", ["", "a/b", "a*", "$x", "a?", "a#b", "@cmd", "two words"])
+def test_a_namespace_that_is_not_one_key_chunk_is_refused_by_name(bad):
+    with pytest.raises(NamespaceError, match=re.escape(f"namespace {bad!r}: not one Zenoh key chunk")):
+        resolve_namespace(bad)
+
+
+def test_run_ids_sort_by_start_time_and_differ():
+    t = 1_800_000_000_000_000_000  # 2027-01-15T08:00:00Z, ns
+    earlier, later = new_run_id(t), new_run_id(t + 1_000_000)  # 1 ms apart
+    assert earlier.startswith("20270115T080000.000Z-") and later.startswith("20270115T080000.001Z-")
+    assert earlier < later and sorted([new_run_id(t + 10**9), earlier, later])[0] == earlier
+    ids = {new_run_id(t) for _ in range(200)}  # the same millisecond: the random digits tell them apart
+    assert len(ids) > 190
+    assert RunKey("ns", "wmr", earlier).run == earlier  # a valid key chunk
+
+
+def test_namespace_precedence_flag_then_environment_then_default(monkeypatch):
+    import getpass
+
+    monkeypatch.delenv("RIG_NAMESPACE", raising=False)
+    monkeypatch.setattr(getpass, "getuser", lambda: "alice")
+    assert default_namespace() == "rig-alice" == resolve_namespace()
+    monkeypatch.setattr(getpass, "getuser", lambda: "bob smith/2")
+    assert resolve_namespace() == "rig-bob_smith_2"  # two users on one machine: two namespaces
+    monkeypatch.setenv("RIG_NAMESPACE", "field")
+    assert resolve_namespace() == "field" and resolve_namespace("bench") == "bench"
+    monkeypatch.setenv("RIG_NAMESPACE", "a/b")
+    with pytest.raises(NamespaceError, match=r"RIG_NAMESPACE: namespace 'a/b'"):
+        resolve_namespace()
+    assert resolve_namespace("ok") == "ok"  # the flag wins over a bad variable
+
+
+def test_connect_precedence_flag_then_environment(monkeypatch):
+    monkeypatch.delenv("RIG_CONNECT", raising=False)
+    assert resolve_connect() is None  # the embedded default
+    monkeypatch.setenv("RIG_CONNECT", "tcp/127.0.0.1:1")
+    assert resolve_connect() == "tcp/127.0.0.1:1" and resolve_connect("tcp/127.0.0.1:2") == "tcp/127.0.0.1:2"
+
+
+def test_the_command_line_takes_namespace_and_endpoint_from_flags_or_the_environment(monkeypatch, capsys):
+    monkeypatch.setenv("RIG_NAMESPACE", "from-env")
+    monkeypatch.setenv("RIG_CONNECT", "tcp/127.0.0.1:9")
+    p = build_parser()
+    opts = telemetry_options(p.parse_args(["demo"]))
+    assert (opts["namespace"], opts["connect"]) == ("from-env", "tcp/127.0.0.1:9")
+    args = p.parse_args(["control", "robot-circle", "--telemetry", "--namespace", "flag", "--connect", "tcp/x:1"])
+    assert (telemetry_options(args)["namespace"], telemetry_options(args)["connect"]) == ("flag", "tcp/x:1")
+    for argv in (["record"], ["replay", "f.mcap"], ["dashboard"], ["foxglove"]):
+        assert p.parse_args([*argv, "--namespace", "n1"]).namespace == "n1"
+    assert p.parse_args(["dashboard", "--run", "20260101T000000.000Z-abcd"]).run == "20260101T000000.000Z-abcd"
+    with pytest.raises(SystemExit) as exc:  # a bad flag: argparse's usage error, naming the value
+        p.parse_args(["record", "--namespace", "a/b"])
+    assert exc.value.code == 2 and "namespace 'a/b'" in capsys.readouterr().err
+    monkeypatch.setenv("RIG_NAMESPACE", "bad*ns")  # a bad variable: exit 2 before anything opens
+    assert main(["record", "--out", "unused"]) == 2
+    assert "RIG_NAMESPACE: namespace 'bad*ns'" in capsys.readouterr().err
