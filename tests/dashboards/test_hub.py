@@ -181,8 +181,7 @@ def test_concurrent_runs_in_two_namespaces_and_two_runs_in_one():
     import threading
     from contextlib import ExitStack
 
-    from rig.runtime.runner import prepared
-
+    from rig.robots.wmr.robot import prepared
     from rig.scenario.wmr import load_scenario
     from telemetry.publisher import publish_run
     from telemetry.rows import WmrRows
