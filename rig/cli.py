@@ -4,51 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
-
-
-def _cmd_run(args) -> int:
-    from rig.analysis.plots import plot_run
-    from rig.analysis.results import dumps, write_json
-    from rig.robots.wmr.record import run_lockstep
-    from rig.scenario.wmr import load_scenario
-
-    sc = load_scenario(args.scenario, profile=args.profile)
-    result = run_lockstep(
-        sc,
-        args.controller,
-        disturbance=not args.no_disturbance,
-        duration_s=args.duration,
-        progress=not args.json,
-        telemetry=telemetry_options(args),
-    )
-    out = Path(args.out)
-    summary = result.summary()
-    summary["figures"] = [str(p) for p in plot_run(result, out)]
-    write_json(out / "results.json", summary)
-    if args.json:
-        print(dumps(summary))
-    else:
-        m = {k: ("n/a" if v is None else f"{v:.4g}") for k, v in result.metrics.items() if not isinstance(v, dict)}
-        print(
-            f"{result.controller} on {sc.name} ({result.profile} profile, "
-            f"{'with' if result.disturbance else 'no'} disturbance): "
-            f"{summary['simulated_s']:.1f} s simulated in {result.wall_s:.1f} s wall"
-        )
-        print(
-            f"  mean x {m['mean_x_mm']} mm, mean y {m['mean_y_mm']} mm, "
-            f"mean |e| {m['mean_abs_mm']} mm, max {m['max_mm']} mm, rms {m['rms_mm']} mm"
-        )
-        if result.diverged:
-            print(f"  DIVERGED at t = {result.t_diverged:.3f} s (state left the scenario's bounds)")
-        if result.rejected:
-            print(f"  the controller refused {result.rejected} readings or commands (invalid or non-finite)")
-        for f in result.faults:
-            print(f"  FAULT {f['reason']} at t = {f['t']:.4f} s: {f['detail']}")
-        print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
-    return EXIT_FAILED if result.diverged or result.rejected or result.faults else EXIT_OK
+from rig.exits import EXIT_INTERRUPTED, EXIT_USAGE
 
 
 def _positive_seconds(text: str) -> float:
@@ -59,15 +16,6 @@ def _positive_seconds(text: str) -> float:
     if not (value > 0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"{text!r}: the duration must be a positive, finite number of seconds")
     return value
-
-
-def _controller(text: str) -> str:
-    from rig.runtime.plugins import check_controller
-
-    why = check_controller(text)
-    if why is not None:
-        raise argparse.ArgumentTypeError(f"{text!r}: {why}")
-    return text
 
 
 def _lazy(target: str):
@@ -83,32 +31,6 @@ def _lazy(target: str):
     return run
 
 
-def _cmd_reproduce(args) -> int:
-    from rig.reproduce import SecondsError
-
-    target = {"pendulum": "rig.reproduce.pendulum:main", "manipulator": "rig.reproduce.manipulator:main"}
-    try:
-        return _lazy(target.get(args.paper, "rig.reproduce.wmr:main"))(args)
-    except SecondsError as exc:  # raised before anything runs
-        print(f"rig reproduce {args.paper}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-def _cmd_bench(args) -> int:
-    module = (
-        "rig.bench.dashboard"
-        if args.dashboard
-        else "rig.bench.telemetry"
-        if args.telemetry
-        else "rig.bench.hil"
-        if args.hil
-        else "rig.bench.realtime"
-        if args.realtime
-        else "rig.bench.suite"
-    )
-    return _lazy(f"{module}:main")(args)
-
-
 def _positive_hz(text: str) -> float:
     try:
         value = float(text)
@@ -117,25 +39,6 @@ def _positive_hz(text: str) -> float:
     if not (0 < value < float("inf")):
         raise argparse.ArgumentTypeError(f"{text!r}: the rate must be a positive, finite number of Hz")
     return value
-
-
-def telemetry_options(args) -> dict | None:
-    """``publish_run``'s keyword arguments from the command line, or None (no telemetry):
-    the namespace is ``--namespace``, else ``RIG_NAMESPACE``, else the default; the
-    endpoint ``--connect``, else ``RIG_CONNECT`` (``telemetry.session``)."""
-    if not args.telemetry:
-        return None
-    from telemetry.session import resolve_connect, resolve_namespace
-
-    return {
-        "robot": args.robot,
-        "namespace": resolve_namespace(args.namespace),
-        "connect": resolve_connect(args.connect),
-        "config_file": args.zenoh_config,
-        "listen": args.listen,
-        "wait_subscribers_s": args.wait_subscribers,
-        "flush_s": args.telemetry_flush_ms * 1e-3,
-    }
 
 
 def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
@@ -217,11 +120,10 @@ def _session_args(p: argparse.ArgumentParser, namespace: str = "the namespace wh
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from controller.wmr.schemes import SCHEME_NAMES
-
     controller_help = (
-        f"override the scenario's controller: {', '.join(SCHEME_NAMES)}, or your own class as module:Class "
-        "(an importable module or a .py file, then the class; docs/python-api.md)"
+        "override the scenario's controller: one of its kind's (an unknown name is refused with the list), "
+        "or for the WMR your own class as module:Class (an importable module or a .py file, then the class; "
+        "docs/python-api.md)"
     )
 
     p = argparse.ArgumentParser(prog="rig", description="afc-rig: PD-AFC-LS-QC test rig for wheeled robots")
@@ -229,14 +131,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")
     r.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
-    r.add_argument("--controller", type=_controller, help=controller_help)
+    r.add_argument("--controller", help=controller_help)
     r.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
     r.add_argument("--duration", type=_positive_seconds, help="override the run's duration, s")
     r.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
     r.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     _telemetry_args(r)
-    r.set_defaults(func=_cmd_run)
+    r.set_defaults(func=_lazy("rig.commands.run:main"))
 
     rp = sub.add_parser("reproduce", help="reproduce a paper's tables")
     rp.add_argument(
@@ -264,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="wmr: skip the idealised AFC solved as an algebraic loop (run by default "
         "beside the sampled AFC, labelled)",
     )
-    rp.set_defaults(func=_cmd_reproduce)
+    rp.set_defaults(func=_lazy("rig.commands.reproduce:main"))
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
     c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
@@ -281,9 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--controller",
         "--scheme",
         dest="controller",
-        help="override the scenario's controller: the WMR's "
-        f"({', '.join(SCHEME_NAMES)}, or your own class as module:Class, docs/python-api.md), "
-        "the pendulum's (LQG, FUZZY, AFC) or the arm's (T1, T2, T3, PD-AFC-LS, PD-AFC-LS-QC)",
+        help=controller_help + " (--scheme: the same)",
     )
     c.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     c.add_argument("--no-disturbance", action="store_true", help="run without the scenario's disturbances")
@@ -506,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the in-process run: highest rate sustained, round trip, bus load",
     )
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
-    b.set_defaults(func=_cmd_bench)
+    b.set_defaults(func=_lazy("rig.commands.bench:main"))
     return p
 
 

@@ -58,8 +58,8 @@ from typing import Any
 
 import numpy as np
 
+from drivers.can.cia402 import EMCY_CODES
 from drivers.interface import Measurement
-from drivers.sim.bus.cia402 import EMCY_CODES
 
 SENSOR_KINDS = ("stale", "nan", "encoder_jump", "encoder_frozen", "current_spike")
 PLANT_KINDS = ("motor_stall",)

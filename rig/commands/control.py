@@ -6,10 +6,20 @@ exit 130 / 143); SIGUSR1 presses the emergency stop; SIGUSR2 re-arms the watchdo
 
 from __future__ import annotations
 
+import os
 import signal
-from contextlib import contextmanager
+import sys
+from contextlib import ExitStack, contextmanager
+from dataclasses import replace
+from pathlib import Path
 
-from rig.robots import registry as kinds
+from rig.analysis.results import dumps
+from rig.commands.options import telemetry_options
+from rig.exits import EXIT_FAILED, EXIT_USAGE
+from rig.robots import registry
+from rig.robots.kind import Kind, UsageError
+from rig.runtime.summary import exit_code, print_summary, summary, telemetry_summary
+from telemetry.publisher import publish_run
 
 
 class SignalRouter:
@@ -68,4 +78,61 @@ def main(args) -> int:
 
 
 def _run(args, router) -> int:
-    return kinds.main(args, router, *kinds.find(args.scenario))
+    kind, path = registry.find(args.scenario)
+    return run(args, router, kind, path)
+
+
+def run(args, router, kind: Kind, path: Path) -> int:
+    """``rig control``'s one flow for every kind: load the scenario, apply the kind's
+    options, build its run (``Kind.prepare``), publish it if asked, run it on the one
+    loop (``rig.runtime.loop.ControlLoop``), summarise it."""
+
+    try:
+        sc = kind.apply_options(kind.load(path), args)
+    except UsageError as exc:
+        print(f"rig control: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    name = args.controller or sc.run.controller
+    why = kind.check_controller(name)
+    if why is not None:
+        print(f"rig control: --controller {name}: {why}", file=sys.stderr)
+        return EXIT_USAGE
+    overrides = {
+        k: v
+        for k, v in (("cpu", args.cpu), ("fifo_priority", args.fifo), ("overrun_policy", args.overrun))
+        if v is not None
+    }
+    if args.mlock:
+        overrides["lock_memory"] = True
+    rt = replace(sc.realtime, **overrides)
+    pub = None
+    with ExitStack() as stack:
+        try:
+            hw, loop = kind.prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
+        except Exception as exc:  # a bus, a drive or an IMU that is not there: say which
+            if sc.backend == "emulator":
+                raise
+            print(f"rig control: cannot open the hardware ({sc.backend}): {type(exc).__name__}: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        stack.enter_context(hw)
+        if args.telemetry:
+            pub = publish_run(stack, loop, sc, name, args.clock, layout=kind.layout(sc), **telemetry_options(args))
+        router.attach(loop)
+        print(
+            f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
+            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
+            file=sys.stderr,
+            flush=True,
+        )
+        result = loop.run()
+    s = summary(result, sc, name)
+    if pub is not None:  # closed with the stack: its worker's final counts
+        s["telemetry"] = telemetry_summary(pub)
+    s.update(kind.report(loop, hw, result))
+    if args.json:
+        print(dumps(s))
+    else:
+        print_summary(s)
+    if result.error:
+        print(f"rig control: the run failed: {result.error}", file=sys.stderr)
+    return exit_code(result)

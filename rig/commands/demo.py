@@ -15,6 +15,7 @@ from pathlib import Path
 
 from rig.analysis.plots import plot_comparison, plot_run
 from rig.analysis.results import dumps, write_json
+from rig.commands.options import telemetry_options
 from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
 
@@ -26,7 +27,6 @@ def main(args) -> int:
     out = Path(args.out)
     sc = load_scenario(DEMO_SCENARIO)
     t0 = time.perf_counter()
-    from rig.cli import telemetry_options
 
     telemetry = telemetry_options(args) if hasattr(args, "telemetry") else None
     results = [run_lockstep(sc, name, telemetry=telemetry) for name in DEMO_CONTROLLERS]

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass
 
 from drivers.timebase import MONOTONIC, TimeSource
-from rig.scenario.bounds import bound, check
+from rig.runtime.bounds import bound, check
 
 OVERRUN_POLICIES = ("skip", "late")
 CLOCKS = ("realtime", "lockstep")

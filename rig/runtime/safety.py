@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 
 from drivers.interface import Measurement
-from rig.scenario.bounds import bound, check
+from rig.runtime.bounds import bound, check
 
 REASONS = (
     "estop",

@@ -4,7 +4,7 @@ A scenario document is validated once, by one model per kind (the WMR's in
 ``rig.scenario.wmr``, the pendulum's and the arm's built by ``rig.robots.kind`` from
 their ``Kind``), and converted to the runtime's frozen dataclasses. The models of a
 dataclass's section are built from the dataclass (``section_model``): its fields, its
-defaults and the bounds its fields declare (``rig.scenario.bounds``), so a default is
+defaults and the bounds its fields declare (``rig.runtime.bounds``), so a default is
 written once, where the dataclass defines it.
 
 Errors are one line, ``ScenarioError``: the file, the dotted field
@@ -29,9 +29,9 @@ from pydantic import model_validator as _model_validator
 from pydantic_core import PydanticCustomError
 
 from controller.wmr import trajectories
+from drivers.can.cia402 import EMCY_CODES
 from drivers.sim import disturbances
 from drivers.sim import faults as fault_defs
-from drivers.sim.bus.cia402 import EMCY_CODES
 from rig.analysis import criteria
 from rig.analysis.metrics import METRIC_NAMES
 from rig.runtime.safety import REASONS
@@ -177,7 +177,7 @@ def section_model(cls: type, base: Any = None, *, name: str = "", types: dict | 
     """The model of a dataclass's table: a field per dataclass field, its default the
     dataclass's (``base``'s, for a table nested in another: the parent's default), its
     type the default's (a nested dataclass a nested table), its bounds the field's
-    metadata (``rig.scenario.bounds``). ``types`` overrides a field's type."""
+    metadata (``rig.runtime.bounds``). ``types`` overrides a field's type."""
     base = cls() if base is None else base
     defs: dict[str, Any] = {}
     for f in fields(cls):

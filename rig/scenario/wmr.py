@@ -33,10 +33,10 @@ from drivers.sim.components.current_sensor import CurrentSensorParams
 from drivers.sim.components.encoder import EncoderParams
 from drivers.sim.components.motor import MotorParams
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES, EmulatorConfig
+from rig.runtime.bounds import bound, check
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.plugins import SCHEME_NAMES, check_controller
 from rig.runtime.safety import SafetyConfig
-from rig.scenario.bounds import bound, check
 from rig.scenario.schema import (
     HERE,
     AcceptanceList,

@@ -13,9 +13,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from drivers.can import cia402
 from drivers.can.eds import SHIPPED_EDS, EdsError
 from drivers.can.master import Cia402Drives, DriveError, open_bus, state_of, sync_counter
-from drivers.sim.bus import cia402
 from drivers.sim.bus.drive import EmulatedDrive
 
 # a CANopen master and emulated drives on a virtual bus, with their own threads (python-can's

@@ -5,8 +5,8 @@ canopen would send, moves the drive to the state canopen reads from the statuswo
 import pytest
 from canopen.profiles.p402 import State402
 
-from drivers.sim.bus import cia402
-from drivers.sim.bus.cia402 import DriveStateMachine
+from drivers.can import cia402
+from drivers.can.cia402 import DriveStateMachine
 
 
 def _drive_in(state: str) -> DriveStateMachine:

@@ -9,8 +9,8 @@ import uuid
 import canopen
 import pytest
 
+from drivers.can import cia402
 from drivers.can.eds import SHIPPED_EDS
-from drivers.sim.bus import cia402
 from drivers.sim.bus.drive import EmulatedDrive
 
 pytestmark = pytest.mark.realtime

@@ -6,7 +6,8 @@ import re
 import pytest
 import zenoh
 
-from rig.cli import build_parser, main, telemetry_options
+from rig.cli import build_parser, main
+from rig.commands.options import telemetry_options
 from telemetry.session import (
     LEGACY_RUN,
     NamespaceError,

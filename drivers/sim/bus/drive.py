@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import canopen
 
+from drivers.can.cia402 import EMCY_CODES, DriveStateMachine
 from drivers.can.eds import SHIPPED_EDS, load_drive_eds
 from drivers.can.pdo import layouts
-from drivers.sim.bus.cia402 import EMCY_CODES, DriveStateMachine
 
 SYNC_ID = 0x080
 

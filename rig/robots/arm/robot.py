@@ -35,10 +35,10 @@ from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES
 from rig.analysis.tracking import JointTracking
 from rig.robots.kind import Kind
+from rig.runtime.bounds import bound, check
 from rig.runtime.clock import LockstepClock, RealtimeClock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
-from rig.scenario.bounds import bound, check
 from telemetry.rows import ArmRows
 
 

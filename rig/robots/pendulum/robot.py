@@ -39,10 +39,10 @@ from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import Kind, find_in
 from rig.robots.kind import load as load_kind
+from rig.runtime.bounds import bound, check
 from rig.runtime.clock import LockstepClock, RealtimeClock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
-from rig.scenario.bounds import bound, check
 from rig.scenario.wmr import SCENARIO_DIR
 from telemetry.rows import PendulumRows
 
