@@ -1,4 +1,8 @@
-"""The emulator behind the hardware interface, in two flavours.
+"""The emulated robots behind the hardware interface: one plant protocol and two runners.
+
+``SimPlant`` is what a runner needs of an emulated robot (the WMR's ``VirtualWMR``, the
+pendulum's ``VirtualPendulum``, the arm's ``VirtualArm``). A runner holds a plant and the
+scenario's fault injector (``faults.FaultInjector``) and is the ``HardwareInterface``:
 
 * ``EmulatorHardware``: stepped by the run's clock (lockstep): ``advance(period)``
   moves the emulated world exactly one period; deterministic.
@@ -12,52 +16,140 @@
   lockstep; a late controller leaves the drives holding its last command, a late tick
   makes the next reading stale. (Sampling at whatever instant a tick happens to run
   would add its wake-up jitter to the sample times, which the acceleration estimate of
-  Eq. 52 turns into noise: 20 x the error on this machine kind.)
+  Eq. 52 turns into noise: 20 x the error on this machine kind.) It keeps the time it is
+  given (``drivers.timebase``): on virtual time (``ManualTime``) it starts no thread and
+  catches its ticks up in the caller's thread before each read and write, the schedule
+  the thread keeps when nothing is late, deterministically. ``RunnerHooks``: a link some
+  readings travel over (the pendulum's IMU on MAVLink), given to it explicitly.
 
-Both apply the scenario's injected faults (``faults.FaultInjector``). The threaded one
-keeps the time it is given (``drivers.timebase``): on virtual time (``ManualTime``) it
-starts no thread and catches its ticks up in the caller's thread before each read and
-write, the schedule the thread keeps when nothing is late, deterministically.
+Both runners' ``open(ctx)`` build the WMR (backends ``emulator``, ``emulator-threaded``);
+the other robots' backends (``drivers.sim.pendulum.backend``, ``drivers.sim.arm.backend``)
+are thin subclasses whose ``open`` builds their plant and faults.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Protocol
 
-from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement, Truth
+from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement
 from drivers.sim.faults import RUNTIME_KINDS, Fault, FaultInjector
 from drivers.sim.wmr.emulator import VirtualWMR
 from drivers.timebase import MONOTONIC, TimeSource
 
+__all__ = ["EmulatorHardware", "RunnerHooks", "SimPlant", "ThreadedEmulatorHardware", "open_wmr"]
+
+
+class SimPlant(Protocol):
+    """An emulated robot as the runners drive it: its drives and sensors on one side
+    (``write``, ``read``), its physics on the other (``advance``), the truth only an
+    emulator knows. Plant time starts at 0 and moves only by ``advance``."""
+
+    @property
+    def t(self) -> float:
+        """Plant time, s: ``advance`` keeps it an exact multiple of the period."""
+        ...
+
+    def read(self) -> Measurement:
+        """What the drives and sensors report now (a reading may draw sensor noise)."""
+        ...
+
+    def write(self, command: Command, /) -> None:
+        """Give the drives a command (already limited): they hold it until the next one;
+        a disabled command is zero torque (or voltage)."""
+        ...
+
+    def advance(self, period: float, /) -> None:
+        """Integrate the world over one control period with the command the drives hold."""
+        ...
+
+    def truth(self) -> tuple:
+        """The run's truth at ``t`` (never shown to the controller): a NamedTuple whose
+        first fields are ``drivers.interface.Truth``'s, time first."""
+        ...
+
+    def jam(self, wheels: tuple[bool, bool], /) -> None:
+        """Hold these axes at rest from now on (the ``motor_stall`` fault; (False,
+        False) frees them). A plant that does not model it ignores it."""
+        ...
+
+    def drive_targets(self) -> tuple[float, float]:
+        """What the drives hold from the last write: torques, N m (voltages, V, for
+        voltage-driven motors)."""
+        ...
+
+
+class RunnerHooks(Protocol):
+    """The threaded runner's explicit hooks, for a backend some of whose readings travel
+    over a link (the pendulum's IMU on MAVLink: ``drivers.sim.pendulum.backend``)."""
+
+    def ticked(self, due: Measurement, /) -> None:
+        """After each tick, in the emulator's thread under the runner's lock: ``due`` is
+        the sample whose time has just come (where a sensor sends it somewhere)."""
+        ...
+
+    def received(self, m: Measurement, run_time: Callable[[], float], /) -> Measurement:
+        """The reading as the controller receives it, before the faults on reads (where
+        a link's end replaces its sensors'); ``run_time()``: the run's time now, s."""
+        ...
+
+    def stats(self) -> dict:
+        """Counters merged into the runner's ``stats()``."""
+        ...
+
+    def close(self) -> None:
+        """Release the link, after the emulator's thread stopped (nothing more is sent)."""
+        ...
+
+
+def wmr_faults(ctx: HardwareContext) -> tuple[Fault, ...]:
+    """The faults the emulator injects (the runtime's own, e-stops and overruns, are the loop's)."""
+    return tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
+
+
+def open_wmr(ctx: HardwareContext) -> VirtualWMR:
+    """The WMR a run describes: the true robot, motors and sensors, the disturbance,
+    current sensors calibrated at zero current before the run."""
+    emu = VirtualWMR(ctx.emulator, ctx.pose0, ctx.disturbance, control_period=ctx.period)
+    emu.calibrate_current_offset(ctx.calibration_samples)
+    return emu
+
+
+def _advance(plant: SimPlant, faults: FaultInjector, period: float) -> None:
+    """One period of the plant, its stall faults applied first."""
+    if faults.stalls:
+        plant.jam(faults.stalled(plant.t))
+    plant.advance(period)
+
+
+def _injector(faults: FaultInjector | Sequence[Fault]) -> FaultInjector:
+    return faults if isinstance(faults, FaultInjector) else FaultInjector(faults)
+
 
 class EmulatorHardware(HardwareInterface):
-    """The in-process emulator, stepped in lockstep with the control loop."""
+    """A plant stepped in lockstep with the control loop. ``faults``: the injector (or
+    the faults for a ``FaultInjector``) applied to its readings and, for a
+    ``motor_stall``, to its physics."""
 
     lockstep = True
     name = "emulator"
 
     def __init__(
-        self, emulator: VirtualWMR, limits: Limits | None = None, period: float = 1e-3, faults: Sequence[Fault] = ()
+        self,
+        emulator: SimPlant,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+        faults: FaultInjector | Sequence[Fault] = (),
     ) -> None:
         super().__init__(limits, period)
-        self.emulator = emulator
-        self.faults = FaultInjector(faults)
+        self.emulator = emulator  #: the plant
+        self.faults = _injector(faults)
 
     @classmethod
     def open(cls, ctx: HardwareContext) -> EmulatorHardware:
-        """The emulator a run describes: the true robot, motors and sensors, the
-        disturbance and the sensor/plant faults, current sensors calibrated at zero
-        current before the run."""
-        emu = VirtualWMR(ctx.emulator, ctx.pose0, ctx.disturbance, control_period=ctx.period)
-        emu.calibrate_current_offset(ctx.calibration_samples)
-        faults = tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
-        return cls(emu, ctx.limits, ctx.period, faults, **cls.timing(ctx))
-
-    @classmethod
-    def timing(cls, ctx: HardwareContext) -> dict:
-        """The keyword arguments of this flavour's timing (none in lockstep)."""
-        return {}
+        """The WMR a run describes (``open_wmr``) with its sensor and plant faults."""
+        return cls(open_wmr(ctx), ctx.limits, ctx.period, wmr_faults(ctx))
 
     def _read(self) -> Measurement:
         m = self.emulator.read()
@@ -66,46 +158,44 @@ class EmulatorHardware(HardwareInterface):
     def _write(self, cmd: Command) -> None:
         self.emulator.write(cmd)
 
-    def _jam(self) -> None:
-        if self.faults.stalls:
-            self.emulator.jammed = self.faults.stalled(self.emulator.t)
-
     def advance(self, period: float) -> None:
-        self._jam()
-        self.emulator.advance(period)
+        _advance(self.emulator, self.faults, period)
 
-    def truth(self) -> Truth:
-        p = self.emulator.plant
-        return Truth(p.t, *p.point_pose, p.w_r, p.w_l)
+    def truth(self):
+        return self.emulator.truth()
 
     def hardware_torque_target(self) -> tuple[float, float]:
-        """The torques the emulated drives are holding (what the last write left there)."""
-        a = self.emulator.actuators
-        kt = self.emulator.config.motor.wheel_torque_constant
-        return a[0].current_target * kt, a[1].current_target * kt
+        """What the emulated drives are holding (what the last write left there)."""
+        return self.emulator.drive_targets()
 
 
-class ThreadedEmulatorHardware(EmulatorHardware):
-    """The emulator advancing with the wall clock in its own thread."""
+class ThreadedEmulatorHardware(HardwareInterface):
+    """A plant advancing with the wall clock in its own thread (or, on virtual time, in
+    the caller's). ``faults`` as ``EmulatorHardware``'s; ``phase``: its tick after each
+    deadline, in periods; ``time_source``: the time it keeps; ``hooks``: a link some of
+    its readings travel over (``RunnerHooks``)."""
 
     lockstep = False
     name = "emulator-threaded"
 
     def __init__(
         self,
-        emulator: VirtualWMR,
+        emulator: SimPlant,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: Sequence[Fault] = (),
+        faults: FaultInjector | Sequence[Fault] = (),
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
+        hooks: RunnerHooks | None = None,
     ) -> None:
-        super().__init__(emulator, limits, period, faults)
+        super().__init__(limits, period)
         if not 0.0 < phase < 1.0:
             raise ValueError(f"phase {phase!r}: expected 0 < phase < 1 (a fraction of a period)")
+        self.emulator = emulator  #: the plant
+        self.faults = _injector(faults)
+        self.hooks = hooks
         self.phase = phase
         self.time = time_source
-        emulator._period = period
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -119,8 +209,18 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         self.error: BaseException | None = None
 
     @classmethod
-    def timing(cls, ctx: HardwareContext) -> dict:
-        return {"phase": ctx.phase, "time_source": ctx.time_source}
+    def open(cls, ctx: HardwareContext) -> ThreadedEmulatorHardware:
+        """The WMR a run describes (``open_wmr``) with its sensor and plant faults."""
+        return cls(open_wmr(ctx), ctx.limits, ctx.period, wmr_faults(ctx), ctx.phase, ctx.time_source)
+
+    @property
+    def threaded(self) -> bool:
+        """True once ``start`` has started the emulator's thread (never on virtual time)."""
+        return self._thread is not None
+
+    def run_time(self) -> float:
+        """The run's time now, s (from ``start``'s origin)."""
+        return (self.time.now_ns() - self._t0_ns) * 1e-9
 
     def start(self, t0_ns: int) -> None:
         self._t0_ns = t0_ns
@@ -136,14 +236,14 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         """Integrate the periods up to period j's end (more than one at once: a late tick)."""
         if j + 1 - self.ticks > 1:
             self.late_ticks += 1
-        emu, period = self.emulator, self.period
+        emu, faults, period, hooks = self.emulator, self.faults, self.period, self.hooks
         while self.ticks <= j:
             with self._lock:
-                self._jam()
-                emu.advance(period)
+                _advance(emu, faults, period)
                 self._samples = (self._samples[1], emu.read())
                 self.ticks += 1
-                self._ticked()
+                if hooks is not None:
+                    hooks.ticked(self._samples[0])
 
     def _run(self) -> None:
         try:
@@ -168,21 +268,13 @@ class ThreadedEmulatorHardware(EmulatorHardware):
         if self.error is not None:
             raise RuntimeError(f"the emulator thread failed: {self.error!r}") from self.error
         self._catch_up()
-        now = (self.time.now_ns() - self._t0_ns) * 1e-9
+        now = self.run_time()
         with self._lock:
             older, newest = self._samples
             m = newest if newest.t <= now + 1e-6 else older  # sample times are exact multiples of T
-        m = self._received(m, now)
+        if self.hooks is not None:
+            m = self.hooks.received(m, self.run_time)
         return self.faults.on_read(m) if self.faults else m
-
-    def _ticked(self) -> None:
-        """After each tick, in the emulator's thread under the lock: ``_samples[0]`` is
-        the sample whose time has just come (a backend sending it somewhere does it here)."""
-
-    def _received(self, m: Measurement, now: float) -> Measurement:
-        """The reading as the controller receives it (a backend whose sensors come over
-        a link replaces them here)."""
-        return m
 
     def _write(self, cmd: Command) -> None:
         self._catch_up()
@@ -197,33 +289,26 @@ class ThreadedEmulatorHardware(EmulatorHardware):
             **super().stats(),
             "emulator_late_ticks": self.late_ticks,
             "commands_after_their_period_began": self.late_commands,
+            **(self.hooks.stats() if self.hooks is not None else {}),
         }
 
     def advance(self, period: float) -> None:
         raise NotImplementedError("emulator-threaded runs on the wall clock; use the lockstep clock's emulator")
 
-    def truth(self) -> Truth:
+    def truth(self):
         """The plant's state at the sample the controller last could read."""
         with self._lock:
-            return super().truth()
+            return self.emulator.truth()
+
+    def hardware_torque_target(self) -> tuple[float, float]:
+        """What the emulated drives are holding (what the last write left there)."""
+        return self.emulator.drive_targets()
 
     def _close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-
-
-class OwnTruth:
-    """For emulators that report the run's truth themselves (the pendulum's, the arm's:
-    ``emulator.truth()``) and have no jammed wheel: read under the threaded backend's
-    lock where there is one. Mixed in before the backend class."""
-
-    def _jam(self) -> None:
-        pass
-
-    def truth(self):
-        lock = getattr(self, "_lock", None)  # the threaded backend's
-        if lock is None:
-            return self.emulator.truth()
-        with lock:
-            return self.emulator.truth()
+        try:
+            self._stop.set()
+            if self._thread is not None:
+                self._thread.join(timeout=5.0)
+        finally:
+            if self.hooks is not None:
+                self.hooks.close()

@@ -31,7 +31,7 @@ def _at(now, t0, t):
 
 def test_on_virtual_time_no_thread_runs_and_each_read_has_the_sample_whose_time_came(bench):
     hw, now, t0 = bench
-    assert hw._thread is None
+    assert not hw.threaded
     for k in range(1, 6):  # the loop on time: a read at each deadline k T
         _at(now, t0, k * T)
         m = hw.read()

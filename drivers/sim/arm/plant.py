@@ -163,6 +163,9 @@ class VirtualArm(DriveTrain):
         self.actuators[0].set_torque_target(tau[0])
         self.actuators[1].set_torque_target(tau[1])
 
+    def jam(self, wheels: tuple[bool, bool]) -> None:
+        """A jammed joint (``motor_stall``) is not modelled: ignored."""
+
     def read(self) -> Measurement:
         sd = self._noise_sd
         noise = self._noise.standard_normal(2) * sd if sd else (0.0, 0.0)

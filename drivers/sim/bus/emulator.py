@@ -160,8 +160,8 @@ class BusEmulator:
             emu.advance(period)
             self.periods += 1
             if on_period is not None:
-                x, y, _ = emu.truth()
-                on_period(emu.t, x, y)
+                tr = emu.truth()
+                on_period(emu.t, tr.x, tr.y)
             if self.sender is not None and self.periods % self._imu_every == 0:
                 self._send_imu()
         if first and self.sender is not None:

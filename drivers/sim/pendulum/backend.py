@@ -1,7 +1,6 @@
 """The emulated pendulum behind the hardware interface, stepped in lockstep or advancing
-with the wall clock in its own thread (the WMR emulator's two backends, on the pendulum:
-``EmulatorHardware`` and ``ThreadedEmulatorHardware`` drive any emulator with
-``read``, ``write``, ``advance``), and a third with its IMU on MAVLink.
+with the wall clock in its own thread (the runners of ``drivers.sim.backend`` over
+``VirtualPendulum``), and a third with its IMU on MAVLink.
 
 Commands carry the motors' voltages (``Command.voltage``); a reading carries the IMU's
 newest sample, through the scenario's IMU faults. ``open`` first holds the robot at rest
@@ -13,63 +12,85 @@ thread sends each IMU sample as HIGHRES_IMU over UDP on 127.0.0.1 once its time 
 (through the scenario's ``mavlink_crc`` / ``mavlink_garbage`` faults), and the
 controller reads the IMU through the rig's MAVLink driver (``drivers.mavlink.link.ImuLink``)
 as it reads a real one: decoding, bad packets, freshness. The capture goes the same way.
-The drives stay in-process.
+The drives stay in-process. The relay rides on the threaded runner's hooks
+(``MavlinkImu``, a ``drivers.sim.backend.RunnerHooks``).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
-from drivers.interface import HardwareContext, Measurement
-from drivers.sim.backend import EmulatorHardware, OwnTruth, ThreadedEmulatorHardware
-from drivers.sim.faults import RUNTIME_KINDS, ImuFaultInjector, MavlinkFaults
+from drivers.interface import HardwareContext, ImuSample, Limits, Measurement
+from drivers.sim.backend import EmulatorHardware, RunnerHooks, ThreadedEmulatorHardware
+from drivers.sim.faults import RUNTIME_KINDS, Fault, FaultInjector, ImuFaultInjector, MavlinkFaults
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
+from drivers.timebase import MONOTONIC, TimeSource
 
 
-class _Pendulum(OwnTruth):
-    name = "pendulum"
-    relay = None  #: the IMU's MAVLink link (MavlinkPendulumHardware)
-
-    @classmethod
-    def open(cls, ctx: HardwareContext):
-        emu = VirtualPendulum(ctx.emulator or PendulumEmulatorConfig())
-        raw = emu.capture_at_rest(ctx.calibration_samples, ctx.period)
-        emu.t, emu._periods = 0.0, 0  # the run's clock starts after the capture
-        emu._imu_next = emu.imu.dt
-        faults = tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
-        relay = cls._open_relay(ctx, faults)
-        try:
-            capture = raw if relay is None else relay.relay(raw)
-            capture = [replace(s, t=s.t - capture[-1].t, rx=s.t - capture[-1].t) for s in capture]
-            emu.imu_sample = capture[-1] if capture else None  # the IMU's newest, as the run starts
-            hw = cls(emu, ctx.limits, ctx.period, faults, **cls.timing(ctx))
-        except BaseException:
-            if relay is not None:
-                relay.close()
-            raise
-        if relay is not None:  # the link's newest sample, on the run's time base as the capture is
-            relay.link.imu = capture[-1] if capture else None
-        hw.relay = relay
-        hw.faults = ImuFaultInjector(faults)
-        hw.capture = capture
-        return hw
-
-    @classmethod
-    def _open_relay(cls, ctx: HardwareContext, faults) -> ImuRelay | None:
-        return None
-
-    def hardware_torque_target(self) -> tuple[float, float]:
-        """The voltages the drives hold (the pendulum's motors are voltage-driven), V."""
-        return tuple(float(v) for v in self.emulator.u)
+def _faults(ctx: HardwareContext) -> tuple[Fault, ...]:
+    return tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
 
 
-class PendulumHardware(_Pendulum, EmulatorHardware):
+def _at_rest(ctx: HardwareContext, relay: ImuRelay | None = None) -> tuple[VirtualPendulum, list]:
+    """The pendulum a run describes, held at rest for the capture, its clock started
+    after it, and the capture as the controller receives it (through ``relay``), on
+    the run's time base (its last sample at 0)."""
+    emu = VirtualPendulum(ctx.emulator or PendulumEmulatorConfig())
+    raw = emu.capture_at_rest(ctx.calibration_samples, ctx.period)
+    capture = raw if relay is None else relay.relay(raw)
+    capture = [replace(s, t=s.t - capture[-1].t, rx=s.t - capture[-1].t) for s in capture]
+    emu.start_run(capture[-1] if capture else None)  # the IMU's newest, as the run starts
+    return emu, capture
+
+
+class PendulumHardware(EmulatorHardware):
+    """The pendulum in lockstep; ``capture``: the stationary capture before the run."""
+
     name = "pendulum"
 
+    def __init__(
+        self,
+        emulator: VirtualPendulum,
+        capture: list,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+        faults: FaultInjector | Sequence[Fault] = (),
+    ) -> None:
+        super().__init__(emulator, limits, period, faults)
+        self.capture = capture
 
-class ThreadedPendulumHardware(_Pendulum, ThreadedEmulatorHardware):
+    @classmethod
+    def open(cls, ctx: HardwareContext) -> PendulumHardware:
+        emu, capture = _at_rest(ctx)
+        return cls(emu, capture, ctx.limits, ctx.period, ImuFaultInjector(_faults(ctx)))
+
+
+class ThreadedPendulumHardware(ThreadedEmulatorHardware):
+    """The pendulum in its own thread; ``capture`` as ``PendulumHardware``'s."""
+
     name = "pendulum-threaded"
+
+    def __init__(
+        self,
+        emulator: VirtualPendulum,
+        capture: list,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+        faults: FaultInjector | Sequence[Fault] = (),
+        phase: float = 0.25,
+        time_source: TimeSource = MONOTONIC,
+        hooks: RunnerHooks | None = None,
+    ) -> None:
+        super().__init__(emulator, limits, period, faults, phase, time_source, hooks)
+        self.capture = capture
+
+    @classmethod
+    def open(cls, ctx: HardwareContext) -> ThreadedPendulumHardware:
+        emu, capture = _at_rest(ctx)
+        faults = ImuFaultInjector(_faults(ctx))
+        return cls(emu, capture, ctx.limits, ctx.period, faults, ctx.phase, ctx.time_source)
 
 
 class ImuRelay:
@@ -84,7 +105,7 @@ class ImuRelay:
             raise ValueError(f"mavlink {device!r}: the emulated IMU sends over UDP: expected udpin:HOST:PORT")
         self.link = ImuLink(device)
         try:
-            host, port = self.link.conn.port.getsockname()[:2]
+            host, port = self.link.conn.port.getsockname()[:2]  # type: ignore[attr-defined]  # pymavlink's
             self.device = f"udpin:{host}:{port}"
             self.sender = ImuSender(f"udpout:{host}:{port}")
         except BaseException:
@@ -136,35 +157,68 @@ class ImuRelay:
             self.link.close()
 
 
-class MavlinkPendulumHardware(ThreadedPendulumHardware):
-    name = "pendulum+mavlink"
+class MavlinkImu:
+    """The threaded runner's hooks (``RunnerHooks``) for an IMU on MAVLink: each IMU
+    sample sent through ``relay`` once its time has come, the reading's IMU replaced by
+    the newest the controller's end has decoded. ``sent``: the newest sample sent (the
+    capture's last went with the capture)."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self._sent = self._samples[0].imu  #: the newest IMU sample sent (the capture's last went with it)
+    def __init__(self, relay: ImuRelay, sent: ImuSample | None) -> None:
+        self.relay = relay
+        self.sent = sent
 
-    @classmethod
-    def _open_relay(cls, ctx: HardwareContext, faults) -> ImuRelay:
-        seed = (ctx.emulator or PendulumEmulatorConfig()).seed + 1
-        return ImuRelay(ctx.settings.get("mavlink") or "udpin:127.0.0.1:0", faults, seed=seed)
-
-    def _ticked(self) -> None:
-        s = self._samples[0].imu
-        if s is not None and s is not self._sent:
-            self._sent = s
+    def ticked(self, due: Measurement) -> None:
+        s = due.imu
+        if s is not None and s is not self.sent:
+            self.sent = s
             self.relay.send(s)
 
-    def _received(self, m: Measurement, now: float) -> Measurement:
+    def received(self, m: Measurement, run_time: Callable[[], float]) -> Measurement:
         # stamped when read: the read may have waited (for the emulator's lock, for the
-        # interpreter) since ``now``, and a sample sent meanwhile arrived after it
-        return m._replace(imu=self.relay.poll((self.time.now_ns() - self._t0_ns) * 1e-9))
+        # interpreter) since the runner chose the sample, and a sample sent meanwhile
+        # arrived after it
+        return m._replace(imu=self.relay.poll(run_time()))
 
     def stats(self) -> dict:
-        return {**super().stats(), "imu": self.relay.stats()}
+        return {"imu": self.relay.stats()}
 
-    def _close(self) -> None:
+    def close(self) -> None:
         try:
-            super()._close()  # the emulator's thread stopped: nothing more is sent
             self.relay.drain()  # what is still on its way is counted (stats after close are complete)
         finally:
             self.relay.close()
+
+
+class MavlinkPendulumHardware(ThreadedPendulumHardware):
+    """The threaded pendulum with its IMU on MAVLink (``MavlinkImu``); ``relay``: the link."""
+
+    name = "pendulum+mavlink"
+
+    def __init__(
+        self,
+        emulator: VirtualPendulum,
+        capture: list,
+        relay: ImuRelay,
+        limits: Limits | None = None,
+        period: float = 1e-3,
+        faults: FaultInjector | Sequence[Fault] = (),
+        phase: float = 0.25,
+        time_source: TimeSource = MONOTONIC,
+    ) -> None:
+        hooks = MavlinkImu(relay, emulator.imu_sample)  # the plant's newest: the capture's last
+        super().__init__(emulator, capture, limits, period, faults, phase, time_source, hooks)
+        self.relay = relay
+
+    @classmethod
+    def open(cls, ctx: HardwareContext) -> MavlinkPendulumHardware:
+        faults = _faults(ctx)
+        seed = (ctx.emulator or PendulumEmulatorConfig()).seed + 1
+        relay = ImuRelay(ctx.settings.get("mavlink") or "udpin:127.0.0.1:0", faults, seed=seed)
+        try:
+            emu, capture = _at_rest(ctx, relay)
+            hw = cls(emu, capture, relay, ctx.limits, ctx.period, ImuFaultInjector(faults), ctx.phase, ctx.time_source)
+        except BaseException:
+            relay.close()
+            raise
+        relay.link.imu = capture[-1] if capture else None  # the link's newest, on the run's time base
+        return hw

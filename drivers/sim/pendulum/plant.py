@@ -139,6 +139,13 @@ class VirtualPendulum:
         u1, u2 = voltages if enable else (0.0, 0.0)
         self.u = np.array([min(max(u1, -v), v), min(max(u2, -v), v)])
 
+    def drive_targets(self) -> tuple[float, float]:
+        """The voltages the drives hold, V."""
+        return float(self.u[0]), float(self.u[1])
+
+    def jam(self, wheels: tuple[bool, bool]) -> None:
+        """A jammed wheel (``motor_stall``) is not modelled here: ignored."""
+
     def advance(self, period: float) -> None:
         n = self.config.substeps
         h = period / n
@@ -160,6 +167,13 @@ class VirtualPendulum:
                 self._imu_next += self.imu.dt
         self._periods += 1
         self.t = self._periods * period
+
+    def start_run(self, imu_sample: ImuSample | None) -> None:
+        """The run's clock starts now (after ``capture_at_rest``): plant time 0, the IMU's
+        next sample one interval on, ``imu_sample`` its newest as the run starts."""
+        self.t, self._periods = 0.0, 0
+        self._imu_next = self.imu.dt
+        self.imu_sample = imu_sample
 
     def capture_at_rest(self, periods: int, period: float) -> list:
         """Advance ``periods`` control periods with the motors as they are (off, at

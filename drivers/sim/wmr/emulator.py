@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from controller.models.wmr import WMRParams
-from drivers.interface import Command, Measurement
+from drivers.interface import Command, Measurement, Truth
 from drivers.sim.components.current_sensor import CurrentSensor, CurrentSensorParams
 from drivers.sim.components.encoder import EncoderParams, QuadratureEncoder
 from drivers.sim.components.motor import DCMotor, IdealActuator, MotorParams
@@ -79,6 +79,12 @@ class DriveTrain:
         # two independent streams per run seed (seeds 2s and 2s+1: no stream shared across runs)
         self.sensors = (CurrentSensor(current_sensor, seed=2 * seed), CurrentSensor(current_sensor, seed=2 * seed + 1))
         self.current_offset = (0.0, 0.0)
+        self.torque_constant = motor.wheel_torque_constant  #: N m/A at the axis
+
+    def drive_targets(self) -> tuple[float, float]:
+        """The torques the drives hold (their current targets through the gear), N m."""
+        a, kt = self.actuators, self.torque_constant
+        return a[0].current_target * kt, a[1].current_target * kt
 
     def _currents(self) -> tuple[float, float]:
         """The current sensors' readings, their calibrated offset removed, A."""
@@ -155,6 +161,10 @@ class VirtualWMR(DriveTrain):
         self.actuators[0].set_torque_target(tau_r)
         self.actuators[1].set_torque_target(tau_l)
 
+    def jam(self, wheels: tuple[bool, bool]) -> None:
+        """Hold these wheels at rest (a motor stall), from the next step on."""
+        self.jammed = wheels
+
     def advance(self, period: float) -> None:
         """Advance the emulated world by one control period; the plant's clock is kept
         at an exact multiple of the period (no drift from summing substeps over hours)."""
@@ -184,9 +194,10 @@ class VirtualWMR(DriveTrain):
                 plant.step(h, tm_r, tm_l, dist, order)
 
     # ------------------------------------------------------------------ truth
-    def truth(self) -> tuple[float, float, float]:
-        """Pose of the tracked point C (never shown to the controller)."""
-        return self.plant.point_pose
+    def truth(self) -> Truth:
+        """The tracked point C's pose and the wheel speeds (never shown to the controller)."""
+        p = self.plant
+        return Truth(p.t, *p.point_pose, p.w_r, p.w_l)
 
     def applied_torque(self) -> tuple[float, float]:
         """Motor torque at the wheels (true, before slip), N m."""
