@@ -38,7 +38,10 @@ from drivers.sim.faults import RUNTIME_KINDS, Fault, FaultInjector
 from drivers.sim.wmr.emulator import VirtualWMR
 from drivers.timebase import MONOTONIC, TimeSource
 
-__all__ = ["EmulatorHardware", "RunnerHooks", "SimPlant", "ThreadedEmulatorHardware", "open_wmr"]
+__all__ = ["EmulatorHardware", "Faults", "RunnerHooks", "SimPlant", "ThreadedEmulatorHardware", "open_wmr"]
+
+#: what a runner is given for its faults: the injector, or the faults for a ``FaultInjector``
+Faults = FaultInjector | Sequence[Fault]
 
 
 class SimPlant(Protocol):
@@ -65,8 +68,8 @@ class SimPlant(Protocol):
         ...
 
     def truth(self) -> tuple:
-        """The run's truth at ``t`` (never shown to the controller): a NamedTuple whose
-        first fields are ``drivers.interface.Truth``'s, time first."""
+        """The run's truth at ``t`` (never shown to the controller): the robot's own
+        NamedTuple, time first (``drivers.interface.Truth`` for the WMR)."""
         ...
 
     def jam(self, wheels: tuple[bool, bool], /) -> None:
@@ -123,7 +126,7 @@ def _advance(plant: SimPlant, faults: FaultInjector, period: float) -> None:
     plant.advance(period)
 
 
-def _injector(faults: FaultInjector | Sequence[Fault]) -> FaultInjector:
+def _injector(faults: Faults) -> FaultInjector:
     return faults if isinstance(faults, FaultInjector) else FaultInjector(faults)
 
 
@@ -140,7 +143,7 @@ class EmulatorHardware(HardwareInterface):
         emulator: SimPlant,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: FaultInjector | Sequence[Fault] = (),
+        faults: Faults = (),
     ) -> None:
         super().__init__(limits, period)
         self.emulator = emulator  #: the plant
@@ -183,7 +186,7 @@ class ThreadedEmulatorHardware(HardwareInterface):
         emulator: SimPlant,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: FaultInjector | Sequence[Fault] = (),
+        faults: Faults = (),
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
         hooks: RunnerHooks | None = None,

@@ -19,17 +19,21 @@ The drives stay in-process. The relay rides on the threaded runner's hooks
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import replace
 
 from drivers.interface import HardwareContext, ImuSample, Limits, Measurement
-from drivers.sim.backend import EmulatorHardware, RunnerHooks, ThreadedEmulatorHardware
-from drivers.sim.faults import RUNTIME_KINDS, Fault, FaultInjector, ImuFaultInjector, MavlinkFaults
+from drivers.sim.backend import EmulatorHardware, Faults, RunnerHooks, ThreadedEmulatorHardware
+from drivers.sim.faults import IMU_KINDS, MAVLINK_KINDS, RUNTIME_KINDS, SENSOR_KINDS, ImuFaultInjector, MavlinkFaults
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
 from drivers.timebase import MONOTONIC, TimeSource
 
+#: the faults the emulated pendulum injects: its sensors', its IMU's and (emulator+mavlink)
+#: its MAVLink link's; the runtime's own (overrun, estop) are the loop's
+FAULT_KINDS = SENSOR_KINDS + IMU_KINDS + MAVLINK_KINDS
 
-def _faults(ctx: HardwareContext) -> tuple[Fault, ...]:
+
+def _faults(ctx: HardwareContext) -> tuple:
     return tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
 
 
@@ -56,7 +60,7 @@ class PendulumHardware(EmulatorHardware):
         capture: list,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: FaultInjector | Sequence[Fault] = (),
+        faults: Faults = (),
     ) -> None:
         super().__init__(emulator, limits, period, faults)
         self.capture = capture
@@ -78,7 +82,7 @@ class ThreadedPendulumHardware(ThreadedEmulatorHardware):
         capture: list,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: FaultInjector | Sequence[Fault] = (),
+        faults: Faults = (),
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
         hooks: RunnerHooks | None = None,
@@ -201,7 +205,7 @@ class MavlinkPendulumHardware(ThreadedPendulumHardware):
         relay: ImuRelay,
         limits: Limits | None = None,
         period: float = 1e-3,
-        faults: FaultInjector | Sequence[Fault] = (),
+        faults: Faults = (),
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
     ) -> None:
