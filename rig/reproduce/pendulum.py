@@ -20,6 +20,12 @@ run): SAE, SSE, STAE, STSE of e_v (m/s), e_sigma (rad/s) and e_omega3 = -theta3'
 and log10 of their product. The paper's Table V is from its robot; its Table IV has
 simulation and implementation columns: both are printed beside the rig's.
 
+Each run is ``rig control``'s for the pendulum (``rig.robots.pendulum.robot.PENDULUM``'s
+``prepare`` on a scenario built in code, ``scenario``): the runtime's loop in lockstep,
+the watchdog with the bundled scenario's thresholds, the hardware interface (the drives'
+supply clip), the kind's tracking monitor; the run's clock starts after the capture. The
+log is gathered by a sink (``PendulumLog``).
+
 ``--seconds S`` (5, 10, 15 or 20, the default) runs only the first S / 5 steps: Table IV
 is unchanged (the first step's), Table V and the rest are over the steps run
 (``run_steps``).
@@ -36,12 +42,13 @@ import numpy as np
 
 from controller.models.pendulum import PendulumParams
 from controller.pendulum.afc import AfcConfig
-from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
-from controller.pendulum.schemes import SCHEMES, PendulumController, PendulumControllerConfig, PendulumReading
-from controller.pendulum.tilt import capture_signals, estimate_covariances, initial_state
+from controller.pendulum.runtime import V_STEPS
+from controller.pendulum.schemes import SCHEMES, PendulumControllerConfig
+from controller.pendulum.tilt import capture_signals, estimate_covariances
 from drivers.sim.components.imu import G
-from drivers.sim.pendulum.plant import PendulumEmulatorConfig, VirtualPendulum
-from rig.reproduce import SecondsError, finish, need_seconds
+from drivers.sim.pendulum.plant import PendulumEmulatorConfig
+from rig.reproduce import SecondsError, finish, loop_record, loop_summary, need_seconds, run_loop
+from rig.runtime.safety import SafetyConfig
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
 PAPER_TABLE_IV = {
@@ -85,6 +92,96 @@ COLUMNS = (
 )
 
 
+class PendulumLog:
+    """A loop sink: every period's row of ``COLUMNS`` from its ``Sample`` (the reference,
+    the emulator's truth, the controller's estimate, the voltages as written)."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self) -> None:
+        self.rows: list = []
+
+    def __call__(self, s) -> None:
+        tr, d, ref = s.truth, s.controller.diag, s.reference
+        u = s.command.voltage or (0.0, 0.0)  # the safe state carries none: the drives at 0 V
+        self.rows.append(
+            (
+                s.t,
+                ref.v,
+                tr.speed,
+                ref.sigma,
+                tr.yaw_rate,
+                tr.theta3,
+                d.theta3,
+                d.accel_tilt,
+                tr.theta3_rate,
+                u[0],
+                u[1],
+                tr.gyro_bias,
+                d.bias,
+            )
+        )
+
+    def log(self) -> dict:
+        table = np.asarray(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+        return {c: table[:, i] for i, c in enumerate(COLUMNS)}
+
+
+def safety() -> SafetyConfig:
+    """The watchdog's thresholds of ``rig control``'s pendulum scenario
+    (scenarios/pendulum/pendulum-steps.toml: staleness, the IMU's validity, range and
+    freshness)."""
+    from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR
+
+    return PENDULUM.load(PENDULUM_DIR / "pendulum-steps.toml").safety
+
+
+def scenario(
+    scheme: str,
+    *,
+    step_s: float,
+    steps: int,
+    calibration_s: float,
+    emulator: PendulumEmulatorConfig,
+    controller: PendulumControllerConfig,
+    safety: SafetyConfig,
+    faults=(),
+):
+    """The pendulum scenario of one simulation, built in code: ``rig control``'s kind
+    (``rig.robots.pendulum.robot.PENDULUM``) on section VII's steps at the controller's
+    rate, the emulated robot and the controller's sections as given."""
+    from rig.robots.kind import KindScenario
+    from rig.robots.pendulum.robot import PENDULUM, PendulumRun
+    from rig.runtime.clock import RealtimeSettings
+
+    if controller.robot != PendulumParams() or controller.counts_per_motor_rev != emulator.encoder.counts_per_rev:
+        raise ValueError("the pendulum's controllers keep the nominal model and know the emulated encoders")
+    run = PendulumRun(
+        rate_hz=controller.rate_hz,
+        duration_s=steps * step_s,
+        controller=scheme,
+        step_s=step_s,
+        calibration_s=calibration_s,
+    )
+    sections = {
+        "tilt": controller.tilt,
+        "lq": controller.lq,
+        "fuzzy": controller.fuzzy,
+        "afc": controller.afc,
+        "emulator": emulator,
+    }
+    return KindScenario(
+        PENDULUM,
+        f"reproduce-pendulum-{scheme}",
+        "rig reproduce pendulum",
+        run,
+        safety,
+        RealtimeSettings(),
+        tuple(faults),
+        sections,
+    )
+
+
 def simulate(
     scheme: str,
     *,
@@ -94,50 +191,38 @@ def simulate(
     seed: int = 0,
     emulator: PendulumEmulatorConfig | None = None,
     controller: PendulumControllerConfig | None = None,
+    safety_config: SafetyConfig | None = None,
+    faults=(),
 ) -> dict:
-    """One scheme through the first ``steps`` of the four steps (all by default); the log
-    as arrays (``COLUMNS``)."""
+    """One scheme through the first ``steps`` of the four steps (all by default), run by
+    the runtime's loop in lockstep as ``rig control`` runs the pendulum (its watchdog with
+    ``safety_config``, by default the bundled scenario's; the scenario's ``faults``); the
+    log as arrays (``COLUMNS``), gathered by a sink, and the loop's record (``loop``)."""
     cfg = controller or PendulumControllerConfig()
-    emu = VirtualPendulum(emulator or PendulumEmulatorConfig(seed=seed))
-    period = 1.0 / cfg.rate_hz
-    gyro, acc = capture_signals(emu.capture_at_rest(int(round(calibration_s * cfg.rate_hz)), period))
-    imu = emu.config.imu
-    measured = estimate_covariances(
-        gyro, acc, cfg.rate_hz, accel_digit_rad=imu.accel_resolution / G, gyro_digit=imu.gyro_resolution
+    emu = emulator or PendulumEmulatorConfig(seed=seed)
+    sc = scenario(
+        scheme,
+        step_s=step_s,
+        steps=steps,
+        calibration_s=calibration_s,
+        emulator=emu,
+        controller=cfg,
+        safety=safety_config or safety(),
+        faults=faults,
     )
-    ctl = PendulumController(scheme, cfg)
-    theta0, bias0 = initial_state(gyro, acc)
-    ctl.estimator.tilt.reset(theta0, bias0, steady=True)
-    n = int(round(step_s * cfg.rate_hz))
-    rows = []
-    t0 = emu.t
-    for k in range(steps * n):
-        ref = (V_STEPS[k // n], SIGMA_STEPS[k // n])
-        m = PendulumReading(emu.t - t0, emu.read_encoders(), emu.read_currents(), emu.imu_sample)
-        u = ctl.step(m, ref)
-        emu.write(u)
-        tr, e = emu.truth(), ctl.estimator.est
-        rows.append(
-            (
-                k * period,
-                ref[0],
-                tr.speed,
-                ref[1],
-                tr.yaw_rate,
-                tr.theta3,
-                e.theta3,
-                e.accel_tilt,
-                tr.theta3_rate,
-                u[0],
-                u[1],
-                tr.gyro_bias,
-                e.bias,
-            )
-        )
-        emu.advance(period)
-    log = {c: np.array(v) for c, v in zip(COLUMNS, zip(*rows))}
+    hw, loop = sc.kind.prepare(sc, "lockstep")
+    rec = PendulumLog()
+    loop.add_sink(rec)
+    res = run_loop(hw, loop, f"rig reproduce pendulum: {scheme}")
+    # the stationary capture at power-up, before the run: the covariances it measures
+    gyro, acc = capture_signals(hw.capture)
+    measured = estimate_covariances(
+        gyro, acc, cfg.rate_hz, accel_digit_rad=emu.imu.accel_resolution / G, gyro_digit=emu.imu.gyro_resolution
+    )
+    log: dict = rec.log()
     log["measured_covariances"] = {"q_angle": measured.q_angle, "q_bias": measured.q_bias, "r_angle": measured.r_angle}
     log["step_s"] = step_s
+    log["loop"] = loop_record(res)
     return log
 
 
@@ -338,7 +423,16 @@ def markdown(res: dict) -> str:
     for e in d["eq_d"]:
         ratio = "" if e["ratio"] is None else f"{e['ratio']:.3f}"
         lines.append(f"| {e['block']} | ({e['row']}, {e['col']}) | {e['rig']:.4g} | {e['paper']:.4g} | {ratio} |")
+    lines += ["", "## The runs", "", loop_summary(runs(res))]
     return "\n".join(lines)
+
+
+def runs(res: dict) -> list[dict]:
+    """The loop's record of every simulation of a reproduction's results."""
+    out = []
+    for r in res["schemes"].values():
+        out += [r["loop"], r["mismatch"]["loop"]]
+    return out + [r["loop"] for r in res["afc_without_disturbance_feedback"].values()]
 
 
 def eq_d_entries(d) -> list[dict]:
@@ -394,6 +488,7 @@ def _outcome(log: dict) -> dict:
         "max_abs_tilt_deg": float(tilt.max()),
         # over the run's last second: at rest again, when the run ends on a step to 0 m/s
         "final_abs_tilt_deg": float(tilt[-last_s:].max()),
+        "loop": log["loop"],
     }
 
 

@@ -14,8 +14,9 @@ import json
 import numpy as np
 import pytest
 
+from drivers.sim.faults import Fault
 from rig.cli import main
-from rig.reproduce.pendulum import PAPER_TABLE_IV, table_iv, table_v
+from rig.reproduce.pendulum import PAPER_TABLE_IV, runs, simulate, table_iv, table_v
 
 SECONDS = 10.0
 
@@ -140,6 +141,33 @@ def test_the_report_and_the_figure_are_written(result):
         full = res["schemes"]["AFC"] if robot == "nominal" else res["schemes"]["AFC"]["mismatch"]
         assert ablated["table_v"]["SAE"][0] > full["table_v"]["SAE"][0]
     assert (out / "fig5-steps.png").stat().st_size > 10_000
+
+
+@pytest.mark.reproduction
+def test_every_simulation_ran_through_the_loop_and_its_sink_saw_every_period(result):
+    res, out = result
+    records = runs(res)
+    assert len(records) == 8  # three schemes on two robots, the ablation on both
+    for r in records:
+        # lockstep, every period of the steps run (100 Hz), none refused, limited, latched
+        assert r["clock"] == "lockstep" and r["periods"] == SECONDS * 100, r
+        assert r["latched"] is None and r["faults"] == [] and r["diverged_at_s"] is None, r
+        assert r["clamped"] == r["rejected"] == 0, r
+    assert "8 runs, 8000 periods; the watchdog latched the safe state in 0;" in (out / "report.md").read_text()
+
+
+@pytest.mark.reproduction  # the reproduction's own run: a 3 s capture (the least Eq. 13's covariances take)
+def test_a_watchdog_fault_in_a_reproductions_run_is_in_its_log_and_record():
+    """The IMU's samples turn NaN at 0.3 s: the loop's watchdog latches ``imu`` in that
+    period, the controller never sees the reading and the drives get 0 V from then on,
+    as the reproduction's sink logs them; every period is logged, at k T."""
+    log = simulate("LQG", step_s=0.5, steps=2, calibration_s=3.0, faults=(Fault("imu_nan", 0.3),))
+    loop = log["loop"]
+    assert loop["periods"] == len(log["t"]) == 100
+    assert np.array_equal(log["t"], np.arange(100) * 0.01)
+    assert loop["latched"] == "imu" and [(f["reason"], f["t"]) for f in loop["faults"]] == [("imu", 0.3)]
+    assert np.abs(log["u1"][:30]).min() > 0 and np.abs(log["u2"][:30]).min() > 0  # balancing until then
+    assert not log["u1"][30:].any() and not log["u2"][30:].any()
 
 
 def test_step_metrics_of_a_known_response():
