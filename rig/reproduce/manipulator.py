@@ -9,9 +9,15 @@ joint angles. Reported per controller and variance: the RMSE of each joint's tra
 (truth against reference, over the whole run: the paper does not say over what it takes
 its RMSE) and their mean beside Table 1's; the control signals' total variation per
 second (the chattering the paper says is absent); the largest torque; where the run
-left the arm (a run whose angles pass 100 rad, or whose signals stop being finite, is
-stopped and marked diverged). Plots like Figs. 4-15: outputs, errors, control signals
-and (for the fuzzy controllers' observers) estimation errors. The controllers:
+left the arm (a run whose joint-space error passes 100 rad, or whose commands stop being
+finite, is stopped and marked diverged). Plots like Figs. 4-15: outputs, errors, control
+signals and (for the fuzzy controllers' observers) estimation errors.
+
+Each run is ``rig control``'s for the arm (``rig.robots.arm.robot.ARM``'s ``prepare`` on a
+scenario built in code, ``scenario``): the runtime's loop in lockstep, its watchdog, the
+hardware interface's limits (the paper profile's: none, by default), the kind's tracking
+monitor (its bound the 100 rad above), ``RuntimeArmController`` (whose observer starts
+from the first reading); the log is gathered by a sink (``ArmLog``). The controllers:
 T1/T2/T3 (``controller.arm.adaptive``: the same controller on type-1, interval type-2
 and type-3 memberships, the rig's laws), T1-s6/T2-s6/T3-s6 (the same with section 6's
 laws as printed) and PD-AFC-LS, PD-AFC-LS-QC (``controller.arm.afc``).
@@ -20,13 +26,21 @@ laws as printed) and PD-AFC-LS, PD-AFC-LS-QC (``controller.arm.afc``).
 from __future__ import annotations
 
 import math
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from rig.reproduce import finish
+from controller.arm.adaptive import AdaptiveFuzzyConfig
+from controller.arm.afc import ArmAfcConfig
+from rig.analysis.tracking import tracked_point
+from rig.reproduce import finish, loop_record, loop_summary, run_loop
+from rig.robots.arm.robot import ARM, ArmRun, DisturbanceSection
+from rig.robots.kind import KindScenario
+from rig.runtime.clock import RealtimeSettings
+from rig.runtime.safety import SafetyConfig
 
 #: T1/T2/T3 with the rig's laws (dead zone, boundary layer, learning rates that learn);
 #: T1-s6/T2-s6/T3-s6 with section 6's as printed (AdaptiveFuzzyConfig.section_6)
@@ -35,6 +49,7 @@ SECTION_6 = "-s6"
 NOISE_VARIANCES = (0.0, 0.05, 0.20)
 #: Table 1, RMSE for noise variance 0 / 0.05 / 0.20
 PAPER_TABLE_1 = {"T1": (0.8134, 1.0214, 2.8745), "T2": (0.7512, 0.9541, 1.8410), "T3": (0.7412, 0.8417, 0.9214)}
+#: the run diverged once |(e1, e2)| passes this (the kind's tracking monitor's bound)
 DIVERGED_RAD = 100.0
 #: the claim "type-3 beats type-1 and type-2" holds when its RMSE is this much below the
 #: better of the two (Table 1's is 50 % below type-2's at variance 0.20)
@@ -43,14 +58,79 @@ COLUMNS = ("t", "yr", "q1", "q2", "y1", "y2", "u1", "u2", "est1", "est2")
 NAN2 = (math.nan, math.nan)
 
 
-def scheme(name: str, rate_hz: float, rad_per_count: float, torque_constant: float):
-    """The controller a reproduction's name stands for (``CONTROLLERS``)."""
-    from controller.arm.adaptive import AdaptiveFuzzyConfig
-    from controller.arm.runtime import Scheme
+class ArmLog:
+    """A loop sink: every period's row of ``COLUMNS`` from its ``Sample`` (the reference,
+    the emulator's truth, the measured angles, the torques as written, the fuzzy
+    controllers' observer), the learned parameters' norms every ``every`` periods, and
+    the first period whose command was refused as not finite (the loop is then stopped:
+    ``stop``, its ``ControlLoop.stop``)."""
 
-    if name.endswith(SECTION_6):
-        return Scheme(name[: -len(SECTION_6)], rate_hz, rad_per_count, torque_constant, AdaptiveFuzzyConfig.section_6())
-    return Scheme(name, rate_hz, rad_per_count, torque_constant)
+    def __init__(self, every: int, stop) -> None:
+        self.every, self.stop = every, stop
+        self.rows: list = []
+        self.norms: list = []
+        self.non_finite_at: float | None = None
+
+    def __call__(self, s) -> None:
+        ctl = s.controller
+        sc, d, rpc = ctl.scheme, ctl.diag, ctl.rad_per_count
+        q1, q2 = tracked_point(s)  # the truth's joint angles
+        fuzzy = sc.fuzzy is not None
+        est = d.pose[:2] if fuzzy else NAN2
+        u, counts = s.command.torque, s.reading.encoder_counts
+        self.rows.append(
+            (s.t, s.reference.joints()[0][0], q1, q2, counts[0] * rpc, counts[1] * rpc, u[0], u[1], est[0], est[1])
+        )
+        if fuzzy and s.k % self.every == 0:
+            self.norms.append({"t": s.t, **sc.norms()})
+        if self.non_finite_at is None and ctl.rejected:  # the guard zeroed a command that was not finite
+            self.non_finite_at = s.t
+            self.stop("a command not finite")
+
+    def log(self) -> dict:
+        table = np.asarray(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+        return {c: table[:, i] for i, c in enumerate(COLUMNS)}
+
+
+def scenario(
+    name: str,
+    noise_variance: float,
+    *,
+    seconds: float,
+    rate_hz: float,
+    seed: int,
+    safety: SafetyConfig,
+    faults=(),
+):
+    """The arm scenario of one simulation, built in code: ``rig control``'s kind
+    (``rig.robots.arm.robot.ARM``) in the paper profile, y_r = sin t under the default
+    sinusoidal disturbance, Table 1's noise variance, the reproduction's seed; no current
+    calibration (the paper profile's sensors are exact); the run diverged once the
+    joint-space error passes ``DIVERGED_RAD`` (no bound on the rates)."""
+    base = name.removesuffix(SECTION_6)
+    run = ArmRun(
+        rate_hz=rate_hz,
+        duration_s=seconds,
+        controller=base,
+        profile="paper",
+        noise_variance=noise_variance,
+        calibration_s=0.0,
+        max_joint_error_rad=DIVERGED_RAD,
+        max_joint_rate_rad_s=sys.float_info.max,
+        seed=seed,
+    )
+    fuzzy = AdaptiveFuzzyConfig.section_6() if name.endswith(SECTION_6) else AdaptiveFuzzyConfig()
+    sections = {"fuzzy": fuzzy, "afc": ArmAfcConfig(), "disturbance": DisturbanceSection()}
+    return KindScenario(
+        ARM,
+        f"reproduce-manipulator-{name}-{noise_variance:g}",
+        "rig reproduce manipulator",
+        run,
+        safety,
+        RealtimeSettings(),
+        tuple(faults),
+        sections,
+    )
 
 
 def simulate(
@@ -61,53 +141,36 @@ def simulate(
     rate_hz: float = 1000.0,
     seed: int = 1,
     norms_every_s: float = 1.0,
+    safety: SafetyConfig | None = None,
+    faults=(),
 ) -> dict:
-    """One controller, one noise variance: the run's log (``COLUMNS``), the learned
-    parameters' norms every ``norms_every_s`` (the fuzzy controllers'), and its end."""
-    from controller.arm.runtime import ArmSine
-    from drivers.interface import Command
-    from drivers.sim.arm.plant import ArmEmulatorConfig, VirtualArm
-
-    arm = VirtualArm(ArmEmulatorConfig(noise_variance=noise_variance, seed=seed))
-    dt, rpc = 1.0 / rate_hz, arm.rad_per_count
-    ctl = scheme(name, rate_hz, rpc, arm.config.motor.wheel_torque_constant)
-    reference = ArmSine()  # y_r = sin t on both joints, as the runtime's
-    n = int(round(seconds * rate_hz))
-    every = max(1, int(round(norms_every_s * rate_hz)))
-    rows = np.full((n, len(COLUMNS)), np.nan)
-    norms = []
-    diverged = None
-    for k in range(n):
-        t = k * dt
-        m = arm.read()
-        ref = reference.sample(t)
-        u = ctl.step(m.encoder_counts, m.current, m.t, ref.joints())
-        est = ctl.estimate() if ctl.fuzzy is not None else NAN2
-        rows[k] = (
-            t,
-            ref.x,
-            arm.q[0],
-            arm.q[1],
-            m.encoder_counts[0] * rpc,
-            m.encoder_counts[1] * rpc,
-            u[0],
-            u[1],
-            est[0],
-            est[1],
-        )
-        if ctl.fuzzy is not None and k % every == 0:
-            norms.append({"t": t, **ctl.norms()})
-        if not (math.isfinite(u[0]) and math.isfinite(u[1])) or np.abs(arm.q).max() > DIVERGED_RAD:
-            diverged = t
-            break
-        arm.write(Command(u))
-        arm.advance(dt)
-    rows = rows[: k + 1]
+    """One controller, one noise variance, run by the runtime's loop in lockstep as ``rig
+    control`` runs the arm (the watchdog and the limits of ``safety``, by default the
+    paper profile's: no limit; the scenario's ``faults``): the run's log (``COLUMNS``),
+    the learned parameters' norms every ``norms_every_s`` (the fuzzy controllers'), both
+    gathered by a sink, where it diverged, and the loop's record (``loop``)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
+    sc = scenario(
+        name,
+        noise_variance,
+        seconds=seconds,
+        rate_hz=rate_hz,
+        seed=seed,
+        safety=safety or SafetyConfig(),
+        faults=faults,
+    )
+    hw, loop = sc.kind.prepare(sc, "lockstep")
+    rec = ArmLog(max(1, int(round(norms_every_s * rate_hz))), loop.stop)
+    loop.add_sink(rec)
+    res = run_loop(hw, loop, f"rig reproduce manipulator: {name}, noise variance {noise_variance:g}")
+    diverged = res.t_diverged if res.diverged else rec.non_finite_at
     return {
-        "log": {c: rows[:, i] for i, c in enumerate(COLUMNS)},
+        "log": rec.log(),
         "diverged_at_s": diverged,
         "seconds": seconds,
-        "norms": norms,
+        "norms": rec.norms,
+        "loop": loop_record(res, diverged),
     }
 
 
@@ -125,6 +188,7 @@ def measures(run: dict) -> dict:
         "max_torque_nm": np.nanmax(np.abs(u), axis=1).tolist(),
         "observer_rmse_rad": None if np.isnan(est).all() else np.sqrt(np.nanmean(est * est, axis=1)).tolist(),
         "diverged_at_s": run["diverged_at_s"],
+        "loop": run["loop"],
     }
 
 
@@ -233,6 +297,9 @@ def markdown(res: dict) -> str:
                 f"{laws}: {verdict} (T3 {t3:.4g} against T1 {got['T1']['rmse_mean_rad']:.4g}, "
                 f"T2 {got['T2']['rmse_mean_rad']:.4g}).",
             ]
+    records = [m["loop"] for by_var in res["controllers"].values() for m in by_var.values() if "loop" in m]
+    if records:
+        lines += ["", loop_summary(records)]
     return "\n".join(lines)
 
 

@@ -48,6 +48,9 @@ from controller.pendulum.tilt import capture_signals, estimate_covariances
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.reproduce import SecondsError, finish, loop_record, loop_summary, need_seconds, run_loop
+from rig.robots.kind import KindScenario
+from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR, PendulumRun
+from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
 
 #: Table IV: {source: {scheme: (T_rise, T_5%, overshoot m/s, tilt overshoot deg, tilt T_5%)}}
@@ -131,8 +134,6 @@ def safety() -> SafetyConfig:
     """The watchdog's thresholds of ``rig control``'s pendulum scenario
     (scenarios/pendulum/pendulum-steps.toml: staleness, the IMU's validity, range and
     freshness)."""
-    from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR
-
     return PENDULUM.load(PENDULUM_DIR / "pendulum-steps.toml").safety
 
 
@@ -150,10 +151,6 @@ def scenario(
     """The pendulum scenario of one simulation, built in code: ``rig control``'s kind
     (``rig.robots.pendulum.robot.PENDULUM``) on section VII's steps at the controller's
     rate, the emulated robot and the controller's sections as given."""
-    from rig.robots.kind import KindScenario
-    from rig.robots.pendulum.robot import PENDULUM, PendulumRun
-    from rig.runtime.clock import RealtimeSettings
-
     if controller.robot != PendulumParams() or controller.counts_per_motor_rev != emulator.encoder.counts_per_rev:
         raise ValueError("the pendulum's controllers keep the nominal model and know the emulated encoders")
     run = PendulumRun(

@@ -7,10 +7,13 @@ docs/manipulator.md."""
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from drivers.sim.faults import Fault
 from rig.cli import main
 from rig.reproduce.manipulator import CONTROLLERS, NOISE_VARIANCES, PAPER_TABLE_1, markdown, measures, simulate
+from rig.runtime.safety import SafetyConfig
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +77,37 @@ def test_under_table_1s_noise_the_rigs_laws_keep_the_fuzzy_controllers_tracking(
             rig, s6 = res["controllers"][k][var], res["controllers"][f"{k}-s6"][var]
             assert rig["diverged_at_s"] is None and rig["rmse_rad"][1] < 0.5, (k, var, rig)
             assert rig["rmse_rad"][1] < s6["rmse_rad"][1], (k, var)
+
+
+@pytest.mark.reproduction
+def test_every_simulation_ran_through_the_loop(result):
+    res, out = result
+    for name, by_var in res["controllers"].items():
+        for var, m in by_var.items():
+            loop = m["loop"]
+            assert loop["clock"] == "lockstep" and loop["latched"] is None and loop["clamped"] == 0, (name, var)
+            assert loop["diverged_at_s"] == m["diverged_at_s"], (name, var)
+            if m["diverged_at_s"] is None:  # every period of the 3 s at 1 kHz
+                assert loop["periods"] == 3000, (name, var)
+            else:  # the kind's monitor ended it in the period it passed the bound
+                assert loop["periods"] == round(m["diverged_at_s"] * 1000) + 1, (name, var)
+    assert "24 runs" in (out / "report.md").read_text()
+
+
+def test_a_reproductions_run_has_the_loops_torque_limit_and_watchdog():
+    """The reproduction's runs go through the runtime's loop: a torque limit of the
+    hardware interface caps the torques its sink logs (T1 asks 125 N m from rest), and an
+    e-stop latches the safe state, the torques zero from its period on."""
+    free = simulate("T1", 0.0, seconds=0.2)
+    limited = simulate("T1", 0.0, seconds=0.2, safety=SafetyConfig(torque_limit_nm=20.0))
+    assert measures(free)["max_torque_nm"][0] > 100.0 and free["loop"]["clamped"] == 0
+    assert max(measures(limited)["max_torque_nm"]) == pytest.approx(20.0)
+    assert limited["loop"]["clamped"] > 0 and limited["loop"]["latched"] is None
+    stopped = simulate("PD-AFC-LS", 0.0, seconds=0.2, faults=(Fault("estop", 0.1),))
+    log, loop = stopped["log"], stopped["loop"]
+    assert loop["periods"] == len(log["t"]) == 200 and np.array_equal(log["t"], np.arange(200) * 1e-3)
+    assert loop["latched"] == "estop" and [(f["reason"], f["t"]) for f in loop["faults"]] == [("estop", 0.1)]
+    assert np.abs(log["u1"][90:100]).min() > 0 and not log["u1"][100:].any() and not log["u2"][100:].any()
 
 
 def test_a_run_that_leaves_the_arm_is_stopped_and_marked():
