@@ -14,12 +14,49 @@ from typing import Any, NamedTuple, Protocol
 _isfinite = math.isfinite
 
 
+@dataclass(frozen=True)
+class Interfaces:
+    """A robot's state and command interfaces by name, as ros2_control's
+    ``joint1/position``: its ``joints`` (the WMR's and the pendulum's wheels, the arm's
+    joints), in the order of every pair a ``Measurement`` and a ``Command`` carry; the
+    state each joint reports (``position``, in encoder counts; ``current``, A) and what
+    it is commanded in (``effort``: torque, N m; ``voltage``, V); ``extra``: the robot's
+    other state interfaces (the pendulum's ``imu``)."""
+
+    joints: tuple[str, str]
+    command: str = "effort"
+    state: tuple[str, ...] = ("position", "current")
+    extra: tuple[str, ...] = ()
+
+    def state_names(self) -> tuple[str, ...]:
+        """Every state interface, ``<joint>/<state>`` then the extra ones."""
+        return tuple(f"{j}/{s}" for j in self.joints for s in self.state) + self.extra
+
+    def command_names(self) -> tuple[str, ...]:
+        return tuple(f"{j}/{self.command}" for j in self.joints)
+
+    def read(self, m: Measurement) -> dict[str, Any]:
+        """A reading by interface name (``wheel_right/position``: counts, ...)."""
+        out: dict[str, Any] = {}
+        for i, j in enumerate(self.joints):
+            out[f"{j}/position"], out[f"{j}/current"] = m.encoder_counts[i], m.current[i]
+        if "imu" in self.extra:
+            out["imu"] = m.imu
+        return out
+
+    def commanded(self, cmd: Command) -> dict[str, float]:
+        """A command by interface name (``joint1/effort``: N m, or ``<wheel>/voltage``: V)."""
+        values = cmd.voltage if self.command == "voltage" else cmd.torque
+        return {f"{j}/{self.command}": (values or (0.0, 0.0))[i] for i, j in enumerate(self.joints)}
+
+
 class Measurement(NamedTuple):
-    """One period's sensor readings, stamped with the time they were taken."""
+    """One period's sensor readings, stamped with the time they were taken. The pairs are
+    per joint, in the order of the robot's ``Interfaces.joints``."""
 
     t: float  #: time of the reading on the run's clock, s (the hardware stamps it)
-    encoder_counts: tuple[float, float]  #: (right, left) counts since start
-    current: tuple[float, float]  #: (right, left) measured motor currents, A
+    encoder_counts: tuple[float, float]  #: each joint's encoder, counts since start
+    current: tuple[float, float]  #: each joint's measured motor current, A
     valid: bool = True  #: False when the driver knows a reading is bad
     #: Idealised only (the 'paper' profile's algebraic-loop option): ((A), (b)) with
     #: ddtheta = A tau + b over the coming period. None for every real sensor set.
@@ -47,8 +84,9 @@ class ImuSample:
 
 
 class Command(NamedTuple):
-    """Wheel torques to apply, N m at the wheel (right, left); for a robot whose drives
-    are voltage-driven (the pendulum's), the motor voltages instead, V."""
+    """What to apply, per joint in the order of the robot's ``Interfaces.joints``: the
+    torques, N m at the joint (``effort``); for a robot whose drives are voltage-driven
+    (the pendulum's, ``voltage``), the motor voltages instead, V."""
 
     torque: tuple[float, float]
     enable: bool = True

@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from controller.arm.adaptive import AdaptiveFuzzyConfig, AdaptiveFuzzyController
 from controller.arm.afc import ArmAfcConfig, ArmAfcController
-from controller.contract import Command, Guard, Guards
+from controller.contract import Command, Guard, Guards, Interfaces
+
+INTERFACES = Interfaces(("joint1", "joint2"))  #: the shoulder and elbow drives, torque-commanded
 
 if TYPE_CHECKING:  # imported where used, by the scheme built
     from controller.arm.adaptive import AdaptiveFuzzyController

@@ -10,9 +10,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from controller.contract import Command, Guard, Guards
+from controller.contract import Command, Guard, Guards, Interfaces
 from controller.pendulum.controllers import PendulumController, PendulumControllerConfig
 from controller.pendulum.tilt import capture_signals, initial_state
+
+INTERFACES = Interfaces(("wheel_right", "wheel_left"), command="voltage", extra=("imu",))  #: voltage drives, an IMU
 
 V_STEPS = (0.4, 0.0, -0.2, 0.0)
 SIGMA_STEPS = (0.5, 0.0, -1.2, 0.0)

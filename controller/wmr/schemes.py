@@ -26,13 +26,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from controller.contract import Command, Guard, Guards, Measurement
+from controller.contract import Command, Guard, Guards, Interfaces, Measurement
 from controller.estimators.inertia import InertiaConfig, make_inertia_estimator
 from controller.estimators.wheel import FilterSpec, WheelStateEstimator
 from controller.models.wmr import WMRModel, WMRParams
 from controller.wmr.laws import AFCLoop, OuterLoop, QCLoop
 from controller.wmr.odometry import Odometry
 from controller.wmr.reference import ConsistentHeading
+
+INTERFACES = Interfaces(("wheel_right", "wheel_left"))  #: the WMR's drives, torque-commanded
 
 
 @dataclass(frozen=True)

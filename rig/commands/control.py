@@ -126,6 +126,8 @@ def run(args, router, kind: Kind, path: Path) -> int:
         )
         result = loop.run()
     s = summary(result, sc, name)
+    if kind.interfaces is not None:
+        s["interfaces"] = {"state": kind.interfaces.state_names(), "command": kind.interfaces.command_names()}
     if pub is not None:  # closed with the stack: its worker's final counts
         s["telemetry"] = telemetry_summary(pub)
     s.update(kind.report(loop, hw, result))

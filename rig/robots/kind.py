@@ -15,6 +15,7 @@ from typing import Literal
 
 from pydantic import Field, create_model
 
+from controller.contract import Interfaces
 from drivers.sim import faults
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
@@ -47,6 +48,8 @@ class Kind:
     scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
     #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
     controller_check: Callable | None = None
+    #: its state and command interfaces by name (``controller.contract.Interfaces``; in ``rig control --json`` as ``interfaces``)
+    interfaces: Interfaces | None = None
 
     @property
     def directory(self) -> Path:

@@ -76,3 +76,29 @@ def test_after_a_restart_the_next_reading_is_stepped_on_whatever_its_time():
     g.restart()
     assert g.last == ZERO_COMMAND
     assert g.admit(_m(t=1.0)) is None
+
+
+def test_interfaces_name_each_joints_state_and_command():
+    from controller.arm.runtime import INTERFACES as ARM
+    from controller.contract import Command, Measurement
+    from controller.pendulum.runtime import INTERFACES as PENDULUM
+    from controller.wmr.schemes import INTERFACES as WMR
+
+    m = Measurement(0.5, (10.0, -20.0), (1.5, -2.5), imu="sample")
+    assert WMR.state_names() == (
+        "wheel_right/position",
+        "wheel_right/current",
+        "wheel_left/position",
+        "wheel_left/current",
+    )
+    assert WMR.read(m) == {
+        "wheel_right/position": 10.0,
+        "wheel_right/current": 1.5,
+        "wheel_left/position": -20.0,
+        "wheel_left/current": -2.5,
+    }
+    assert ARM.command_names() == ("joint1/effort", "joint2/effort")
+    assert ARM.commanded(Command((3.0, -4.0))) == {"joint1/effort": 3.0, "joint2/effort": -4.0}
+    assert PENDULUM.read(m)["imu"] == "sample" and "imu" in PENDULUM.state_names()
+    volts = Command((0.0, 0.0), voltage=(1.0, -2.0))
+    assert PENDULUM.commanded(volts) == {"wheel_right/voltage": 1.0, "wheel_left/voltage": -2.0}

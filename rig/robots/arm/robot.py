@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from controller.arm.adaptive import AdaptiveFuzzyConfig
 from controller.arm.afc import ArmAfcConfig
-from controller.arm.runtime import SCHEMES, ArmSine, RuntimeArmController
+from controller.arm.runtime import INTERFACES, SCHEMES, ArmSine, RuntimeArmController
 from drivers.interface import HardwareContext, Limits
 from drivers.sim.arm.backend import FAULT_KINDS, ArmHardware, ThreadedArmHardware
 from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig
@@ -150,4 +150,14 @@ def _layout(sc):
     return ArmRows()
 
 
-ARM = Kind("arm", ArmRun, SCHEMES, prepare, _layout, _report, _sections(), FAULT_KINDS + RUNTIME_KINDS)
+ARM = Kind(
+    "arm",
+    ArmRun,
+    SCHEMES,
+    prepare,
+    _layout,
+    _report,
+    _sections(),
+    FAULT_KINDS + RUNTIME_KINDS,
+    interfaces=INTERFACES,
+)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from controller.pendulum.controllers import SCHEMES
 from controller.pendulum.fuzzy import FuzzyConfig
-from controller.pendulum.runtime import SIGMA_STEPS, V_STEPS
+from controller.pendulum.runtime import INTERFACES, SIGMA_STEPS, V_STEPS
 from drivers.interface import HardwareContext
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.pendulum.backend import (
@@ -199,4 +199,5 @@ PENDULUM = Kind(
     sections=_sections(),
     fault_kinds=FAULT_KINDS + RUNTIME_KINDS,
     backends=("emulator", "emulator+mavlink"),
+    interfaces=INTERFACES,
 )

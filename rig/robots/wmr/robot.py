@@ -12,7 +12,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from dataclasses import replace
 
-from controller.wmr.schemes import SCHEME_NAMES
+from controller.wmr.schemes import INTERFACES, SCHEME_NAMES
 from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource
@@ -161,4 +161,5 @@ WMR = Kind(
     configure=configure,
     scenario_dir=SCENARIO_DIR,
     controller_check=check_controller,  # a scheme, or a class of your own (module:Class)
+    interfaces=INTERFACES,
 )
