@@ -48,7 +48,8 @@ class Kind:
     scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
     #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
     controller_check: Callable | None = None
-    #: its state and command interfaces by name (``controller.contract.Interfaces``; in ``rig control --json`` as ``interfaces``)
+    #: its state and command interfaces by name (``controller.contract.Interfaces``; in
+    #: ``rig control --json`` as ``interfaces``)
     interfaces: Interfaces | None = None
 
     @property

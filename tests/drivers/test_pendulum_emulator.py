@@ -111,3 +111,17 @@ def test_the_accelerometer_feels_its_mounting_points_own_acceleration():
     assert np.array(gyros)[1:-1, 2] == pytest.approx(
         -rate, abs=5e-3 * np.abs(rate).max()
     )  # the central difference: h^2 theta3''' / 6
+
+
+def test_the_imu_samples_every_interval_however_long_the_run():
+    """100 Hz for 60 s: 6000 samples, one per period, none dropped (the sample times were
+    once a running sum of 0.01 s, which drifted past the emulator's tolerance after about
+    24 s and dropped a sample now and then)."""
+    emu = VirtualPendulum(PendulumEmulatorConfig())
+    emu.start_run(None)
+    times = []
+    for _ in range(6000):
+        emu.advance(0.01)
+        times.append(emu.imu_sample.t)
+    assert len(set(times)) == 6000
+    assert np.allclose(np.diff(times), 0.01, rtol=0, atol=1e-9)

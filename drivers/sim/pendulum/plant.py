@@ -108,7 +108,10 @@ class VirtualPendulum:
         self.imu_sample: ImuSample | None = None  #: the newest IMU sample
         self.pose = [0.0, 0.0]  #: the axle midpoint's (x, y) on the floor, heading psi
         self._acc_sum, self._rate_sum, self._acc_n = np.zeros(3), np.zeros(3), 0
-        self._imu_next = self.imu.dt  #: samples at dt, 2 dt, ...: on the period boundaries at 100 Hz
+        #: the next IMU sample's index: samples at dt, 2 dt, ... (on the period boundaries at
+        #: 100 Hz), each time k dt computed afresh, never summed (a sum of 0.01 s drifts past
+        #: the 1e-12 s tolerance within 25 s and a sample would be dropped)
+        self._imu_k = 1
 
     # ------------------------------------------------------------------ physics
     def _f(self, y: np.ndarray) -> np.ndarray:
@@ -162,9 +165,9 @@ class VirtualPendulum:
             self._acc_sum += f
             self._rate_sum += w
             self._acc_n += 1
-            if self.t + 1e-12 >= self._imu_next:
+            if self.t + 1e-12 >= self._imu_k * self.imu.dt:
                 self._sample_imu()
-                self._imu_next += self.imu.dt
+                self._imu_k += 1
         self._periods += 1
         self.t = self._periods * period
 
@@ -172,7 +175,7 @@ class VirtualPendulum:
         """The run's clock starts now (after ``capture_at_rest``): plant time 0, the IMU's
         next sample one interval on, ``imu_sample`` its newest as the run starts."""
         self.t, self._periods = 0.0, 0
-        self._imu_next = self.imu.dt
+        self._imu_k = 1
         self.imu_sample = imu_sample
 
     def capture_at_rest(self, periods: int, period: float) -> list:
