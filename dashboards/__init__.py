@@ -1,0 +1,1 @@
+"""The operator's side: the telemetry hub, the web dashboard and the Foxglove bridge."""

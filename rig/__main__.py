@@ -1,3 +1,5 @@
+"""``python -m rig``: the command line."""
+
 import sys
 
 from rig.cli import main

@@ -1,0 +1,1 @@
+"""``rig foxglove``: the Zenoh to Foxglove WebSocket bridge and its layouts."""

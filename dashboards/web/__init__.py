@@ -1,0 +1,1 @@
+"""``rig dashboard``: the Bokeh server and its per-tab documents."""
