@@ -6,7 +6,9 @@ services:
     command: ["python3", "-m", "uv", "run", "rig", "demo", "--out", "out/demo"]
     volumes: ["../out:/rig/out"]
   # The bench: a Zenoh router, a recorder and the real-time controller, all on the host's
-  # loopback (network_mode: host), as the tests run them.
+  # loopback (network_mode: host), as the tests run them; one telemetry namespace for the
+  # bench (RIG_NAMESPACE), so the recorder and the dashboards see the controller's runs
+  # and nobody else's.
   router:
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "router", "--listen", "tcp/127.0.0.1:7447"]
@@ -15,6 +17,7 @@ services:
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "record", "--out", "out/recordings",
               "--connect", "tcp/127.0.0.1:7447"]
+    environment: [RIG_NAMESPACE=bench]
     network_mode: host
     volumes: ["../out:/rig/out"]
     depends_on: [router]
@@ -27,6 +30,7 @@ services:
     command: ["python3", "-m", "uv", "run", "rig", "control", "robot-circle", "--clock", "realtime",
               "--fifo", "50", "--mlock", "--telemetry", "--connect", "tcp/127.0.0.1:7447",
               "--wait-subscribers", "10", "--json"]
+    environment: [RIG_NAMESPACE=bench]
     network_mode: host
     depends_on: [router, record]
     cap_add: [SYS_NICE, IPC_LOCK]
@@ -36,12 +40,14 @@ services:
     # the live web dashboard on http://127.0.0.1:8050/ (the host's loopback)
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "dashboard", "--connect", "tcp/127.0.0.1:7447"]
+    environment: [RIG_NAMESPACE=bench]
     network_mode: host
     depends_on: [router]
   foxglove:
     # the same streams for Foxglove on ws://127.0.0.1:8765 (layout: dashboards/foxglove/afc-rig-layout.json)
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "foxglove", "--connect", "tcp/127.0.0.1:7447"]
+    environment: [RIG_NAMESPACE=bench]
     network_mode: host
     depends_on: [router]
   # The bench HIL: the emulated robot answering CiA 402 over CAN (socketcand on
