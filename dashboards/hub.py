@@ -13,7 +13,8 @@ pendulum's ``balance`` and ``imu``: ``MessageType.periodic``) decimated to ``dis
 the lateness of every period in the window (from the robot's pulse stream, ``state`` or
 ``balance``, whose name is the view's ``kind``: the dashboard's layout follows it), the
 last ``loop`` message, the event log, the run's ``config`` (asked for with a query when
-the dashboard starts in the middle of a run) and the run's status (armed, safe state and
+the dashboard starts in the middle of a run) with the view it carries (what to plot,
+``telemetry.view``: the kind's, published by the run) and the run's status (armed, safe state and
 its reason). Everything is bounded: memory does not grow with the run. A new run of the
 same robot (a newer run id; within one run, its config arriving again or ``seq`` going
 back, as a looped replay does) starts a new ``generation`` and clears the window.
@@ -34,6 +35,7 @@ import numpy as np
 
 from telemetry.schemas import CONFIG, EVENT, MESSAGE_TYPES, MalformedPayload
 from telemetry.session import RunKey, parse_key, resolve_namespace, run_expr, runs_expr
+from telemetry.view import MalformedView, View
 
 DEFAULT_RATE_HZ = 1000.0  #: assumed for decimation until the run's config says otherwise
 #: the histogram's bins: log-spaced from 0.01 us to 100 ms, as lateness spans that range
@@ -54,6 +56,7 @@ class RobotView:
     other_runs: int = 0  #: messages of the robot's other (older) runs, not shown
     generation: int = 0
     config: dict | None = None
+    view: View | None = None  #: what to plot, from the config (None: it has none, or not yet)
     loop: dict | None = None
     kind: str | None = None  #: the pulse stream's name (state, balance): which robot this is
     last: dict | None = None  #: the newest pulse message (every one, not only kept ones)
@@ -111,6 +114,7 @@ class TelemetryHub:
         self.lock = threading.Lock()
         self.robots: dict[str, RobotView] = {}
         self.malformed = 0
+        self.bad_views = 0  #: configs whose view was not one (the rest of the config is used)
         self.session = session
         self._stop = threading.Event()
         session.subscriber(self.key_expr, self._on_sample)
@@ -162,7 +166,7 @@ class TelemetryHub:
         old = v.run
         if old is not None:
             v.restart()
-            v.config = None
+            v.config = v.view = None
         v.run, v.switched_from = rk.run, old
         if old is not None:
             v.events.append(
@@ -194,7 +198,7 @@ class TelemetryHub:
         elif stream == "config":
             if v.config is not None or v.last is not None:
                 v.restart()
-            v.config = msg
+            self._configure(v, msg)
             v.lateness_us = deque(maxlen=int(self.window_s * (msg["rate_hz"] or DEFAULT_RATE_HZ)))
         elif stream == "loop":
             v.loop = msg
@@ -205,6 +209,16 @@ class TelemetryHub:
                 v.safe_state, v.safe_detail = msg["reason"], msg["detail"]
             elif msg["kind"] == "rearmed":
                 v.safe_state, v.safe_detail = None, ""
+
+    def _configure(self, v: RobotView, msg: dict) -> None:
+        """The run's config, and the view it carries (a malformed one is counted and
+        left out: the dashboard then falls back as for an older run without one)."""
+        v.config, v.view = msg, None
+        if msg.get("view") is not None:
+            try:
+                v.view = View.from_dict(msg["view"])
+            except MalformedView:
+                self.bad_views += 1
 
     def _fetch_configs(self) -> None:
         """Ask for the config of the runs shown without one (a dashboard started mid-run)."""
@@ -225,7 +239,7 @@ class TelemetryHub:
                     with self.lock:
                         v = self.robots[robot]
                         if v.config is None and v.run == run:
-                            v.config = msg
+                            self._configure(v, msg)
                     break
 
     # ------------------------------------------------------------ readers
@@ -265,6 +279,7 @@ class TelemetryHub:
                 "events": list(v.events)[len(v.events) - e_new :] if e_new > 0 else [],
                 "lateness_us": lat,
                 "config": v.config,
+                "view": v.view,
                 "loop": v.loop,
                 "last": v.last,
                 "safe_state": v.safe_state,

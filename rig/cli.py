@@ -351,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="say the data stopped after this long without a message (default 1)",
     )
-    db.set_defaults(func=_lazy("dashboards.web.server:main"))
+    db.set_defaults(func=_lazy("rig.commands.dashboard:main"))
 
     fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
     _session_args(fx)

@@ -18,9 +18,9 @@ interpreter lock or its CPU:
   events, and the ``loop`` stream at about 10 Hz from its own histograms of the lateness
   and compute figures each row carries (equal to the loop's own when nothing was
   dropped), with the queue's length and the counts of dropped and published messages. It publishes the
-  run's configuration on ``config`` and answers queries on that key for whoever starts
-  later. It moves itself off the loop's CPU when the loop is pinned, and exits when its
-  parent goes away.
+  run's configuration on ``config`` (with the layout's ``view``, what the dashboards
+  plot) and answers queries on that key for whoever starts later. It moves itself off
+  the loop's CPU when the loop is pinned, and exits when its parent goes away.
 
 When the worker falls behind by more than ``queue_size`` samples the oldest are
 overwritten and counted (real time); a lockstep run, which has no deadline to miss,
@@ -182,11 +182,13 @@ class TelemetryPublisher:
         self.loop = loop
         self.wait_when_full = clock == "lockstep"
         loop.wd.listeners.append(self._on_record)
+        view = getattr(self.layout, "view", None)  #: the kind's plots (telemetry.view), for the dashboards
         self._ask(
             (
                 "config",
                 CONFIG.encode(
                     {
+                        **({"view": view.to_dict()} if view is not None else {}),
                         "seq": 0,
                         "t": 0.0,
                         "scenario": scenario.name,

@@ -383,6 +383,13 @@ CONFIG = MessageType(
         Field("namespace", "string", "the key space's namespace the run publishes in", optional=True),
         Field("robot", "string", "the robot's name in the key space", optional=True),
         Field("run", "string", "the run id (UTC start time and random digits), the key's run chunk", optional=True),
+        Field(
+            "view",
+            "object",
+            "what the dashboards plot of the run (telemetry.view.View: pulse stream, plots of stream fields, "
+            "titles, axis labels); missing in older recordings",
+            optional=True,
+        ),
     ),
 )
 

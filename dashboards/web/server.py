@@ -18,10 +18,17 @@ from dashboards.hub import TelemetryHub
 
 @contextmanager
 def dashboard_server(
-    hub, *, host: str = "127.0.0.1", port: int = 8050, robot: str | None = None, refresh_ms: int = 100
+    hub,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8050,
+    robot: str | None = None,
+    refresh_ms: int = 100,
+    views: dict | None = None,
 ):
     """A started Bokeh server for ``hub`` (not yet looping: run ``server.io_loop.start()``,
-    or let a test drive it from another thread); stopped on leaving the block."""
+    or let a test drive it from another thread); stopped on leaving the block. ``views``:
+    pulse stream -> the view of a run whose config has none (``DashboardSession``)."""
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
     from bokeh.server.server import Server
@@ -31,7 +38,7 @@ def dashboard_server(
     window_points = int(hub.window_s * hub.display_hz)
 
     def make_doc(doc):
-        DashboardSession(doc, hub, robot=robot, refresh_ms=refresh_ms, window_points=window_points)
+        DashboardSession(doc, hub, robot=robot, refresh_ms=refresh_ms, window_points=window_points, views=views)
 
     origins = [f"{host}:{port}"] + ([f"localhost:{port}"] if host in ("127.0.0.1", "localhost") else [])
     server = Server(
@@ -48,7 +55,8 @@ def dashboard_server(
         server.stop()
 
 
-def main(args) -> int:
+def main(args, views: dict | None = None) -> int:
+    """``rig dashboard`` (``rig.commands.dashboard`` passes the known kinds' ``views``)."""
     from telemetry.session import open_session, resolve_connect, resolve_namespace
 
     if args.refresh_ms > 100:
@@ -65,7 +73,7 @@ def main(args) -> int:
         )
         try:
             with dashboard_server(
-                hub, host=args.host, port=args.port, robot=args.robot, refresh_ms=args.refresh_ms
+                hub, host=args.host, port=args.port, robot=args.robot, refresh_ms=args.refresh_ms, views=views
             ) as server:
                 loop = server.io_loop
 

@@ -1,6 +1,6 @@
 """What a robot kind is (``Kind``: its ``[run]``, controllers, sections, fault kinds,
 backends, how its scenario loads and its run is prepared, its telemetry layout, what its
-summary adds), a kind's scenario as loaded (``KindScenario``), and the loading and
+summary adds, its dashboards' view), a kind's scenario as loaded (``KindScenario``), and the loading and
 validation the scenarios with a ``kind`` go through (errors name the file, the field and
 the value). The kinds are defined in ``rig/robots/<kind>/robot.py`` and registered in
 ``rig.robots.registry``.
@@ -20,6 +20,7 @@ from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
 from rig.scenario.schema import Document, Text, build, choice, fault_list, section_model, tables, validate
 from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _read_document
+from telemetry.view import View
 
 
 class UsageError(ValueError):
@@ -32,7 +33,7 @@ class Kind:
     run_cls: type  #: its ``[run]`` table (a frozen dataclass with a ``controller`` field)
     schemes: tuple  #: the controllers ``run.controller`` names
     prepare: Callable  #: (scenario, clock, controller=, duration_s=, realtime=) -> (hardware, loop)
-    layout: Callable  #: (scenario) -> the telemetry row layout (telemetry.rows)
+    layout: Callable  #: (scenario) -> the telemetry row layout (rig/robots/<kind>/telemetry.py; telemetry.rows)
     report: Callable  #: (loop, hardware, result) -> what the kind adds to the summary
     sections: dict = field(default_factory=dict)  #: extra section -> its dataclass
     fault_kinds: tuple | None = None  #: the fault kinds its emulator injects (None: any)
@@ -47,6 +48,15 @@ class Kind:
     scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
     #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
     controller_check: Callable | None = None
+    #: what the dashboards plot of its telemetry (``rig/robots/<kind>/view.py``; its row
+    #: layout carries the same, published in the run's config)
+    view: View | None = None
+    #: its Foxglove layout's file in dashboards/foxglove/ (default afc-rig-<name>-layout.json)
+    foxglove_file: str = ""
+
+    @property
+    def foxglove_layout(self) -> str:
+        return self.foxglove_file or f"afc-rig-{self.name}-layout.json"
 
     @property
     def directory(self) -> Path:

@@ -9,7 +9,9 @@ import time
 import pytest
 
 from dashboards.foxglove.bridge import RUN, FoxgloveBridge, topic
-from dashboards.foxglove.layout import LAYOUTS, paths, render
+from dashboards.foxglove.layout import paths, render
+from rig.robots.layouts import layouts
+from rig.robots.registry import KINDS
 from telemetry.schemas import MESSAGE_TYPES, STATE
 from telemetry.session import free_endpoint, key, open_session
 
@@ -101,8 +103,8 @@ def test_a_websocket_client_receives_the_newest_run_on_stable_topics():
     "kind, streams", [("wmr", {"state", "loop"}), ("pendulum", {"balance", "imu", "loop"}), ("arm", {"joints", "loop"})]
 )
 def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, streams):
-    text = LAYOUTS[kind][1].read_text()
-    assert text == render(kind), "regenerate: python -m dashboards.foxglove.layout"
+    text = layouts()[kind].read_text()
+    assert text == render(KINDS[kind].view, kind), "regenerate: python -m rig.robots.layouts"
     named = paths(text)
     assert len(named) > 20
     for name, field in named:

@@ -182,9 +182,9 @@ def test_concurrent_runs_in_two_namespaces_and_two_runs_in_one():
     from contextlib import ExitStack
 
     from rig.robots.wmr.robot import prepared
+    from rig.robots.wmr.telemetry import WmrRows
     from rig.scenario.wmr import load_scenario
     from telemetry.publisher import publish_run
-    from telemetry.rows import WmrRows
 
     sc = load_scenario("robot-circle")
     sc.faults = ()
@@ -246,6 +246,8 @@ def test_concurrent_runs_in_two_namespaces_and_two_runs_in_one():
     assert pin["config"]["run"] == runs["A1"].run and pin["received"] >= periods["A1"]
     assert (b["run"], b["switched_from"], b["other_runs"]) == (runs["B1"].run, None, 0)
     assert b["config"]["namespace"] == "t-b" and names == {"t-a": ["bot"], "pinned": ["bot"], "t-b": ["bot"]}
+    # the kind's view came with each run's config, asked for (the hubs started after it was put)
+    assert a["view"] == pin["view"] == b["view"] == WmrRows.view and a["view"].pulse == "state"
     # t-b's hub received B1's messages and nothing else: its periods, events, loop and config
     assert periods["B1"] <= b["received"] < periods["B1"] + 100
     assert [k for k, _ in spied] == [runs["B1"].key("config")]

@@ -15,12 +15,13 @@ from pathlib import Path
 
 import pytest
 
-from dashboards.web.app import STATE_COLUMNS
+from rig.robots.wmr.view import VIEW as WMR_VIEW
 from telemetry.schemas import EVENT, STATE
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 
 pytestmark = [pytest.mark.browser, pytest.mark.subprocess, pytest.mark.realtime]
 
+STATE_COLUMNS = WMR_VIEW.columns()["state"]  #: what the WMR's view plots of its state stream
 ROOT = Path(__file__).resolve().parents[2]
 NS = resolve_namespace()  #: this pytest process's (tests/conftest.py), inherited by the rig processes
 SHOTS = ROOT / "out" / "screenshots"
@@ -197,8 +198,11 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
     """The pendulum's page: its own plots (speed, yaw rate, tilt, gyro, voltages), fed by
     the balance and imu streams of a real-time `rig control pendulum-steps` run; the
     plotted values are the published ones (tilts and rates converted to degrees)."""
-    from dashboards.web.app import BALANCE_COLUMNS, DEG, IMU_COLUMNS
+    from dashboards.web.app import DEG
+    from rig.robots.pendulum.view import VIEW
     from telemetry.schemas import BALANCE, IMU
+
+    columns = VIEW.columns()
 
     SHOTS.mkdir(parents=True, exist_ok=True)
     endpoint, port = free_endpoint(), _free_port()
@@ -263,7 +267,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
             assert ctl.returncode in (0, 1) and run["error"] is None, why
             assert {f["reason"] for f in run["faults"]} <= {"stale", "deadline", "imu"}, why
             page.wait_for_function(f"() => ({MODEL})('status').text.includes('NO DATA')", timeout=60_000)
-            for stream, cols in (("balance", BALANCE_COLUMNS), ("imu", IMU_COLUMNS)):
+            for stream, cols in columns.items():
                 data = page.evaluate(READ_SOURCE, stream)
                 assert set(data) == set(cols)
                 first = int(data["seq"][0])

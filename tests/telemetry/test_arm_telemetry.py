@@ -14,10 +14,10 @@ import pytest
 from mcap.reader import make_reader
 
 from rig.robots.arm.robot import ARM
+from rig.robots.arm.telemetry import ArmRows
 from rig.robots.registry import load
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
-from telemetry.rows import ArmRows
 from telemetry.schemas import JOINTS
 from telemetry.session import free_endpoint, open_session
 

@@ -11,11 +11,12 @@ import orjson
 import pytest
 
 from rig.robots.wmr.robot import prepared
+from rig.robots.wmr.telemetry import WmrRows
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
-from telemetry.rows import WmrRows
 from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
 from telemetry.session import free_endpoint, make_config, open_session
+from telemetry.view import View
 
 
 def test_every_schema_describes_every_field():
@@ -116,6 +117,7 @@ def test_a_run_published_over_loopback_arrives_whole():
     assert s["tau_meas_r"] == pytest.approx(sc.controller.torque_constant * s["i_r"])
     assert s["lateness_us"] == 0.0 and s["compute_us"] > 0  # lockstep: no deadline to be late for
     assert got["config"][0]["scenario"] == "robot-circle"
+    assert View.from_dict(got["config"][0]["view"]) == WmrRows.view  # the kind's plots, for the dashboards
     run = pub.run_key.run
     assert [(k, CONFIG.decode(p)["controller"]) for k, p in replies] == [
         (f"t-pub/test-bot/{run}/config", sc.run.controller)

@@ -10,10 +10,10 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from rig.robots.wmr.robot import prepared
+from rig.robots.wmr.telemetry import WmrRows
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
-from telemetry.rows import WmrRows
 from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace
 
 

@@ -34,12 +34,13 @@ from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES
 from rig.analysis.tracking import JointTracking
+from rig.robots.arm.telemetry import ArmRows
+from rig.robots.arm.view import VIEW
 from rig.robots.kind import Kind
 from rig.runtime.bounds import bound, check
 from rig.runtime.clock import LockstepClock, RealtimeClock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
-from telemetry.rows import ArmRows
 
 
 @dataclass(frozen=True)
@@ -150,4 +151,4 @@ def _layout(sc):
     return ArmRows()
 
 
-ARM = Kind("arm", ArmRun, SCHEMES, prepare, _layout, _report, _sections(), FAULT_KINDS + RUNTIME_KINDS)
+ARM = Kind("arm", ArmRun, SCHEMES, prepare, _layout, _report, _sections(), FAULT_KINDS + RUNTIME_KINDS, view=VIEW)

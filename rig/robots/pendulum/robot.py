@@ -39,12 +39,13 @@ from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import Kind, find_in
 from rig.robots.kind import load as load_kind
+from rig.robots.pendulum.telemetry import PendulumRows
+from rig.robots.pendulum.view import VIEW
 from rig.runtime.bounds import bound, check
 from rig.runtime.clock import LockstepClock, RealtimeClock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
 from rig.scenario.wmr import SCENARIO_DIR
-from telemetry.rows import PendulumRows
 
 PENDULUM_DIR = SCENARIO_DIR / "pendulum"
 
@@ -199,4 +200,5 @@ PENDULUM = Kind(
     sections=_sections(),
     fault_kinds=FAULT_KINDS + RUNTIME_KINDS,
     backends=("emulator", "emulator+mavlink"),
+    view=VIEW,
 )

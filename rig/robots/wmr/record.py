@@ -16,9 +16,9 @@ import numpy as np
 
 from rig.analysis.tracking import tracked_point
 from rig.robots.wmr.robot import prepared
+from rig.robots.wmr.telemetry import WmrRows
 from rig.scenario.wmr import Scenario
 from telemetry.publisher import publish_run
-from telemetry.rows import WmrRows
 
 CHANNELS = (
     "t",

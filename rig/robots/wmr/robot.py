@@ -18,12 +18,13 @@ from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource
 from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import Kind, UsageError
+from rig.robots.wmr.telemetry import WmrRows
+from rig.robots.wmr.view import VIEW
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
 from rig.runtime.loop import make_loop
 from rig.runtime.plugins import check_controller, make_controller
 from rig.runtime.safety import EStop, Watchdog
 from rig.scenario.wmr import SCENARIO_DIR, RunSettings, Scenario, load_scenario
-from telemetry.rows import WmrRows
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -161,4 +162,6 @@ WMR = Kind(
     configure=configure,
     scenario_dir=SCENARIO_DIR,
     controller_check=check_controller,  # a scheme, or a class of your own (module:Class)
+    view=VIEW,
+    foxglove_file="afc-rig-layout.json",
 )
