@@ -15,7 +15,7 @@ from bokeh.models import Plot as BokehPlot
 from dashboards.foxglove.layout import build, paths, render
 from dashboards.hub import TelemetryHub
 from dashboards.web.app import DEG, DashboardSession, raw_view
-from rig.robots.registry import KINDS
+from rig.robots.registry import KINDS, find
 from rig.robots.wmr.view import VIEW as WMR_VIEW
 from telemetry.schemas import CONFIG, MESSAGE_TYPES, STATE, Field, MessageType
 from telemetry.session import key
@@ -219,3 +219,13 @@ def test_each_kinds_layout_draws_each_of_its_views_plots(name):
         assert json.dumps(p.title) in text, p.title
         for s in p.series:
             assert {(f"{name}/{p.stream}", s.y), (f"{name}/{p.stream}", s.x)} <= set(paths(text)), (p.title, s)
+
+
+@pytest.mark.parametrize("scenario", ["robot-circle", "pendulum-steps", "arm-sine"])
+def test_the_row_layout_a_kind_publishes_with_carries_the_kinds_view(scenario):
+    """What ``rig control --telemetry`` publishes in the config (the layout's view) is the
+    view the Foxglove layout is generated from (the kind's)."""
+    kind, path = find(scenario)
+    layout = kind.layout(kind.load(path))
+    assert layout.view is kind.view and layout.streams[0] == kind.view.pulse
+    assert set(kind.view.streams) <= set(layout.streams)
