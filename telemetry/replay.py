@@ -1,6 +1,6 @@
 """Reading recordings back: replay onto Zenoh with the original timing, and the robots'
 per-period streams as arrays for reports (the WMR's state, the pendulum's balance and
-imu).
+imu, the arm's joints).
 
 A recording's keys are ``<ns>/<robot>/<run>/<stream>`` (``telemetry.session``); one
 made before run ids has ``rig/<robot>/<stream>`` and reads the same, as one run. The
@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 from mcap.reader import make_reader
 
-from telemetry.schemas import LOOP, MESSAGE_TYPES, MalformedPayload
+from telemetry.schemas import JOINTS, LOOP, MESSAGE_TYPES, MalformedPayload
 from telemetry.session import LEGACY_RUN, RunKey, new_run_id, parse_key, resolve_namespace
 
 
@@ -149,6 +149,21 @@ def stream_messages(
     malformed ones skipped, gaps in the sequence numbers, the topic, the namespace and
     the run. A recording where several robots publish that stream needs ``robot``, one
     with several runs of it ``run``."""
+    rows, counts = _stream(path, stream, robot, run)
+    if not rows:
+        raise ValueError(
+            f"{path}: no {stream} messages"
+            + (f" for robot {robot!r}" if robot else "")
+            + (f" in run {run!r}" if run else "")
+            + (f" ({counts['malformed']} malformed)" if counts["malformed"] else "")
+        )
+    return rows, counts
+
+
+def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list[dict], dict]:
+    """``stream_messages``, where a recording without a well-formed message of the
+    stream gives no rows (the counts' topic, namespace, robot and run then None where
+    nothing was seen)."""
     mt = MESSAGE_TYPES[stream]
     rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
     seen: RunKey | None = None
@@ -166,27 +181,20 @@ def stream_messages(
             gaps += 1
         last_seq = m["seq"]
         rows.append(m)
-    if not rows:
-        raise ValueError(
-            f"{path}: no {stream} messages"
-            + (f" for robot {robot!r}" if robot else "")
-            + (f" in run {run!r}" if run else "")
-        )
-    assert seen is not None
     return rows, {
         "messages": len(rows),
         "malformed": bad,
         "sequence_gaps": gaps,
         "topic": topic_seen,
-        "namespace": seen.namespace,
-        "robot": seen.robot,
-        "run": seen.run,
+        "namespace": None if seen is None else seen.namespace,
+        "robot": None if seen is None else seen.robot,
+        "run": None if seen is None else seen.run,
     }
 
 
 def _column(rows: list[dict], name: str) -> np.ndarray:
     nan = float("nan")
-    return np.array([nan if r[name] is None else r[name] for r in rows], dtype=float)
+    return np.array([nan if r.get(name) is None else r[name] for r in rows], dtype=float)
 
 
 def state_arrays(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
@@ -236,6 +244,28 @@ def pendulum_log(path: str | Path, robot: str | None = None, run: str | None = N
     truth = bool(pairs) and pairs[0][0]["v_true"] is not None
     log = {c: _column(rows[stream], f_true if truth else f_est) for c, (stream, f_true, f_est) in _PENDULUM_LOG.items()}
     return log, {"balance": bal_counts, "imu": imu_counts, "periods": len(pairs), "truth": truth}
+
+
+def joint_arrays(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
+    """The arm's joints stream as arrays, one a field (as float: a null, the truth on a
+    real arm or a NaN, is NaN; ``enable`` 1.0 or 0.0), and the counts of
+    ``stream_messages``. ``q1`` and ``q2`` are the angles the run's metrics tracked: the
+    truth where the recording has it, else the controller's estimate (``truth`` in the
+    counts says which)."""
+    rows, counts = stream_messages(path, "joints", robot, run)
+    data = {f: _column(rows, f) for f in JOINTS.field_names}
+    truth = rows[0]["q1_true"] is not None
+    for j in ("q1", "q2"):
+        data[j] = data[f"{j}_true"] if truth else data[f"{j}_est"]
+    return data, {**counts, "truth": truth}
+
+
+def last_message(path: str | Path, stream: str, robot: str | None = None, run: str | None = None):
+    """The last well-formed message of one robot's ``stream`` in one run (the ``loop``
+    stream's final statistics, say), None where the recording has none, and the counts
+    of ``stream_messages``."""
+    rows, counts = _stream(path, stream, robot, run)
+    return (rows[-1] if rows else None), counts
 
 
 def delivery_latency(path: str | Path, robot: str | None = None, run: str | None = None) -> dict | None:

@@ -7,6 +7,10 @@ point's, for the WMR and the pendulum (m; metrics in mm); ``JointTracking`` the 
 joint angles (q1, q2: rad; metrics in mrad, named so). The tracked point is the
 emulator's truth where there is one (``metrics_source`` "truth"), else the controller's
 estimate (``diag.pose``, the arm's ``diag.estimate``).
+
+``joint_metrics`` gives ``JointTracking``'s metrics of recorded arrays (``rig report``):
+the same accumulation over the same samples; ``joint_rmse_rad`` each joint's RMSE from
+them, as the arm's summary gives it.
 """
 
 from __future__ import annotations
@@ -96,3 +100,22 @@ class JointTracking(PlanarTracking):
         super().finish(result)
         result.metrics = _named(result.metrics, "mrad", ("q1", "q2"))
         result.extra["metrics_unit"], result.extra["metrics_axes"] = "mrad", ("q1", "q2")
+
+
+def joint_metrics(t, q1_ref, q2_ref, q1, q2) -> dict:
+    """``JointTracking``'s metrics (mrad) of a run's recorded arrays: the periods' times,
+    the joints' references and the tracked angles (the truth, else the estimate), fed to
+    the same accumulation as the live run's, in the same order."""
+    acc = TrackingAccumulator()
+    for row in zip(*(list(map(float, a)) for a in (t, q1_ref, q2_ref, q1, q2))):
+        acc.add(*row)
+    return _named(acc.result(), "mrad", ("q1", "q2"))
+
+
+def joint_rmse_rad(metrics: dict, span_s: float) -> list:
+    """Each joint's RMSE (rad) from ``JointTracking``'s metrics over a run of ``span_s``
+    (the last period's time): sqrt(SSE / span), SSE the error's integral
+    (``quality.q1.SSE``); None for a joint without one."""
+    q = metrics.get("quality") or {}
+    span = max(span_s, 1e-9)
+    return [math.sqrt(q[j]["SSE"] / span) if q.get(j) and q[j].get("SSE") is not None else None for j in ("q1", "q2")]

@@ -1,5 +1,8 @@
-"""``rig report FILE``: ``rig run``'s metrics and plots, from a recording; and
-``rig replay FILE``: the recording republished on its keys with its timing."""
+"""``rig report FILE``: a run's metrics and plots, from a recording, for the robot it
+holds (the WMR's ``state`` stream: ``rig run``'s; the pendulum's ``balance`` and ``imu``:
+``rig reproduce pendulum``'s measures; the arm's ``joints``: ``rig control``'s tracking
+metrics and joint RMSEs, ``rig reproduce manipulator``'s chattering); and ``rig replay
+FILE``: the recording republished on its keys with its timing."""
 
 from __future__ import annotations
 
@@ -11,7 +14,8 @@ import numpy as np
 
 from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps, write_json
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.analysis.tracking import joint_metrics, joint_rmse_rad
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from telemetry.schemas import CONFIG, MalformedPayload
 
 
@@ -27,18 +31,51 @@ def _config(path, counts: dict) -> dict:
     return {}
 
 
+#: the per-period stream that says which robot a recording holds
+PULSES = {"state": "wmr", "balance": "pendulum", "joints": "arm"}
+
+
+def _kind(path, robot: str | None, run: str | None) -> str:
+    """The kind of the robot the recording holds (of ``robot``, in ``run``, where given),
+    from the per-period streams it publishes; ValueError if there is none, or several
+    robots or runs of different kinds to choose from."""
+    from telemetry.replay import run_messages
+
+    found: dict[str, set] = {}
+    for rk, stream, *_ in run_messages(path, tuple(PULSES), robot, run):
+        found.setdefault(rk.robot, set()).add(stream)
+    if not found:
+        where = (f" for robot {robot!r}" if robot else "") + (f" in run {run!r}" if run else "")
+        raise ValueError(
+            f"{path}: no robot rig report knows{where}: none of the streams {', '.join(PULSES)} "
+            f"(the WMR's, the pendulum's, the arm's)"
+        )
+    if len(found) > 1:
+        listed = ", ".join(f"{r} ({', '.join(sorted(s))})" for r, s in sorted(found.items()))
+        raise ValueError(f"{path}: several robots publish here ({listed}): name one (--robot)")
+    ((name, streams),) = found.items()
+    if len(streams) > 1:
+        raise ValueError(f"{path}: runs of {name} of different kinds ({', '.join(sorted(streams))}): name one (--run)")
+    return PULSES[streams.pop()]
+
+
 def report(args) -> int:
+    from mcap.exceptions import McapError
+
+    try:
+        kind = _kind(args.file, args.robot, args.run)
+        return {"wmr": _wmr_report, "pendulum": _pendulum_report, "arm": _arm_report}[kind](args)
+    except (OSError, ValueError, McapError) as exc:
+        print(f"rig report: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _wmr_report(args) -> int:
     from rig.analysis.plots import plot_run
     from rig.robots.wmr.record import RunResult
     from telemetry.replay import delivery_latency, state_arrays
 
-    try:
-        if _has(args.file, "balance", args.robot, args.run):
-            return _pendulum_report(args)
-        data, counts = state_arrays(args.file, args.robot, args.run)
-    except (OSError, ValueError) as exc:
-        print(f"rig report: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    data, counts = state_arrays(args.file, args.robot, args.run)
     acc = TrackingAccumulator()  # the same accumulation as the run's own loop
     for row in zip(
         data["t"].tolist(), data["x_ref"].tolist(), data["y_ref"].tolist(), data["x"].tolist(), data["y"].tolist()
@@ -84,12 +121,6 @@ def report(args) -> int:
             )
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
     return EXIT_OK
-
-
-def _has(path, stream: str, robot: str | None, run: str | None) -> bool:
-    from telemetry.replay import run_messages
-
-    return next(iter(run_messages(path, (stream,), robot, run)), None) is not None
 
 
 def _pendulum_report(args) -> int:
@@ -143,6 +174,125 @@ def _pendulum_report(args) -> int:
         print(
             f"  tilt RMS in the 2 s after each step: Kalman {st['kalman_rms_deg']:.3g} deg, accelerometer "
             f"{st['accel_rms_deg']:.3g} deg ({st['ratio']:.2f} x)"
+        )
+    print(f"  wrote {out / 'results.json'} and {summary['figures'][0]}")
+    return EXIT_OK
+
+
+#: the learned parameters' norms of the joints stream, as ``Scheme.norms()`` names them
+_NORMS = {"theta_f": "theta_f{}_norm", "theta_g": "theta_g{}_norm", "ef": "ef{}", "eg": "eg{}", "d": "d{}"}
+
+
+def _value(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _arm_report(args) -> int:
+    """An arm recording: the tracking metrics ``rig control`` gives the run
+    (``JointTracking``'s, mrad, over the recorded periods: the truth where the recording
+    has it, else the estimate), each joint's RMSE (rad) as its summary gives it, the
+    torques' chattering as ``rig reproduce manipulator`` measures it, the last learned
+    norms (the fuzzy controllers'), the run's config, the loop stream's final statistics
+    and a plot like that reproduction's, from the recorded joints stream."""
+    from rig.reproduce import manipulator as rm
+    from telemetry.replay import delivery_latency, joint_arrays, last_message
+
+    data, counts = joint_arrays(args.file, args.robot, args.run)
+    robot, run = counts["robot"], counts["run"]
+    cfg = _config(args.file, counts)
+    loop, loop_counts = last_message(args.file, "loop", robot, run)
+    t = data["t"]
+    metrics = joint_metrics(t, data["q1_ref"], data["q2_ref"], data["q1"], data["q2"])
+    norms = {f"j{j}": {k: _value(data[f.format(j)][-1]) for k, f in _NORMS.items()} for j in (1, 2)}
+    fuzzy = any(v is not None for n in norms.values() for v in n.values())
+    name = cfg.get("controller", "?")
+    document = cfg.get("document") or {}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    nan = np.full(len(t), np.nan)
+    log = {
+        "t": t,
+        "yr": data["q1_ref"],
+        "q1": data["q1"],
+        "q2": data["q2"],
+        "y1": data["q1_meas"],
+        "y2": data["q2_meas"],
+        "u1": data["u1"],
+        "u2": data["u2"],
+        "est1": data["q1_est"] if fuzzy else nan,
+        "est2": data["q2_est"] if fuzzy else nan,
+    }
+    summary = {
+        "kind": "arm",
+        "scenario": cfg.get("scenario", Path(args.file).stem),
+        "controller": name,
+        "profile": cfg.get("profile", "?"),
+        "clock": cfg.get("clock", "?"),
+        "rate_hz": cfg.get("rate_hz"),
+        "recording": str(args.file),
+        "counts": {"joints": counts, "loop": {k: loop_counts[k] for k in ("messages", "malformed", "sequence_gaps")}},
+        "periods": counts["messages"],
+        "simulated_s": float(t[-1] - t[0]),
+        "metrics": metrics,
+        "metrics_from": "truth" if counts["truth"] else "estimate",
+        "metrics_unit": "mrad",
+        "metrics_axes": ["q1", "q2"],
+        "arm": {
+            "rmse_rad": joint_rmse_rad(metrics, float(t[-1] - t[0])),
+            "norms": norms if fuzzy else None,
+            "chattering_tv_per_s": rm.chattering_tv_per_s(t, np.stack((data["u1"], data["u2"]))),
+        },
+        "loop": loop,
+        "delivery_latency": delivery_latency(args.file, robot, run),
+        "figures": [str(rm.plot({name: log}, float(document.get("run", {}).get("noise_variance", 0.0)), out))],
+    }
+    write_json(out / "results.json", summary)
+    if args.json:
+        print(dumps(summary))
+        return EXIT_OK
+    m, arm = metrics, summary["arm"]
+
+    def f(v, spec=".4g"):
+        return "n/a" if v is None else format(v, spec)
+
+    rate = summary["rate_hz"]
+    print(
+        f"{name} on {summary['scenario']} (arm, {summary['profile']} profile, {summary['clock']} clock, "
+        f"{f(rate, 'g')} Hz) from {args.file} (run {run or '-'} of {robot}): {counts['messages']} joints "
+        f"messages ({counts['malformed']} malformed skipped, {counts['sequence_gaps']} gaps in the sequence)"
+    )
+    print(
+        f"  tracking ({summary['metrics_from']}; mrad): mean |e| {f(m['mean_abs_mrad'])}, max {f(m['max_mrad'])}, "
+        f"rms {f(m['rms_mrad'])}, mean q1 {f(m['mean_q1_mrad'])}, mean q2 {f(m['mean_q2_mrad'])}"
+    )
+    print(
+        "  joints: RMSE " + ", ".join(f(v) for v in arm["rmse_rad"]) + " rad; chattering (torque total variation "
+        "per second) " + ", ".join(f(v) for v in arm["chattering_tv_per_s"]) + " N m/s"
+    )
+    if arm["norms"]:
+        print(
+            "  learned (last): "
+            + "; ".join(
+                f"{j} |theta_f| {f(n['theta_f'])}, |theta_g| {f(n['theta_g'])}, Ef {f(n['ef'])}, Eg {f(n['eg'])}, "
+                f"d {f(n['d'])}"
+                for j, n in arm["norms"].items()
+            )
+        )
+    if loop:
+        print(
+            f"  loop: {loop['periods']} periods, {loop['overruns']} overruns, {loop['missed']} missed; lateness "
+            f"p50 {f(loop['lateness_p50_us'], '.1f')} us, p99 {f(loop['lateness_p99_us'], '.1f')} us, max "
+            f"{f(loop['lateness_max_us'], '.1f')} us; compute p50 {f(loop['compute_p50_us'], '.1f')} us, p99 "
+            f"{f(loop['compute_p99_us'], '.1f')} us; telemetry {loop['published']} published, {loop['dropped']} "
+            f"dropped"
+        )
+    else:
+        print(f"  loop: no loop statistics in the recording ({loop_counts['malformed']} malformed)")
+    lat = summary["delivery_latency"]
+    if lat:
+        print(
+            f"  delivery latency, sample time -> recorder: p50 {lat['p50_us']:.0f} us, "
+            f"p99 {lat['p99_us']:.0f} us, max {lat['max_us']:.0f} us"
         )
     print(f"  wrote {out / 'results.json'} and {summary['figures'][0]}")
     return EXIT_OK

@@ -173,17 +173,25 @@ def simulate(
     }
 
 
+def chattering_tv_per_s(t, u) -> list[float]:
+    """The chattering of control signals: each row of ``u`` (one signal a row, sampled at
+    the times ``t``) as its total variation per second, sum |u_{k+1} - u_k| over the
+    span t_last - t_first (N m/s for torques; NaN steps left out)."""
+    tt, uu = np.asarray(t, dtype=float), np.atleast_2d(np.asarray(u, dtype=float))
+    span = max(tt[-1] - tt[0], 1e-9)
+    return (np.nansum(np.abs(np.diff(uu, axis=1)), axis=1) / span).tolist()
+
+
 def measures(run: dict) -> dict:
     log = run["log"]
     e = np.stack((log["yr"] - log["q1"], log["yr"] - log["q2"]))
     u = np.stack((log["u1"], log["u2"]))
     rmse = np.sqrt(np.nanmean(e * e, axis=1))
-    span = max(log["t"][-1] - log["t"][0], 1e-9)
     est = np.stack((log["est1"] - log["q1"], log["est2"] - log["q2"]))
     return {
         "rmse_rad": rmse.tolist(),
         "rmse_mean_rad": float(rmse.mean()),
-        "chattering_tv_per_s": (np.nansum(np.abs(np.diff(u, axis=1)), axis=1) / span).tolist(),
+        "chattering_tv_per_s": chattering_tv_per_s(log["t"], u),
         "max_torque_nm": np.nanmax(np.abs(u), axis=1).tolist(),
         "observer_rmse_rad": None if np.isnan(est).all() else np.sqrt(np.nanmean(est * est, axis=1)).tolist(),
         "diverged_at_s": run["diverged_at_s"],
