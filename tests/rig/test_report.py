@@ -1,0 +1,188 @@
+"""``rig report`` on arm recordings written here with the recorder's MCAP sink (no Zenoh,
+no loop): the figures against computations by hand on the same numbers, malformed joints
+payloads counted and skipped, the estimate where there is no truth, ``--robot`` and
+``--run``, and exit 2 with a message for what it cannot report."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rig.cli import main
+from telemetry.recorder import McapSink
+from telemetry.schemas import CONFIG, JOINTS, LOOP, STATE
+from telemetry.session import key
+
+RA, RB = "20260101T000000.000Z-aaaa", "20260101T000001.000Z-bbbb"
+T = 0.01  #: 100 Hz
+N = 401  #: periods: 4 s
+_LEARNED = ("theta_f1_norm", "theta_g1_norm", "theta_f2_norm", "theta_g2_norm", "ef1", "ef2", "eg1", "eg2", "d1", "d2")
+
+
+def _joints(k: int, truth: bool = True, fuzzy: bool = True, lag: float = 0.05) -> dict:
+    """Period k of a made-up arm run: y_r = sin t, the joints lagging by ``lag`` s (the
+    truth; the estimate lags by twice that), torques with a square-wave ripple."""
+    t = k * T
+    m = JOINTS.blank(
+        seq=k,
+        t=t,
+        q1_ref=math.sin(t),
+        q2_ref=math.sin(t),
+        dq_ref=math.cos(t),
+        q1_meas=math.sin(t - lag),
+        q2_meas=math.sin(t - 2 * lag),
+        q1_est=math.sin(t - 2 * lag),
+        q2_est=math.sin(t - 4 * lag),
+        u1=10 * math.sin(2 * t) + (0.5 if k % 2 else -0.5),
+        u2=-3 * math.cos(t),
+        enable=True,
+        **{f: (i + 1) * (1.0 + t) for i, f in enumerate(_LEARNED)},
+    )
+    if not fuzzy:  # AFC: none of the fuzzy controllers' estimates
+        for f in ("f1_est", "f2_est", "g1_est", "g2_est", "s1", "s2", *_LEARNED):
+            m[f] = None
+    m["q1_true"], m["q2_true"] = (math.sin(t - lag), math.sin(t - 2 * lag)) if truth else (None, None)
+    m["dq1_true"], m["dq2_true"] = (math.cos(t - lag), math.cos(t - 2 * lag)) if truth else (None, None)
+    return m
+
+
+def _write(sink, robot: str, run: str, periods: int = N, junk: dict | None = None, **kw) -> None:
+    """A run: its config, ``periods`` joints messages (``junk``: payloads in place of
+    some, by period, or before period 0 at -1), a loop message at the end."""
+    ns, junk = "t-rep", junk or {}
+    ch = {s: sink.channel(key(ns, robot, run, s), s) for s in ("config", "joints", "loop")}
+    cfg = CONFIG.blank(scenario="made-up", controller="T3", profile="paper", clock="lockstep", rate_hz=1 / T)
+    sink.write(ch["config"], 0, 0, 0, CONFIG.encode(cfg))
+    if -1 in junk:
+        sink.write(ch["joints"], 0, 0, 0, junk[-1])
+    for k in range(periods):
+        ns_k = int(round(k * T * 1e9))
+        payload = junk.get(k) or JOINTS.encode(_joints(k, **kw))
+        sink.write(ch["joints"], k, ns_k, ns_k, payload)
+    loop = LOOP.blank(seq=0, t=(periods - 1) * T, periods=periods, overruns=1, missed=2, published=periods + 2)
+    loop["compute_p50_us"], loop["t0_unix_ns"] = 123.0, None
+    sink.write(ch["loop"], 0, ns_k, ns_k, LOOP.encode(loop))
+
+
+def _report(path, tmp_path, *extra, capsys):
+    rc = main(["report", str(path), "--out", str(tmp_path / "out"), "--json", *extra])
+    cap = capsys.readouterr()
+    return rc, (json.loads(cap.out) if rc == 0 else None), cap.err
+
+
+def _by_hand(msgs: list[dict], q: tuple[str, str] = ("q1_true", "q2_true")) -> dict:
+    """The figures of the arm's report from the messages, with numpy only."""
+    t, r1, r2, q1, q2, u1, u2 = (
+        np.array([m[c] for m in msgs], dtype=float) for c in ("t", "q1_ref", "q2_ref", *q, "u1", "u2")
+    )
+    e1, e2 = r1 - q1, r2 - q2
+    w = np.append(np.diff(t), t[-1] - t[-2])  # each sample's step (the last reuses the previous)
+    span = t[-1] - t[0]
+    return {
+        "rms_mrad": 1e3 * math.sqrt(np.mean(e1**2 + e2**2)),
+        "max_mrad": 1e3 * float(np.max(np.hypot(e1, e2))),
+        "mean_q1_mrad": 1e3 * float(np.mean(e1)),
+        "rmse_rad": [math.sqrt(np.sum(e * e * w) / span) for e in (e1, e2)],
+        "chattering": [float(np.sum(np.abs(np.diff(u)))) / span for u in (u1, u2)],
+    }
+
+
+def test_malformed_joints_payloads_are_counted_and_the_rest_is_analysed(tmp_path, capsys):
+    path = tmp_path / "arm.mcap"
+    sink = McapSink(path, {})
+    _write(sink, "arm-bot", RA, junk={-1: b'{"seq": 0}', 100: b"\x00not json"})
+    sink.close()
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 0, err
+    c = out["counts"]["joints"]
+    assert (c["messages"], c["malformed"], c["sequence_gaps"]) == (N - 1, 2, 1)  # period 100 lost: one gap
+    assert (out["controller"], out["rate_hz"], out["metrics_from"], out["metrics_unit"]) == (
+        "T3",
+        100.0,
+        "truth",
+        "mrad",
+    )
+    kept = [_joints(k) for k in range(N) if k != 100]
+    hand = _by_hand(kept)
+    m = out["metrics"]
+    for name in ("rms_mrad", "max_mrad", "mean_q1_mrad"):
+        assert m[name] == pytest.approx(hand[name], rel=1e-12), name
+    assert m["n_samples"] == N - 1 and m["rms_mrad"] > 20  # the lag's error, not nothing
+    assert out["arm"]["rmse_rad"] == pytest.approx(hand["rmse_rad"], rel=1e-12)
+    assert out["arm"]["chattering_tv_per_s"] == pytest.approx(hand["chattering"], rel=1e-12)
+    # joint 1's square-wave ripple, 1 N m a step at 100 Hz; joint 2's -3 cos t: up 6 N m to t = pi, down to -3 cos 4
+    tv1, tv2 = out["arm"]["chattering_tv_per_s"]
+    assert tv1 > 90 and tv2 == pytest.approx((9 + 3 * math.cos(4.0)) / 4.0, rel=1e-5)
+    last = _joints(N - 1)
+    assert out["arm"]["norms"]["j2"] == {
+        "theta_f": last["theta_f2_norm"],
+        "theta_g": last["theta_g2_norm"],
+        "ef": last["ef2"],
+        "eg": last["eg2"],
+        "d": last["d2"],
+    }
+    assert out["loop"]["periods"] == N and out["loop"]["missed"] == 2 and out["counts"]["loop"]["messages"] == 1
+    # the text report says the same
+    assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 0
+    text = capsys.readouterr().out
+    assert f"{N - 1} joints messages (2 malformed skipped, 1 gaps in the sequence)" in text
+    assert f"rms {hand['rms_mrad']:.4g}" in text and "loop: 401 periods, 1 overruns, 2 missed" in text
+
+
+def test_without_the_truth_the_metrics_track_the_estimate_and_an_afc_run_has_no_norms(tmp_path, capsys):
+    path = tmp_path / "real-arm.mcap"
+    sink = McapSink(path, {})
+    _write(sink, "arm-bot", RA, truth=False, fuzzy=False)
+    sink.close()
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 0, err
+    hand = _by_hand([_joints(k, truth=False, fuzzy=False) for k in range(N)], ("q1_est", "q2_est"))
+    assert out["metrics_from"] == "estimate" and out["counts"]["joints"]["truth"] is False
+    assert out["metrics"]["rms_mrad"] == pytest.approx(hand["rms_mrad"], rel=1e-12)
+    assert out["arm"]["rmse_rad"] == pytest.approx(hand["rmse_rad"], rel=1e-12)
+    assert out["arm"]["norms"] is None
+
+
+def test_robot_and_run_pick_one_of_several(tmp_path, capsys):
+    path = tmp_path / "many.mcap"
+    sink = McapSink(path, {})
+    _write(sink, "arm-bot", RA, periods=200)
+    _write(sink, "arm-bot", RB, periods=300, lag=0.1)
+    cid = sink.channel(key("t-rep", "wmr-bot", RA, "state"), "state")
+    sink.write(cid, 0, 0, 0, STATE.encode(STATE.blank(enable=True)))
+    sink.close()
+    rc, _, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 2 and "several robots publish here (arm-bot (joints), wmr-bot (state)): name one (--robot)" in err
+    rc, _, err = _report(path, tmp_path, "--robot", "arm-bot", capsys=capsys)
+    assert rc == 2 and f"several runs of arm-bot publish joints ({RA}, {RB})" in err and "Traceback" not in err
+    rc, out, err = _report(path, tmp_path, "--robot", "arm-bot", "--run", RB, capsys=capsys)
+    assert rc == 0, err
+    assert out["counts"]["joints"]["run"] == RB and out["periods"] == 300
+    hand = _by_hand([_joints(k, lag=0.1) for k in range(300)])
+    assert out["metrics"]["rms_mrad"] == pytest.approx(hand["rms_mrad"], rel=1e-12)
+
+
+def test_what_it_cannot_report_is_exit_2_with_a_message(tmp_path, capsys):
+    none = tmp_path / "no-robot.mcap"
+    sink = McapSink(none, {})
+    cid = sink.channel(key("t-rep", "bot", RA, "loop"), "loop")
+    sink.write(cid, 0, 0, 0, LOOP.encode(LOOP.blank()))
+    sink.channel("other/topic", "config")
+    sink.close()
+    rc, _, err = _report(none, tmp_path, capsys=capsys)
+    assert rc == 2 and "no robot rig report knows: none of the streams state, balance, joints" in err
+    bad = tmp_path / "bad.mcap"
+    sink = McapSink(bad, {})
+    cid = sink.channel(key("t-rep", "arm-bot", RA, "joints"), "joints")
+    for k in range(3):
+        sink.write(cid, k, k, k, b"[1, 2]")
+    sink.close()
+    rc, _, err = _report(bad, tmp_path, capsys=capsys)
+    assert rc == 2 and "no joints messages (3 malformed)" in err
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"not an mcap file" * 8)
+    rc, _, err = _report(garbage, tmp_path, capsys=capsys)
+    assert rc == 2 and err.startswith("rig report: ") and "Traceback" not in err
+    rc, _, err = _report(tmp_path / "missing.mcap", tmp_path, capsys=capsys)
+    assert rc == 2 and "No such file" in err
