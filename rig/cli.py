@@ -310,9 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")
     ro.set_defaults(func=_lazy("rig.commands.record:router"))
 
-    rr = sub.add_parser("report", help="rig run's metrics and plots from a recording")
+    rr = sub.add_parser("report", help="a run's metrics and plots from a recording (the WMR, the pendulum, the arm)")
     rr.add_argument("file", help="an MCAP recording (rig record)")
-    rr.add_argument("--robot", help="the robot, if several published state")
+    rr.add_argument("--robot", help="the robot, if several publish in the recording")
     _run_arg(rr, "the run, if the recording holds several (whatever their namespace)")
     rr.add_argument("--out", default="out/report", help="output folder (default out/report)")
     rr.add_argument("--json", action="store_true")
