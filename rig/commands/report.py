@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -244,8 +245,12 @@ def _arm_report(args) -> int:
         },
         "loop": loop,
         "delivery_latency": delivery_latency(args.file, robot, run),
-        "figures": [str(rm.plot({name: log}, float(document.get("run", {}).get("noise_variance", 0.0)), out))],
+        "figures": [],
     }
+    with warnings.catch_warnings():  # AFC: no observer to plot, an empty legend
+        warnings.filterwarnings("ignore", "No artists with labels", UserWarning)
+        noise = float(document.get("run", {}).get("noise_variance", 0.0))
+        summary["figures"].append(str(rm.plot({name: log}, noise, out)))
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))

@@ -154,3 +154,50 @@ def test_rig_report_on_the_recording_gives_the_runs_own_summary(recorded, tmp_pa
     text = capsys.readouterr().out
     assert f"{res.periods} joints messages (0 malformed" in text
     assert f"rms {live['metrics']['rms_mrad']:.4g}" in text and f"RMSE {live['arm']['rmse_rad'][0]:.4g}" in text
+
+
+@pytest.mark.subprocess
+@pytest.mark.realtime
+def test_rig_report_gives_what_rig_control_printed_in_its_own_process(tmp_path, capsys):
+    """rig record and rig control arm-sine --telemetry --json, two processes through a
+    loopback peer: rig report on the recording prints the run's metrics and joint RMSEs."""
+    import signal
+    import subprocess
+    import sys
+
+    from rig.cli import main
+
+    root = Path(__file__).resolve().parents[2]
+    endpoint = free_endpoint()
+    rig = [sys.executable, "-m", "rig"]
+    rec = subprocess.Popen(
+        [*rig, "record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--listen", endpoint],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert "recording" in rec.stderr.readline()
+        ctl = subprocess.run(
+            [*rig, "control", "arm-sine", "--clock", "lockstep", "--duration", "2", "--controller", "PD-AFC-LS"]
+            + ["--telemetry", "--robot", "proc-arm", "--connect", endpoint, "--wait-subscribers", "10", "--json"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert ctl.returncode == 0, ctl.stderr
+        live = json.loads(ctl.stdout)
+        time.sleep(1.0)
+    finally:
+        rec.send_signal(signal.SIGTERM)
+        _, err = rec.communicate(timeout=20)
+    assert rec.returncode == 0, err
+    (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
+    assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["counts"]["joints"]["messages"] == live["periods"] == 2000 and live["telemetry"]["dropped"] == 0
+    assert out["metrics"] == live["metrics"] and out["arm"]["rmse_rad"] == live["arm"]["rmse_rad"]
+    assert out["arm"]["norms"] is live["arm"]["norms"] is None  # AFC learns no fuzzy parameters
+    assert out["controller"] == "PD-AFC-LS" and out["loop"]["periods"] == live["periods"]
