@@ -64,7 +64,7 @@ def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
     bad.write_text("[trajectory]\nkind = 'circle'\nradius = 1\nspeed = 'fast'\n")
     r = rig("run", str(bad), "--out", str(tmp_path / "o"))
     assert r.returncode == 2
-    assert str(bad) in r.stderr and "'speed'" in r.stderr and "'fast'" in r.stderr
+    assert str(bad) in r.stderr and "'trajectory.speed'" in r.stderr and "'fast'" in r.stderr
 
 
 @pytest.mark.subprocess
