@@ -117,7 +117,7 @@ def test_the_imu_samples_every_interval_however_long_the_run():
     """100 Hz for 60 s: 6000 samples, one per period, none dropped (the sample times were
     once a running sum of 0.01 s, which drifted past the emulator's tolerance after about
     24 s and dropped a sample now and then)."""
-    emu = VirtualPendulum(PendulumEmulatorConfig())
+    emu = VirtualPendulum(PendulumEmulatorConfig(substeps=1))  # the IMU's schedule is the substeps'
     emu.start_run(None)
     times = []
     for _ in range(6000):
