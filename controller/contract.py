@@ -151,6 +151,25 @@ class Guard:
         self.last_t, self.last = -math.inf, ZERO_COMMAND
 
 
+class Controller(Protocol):
+    """What the loop steps, for every robot: ``step`` once a period behind the ``Guard``
+    (a ``Guards`` gives its counts), ``reset`` after a re-arm, ``diag`` what it
+    estimated this period (sinks read it)."""
+
+    @property
+    def rejected(self) -> int: ...  # readings or commands the guard refused
+
+    @property
+    def repeated(self) -> int: ...  # readings whose time had not advanced (the command held)
+
+    @property
+    def diag(self) -> Any: ...
+
+    def step(self, m: Measurement, reference: Any, /) -> Command: ...
+
+    def reset(self) -> None: ...
+
+
 class Guards:
     """A controller behind a ``Guard`` (its ``guard``): ``rejected`` and ``repeated`` are
     the guard's counts, as the runtime reads them."""

@@ -13,12 +13,11 @@ from rig.exits import EXIT_OK
 from rig.robots.kind import model
 from rig.robots.registry import KINDS
 from rig.scenario.schema import Document, json_schema
-from rig.scenario.wmr import WmrScenario
 
 
 def document_model(kind: str) -> type[Document]:
     """The model of ``kind``'s scenario files (a registered kind's name)."""
-    return WmrScenario if kind == "wmr" else model(KINDS[kind])
+    return model(KINDS[kind])
 
 
 def schema_text(kind: str) -> str:

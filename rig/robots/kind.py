@@ -49,6 +49,9 @@ class Kind:
     scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
     #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
     controller_check: Callable | None = None
+    #: the pydantic model of its scenario files; None: ``model(kind)`` builds it from the
+    #: sections (the WMR's has its own, ``rig.scenario.wmr.WmrScenario``)
+    document_model: type | None = None
     #: its state and command interfaces by name (``controller.contract.Interfaces``; in
     #: ``rig control --json`` as ``interfaces``)
     interfaces: Interfaces | None = None
@@ -141,6 +144,8 @@ def model(kind: Kind) -> type[Document]:
     ``[run]`` (its ``run_cls``, ``controller`` one of its schemes), ``[safety]``,
     ``[realtime]``, ``[[fault]]`` (the kinds its emulator injects) and its own sections,
     each from its dataclass (``rig.scenario.schema.section_model``)."""
+    if kind.document_model is not None:
+        return kind.document_model
     if kind.name not in _MODELS:
         prefix = kind.name.title()
 

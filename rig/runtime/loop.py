@@ -32,7 +32,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 
-from controller.contract import ZERO_COMMAND, Sample
+from controller.contract import ZERO_COMMAND, Controller, Sample
 from rig.runtime.clock import rss_kb
 from rig.runtime.faults import FaultSchedule
 from rig.runtime.safety import Watchdog
@@ -111,7 +111,7 @@ class ControlLoop:
     def __init__(
         self,
         hardware,
-        controller,
+        controller: Controller,
         reference,
         *,
         clock,

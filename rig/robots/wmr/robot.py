@@ -24,7 +24,7 @@ from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSett
 from rig.runtime.loop import make_loop
 from rig.runtime.plugins import check_controller, make_controller
 from rig.runtime.safety import EStop, Watchdog
-from rig.scenario.wmr import SCENARIO_DIR, RunSettings, Scenario, load_scenario
+from rig.scenario.wmr import SCENARIO_DIR, RunSettings, Scenario, WmrScenario, load_scenario
 
 
 def limits_of(scenario: Scenario) -> Limits:
@@ -163,6 +163,7 @@ WMR = Kind(
     scenario_dir=SCENARIO_DIR,
     controller_check=check_controller,  # a scheme, or a class of your own (module:Class)
     interfaces=INTERFACES,
+    document_model=WmrScenario,
     view=VIEW,
     foxglove_file="afc-rig-layout.json",
 )
