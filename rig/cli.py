@@ -359,7 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
     fx.add_argument("--key", help="subscribe to this key expression instead (default: the namespace's runs)")
     fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     fx.add_argument("--port", type=int, default=8765, help="port (default 8765, Foxglove's)")
-    fx.set_defaults(func=_lazy("dashboards.foxglove.bridge:main"))
+    fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")
     k.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or names")

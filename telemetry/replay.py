@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 from mcap.reader import make_reader
 
-from telemetry.schemas import JOINTS, LOOP, MESSAGE_TYPES, MalformedPayload
+from telemetry.schemas import LOOP, MESSAGE_TYPES, MalformedPayload
 from telemetry.session import LEGACY_RUN, RunKey, new_run_id, parse_key, resolve_namespace
 
 
@@ -85,32 +85,6 @@ def replay(
             n += 1
         if not loop:
             return n
-
-
-#: how ``rig run``'s channels (rig.robots.wmr.record.CHANNELS) come from a recorded state message
-_FROM_STATE = {
-    "t": "t",
-    "x_ref": "x_ref",
-    "y_ref": "y_ref",
-    "phi_ref": "phi_ref",
-    "x_est": "x_est",
-    "y_est": "y_est",
-    "phi_est": "phi_est",
-    "tau_cmd_r": "tau_cmd_r",
-    "tau_cmd_l": "tau_cmd_l",
-    "tau_r": "tau_meas_r",
-    "tau_l": "tau_meas_l",
-    "i_r": "i_r",
-    "i_l": "i_l",
-    "in_r": "in_r",
-    "in_l": "in_l",
-    "td_est_r": "td_r",
-    "td_est_l": "td_l",
-    "w_r": "w_r",
-    "w_l": "w_l",
-    "a_r": "a_r",
-    "a_l": "a_l",
-}
 
 
 def run_messages(path: str | Path, streams, robot: str | None = None, run: str | None = None):
@@ -192,72 +166,10 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
     }
 
 
-def _column(rows: list[dict], name: str) -> np.ndarray:
+def column(rows: list[dict], name: str) -> np.ndarray:
+    """A field of decoded messages as floats (null: NaN)."""
     nan = float("nan")
     return np.array([nan if r.get(name) is None else r[name] for r in rows], dtype=float)
-
-
-def state_arrays(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
-    """The WMR's state stream as arrays named like ``rig run``'s channels, and the
-    counts of ``stream_messages``.
-
-    x, y, phi are the truth where the recording has it, else the controller's estimate:
-    what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
-    are not published and come back as NaN."""
-    rows, counts = stream_messages(path, "state", robot, run)
-    data = {c: _column(rows, f) for c, f in _FROM_STATE.items()}
-    truth = rows[0]["x_true"] is not None
-    for ax in ("x", "y", "phi"):
-        data[ax] = _column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
-    data["td_r"] = data["td_l"] = np.full(len(rows), float("nan"))
-    return data, {**counts, "truth": truth}
-
-
-#: the pendulum's log (``rig.reproduce.pendulum.COLUMNS``) from its recorded streams:
-#: (stream, field where the truth is recorded, field otherwise)
-_PENDULUM_LOG = {
-    "t": ("balance", "t", "t"),
-    "v_d": ("balance", "v_ref", "v_ref"),
-    "v": ("balance", "v_true", "v_est"),
-    "sigma_d": ("balance", "sigma_ref", "sigma_ref"),
-    "sigma": ("balance", "sigma_true", "sigma_est"),
-    "theta3": ("imu", "tilt_true", "tilt_est"),
-    "theta3_kalman": ("imu", "tilt_est", "tilt_est"),
-    "theta3_acc": ("imu", "accel_tilt", "accel_tilt"),
-    "theta3_rate": ("imu", "tilt_rate_true", "gyro_rate"),
-    "u1": ("balance", "u_cmd_r", "u_cmd_r"),
-    "u2": ("balance", "u_cmd_l", "u_cmd_l"),
-    "bias": ("imu", "bias_true", "bias_est"),
-    "bias_kalman": ("imu", "bias_est", "bias_est"),
-}
-
-
-def pendulum_log(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
-    """The pendulum's balance and imu streams as the log ``rig reproduce pendulum``
-    analyses (the periods both streams hold), and the counts of each. Where the
-    recording has no truth (a real robot) the truth columns are the estimates."""
-    bal, bal_counts = stream_messages(path, "balance", robot, run)
-    imu, imu_counts = stream_messages(path, "imu", bal_counts["robot"], bal_counts["run"])
-    by_seq = {m["seq"]: m for m in imu}
-    pairs = [(b, by_seq[b["seq"]]) for b in bal if b["seq"] in by_seq]
-    rows = {"balance": [b for b, _ in pairs], "imu": [i for _, i in pairs]}
-    truth = bool(pairs) and pairs[0][0]["v_true"] is not None
-    log = {c: _column(rows[stream], f_true if truth else f_est) for c, (stream, f_true, f_est) in _PENDULUM_LOG.items()}
-    return log, {"balance": bal_counts, "imu": imu_counts, "periods": len(pairs), "truth": truth}
-
-
-def joint_arrays(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
-    """The arm's joints stream as arrays, one a field (as float: a null, the truth on a
-    real arm or a NaN, is NaN; ``enable`` 1.0 or 0.0), and the counts of
-    ``stream_messages``. ``q1`` and ``q2`` are the angles the run's metrics tracked: the
-    truth where the recording has it, else the controller's estimate (``truth`` in the
-    counts says which)."""
-    rows, counts = stream_messages(path, "joints", robot, run)
-    data = {f: _column(rows, f) for f in JOINTS.field_names}
-    truth = rows[0]["q1_true"] is not None
-    for j in ("q1", "q2"):
-        data[j] = data[f"{j}_true"] if truth else data[f"{j}_est"]
-    return data, {**counts, "truth": truth}
 
 
 def last_message(path: str | Path, stream: str, robot: str | None = None, run: str | None = None):

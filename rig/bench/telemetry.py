@@ -29,9 +29,8 @@ from drivers.interface import Command, Measurement
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
 from rig.robots.pendulum.telemetry import PendulumRows
-from rig.robots.wmr.telemetry import WmrRows
+from rig.robots.wmr.telemetry import STATE, WmrRows
 from telemetry.publisher import TelemetryPublisher
-from telemetry.schemas import STATE
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 from telemetry.stats import LatencyHistogram
 

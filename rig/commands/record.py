@@ -10,6 +10,7 @@ import signal
 import sys
 
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
 
 
 def main(args) -> int:

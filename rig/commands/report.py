@@ -17,6 +17,7 @@ from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps, write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
 from telemetry.schemas import CONFIG, MalformedPayload
 
 
@@ -74,9 +75,10 @@ def report(args) -> int:
 def _wmr_report(args) -> int:
     from rig.analysis.plots import plot_run
     from rig.robots.wmr.record import RunResult
-    from telemetry.replay import delivery_latency, state_arrays
+    from rig.robots.wmr.telemetry import recorded
+    from telemetry.replay import delivery_latency
 
-    data, counts = state_arrays(args.file, args.robot, args.run)
+    data, counts = recorded(args.file, args.robot, args.run)
     acc = TrackingAccumulator()  # the same accumulation as the run's own loop
     for row in zip(
         data["t"].tolist(), data["x_ref"].tolist(), data["y_ref"].tolist(), data["x"].tolist(), data["y"].tolist()
@@ -129,9 +131,10 @@ def _pendulum_report(args) -> int:
     IV's step response, Table V's sums, the Kalman tilt against the accelerometer's and
     the truth, a Fig. 5 plot), from the recorded balance and imu streams."""
     from rig.reproduce import pendulum as rp
-    from telemetry.replay import delivery_latency, pendulum_log
+    from rig.robots.pendulum.telemetry import recorded
+    from telemetry.replay import delivery_latency
 
-    log, counts = pendulum_log(args.file, args.robot, args.run)
+    log, counts = recorded(args.file, args.robot, args.run)
     cfg = _config(args.file, counts["balance"])
     run = (cfg.get("document") or {}).get("run", {})
     log["step_s"] = float(run.get("step_s", 5.0))
@@ -196,9 +199,10 @@ def _arm_report(args) -> int:
     norms (the fuzzy controllers'), the run's config, the loop stream's final statistics
     and a plot like that reproduction's, from the recorded joints stream."""
     from rig.reproduce import manipulator as rm
-    from telemetry.replay import delivery_latency, joint_arrays, last_message
+    from rig.robots.arm.telemetry import recorded
+    from telemetry.replay import delivery_latency, last_message
 
-    data, counts = joint_arrays(args.file, args.robot, args.run)
+    data, counts = recorded(args.file, args.robot, args.run)
     robot, run = counts["robot"], counts["run"]
     cfg = _config(args.file, counts)
     loop, loop_counts = last_message(args.file, "loop", robot, run)

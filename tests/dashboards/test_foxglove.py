@@ -12,7 +12,8 @@ from dashboards.foxglove.bridge import RUN, FoxgloveBridge, topic
 from dashboards.foxglove.layout import paths, render
 from rig.robots.layouts import layouts
 from rig.robots.registry import KINDS
-from telemetry.schemas import MESSAGE_TYPES, STATE
+from rig.robots.wmr.telemetry import STATE
+from telemetry.schemas import MESSAGE_TYPES
 from telemetry.session import free_endpoint, key, open_session
 
 

@@ -8,7 +8,8 @@ import time
 import pytest
 
 from dashboards.hub import TelemetryHub
-from telemetry.schemas import CONFIG, EVENT, STATE
+from rig.robots.wmr.telemetry import STATE
+from telemetry.schemas import CONFIG, EVENT
 from telemetry.session import free_endpoint, key, open_session
 
 RUN = "20260101T000000.000Z-0000"

@@ -16,8 +16,9 @@ from dashboards.foxglove.layout import build, paths, render
 from dashboards.hub import TelemetryHub
 from dashboards.web.app import DEG, DashboardSession, raw_view
 from rig.robots.registry import KINDS, find
+from rig.robots.wmr.telemetry import STATE
 from rig.robots.wmr.view import VIEW as WMR_VIEW
-from telemetry.schemas import CONFIG, MESSAGE_TYPES, STATE, Field, MessageType
+from telemetry.schemas import CONFIG, MESSAGE_TYPES, Field, MessageType
 from telemetry.session import key
 from telemetry.view import MalformedView, Plot, Series, View
 

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
+from rig.robots.wmr.telemetry import STATE
 from rig.robots.wmr.view import VIEW as WMR_VIEW
-from telemetry.schemas import EVENT, STATE
+from telemetry.schemas import EVENT
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 
 pytestmark = [pytest.mark.browser, pytest.mark.subprocess, pytest.mark.realtime]
@@ -199,8 +200,8 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
     the balance and imu streams of a real-time `rig control pendulum-steps` run; the
     plotted values are the published ones (tilts and rates converted to degrees)."""
     from dashboards.web.app import DEG
+    from rig.robots.pendulum.telemetry import BALANCE, IMU
     from rig.robots.pendulum.view import VIEW
-    from telemetry.schemas import BALANCE, IMU
 
     columns = VIEW.columns()
 

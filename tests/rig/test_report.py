@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from rig.cli import main
+from rig.robots.arm.telemetry import JOINTS
+from rig.robots.wmr.telemetry import STATE
 from telemetry.recorder import McapSink
-from telemetry.schemas import CONFIG, JOINTS, LOOP, STATE
+from telemetry.schemas import CONFIG, LOOP
 from telemetry.session import key
 
 RA, RB = "20260101T000000.000Z-aaaa", "20260101T000001.000Z-bbbb"

@@ -18,12 +18,11 @@ from mcap.reader import make_reader
 
 from rig.analysis.results import dumps
 from rig.robots.arm.robot import ARM
-from rig.robots.arm.telemetry import ArmRows
+from rig.robots.arm.telemetry import JOINTS, ArmRows
 from rig.robots.registry import load
 from rig.runtime.summary import summary
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
-from telemetry.schemas import JOINTS
 from telemetry.session import free_endpoint, open_session
 
 

@@ -18,10 +18,9 @@ from mcap.reader import make_reader
 
 from controller.pendulum.runtime import V_STEPS
 from rig.robots.pendulum import robot as pendulum_control
-from rig.robots.pendulum.telemetry import PendulumRows
+from rig.robots.pendulum.telemetry import BALANCE, IMU, PendulumRows
 from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
-from telemetry.schemas import BALANCE, IMU
 from telemetry.session import free_endpoint, open_session
 
 

@@ -11,10 +11,10 @@ import orjson
 import pytest
 
 from rig.robots.wmr.robot import prepared
-from rig.robots.wmr.telemetry import WmrRows
+from rig.robots.wmr.telemetry import STATE, WmrRows
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
-from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, STATE, MalformedPayload
+from telemetry.schemas import CONFIG, EVENT, LOOP, MESSAGE_TYPES, MalformedPayload
 from telemetry.session import free_endpoint, make_config, open_session
 from telemetry.view import View
 
@@ -272,3 +272,19 @@ def test_every_event_is_published_beyond_the_runs_own_bound():
             time.sleep(0.05)
     assert len(loop.wd.events) == MAX_RECORDED and pub.dropped == 0
     assert [e["seq"] for e in got] == list(range(n)) and got[-1]["period"] == n - 1
+
+
+def test_each_kind_registers_its_own_streams_and_no_stream_twice():
+    from rig.robots.arm.telemetry import ArmRows
+    from rig.robots.pendulum.telemetry import PendulumRows
+    from rig.robots.wmr.telemetry import WmrRows
+    from telemetry.schemas import Field, MessageType, register
+
+    assert {"loop", "events", "config"} <= set(MESSAGE_TYPES)  # every robot's, in telemetry/
+    for rows in (WmrRows, PendulumRows, ArmRows):  # each kind's, registered by its own module
+        assert all(s in MESSAGE_TYPES for s in rows.streams)
+    register(MESSAGE_TYPES["state"])  # the same type again: no change
+    other = MessageType("afc_rig.Other", "state", "not the WMR's", (Field("seq", "integer", "counter"),))
+    with pytest.raises(ValueError, match="already afc_rig.State"):
+        register(other)
+    assert MESSAGE_TYPES["state"] is STATE

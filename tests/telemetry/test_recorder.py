@@ -52,8 +52,8 @@ def test_an_unwritable_folder_is_a_clear_error(tmp_path):
 
 
 def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
+    from rig.robots.wmr.telemetry import STATE
     from telemetry.recorder import McapSink
-    from telemetry.schemas import STATE
 
     path = tmp_path / "cut.mcap"
     sink = McapSink(path, {"scenario": "test"})
@@ -331,7 +331,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
 
 @pytest.mark.realtime
 def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
-    from telemetry.schemas import STATE
+    from rig.robots.wmr.telemetry import STATE
 
     endpoint = free_endpoint()
     row = STATE.blank(enable=True)
@@ -362,7 +362,7 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
     import io
 
     import telemetry.recorder as recorder_mod
-    from telemetry.schemas import STATE
+    from rig.robots.wmr.telemetry import STATE
 
     class SmallDisk(io.FileIO):
         """A file on a disk with room for 60 kB."""
@@ -411,7 +411,8 @@ RA, RB, RC = "20260101T000000.000Z-aaaa", "20260101T000001.000Z-bbbb", "20260101
 
 def _put_run(session, ns, run, n=20):
     """A run's config and ``n`` state messages, put on its keys (x_ref tells the runs apart)."""
-    from telemetry.schemas import CONFIG, STATE
+    from rig.robots.wmr.telemetry import STATE
+    from telemetry.schemas import CONFIG
 
     pubs = {s: session.publisher(key(ns, "bot", run, s)) for s in ("config", "state")}
     end = time.monotonic() + 10
@@ -492,9 +493,9 @@ class _Collecting:
 
 
 def test_a_recording_made_before_run_ids_still_reads_and_replays_into_a_namespace(tmp_path):
+    from rig.robots.wmr.telemetry import STATE
     from telemetry.recorder import McapSink
     from telemetry.replay import replay, stream_messages
-    from telemetry.schemas import STATE
 
     path = tmp_path / "old.mcap"
     sink = McapSink(path, {})

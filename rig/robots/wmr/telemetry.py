@@ -6,10 +6,61 @@ process re-imports this module by name (``spawn``) to unpickle the layout.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
 
 from rig.robots.wmr.view import VIEW
+from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
-from telemetry.schemas import STATE
+from telemetry.schemas import Field, MessageType, numbers, register
+
+STATE = MessageType(
+    "afc_rig.State",
+    "state",
+    "One control period: reference, estimate, truth, wheels, torques, estimators.",
+    (
+        Field("seq", "integer", "per-stream counter from 0"),
+        Field("t", "number", "the period's time on the run's clock, s"),
+        *numbers(
+            ("x_ref", "reference x of C, m"),
+            ("y_ref", "reference y of C, m"),
+            ("phi_ref", "reference heading, rad"),
+            ("x_est", "controller's estimate of x (odometry), m"),
+            ("y_est", "estimated y, m"),
+            ("phi_est", "estimated heading, rad"),
+        ),
+        Field("x_true", "number", "the emulator's true x of C, m (null on a real robot)", nullable=True),
+        Field("y_true", "number", "true y, m", nullable=True),
+        Field("phi_true", "number", "true heading, rad", nullable=True),
+        *numbers(
+            ("e_x", "x_ref - x (truth where known, else estimate), m"),
+            ("e_y", "y_ref - y, m"),
+            ("w_r", "right wheel speed (Eq. 51, filtered), rad/s"),
+            ("w_l", "left wheel speed, rad/s"),
+            ("a_r", "right wheel acceleration (Eq. 52, filtered), rad/s^2"),
+            ("a_l", "left wheel acceleration, rad/s^2"),
+            ("i_r", "measured right motor current, A"),
+            ("i_l", "measured left motor current, A"),
+            ("tau_cmd_r", "commanded right wheel torque (after limits), N m"),
+            ("tau_cmd_l", "commanded left wheel torque, N m"),
+            ("tau_meas_r", "measured right torque Kt I, N m"),
+            ("tau_meas_l", "measured left torque, N m"),
+            ("in_r", "right inertia estimate IN (Eq. 50), kg m^2"),
+            ("in_l", "left inertia estimate, kg m^2"),
+            ("td_r", "AFC's estimated disturbance torque (Eq. 46), right, N m"),
+            ("td_l", "estimated disturbance torque, left, N m"),
+        ),
+        Field("enable", "boolean", "the motors were enabled by this period's command"),
+        *numbers(
+            ("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
+            ("compute_us", "this period's compute time: read to write, us"),
+        ),
+    ),
+    periodic="pulse",
+)
+
+register(STATE)
 
 
 @dataclass(frozen=True)
@@ -168,3 +219,45 @@ class WmrRows:
                 )
             ),
         )
+
+
+#: how ``rig run``'s channels (rig.robots.wmr.record.CHANNELS) come from a recorded state message
+_FROM_STATE = {
+    "t": "t",
+    "x_ref": "x_ref",
+    "y_ref": "y_ref",
+    "phi_ref": "phi_ref",
+    "x_est": "x_est",
+    "y_est": "y_est",
+    "phi_est": "phi_est",
+    "tau_cmd_r": "tau_cmd_r",
+    "tau_cmd_l": "tau_cmd_l",
+    "tau_r": "tau_meas_r",
+    "tau_l": "tau_meas_l",
+    "i_r": "i_r",
+    "i_l": "i_l",
+    "in_r": "in_r",
+    "in_l": "in_l",
+    "td_est_r": "td_r",
+    "td_est_l": "td_l",
+    "w_r": "w_r",
+    "w_l": "w_l",
+    "a_r": "a_r",
+    "a_l": "a_l",
+}
+
+
+def recorded(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[dict, dict]:
+    """The WMR's state stream as arrays named like ``rig run``'s channels, and the
+    counts of ``stream_messages``.
+
+    x, y, phi are the truth where the recording has it, else the controller's estimate:
+    what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
+    are not published and come back as NaN."""
+    rows, counts = stream_messages(path, "state", robot, run)
+    data = {c: column(rows, f) for c, f in _FROM_STATE.items()}
+    truth = rows[0]["x_true"] is not None
+    for ax in ("x", "y", "phi"):
+        data[ax] = column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
+    data["td_r"] = data["td_l"] = np.full(len(rows), float("nan"))
+    return data, {**counts, "truth": truth}

@@ -1,0 +1,12 @@
+"""``rig foxglove``: the Zenoh to Foxglove bridge (``dashboards.foxglove.bridge``), with
+the kinds' message types registered (``rig.robots.registry``) so it knows their streams."""
+
+from __future__ import annotations
+
+from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
+
+
+def main(args) -> int:
+    from dashboards.foxglove.bridge import main as bridge
+
+    return bridge(args)
