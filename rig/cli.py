@@ -55,9 +55,7 @@ def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
             action="store_true",
             help="publish state, loop, events and config over Zenoh on <namespace>/<robot>/<run>/<stream>",
         )
-    p.add_argument(
-        "--robot", help="the robot's name in the key space (default: wmr, or pendulum for a pendulum scenario)"
-    )
+    p.add_argument("--robot", help="the robot's name in the key space (default: the kind's: wmr, pendulum or arm)")
     _namespace_arg(p, "publish in this namespace")
     p.add_argument(
         "--connect",
@@ -126,7 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
         "docs/python-api.md)"
     )
 
-    p = argparse.ArgumentParser(prog="rig", description="afc-rig: PD-AFC-LS-QC test rig for wheeled robots")
+    p = argparse.ArgumentParser(
+        prog="rig",
+        description="afc-rig: PD-AFC-LS-QC test rig for robot motion control (the WMR, the pendulum, the arm)",
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")

@@ -104,7 +104,11 @@ def run(args, router, kind: Kind, path: Path) -> int:
     }
     if args.mlock:
         overrides["lock_memory"] = True
-    rt = replace(sc.realtime, **overrides)
+    try:
+        rt = replace(sc.realtime, **overrides)
+    except ValueError as exc:  # --cpu, --fifo out of range
+        print(f"rig control: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     pub = None
     with ExitStack() as stack:
         try:

@@ -9,6 +9,7 @@ the value). The kinds are defined in ``rig/robots/<kind>/robot.py`` and register
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
@@ -22,6 +23,18 @@ from rig.runtime.safety import SafetyConfig
 from rig.scenario.schema import Document, Text, build, choice, fault_list, section_model, tables, validate
 from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _read_document
 from telemetry.view import View
+
+
+@contextmanager
+def closed_on_error(hardware):
+    """Inside it a kind's ``prepare`` builds the rest of the run over open ``hardware``;
+    if that fails, the hardware is closed (zero torque, its threads and sockets gone)
+    before the error goes on."""
+    try:
+        yield hardware
+    except BaseException:
+        hardware.close()
+        raise
 
 
 class UsageError(ValueError):
@@ -113,7 +126,8 @@ def find_in(known: dict[str, Kind], path: str) -> tuple[Kind, Path] | None:
     return (known[kind], p) if kind in known else None
 
 
-_BUS_OPTIONS = ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate")
+#: the command line's CAN bus options (``rig control --can-...``)
+BUS_OPTIONS = ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate")
 
 
 def configure(kind: Kind, sc: KindScenario, args) -> KindScenario:
@@ -121,7 +135,7 @@ def configure(kind: Kind, sc: KindScenario, args) -> KindScenario:
     backends, ``--mavlink`` for ``emulator+mavlink`` (real time only); no CAN bus, no
     fidelity profile, no ``--no-disturbance`` (its scenario's sections say that)."""
     backend = args.hardware or sc.backend
-    if backend not in kind.backends or any(getattr(args, a, None) is not None for a in _BUS_OPTIONS):
+    if backend not in kind.backends or any(getattr(args, a, None) is not None for a in BUS_OPTIONS):
         raise UsageError(f"the {kind.name}'s backends are {', '.join(kind.backends)} (no CAN bus for it yet)")
     if args.mavlink is not None and backend != "emulator+mavlink":
         raise UsageError(f"--mavlink is for --hardware emulator+mavlink (the {kind.name}'s IMU over MAVLink)")
@@ -130,7 +144,7 @@ def configure(kind: Kind, sc: KindScenario, args) -> KindScenario:
     for flag, given in (("--profile", args.profile), ("--no-disturbance", args.no_disturbance)):
         if given:
             raise UsageError(f"{flag} is for the WMR's scenarios; the {kind.name}'s [run] and sections say it")
-    sc = replace(sc, backend=backend, hardware={"mavlink": args.mavlink} if args.mavlink else {})
+    sc = replace(sc, backend=backend, hardware={"mavlink": args.mavlink} if args.mavlink is not None else {})
     if args.rate is not None:
         sc = replace(sc, run=replace(sc.run, rate_hz=args.rate))
     return sc

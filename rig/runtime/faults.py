@@ -22,4 +22,4 @@ class FaultSchedule:
 
     def delay_ns(self, t: float) -> int:
         """The busy time the overrun faults add to the period at ``t``."""
-        return sum(d for t0, t1, d in self.delays if t0 <= t < t1)
+        return sum(d for t0, t1, d in self.delays if t0 <= t < t1) if self.delays else 0

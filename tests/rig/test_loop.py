@@ -52,3 +52,25 @@ def test_each_sample_is_the_period_as_read_and_written():
     assert all(s.truth is not None and s.truth.t == pytest.approx(s.t) for s in samples)
     assert all(s.reference == loop.traj.sample(s.t) for s in samples)
     assert res.metrics_source == "truth" and res.metrics["n_samples"] == res.periods
+
+
+def test_a_kind_whose_run_cannot_be_built_closes_its_hardware(monkeypatch):
+    """The pendulum's prepare opens its emulator, then builds the controller: if that
+    fails the hardware is closed (zero torque written) before the error goes on."""
+    from drivers.sim.pendulum import backend
+    from rig.robots.pendulum import robot
+
+    closed = []
+    close = backend.PendulumHardware.close
+    monkeypatch.setattr(backend.PendulumHardware, "close", lambda hw: (closed.append(hw), close(hw))[1])
+
+    def broken(self, capture):
+        raise RuntimeError("no tilt from this capture")
+
+    from controller.pendulum.runtime import RuntimePendulumController
+
+    monkeypatch.setattr(RuntimePendulumController, "calibrate", broken)
+    sc = robot.load(robot.find("pendulum-steps"))
+    with pytest.raises(RuntimeError, match="no tilt"):
+        robot.prepare(sc, "lockstep", duration_s=0.1)
+    assert len(closed) == 1 and closed[0].last_command == ZERO_COMMAND

@@ -288,3 +288,29 @@ def test_each_kind_registers_its_own_streams_and_no_stream_twice():
     with pytest.raises(ValueError, match="already afc_rig.State"):
         register(other)
     assert MESSAGE_TYPES["state"] is STATE
+
+
+def test_without_a_truth_the_state_errors_are_the_estimates():
+    """On a real robot (no emulator, no truth) the state stream's e_x, e_y are the
+    reference less the controller's estimate, what the run's tracking uses; x_true null."""
+    import struct
+
+    from controller.contract import Command, Measurement, Sample
+    from controller.wmr.schemes import WmrDiagnostics
+    from controller.wmr.trajectories import Reference
+    from rig.robots.wmr.telemetry import WmrRows
+
+    class C:
+        diag = WmrDiagnostics((1.0, 2.0, 0.1, 0.0, 0.0, 0.0), *([(0.0, 0.0)] * 6))
+
+    ref = Reference(*([0.0] * len(Reference._fields)))._replace(x=3.0, y=5.0)
+    rows = WmrRows(0.5)
+    buf = bytearray(rows.ROW.size)
+    rows.pack(
+        buf,
+        0,
+        Sample(7, 0.007, Measurement(0.007, (0.0, 0.0), (0.0, 0.0)), ref, Command((0.0, 0.0)), C, None, 0, 0, 0, 0),
+    )
+    ((stream, payload),) = rows.messages(7, struct.unpack_from(rows.ROW.format, buf))
+    msg = STATE.decode(payload)
+    assert stream == "state" and (msg["e_x"], msg["e_y"]) == (2.0, 3.0) and msg["x_true"] is None

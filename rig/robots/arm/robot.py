@@ -33,10 +33,10 @@ from drivers.sim.arm.backend import FAULT_KINDS, ArmHardware, ThreadedArmHardwar
 from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES
-from rig.analysis.tracking import JointTracking
+from rig.analysis.tracking import JointTracking, joint_rmse_rad
 from rig.robots.arm.telemetry import ArmRows
 from rig.robots.arm.view import VIEW
-from rig.robots.kind import Kind
+from rig.robots.kind import Kind, closed_on_error
 from rig.runtime.bounds import bound, check
 from rig.runtime.clock import LockstepClock, RealtimeClock
 from rig.runtime.loop import make_loop
@@ -116,34 +116,31 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         phase=rt.emulator_phase,
     )
     hw = (ArmHardware if clock == "lockstep" else ThreadedArmHardware).open(ctx)
-    rpc = hw.emulator.rad_per_count
-    ctrl = RuntimeArmController(
-        controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"], sc.sections["afc"]
-    )
-    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
-    duration = duration_s if duration_s is not None else run.duration_s
-    loop = make_loop(
-        hw,
-        ctrl,
-        ArmSine(run.amplitude_rad, run.omega_rad_s),
-        clock=ticker,
-        watchdog=Watchdog(s, period, rpc),
-        duration_s=duration,
-        faults=sc.faults,
-        monitor=JointTracking(run.max_joint_error_rad, run.max_joint_rate_rad_s),
-    )
+    with closed_on_error(hw):
+        rpc = hw.emulator.rad_per_count
+        ctrl = RuntimeArmController(
+            controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"], sc.sections["afc"]
+        )
+        ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
+        duration = duration_s if duration_s is not None else run.duration_s
+        loop = make_loop(
+            hw,
+            ctrl,
+            ArmSine(run.amplitude_rad, run.omega_rad_s),
+            clock=ticker,
+            watchdog=Watchdog(s, period, rpc),
+            duration_s=duration,
+            faults=sc.faults,
+            monitor=JointTracking(run.max_joint_error_rad, run.max_joint_rate_rad_s),
+        )
     return hw, loop
 
 
 def _report(loop, hw, result) -> dict:
     """Each joint's RMSE (rad, from the loop's error integrals), the last learned
     parameters' norms (the fuzzy controllers), the metrics' unit."""
-    q = result.metrics.get("quality") or {}
-    span = max(result.simulated_s, 1e-9)
-    rmse = [math.sqrt(q[j]["SSE"] / span) if q.get(j) and q[j].get("SSE") is not None else None for j in ("q1", "q2")]
-    return {
-        "arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()},
-    }
+    rmse = joint_rmse_rad(result.metrics, result.simulated_s)
+    return {"arm": {"rmse_rad": rmse, "norms": loop.ctrl.scheme.norms()}}
 
 
 def _layout(sc):

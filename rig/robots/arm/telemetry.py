@@ -181,7 +181,7 @@ class ArmRows:
         (k, t, r1, r2, dr, qm1, qm2, qe1, qe2, w1, w2, truth, q1, q2, dq1, dq2, *rest) = row
         truth = truth == 1.0
         learned, (enable, late, comp, _, _) = rest[:-5], rest[-5:]
-        e1, e2 = (r1 - q1, r2 - q2) if truth else (r1 - qm1, r2 - qm2)
+        e1, e2 = (r1 - q1, r2 - q2) if truth else (r1 - qe1, r2 - qe2)  # as JointTracking: the estimate
         yield (
             "joints",
             JOINTS.encode(
@@ -220,6 +220,8 @@ def recorded(path: str | Path, robot: str | None = None, run: str | None = None)
     counts says which)."""
     rows, counts = stream_messages(path, "joints", robot, run)
     data = {f: column(rows, f) for f in JOINTS.field_names}
+    if not rows:
+        raise ValueError(f"{path}: no readable joints message")
     truth = rows[0]["q1_true"] is not None
     for j in ("q1", "q2"):
         data[j] = data[f"{j}_true"] if truth else data[f"{j}_est"]

@@ -37,7 +37,7 @@ from drivers.sim.pendulum.backend import (
 )
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.tracking import PlanarTracking
-from rig.robots.kind import Kind, find_in
+from rig.robots.kind import Kind, closed_on_error, find_in
 from rig.robots.kind import load as load_kind
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.pendulum.view import VIEW
@@ -109,22 +109,23 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
     else:
         cls = PendulumHardware if clock == "lockstep" else ThreadedPendulumHardware
     hw = cls.open(ctx)
-    ctrl = RuntimePendulumController(controller or run.controller, cfg)
-    ctrl.calibrate(hw.capture)
-    rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
-    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
-    duration = duration_s if duration_s is not None else run.duration_s
-    loop = make_loop(
-        hw,
-        ctrl,
-        PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
-        clock=ticker,
-        watchdog=Watchdog(sc.safety, period, rad_per_count),
-        duration_s=duration,
-        faults=sc.faults,
-        monitor=PlanarTracking(run.max_position_error_m),
-        sinks=(TiltErrors(),),
-    )
+    with closed_on_error(hw):
+        ctrl = RuntimePendulumController(controller or run.controller, cfg)
+        ctrl.calibrate(hw.capture)
+        rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
+        ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
+        duration = duration_s if duration_s is not None else run.duration_s
+        loop = make_loop(
+            hw,
+            ctrl,
+            PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
+            clock=ticker,
+            watchdog=Watchdog(sc.safety, period, rad_per_count),
+            duration_s=duration,
+            faults=sc.faults,
+            monitor=PlanarTracking(run.max_position_error_m),
+            sinks=(TiltErrors(),),
+        )
     return hw, loop
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from rig.analysis.tracking import tracked_point
 from rig.robots.pendulum.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
@@ -160,7 +161,7 @@ class PendulumRows:
 
     def pack(self, buf, off, s) -> None:
         k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
-        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
+        x, y = tracked_point(s)  # the point the run's tracking uses: the truth, else the estimate
         d = ctrl.diag
         pose, wr, td, u = d.pose, d.wheel_rates, d.disturbance, cmd.voltage or (0.0, 0.0)
         imu, cur = meas.imu, meas.current

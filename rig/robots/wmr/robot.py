@@ -17,7 +17,7 @@ from drivers import backend_class
 from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource
 from rig.analysis.tracking import PlanarTracking
-from rig.robots.kind import Kind, UsageError
+from rig.robots.kind import BUS_OPTIONS, Kind, UsageError
 from rig.robots.wmr.telemetry import WmrRows
 from rig.robots.wmr.view import VIEW
 from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
@@ -125,9 +125,6 @@ def prepared(scenario: Scenario, *, clock: str = "lockstep", **options):
         yield loop
 
 
-_BUS = ("can_interface", "can_channel", "can_host", "can_port", "can_bitrate", "mavlink")
-
-
 def configure(kind: Kind, sc: Scenario, args) -> Scenario:
     """``rig control``'s options for a WMR scenario: ``--profile``, ``--rate``,
     ``--hardware`` and the bus's (``--can-...``, ``--mavlink``), ``--no-disturbance``."""
@@ -135,7 +132,7 @@ def configure(kind: Kind, sc: Scenario, args) -> Scenario:
         sc = sc.with_profile(args.profile)
     if args.rate is not None:
         sc = sc.with_run(rate_hz=args.rate)
-    bus = {key: getattr(args, key) for key in _BUS if getattr(args, key, None) is not None}
+    bus = {key: getattr(args, key) for key in (*BUS_OPTIONS, "mavlink") if getattr(args, key, None) is not None}
     if args.hardware or bus:
         if (args.hardware or sc.backend) not in kind.backends:
             raise UsageError(f"the WMR's backends are {', '.join(kind.backends)}")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.analysis.tracking import tracked_point
 from rig.robots.wmr.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
@@ -104,7 +105,7 @@ class WmrRows:
 
     def pack(self, buf, off, s) -> None:
         k, t, meas, ref, cmd, ctrl, tr = s.k, s.t, s.reading, s.reference, s.command, s.controller, s.truth
-        x, y = (NAN, NAN) if tr is None else (tr.x, tr.y)
+        x, y = tracked_point(s)  # the point the run's tracking uses: the truth, else the estimate
         d = ctrl.diag
         pose, ws, wa, cur, tq, inn, td = (
             d.pose,
@@ -256,6 +257,8 @@ def recorded(path: str | Path, robot: str | None = None, run: str | None = None)
     are not published and come back as NaN."""
     rows, counts = stream_messages(path, "state", robot, run)
     data = {c: column(rows, f) for c, f in _FROM_STATE.items()}
+    if not rows:
+        raise ValueError(f"{path}: no readable state message")
     truth = rows[0]["x_true"] is not None
     for ax in ("x", "y", "phi"):
         data[ax] = column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
