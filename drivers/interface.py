@@ -168,6 +168,8 @@ class HardwareInterface:
         self.last_command = ZERO_COMMAND
         self.reads = self.writes = self.invalid = 0
         self.closed = False
+        #: what failed as it closed (a bus already gone): reported by the run, never raised
+        self.close_errors: list[str] = []
 
     # ------------------------------------------------------------ backend API
     @classmethod
@@ -229,8 +231,12 @@ class HardwareInterface:
             self.limiter.last = (0.0, 0.0)
             self._write(ZERO_COMMAND)
             self.last_command = ZERO_COMMAND
-        finally:
+        except Exception as exc:  # the bus or the link is gone: the drives' own timeouts must act
+            self.close_errors.append(f"the zero-torque write on close failed: {type(exc).__name__}: {exc}")
+        try:
             self._close()
+        except Exception as exc:
+            self.close_errors.append(f"closing failed: {type(exc).__name__}: {exc}")
 
     def __enter__(self):
         return self

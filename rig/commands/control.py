@@ -135,10 +135,13 @@ def run(args, router, kind: Kind, path: Path) -> int:
     if pub is not None:  # closed with the stack: its worker's final counts
         s["telemetry"] = telemetry_summary(pub)
     s.update(kind.report(loop, hw, result))
+    s["close_errors"] = list(hw.close_errors)  # a bus already gone as the hardware closed
     if args.json:
         print(dumps(s))
     else:
         print_summary(s)
     if result.error:
         print(f"rig control: the run failed: {result.error}", file=sys.stderr)
-    return exit_code(result)
+    for why in hw.close_errors:
+        print(f"rig control: {why}", file=sys.stderr)
+    return EXIT_FAILED if hw.close_errors else exit_code(result)

@@ -85,6 +85,16 @@ class LoopResult:
         }
 
 
+def _final_state(hw) -> tuple:
+    """The drives' torque targets (where the backend reads them back) and the backend's
+    counts after the run; None and the reason where a dead bus cannot give them."""
+    try:
+        torque = hw.hardware_torque_target() if hasattr(hw, "hardware_torque_target") else None
+        return torque, hw.stats()
+    except Exception as exc:
+        return None, {"error": f"{type(exc).__name__}: {exc}"}
+
+
 class MemorySampler:
     """A sink: resident memory at the run times of ``RSS_TIMES`` and at the end."""
 
@@ -200,15 +210,25 @@ class ControlLoop:
                     overruns += 1
                     missed_total += missed
                     wd.event({"event": "overrun", "t": t, "period": k_done, "missed": missed})
+        except OSError as exc:  # the bus, the link or the device is gone: a fault the rig names
+            error = f"the hardware failed: {type(exc).__name__}: {exc}"
+            wd.fail("hardware", error, k, t)
         except Exception as exc:  # the run ends in the safe state and says why
             error = f"{type(exc).__name__}: {exc}"
             wd.fail("exception", traceback.format_exc(limit=3).strip(), k, t)
         finally:
             try:
                 hw.write(ZERO_COMMAND)
+            except Exception as exc:  # the hardware is gone: reported, never raised
+                why = f"the final zero-torque write failed: {type(exc).__name__}: {exc}"
+                error = error or why
+                if wd.latched is None:
+                    wd.fail("hardware", why, k, t)
+                else:  # already in the safe state for its own reason: said as an event
+                    wd.event({"event": "final write failed", "t": t, "period": k, "detail": why})
             finally:
                 clock.stop()
-        hw_torque = hw.hardware_torque_target() if hasattr(hw, "hardware_torque_target") else None
+        hw_torque, hw_stats = _final_state(hw)
         result = LoopResult(
             clock=clock.name,
             rate_hz=1.0 / period,
@@ -228,7 +248,7 @@ class ControlLoop:
             error=error,
             last_command=hw.last_command,
             hardware_torque=hw_torque,
-            hardware_stats=hw.stats(),
+            hardware_stats=hw_stats,
             repeated=ctrl.repeated,
             notes=list(clock.notes),
             in_effect=dict(getattr(clock, "in_effect", {})),

@@ -46,6 +46,7 @@ REASONS = (
     "overcurrent",
     "stall",
     "deadline",
+    "hardware",  #: the bus, the link or the device failed under a read or a write (an OSError)
     "exception",
 )
 _INF = math.inf

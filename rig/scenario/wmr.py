@@ -28,7 +28,7 @@ from controller.wmr.schemes import ControllerConfig
 from controller.wmr.trajectories import make_trajectory, waypoints_from_rows
 from drivers import BACKENDS
 from drivers.bus_hardware import BusSettings
-from drivers.sim import disturbances, faults
+from drivers.sim import MAX_SUBSTEPS, disturbances, faults
 from drivers.sim.components.current_sensor import CurrentSensorParams
 from drivers.sim.components.encoder import EncoderParams
 from drivers.sim.components.motor import MotorParams
@@ -74,7 +74,9 @@ class RunSettings:
     profile: str = bound("paper", choices=FIDELITY_PROFILES)
     controller: str = "PD-AFC-LS-QC"  #: one of the six schemes, or module:Class (rig.runtime.plugins)
     seed: int = bound(0, ge=0)
-    substeps: int = bound(10, gt=0)
+    #: plant steps a period (realistic profile); at most MAX_SUBSTEPS, beyond which a period
+    #: takes seconds (a scenario's 1e8 once hung a run that no signal could stop)
+    substeps: int = bound(10, gt=0, le=MAX_SUBSTEPS)
     afc_algebraic: bool = False
     max_position_error_m: float = bound(1.0e7, gt=0)  #: a run whose error exceeds this has diverged
     max_wheel_speed_rad_s: float = bound(1.0e9, gt=0)

@@ -116,3 +116,21 @@ def test_bad_waypoint_file_names_the_row(tmp_path):
     path = _write(tmp_path, "[trajectory]\nkind = 'waypoints'\nfile = 'missing.csv'\nspeed = 0.1\n")
     with pytest.raises(ScenarioError, match="missing.csv"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize(
+    "base, table, field",
+    [("robot-circle.toml", "run", "run.substeps"), ("pendulum/pendulum-steps.toml", "emulator", "substeps")],
+)
+def test_a_plant_that_would_hang_the_run_is_refused_at_load(tmp_path, base, table, field):
+    """substeps = 1e8 once hung a lockstep run that ignored SIGINT: refused at load,
+    naming the file, the field and the value."""
+    from rig.robots.registry import find
+
+    sc = tmp_path / "big.toml"
+    sc.write_text(f'extends = "{SCENARIO_DIR / base}"\n[{table}]\nsubsteps = 100000000\n')
+    kind, path = find(str(sc))
+    with pytest.raises(ScenarioError) as exc:
+        kind.load(path)
+    assert str(sc) in str(exc.value) and field in str(exc.value) and "100000000" in str(exc.value)
+    assert "1000" in str(exc.value)  # the bound it is held to

@@ -265,3 +265,33 @@ def test_an_overrun_at_the_end_counts_only_the_runs_own_deadlines(clock):
     # 395 misses 396-398; 399 runs and overruns past the end: its deadlines are not the run's
     assert overruns == [(395, 3)], overruns
     assert (res.periods, res.missed) == (397, 3)
+
+
+def test_hardware_lost_mid_run_ends_safe_with_its_reason_and_no_traceback(monkeypatch, capsys):
+    """The bus goes at 0.1 s (every write from then raises, as a socketcand server gone
+    does): the run ends in the safe state with a ``hardware`` fault, the failing final
+    and closing writes are reported, not raised, and rig control prints its JSON and
+    exits 1."""
+    import json
+
+    from drivers.sim.backend import EmulatorHardware
+    from rig.cli import main
+    from rig.exits import EXIT_FAILED
+
+    write = EmulatorHardware._write
+
+    def lost(self, cmd):
+        if self.emulator.t >= 0.1:
+            raise ConnectionResetError(104, "Connection reset by peer")
+        write(self, cmd)
+
+    monkeypatch.setattr(EmulatorHardware, "_write", lost)
+    code = main(["control", "robot-circle", "--clock", "lockstep", "--duration", "1", "--json"])
+    out, err = capsys.readouterr()
+    s = json.loads(out)
+    assert code == EXIT_FAILED and "Traceback" not in err
+    assert [f["reason"] for f in s["faults"]] == ["hardware"]
+    assert [e["event"] for e in s["events"]] == ["final write failed"]  # after the fault: said, not raised
+    assert "ConnectionResetError" in s["error"] and s["periods"] == 100  # the 101st period's write failed
+    assert s["close_errors"] and "zero-torque write on close failed" in s["close_errors"][0]
+    assert "the zero-torque write on close failed" in err

@@ -31,6 +31,7 @@ import numpy as np
 
 from controller.models.pendulum import PendulumModel, PendulumParams
 from drivers.interface import Command, ImuSample, Measurement
+from drivers.sim import MAX_SUBSTEPS
 from drivers.sim.components.current_sensor import CurrentSensor, CurrentSensorParams
 from drivers.sim.components.encoder import EncoderParams, QuadratureEncoder
 from drivers.sim.components.imu import ImuModel, ImuParams
@@ -63,8 +64,8 @@ class PendulumEmulatorConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"substeps {self.substeps!r}: expected an integer >= 1")
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= MAX_SUBSTEPS):
+            raise ValueError(f"substeps {self.substeps!r}: expected an integer from 1 to {MAX_SUBSTEPS}")
         if not (self.supply_v > 0 and math.isfinite(self.supply_v)):
             raise ValueError(f"supply_v {self.supply_v!r}: expected a finite voltage > 0")
 
