@@ -209,6 +209,17 @@ class BusHardware(HardwareInterface):
                 self.first_problems[kind] = {"t": now, "cause_t": self._cause_t(kind), "detail": problem[1]}
         return m
 
+    def ready(self) -> str | None:
+        """The drives' health (receive thread, EMCY, a drive in FAULT, a lost heartbeat)
+        and the IMU's freshness, before a re-arm."""
+        problem = self.drives.health()
+        if problem is not None:
+            return problem[1]
+        now = (time.perf_counter_ns() - self._t0_ns) * 1e-9
+        if self.imu is not None and not self.imu.fresh(now):
+            return "IMU silent or frozen"
+        return None
+
     def _cause_t(self, kind: str) -> float | None:
         """When the cause of a first invalid reading reached the controller, in run time:
         the EMCY's reception, the last heartbeat, the IMU's last valid sample (None: not

@@ -197,6 +197,11 @@ class HardwareInterface:
         to the controller."""
         return None
 
+    def ready(self) -> str | None:
+        """Why the hardware cannot be driven now (the pre-arm check before a re-arm: a
+        drive in FAULT, a lost heartbeat, a silent IMU), or None: it can."""
+        return None
+
     def stats(self) -> dict:
         """Counters of the run so far (backends add their own)."""
         return {

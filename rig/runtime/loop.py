@@ -9,8 +9,9 @@ manager runs it over its hardware interfaces:
 2. ``hardware.read()``; the reference at t = k T;
 3. the watchdog checks the reading (``safety.Watchdog``); a reading that is stale,
    non-finite, invalid or jumped never reaches the controller (under an e-stop,
-   overcurrent, stall or deadline fault it does, so the estimate keeps up; after a
-   re-arm the controller starts afresh from its estimate);
+   overcurrent, stall or deadline fault it does, so the estimate keeps up); a re-arm is
+   judged there, after the hardware's pre-arm check (``ready()``: no drive in FAULT, no
+   lost heartbeat, the IMU alive); after one the controller starts afresh;
 4. ``controller.step(measurement, reference)``; while the safe state is latched its
    command is replaced by zero torque with the motors disabled;
 5. ``hardware.write(command)`` (the interface applies its limits); a scenario's
@@ -172,6 +173,8 @@ class ControlLoop:
                     faults.press_due(t, wd)
                 meas = hw.read()
                 ref = traj.sample(t)
+                if wd.rearm_pending and (not_ready := hw.ready()) is not None:  # the pre-arm check
+                    wd.refuse_rearm(not_ready, now, k)
                 wd.check(meas, now, k)
                 if wd.rearmed:
                     ctrl.reset()  # afresh from its estimate: new encoder baseline, filters

@@ -141,6 +141,18 @@ class Watchdog:
         reading passes every check; refused and forgotten otherwise)."""
         self._rearm_requested = True
 
+    @property
+    def rearm_pending(self) -> bool:
+        """A re-arm was asked and will be judged at this period's check."""
+        return self._rearm_requested
+
+    def refuse_rearm(self, why: str, now: float, k: int) -> None:
+        """The pre-arm check failed (the hardware is not ready: a drive in FAULT, a lost
+        heartbeat, a silent IMU): the re-arm is refused and forgotten, said as an event."""
+        self._rearm_requested = False
+        if self.latched is not None:
+            self.event({"event": "rearm refused", "t": now, "period": k, "reason": "not_ready", "detail": why})
+
     def overrun(self, missed: int) -> None:
         """The clock reports the deadlines (>= 0) newly missed after a period."""
         self.missed_streak = self.missed_streak + missed if missed else 0

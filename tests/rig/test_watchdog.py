@@ -295,3 +295,32 @@ def test_hardware_lost_mid_run_ends_safe_with_its_reason_and_no_traceback(monkey
     assert "ConnectionResetError" in s["error"] and s["periods"] == 100  # the 101st period's write failed
     assert s["close_errors"] and "zero-torque write on close failed" in s["close_errors"][0]
     assert "the zero-torque write on close failed" in err
+
+
+def test_a_rearm_is_refused_while_the_hardware_is_not_ready():
+    """The pre-arm check: after an e-stop the readings are sound, but a drive is still in
+    FAULT (the hardware's ready() says so): the re-arm is refused with that reason; once
+    the hardware is ready the next re-arm is honoured."""
+    events = {}
+    why = ["drive 1 in FAULT (statusword 0x0218)"]
+
+    def operator(s):
+        k = s.k
+        if k == 1000:
+            loop.wd.estop.trigger("test")
+        if k in (1200, 1500):
+            loop.wd.rearm()
+        if k == 1300:
+            why[0] = None
+        events[k] = s.command
+
+    sc = load_scenario("robot-circle")
+    sc.faults = ()
+    with prepared(sc, clock="lockstep", sinks=(operator,), duration_s=2.0) as loop:
+        loop.hw.ready = lambda: why[0]
+        res = loop.run()
+    refused = [e for e in res.events if e["event"] == "rearm refused"]
+    assert [(e["period"], e["reason"]) for e in refused] == [(1201, "not_ready")]
+    assert "FAULT" in refused[0]["detail"]
+    assert all(events[k] == ZERO_COMMAND for k in range(1001, 1501))  # safe until the honoured re-arm
+    assert [e["event"] for e in res.events][-1] == "rearmed" and events[1501].enable
