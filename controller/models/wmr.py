@@ -34,6 +34,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+#: the largest values of ``WMRParams`` that still describe a wheeled robot (the papers'
+#: is 31 kg, 15.6 kg m^2, r = 0.15 m): beyond them a scenario has a typo, and its plant
+#: would only overflow or stall the run
+PHYSICAL_MAX = {"r": 5.0, "b": 10.0, "d": 10.0, "m": 1.0e4, "m_w": 1.0e3, "I": 1.0e5, "I_w": 1.0e3}
+
 
 @dataclass(frozen=True)
 class WMRParams:
@@ -57,6 +62,9 @@ class WMRParams:
                 raise ValueError(f"WMRParams.{name} = {getattr(self, name)!r} must be > 0")
         if self.d < 0.0 or self.m_w < 0.0 or 2.0 * self.m_w >= self.m:
             raise ValueError(f"WMRParams: need d >= 0, 0 <= 2 m_w < m (got d={self.d}, m_w={self.m_w}, m={self.m})")
+        for name, most in PHYSICAL_MAX.items():  # far outside a wheeled robot: a typo, not a robot
+            if getattr(self, name) > most:
+                raise ValueError(f"WMRParams.{name} = {getattr(self, name)!r}: beyond {most:g}, no wheeled robot")
 
     @property
     def body_mass(self) -> float:

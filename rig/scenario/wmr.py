@@ -509,6 +509,8 @@ def _read_document(p: Path, chain: tuple = ()) -> dict:
             doc = tomllib.load(f)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:  # arrays or tables nested thousands deep: no scenario is
+        raise ScenarioError(f"{p}: not a scenario: its values are nested too deep to read") from None
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read it: {exc.strerror}") from None
     base = doc.pop("extends", None)

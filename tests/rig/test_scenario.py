@@ -134,3 +134,25 @@ def test_a_plant_that_would_hang_the_run_is_refused_at_load(tmp_path, base, tabl
         kind.load(path)
     assert str(sc) in str(exc.value) and field in str(exc.value) and "100000000" in str(exc.value)
     assert "1000" in str(exc.value)  # the bound it is held to
+
+
+def test_a_file_nested_too_deep_to_read_is_a_clear_error(tmp_path):
+    """Arrays nested 5000 deep make the TOML parser recurse past Python's limit: refused
+    as a scenario error naming the file, not a RecursionError."""
+    from rig.cli import main
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[run]\nrate_hz = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match="nested too deep"):
+        load_scenario(str(deep))
+    assert main(["check", str(deep)]) == 2
+
+
+def test_a_mass_far_outside_a_wheeled_robot_is_refused_at_load(tmp_path):
+    """A typo'd mass (3.1e9 kg for 31 kg) is refused at load, naming the file, the
+    section and the value, where the run would only have overflowed."""
+    sc = tmp_path / "heavy.toml"
+    sc.write_text(f'extends = "{SCENARIO_DIR / "robot-circle.toml"}"\n[robot]\nm = 3.1e9\n')
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(str(sc))
+    assert str(sc) in str(exc.value) and "'robot'" in str(exc.value) and "3100000000.0" in str(exc.value)
