@@ -131,6 +131,18 @@ def numbers(*pairs: tuple[str, str]) -> tuple[Field, ...]:
     return tuple(Field(n, "number", d) for n, d in pairs)
 
 
+#: the last fields of every "pulse" stream (``MessageType.periodic``), which the hub
+#: reads whatever the robot: the period's command enabled the motors, its lateness and
+#: compute time
+PULSE_FIELDS = (
+    Field("enable", "boolean", "the motors were enabled by this period's command"),
+    *numbers(
+        ("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
+        ("compute_us", "this period's compute time: read to write, us"),
+    ),
+)
+
+
 LOOP = MessageType(
     "afc_rig.Loop",
     "loop",

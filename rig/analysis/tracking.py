@@ -16,6 +16,7 @@ them, as the arm's summary gives it.
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 
 from rig.analysis.metrics import TrackingAccumulator
 
@@ -32,33 +33,50 @@ def tracked_point(sample) -> tuple[float, float]:
 class PlanarTracking:
     """Tracking over (x, y): ``max_error`` bounds |reference - truth| and ``max_speed``
     each of the truth's two rates (``w_r``, ``w_l``); past either the run diverged.
-    Without a truth the metrics use the estimate and nothing bounds the run."""
+    Without a truth the metrics use the estimate (``diag.pose``) and nothing bounds the
+    run. A subclass tracks other coordinates by naming them (``AXES``: the reference's
+    and the truth's fields, ``RATES``, ``ESTIMATE``: the diagnostics' field, ``UNIT``)."""
 
-    __slots__ = ("acc", "max_error", "max_speed", "source", "error")
+    AXES = ("x", "y")
+    RATES = ("w_r", "w_l")
+    ESTIMATE = "pose"  #: the controller's estimate, its first two values the tracked axes
+    UNIT = "mm"  #: the metrics' unit (TrackingAccumulator's figures are in 1e-3 of the axes')
+
+    __slots__ = ("acc", "max_error", "max_speed", "source", "error", "_axes", "_rates")
 
     def __init__(self, max_error: float = math.inf, max_speed: float = math.inf, window=None) -> None:
         self.acc = TrackingAccumulator(window=window)
         self.max_error, self.max_speed = max_error, max_speed
         self.source: str | None = None  #: "truth" or "estimate", from the first period
         self.error = math.nan  #: this period's |reference - tracked point|
+        self._axes, self._rates = attrgetter(*self.AXES), attrgetter(*self.RATES)
 
     def __call__(self, sample) -> str | None:
-        ref, tr = sample.reference, sample.truth
-        x, y = tracked_point(sample)
+        tr = sample.truth
+        rx, ry = self._axes(sample.reference)
+        if tr is not None:
+            x, y = self._axes(tr)
+        else:
+            est = getattr(sample.controller.diag, self.ESTIMATE)
+            x, y = est[0], est[1]
         if self.source is None:
             self.source = "estimate" if tr is None else "truth"
-        self.acc.add(sample.t, ref.x, ref.y, x, y)
-        self.error = e = math.hypot(ref.x - x, ref.y - y)
+        self.acc.add(sample.t, rx, ry, x, y)
+        self.error = e = math.hypot(rx - x, ry - y)
         if tr is not None:
+            w1, w2 = self._rates(tr)
             w = self.max_speed
-            if not (e <= self.max_error and abs(tr.w_r) <= w and abs(tr.w_l) <= w):
+            if not (e <= self.max_error and abs(w1) <= w and abs(w2) <= w):
                 return "diverged"
         return None
 
     def finish(self, result) -> None:
-        result.metrics = self.acc.result()
+        metrics = self.acc.result()
+        if (self.UNIT, self.AXES) != (PlanarTracking.UNIT, PlanarTracking.AXES):
+            metrics = _named(metrics, self.UNIT, self.AXES)
+        result.metrics = metrics
         result.metrics_source = self.source or "estimate"
-        result.extra["metrics_unit"], result.extra["metrics_axes"] = "mm", ("x", "y")
+        result.extra["metrics_unit"], result.extra["metrics_axes"] = self.UNIT, self.AXES
 
 
 def _named(metrics: dict, unit: str, axes: tuple[str, str]) -> dict:
@@ -74,32 +92,16 @@ def _named(metrics: dict, unit: str, axes: tuple[str, str]) -> dict:
 
 class JointTracking(PlanarTracking):
     """Tracking over the arm's two joint angles (``q1``, ``q2``): ``max_error`` (rad)
-    bounds |(e1, e2)| and ``max_speed`` (rad/s) each joint's rate. The metrics are
+    bounds |(e1, e2)| and ``max_speed`` (rad/s) each joint's rate (``dq1``, ``dq2``);
+    without a truth, the controller's ``diag.estimate``. The metrics are
     ``PlanarTracking``'s in mrad: ``mean_abs_mrad``, ``max_mrad``, ``rms_mrad``,
     ``mean_q1_mrad``, ``ate_q1_pct``, ``quality.q1``..."""
 
+    AXES = ("q1", "q2")
+    RATES = ("dq1", "dq2")
+    ESTIMATE = "estimate"
+    UNIT = "mrad"
     __slots__ = ()
-
-    def __call__(self, sample) -> str | None:
-        ref, tr = sample.reference, sample.truth
-        if tr is not None:
-            q1, q2 = tr.q1, tr.q2
-        else:
-            q1, q2 = sample.controller.diag.estimate
-        if self.source is None:
-            self.source = "estimate" if tr is None else "truth"
-        self.acc.add(sample.t, ref.q1, ref.q2, q1, q2)
-        self.error = e = math.hypot(ref.q1 - q1, ref.q2 - q2)
-        if tr is not None:
-            w = self.max_speed
-            if not (e <= self.max_error and abs(tr.dq1) <= w and abs(tr.dq2) <= w):
-                return "diverged"
-        return None
-
-    def finish(self, result) -> None:
-        super().finish(result)
-        result.metrics = _named(result.metrics, "mrad", ("q1", "q2"))
-        result.extra["metrics_unit"], result.extra["metrics_axes"] = "mrad", ("q1", "q2")
 
 
 def joint_metrics(t, q1_ref, q2_ref, q1, q2) -> dict:

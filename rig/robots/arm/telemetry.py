@@ -11,7 +11,7 @@ from pathlib import Path
 from rig.robots.arm.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
-from telemetry.schemas import Field, MessageType, numbers, register
+from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
 
 JOINTS = MessageType(
     "afc_rig.Joints",
@@ -43,7 +43,7 @@ JOINTS = MessageType(
         Field("dq1_true", "number", "true joint 1 rate, rad/s", nullable=True),
         Field("dq2_true", "number", "true joint 2 rate, rad/s", nullable=True),
         *numbers(
-            ("e1", "q1_ref - q1 (truth where known, else the measurement), rad"),
+            ("e1", "q1_ref - q1 (truth where known, else the estimate), rad"),
             ("e2", "q2_ref - q2, rad"),
             ("u1", "joint 1 torque applied (after limits), N m"),
             ("u2", "joint 2 torque applied, N m"),
@@ -70,11 +70,7 @@ JOINTS = MessageType(
             ("td1_est", "AFC's estimated disturbance torque, joint 1, N m (null for the fuzzy controllers)"),
             ("td2_est", "joint 2, N m"),
         ),
-        Field("enable", "boolean", "the motors were enabled by this period's command"),
-        *numbers(
-            ("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
-            ("compute_us", "this period's compute time: read to write, us"),
-        ),
+        *PULSE_FIELDS,
     ),
     periodic="pulse",
 )
@@ -220,8 +216,6 @@ def recorded(path: str | Path, robot: str | None = None, run: str | None = None)
     counts says which)."""
     rows, counts = stream_messages(path, "joints", robot, run)
     data = {f: column(rows, f) for f in JOINTS.field_names}
-    if not rows:
-        raise ValueError(f"{path}: no readable joints message")
     truth = rows[0]["q1_true"] is not None
     for j in ("q1", "q2"):
         data[j] = data[f"{j}_true"] if truth else data[f"{j}_est"]

@@ -12,7 +12,7 @@ from rig.analysis.tracking import tracked_point
 from rig.robots.pendulum.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
-from telemetry.schemas import Field, MessageType, numbers, register
+from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
 
 BALANCE = MessageType(
     "afc_rig.Balance",
@@ -57,11 +57,7 @@ BALANCE = MessageType(
             ("td_l", "AFC's estimated disturbance torque, left, N m"),
             ("in_est", "AFC's LS estimate of the wheel inertia M11 over the tilt, kg m^2 (null for LQG and FUZZY)"),
         ),
-        Field("enable", "boolean", "the motors were enabled by this period's command"),
-        *numbers(
-            ("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
-            ("compute_us", "this period's compute time: read to write, us"),
-        ),
+        *PULSE_FIELDS,
     ),
     periodic="pulse",
 )

@@ -14,7 +14,7 @@ from rig.analysis.tracking import tracked_point
 from rig.robots.wmr.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
-from telemetry.schemas import Field, MessageType, numbers, register
+from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
 
 STATE = MessageType(
     "afc_rig.State",
@@ -52,11 +52,7 @@ STATE = MessageType(
             ("td_r", "AFC's estimated disturbance torque (Eq. 46), right, N m"),
             ("td_l", "estimated disturbance torque, left, N m"),
         ),
-        Field("enable", "boolean", "the motors were enabled by this period's command"),
-        *numbers(
-            ("lateness_us", "how late this period woke after its deadline, us (0 in lockstep)"),
-            ("compute_us", "this period's compute time: read to write, us"),
-        ),
+        *PULSE_FIELDS,
     ),
     periodic="pulse",
 )
@@ -257,8 +253,6 @@ def recorded(path: str | Path, robot: str | None = None, run: str | None = None)
     are not published and come back as NaN."""
     rows, counts = stream_messages(path, "state", robot, run)
     data = {c: column(rows, f) for c, f in _FROM_STATE.items()}
-    if not rows:
-        raise ValueError(f"{path}: no readable state message")
     truth = rows[0]["x_true"] is not None
     for ax in ("x", "y", "phi"):
         data[ax] = column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
