@@ -25,6 +25,8 @@ from telemetry.publisher import publish_run
 from telemetry.recorder import Recorder
 from telemetry.session import free_endpoint, open_session
 
+from .processes import record_rig_control
+
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
@@ -160,39 +162,14 @@ def test_rig_report_on_the_recording_gives_the_runs_own_summary(recorded, tmp_pa
 def test_rig_report_gives_what_rig_control_printed_in_its_own_process(tmp_path, capsys):
     """rig record and rig control arm-sine --telemetry --json, two processes through a
     loopback peer: rig report on the recording prints the run's metrics and joint RMSEs."""
-    import signal
-    import subprocess
-    import sys
-
     from rig.cli import main
 
-    root = Path(__file__).resolve().parents[2]
-    endpoint = free_endpoint()
-    rig = [sys.executable, "-m", "rig"]
-    rec = subprocess.Popen(
-        [*rig, "record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--listen", endpoint],
-        cwd=root,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    live = record_rig_control(
+        tmp_path / "rec",
+        *("arm-sine", "--clock", "lockstep", "--duration", "2", "--controller", "PD-AFC-LS"),
+        *("--telemetry", "--robot", "proc-arm"),
+        timeout_s=120,
     )
-    try:
-        assert "recording" in rec.stderr.readline()
-        ctl = subprocess.run(
-            [*rig, "control", "arm-sine", "--clock", "lockstep", "--duration", "2", "--controller", "PD-AFC-LS"]
-            + ["--telemetry", "--robot", "proc-arm", "--connect", endpoint, "--wait-subscribers", "10", "--json"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert ctl.returncode == 0, ctl.stderr
-        live = json.loads(ctl.stdout)
-        time.sleep(1.0)
-    finally:
-        rec.send_signal(signal.SIGTERM)
-        _, err = rec.communicate(timeout=20)
-    assert rec.returncode == 0, err
     (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
     assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -16,6 +16,8 @@ from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
 from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace
 
+from .processes import record_rig_control
+
 
 def _is(topic, robot, stream=None):
     """Whether a recorded topic is ``robot``'s (``stream``'s, if given), whatever its run."""
@@ -81,55 +83,9 @@ def test_recover_keeps_every_closed_chunk_of_a_cut_file(tmp_path):
 def test_rig_record_in_its_own_process_records_rig_control(tmp_path):
     """rig record and rig control --telemetry, two processes through a loopback peer:
     the recording holds every state message the controller published."""
-    import json
-    import signal
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[2]
-    endpoint = free_endpoint()
-    rec = subprocess.Popen(
-        [sys.executable, "-m", "rig", "record", "--out", str(tmp_path), "--flush-ms", "50", "--listen", endpoint],
-        cwd=root,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    summary = record_rig_control(
+        tmp_path, "robot-circle", "--clock", "lockstep", "--duration", "2", "--telemetry", "--robot", "proc-bot"
     )
-    try:
-        assert "recording" in rec.stderr.readline()
-        ctl = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "rig",
-                "control",
-                "robot-circle",
-                "--clock",
-                "lockstep",
-                "--duration",
-                "2",
-                "--telemetry",
-                "--robot",
-                "proc-bot",
-                "--connect",
-                endpoint,
-                "--wait-subscribers",
-                "10",
-                "--json",
-            ],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert ctl.returncode == 0, ctl.stderr
-        summary = json.loads(ctl.stdout)
-        time.sleep(1.0)
-    finally:
-        rec.send_signal(signal.SIGTERM)
-        out, err = rec.communicate(timeout=20)
-    assert rec.returncode == 0, err
     files = sorted(tmp_path.glob("*.mcap"))
     states = [m for f in files for m in read_all(f) if _is(m[0], "proc-bot", "state")]
     assert len(states) == summary["periods"] == 2000
