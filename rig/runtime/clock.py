@@ -211,3 +211,13 @@ class RealtimeClock:
         end = clock() + delay_ns
         while clock() < end:
             pass
+
+
+def make_clock(name: str, period: float, settings: RealtimeSettings | None = None, time_source: TimeSource = MONOTONIC):
+    """The clock a run names (``CLOCKS``): lockstep, or real time with its settings on its
+    time source; ValueError for a name that is neither."""
+    if name == "lockstep":
+        return LockstepClock(period)
+    if name == "realtime":
+        return RealtimeClock(period, settings, time_source)
+    raise ValueError(f"clock {name!r}: expected one of {', '.join(CLOCKS)}")

@@ -74,3 +74,14 @@ def test_a_kind_whose_run_cannot_be_built_closes_its_hardware(monkeypatch):
     with pytest.raises(RuntimeError, match="no tilt"):
         robot.prepare(sc, "lockstep", duration_s=0.1)
     assert len(closed) == 1 and closed[0].last_command == ZERO_COMMAND
+
+
+@pytest.mark.parametrize("kind", ["robot-circle", "pendulum-steps", "arm-sine"])
+def test_a_clock_no_kind_has_is_refused_before_any_hardware_opens(kind):
+    """Every kind builds its clock with rig.runtime.clock.make_clock: a misspelt clock is
+    a ValueError naming the clocks (it once ran the pendulum and the arm in real time)."""
+    from rig.robots.registry import find
+
+    k, path = find(kind)
+    with pytest.raises(ValueError, match="clock 'lockstpe': expected one of realtime, lockstep"):
+        k.prepare(k.load(path), "lockstpe", duration_s=0.1)

@@ -38,7 +38,7 @@ from rig.robots.arm.telemetry import ArmRows
 from rig.robots.arm.view import VIEW
 from rig.robots.kind import Kind, closed_on_error
 from rig.runtime.bounds import bound, check
-from rig.runtime.clock import LockstepClock, RealtimeClock
+from rig.runtime.clock import make_clock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
 
@@ -115,13 +115,13 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         calibration_samples=int(round(run.calibration_s * run.rate_hz)),
         phase=rt.emulator_phase,
     )
+    ticker = make_clock(clock, period, rt)
     hw = (ArmHardware if clock == "lockstep" else ThreadedArmHardware).open(ctx)
     with closed_on_error(hw):
         rpc = hw.emulator.rad_per_count
         ctrl = RuntimeArmController(
             controller or run.controller, run.rate_hz, rpc, kt, sc.sections["fuzzy"], sc.sections["afc"]
         )
-        ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt)
         duration = duration_s if duration_s is not None else run.duration_s
         loop = make_loop(
             hw,

@@ -42,7 +42,7 @@ from rig.robots.kind import load as load_kind
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.pendulum.view import VIEW
 from rig.runtime.bounds import bound, check
-from rig.runtime.clock import LockstepClock, RealtimeClock
+from rig.runtime.clock import make_clock
 from rig.runtime.loop import make_loop
 from rig.runtime.safety import Watchdog
 from rig.scenario.wmr import SCENARIO_DIR
@@ -108,12 +108,12 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         cls = MavlinkPendulumHardware
     else:
         cls = PendulumHardware if clock == "lockstep" else ThreadedPendulumHardware
+    ticker = make_clock(clock, period, realtime or sc.realtime)
     hw = cls.open(ctx)
     with closed_on_error(hw):
         ctrl = RuntimePendulumController(controller or run.controller, cfg)
         ctrl.calibrate(hw.capture)
         rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
-        ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, realtime or sc.realtime)
         duration = duration_s if duration_s is not None else run.duration_s
         loop = make_loop(
             hw,

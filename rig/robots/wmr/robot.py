@@ -20,7 +20,7 @@ from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import BUS_OPTIONS, Kind, UsageError
 from rig.robots.wmr.telemetry import WmrRows
 from rig.robots.wmr.view import VIEW
-from rig.runtime.clock import CLOCKS, LockstepClock, RealtimeClock, RealtimeSettings
+from rig.runtime.clock import RealtimeSettings, make_clock
 from rig.runtime.loop import make_loop
 from rig.runtime.plugins import check_controller, make_controller
 from rig.runtime.safety import EStop, Watchdog
@@ -88,15 +88,13 @@ def prepare(
     (``rig.runtime.plugins``; default: the scenario's). ``time_source``: the real-time
     clock's and the threaded emulator's time (virtual time,
     ``drivers.timebase.ManualTime``, runs the real-time path deterministically)."""
-    if clock not in CLOCKS:
-        raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCKS)}")
     run = scenario.run
     period = 1.0 / run.rate_hz
     traj = scenario.trajectory()
     ref0 = traj.sample(0.0)
     pose0 = (ref0.x, ref0.y, ref0.phi)
     rt = realtime or scenario.realtime
-    ticker = LockstepClock(period) if clock == "lockstep" else RealtimeClock(period, rt, time_source)
+    ticker = make_clock(clock, period, rt, time_source)
     ctrl = make_controller(controller or run.controller, scenario.controller, pose0)
     watchdog = Watchdog(scenario.safety, period, scenario.controller.rad_per_count, estop)
     duration = duration_s if duration_s is not None else run.duration_s
