@@ -10,7 +10,7 @@ beats AFC in every case.
 ``rig reproduce wmr --seconds 14``: the first 14 s of each path (the shortest it accepts,
 past the zigzag's first corner) give every verdict and ordering below as the whole paths
 do (56 and 66 s; compared when --seconds was added, docs/reproduction-wmr.md); the tables'
-values are those of the shorter runs. ``rig reproduce wmr-thesis --seconds 60`` gives
+values are those of the shorter runs. ``rig reproduce wmr-thesis --seconds 51`` gives
 the thesis's ATE tables to the last digit (its windows end by 50 s).
 """
 
@@ -26,7 +26,7 @@ from rig.cli import main
 SCHEMES = ("PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC")
 KEYS = ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm")
 WMR_SECONDS = 14.0  # rig.reproduce.wmr.PAPER_MIN_S
-THESIS_SECONDS = 60.0
+THESIS_SECONDS = 51.0
 
 
 def _reproduce(which, out, *extra):
@@ -141,7 +141,7 @@ def test_ordering_agreement_counts_ties_and_undefined_values():
 
 @pytest.mark.reproduction
 def test_wmr_thesis(tmp_path):
-    # 60 s runs: the thesis's ATE windows end by 50 s, so its tables are those of the full
+    # 51 s runs: the thesis's ATE windows end by 50 s, so its tables are those of the full
     # 360 s runs (the same ATE to the last digit, checked when --seconds was added)
     res = _reproduce("wmr-thesis", tmp_path, "--seconds", f"{THESIS_SECONDS:g}")
     assert res["seconds"] == THESIS_SECONDS
