@@ -8,11 +8,17 @@ Messages and their scaling (MAVLink common.xml):
 * SCALED_IMU, SCALED_IMU2, SCALED_IMU3: accelerations in milli-g (int16), rates in
   mrad/s (int16), ``time_boot_ms``: a = xacc * g / 1000, w = xgyro / 1000.
 * RAW_IMU: raw sensor counts (int16), ``time_usec``: a = xacc * accel_lsb, w = xgyro *
-  gyro_lsb, with the sensor's own scale (``RawImuScale``; the defaults are the parts of
-  paper 004's Table I: LIS331DL at +-2 g, 18 mg/digit, and L3G4200D at 250 dps, 8.75
-  mdps/digit).
+  gyro_lsb, with the sensor's own scale (``RawImuScale``), which the wire does not carry:
+  the source's configuration must give it (``drivers.imu_config``).
 * ATTITUDE: roll, pitch, yaw (rad) and their rates (rad/s), ``time_boot_ms``.
 * HEARTBEAT: the sender is alive (``last_heartbeat``).
+
+A decoder reads one source (``ImuConfig``: one IMU message type from one system id and
+component id, signed with its key if ``require_signing``); every other packet is
+counted in ``dropped`` by why (``other_system``, ``other_component``, ``other_message``:
+another IMU message type, such as a second IMU's SCALED_IMU2; ``unsigned``,
+``bad_signature``) and dropped, never merged into the source's samples. The source's
+ATTITUDE and HEARTBEAT are read as before.
 
 ``ImuDecoder.feed(data, rx_time)`` takes bytes as they come (a UDP datagram, a serial
 read: any chunking gives the same result) and returns the decoded samples; garbage and
@@ -24,23 +30,27 @@ number.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from drivers.imu_config import MAV_COMP_ID_IMU, MESSAGES, RAW_SCALE_PAPER_004, G, ImuConfig, RawImuScale
 from drivers.interface import ImuSample  # noqa: F401 (the sample type lives at the hardware boundary)
 
-G = 9.80665  #: standard gravity, m/s^2 (the milli-g of SCALED_IMU)
+__all__ = ["G", "MAX_PACKET", "RAW_SCALE_PAPER_004", "AttitudeSample", "ImuDecoder", "ImuEncoder", "RawImuScale"]
+
 SCALED_IMU_TYPES = ("SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 MAX_PACKET = 280  #: the largest MAVLink 2 packet (header, 255 payload bytes, CRC, signature)
+#: the MAVLink 2 signing timestamp's epoch (1 Jan 2015 GMT, Unix time) and unit (10 us)
+SIGNING_EPOCH_S, SIGNING_TICK_S = 1420070400, 1e-5
+#: why a packet of another source was dropped (``ImuDecoder.dropped``)
+DROP_REASONS = ("other_system", "other_component", "other_message", "unsigned", "bad_signature")
 
 
-@dataclass(frozen=True)
-class RawImuScale:
-    """RAW_IMU counts -> SI, per least significant bit."""
-
-    accel_m_s2_per_lsb: float = 18e-3 * G  #: LIS331DL, +-2 g: 18 mg/digit
-    gyro_rad_s_per_lsb: float = math.radians(8.75e-3)  #: L3G4200D, 250 dps: 8.75 mdps/digit
+def signing_timestamp(now: float | None = None) -> int:
+    """The MAVLink 2 signing timestamp of wall time ``now`` (default: now)."""
+    return int(((time.time() if now is None else now) - SIGNING_EPOCH_S) / SIGNING_TICK_S)
 
 
 @dataclass(frozen=True)
@@ -57,14 +67,23 @@ def _finite(*values) -> bool:
 
 
 class ImuDecoder:
-    def __init__(self, raw_scale: RawImuScale = RawImuScale()) -> None:
-        self.raw_scale = raw_scale
+    def __init__(self, source: ImuConfig | None = None) -> None:
+        source = ImuConfig() if source is None else source
+        self.source = source
+        self.raw_scale = source.raw_scale
         self.mav = mavlink.MAVLink(None)
         self.mav.robust_parsing = True  # bad bytes come back as BAD_DATA, not exceptions
-        self.counts: dict[str, int] = {}  #: decoded messages per type
+        key = source.signing_key()
+        if key is not None:  # pymavlink checks every packet's signature and refuses the rest
+            s = self.mav.signing
+            s.secret_key, s.timestamp = key, signing_timestamp()
+            s.allow_unsigned_callback = None
+        self.counts: dict[str, int] = {}  #: decoded messages per type (of any source)
+        self.dropped: dict[str, int] = {}  #: packets of another source, by why (``DROP_REASONS``)
+        self.accepted = 0  #: the source's IMU samples decoded
         self.bad_data = 0  #: garbage runs and packets with a bad CRC, dropped
         self.bytes = 0
-        self.last_heartbeat: float | None = None  #: rx time of the last HEARTBEAT
+        self.last_heartbeat: float | None = None  #: rx time of the source's last HEARTBEAT
 
     @property
     def pending(self) -> int:
@@ -89,13 +108,34 @@ class ImuDecoder:
         for m in msgs:
             kind = m.get_type()
             if kind == "BAD_DATA":
-                self.bad_data += 1
+                if str(getattr(m, "reason", "")) == "Invalid signature":
+                    self._drop(_signature_problem(m.data))
+                else:
+                    self.bad_data += 1
                 continue
             self.counts[kind] = self.counts.get(kind, 0) + 1
+            why = self._foreign(kind, m)
+            if why is not None:
+                self._drop(why)
+                continue
             sample = self._convert(kind, m, rx_time)
             if sample is not None:
                 out.append(sample)
         return out
+
+    def _drop(self, why: str) -> None:
+        self.dropped[why] = self.dropped.get(why, 0) + 1
+
+    def _foreign(self, kind: str, m) -> str | None:
+        """Why a decoded packet is not the source's (None: it is)."""
+        src = self.source
+        if m.get_srcSystem() != src.system_id:
+            return "other_system"
+        if m.get_srcComponent() != src.component_id:
+            return "other_component"
+        if kind in MESSAGES and kind != src.message:
+            return "other_message"
+        return None
 
     def _restart(self) -> None:
         mav = self.mav
@@ -106,16 +146,19 @@ class ImuDecoder:
     def _convert(self, kind: str, m, rx: float):
         if kind == "HIGHRES_IMU":
             acc, gyr = (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro)
+            self.accepted += 1
             return ImuSample(kind, m.time_usec * 1e-6, rx, acc, gyr, _finite(*acc, *gyr))
         if kind in SCALED_IMU_TYPES:
             k = G * 1e-3
             acc = (m.xacc * k, m.yacc * k, m.zacc * k)
             gyr = (m.xgyro * 1e-3, m.ygyro * 1e-3, m.zgyro * 1e-3)
+            self.accepted += 1
             return ImuSample(kind, m.time_boot_ms * 1e-3, rx, acc, gyr, True)
-        if kind == "RAW_IMU":
+        if kind == "RAW_IMU" and self.raw_scale is not None:
             ka, kg = self.raw_scale.accel_m_s2_per_lsb, self.raw_scale.gyro_rad_s_per_lsb
             acc = (m.xacc * ka, m.yacc * ka, m.zacc * ka)
             gyr = (m.xgyro * kg, m.ygyro * kg, m.zgyro * kg)
+            self.accepted += 1
             return ImuSample(kind, m.time_usec * 1e-6, rx, acc, gyr, True)
         if kind == "ATTITUDE":
             e, r = (m.roll, m.pitch, m.yaw), (m.rollspeed, m.pitchspeed, m.yawspeed)
@@ -125,19 +168,45 @@ class ImuDecoder:
         return None
 
 
+def _signature_problem(packet) -> str:
+    """A packet pymavlink refused for its signature: signed (with another key, or
+    replayed: an old timestamp) or not signed at all."""
+    signed = len(packet) > 2 and packet[0] == mavlink.PROTOCOL_MARKER_V2 and packet[2] & mavlink.MAVLINK_IFLAG_SIGNED
+    return "bad_signature" if signed else "unsigned"
+
+
 def _int16(x: float) -> int:
     """Round to the int16 a sensor would send (saturating, as the sensor's range does)."""
     return max(-32768, min(32767, int(round(x))))
 
 
 class ImuEncoder:
-    """The emulator's side: the same messages, from SI values."""
+    """The emulator's side: the same messages, from SI values, sent as system ``system``,
+    component ``component``; ``raw_scale``: the emulated sensor's RAW_IMU digits (by
+    default paper 004's parts); ``signing_key``: sign every packet (MAVLink 2) with it."""
 
     def __init__(
-        self, system: int = 1, component: int = mavlink.MAV_COMP_ID_IMU, raw_scale: RawImuScale = RawImuScale()
+        self,
+        system: int = 1,
+        component: int = MAV_COMP_ID_IMU,
+        raw_scale: RawImuScale = RAW_SCALE_PAPER_004,
+        signing_key: bytes | None = None,
     ) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
         self.raw_scale = raw_scale
+        if signing_key is not None:
+            s = self.mav.signing
+            s.secret_key, s.sign_outgoing, s.timestamp, s.link_id = signing_key, True, signing_timestamp(), 0
+
+    def encode(self, message: str, t: float, accel, gyro) -> bytes:
+        """One sample as ``message`` (one of ``drivers.imu_config.MESSAGES``)."""
+        if message == "HIGHRES_IMU":
+            return self.highres_imu(t, accel, gyro)
+        if message == "RAW_IMU":
+            return self.raw_imu(t, accel, gyro)
+        if message in SCALED_IMU_TYPES:
+            return self.scaled_imu(t, accel, gyro, SCALED_IMU_TYPES.index(message) + 1)
+        raise ValueError(f"message {message!r}: expected one of {', '.join(MESSAGES)}")
 
     def highres_imu(self, t: float, accel, gyro) -> bytes:
         return self.mav.highres_imu_encode(

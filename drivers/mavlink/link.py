@@ -5,7 +5,11 @@ carrying bytes, ``drivers.mavlink.imu`` decoding them.
 ``ImuLink.poll(now)`` reads whatever has arrived without blocking (the control loop
 calls it each period), decodes it and keeps the newest valid IMU sample and attitude;
 ``fresh(now)`` says whether the newest valid sample is younger than ``timeout_s``, so a
-frozen or silent IMU is noticed. ``ImuSender`` is the emulator's end.
+frozen or silent IMU is noticed. A link reads one source (``source``, an
+``drivers.imu_config.ImuConfig``: message type, system and component id, signing); the
+packets of any other are counted in ``stats()["dropped"]`` by why and dropped.
+``ImuSender`` is the emulator's end: it sends one message type as one system and
+component, signed when given a key.
 """
 
 from __future__ import annotations
@@ -14,7 +18,16 @@ import time
 
 from pymavlink import mavutil
 
-from drivers.mavlink.imu import AttitudeSample, ImuDecoder, ImuEncoder, ImuSample, RawImuScale
+from drivers.imu_config import MAV_COMP_ID_IMU, ImuConfig
+from drivers.mavlink.imu import (
+    DROP_REASONS,
+    RAW_SCALE_PAPER_004,
+    AttitudeSample,
+    ImuDecoder,
+    ImuEncoder,
+    ImuSample,
+    RawImuScale,
+)
 
 MAX_READS_PER_POLL = 256  #: a flood cannot hold the loop: the rest waits for the next poll
 
@@ -36,14 +49,14 @@ class _Connection:
 
 class ImuLink(_Connection):
     def __init__(
-        self, device: str, *, baud: int = 115200, timeout_s: float = 0.05, raw_scale: RawImuScale = RawImuScale()
+        self, device: str, *, baud: int = 115200, timeout_s: float = 0.05, source: ImuConfig | None = None
     ) -> None:
         if timeout_s <= 0:
             raise ValueError(f"timeout_s {timeout_s!r}: must be > 0")
         self.device, self.timeout_s = device, timeout_s
+        self.decoder = ImuDecoder(source)  # first: a key file that cannot be read opens no socket
         self.conn = mavutil.mavlink_connection(device, baud=baud, input=True)
         self.datagrams = isinstance(self.conn, mavutil.mavudp)  #: each read is one whole datagram
-        self.decoder = ImuDecoder(raw_scale)
         self.imu: ImuSample | None = None  #: the newest valid IMU sample
         self.attitude: AttitudeSample | None = None
         self.invalid = 0  #: samples decoded with a non-finite value (dropped)
@@ -72,9 +85,11 @@ class ImuLink(_Connection):
         end = time.monotonic() + timeout_s
         while self.poll(0.0) is None:
             if time.monotonic() > end:
+                d = self.decoder
+                dropped = {k: v for k, v in d.dropped.items() if v}
                 raise TimeoutError(
-                    f"IMU on {self.device}: no valid sample within {timeout_s:g} s "
-                    f"({self.decoder.bytes} bytes received)"
+                    f"IMU on {self.device}: no valid sample of {d.source.describe()} within {timeout_s:g} s "
+                    f"({d.bytes} bytes received" + (f"; dropped: {dropped})" if dropped else ")")
                 )
             time.sleep(0.001)
         return self.imu
@@ -84,15 +99,55 @@ class ImuLink(_Connection):
 
     def stats(self) -> dict:
         d = self.decoder
-        return {"messages": dict(d.counts), "bad_data": d.bad_data, "bytes": d.bytes, "invalid": self.invalid}
+        return {
+            "messages": dict(d.counts),
+            "bad_data": d.bad_data,
+            "bytes": d.bytes,
+            "invalid": self.invalid,
+            "source": d.source.describe(),
+            "accepted": d.accepted,
+            "dropped": {why: d.dropped.get(why, 0) for why in DROP_REASONS},
+        }
 
 
 class ImuSender(_Connection):
-    """Sends an IMU's messages to ``device`` (``udpout:127.0.0.1:PORT`` or a serial port)."""
+    """Sends an IMU's messages to ``device`` (``udpout:127.0.0.1:PORT`` or a serial port):
+    ``send_sample`` as ``message``, from ``system``/``component``, signed with
+    ``signing_key`` (32 bytes) if given; ``raw_scale``: the sensor's RAW_IMU digits."""
 
-    def __init__(self, device: str, *, baud: int = 115200, raw_scale: RawImuScale = RawImuScale()) -> None:
+    def __init__(
+        self,
+        device: str,
+        *,
+        baud: int = 115200,
+        message: str = "HIGHRES_IMU",
+        system: int = 1,
+        component: int = MAV_COMP_ID_IMU,
+        raw_scale: RawImuScale = RAW_SCALE_PAPER_004,
+        signing_key: bytes | None = None,
+    ) -> None:
+        self.message = message
+        self.encoder = ImuEncoder(system, component, raw_scale, signing_key)
         self.conn = mavutil.mavlink_connection(device, baud=baud, input=False)
-        self.encoder = ImuEncoder(raw_scale=raw_scale)
+
+    @classmethod
+    def like(cls, device: str, source: ImuConfig, **kw) -> ImuSender:
+        """A sender of what a link reading ``source`` accepts (its message, ids, key)."""
+        return cls(
+            device,
+            message=source.message,
+            system=source.system_id,
+            component=source.component_id,
+            raw_scale=source.raw_scale or RAW_SCALE_PAPER_004,
+            signing_key=source.signing_key(),
+            **kw,
+        )
+
+    def send_sample(self, t: float, accel, gyro) -> bytes:
+        """Encode one sample as the sender's message and send it; the packet sent."""
+        payload = self.encoder.encode(self.message, t, accel, gyro)
+        self.conn.write(payload)
+        return payload
 
     def send(self, payload: bytes) -> None:
         self.conn.write(payload)

@@ -1,6 +1,7 @@
 """The IMU link over real UDP on loopback: samples arrive with their values, garbage
-datagrams are counted and dropped, a NaN sample never becomes the newest reading, and a
-silent IMU is noticed after the timeout."""
+datagrams are counted and dropped, another IMU's messages are counted and dropped, a
+NaN sample never becomes the newest reading, and a silent IMU is noticed after the
+timeout; a link that requires signing reads its signed sender and drops the rest."""
 
 import math
 import socket
@@ -8,6 +9,7 @@ import time
 
 import pytest
 
+from drivers.imu_config import ImuConfig
 from drivers.mavlink.link import ImuLink, ImuSender
 
 pytestmark = pytest.mark.realtime
@@ -35,10 +37,11 @@ def test_an_imu_over_udp_on_loopback():
         for k in range(20):
             imu.send(enc.highres_imu(k * 0.01, (0.0, 0.1 * k, 9.81), (0.0, 0.0, 0.01 * k)))
         imu.send(b"\x01\x02 not mavlink")
-        imu.send(enc.scaled_imu(0.5, (0.0, 0.0, 9.81), (0.0, 0.0, 0.2)))
-        _poll_until(link, lambda: link.imu is not None and link.imu.source == "SCALED_IMU")
+        imu.send(enc.scaled_imu(0.5, (0.0, 0.0, 9.81), (0.0, 0.0, 0.2)))  # another IMU's message
+        _poll_until(link, lambda: link.stats()["dropped"]["other_message"] == 1)
         assert link.stats()["messages"]["HIGHRES_IMU"] == 20 and link.stats()["bad_data"] >= 1
-        assert link.imu.gyro[2] == 0.2 and link.fresh(time.monotonic())
+        assert link.imu.source == "HIGHRES_IMU" and link.imu.gyro[2] == pytest.approx(0.19)
+        assert link.stats()["accepted"] == 20 and link.fresh(time.monotonic())
         newest = link.imu
         imu.send(enc.highres_imu(0.6, (math.nan, 0.0, 9.81), (0.0, 0.0, 0.0)))
         _poll_until(link, lambda: link.invalid == 1)
@@ -46,3 +49,19 @@ def test_an_imu_over_udp_on_loopback():
         time.sleep(0.08)
         link.poll(time.monotonic())
         assert not link.fresh(time.monotonic())  # silent for longer than the timeout
+
+
+def test_a_signed_link_over_udp():
+    port = _free_udp_port()
+    source = ImuConfig(require_signing=True, signing_key_hex="ab" * 32, system_id=3)
+    device = f"udpout:127.0.0.1:{port}"
+    with (
+        ImuLink(f"udpin:127.0.0.1:{port}", source=source) as link,
+        ImuSender.like(device, source) as signed,
+        ImuSender(device, system=3) as unsigned,
+    ):
+        for k in range(5):
+            unsigned.send_sample(k * 0.01, (0.0, 0.0, 9.81), (0.0, 0.0, 0.5))
+            signed.send_sample(k * 0.01, (1.0, 0.0, 9.81), (0.0, 0.0, 0.1))
+        _poll_until(link, lambda: link.stats()["accepted"] == 5 and link.stats()["dropped"]["unsigned"] == 5)
+        assert link.imu.accel[0] == 1.0 and link.stats()["source"] == "HIGHRES_IMU from system 3 component 200, signed"
