@@ -131,3 +131,6 @@ class ImuMount:
         if sample is None or self.identity:
             return sample
         return replace(sample, accel=self.to_robot(sample.accel), gyro=self.to_robot(sample.gyro))
+
+
+NO_MOUNT = ImuMount()  #: the sensor's axes are the robot's

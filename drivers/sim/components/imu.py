@@ -13,6 +13,11 @@ so a level sensor at rest reads -g on z in the body frame x forward, y right, z 
 MAVLink's) or the angular rate (gyro). The defaults are of the order of the parts of
 paper 004's Table I (LIS331DL at +-2 g, L3G4200D at 250 dps: 0.03 dps/sqrt(Hz)) and
 come from configuration.
+
+The sensor may be mounted turned on the body (``mount_rpy_deg`` or ``axes``: the rotation
+R from the sensor's frame to the body's, ``drivers.imu_mount``): it then senses x_sensor
+= R^T x_body, and its noise, bias, range and digits are its own axes'. The default, no
+rotation, skips the arithmetic.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from drivers.imu_mount import ImuMount
 
 G = 9.80665
 
@@ -39,8 +46,16 @@ class ImuParams:
     accel_resolution: float = 0.0  #: m/s^2 per digit (0: not quantised; LIS331DL at +-2 g: 18 mg)
     gyro_resolution: float = 0.0  #: rad/s per digit (0: not quantised; L3G4200D at 250 dps: 8.75 mdps)
     seed: int = 0
+    mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: sensor -> body rotation, degrees
+    axes: tuple = ()  #: or an axis map: the body's x, y, z as the sensor's signed axes
 
     def __post_init__(self) -> None:
+        try:
+            mount = ImuMount(self.mount_rpy_deg, self.axes)
+        except ValueError as exc:
+            raise ValueError(f"ImuParams: {exc}") from None
+        object.__setattr__(self, "mount_rpy_deg", mount.rpy_deg)
+        object.__setattr__(self, "axes", mount.axes)
         for name in ("rate_hz", "accel_range", "gyro_range"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -80,10 +95,16 @@ class ImuModel:
         res = np.array([p.accel_resolution] * 3 + [p.gyro_resolution] * 3)
         self._res = res if res.any() else None
         self._res_safe = np.where(res > 0, res, 1.0)
+        self.mount = ImuMount(p.mount_rpy_deg, p.axes)
+        #: body -> sensor (R^T), None when the sensor is not turned
+        self._to_sensor = None if self.mount.identity else np.array(self.mount.matrix).T
 
     def sample(self, specific_force, rate) -> tuple[tuple, tuple]:
-        """One sample: (accelerometer m/s^2, gyro rad/s), each (x, y, z), then the biases
-        drift by one period."""
+        """One sample: (accelerometer m/s^2, gyro rad/s), each (x, y, z) of the sensor's
+        own axes, from the body's specific force and rate; then the biases drift by one
+        period."""
+        if self._to_sensor is not None:
+            specific_force, rate = self._to_sensor @ np.asarray(specific_force), self._to_sensor @ np.asarray(rate)
         n = self.rng.standard_normal(12)
         bias = np.concatenate((self.accel_bias, self.gyro_bias))
         y = np.clip(np.concatenate((specific_force, rate)) + bias + self._sd * n[:6], -self._range, self._range)
@@ -92,6 +113,12 @@ class ImuModel:
         bias += self._walk * n[6:]
         self.accel_bias, self.gyro_bias = bias[:3], bias[3:]
         return tuple(y[:3].tolist()), tuple(y[3:].tolist())
+
+    def body_gyro_bias(self):
+        """The gyro's bias in the body's frame (R b; the sensor's own when not turned)."""
+        if self._to_sensor is None:
+            return self.gyro_bias
+        return self._to_sensor.T @ self.gyro_bias
 
 
 def planar_body_motion(v: float, dv_dt: float, yaw_rate: float) -> tuple[tuple, tuple]:

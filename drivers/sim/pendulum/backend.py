@@ -13,7 +13,14 @@ thread sends each IMU sample as HIGHRES_IMU over UDP on 127.0.0.1 once its time 
 controller reads the IMU through the rig's MAVLink driver (``drivers.mavlink.link.ImuLink``)
 as it reads a real one: decoding, bad packets, freshness. The capture goes the same way.
 The drives stay in-process. The relay rides on the threaded runner's hooks
-(``MavlinkImu``, a ``drivers.sim.backend.RunnerHooks``).
+(``MavlinkImu``, a ``drivers.sim.backend.RunnerHooks``). The link reads the one source
+``[hardware.imu]`` selects (``drivers.imu_config.ImuConfig``: message, system and
+component id, signing), and the emulated IMU sends as that source.
+
+The IMU's mounting (``[hardware.imu]`` ``mount_rpy_deg`` / ``axes``) is applied in one
+place for every variant, ``_mounted``: to each reading's IMU sample as the controller
+receives it (after the link and the IMU faults) and to the capture; the default mount
+leaves the samples as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +29,8 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from drivers.imu_config import ImuConfig
+from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.interface import HardwareContext, ImuSample, Limits, Measurement
 from drivers.sim.backend import EmulatorHardware, Faults, RunnerHooks, ThreadedEmulatorHardware
 from drivers.sim.faults import IMU_KINDS, MAVLINK_KINDS, RUNTIME_KINDS, SENSOR_KINDS, ImuFaultInjector, MavlinkFaults
@@ -37,6 +46,16 @@ def _faults(ctx: HardwareContext) -> tuple:
     return tuple(f for f in ctx.faults if f.kind not in RUNTIME_KINDS)
 
 
+def imu_config(ctx: HardwareContext) -> ImuConfig:
+    """The run's ``[hardware.imu]`` (``settings["imu"]``; default: the emulated IMU's)."""
+    return ctx.settings.get("imu") or ImuConfig()
+
+
+def _mounted(m: Measurement, mount: ImuMount) -> Measurement:
+    """The reading with its IMU sample in the robot's frame: the one place the mount acts."""
+    return m if mount.identity or m.imu is None else m._replace(imu=mount.apply(m.imu))
+
+
 def _at_rest(ctx: HardwareContext, relay: ImuRelay | None = None) -> tuple[VirtualPendulum, list]:
     """The pendulum a run describes, held at rest for the capture, its clock started
     after it, and the capture as the controller receives it (through ``relay``), on
@@ -50,7 +69,8 @@ def _at_rest(ctx: HardwareContext, relay: ImuRelay | None = None) -> tuple[Virtu
 
 
 class PendulumHardware(EmulatorHardware):
-    """The pendulum in lockstep; ``capture``: the stationary capture before the run."""
+    """The pendulum in lockstep; ``capture``: the stationary capture before the run (as
+    the sensor sent it; ``mount``: the IMU's, applied to it and to every reading)."""
 
     name = "pendulum"
 
@@ -61,14 +81,19 @@ class PendulumHardware(EmulatorHardware):
         limits: Limits | None = None,
         period: float = 1e-3,
         faults: Faults = (),
+        mount: ImuMount = NO_MOUNT,
     ) -> None:
         super().__init__(emulator, limits, period, faults)
-        self.capture = capture
+        self.mount = mount
+        self.capture = [mount.apply(s) for s in capture]
 
     @classmethod
     def open(cls, ctx: HardwareContext) -> PendulumHardware:
         emu, capture = _at_rest(ctx)
-        return cls(emu, capture, ctx.limits, ctx.period, ImuFaultInjector(_faults(ctx)))
+        return cls(emu, capture, ctx.limits, ctx.period, ImuFaultInjector(_faults(ctx)), imu_config(ctx).mount)
+
+    def _read(self) -> Measurement:
+        return _mounted(super()._read(), self.mount)
 
 
 class ThreadedPendulumHardware(ThreadedEmulatorHardware):
@@ -86,32 +111,50 @@ class ThreadedPendulumHardware(ThreadedEmulatorHardware):
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
         hooks: RunnerHooks | None = None,
+        mount: ImuMount = NO_MOUNT,
     ) -> None:
         super().__init__(emulator, limits, period, faults, phase, time_source, hooks)
-        self.capture = capture
+        self.mount = mount
+        self.capture = [mount.apply(s) for s in capture]
 
     @classmethod
     def open(cls, ctx: HardwareContext) -> ThreadedPendulumHardware:
         emu, capture = _at_rest(ctx)
         faults = ImuFaultInjector(_faults(ctx))
-        return cls(emu, capture, ctx.limits, ctx.period, faults, ctx.phase, ctx.time_source)
+        return cls(
+            emu, capture, ctx.limits, ctx.period, faults, ctx.phase, ctx.time_source, mount=imu_config(ctx).mount
+        )
+
+    def _read(self) -> Measurement:
+        return _mounted(super()._read(), self.mount)
 
 
 class ImuRelay:
     """An emulated IMU's MAVLink path on loopback: ``send`` (the emulator's end, through
     the MAVLink faults) and ``poll`` (the controller's end, ``ImuLink``). ``device``:
-    ``udpin:127.0.0.1:PORT`` for the controller's end; PORT 0 takes a free one."""
+    ``udpin:127.0.0.1:PORT`` for the controller's end; PORT 0 takes a free one.
+    ``source``: what the link reads (``ImuConfig``); the emulator sends as it, unless
+    ``sends`` says otherwise (another message, ids, key: a link it does not match)."""
 
-    def __init__(self, device: str = "udpin:127.0.0.1:0", faults=(), *, seed: int = 0) -> None:
+    def __init__(
+        self,
+        device: str = "udpin:127.0.0.1:0",
+        faults=(),
+        *,
+        seed: int = 0,
+        source: ImuConfig | None = None,
+        sends: ImuConfig | None = None,
+    ) -> None:
         from drivers.mavlink.link import ImuLink, ImuSender
 
         if not device.startswith("udpin:"):
             raise ValueError(f"mavlink {device!r}: the emulated IMU sends over UDP: expected udpin:HOST:PORT")
-        self.link = ImuLink(device)
+        source = source or ImuConfig()
+        self.link = ImuLink(device, source=source)
         try:
             host, port = self.link.conn.port.getsockname()[:2]  # type: ignore[attr-defined]  # pymavlink's
             self.device = f"udpin:{host}:{port}"
-            self.sender = ImuSender(f"udpout:{host}:{port}")
+            self.sender = ImuSender.like(f"udpout:{host}:{port}", sends or source)
         except BaseException:
             self.link.close()
             raise
@@ -119,7 +162,7 @@ class ImuRelay:
         self.sent = 0
 
     def send(self, sample, faults: bool = True) -> None:
-        msg = self.sender.encoder.highres_imu(sample.t, sample.accel, sample.gyro)
+        msg = self.sender.encoder.encode(self.sender.message, sample.t, sample.accel, sample.gyro)
         self.sender.send(self.faults.apply(msg, sample.t) if faults else msg)
         self.sent += 1
 
@@ -208,19 +251,22 @@ class MavlinkPendulumHardware(ThreadedPendulumHardware):
         faults: Faults = (),
         phase: float = 0.25,
         time_source: TimeSource = MONOTONIC,
+        mount: ImuMount = NO_MOUNT,
     ) -> None:
         hooks = MavlinkImu(relay, emulator.imu_sample)  # the plant's newest: the capture's last
-        super().__init__(emulator, capture, limits, period, faults, phase, time_source, hooks)
+        super().__init__(emulator, capture, limits, period, faults, phase, time_source, hooks, mount)
         self.relay = relay
 
     @classmethod
     def open(cls, ctx: HardwareContext) -> MavlinkPendulumHardware:
         faults = _faults(ctx)
         seed = (ctx.emulator or PendulumEmulatorConfig()).seed + 1
-        relay = ImuRelay(ctx.settings.get("mavlink") or "udpin:127.0.0.1:0", faults, seed=seed)
+        imu = imu_config(ctx)
+        relay = ImuRelay(ctx.settings.get("mavlink") or "udpin:127.0.0.1:0", faults, seed=seed, source=imu)
         try:
             emu, capture = _at_rest(ctx, relay)
-            hw = cls(emu, capture, relay, ctx.limits, ctx.period, ImuFaultInjector(faults), ctx.phase, ctx.time_source)
+            injector = ImuFaultInjector(faults)
+            hw = cls(emu, capture, relay, ctx.limits, ctx.period, injector, ctx.phase, ctx.time_source, imu.mount)
         except BaseException:
             relay.close()
             raise

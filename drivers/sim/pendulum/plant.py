@@ -19,6 +19,8 @@ motor-shaft encoders, current sensors and an IMU on the inner body.
   gyro's z reads -theta3'. The accelerometer sees the mounting point's own
   acceleration too (s'' and the body's swing), which is why the tilt needs the filter.
   Each output is the mean over its sample interval (a MEMS sensor's decimation filter).
+  ``[emulator.imu]`` ``mount_rpy_deg`` / ``axes`` turn the sensor on the body (a robot
+  whose IMU is mounted otherwise); the driver's ``[hardware.imu]`` then says how.
 """
 
 from __future__ import annotations
@@ -244,5 +246,5 @@ class VirtualPendulum:
             v,
             sigma,
             0.5 * p.r * (q[0] + q[1]),
-            -self.imu.gyro_bias[2],
+            -self.imu.body_gyro_bias()[2],
         )

@@ -14,19 +14,22 @@ robot (``PendulumEmulatorConfig``: ``[emulator.robot]`` Table VI, ``[emulator.im
 ``[emulator.encoder]``, ``[emulator.current_sensor]``, supply_v, imu_l, seed);
 ``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
 imu_gyro_range); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan, imu_frozen,
-imu_saturation, the encoder/current faults, overrun, estop). Errors name the file, the
-field and the value.
+imu_saturation, the encoder/current faults, overrun, estop); ``[hardware.imu]`` the
+robot's IMU as its driver reads it (``drivers.imu_config.ImuConfig``: its mounting,
+applied before the tilt filter, and on MAVLink its one source). Errors name the file,
+the field and the value.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from controller.pendulum.controllers import SCHEMES
 from controller.pendulum.fuzzy import FuzzyConfig
 from controller.pendulum.runtime import INTERFACES, SIGMA_STEPS, V_STEPS
+from drivers.imu_config import ImuConfig
 from drivers.interface import HardwareContext
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.pendulum.backend import (
@@ -67,6 +70,14 @@ class PendulumRun:
         check(self)
 
 
+@dataclass(frozen=True)
+class PendulumHardwareSection:
+    """``[hardware]``: the robot's hardware as the drivers read it; ``[hardware.imu]``
+    its IMU's mounting and MAVLink source."""
+
+    imu: ImuConfig = field(default_factory=ImuConfig)
+
+
 def find(path: str) -> Path | None:
     """The pendulum scenario ``path`` names, or None if it is not one."""
     found = find_in({"pendulum": PENDULUM}, path)
@@ -100,7 +111,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         faults=sc.faults,
         calibration_samples=int(round(run.calibration_s * run.rate_hz)),
         phase=(realtime or sc.realtime).emulator_phase,
-        settings=sc.hardware,
+        settings={**sc.hardware, "imu": sec["hardware"].imu},
     )
     if sc.backend == "emulator+mavlink":
         if clock == "lockstep":
@@ -188,6 +199,7 @@ def _sections() -> dict:
         "fuzzy": FuzzyConfig,
         "afc": AfcConfig,
         "emulator": PendulumEmulatorConfig,
+        "hardware": PendulumHardwareSection,
     }
 
 
