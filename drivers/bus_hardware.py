@@ -14,7 +14,10 @@ decides) and polls the IMU; ``write()`` sends the torque targets in RPDO1 and th
 for the next boundary. A reading is flagged invalid while a drive reports a fault
 (statusword or EMCY), a drive's heartbeat is overdue, the CAN receive thread has died,
 or a configured IMU is silent or frozen beyond ``imu_timeout_ms``; the watchdog then
-holds the motors in the safe state.
+holds the motors in the safe state. The IMU is the one source ``[hardware.imu]`` names
+(``drivers.imu_config.ImuConfig``: message, system and component id, signing; others
+on the link are counted and dropped) and its samples reach the controller turned by
+its mount.
 
 The drives stop on their own if this controller dies or hangs (issue 18): the master
 produces its heartbeat (``master_node_id``, ``master_heartbeat_ms``) and configures
@@ -34,11 +37,13 @@ torque into wheel torque; position actual is the encoder's count.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
+from drivers.imu_config import ImuConfig
 from drivers.interface import Command, HardwareContext, HardwareInterface, Limits, Measurement
 
 #: bits on the wire of a standard data frame with n data bytes, without stuffing:
@@ -73,6 +78,7 @@ class BusSettings:
     abort_connection_option: int = 1  #: 0x6007: 0 no action, 1 fault signal, 2 disable voltage, 3 quick stop
     quick_stop_option: int = 2  #: 0x605A, CiA 402's codes 0-8
     fault_reaction_option: int = 2  #: 0x605E, CiA 402's codes 0-4
+    imu: ImuConfig = field(default_factory=ImuConfig)  #: [hardware.imu]: the IMU's mounting and MAVLink source
 
     #: integer fields with their own ranges (inclusive) and what the values mean
     RANGES: ClassVar[dict[str, tuple[int, int, str]]] = {
@@ -99,7 +105,9 @@ class BusSettings:
                     f"(known: backend, {', '.join(known)})"
                 )
             default = known[key].default
-            if key in cls.RANGES:
+            if key == "imu":
+                value = _imu(value, source)
+            elif key in cls.RANGES:
                 lo, hi, what = cls.RANGES[key]
                 if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
                     raise ValueError(
@@ -171,6 +179,22 @@ class BusSettings:
         )
 
 
+def _imu(table: Any, source: str) -> ImuConfig:
+    """``[hardware.imu]`` as an ``ImuConfig``; errors name the field and value."""
+    known = [f.name for f in fields(ImuConfig) if f.init]
+    if not isinstance(table, Mapping):
+        raise ValueError(f"{source}: field 'hardware.imu': bad value {table!r}: expected a table")
+    for key, value in table.items():
+        if key not in known:
+            raise ValueError(
+                f"{source}: field 'hardware.imu.{key}': bad value {value!r}: unknown field (known: {', '.join(known)})"
+            )
+    try:
+        return ImuConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(re.sub(r"^field '", f"{source}: field 'hardware.imu.", str(exc))) from None
+
+
 def frame_bits(dlc: int) -> int:
     return FRAME_BITS_OVERHEAD + 8 * dlc
 
@@ -230,7 +254,7 @@ class BusHardware(HardwareInterface):
             if s.mavlink:
                 from drivers.mavlink.link import ImuLink
 
-                imu = ImuLink(s.mavlink, baud=s.mavlink_baud, timeout_s=s.imu_timeout_ms * 1e-3)
+                imu = ImuLink(s.mavlink, baud=s.mavlink_baud, timeout_s=s.imu_timeout_ms * 1e-3, source=s.imu)
             drives.start()  # enabled, and the sample at t = 0 taken
             if imu is not None:
                 imu.wait_first(s.imu_start_timeout_ms * 1e-3)
@@ -258,6 +282,7 @@ class BusHardware(HardwareInterface):
             sample = self.imu.poll(now)
             if problem is None and not self.imu.fresh(now):
                 problem = ("imu", "IMU silent or frozen" if sample is not None else "no IMU sample yet")
+            sample = self.settings.imu.mount.apply(sample)  # into the robot's frame
         a = self._amps
         m = Measurement(
             s.period_index * self.period,

@@ -66,7 +66,7 @@ class ImuConfig:
     raw_accel_m_s2_per_lsb: float = 0.0  #: RAW_IMU only, and then required (0: not given)
     raw_gyro_rad_s_per_lsb: float = 0.0  #: RAW_IMU only, and then required (0: not given)
     require_signing: bool = False  #: read only MAVLink 2 packets signed with the key
-    signing_key_hex: str = ""  #: the 32-byte secret key, 64 hex digits
+    signing_key_hex: str = field(default="", repr=False)  #: the 32-byte secret key, 64 hex digits
     signing_key_file: str = ""  #: or a file holding them (relative to the working directory)
     mount: ImuMount = field(init=False, repr=False, compare=False, default=ImuMount())
 

@@ -239,7 +239,24 @@ def build_parser() -> argparse.ArgumentParser:
     em.add_argument("--can-bitrate", type=int, default=1_000_000)
     em.add_argument("--node-ids", type=int, nargs=2, default=(1, 2), metavar=("RIGHT", "LEFT"))
     em.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="where the IMU sends ('' : no IMU)")
-    em.add_argument("--imu-message", choices=("highres", "scaled", "raw"), default="highres")
+    em.add_argument(
+        "--imu-message",
+        choices=("highres", "scaled", "scaled2", "scaled3", "raw"),
+        default="highres",
+        help="what the IMU sends: HIGHRES_IMU, SCALED_IMU (2, 3: a second, third IMU) or RAW_IMU "
+        "(paper 004's digits: 18 mg, 8.75 mdps)",
+    )
+    em.add_argument("--imu-system-id", type=int, default=1, help="the IMU's MAVLink system id (default 1)")
+    em.add_argument("--imu-component-id", type=int, default=200, help="its component id (default 200, MAV_COMP_ID_IMU)")
+    em.add_argument("--imu-signing-key", default="", metavar="HEX", help="sign its packets (MAVLink 2) with this key")
+    em.add_argument(
+        "--imu-mount-rpy",
+        type=float,
+        nargs=3,
+        default=(0.0, 0.0, 0.0),
+        metavar=("ROLL", "PITCH", "YAW"),
+        help="the emulated IMU turned on the body (degrees, sensor -> body; a [hardware.imu] mount_rpy_deg undoes it)",
+    )
     em.add_argument("--imu-rate", type=_positive_hz, default=100.0, help="IMU samples per second (default 100)")
     em.add_argument("--duration", type=_positive_seconds, help="stop after this much emulated time, s")
     em.add_argument(

@@ -88,8 +88,8 @@ class ImuLink(_Connection):
                 d = self.decoder
                 dropped = {k: v for k, v in d.dropped.items() if v}
                 raise TimeoutError(
-                    f"IMU on {self.device}: no valid sample of {d.source.describe()} within {timeout_s:g} s "
-                    f"({d.bytes} bytes received" + (f"; dropped: {dropped})" if dropped else ")")
+                    f"IMU on {self.device}: no valid sample within {timeout_s:g} s ({d.bytes} bytes received) "
+                    f"of {d.source.describe()}" + (f"; dropped, by why: {dropped}" if dropped else "")
                 )
             time.sleep(0.001)
         return self.imu

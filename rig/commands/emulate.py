@@ -26,10 +26,37 @@ import sys
 import threading
 import time
 
+from drivers.imu_config import RAW_SCALE_PAPER_004, ImuConfig
 from drivers.sim.components.imu import ImuParams
 from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+
+#: ``--imu-message`` -> the MAVLink message
+IMU_MESSAGES = {
+    "highres": "HIGHRES_IMU",
+    "scaled": "SCALED_IMU",
+    "scaled2": "SCALED_IMU2",
+    "scaled3": "SCALED_IMU3",
+    "raw": "RAW_IMU",
+}
+
+
+def imu_source(args) -> ImuConfig:
+    """What the emulated IMU sends as, from ``rig emulate``'s options (``ValueError``
+    naming the option's field for a bad one)."""
+    message = IMU_MESSAGES[args.imu_message]
+    raw = RAW_SCALE_PAPER_004 if message == "RAW_IMU" else None
+    key = args.imu_signing_key
+    return ImuConfig(
+        message=message,
+        system_id=args.imu_system_id,
+        component_id=args.imu_component_id,
+        raw_accel_m_s2_per_lsb=raw.accel_m_s2_per_lsb if raw else 0.0,
+        raw_gyro_rad_s_per_lsb=raw.gyro_rad_s_per_lsb if raw else 0.0,
+        require_signing=bool(key),
+        signing_key_hex=key,
+    )
 
 
 def main(args) -> int:
@@ -37,6 +64,12 @@ def main(args) -> int:
     from rig.scenario.wmr import load_scenario
 
     sc = load_scenario(args.scenario, profile=args.profile)
+    try:
+        source = imu_source(args)
+        imu = ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed, mount_rpy_deg=tuple(args.imu_mount_rpy))
+    except ValueError as exc:
+        print(f"rig emulate: the IMU's options: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     if args.rate is not None:
         sc = sc.with_run(rate_hz=args.rate)
     period = 1.0 / sc.run.rate_hz
@@ -57,8 +90,8 @@ def main(args) -> int:
     settings = BusEmulatorSettings(
         node_ids=tuple(args.node_ids),
         mavlink=args.mavlink,
-        imu_message=args.imu_message,
-        imu=ImuParams(rate_hz=args.imu_rate, seed=sc.emulator.seed),
+        imu_source=source,
+        imu=imu,
     )
     metrics = TrackingAccumulator()
 

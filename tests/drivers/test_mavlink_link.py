@@ -65,3 +65,19 @@ def test_a_signed_link_over_udp():
             signed.send_sample(k * 0.01, (1.0, 0.0, 9.81), (0.0, 0.0, 0.1))
         _poll_until(link, lambda: link.stats()["accepted"] == 5 and link.stats()["dropped"]["unsigned"] == 5)
         assert link.imu.accel[0] == 1.0 and link.stats()["source"] == "HIGHRES_IMU from system 3 component 200, signed"
+
+
+def test_a_link_that_gets_only_another_source_says_what_it_dropped_at_start():
+    port = _free_udp_port()
+    with (
+        ImuLink(f"udpin:127.0.0.1:{port}", source=ImuConfig(system_id=2)) as link,
+        ImuSender(f"udpout:127.0.0.1:{port}") as imu,
+    ):
+        for k in range(3):
+            imu.send_sample(k * 0.01, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0))
+        with pytest.raises(TimeoutError) as e:
+            link.wait_first(0.2)
+    assert "no valid sample within 0.2 s" in str(e.value) and "of HIGHRES_IMU from system 2 component 200" in str(
+        e.value
+    )
+    assert "dropped, by why: {'other_system': 3}" in str(e.value)

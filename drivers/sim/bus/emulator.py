@@ -3,7 +3,9 @@
 Each wheel's drive is an ``EmulatedDrive`` (a CiA 402 slave served by canopen from its
 EDS) on a CANopen network over any python-can bus; by default the bus is a
 ``SocketcandServer`` on 127.0.0.1, which the controller reaches with python-can's
-``socketcand`` interface. The IMU sends MAVLink over UDP (or serial) from ``ImuModel``.
+``socketcand`` interface. The IMU sends MAVLink over UDP (or serial) from ``ImuModel``,
+as the source ``imu_source`` describes (``drivers.imu_config.ImuConfig``: its message
+type, system and component id, and its signing key if ``require_signing``).
 
 The drives run in cyclic synchronous mode: the emulated world is stepped by the
 master's SYNC, as such drives are. A SYNC's counter (1..240) tells which period
@@ -62,13 +64,12 @@ import canopen
 
 from drivers.can.eds import SHIPPED_EDS, load_drive_eds
 from drivers.can.master import SYNC_COUNTER_MAX
+from drivers.imu_config import ImuConfig
 from drivers.interface import Command
 from drivers.sim.bus.drive import SYNC_ID, EmulatedDrive
 from drivers.sim.components.imu import ImuModel, ImuParams, planar_body_motion
 from drivers.sim.faults import BUS_KINDS, PLANT_KINDS, SENSOR_KINDS, Fault, FaultInjector, MavlinkFaults
 from drivers.sim.wmr.emulator import EmulatorConfig, VirtualWMR
-
-IMU_MESSAGES = ("highres", "scaled", "raw")
 
 
 @dataclass(frozen=True)
@@ -77,15 +78,12 @@ class BusEmulatorSettings:
     eds: str | Path = SHIPPED_EDS
     heartbeat_ms: int = 100  #: until the master writes 0x1017
     mavlink: str = "udpout:127.0.0.1:14550"  #: where the IMU sends ("" : no IMU)
-    imu_message: str = "highres"  #: HIGHRES_IMU, SCALED_IMU or RAW_IMU
+    #: what the IMU sends as: message type, system and component id, signing key
+    imu_source: ImuConfig = field(default_factory=ImuConfig)
     imu: ImuParams = field(default_factory=ImuParams)
     free_run_after_periods: float = 2.0  #: no SYNC for longer than this: the world runs on the wall clock
     first_cycle_wait_s: float = 5.0  #: after a lone start-up SYNC, how long the world waits for the first cycle
     rest_rad_s: float = 0.01  #: both wheels slower than this after a loss: the robot is at rest
-
-    def __post_init__(self) -> None:
-        if self.imu_message not in IMU_MESSAGES:
-            raise ValueError(f"imu_message {self.imu_message!r}: expected one of {', '.join(IMU_MESSAGES)}")
 
 
 class BusEmulator:
@@ -163,7 +161,7 @@ class BusEmulator:
         if self.imu is not None:
             from drivers.mavlink.link import ImuSender
 
-            self.sender = ImuSender(settings.mavlink)
+            self.sender = ImuSender.like(settings.mavlink, settings.imu_source)
             self._imu_every = max(1, round(1.0 / (settings.imu.rate_hz * period)))
             self._v_prev = 0.0
         self.network.connect()
@@ -371,15 +369,7 @@ class BusEmulator:
         self._v_prev = v
         accel, gyro = self.imu.sample(f, w)
         enc = self.sender.encoder
-        kind = self.settings.imu_message
-        msg = (
-            enc.highres_imu(p.t, accel, gyro)
-            if kind == "highres"
-            else enc.scaled_imu(p.t, accel, gyro)
-            if kind == "scaled"
-            else enc.raw_imu(p.t, accel, gyro)
-        )
-        msg = self.mavlink_faults.apply(msg, p.t)
+        msg = self.mavlink_faults.apply(enc.encode(self.sender.message, p.t, accel, gyro), p.t)
         self.sender.send(msg)
         self.counts["imu_messages"] += 1
         if self.periods % max(1, round(1.0 / self.period)) < self._imu_every:
