@@ -54,7 +54,8 @@ def axes_matrix(axes) -> Matrix:
     saying what is wrong with it."""
     if not isinstance(axes, (list, tuple)) or len(axes) != 3 or not all(isinstance(a, str) for a in axes):
         raise ValueError('expected three signed sensor axes, e.g. ["-z", "y", "x"]')
-    rows, used = [], set()
+    rows: list[tuple[float, float, float]] = []
+    used = set()
     for a in axes:
         m = _AXIS.match(a.strip().lower())
         if m is None:
@@ -65,7 +66,7 @@ def axes_matrix(axes) -> Matrix:
         used.add(name)
         row = [0.0, 0.0, 0.0]
         row[ord(name) - ord("x")] = sign
-        rows.append(tuple(row))
+        rows.append((row[0], row[1], row[2]))
     mat: Matrix = (rows[0], rows[1], rows[2])
     if _det(mat) < 0:
         raise ValueError("a mirror (determinant -1), not a rotation: flip the sign of one axis")

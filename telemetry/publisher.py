@@ -53,6 +53,21 @@ RECONNECT_EVENT_WAIT_S = 2.0  #: how long a reconnection's event waits for a sub
 T0_WORD = 3  #: the state ring's header word holding the run's t = 0 in Unix ns (0: unknown)
 
 
+#: a scenario's fields whose values are secrets (``[hardware.imu] signing_key_hex``): the
+#: run's published config carries "(redacted)" in their place
+SECRET_FIELDS = frozenset({"signing_key_hex"})
+REDACTED = "(redacted)"
+
+
+def redacted(doc):
+    """A scenario document with the values of its ``SECRET_FIELDS`` replaced, at any depth."""
+    if isinstance(doc, dict):
+        return {k: REDACTED if k in SECRET_FIELDS else redacted(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [redacted(v) for v in doc]
+    return doc
+
+
 class TelemetryError(RuntimeError):
     """The publishing process could not start (a bad Zenoh configuration, an endpoint in use)."""
 
@@ -207,7 +222,7 @@ class TelemetryPublisher:
                         "profile": scenario.run.profile,
                         "clock": clock,
                         "rate_hz": scenario.run.rate_hz,
-                        "document": scenario.document,
+                        "document": redacted(scenario.document),
                         "namespace": self.run_key.namespace,
                         "robot": self.run_key.robot,
                         "run": self.run_key.run,

@@ -314,3 +314,16 @@ def test_without_a_truth_the_state_errors_are_the_estimates():
     ((stream, payload),) = rows.messages(7, struct.unpack_from(rows.ROW.format, buf))
     msg = STATE.decode(payload)
     assert stream == "state" and (msg["e_x"], msg["e_y"]) == (2.0, 3.0) and msg["x_true"] is None
+
+
+def test_the_published_config_never_carries_a_signing_key():
+    """A scenario's [hardware.imu] signing_key_hex is a secret: the document the run
+    publishes as its config has "(redacted)" in its place, everything else as it was."""
+    from telemetry.publisher import REDACTED, redacted
+
+    key = "ab" * 32
+    doc = {"hardware": {"imu": {"require_signing": True, "signing_key_hex": key, "system_id": 3}}, "fault": [{"k": 1}]}
+    out = redacted(doc)
+    assert out["hardware"]["imu"] == {"require_signing": True, "signing_key_hex": REDACTED, "system_id": 3}
+    assert out["fault"] == [{"k": 1}] and doc["hardware"]["imu"]["signing_key_hex"] == key  # the original untouched
+    assert key not in repr(out)
