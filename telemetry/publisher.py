@@ -28,6 +28,14 @@ reached nobody; it is counted (the run's telemetry summary, ``lost_without_route
 said in a ``telemetry reconnected`` event once the events stream has subscribers again.
 The loop never waits on any of it.
 
+The worker also follows the recorders of its namespace (their liveliness tokens,
+``telemetry.recorders``; a subscriber with history whose callback only sets state): how
+many are alive is in each ``loop`` message, and three words of the state ring's header
+tell the loop's process without a wait (``recorders_alive``, ``recorder_changes``: what
+``rig.runtime.recording`` checks once a period). At close, after its last message, it asks
+each recorder what it wrote of the run (``acks``, a wait of at most ``ack_wait_s``), to set
+beside what it sent, per stream (``sent``).
+
 When the worker falls behind by more than ``queue_size`` samples the oldest are
 overwritten and counted (real time); a lockstep run, which has no deadline to miss,
 waits for room instead, so its recording is complete. ``close()`` (or leaving the
@@ -43,6 +51,7 @@ import struct
 import sys
 import time
 
+from telemetry.recorders import Presence, decode_ack, received_selector, recorder_of, recorders_expr
 from telemetry.ring import Ring
 from telemetry.schemas import CONFIG, EVENT, LOOP
 from telemetry.stats import LatencyHistogram
@@ -51,6 +60,9 @@ _LEN = struct.Struct("<I")
 EVENT_SLOTS, EVENT_SLOT_SIZE = 256, 2048
 RECONNECT_EVENT_WAIT_S = 2.0  #: how long a reconnection's event waits for a subscriber to be back
 T0_WORD = 3  #: the state ring's header word holding the run's t = 0 in Unix ns (0: unknown)
+#: the state ring's header words the worker keeps the recorders' presence in (``Presence``):
+#: how many are alive, how many went, and every change (written last: read it first)
+ALIVE_WORD, LOST_WORD, CHANGES_WORD = 4, 5, 6
 
 
 class TelemetryError(RuntimeError):
@@ -80,9 +92,10 @@ class TelemetryPublisher:
         loop_rate_hz: float = 10.0,
         avoid_cpu: int = -1,
         start_timeout_s: float = 30.0,
+        ack_wait_s: float = 0.5,
     ) -> None:
-        if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0:
-            raise ValueError("queue_size >= 1, flush_s > 0 and loop_rate_hz > 0")
+        if queue_size < 1 or flush_s <= 0 or loop_rate_hz <= 0 or not ack_wait_s >= 0:
+            raise ValueError("queue_size >= 1, flush_s > 0, loop_rate_hz > 0 and ack_wait_s >= 0")
         from telemetry.session import RunKey, new_run_id, resolve_namespace
 
         #: where this run publishes: a bad namespace or robot name fails here, not in the worker
@@ -97,6 +110,14 @@ class TelemetryPublisher:
         #: messages published while the session had lost its router, the seconds without
         #: it, how often it went (``RouterWatch``); None for a session with no router to lose
         self.lost_without_router: dict | None = None
+        #: known after close(): the messages sent per stream; the recorders alive at the
+        #: end, all those seen and how many went (``Presence.summary``); and each
+        #: recorder's acknowledgement of this run ({recorder, run, streams}), asked for
+        #: with a wait of at most ``ack_wait_s``
+        self.sent: dict[str, int] = {}
+        self.recorders: dict | None = None
+        self.acks: list[dict] = []
+        self.ack_wait_s = ack_wait_s
         self._event_seq = 0
         self._t0_pending = True
         self.ring = Ring(queue_size, layout.ROW.size)
@@ -182,6 +203,23 @@ class TelemetryPublisher:
         except EOFError:
             raise TelemetryError(f"telemetry: the publishing process ended (exit code {self.proc.exitcode})") from None
 
+    def recorders_alive(self) -> int:
+        """The recorders alive now, as the worker last saw their tokens (a shared word: no
+        wait, no system call; the worker updates it every ``flush_s``)."""
+        return self.ring.word(ALIVE_WORD)
+
+    def recorder_changes(self) -> int:
+        """Recorders come and gone so far (a loop's check reads this one word a period)."""
+        return self.ring.word(CHANGES_WORD)
+
+    def recorders_lost(self) -> int:
+        return self.ring.word(LOST_WORD)
+
+    def wait_for_recorder(self, timeout_s: float) -> list[str]:
+        """Wait (before a run) until a recorder is alive in the run's namespace; the ids of
+        those alive (empty: none came within ``timeout_s``)."""
+        return list(self._ask(("recorders", timeout_s), timeout_s + 10.0)[1])
+
     def wait_for_subscribers(self, timeout_s: float) -> bool:
         """Wait (before a run) until someone subscribes to the state stream, so a
         recorder started first misses nothing; False if nobody came in time."""
@@ -224,10 +262,11 @@ class TelemetryPublisher:
             if self._on_record in self.loop.wd.listeners:
                 self.loop.wd.listeners.remove(self._on_record)
             self.ring.close_writing()
-            reply = self._ask(("close",), timeout_s)
+            reply = self._ask(("close", self.ack_wait_s), timeout_s + self.ack_wait_s)
             counts = reply[1]
             self.published, self.dropped, self.cpu_s = counts["published"], counts["dropped"], counts["cpu_s"]
             self.lost_without_router = counts.get("lost_without_router")
+            self.sent, self.recorders, self.acks = counts["sent"], counts["recorders"], counts["acks"]
         except (TelemetryError, OSError) as exc:
             self.error = str(exc)
             print(f"rig: {exc}; samples not yet published are lost", file=sys.stderr)
@@ -327,10 +366,26 @@ class _Worker:
         self.event_seq = 0  #: the events stream's seq: the loop's events and the worker's own
         self.reconnected: list = []  #: (publish by, event): reconnections waiting for their subscribers
         self.router = RouterWatch(session.z.info) if hasattr(session, "z") else None
+        self.sent: dict[str, int] = {}  #: messages put per stream
+        self.presence = Presence()  #: the recorders alive (their liveliness tokens), set by Zenoh's thread
+        self._presence_words = (0, 0, 0)
+        if hasattr(session, "liveliness_subscriber"):
+            expr = recorders_expr(run_key.namespace)
+            session.liveliness_subscriber(expr, self.presence.on_sample, history=True)
+            for k in session.liveliness_get(expr):  # those already alive, before the run starts
+                if (rid := recorder_of(k)) is not None:
+                    self.presence.update(rid, True)
+            self.recorder_words()
 
     def handle(self, msg) -> tuple | None:
         """A request from the loop's process; the reply, if it wants one."""
         kind = msg[0]
+        if kind == "recorders":
+            end = time.monotonic() + msg[1]
+            while not self.presence.counts()[0] and time.monotonic() < end:
+                time.sleep(0.01)
+            self.recorder_words()
+            return ("recorders", self.presence.summary()["alive"])
         if kind == "wait":
             end = time.monotonic() + msg[1]
             pub = self.pubs[self.pulse]
@@ -349,6 +404,30 @@ class _Worker:
     def _put(self, stream: str, payload: bytes) -> None:
         self.pubs[stream].put(payload)
         self.published += 1
+        self.sent[stream] = self.sent.get(stream, 0) + 1
+
+    def recorder_words(self) -> None:
+        """The recorders' presence into the ring's header, for the loop's process."""
+        counts = self.presence.counts()
+        if counts != self._presence_words:
+            self._presence_words = counts
+            alive, lost, changes = counts
+            self.ring.set_word(ALIVE_WORD, alive)
+            self.ring.set_word(LOST_WORD, lost)
+            self.ring.set_word(CHANGES_WORD, changes)
+
+    def acknowledgements(self, wait_s: float) -> list[dict]:
+        """Each recorder's count of this run's messages it wrote (``telemetry.recorders``),
+        asked after the last put; replies that are not acknowledgements of this run are
+        ignored. At most ``wait_s``; none where no recorder answers."""
+        if wait_s <= 0 or not hasattr(self.session, "get"):
+            return []
+        try:
+            replies = self.session.get(received_selector(self.run_key.namespace, self.run_key.run), timeout_s=wait_s)
+        except Exception:  # a session that cannot query: nobody acknowledged
+            return []
+        acks = [a for _, payload in replies if (a := decode_ack(payload)) is not None and a["run"] == self.run_key.run]
+        return sorted(acks, key=lambda a: a["recorder"])
 
     def drain(self) -> None:
         rows = self.ring.read(self.layout.ROW.unpack_from)
@@ -356,10 +435,12 @@ class _Worker:
         messages = self.layout.messages
         rec_late, rec_comp = self.lateness.record, self.compute.record
         seq = self.ring.first_index
+        sent = self.sent
         n = 0
         for row in rows:
             for stream, payload in messages(seq, row):
                 puts[stream](payload)
+                sent[stream] = sent.get(stream, 0) + 1
                 n += 1
             rec_late(int(row[-4]))
             rec_comp(int(row[-3]))
@@ -416,6 +497,7 @@ class _Worker:
                     "dropped": self.dropped,
                     "published": self.published + 1,
                     "t0_unix_ns": self.ring.word(T0_WORD) or None,
+                    "recorders": self._presence_words[0],
                 }
             ),
         )
@@ -475,7 +557,9 @@ def _worker_main(
                     w.drain()
                     while w.reconnected:
                         w._event(w.reconnected.pop(0)[1])
+                    w.recorder_words()
                     w.loop_stats(force=True)
+                    acks = w.acknowledgements(msg[1] if len(msg) > 1 else 0.0)
                     lost = None
                     if w.router is not None and w.router.watching:
                         w.router.finish(w.published)
@@ -488,12 +572,16 @@ def _worker_main(
                                 "dropped": w.dropped,
                                 "cpu_s": time.process_time(),
                                 "lost_without_router": lost,
+                                "sent": w.sent,
+                                "recorders": w.presence.summary(),
+                                "acks": acks,
                             },
                         )
                     )
                     return
                 conn.send(w.handle(msg))
             w.drain()
+            w.recorder_words()
             w.loop_stats()
             if os.getppid() != parent_pid:
                 return
@@ -519,6 +607,7 @@ def publish_run(
     listen: str | None = None,
     wait_subscribers_s: float = 1.0,
     flush_s: float = 0.005,
+    ack_wait_s: float = 0.5,
 ) -> TelemetryPublisher:
     """Start a publisher of ``layout``'s streams (``telemetry.rows``) on ``stack`` (an
     ``ExitStack``: it closes with it) and make it a sink of ``loop``: what
@@ -538,6 +627,7 @@ def publish_run(
             listen=listen,
             flush_s=flush_s,
             avoid_cpu=settings.cpu if settings is not None else -1,
+            ack_wait_s=ack_wait_s,
         )
     )
     if wait_subscribers_s > 0 and not pub.wait_for_subscribers(wait_subscribers_s):

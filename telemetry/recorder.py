@@ -13,6 +13,12 @@ timestamp ``t`` (the run's clock, in ns) and its publish time the receive time (
 ns). Payloads that are not a valid message of their stream are counted and skipped, and
 so are well-typed ones whose time no log time can hold, whose sequence number goes back
 on its key, or whose key is beyond the ``max_keys`` the recorder keeps state for.
+
+While it records, a recorder announces itself (``telemetry.recorders``): a liveliness
+token on ``<ns>/@recorder/<id>``, gone when ``run()`` ends or the process dies, and a
+queryable that answers ``?run=`` with the messages of that run it has written, per
+stream; a query is answered from the writing thread after everything that arrived before
+it is written and flushed (Zenoh's thread only hands it over).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from telemetry.recorders import encode_ack, new_recorder_id, received_key, recorder_key
 from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
 
 LIBRARY = "afc-rig"
@@ -123,8 +130,10 @@ class McapSink:
 
 
 class Recorder:
-    """Subscribes to ``key_expr`` (default: every run in ``RIG_NAMESPACE``'s or the default
-    namespace) and records to ``out_dir`` until ``stop()``."""
+    """Subscribes to ``key_expr`` (default: every run in ``namespace``, else
+    ``RIG_NAMESPACE``'s or the default namespace) and records to ``out_dir`` until
+    ``stop()``; announces itself in that namespace (the first chunk of ``key_expr``, where
+    it is plain) as ``recorder_id`` (default: ``telemetry.recorders.new_recorder_id``)."""
 
     def __init__(
         self,
@@ -137,6 +146,8 @@ class Recorder:
         rotate_s: float = 0.0,
         metadata: dict[str, str] | None = None,
         max_keys: int = MAX_KEYS,
+        namespace: str | None = None,
+        recorder_id: str | None = None,
     ) -> None:
         if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0:
             raise RecorderError(
@@ -146,7 +157,7 @@ class Recorder:
         if key_expr is None:
             from telemetry.session import resolve_namespace, runs_expr
 
-            key_expr = runs_expr(resolve_namespace())
+            key_expr = runs_expr(resolve_namespace(namespace))
         self.out = Path(out_dir)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -175,6 +186,7 @@ class Recorder:
         self._stop = threading.Event()
         self.session = session
         session.subscriber(key_expr, self._on_sample)
+        self._announce(namespace, recorder_id)
         self._ask_config()
 
     def _ask_config(self) -> None:
@@ -191,6 +203,47 @@ class Recorder:
         now = time.time_ns()
         for key, payload in replies:
             self.inbox.append((key, payload, now))
+
+    def _announce(self, namespace: str | None, recorder_id: str | None) -> None:
+        """Say that this recorder records (``telemetry.recorders``): a liveliness token on
+        ``<ns>/@recorder/<id>`` until ``run()`` ends (or the process dies), and a queryable
+        beside it whose queries (``?run=``) are answered from the writing thread."""
+        from telemetry.session import check_chunk, resolve_namespace
+
+        head = self.key_expr.split("/", 1)[0]
+        ns = namespace or (head if head and not set(head) & set("*$?#@") else resolve_namespace())
+        self.namespace, self.id = ns, check_chunk(recorder_id or new_recorder_id(), "recorder id")
+        self.asked: deque = deque()  #: queries waiting for the writing thread (Zenoh's thread appends)
+        self.acknowledged = 0  #: queries answered
+        self.token = None
+        if hasattr(self.session, "liveliness_token"):  # a stand-in session (tests) has none
+            self.token = self.session.liveliness_token(recorder_key(ns, self.id))
+            self.session.queryable(received_key(ns, self.id), self.asked.append)
+
+    def _acknowledge(self, asked: list) -> None:
+        """Answer the queries taken before the last write: what this recorder wrote (and
+        flushed) of the query's run, per stream."""
+        from telemetry.session import parse_key
+
+        here = received_key(self.namespace, self.id)
+        for q in asked:
+            run = q.parameters.get("run") or ""
+            streams: dict[str, int] = {}
+            for k, n in self.counts.items():
+                parsed = parse_key(k)
+                if parsed is not None and parsed[0].run == run:
+                    streams[parsed[1]] = streams.get(parsed[1], 0) + n
+            try:
+                q.reply(here, encode_ack(self.id, run, streams))
+            except Exception:  # the querier gave up (its timeout): nothing to answer
+                pass
+            finally:
+                q.drop()
+            self.acknowledged += 1
+
+    def _take_asked(self) -> list:
+        asked = self.asked
+        return [asked.popleft() for _ in range(len(asked))]
 
     def _on_sample(self, sample) -> None:  # Zenoh's thread: hand over, return
         self.inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
@@ -265,16 +318,25 @@ class Recorder:
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
             while not self._stop.wait(self.flush_s):
+                asked = self._take_asked()  # before the write: what came before a query is written
                 self._write_pending()
                 if self.sink is not None:
                     self.sink.flush()
+                self._acknowledge(asked)
                 self._maybe_rotate()
                 if end is not None and time.monotonic() >= end:
                     break
+            asked = self._take_asked()
             self._write_pending()
+            self._acknowledge(asked)  # the file is closed (and so flushed) next
         except OSError as exc:
             raise RecorderError(f"recording to {self.out} failed: {_said(exc)}") from None
         finally:
+            try:
+                if self.token is not None:
+                    self.token.undeclare()  # no longer recording: controllers that require one see it go
+            except Exception:  # already gone with its session
+                pass
             if self.sink is not None:
                 try:
                     self.sink.close()

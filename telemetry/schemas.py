@@ -171,6 +171,12 @@ LOOP = MessageType(
             "receive times (null in lockstep: simulated time)",
             nullable=True,
         ),
+        Field(
+            "recorders",
+            "integer",
+            "recorders alive in the run's namespace (their liveliness tokens); missing in older recordings",
+            optional=True,
+        ),
     ),
 )
 

@@ -4,6 +4,8 @@ The key space (``key``, ``RunKey``)::
 
     <ns>/<robot>/<run>/<stream>     a run's telemetry (state, balance, imu, joints, loop, events, config)
     <ns>/<robot>/@cmd/<name>        commands to a robot, per robot and not per run (``command_key``)
+    <ns>/@recorder/<id>[/received]  a recorder's liveliness token and its acknowledgements
+                                    (``telemetry.recorders``)
 
 ``ns`` is the namespace: ``--namespace``, else ``RIG_NAMESPACE``, else
 ``default_namespace()`` (``rig-<login name>``, so two users' runs on one machine do not
@@ -279,6 +281,25 @@ class Session:
         q = self.z.declare_queryable(key_expr, handler)
         self._declared.append(q)
         return q
+
+    def liveliness_token(self, key_expr: str):
+        """A liveliness token on ``key_expr``: alive while declared and while this
+        session's process lives (``telemetry.recorders``)."""
+        t = self.z.liveliness().declare_token(key_expr)
+        self._declared.append(t)
+        return t
+
+    def liveliness_subscriber(self, key_expr: str, handler, history: bool = True):
+        """``handler(sample)`` for each token on ``key_expr`` that appears (kind PUT) or
+        goes (DELETE); with ``history`` the ones already alive come first."""
+        s = self.z.liveliness().declare_subscriber(key_expr, handler, history=history)
+        self._declared.append(s)
+        return s
+
+    def liveliness_get(self, key_expr: str, timeout_s: float = 1.0) -> list[str]:
+        """The keys of the tokens alive on ``key_expr`` now (a query: it waits for the
+        answers, at most ``timeout_s``)."""
+        return [str(r.ok.key_expr) for r in self.z.liveliness().get(key_expr, timeout=timeout_s) if r.ok is not None]
 
     def get(self, selector: str, timeout_s: float = 2.0) -> list:
         """The replies' payloads (bytes) to a query."""
