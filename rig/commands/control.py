@@ -24,7 +24,8 @@ from rig.commands.options import telemetry_options
 from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.robots import registry
 from rig.robots.kind import Kind, UsageError
-from rig.runtime.summary import exit_code, print_summary, summary, telemetry_summary
+from rig.runtime.recording import watch_recorders
+from rig.runtime.summary import exit_code, print_summary, recorder_lines, summary, telemetry_summary
 from telemetry.publisher import TelemetryError, publish_run
 
 
@@ -128,6 +129,13 @@ def run(args, router, kind: Kind, path: Path) -> int:
     except UsageError as exc:
         print(f"rig control: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if sc.telemetry.require_recorder and not args.telemetry:
+        print(
+            f"rig control: {sc.source}: [telemetry] require_recorder: the run publishes nothing "
+            f"(give --telemetry) and so no recorder can record it",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     name = args.controller or sc.run.controller
     why = kind.check_controller(name)
     if why is not None:
@@ -157,11 +165,23 @@ def run(args, router, kind: Kind, path: Path) -> int:
         stack.enter_context(hw)
         if args.telemetry:
             try:
-                pub = publish_run(stack, loop, sc, name, args.clock, layout=kind.layout(sc), **telemetry_options(args))
+                pub = publish_run(
+                    stack,
+                    loop,
+                    sc,
+                    name,
+                    args.clock,
+                    layout=kind.layout(sc),
+                    ack_wait_s=sc.telemetry.ack_wait_s,
+                    **telemetry_options(args),
+                )
             except TelemetryError as exc:  # no router where --connect says: refused before the first period
                 where = f" (--connect {args.connect})" if args.connect else ""
                 print(f"rig control: cannot publish the run's telemetry{where}: {exc}", file=sys.stderr)
                 return EXIT_FAILED
+            _, not_armed = watch_recorders(loop, pub, sc.telemetry)
+            if not_armed is not None:
+                print(f"rig control: the run does not arm: {not_armed}", file=sys.stderr, flush=True)
         router.attach(loop)
         print(
             f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
@@ -184,6 +204,8 @@ def run(args, router, kind: Kind, path: Path) -> int:
     s["close_errors"] = [_first_line(why) for why in hw.close_errors]
     if args.json:
         print(dumps(s))
+        for line in recorder_lines(s.get("telemetry")):  # what the recorders acknowledged, said anyway
+            print(f"rig control: {line}", file=sys.stderr)
     else:
         print_summary(s)
     if result.error:

@@ -43,11 +43,12 @@ def main(args) -> int:
                 rotate_mb=args.rotate_mb,
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
+                namespace=None if args.key else ns,  # a key of its own: announced in its namespace
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
             print(
-                f"rig record: recording {key} to {args.out} (chunks closed every {args.flush_ms:g} ms); "
-                f"SIGINT/SIGTERM to stop",
+                f"rig record: recording {key} to {args.out} (chunks closed every {args.flush_ms:g} ms) "
+                f"as recorder {rec.id}; SIGINT/SIGTERM to stop",
                 file=sys.stderr,
                 flush=True,
             )

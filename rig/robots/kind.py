@@ -19,6 +19,7 @@ from pydantic import Field, create_model
 from controller.contract import Interfaces
 from drivers.sim import faults, plant_cost_error
 from rig.runtime.clock import RealtimeSettings
+from rig.runtime.recording import TelemetrySettings
 from rig.runtime.safety import SafetyConfig
 from rig.scenario.schema import Document, Text, build, choice, fail, fault_list, section_model, tables, validate
 from rig.scenario.wmr import SCENARIO_DIR, ScenarioError, _read_document
@@ -108,6 +109,7 @@ class KindScenario:
     backend: str = "emulator"
     hardware: dict = field(default_factory=dict)
     document: dict = field(default_factory=dict)  #: the file as loaded (published in the run's config)
+    telemetry: TelemetrySettings = field(default_factory=TelemetrySettings)  #: its ``[telemetry]``
 
 
 def find_in(known: dict[str, Kind], path: str) -> tuple[Kind, Path] | None:
@@ -156,7 +158,7 @@ _MODELS: dict[str, type[Document]] = {}
 def model(kind: Kind) -> type[Document]:
     """The pydantic model of a kind's scenario files: ``kind``, ``name``, ``description``,
     ``[run]`` (its ``run_cls``, ``controller`` one of its schemes), ``[safety]``,
-    ``[realtime]``, ``[[fault]]`` (the kinds its emulator injects) and its own sections,
+    ``[realtime]``, ``[telemetry]``, ``[[fault]]`` (the kinds its emulator injects) and its own sections,
     each from its dataclass (``rig.scenario.schema.section_model``)."""
     if kind.document_model is not None:
         return kind.document_model
@@ -174,6 +176,7 @@ def model(kind: Kind) -> type[Document]:
             "run": section(kind.run_cls, "run", types={"controller": choice(kind.schemes)}),
             "safety": section(SafetyConfig, "safety"),
             "realtime": section(RealtimeSettings, "realtime"),
+            "telemetry": section(TelemetrySettings, "telemetry"),
             "fault": (fault_list(kind.fault_kinds if kind.fault_kinds is not None else faults.KINDS), []),
         }
         defs.update({name: section(cls, name) for name, cls in kind.sections.items()})
@@ -205,4 +208,5 @@ def load(kind: Kind, path: Path) -> KindScenario:
         tuple(f.fault() for f in m.fault),
         sections,
         document=doc,
+        telemetry=build(m.telemetry, source, "telemetry", sub.get("telemetry", {})),
     )

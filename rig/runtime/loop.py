@@ -11,7 +11,8 @@ manager runs it over its hardware interfaces:
    non-finite, invalid or jumped never reaches the controller (under an e-stop,
    overcurrent, stall or deadline fault it does, so the estimate keeps up); a re-arm is
    judged there, after the hardware's pre-arm check (``ready()``: no drive in FAULT, no
-   lost heartbeat, the IMU alive); after one the controller starts afresh;
+   lost heartbeat, the IMU alive) and the watchdog's (``not_ready()``: a recorder alive
+   where the run requires one); after one the controller starts afresh;
 4. ``controller.step(measurement, reference)``; while the safe state is latched its
    command is replaced by zero torque with the motors disabled;
 5. ``hardware.write(command)`` (the interface applies its limits); a scenario's
@@ -202,7 +203,7 @@ class ControlLoop:
                     faults.press_due(t, wd)
                 meas = hw.read()
                 ref = traj.sample(t)
-                if wd.rearm_pending and (not_ready := hw.ready()) is not None:  # the pre-arm check
+                if wd.rearm_pending and (not_ready := hw.ready() or wd.not_ready()) is not None:  # pre-arm checks
                     wd.refuse_rearm(not_ready, now, k)
                 wd.check(meas, now, k)
                 if wd.rearmed:

@@ -23,13 +23,17 @@ Each period the watchdog checks the reading the loop is about to use. Any of
                    of wall time): the supervisor's, from its own thread
                    (``rig.runtime.supervisor``)
 ``hardware``       the bus, the link or the device failed under a read or a write
+``recorder``       the run requires a recorder (``[telemetry] require_recorder``) and
+                   none is alive: before the first period, or (``recorder_lost =
+                   "fault"``) the last one went mid-run (``rig.runtime.recording``)
 ``exception``      the loop's own code raised
 =================  ===============================================================
 
 latches the safe state (zero torque, motors disabled) in the same period, with its
 reason; later faults are recorded too. Leaving the safe state takes an explicit
 ``rearm()``, judged at the next period: honoured if its reading passes every check,
-refused (and recorded) otherwise.
+refused (and recorded) otherwise. A re-arm is also refused while one of the
+``arming_checks`` says why not (the hardware's pre-arm check is the loop's).
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ REASONS = (
     "deadline",
     "hang",  #: a period ran past its bound (the supervisor, rig.runtime.supervisor)
     "hardware",  #: the bus, the link or the device failed under a read or a write (its ``errors``)
+    "recorder",  #: a run that requires a recorder has none alive (rig.runtime.recording)
     "exception",
 )
 _INF = math.inf
@@ -136,6 +141,8 @@ class Watchdog:
         self.listeners: list = []
         #: faults and events come from the loop's thread and the supervisor's (a hang)
         self._record_lock = threading.Lock()
+        #: callables, each why the run may not arm now or None (``not_ready``): asked at a re-arm
+        self.arming_checks: list = []
         self.fault_count = 0
         self.reading_ok = True  #: this period's reading may reach the controller
         self.rearmed = False  #: this period left the safe state (the loop resets the controller)
@@ -163,6 +170,14 @@ class Watchdog:
         self._rearm_requested = False
         if self.latched is not None:
             self.event({"event": "rearm refused", "t": now, "period": k, "reason": "not_ready", "detail": why})
+
+    def not_ready(self) -> str | None:
+        """The first reason an arming check gives not to arm now, or None."""
+        for ready in self.arming_checks:
+            why = ready()
+            if why is not None:
+                return why
+        return None
 
     def overrun(self, missed: int) -> None:
         """The clock reports the deadlines (>= 0) newly missed after a period."""

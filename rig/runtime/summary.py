@@ -117,8 +117,25 @@ def print_summary(s: dict) -> None:
             f"  telemetry: the router went {lost['disconnects']} time(s), {lost['seconds']:.2f} s in all: "
             f"{lost['messages']} messages published meanwhile reached nobody"
         )
+    for line in recorder_lines(s.get("telemetry")):
+        print(f"  {line}")
     lc = s["last_command"]
     print(f"  last command: torque {lc['torque']} N m, enable {lc['enable']}")
+
+
+def recorder_lines(t: dict | None) -> list[str]:
+    """What the recorders acknowledged of a run's telemetry (``telemetry_summary``): a
+    line per recorder that answered, or one saying none did."""
+    if not t or t.get("error") or not t.get("sent"):
+        return []
+    sent = sum(t["sent"].values())
+    acks = t.get("acknowledged") or []
+    lines = [f"recorder {a['recorder']} acknowledged {a['messages']} of {sent} messages" for a in acks]
+    if not acks:
+        alive = (t.get("recorders") or {}).get("alive") or []
+        silent = f"; alive but silent: {', '.join(alive)}" if alive else ""
+        lines.append(f"no recorder acknowledged ({sent} messages sent{silent})")
+    return lines
 
 
 def exit_code(result) -> int:
@@ -140,4 +157,12 @@ def telemetry_summary(pub) -> dict:
         #: published while its router was gone (a Zenoh client reconnects by itself)
         "lost_without_router": getattr(pub, "lost_without_router", None),
         "keys": pub.run_key.expr,  #: <ns>/<robot>/<run>/*: where the run published
+        "sent": pub.sent,  #: messages published per stream
+        #: the recorders alive at the end, all those seen during the run, how many went
+        "recorders": pub.recorders,
+        #: each recorder that answered at the end: the run's messages it wrote, in all and per stream
+        "acknowledged": [
+            {"recorder": a["recorder"], "messages": sum(a["streams"].values()), "streams": a["streams"]}
+            for a in pub.acks
+        ],
     }

@@ -152,6 +152,7 @@ class Document(Section):
     robot_kind: ClassVar[str] = "wmr"  #: the kind whose emulator the document's faults are for
 
 
+FIELD_PREFIX = "field '"  #: how a dataclass's own check names its field (rig.runtime.bounds.check)
 #: section model -> (its dataclass, the instance its defaults are from)
 _ORIGIN: dict[type, tuple[type, Any]] = {}
 
@@ -214,7 +215,10 @@ def build(model: Section, source: str, path: str, table: Any, base: Any = None) 
     try:
         return replace(base, **kw)
     except (ValueError, TypeError) as exc:
-        fail(source, path, table, str(exc))
+        text = str(exc)
+        if text.startswith(FIELD_PREFIX):  # the dataclass named its field (rig.runtime.bounds.check's form)
+            raise ScenarioError(f"{source}: field '{path}.{text.removeprefix(FIELD_PREFIX)}") from None
+        fail(source, path, table, text)
 
 
 # ---------------------------------------------------------------- [[fault]]

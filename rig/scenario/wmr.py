@@ -36,6 +36,7 @@ from drivers.sim.wmr.emulator import FIDELITY_PROFILES, EmulatorConfig
 from rig.runtime.bounds import bound, check
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.plugins import SCHEME_NAMES, check_controller
+from rig.runtime.recording import TelemetrySettings
 from rig.runtime.safety import SafetyConfig
 from rig.scenario.schema import (
     HERE,
@@ -98,6 +99,7 @@ class Scenario:
     disturbance_specs: list
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     realtime: RealtimeSettings = field(default_factory=RealtimeSettings)
+    telemetry: TelemetrySettings = field(default_factory=TelemetrySettings)
     backend: str = "emulator"
     hardware: dict = field(default_factory=dict)  #: the [hardware] table (backend settings)
     faults: tuple = ()
@@ -256,6 +258,7 @@ WmrScenario = create_model(
     profile_overrides=_section(ProfileOverrides),
     safety=_section(section_model(SafetyConfig)),
     realtime=_section(section_model(RealtimeSettings)),
+    telemetry=_section(section_model(TelemetrySettings)),
     hardware=_section(HardwareSection),
     fault=(fault_list(faults.KINDS), []),
     acceptance=(AcceptanceList, []),
@@ -378,6 +381,7 @@ def parse_scenario(doc: dict, source: str, profile: str | None = None) -> Scenar
         disturbance_specs=dist,
         safety=_safety(m.safety, sub.get("safety", {}), run, motor, source),
         realtime=build(m.realtime, source, "realtime", sub.get("realtime", {})),
+        telemetry=build(m.telemetry, source, "telemetry", sub.get("telemetry", {})),
         backend=m.hardware.backend,
         hardware=dict(hardware),
         faults=tuple(f.fault() for f in m.fault),
