@@ -2,6 +2,7 @@
 publisher's count of recorders alive follows the tokens, and the acknowledgements' key
 space and payloads (telemetry/recorders.py)."""
 
+import subprocess
 import threading
 import time
 
@@ -86,3 +87,32 @@ def test_the_token_lives_while_the_recorder_runs_and_the_publisher_counts_it(tmp
             worker.join()
         assert _until(lambda: seen[-1] == ("t-live/@recorder/first", "SampleKind.DELETE"))
     assert [k for k, kind in seen if kind.endswith("DELETE")] == ["t-live/@recorder/second", "t-live/@recorder/first"]
+
+
+@pytest.mark.subprocess
+@pytest.mark.realtime
+def test_a_sigkilled_recorders_token_goes_with_its_process(tmp_path):
+    """The issue's case: ``rig record`` killed with SIGKILL says nothing, and its token
+    still goes (its session's transport closes), so a controller knows nobody records."""
+    from .processes import RIG, ROOT
+
+    endpoint = free_endpoint()
+    seen = []
+    with open_session(listen=endpoint) as watch:
+        watch.liveliness_subscriber(recorders_expr("t-kill"), lambda s: seen.append((str(s.key_expr), str(s.kind))))
+        proc = subprocess.Popen(
+            [*RIG, "record", "--out", str(tmp_path), "--namespace", "t-kill", "--connect", endpoint],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            line = proc.stderr.readline()
+            rid = line.split(" as recorder ", 1)[1].split(";", 1)[0]
+            assert _until(lambda: seen == [(f"t-kill/@recorder/{rid}", "SampleKind.PUT")], 10.0), (line, seen)
+        finally:
+            proc.kill()
+            proc.wait(timeout=10)
+        assert _until(lambda: len(seen) == 2, 5.0)
+    assert seen[1] == (f"t-kill/@recorder/{rid}", "SampleKind.DELETE")
