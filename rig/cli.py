@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rig.exits import EXIT_INTERRUPTED, EXIT_USAGE
+from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from rig.signals import install_early
 
 
@@ -463,13 +463,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "control":  # a stop while its modules load is the run's (rig.signals)
         install_early()
     from rig.scenario.wmr import ScenarioError
-    from telemetry.session import NamespaceError
+    from telemetry.session import NamespaceError, SessionError
 
     try:
         return args.func(args)
     except (ScenarioError, NamespaceError) as exc:  # NamespaceError: a bad $RIG_NAMESPACE
         print(f"rig: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except SessionError as exc:  # no router where --connect points, an endpoint in use
+        print(f"rig {args.command}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -66,6 +66,11 @@ _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 _FORBIDDEN = "/*$?#"
 
 
+class SessionError(RuntimeError):
+    """A Zenoh session could not be opened (no router at the endpoint, an endpoint in use,
+    a bad configuration file): the message says which, in one line."""
+
+
 class NamespaceError(ValueError):
     """A namespace or run id that is not one Zenoh key chunk (the message names the value)."""
 
@@ -322,7 +327,12 @@ class Session:
 def open_session(
     connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
 ):
-    s = Session(zenoh.open(make_config(connect, config_file, listen, mode)))
+    try:
+        s = Session(zenoh.open(make_config(connect, config_file, listen, mode)))
+    except zenoh.ZError as exc:
+        where = ", ".join(f"{w} {e}" for w, e in (("connecting to", connect), ("listening on", listen)) if e)
+        why = str(exc).split("  at ", 1)[0].strip()  # zenoh's own words, without its source location
+        raise SessionError(f"cannot open a Zenoh {mode} session{' ' + where if where else ''}: {why}") from None
     try:
         yield s
     finally:

@@ -14,6 +14,7 @@ from telemetry.session import (
     RunKey,
     command_key,
     default_namespace,
+    free_endpoint,
     key,
     new_run_id,
     parse_key,
@@ -104,3 +105,15 @@ def test_the_command_line_takes_namespace_and_endpoint_from_flags_or_the_environ
     monkeypatch.setenv("RIG_NAMESPACE", "bad*ns")  # a bad variable: exit 2 before anything opens
     assert main(["record", "--out", "unused"]) == 2
     assert "RIG_NAMESPACE: namespace 'bad*ns'" in capsys.readouterr().err
+
+
+@pytest.mark.realtime
+def test_no_router_at_the_endpoint_is_one_line_not_a_traceback(tmp_path, capsys):
+    """`rig record --connect` where nothing listens: the session's failure named in one
+    line with the endpoint, exit 1, nothing written."""
+    endpoint = free_endpoint()  # a free port: nobody listens there
+    assert main(["record", "--connect", endpoint, "--out", str(tmp_path / "rec")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"rig record: cannot open a Zenoh peer session connecting to {endpoint}: "), err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not list(tmp_path.glob("rec/*.mcap"))
