@@ -17,6 +17,7 @@ import numpy as np
 from rig.analysis.tracking import tracked_point
 from rig.robots.wmr.robot import prepared
 from rig.robots.wmr.telemetry import WmrRows
+from rig.runtime.recording import watch_recorders
 from rig.scenario.wmr import Scenario
 from telemetry.publisher import publish_run
 
@@ -170,15 +171,16 @@ def run_lockstep(
         rec = RunRecorder(loop.hw, record_every, name if progress else None, duration)
         loop.add_sink(rec)
         if telemetry is not None:
-            publish_run(
+            pub = publish_run(
                 stack,
                 loop,
                 scenario,
                 name,
                 "lockstep",
                 layout=WmrRows(scenario.controller.torque_constant),
-                **telemetry,
+                **{"ack_wait_s": scenario.telemetry.ack_wait_s, **telemetry},
             )
+            watch_recorders(loop, pub, scenario.telemetry)  # [telemetry] require_recorder, recorder_lost
         res = loop.run()
     if res.error is not None:
         raise RuntimeError(f"{scenario.source}: the run failed: {res.error}")
