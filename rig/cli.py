@@ -19,6 +19,33 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be at least 1")
+    return value
+
+
+def _intake_args(p: argparse.ArgumentParser) -> None:
+    """A live consumer's bounds (``telemetry.intake``): keys kept, and when a silent one
+    gives its place."""
+    p.add_argument(
+        "--max-keys",
+        type=_positive_int,
+        help="keys kept a sequence state for; a new key beyond them is refused and counted "
+        "(default: telemetry.intake.MAX_KEYS, 4096)",
+    )
+    p.add_argument(
+        "--key-idle-s",
+        type=_positive_seconds,
+        help="once --max-keys are kept, a key silent this long gives its place to a new one "
+        "(default: telemetry.intake.KEY_IDLE_S, 60 s)",
+    )
+
+
 def _lazy(target: str):
     """A subcommand's entry point ``module:function``, imported only when it runs (so
     ``rig --help`` and one command do not load every library)."""
@@ -305,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="close the chunk and fsync at least this often (the most a crash loses)",
     )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
+    _intake_args(rc)
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.commands.record:main"))
 

@@ -10,9 +10,10 @@ flushed and fsynced): a SIGKILL or a power cut loses at most that window, and
 ``recover()`` turns the truncated or damaged file into a valid one, resynchronising
 past a corrupt chunk and saying what it lost. A message's log time is its own
 timestamp ``t`` (the run's clock, in ns) and its publish time the receive time (Unix
-ns). Payloads that are not a valid message of their stream are counted and skipped, and
-so are well-typed ones whose time no log time can hold, whose sequence number goes back
-on its key, or whose key is beyond the ``max_keys`` the recorder keeps state for.
+ns). What ``telemetry.intake`` refuses (a payload that is not a valid message of its
+stream, a time no log time can hold, a sequence number that goes back on its key, a key
+beyond the ``max_keys`` the recorder keeps state for...) is counted by why and by key
+(``Recorder.intake``) and not recorded.
 """
 
 from __future__ import annotations
@@ -31,12 +32,10 @@ from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
+from telemetry.intake import KEY_IDLE_S, MAX_KEYS, OTHER_KEYS, Intake
+from telemetry.schemas import MESSAGE_TYPES
 
 LIBRARY = "afc-rig"
-MAX_KEYS = 4096  #: keys a recorder keeps state for (the rest refused and counted): memory stays flat under a flood
-OTHER_KEYS = "(other keys)"  #: where malformed payloads on keys beyond ``max_keys`` are counted
-MAX_LOG_S = 1e9  #: the latest message time a recording takes, s of its run (about 31 years; a log time is uint64 ns)
 
 
 def _version() -> str:
@@ -137,6 +136,7 @@ class Recorder:
         rotate_s: float = 0.0,
         metadata: dict[str, str] | None = None,
         max_keys: int = MAX_KEYS,
+        key_idle_s: float | None = KEY_IDLE_S,
     ) -> None:
         if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0:
             raise RecorderError(
@@ -163,13 +163,15 @@ class Recorder:
         }
         self.inbox: deque = deque()
         self.received = self.recorded = 0
-        self.counts: dict[str, int] = {}  #: messages recorded per key
-        self.malformed: dict[str, int] = {}  #: per key (at most max_keys of them; the rest under OTHER_KEYS)
-        #: well-typed messages refused, by why: a time no log time can hold, a sequence
-        #: number that went back on its key (a spoofed or replayed message), a key beyond max_keys
-        self.refused: dict[str, int] = {}
+        self.counts: dict[str, int] = {}  #: messages recorded per key (at most max_keys of them)
+        #: what was refused, by why (``refused``) and by key (``by_key``), and the per-key
+        #: sequence state: ``telemetry.intake``
+        try:
+            self.intake = Intake(max_keys=max_keys, key_idle_s=key_idle_s)
+        except ValueError as exc:
+            raise RecorderError(f"recorder: {exc}") from None
+        self.refused = self.intake.refused
         self.max_keys = max_keys
-        self._last_seq: dict[str, int] = {}  #: per key recorded: the last sequence number
         self.files: list[Path] = []
         self.sink: McapSink | None = None
         self._stop = threading.Event()
@@ -205,20 +207,10 @@ class Recorder:
         while inbox:
             key_expr, payload, rx_ns = inbox.popleft()
             self.received += 1
-            stream = key_expr.rsplit("/", 1)[-1]
-            mt = MESSAGE_TYPES.get(stream)
-            try:
-                if mt is None:
-                    raise MalformedPayload(f"no message type for stream {stream!r}")
-                msg = mt.decode(payload)
-            except MalformedPayload:
-                k = key_expr if key_expr in self.malformed or len(self.malformed) < self.max_keys else OTHER_KEYS
-                self.malformed[k] = self.malformed.get(k, 0) + 1
+            taken = self.intake.take(key_expr, payload, key_expr.rsplit("/", 1)[-1])
+            if taken is None:
                 continue
-            why = self._refuse(key_expr, msg)
-            if why is not None:
-                self.refused[why] = self.refused.get(why, 0) + 1
-                continue
+            stream, msg = taken.stream, taken.msg
             if self.sink is None:
                 self.sink = self._open()
             if stream == "config":  # the run's scenario and parameters, as MCAP metadata too
@@ -226,29 +218,16 @@ class Recorder:
                     "config",
                     {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v) for k, v in msg.items()},
                 )
-            t = msg["t"]
-            log_ns = int(round(t * 1e9)) if t is not None else 0
+            log_ns = int(round(msg["t"] * 1e9))  # t within [0, MAX_LOG_S]: the intake checked it
             self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
             self.recorded += 1
-            self.counts[key_expr] = self.counts.get(key_expr, 0) + 1
+            k = key_expr if key_expr in self.counts or len(self.counts) < self.max_keys else OTHER_KEYS
+            self.counts[k] = self.counts.get(k, 0) + 1
 
-    def _refuse(self, key_expr: str, msg: dict) -> str | None:
-        """Why a well-typed message is not recorded, or None: its time must be one a log
-        time holds, its sequence number must rise on its key (a new run is a new run id,
-        a new key), and a new key must fit under ``max_keys``."""
-        t, seq = msg.get("t"), msg.get("seq")
-        if t is not None and not (isinstance(t, (int, float)) and 0.0 <= t <= MAX_LOG_S):
-            return "time out of range"
-        if not isinstance(seq, int) or seq < 0:
-            return "bad sequence number"
-        last = self._last_seq.get(key_expr)
-        if last is None:
-            if len(self._last_seq) >= self.max_keys:
-                return "too many keys"
-        elif seq <= last:
-            return "sequence went back"
-        self._last_seq[key_expr] = seq
-        return None
+    @property
+    def malformed(self) -> dict[str, int]:
+        """key -> payloads that were not a valid message of its stream."""
+        return self.intake.count("malformed")
 
     def _maybe_rotate(self) -> None:
         s = self.sink

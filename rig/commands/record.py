@@ -29,6 +29,7 @@ def main(args) -> int:
         for what in r.damage:
             print(f"rig record recover: {args.file}: {what}", file=sys.stderr)
         return EXIT_FAILED if r.lost else EXIT_OK
+    from rig.commands.options import intake_options
     from telemetry.session import open_session, resolve_connect, resolve_namespace, run_expr, runs_expr
 
     ns = resolve_namespace(args.namespace)
@@ -43,6 +44,7 @@ def main(args) -> int:
                 rotate_mb=args.rotate_mb,
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
+                **intake_options(args),
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
             print(
@@ -59,10 +61,8 @@ def main(args) -> int:
     except RecorderError as exc:
         print(f"rig record: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    bad = sum(rec.malformed.values())
-    refused = "".join(f", {n} refused: {why}" for why, n in sorted(rec.refused.items()))
     print(
-        f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped{refused}) "
+        f"recorded {rec.recorded} messages of {rec.received} received ({rec.intake.summary()} and skipped) "
         f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}"
     )
     return EXIT_OK

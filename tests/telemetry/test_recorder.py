@@ -595,6 +595,6 @@ def test_well_typed_but_impossible_messages_are_refused_and_counted_with_flat_st
         "bad sequence number": 1,
         "too many keys": 20_000 - 99,
     }
-    assert len(rec._last_seq) == 100 and len(rec.counts) == 100
+    assert len(rec.intake.last) == 100 and len(rec.counts) == 100
     states = [m for m in read_all(rec.files[0]) if m[0] == good]
     assert [m[2] for m in states] == list(range(10)) + [11]
