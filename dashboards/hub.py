@@ -15,10 +15,15 @@ the lateness of every period in the window (from the robot's pulse stream, ``sta
 last ``loop`` message, the event log, the run's ``config`` (asked for with a query when
 the dashboard starts in the middle of a run) with the view it carries (what to plot,
 ``telemetry.view``: the kind's, published by the run) and the run's status (armed, safe state and
-its reason). Everything is bounded: memory does not grow with the run. A new run of the
-same robot (a newer run id; within one run, its config arriving again or ``seq`` going
-back, as a looped replay does) starts a new ``generation`` and clears the window.
-Payloads that are not valid messages are counted and skipped.
+its reason). Everything is bounded: memory does not grow with the run, nor with a flood.
+A new run of the robot (a newer run id) starts a new ``generation`` and clears the window;
+within one run every message goes through ``telemetry.intake`` (``TelemetryHub.intake``):
+a payload that is not a valid message, a field out of range, a sequence number that goes
+back on its key (a replayed or spoofed message: a new run is a new run id) is counted by
+why and by key and skipped. At most ``max_robots`` robots are followed (a new one beyond
+them is refused, ``too many robots``, unless the one silent the longest has been silent
+``key_idle_s``: it gives its place), and the lateness window at most
+``max_lateness_points`` periods whatever rate a config says.
 
 The Zenoh callback only decodes and appends under a lock; readers (the web dashboard's
 sessions, the Foxglove bridge's status) take what is new since their cursor.
@@ -33,11 +38,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from telemetry.schemas import CONFIG, EVENT, MESSAGE_TYPES, MalformedPayload
-from telemetry.session import RunKey, parse_key, resolve_namespace, run_expr, runs_expr
+from telemetry.intake import KEY_IDLE_S, MAX_KEYS, Intake
+from telemetry.schemas import EVENT
+from telemetry.session import RunKey, resolve_namespace, run_expr, runs_expr
 from telemetry.view import MalformedView, View
 
 DEFAULT_RATE_HZ = 1000.0  #: assumed for decimation until the run's config says otherwise
+MAX_ROBOTS = 16  #: robots a hub follows at once (each keeps its windows: a few MB)
+MAX_LATENESS_POINTS = 300_000  #: the lateness window's bound, periods (30 s at 10 kHz)
 #: the histogram's bins: log-spaced from 0.01 us to 100 ms, as lateness spans that range
 LATENESS_BINS_US = np.logspace(-2, 5, 71)
 
@@ -69,6 +77,7 @@ class RobotView:
     lateness_us: deque = field(init=False)
     events: deque = field(init=False)
     events_seen: int = 0  #: events appended this generation (readers' cursor)
+    keys: set = field(default_factory=set)  #: the keys of the run shown (their sequence state is the intake's)
 
     def __post_init__(self) -> None:
         self.series = {}
@@ -103,9 +112,18 @@ class TelemetryHub:
         events_kept: int = 200,
         stale_after_s: float = 1.0,
         query_configs: bool = True,
+        max_robots: int = MAX_ROBOTS,
+        max_keys: int = MAX_KEYS,
+        key_idle_s: float | None = KEY_IDLE_S,
+        max_lateness_points: int = MAX_LATENESS_POINTS,
     ) -> None:
         if display_hz <= 0 or window_s <= 0 or events_kept < 1 or stale_after_s <= 0:
             raise ValueError("display_hz, window_s and stale_after_s must be > 0, events_kept >= 1")
+        if max_robots < 1 or max_lateness_points < 1:
+            raise ValueError(f"max_robots {max_robots!r} and max_lateness_points {max_lateness_points!r} must be >= 1")
+        self.intake = Intake(max_keys=max_keys, key_idle_s=key_idle_s)
+        self.refused = self.intake.refused  #: by why (``telemetry.intake``; and ``too many robots``)
+        self.max_robots, self.key_idle_s, self.max_lateness_points = max_robots, key_idle_s, max_lateness_points
         self.namespace = resolve_namespace(namespace)
         self.pinned_run = run
         self.key_expr = run_expr(self.namespace, "*", run) if run else runs_expr(self.namespace)
@@ -113,7 +131,6 @@ class TelemetryHub:
         self.events_kept, self.stale_after_s = events_kept, stale_after_s
         self.lock = threading.Lock()
         self.robots: dict[str, RobotView] = {}
-        self.malformed = 0
         self.bad_views = 0  #: configs whose view was not one (the rest of the config is used)
         self.session = session
         self._stop = threading.Event()
@@ -123,47 +140,66 @@ class TelemetryHub:
             self._fetcher = threading.Thread(target=self._fetch_configs, name="dashboard-config", daemon=True)
             self._fetcher.start()
 
-    def _view(self, robot: str) -> RobotView:
+    def _view(self, robot: str, key: str) -> RobotView | None:
+        """The robot's view; a new one if there is room (or a view silent ``key_idle_s``
+        to take the place of), else None (refused and counted)."""
         v = self.robots.get(robot)
-        if v is None:
-            v = self.robots[robot] = RobotView(
-                robot,
-                self.display_hz,
-                int(self.window_s * self.display_hz),
-                int(self.window_s * DEFAULT_RATE_HZ),
-                self.events_kept,
-                namespace=self.namespace,
-                run=self.pinned_run,
-                pinned=self.pinned_run is not None,
-            )
+        if v is not None:
+            return v
+        if len(self.robots) >= self.max_robots:
+            quiet = min(self.robots.values(), key=lambda r: r.last_rx)
+            if self.key_idle_s is None or time.monotonic() - quiet.last_rx < self.key_idle_s:
+                self.intake.refuse(key, "too many robots")
+                return None
+            self.intake.forget(quiet.keys)
+            del self.robots[quiet.robot]
+        v = self.robots[robot] = RobotView(
+            robot,
+            self.display_hz,
+            int(self.window_s * self.display_hz),
+            min(int(self.window_s * DEFAULT_RATE_HZ), self.max_lateness_points),
+            self.events_kept,
+            namespace=self.namespace,
+            run=self.pinned_run,
+            pinned=self.pinned_run is not None,
+            last_rx=time.monotonic(),
+        )
         return v
 
     # ------------------------------------------------------------ Zenoh's thread
     def _on_sample(self, sample) -> None:
-        parsed = parse_key(str(sample.key_expr))
-        mt = MESSAGE_TYPES.get(parsed[1]) if parsed is not None else None
-        try:
-            if parsed is None or mt is None:
-                raise MalformedPayload(f"no message type for {sample.key_expr}")
-            msg = mt.decode(sample.payload.to_bytes())
-        except MalformedPayload:
-            with self.lock:
-                self.malformed += 1
-            return
-        rk = parsed[0]
+        key, payload = str(sample.key_expr), sample.payload.to_bytes()
         with self.lock:
-            v = self._view(rk.robot)
-            if v.run != rk.run:
-                if v.pinned or (v.run is not None and rk.run < v.run):
-                    v.other_runs += 1  # an older run of this robot (still going, or replayed)
-                    return
-                self._switch(v, rk)
-            self._take(v, mt, msg)
+            self.offer(key, payload)
+
+    def offer(self, key: str, payload: bytes) -> None:
+        """One message on ``key`` (the subscriber's callback, under the lock): checked by
+        the intake, shown if it is of the robot's run, refused and counted if not."""
+        taken = self.intake.decode(key, payload)
+        if taken is None:
+            return
+        rk = taken.run
+        if rk is None:
+            self.intake.refuse(key, "not a run key")
+            return
+        v = self._view(rk.robot, key)
+        if v is None:
+            return
+        if v.run != rk.run:
+            if v.pinned or (v.run is not None and rk.run < v.run):
+                v.other_runs += 1  # an older run of this robot (still going, or replayed)
+                return
+            self._switch(v, rk)
+        if self.intake.sequence(taken):
+            v.keys.add(key)
+            self._take(v, taken.mt, taken.msg)
 
     def _switch(self, v: RobotView, rk: RunKey) -> None:
         """Follow ``rk``, the robot's newest run: a new generation that says which run it
         left, in the view and as a ``run`` event in its log."""
         old = v.run
+        self.intake.forget(v.keys)
+        v.keys.clear()
         if old is not None:
             v.restart()
             v.config = v.view = None
@@ -185,8 +221,6 @@ class TelemetryHub:
         stream = mt.stream
         if mt.periodic:
             if mt.periodic == "pulse":
-                if v.last is not None and msg["seq"] < v.last["seq"]:
-                    v.restart()  # a new run that came up before its config reached us
                 v.kind, v.last = stream, msg
                 v.lateness_us.append(msg["lateness_us"])
             if msg["seq"] % v.every == 0:
@@ -195,11 +229,8 @@ class TelemetryHub:
                     kept = v.series[stream] = deque(maxlen=v.window_points)
                 kept.append(msg)
                 v.kept[stream] = v.kept.get(stream, 0) + 1
-        elif stream == "config":
-            if v.config is not None or v.last is not None:
-                v.restart()
+        elif stream == "config":  # the run's (a config of another run is another run id: a switch)
             self._configure(v, msg)
-            v.lateness_us = deque(maxlen=int(self.window_s * (msg["rate_hz"] or DEFAULT_RATE_HZ)))
         elif stream == "loop":
             v.loop = msg
         elif stream == "events":
@@ -214,6 +245,8 @@ class TelemetryHub:
         """The run's config, and the view it carries (a malformed one is counted and
         left out: the dashboard then falls back as for an older run without one)."""
         v.config, v.view = msg, None
+        points = min(int(self.window_s * (msg["rate_hz"] or DEFAULT_RATE_HZ)), self.max_lateness_points)
+        v.lateness_us = deque(v.lateness_us, maxlen=max(1, points))
         if msg.get("view") is not None:
             try:
                 v.view = View.from_dict(msg["view"])
@@ -231,15 +264,14 @@ class TelemetryHub:
                     replies = self.session.get(RunKey(self.namespace, robot, run).key("config"), timeout_s=1.0)
                 except Exception:  # the session is closing
                     return
-                for _, payload in replies:
-                    try:
-                        msg = CONFIG.decode(payload)
-                    except MalformedPayload:
-                        continue
+                for k, payload in replies:
                     with self.lock:
-                        v = self.robots[robot]
-                        if v.config is None and v.run == run:
-                            self._configure(v, msg)
+                        taken = self.intake.decode(k, payload)  # range checks; its order is the subscriber's
+                        if taken is None or taken.stream != "config" or taken.run != RunKey(self.namespace, robot, run):
+                            continue
+                        v = self.robots.get(robot)
+                        if v is not None and v.config is None and v.run == run:
+                            self._configure(v, taken.msg)
                     break
 
     # ------------------------------------------------------------ readers

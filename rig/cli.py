@@ -381,6 +381,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="say the data stopped after this long without a message (default 1)",
     )
+    db.add_argument(
+        "--max-robots",
+        type=_positive_int,
+        help="robots followed at once; a new one beyond them is refused and counted, unless one has been "
+        "silent --key-idle-s (default 16: dashboards.hub.MAX_ROBOTS)",
+    )
+    _intake_args(db)
     db.set_defaults(func=_lazy("rig.commands.dashboard:main"))
 
     fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
@@ -389,6 +396,13 @@ def build_parser() -> argparse.ArgumentParser:
     fx.add_argument("--key", help="subscribe to this key expression instead (default: the namespace's runs)")
     fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     fx.add_argument("--port", type=int, default=8765, help="port (default 8765, Foxglove's)")
+    fx.add_argument(
+        "--max-channels",
+        type=_positive_int,
+        help="Foxglove channels opened at most (a robot's run and one a stream); a key that would need one "
+        "more is refused and counted (default 256: dashboards.foxglove.bridge.MAX_CHANNELS)",
+    )
+    _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")

@@ -81,6 +81,14 @@ WHY = (
 )
 
 
+def bounds(args, *extra: str) -> dict:
+    """A live consumer's bounds from the command line: ``--max-keys``, ``--key-idle-s`` and
+    the ``extra`` ones named (``max_robots``, ``max_channels``), those given (the rest keep
+    the consumer's defaults), as its keyword arguments."""
+    given = {k: getattr(args, k, None) for k in ("max_keys", "key_idle_s", *extra)}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 class Taken(NamedTuple):
     """A message that passed ``Intake.decode``."""
 

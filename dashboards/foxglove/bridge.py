@@ -10,8 +10,11 @@ robot, run, the run it switched from, pinned or not): sent at each switch and ev
 second for clients that connect later; a switch is printed too. Messages of a robot's
 older runs are counted (``other_runs``) and dropped. Each topic has its stream's JSON
 Schema (``telemetry.schemas``: the same schema the MCAP recorder writes). Payloads are
-forwarded as they arrived (JSON, not decoded and re-encoded), after a check that they
-are valid messages of their stream: malformed ones are counted and dropped. The log time
+forwarded as they arrived (JSON, not decoded and re-encoded), after the checks of
+``telemetry.intake`` (``FoxgloveBridge.intake``: a valid message of its stream, fields in
+range, the sequence rising on its key): what fails them is counted by why and by key and
+dropped. A channel lives as long as the bridge, so there are at most ``max_channels``: a
+robot or stream that would need one more is refused (``too many channels``). The log time
 is the receive time (Unix ns), as Foxglove expects of a live source; the layout plots
 against each message's own ``t``. The server binds to 127.0.0.1 unless told otherwise.
 """
@@ -25,10 +28,11 @@ import time
 
 import orjson
 
-from telemetry.schemas import MESSAGE_TYPES, MalformedPayload
-from telemetry.session import parse_key, resolve_namespace, run_expr, runs_expr
+from telemetry.intake import KEY_IDLE_S, MAX_KEYS, Intake, bounds
+from telemetry.session import resolve_namespace, run_expr, runs_expr
 
 RUN = "run"  #: the topic ``<robot>/run``: the run the bridge shows for that robot
+MAX_CHANNELS = 256  #: Foxglove channels a bridge opens at most (a robot takes its run's and one a stream)
 RUN_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "afc_rig.BridgedRun",
@@ -61,9 +65,18 @@ class FoxgloveBridge:
         key_expr: str | None = None,
         host: str = "127.0.0.1",
         port: int = 8765,
+        max_channels: int = MAX_CHANNELS,
+        max_keys: int = MAX_KEYS,
+        key_idle_s: float | None = KEY_IDLE_S,
     ) -> None:
         import foxglove
 
+        if max_channels < 2:
+            raise ValueError(f"max_channels {max_channels!r}: must be >= 2 (a robot's run and one stream)")
+        self.intake = Intake(max_keys=max_keys, key_idle_s=key_idle_s)
+        self.refused = self.intake.refused  #: by why (``telemetry.intake``; and ``too many channels``)
+        self.max_channels = max_channels
+        self._keys: dict[str, set] = {}  #: robot -> the keys of the run shown (their sequence state)
         self._foxglove = foxglove
         self.namespace = resolve_namespace(namespace)
         self.pinned_run = run
@@ -73,7 +86,7 @@ class FoxgloveBridge:
         self.port = self.server.port
         self.channels: dict[str, object] = {}
         self.runs: dict[str, dict] = {}  #: robot -> what its <robot>/run topic says
-        self.forwarded = self.malformed = self.other_runs = 0
+        self.forwarded = self.other_runs = 0
         self.lock = threading.Lock()
         session.subscriber(self.key_expr, self._on_sample)
 
@@ -93,46 +106,63 @@ class FoxgloveBridge:
     def _on_sample(self, sample) -> None:
         key = str(sample.key_expr)
         payload = sample.payload.to_bytes()
-        parsed = parse_key(key)
-        mt = MESSAGE_TYPES.get(parsed[1]) if parsed is not None else None
-        try:
-            if parsed is None or mt is None:
-                raise MalformedPayload(f"no message type for {key}")
-            mt.decode(payload)
-        except MalformedPayload:
-            with self.lock:
-                self.malformed += 1
-            return
-        rk = parsed[0]
-        announce = None
         with self.lock:
-            shown = self.runs.get(rk.robot)
-            if shown is None or shown["run"] != rk.run:
-                pinned_out = self.pinned_run is not None and rk.run != self.pinned_run
-                if pinned_out or (shown is not None and rk.run < shown["run"]):
-                    self.other_runs += 1
-                    if shown:
-                        shown["other_runs"] += 1
-                    return
-                announce = self.runs[rk.robot] = {
-                    "namespace": rk.namespace,
-                    "robot": rk.robot,
-                    "run": rk.run,
-                    "switched_from": shown["run"] if shown else None,
-                    "pinned": self.pinned_run is not None,
-                    "other_runs": shown["other_runs"] if shown else 0,
-                }
-            ch = self._channel(topic(rk.robot, mt.stream), mt)
-            self.forwarded += 1
+            got = self._admit(key, payload)
+        if got is None:
+            return
+        ch, announce = got
         if announce is not None:
             self._log_run(announce)
             was = f" (was {announce['switched_from']})" if announce["switched_from"] else ""
             print(
-                f"rig foxglove: {rk.robot}/* shows run {rk.run} of namespace {rk.namespace}{was}",
+                f"rig foxglove: {announce['robot']}/* shows run {announce['run']} of namespace "
+                f"{announce['namespace']}{was}",
                 file=sys.stderr,
                 flush=True,
             )
         ch.log(payload, log_time=time.time_ns())
+
+    def _admit(self, key: str, payload: bytes):
+        """(the channel to forward on, the run to announce or None), or None: the message
+        is refused (counted) or of an older run (``other_runs``). Under the lock."""
+        taken = self.intake.decode(key, payload)
+        if taken is None:
+            return None
+        rk = taken.run
+        if rk is None:
+            self.intake.refuse(key, "not a run key")
+            return None
+        name = topic(rk.robot, taken.stream)
+        shown = self.runs.get(rk.robot)
+        announce = None
+        if shown is None or shown["run"] != rk.run:
+            pinned_out = self.pinned_run is not None and rk.run != self.pinned_run
+            if pinned_out or (shown is not None and rk.run < shown["run"]):
+                self.other_runs += 1
+                if shown:
+                    shown["other_runs"] += 1
+                return None
+            if shown is None and len(self.channels) + 2 > self.max_channels:
+                self.intake.refuse(key, "too many channels")
+                return None
+            announce = self.runs[rk.robot] = {
+                "namespace": rk.namespace,
+                "robot": rk.robot,
+                "run": rk.run,
+                "switched_from": shown["run"] if shown else None,
+                "pinned": self.pinned_run is not None,
+                "other_runs": shown["other_runs"] if shown else 0,
+            }
+            self.intake.forget(self._keys.pop(rk.robot, ()))
+        elif name not in self.channels and len(self.channels) >= self.max_channels:
+            self.intake.refuse(key, "too many channels")
+            return None
+        if not self.intake.sequence(taken):
+            return None
+        self._keys.setdefault(rk.robot, set()).add(key)
+        ch = self._channel(name, taken.mt)
+        self.forwarded += 1
+        return ch, announce
 
     def _log_run(self, info: dict) -> None:
         with self.lock:
@@ -160,7 +190,13 @@ def main(args) -> int:
         signal.signal(s, lambda *_: stopped.set())
     with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
         bridge = FoxgloveBridge(
-            session, namespace=args.namespace, run=args.run, key_expr=args.key, host=args.host, port=args.port
+            session,
+            namespace=args.namespace,
+            run=args.run,
+            key_expr=args.key,
+            host=args.host,
+            port=args.port,
+            **bounds(args, "max_channels"),
         )
         try:
             which = f"run {args.run}" if args.run else "the newest run of each robot"
@@ -176,7 +212,7 @@ def main(args) -> int:
         finally:
             bridge.close()
     print(
-        f"rig foxglove: forwarded {bridge.forwarded} messages, {bridge.malformed} malformed and "
+        f"rig foxglove: forwarded {bridge.forwarded} messages; {bridge.intake.summary()} and "
         f"{bridge.other_runs} of older runs dropped",
         file=sys.stderr,
     )

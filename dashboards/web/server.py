@@ -14,6 +14,7 @@ import sys
 from contextlib import contextmanager
 
 from dashboards.hub import TelemetryHub
+from telemetry.intake import bounds
 
 
 @contextmanager
@@ -70,6 +71,7 @@ def main(args, views: dict | None = None) -> int:
             display_hz=args.display_hz,
             window_s=args.window_s,
             stale_after_s=args.stale_after_s,
+            **bounds(args, "max_robots"),
         )
         try:
             with dashboard_server(

@@ -21,10 +21,3 @@ def telemetry_options(args) -> dict | None:
         "wait_subscribers_s": args.wait_subscribers,
         "flush_s": args.telemetry_flush_ms * 1e-3,
     }
-
-
-def intake_options(args) -> dict:
-    """A live consumer's bounds from ``--max-keys`` and ``--key-idle-s`` (``telemetry.intake``),
-    those given (the rest keep the consumer's defaults)."""
-    given = {"max_keys": getattr(args, "max_keys", None), "key_idle_s": getattr(args, "key_idle_s", None)}
-    return {k: v for k, v in given.items() if v is not None}

@@ -29,7 +29,7 @@ def main(args) -> int:
         for what in r.damage:
             print(f"rig record recover: {args.file}: {what}", file=sys.stderr)
         return EXIT_FAILED if r.lost else EXIT_OK
-    from rig.commands.options import intake_options
+    from telemetry.intake import bounds
     from telemetry.session import open_session, resolve_connect, resolve_namespace, run_expr, runs_expr
 
     ns = resolve_namespace(args.namespace)
@@ -44,7 +44,7 @@ def main(args) -> int:
                 rotate_mb=args.rotate_mb,
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
-                **intake_options(args),
+                **bounds(args),
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
             print(

@@ -96,7 +96,7 @@ def test_a_websocket_client_receives_the_newest_run_on_stable_topics():
         "pinned": False,
         "other_runs": runs[0]["other_runs"],
     }
-    assert bridge.malformed == 1 and bridge.forwarded == 1 + len(sent)
+    assert bridge.refused == {"malformed": 1} and bridge.forwarded == 1 + len(sent)
     # the older run's messages were dropped (the last may still have been on its way at the end)
     assert len(sent) - 1 <= bridge.other_runs <= len(sent)
 

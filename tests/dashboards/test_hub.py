@@ -53,7 +53,7 @@ def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
             assert seqs == list(range(n - 2000, n, 10))  # 2 s at 100 Hz: the newest 200, every 10th
             assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["series"]["state"])  # exact values
             assert len(snap["lateness_us"]) == 2000  # every period of the window, not only the shown ones
-            _wait(lambda: hub.malformed == 1)
+            _wait(lambda: hub.refused == {"malformed": 1})
             # a reader that saw everything gets nothing more; the safe state follows the events
             again = hub.snapshot("hub-bot", snap["generation"], snap["kept"], snap["events_seen"])
             assert again["series"]["state"] == [] and not again["reset"]
@@ -63,14 +63,19 @@ def test_the_hub_keeps_a_bounded_decimated_window_and_follows_the_run():
             _wait(lambda: hub.snapshot("hub-bot", 0, {}, 0)["safe_state"] is None)
             assert not hub.snapshot("hub-bot", 0, {}, 0)["stale"]
             _wait(lambda: hub.snapshot("hub-bot", 0, {}, 0)["stale"], timeout=3.0)  # silence is noticed
-            # the controller restarts: its config comes again, a new generation starts empty
+            # the controller restarts: a new run id, its config, a new generation starts empty
             gen = snap["generation"]
+            again_run = "20260101T000001.000Z-0001"
+            pubs = {s: pub_s.publisher(key("t-hub", "hub-bot", again_run, s)) for s in ("state", "config")}
+            while not pubs["state"].matching_status.matching:
+                time.sleep(0.01)
             pubs["config"].put(_config())
             pubs["state"].put(STATE.encode(STATE.blank(seq=0, t=0.0)))
             _wait(lambda: hub.snapshot("hub-bot", gen, {}, 0)["generation"] == gen + 1)
             _wait(lambda: hub.snapshot("hub-bot", gen, {}, 0)["kept"] == {"state": 1})
             fresh = hub.snapshot("hub-bot", gen, snap["kept"], snap["events_seen"])
-            assert fresh["reset"] and [m["seq"] for m in fresh["series"]["state"]] == [0] and fresh["events"] == []
+            assert fresh["reset"] and [m["seq"] for m in fresh["series"]["state"]] == [0]
+            assert [e["kind"] for e in fresh["events"]] == ["run"]  # the switch, said
             assert hub.names() == ["hub-bot"]
         finally:
             hub.close()
@@ -114,7 +119,7 @@ class _Subscribing:
         self.key_expr, self.handler = key_expr, handler
 
 
-def test_the_hub_decimates_by_seq_and_a_restart_starts_a_new_generation():
+def test_the_hub_decimates_by_seq_refuses_a_replayed_seq_and_a_new_run_starts_a_generation():
     session = _Subscribing()
     hub = TelemetryHub(session, namespace="t-dec", display_hz=100.0, window_s=1.0, query_configs=False)
     assert session.key_expr == "t-dec/*/*/*"
@@ -133,13 +138,20 @@ def test_the_hub_decimates_by_seq_and_a_restart_starts_a_new_generation():
     assert [m["seq"] for m in snap["series"]["state"]] == list(range(700, 1200, 5))  # 1 s: the newest 100
     assert all(m["x_ref"] == m["seq"] * 1e-4 for m in snap["series"]["state"])
     assert len(snap["lateness_us"]) == 500  # every period of the window at 500 Hz
-    assert hub.malformed == 2
+    assert hub.refused == {"malformed": 1, "unknown stream": 1}
     put(_Sample(k_("events"), EVENT.encode(EVENT.blank(kind="fault", reason="imu", detail="silent"))))
     assert hub.snapshot("bot", 0, {}, 0)["safe_state"] == "imu"
-    put(_Sample(k_("state"), STATE.encode(STATE.blank(seq=3, t=0.006))))  # seq went back: the run again (a replay)
+    # seq going back on the run's key is a replayed or spoofed message (a new run is a new
+    # run id): refused, and the window stays
+    put(_Sample(k_("state"), STATE.encode(STATE.blank(seq=3, t=0.006))))
+    assert hub.refused["sequence went back"] == 1
+    same = hub.snapshot("bot", snap["generation"], snap["kept"], snap["events_seen"])
+    assert same["generation"] == snap["generation"] and not same["reset"] and same["safe_state"] == "imu"
+    assert same["last"]["seq"] == 1199
+    put(_Sample(key("t-dec", "bot", "20260101T000001.000Z-0001", "state"), STATE.encode(STATE.blank(seq=0))))
     fresh = hub.snapshot("bot", snap["generation"], snap["kept"], snap["events_seen"])
-    assert fresh["generation"] == snap["generation"] + 1 and fresh["reset"]
-    assert fresh["events"] == [] and fresh["safe_state"] is None
+    assert fresh["generation"] == snap["generation"] + 1 and fresh["reset"]  # a newer run id: a new generation
+    assert [e["kind"] for e in fresh["events"]] == ["run"] and fresh["safe_state"] is None
 
 
 def test_the_hub_follows_the_newest_run_says_so_and_a_pinned_hub_keeps_its_run():

@@ -64,7 +64,7 @@ class _Subscribing:
 def _hub():
     session = _Subscribing()
     hub = TelemetryHub(session, namespace="t-v", display_hz=1000.0, query_configs=False)
-    return hub, lambda stream, payload: session.handler(_Sample(key("t-v", "bot", RUN, stream), payload))
+    return hub, lambda stream, payload, run=RUN: session.handler(_Sample(key("t-v", "bot", run, stream), payload))
 
 
 def _config(view: View | None = None, **extra) -> bytes:
@@ -128,12 +128,13 @@ def test_the_view_reaches_the_hub_through_the_config(monkeypatch):
     put("cart", CART.encode(CART.blank(seq=0, pos=0.5)))
     snap = hub.snapshot("bot", -1, {}, 0)
     assert snap["view"] == CART_VIEW and snap["kind"] == "cart"
-    put("config", _config())  # the next run's config, from an older publisher: no view
+    later, last = "20260101T000001.000Z-0001", "20260101T000002.000Z-0002"  # the next runs of bot
+    put("config", _config(), later)  # the next run's config, from an older publisher: no view
     assert hub.snapshot("bot", -1, {}, 0)["view"] is None
     bad = {**CART_VIEW.to_dict(), "plots": 7}
-    put("config", CONFIG.encode({**CONFIG.decode(_config()), "view": bad}))  # a malformed view
+    put("config", CONFIG.encode({**CONFIG.decode(_config()), "view": bad}), last)  # a malformed view
     snap = hub.snapshot("bot", -1, {}, 0)
-    assert snap["view"] is None and snap["config"]["view"] == bad and hub.bad_views == 1 and hub.malformed == 0
+    assert snap["view"] is None and snap["config"]["view"] == bad and hub.bad_views == 1 and hub.refused == {}
 
 
 def test_a_made_up_kind_gets_exactly_the_plots_its_view_names(monkeypatch):
