@@ -7,6 +7,12 @@ made before run ids has ``rig/<robot>/<stream>`` and reads the same, as one run.
 readers take whatever namespace and run the file holds; where it holds several runs of
 the robot they need ``run=`` (and ``robot=`` where several robots publish the stream).
 ``replay`` republishes on the recorded keys, or moves the runs into ``namespace=``.
+
+Both read in the file's order (the order the recorder received the messages) and take
+every message through ``telemetry.intake``, as the live consumers do: a message the
+file holds that is not a valid one, out of range, or out of order on its key (a spoofed
+or replayed message a recorder of before the intake kept) is counted by why and by key
+and skipped, and the rest is read on.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import numpy as np
 import zenoh
 from mcap.reader import make_reader
 
+from telemetry.intake import Intake
 from telemetry.schemas import LOOP, MESSAGE_TYPES, MalformedPayload
 from telemetry.session import LEGACY_RUN, RunKey, new_run_id, parse_key, resolve_namespace
 
@@ -42,12 +49,13 @@ def readable(path: str | Path, tmp_dir: Path):
         return r.path, r
 
 
-def messages(path: str | Path, key_expr: str | None = None):
-    """(topic, log_time_ns, publish_time_ns, payload) of every message, in log-time order."""
+def messages(path: str | Path, key_expr: str | None = None, *, log_time_order: bool = False):
+    """(topic, log_time_ns, publish_time_ns, payload) of every message, in the file's
+    order (the order received), or in log-time order."""
     want = zenoh.KeyExpr(key_expr) if key_expr else None
     wanted: dict[str, bool] = {}  # per topic, decided once
     with open(path, "rb") as f:
-        for _, channel, msg in make_reader(f).iter_messages(log_time_order=True):
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=log_time_order):
             topic = channel.topic
             ok = wanted.get(topic)
             if ok is None:
@@ -65,15 +73,21 @@ def replay(
     key_expr: str | None = None,
     namespace: str | None = None,
     stop=lambda: False,
+    intake: Intake | None = None,
 ) -> int:
     """Republish a recording on its own keys (``key_expr`` selects among them), or in
     ``namespace`` (each run keeps its robot, run id and streams). A recording made
     before run ids (``rig/<robot>/<stream>``) goes to ``namespace`` (default: the
     resolved one, ``RIG_NAMESPACE`` or the default) under a run id made from its first
     message's time. ``speed`` scales the original spacing of the messages (log times);
-    ``None`` publishes as fast as possible. Returns the number of messages published."""
+    ``None`` publishes as fast as possible. ``loop``: each pass after the first is a new
+    run of each robot (a new run id: its sequence numbers start again, which on the same
+    keys every consumer would refuse). What ``intake`` (default: a new one) refuses is
+    skipped, and counted there. Returns the number of messages published."""
     pubs: dict[str, object] = {}
     legacy_run: list[str] = []
+    again: dict[str, str] = {}  #: a looped pass's run ids: recorded run -> the pass's
+    intake = Intake() if intake is None else intake
     n = 0
 
     def moved(topic: str, rx_ns: int) -> str:
@@ -84,14 +98,18 @@ def replay(
         if rk.run == LEGACY_RUN:
             if not legacy_run:
                 legacy_run.append(new_run_id(rx_ns or None))
-            return RunKey(namespace or resolve_namespace(), rk.robot, legacy_run[0]).key(stream)
-        return RunKey(namespace, rk.robot, rk.run).key(stream) if namespace else topic
+            return RunKey(namespace or resolve_namespace(), rk.robot, again.get("", legacy_run[0])).key(stream)
+        run = again.setdefault(rk.run, new_run_id()) if passes else rk.run
+        return RunKey(namespace or rk.namespace, rk.robot, run).key(stream) if namespace or passes else topic
 
+    passes = 0
     while True:
         t_first = wall0 = None
         for topic, log_ns, rx_ns, payload in messages(path, key_expr):
             if stop():
                 return n
+            if intake.take(topic, payload) is None:
+                continue
             if speed is not None:
                 if t_first is None:
                     t_first, wall0 = log_ns, time.perf_counter()
@@ -105,6 +123,12 @@ def replay(
             n += 1
         if not loop:
             return n
+        passes += 1
+        pubs.clear()  # the next pass: new run ids, new keys
+        again.clear()
+        if legacy_run:
+            again[""] = new_run_id()
+        intake.forget(list(intake.last))
 
 
 def run_messages(path: str | Path, streams, robot: str | None = None, run: str | None = None):
@@ -149,7 +173,11 @@ def stream_messages(
             f"{path}: no {stream} messages"
             + (f" for robot {robot!r}" if robot else "")
             + (f" in run {run!r}" if run else "")
-            + (f" ({counts['malformed']} malformed)" if counts["malformed"] else "")
+            + (
+                f" ({', '.join(f'{n} {why}' for why, n in sorted(counts['refused'].items()))})"
+                if counts["refused"]
+                else ""
+            )
         )
     return rows, counts
 
@@ -157,33 +185,50 @@ def stream_messages(
 def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list[dict], dict]:
     """``stream_messages``, where a recording without a well-formed message of the
     stream gives no rows (the counts' topic, namespace, robot and run then None where
-    nothing was seen)."""
-    mt = MESSAGE_TYPES[stream]
-    rows, topic_seen, bad, gaps, last_seq = [], None, 0, 0, None
+    nothing was seen). Counts: ``malformed``, and every refusal of the intake by why
+    (``refused``, malformed ones too) and by key (``refused_keys``)."""
+    rows, topic_seen, gaps, last_seq = [], None, 0, None
+    intake = Intake()  # a file is read once: no key gives its place
     seen: RunKey | None = None
     for rk, _, topic, _, _, payload in run_messages(path, (stream,), robot, run):
         if seen is None:
             seen, topic_seen = rk, topic
         elif rk != seen:
             raise _one_run(path, stream, seen, rk)
-        try:
-            m = mt.decode(payload)
-        except MalformedPayload:
-            bad += 1
+        taken = intake.take(topic, payload, stream)
+        if taken is None:
             continue
+        m = taken.msg
         if last_seq is not None and m["seq"] != last_seq + 1:
             gaps += 1
         last_seq = m["seq"]
         rows.append(m)
     return rows, {
         "messages": len(rows),
-        "malformed": bad,
+        "malformed": intake.refused.get("malformed", 0),
+        "refused": dict(intake.refused),
+        "refused_keys": intake.by_key,
         "sequence_gaps": gaps,
         "topic": topic_seen,
         "namespace": None if seen is None else seen.namespace,
         "robot": None if seen is None else seen.robot,
         "run": None if seen is None else seen.run,
     }
+
+
+def faults(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[list[dict], bool, dict]:
+    """The faults one run latched (its ``events`` stream's ``fault`` events: t, reason,
+    detail, period), whether it was still latched at its last event (no ``rearmed``
+    after the last fault), and the events stream's counts (``stream_messages``')."""
+    rows, counts = _stream(path, "events", robot, run)
+    found = [{k: e[k] for k in ("t", "reason", "detail", "period")} for e in rows if e["kind"] == "fault"]
+    latched = False
+    for e in rows:
+        if e["kind"] == "fault":
+            latched = True
+        elif e["kind"] == "rearmed":
+            latched = False
+    return found, latched, counts
 
 
 def column(rows: list[dict], name: str) -> np.ndarray:

@@ -2,7 +2,13 @@
 holds (the WMR's ``state`` stream: ``rig run``'s; the pendulum's ``balance`` and ``imu``:
 ``rig reproduce pendulum``'s measures; the arm's ``joints``: ``rig control``'s tracking
 metrics and joint RMSEs, ``rig reproduce manipulator``'s chattering); and ``rig replay
-FILE``: the recording republished on its keys with its timing."""
+FILE``: the recording republished on its keys with its timing.
+
+Both read what they can and say what they skipped (``telemetry.intake``'s refusals by
+why and by key; a damaged file's lost chunks). ``rig report`` exits 2 when nothing can
+be read, 1 when it skipped anything or the run latched a fault (its ``events`` stream's
+faults are listed: ``faults`` in the JSON), 0 when the recording is clean.
+"""
 
 from __future__ import annotations
 
@@ -19,19 +25,67 @@ from rig.analysis.results import dumps, write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
-from telemetry.schemas import CONFIG, MalformedPayload
 
 
 def _config(path, counts: dict) -> dict:
-    """The config message of the run whose stream ``counts`` describe."""
+    """The config message of the run whose stream ``counts`` describe (the first that
+    passes the intake's checks)."""
+    from telemetry.intake import Intake
     from telemetry.replay import run_messages
 
-    for *_, payload in run_messages(path, ("config",), counts["robot"], counts["run"]):
-        try:
-            return CONFIG.decode(payload)
-        except MalformedPayload:
-            continue
+    intake = Intake()
+    for _, _, topic, _, _, payload in run_messages(path, ("config",), counts["robot"], counts["run"]):
+        taken = intake.decode(topic, payload, "config")
+        if taken is not None:
+            if not isinstance(taken.msg["document"].get("run", {}), dict):
+                taken.msg["document"] = {}  # its run table is not one: none (the report reads it)
+            return taken.msg
     return {}
+
+
+def _verdict(args, summary: dict, counts: list[dict]) -> tuple[int, list[str]]:
+    """Add what the report skipped (``skipped``: the intake's refusals over ``counts``,
+    by why and by key, and the damage) and the run's faults (``faults``, ``latched``)
+    to ``summary``; the exit code (1: anything skipped or a fault latched) and the text
+    lines that say so."""
+    from telemetry.intake import OTHER_KEYS
+    from telemetry.replay import faults
+
+    c0 = counts[0]
+    found, latched, ev = faults(args.file, c0["robot"], c0["run"])
+    why: dict[str, int] = {}
+    keys: dict[str, dict] = {}
+    for c in (*counts, ev):
+        for w, n in c["refused"].items():
+            why[w] = why.get(w, 0) + n
+        for k, ws in c["refused_keys"].items():
+            if k in keys or len(keys) < 16 or k == OTHER_KEYS:  # the report names a few keys
+                into = keys.setdefault(k, {})
+            else:
+                into = keys.setdefault(OTHER_KEYS, {})
+            for w, n in ws.items():
+                into[w] = into.get(w, 0) + n
+    damage = getattr(args, "damage", None)
+    summary["skipped"] = {
+        "messages": sum(why.values()),
+        "by_why": why,
+        "by_key": keys,
+        "damage": None if damage is None else damage.summary(),
+    }
+    summary["faults"], summary["latched"] = found, latched
+    lines = []
+    if why:
+        listed = ", ".join(f"{w}: {n}" for w, n in sorted(why.items()))
+        named = "; ".join(f"{k} ({', '.join(f'{w} {n}' for w, n in sorted(ws.items()))})" for k, ws in keys.items())
+        lines.append(f"  skipped {sum(why.values())} messages ({listed}) on {named}")
+    if found:
+        first = found[0]
+        lines.append(
+            f"  {len(found)} fault{'s' if len(found) > 1 else ''} latched; first at t = {first['t']:.4g} s "
+            f"(period {first['period']}): {first['reason']}: {first['detail']}"
+            + ("; still latched at the end" if latched else "; re-armed after")
+        )
+    return (EXIT_FAILED if why or found or damage is not None else EXIT_OK), lines
 
 
 #: the per-period stream that says which robot a recording holds
@@ -42,11 +96,18 @@ def _kind(path, robot: str | None, run: str | None) -> str:
     """The kind of the robot the recording holds (of ``robot``, in ``run``, where given),
     from the per-period streams it publishes; ValueError if there is none, or several
     robots or runs of different kinds to choose from."""
+    from telemetry.intake import Intake
     from telemetry.replay import run_messages
 
+    intake = Intake()
+    sound: dict[str, set] = {}  #: robots with a sound message at least (a flood's junk keys have none)
     found: dict[str, set] = {}
-    for rk, stream, *_ in run_messages(path, tuple(PULSES), robot, run):
-        found.setdefault(rk.robot, set()).add(stream)
+    for rk, stream, topic, _, _, payload in run_messages(path, tuple(PULSES), robot, run):
+        if stream not in sound.get(rk.robot, ()) and intake.decode(topic, payload, stream) is not None:
+            sound.setdefault(rk.robot, set()).add(stream)
+        if len(found) < 16 or rk.robot in found:
+            found.setdefault(rk.robot, set()).add(stream)
+    found = sound or found  # none sound: the stream's reader says what is wrong with them
     if not found:
         where = (f" for robot {robot!r}" if robot else "") + (f" in run {run!r}" if run else "")
         raise ValueError(
@@ -74,6 +135,7 @@ def report(args) -> int:
     with tempfile.TemporaryDirectory(prefix="rig-report-") as tmp:
         try:
             path, damage = readable(args.file, Path(tmp))
+            args.damage = damage
             if damage is not None:
                 print(f"rig report: {args.file}: {damage.summary()}; reporting what survives", file=sys.stderr)
                 args.file = str(path)
@@ -82,7 +144,7 @@ def report(args) -> int:
         except (OSError, ValueError, McapError, RecorderError) as exc:
             print(f"rig report: {exc}", file=sys.stderr)
             return EXIT_USAGE
-    return EXIT_FAILED if damage is not None and code == EXIT_OK else code
+    return code
 
 
 def _wmr_report(args) -> int:
@@ -115,6 +177,7 @@ def _wmr_report(args) -> int:
         "delivery_latency": delivery_latency(args.file, counts["robot"], counts["run"]),
         "figures": [str(p) for p in plot_run(result, out)],
     }
+    code, said = _verdict(args, summary, [counts])
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
@@ -135,8 +198,10 @@ def _wmr_report(args) -> int:
                 f"  delivery latency, sample time -> recorder: p50 {lat['p50_us']:.0f} us, "
                 f"p99 {lat['p99_us']:.0f} us, max {lat['max_us']:.0f} us"
             )
+        for line in said:
+            print(line)
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
-    return EXIT_OK
+    return code
 
 
 def _pendulum_report(args) -> int:
@@ -167,10 +232,11 @@ def _pendulum_report(args) -> int:
         "delivery_latency": delivery_latency(args.file, counts["balance"]["robot"], counts["balance"]["run"]),
         "figures": [str(rp.plot({name: log}, out))],
     }
+    code, said = _verdict(args, summary, [counts["balance"], counts["imu"]])
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
-        return EXIT_OK
+        return code
     iv, v = summary["table_iv"], summary["table_v"]
     print(
         f"{name} on {summary['scenario']} (pendulum) from {args.recording}: {counts['periods']} periods "
@@ -192,8 +258,10 @@ def _pendulum_report(args) -> int:
             f"  tilt RMS in the 2 s after each step: Kalman {st['kalman_rms_deg']:.3g} deg, accelerometer "
             f"{st['accel_rms_deg']:.3g} deg ({st['ratio']:.2f} x)"
         )
+    for line in said:
+        print(line)
     print(f"  wrote {out / 'results.json'} and {summary['figures'][0]}")
-    return EXIT_OK
+    return code
 
 
 #: the learned parameters' norms of the joints stream, as ``Scheme.norms()`` names them
@@ -268,10 +336,11 @@ def _arm_report(args) -> int:
         warnings.filterwarnings("ignore", "No artists with labels", UserWarning)
         noise = float(document.get("run", {}).get("noise_variance", 0.0))
         summary["figures"].append(str(rm.plot({name: log}, noise, out)))
+    code, said = _verdict(args, summary, [counts, loop_counts])
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
-        return EXIT_OK
+        return code
     m, arm = metrics, summary["arm"]
 
     def f(v, spec=".4g"):
@@ -316,11 +385,16 @@ def _arm_report(args) -> int:
             f"  delivery latency, sample time -> recorder: p50 {lat['p50_us']:.0f} us, "
             f"p99 {lat['p99_us']:.0f} us, max {lat['max_us']:.0f} us"
         )
+    for line in said:
+        print(line)
     print(f"  wrote {out / 'results.json'} and {summary['figures'][0]}")
-    return EXIT_OK
+    return code
 
 
 def replay(args) -> int:
+    """Exit 2 when nothing can be read, 1 when something was skipped (damage, refused
+    messages: said in a line), 0 when everything was replayed."""
+    from telemetry.intake import Intake
     from telemetry.recorder import RecorderError
     from telemetry.replay import readable
     from telemetry.replay import replay as run_replay
@@ -336,6 +410,7 @@ def replay(args) -> int:
     if damage is not None:
         print(f"rig replay: {args.file}: {damage.summary()}; replaying what survives", file=sys.stderr)
     stopped = []
+    intake = Intake()
     old = {s: signal.signal(s, lambda *_: stopped.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
@@ -347,6 +422,7 @@ def replay(args) -> int:
                 key_expr=args.key,
                 namespace=args.namespace,
                 stop=lambda: bool(stopped),
+                intake=intake,
             )
     except (OSError, ValueError) as exc:
         print(f"rig replay: {exc}", file=sys.stderr)
@@ -356,4 +432,7 @@ def replay(args) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     print(f"replayed {n} messages from {args.file}")
-    return EXIT_FAILED if damage is not None else EXIT_OK
+    if intake.refused:
+        keys = ", ".join(sorted(intake.by_key)[:8]) + (", ..." if len(intake.by_key) > 8 else "")
+        print(f"rig replay: {args.file}: {intake.summary()}, skipped (on {keys})", file=sys.stderr)
+    return EXIT_FAILED if damage is not None or intake.refused else EXIT_OK

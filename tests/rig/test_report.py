@@ -70,7 +70,7 @@ def _write(sink, robot: str, run: str, periods: int = N, junk: dict | None = Non
 def _report(path, tmp_path, *extra, capsys):
     rc = main(["report", str(path), "--out", str(tmp_path / "out"), "--json", *extra])
     cap = capsys.readouterr()
-    return rc, (json.loads(cap.out) if rc == 0 else None), cap.err
+    return rc, (json.loads(cap.out) if rc in (0, 1) and cap.out else None), cap.err
 
 
 def _by_hand(msgs: list[dict], q: tuple[str, str] = ("q1_true", "q2_true")) -> dict:
@@ -96,9 +96,17 @@ def test_malformed_joints_payloads_are_counted_and_the_rest_is_analysed(tmp_path
     _write(sink, "arm-bot", RA, junk={-1: b'{"seq": 0}', 100: b"\x00not json"})
     sink.close()
     rc, out, err = _report(path, tmp_path, capsys=capsys)
-    assert rc == 0, err
+    assert rc == 1, err  # it skipped something
     c = out["counts"]["joints"]
     assert (c["messages"], c["malformed"], c["sequence_gaps"]) == (N - 1, 2, 1)  # period 100 lost: one gap
+    joints = key("t-rep", "arm-bot", RA, "joints")
+    assert out["skipped"] == {
+        "messages": 2,
+        "by_why": {"malformed": 2},
+        "by_key": {joints: {"malformed": 2}},
+        "damage": None,
+    }
+    assert out["faults"] == [] and out["latched"] is False
     assert (out["controller"], out["rate_hz"], out["metrics_from"], out["metrics_unit"]) == (
         "T3",
         100.0,
@@ -126,9 +134,10 @@ def test_malformed_joints_payloads_are_counted_and_the_rest_is_analysed(tmp_path
     }
     assert out["loop"]["periods"] == N and out["loop"]["missed"] == 2 and out["counts"]["loop"]["messages"] == 1
     # the text report says the same
-    assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 0
+    assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 1
     text = capsys.readouterr().out
     assert f"{N - 1} joints messages (2 malformed skipped, 1 gaps in the sequence)" in text
+    assert f"  skipped 2 messages (malformed: 2) on {joints} (malformed 2)" in text
     assert f"rms {hand['rms_mrad']:.4g}" in text and "loop: 401 periods, 1 overruns, 2 missed" in text
 
 
@@ -238,3 +247,59 @@ def test_a_damaged_recording_is_reported_as_far_as_it_survives_and_exits_1(tmp_p
         assert main(cmd) == 2
         err = capsys.readouterr().err
         assert "not an MCAP file" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_spoofed_messages_are_skipped_and_named_and_a_latched_fault_is_exit_1(tmp_path, capsys):
+    """Three well-typed joints messages a recorder of before the intake kept (seq going
+    back, t = 1e300, seq up but t back: once 't decreased' killed the report) are skipped
+    with their key and said: the metrics are those of the genuine run, exit 1. A clean
+    run is exit 0 with nothing skipped; the same run with a fault on its events stream
+    is exit 1 with the fault listed."""
+    from telemetry.schemas import EVENT
+
+    joints = key("t-rep", "arm-bot", RA, "joints")
+    spoofed = tmp_path / "spoofed.mcap"
+    sink = McapSink(spoofed, {})
+    _write(sink, "arm-bot", RA)
+    cid = sink.channel(joints, "joints")
+    for seq, t in ((3, 0.03), (N + 1, 1e300), (N + 5, 0.5)):
+        sink.write(cid, seq, 0, 0, JOINTS.encode({**_joints(N - 1), "seq": seq, "t": t}))
+    sink.close()
+    rc, out, err = _report(spoofed, tmp_path, capsys=capsys)
+    assert rc == 1, err
+    why = {"sequence went back": 1, "time out of range": 1, "time went back": 1}
+    assert out["skipped"]["by_why"] == why and out["skipped"]["by_key"] == {joints: why}
+    assert out["periods"] == N
+    hand = _by_hand([_joints(k) for k in range(N)])
+    assert out["metrics"]["rms_mrad"] == pytest.approx(hand["rms_mrad"], rel=1e-12)
+    assert main(["report", str(spoofed), "--out", str(tmp_path / "text")]) == 1
+    text = capsys.readouterr().out
+    assert (
+        f"skipped 3 messages (sequence went back: 1, time out of range: 1, time went back: 1) on {joints} "
+        "(sequence went back 1, time out of range 1, time went back 1)" in text
+    )
+
+    clean = tmp_path / "clean.mcap"
+    sink = McapSink(clean, {})
+    _write(sink, "arm-bot", RA)
+    sink.close()
+    rc, out, err = _report(clean, tmp_path, capsys=capsys)
+    assert rc == 0, err
+    assert out["skipped"]["messages"] == 0 and out["faults"] == [] and out["latched"] is False
+
+    faulted = tmp_path / "faulted.mcap"
+    sink = McapSink(faulted, {})
+    _write(sink, "arm-bot", RA)
+    ev = sink.channel(key("t-rep", "arm-bot", RA, "events"), "events")
+    fault = EVENT.blank(seq=0, t=1.0, kind="fault", reason="stale", detail="encoder silent", period=100)
+    sink.write(ev, 0, 10**9, 0, EVENT.encode(fault))
+    sink.write(ev, 1, 2 * 10**9, 0, EVENT.encode(EVENT.blank(seq=1, t=2.0, kind="rearmed", reason="stale", period=200)))
+    sink.close()
+    rc, out, err = _report(faulted, tmp_path, capsys=capsys)
+    assert rc == 1, err
+    assert out["skipped"]["messages"] == 0 and out["latched"] is False
+    assert out["faults"] == [{"t": 1.0, "reason": "stale", "detail": "encoder silent", "period": 100}]
+    assert main(["report", str(faulted), "--out", str(tmp_path / "text2")]) == 1
+    assert "1 fault latched; first at t = 1 s (period 100): stale: encoder silent; re-armed after" in (
+        capsys.readouterr().out
+    )

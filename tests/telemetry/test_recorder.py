@@ -353,8 +353,13 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
         seqs = [m[2] for m in msgs if _is(m[0], "rt-bot", stream)]
         assert sorted(seqs) == list(range(len(seqs))), stream  # none missing (read in log-time order)
     assert len([m for m in msgs if _is(m[0], "rt-bot", "state")]) == run["periods"]
-    assert main(["report", str(path), "--out", str(tmp_path / "report"), "--json"]) == 0
+    # exit 1 when the run latched a fault (on this shared machine a real-time run may: a
+    # deadline, a stale reading), else 0; the faults the report lists are the run's own
+    rc = main(["report", str(path), "--out", str(tmp_path / "report"), "--json"])
     rep = json.loads(capsys.readouterr().out)
+    assert rc == (1 if run["faults"] else 0) and rep["skipped"]["messages"] == 0
+    assert [(f["reason"], f["period"]) for f in rep["faults"]] == [(f["reason"], f["period"]) for f in run["faults"]]
+    assert rep["latched"] == (run["safe_state"] is not None)
     assert rep["metrics"] == run["metrics"]
     lat = rep["delivery_latency"]  # figures, not a pass mark: only that they are there and causal
     assert lat["messages"] == run["periods"] and 0 < lat["p50_us"] <= lat["p99_us"] <= lat["max_us"]
