@@ -315,3 +315,96 @@ def test_the_foxglove_bridge_under_a_flood_forwards_every_good_message_with_boun
     _flat(r)
     assert got == r["runs"][key(ns, ROBOT, RUN, "state")][1:]  # every good one sent after the client subscribed
     print(f"bridge: {N_FLOOD} flood payloads in {r['took_s']:.1f} s; rss {r['warm'][1]:.0f} -> {r['end'][1]:.0f} MB")
+
+
+class _Collecting:
+    """The session side replay uses: publishers that keep what was put on them."""
+
+    def __init__(self) -> None:
+        self.put: list[tuple[str, bytes]] = []
+
+    def publisher(self, k):
+        collected = self.put
+
+        class P:
+            def put(self, payload):
+                collected.append((k, payload))
+
+        return P()
+
+
+def _recording(path, runs: dict, items: list) -> None:
+    """The good run with ``items`` between its state messages, as a recorder of before
+    the intake kept them."""
+    from telemetry.recorder import McapSink
+
+    sink = McapSink(path, {})
+    chans: dict[str, int] = {}
+    ns = next(iter(runs)).split("/")[0]
+    state, events = key(ns, ROBOT, RUN, "state"), key(ns, ROBOT, RUN, "events")
+
+    def write(k: str, p: bytes, seq: int = 0) -> None:
+        if k not in chans:
+            stream = k.rsplit("/", 1)[-1]
+            chans[k] = sink.channel(k, stream if stream in ("config", "state", "events") else "state")
+        sink.write(chans[k], seq, seq * 1_000_000, 0, p)
+
+    for k, payloads in runs.items():
+        write(k, payloads[0])
+    per = len(items) // (N_GOOD - 1) + 1
+    for seq, p in enumerate(runs[state][1:], 1):
+        write(state, p, seq)
+        if seq % 200 == 0:
+            write(events, runs[events][seq // 200])
+        for k, bad, _ in items[(seq - 1) * per : seq * per]:
+            write(k, bad)
+    sink.close()
+
+
+N_REPORT = (
+    10_000  #: of the flood in the recording rig report reads (it reads a file six times, mcap's reader is Python)
+)
+
+
+@pytest.mark.slow  # CPU only: 10^5 messages written and replayed, rig report on 10^4 and on a clean file (about 10 s)
+def test_replay_and_report_on_a_flooded_recording_keep_the_good_run_and_say_what_they_skipped(tmp_path, capsys):
+    """Recordings that hold the flood (as a recorder of before the intake kept it):
+    replay republishes the good run whole and the new robots' messages within its
+    intake's bounds, and counts the rest by why; rig report on the good robot reports
+    the good run exactly as from a clean recording, says what it skipped by why and by
+    key, and exits 1. Replay takes the 10^5; the report N_REPORT of them."""
+    import json
+
+    from rig.cli import main
+    from telemetry.intake import MAX_KEYS, Intake
+    from telemetry.replay import replay
+
+    ns = "t-flood-file"
+    runs, items = good(ns), flood(ns)
+    _recording(tmp_path / "flooded.mcap", runs, items)
+    s = _Collecting()
+    intake = Intake()
+    published = replay(s, tmp_path / "flooded.mcap", speed=None, intake=intake)
+    for k, payloads in runs.items():
+        assert [p for kk, p in s.put if kk == k] == payloads, k
+    taken_new = MAX_KEYS - len(runs)
+    assert published == sum(map(len, runs.values())) + taken_new
+    assert intake.refused == expected(items, "too many keys", taken_new)
+    assert len(intake.last) == MAX_KEYS and len(intake.by_key) <= MAX_KEYS + 1
+
+    some = items[:N_REPORT]
+    _recording(tmp_path / "some.mcap", runs, some)
+    _recording(tmp_path / "clean.mcap", runs, [])
+    reports = {}
+    for name in ("clean", "some"):
+        rc = main(["report", str(tmp_path / f"{name}.mcap"), "--robot", ROBOT, "--out", str(tmp_path / name), "--json"])
+        reports[name] = rc, json.loads(capsys.readouterr().out)
+    (rc_clean, clean), (rc, flooded) = reports["clean"], reports["some"]
+    assert rc_clean == 0 and clean["skipped"]["messages"] == 0
+    assert rc == 1 and flooded["metrics"] == clean["metrics"] and flooded["counts"]["messages"] == N_GOOD
+    mine = {key(ns, ROBOT, RUN, s) for s in ("state", "events")}  # the streams the report reads
+    want: dict[str, int] = {}
+    for k, _, why in some:
+        if k in mine:
+            want[why] = want.get(why, 0) + 1
+    assert flooded["skipped"]["by_why"] == want and set(flooded["skipped"]["by_key"]) == mine
