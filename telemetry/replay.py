@@ -87,6 +87,15 @@ def replay(
     pubs: dict[str, object] = {}
     legacy_run: list[str] = []
     again: dict[str, str] = {}  #: a looped pass's run ids: recorded run -> the pass's
+    before: dict[str, str] = {}  #: the previous pass's (a pass's run id sorts after it: a newer run)
+
+    def later(run: str) -> str:
+        rid = new_run_id()
+        while rid <= before.get(run, run):  # the same millisecond: wait for the next
+            time.sleep(1e-3)
+            rid = new_run_id()
+        return rid
+
     intake = Intake() if intake is None else intake
     n = 0
 
@@ -99,7 +108,9 @@ def replay(
             if not legacy_run:
                 legacy_run.append(new_run_id(rx_ns or None))
             return RunKey(namespace or resolve_namespace(), rk.robot, again.get("", legacy_run[0])).key(stream)
-        run = again.setdefault(rk.run, new_run_id()) if passes else rk.run
+        if passes and rk.run not in again:
+            again[rk.run] = later(rk.run)
+        run = again[rk.run] if passes else rk.run
         return RunKey(namespace or rk.namespace, rk.robot, run).key(stream) if namespace or passes else topic
 
     passes = 0
@@ -124,10 +135,16 @@ def replay(
         if not loop:
             return n
         passes += 1
-        pubs.clear()  # the next pass: new run ids, new keys
+        for pub in pubs.values():  # the next pass: new run ids, new keys
+            undeclare = getattr(pub, "undeclare", None)
+            if undeclare is not None:
+                undeclare()
+        pubs.clear()
+        before.update(again)
         again.clear()
         if legacy_run:
-            again[""] = new_run_id()
+            before.setdefault("", legacy_run[0])
+            again[""] = later("")
         intake.forget(list(intake.last))
 
 
