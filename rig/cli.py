@@ -19,6 +19,33 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be at least 1")
+    return value
+
+
+def _intake_args(p: argparse.ArgumentParser) -> None:
+    """A live consumer's bounds (``telemetry.intake``): keys kept, and when a silent one
+    gives its place."""
+    p.add_argument(
+        "--max-keys",
+        type=_positive_int,
+        help="keys kept a sequence state for; a new key beyond them is refused and counted "
+        "(default: telemetry.intake.MAX_KEYS, 4096)",
+    )
+    p.add_argument(
+        "--key-idle-s",
+        type=_positive_seconds,
+        help="once --max-keys are kept, a key silent this long gives its place to a new one "
+        "(default: telemetry.intake.KEY_IDLE_S, 60 s)",
+    )
+
+
 def _lazy(target: str):
     """A subcommand's entry point ``module:function``, imported only when it runs (so
     ``rig --help`` and one command do not load every library)."""
@@ -322,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="close the chunk and fsync at least this often (the most a crash loses)",
     )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
+    _intake_args(rc)
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.commands.record:main"))
 
@@ -370,6 +398,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="say the data stopped after this long without a message (default 1)",
     )
+    db.add_argument(
+        "--max-robots",
+        type=_positive_int,
+        help="robots followed at once; a new one beyond them is refused and counted, unless one has been "
+        "silent --key-idle-s (default 16: dashboards.hub.MAX_ROBOTS)",
+    )
+    _intake_args(db)
     db.set_defaults(func=_lazy("rig.commands.dashboard:main"))
 
     fx = sub.add_parser("foxglove", help="bridge the rig's Zenoh streams to Foxglove's WebSocket protocol")
@@ -378,6 +413,13 @@ def build_parser() -> argparse.ArgumentParser:
     fx.add_argument("--key", help="subscribe to this key expression instead (default: the namespace's runs)")
     fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     fx.add_argument("--port", type=int, default=8765, help="port (default 8765, Foxglove's)")
+    fx.add_argument(
+        "--max-channels",
+        type=_positive_int,
+        help="Foxglove channels opened at most (a robot's run and one a stream); a key that would need one "
+        "more is refused and counted (default 256: dashboards.foxglove.bridge.MAX_CHANNELS)",
+    )
+    _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 
     k = sub.add_parser("check", help="run scenarios in lockstep and judge their [[acceptance]] criteria")

@@ -29,6 +29,7 @@ def main(args) -> int:
         for what in r.damage:
             print(f"rig record recover: {args.file}: {what}", file=sys.stderr)
         return EXIT_FAILED if r.lost else EXIT_OK
+    from telemetry.intake import bounds
     from telemetry.session import open_session, resolve_connect, resolve_namespace, run_expr, runs_expr
 
     ns = resolve_namespace(args.namespace)
@@ -44,6 +45,7 @@ def main(args) -> int:
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
                 namespace=None if args.key else ns,  # a key of its own: announced in its namespace
+                **bounds(args),
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
             print(
@@ -60,10 +62,8 @@ def main(args) -> int:
     except RecorderError as exc:
         print(f"rig record: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    bad = sum(rec.malformed.values())
-    refused = "".join(f", {n} refused: {why}" for why, n in sorted(rec.refused.items()))
     print(
-        f"recorded {rec.recorded} messages of {rec.received} received ({bad} malformed, skipped{refused}) "
+        f"recorded {rec.recorded} messages of {rec.received} received ({rec.intake.summary()} and skipped) "
         f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}"
     )
     return EXIT_OK
