@@ -48,7 +48,9 @@ kind                 effect                                                    f
 IMU faults (robots with an IMU: the pendulum): ``imu_nan`` (its samples read NaN),
 ``imu_frozen`` (its samples stop updating: the last one before ``t_start`` stays, with its
 old receive time), ``imu_saturation`` (the accelerometer's x axis reads ``accel_ms2``, as a
-sensor at full scale does); each for ``duration_s`` from ``t_start``.
+sensor at full scale does), ``imu_gyro_stuck`` (the gyro's pitch-rate axis, z, holds the
+value it read at ``t_start`` while the others move), ``imu_gyro_bias`` (``gyro_rad_s`` is
+added to the gyro's z axis, a bias step); each for ``duration_s`` from ``t_start``.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ from drivers.interface import Measurement
 SENSOR_KINDS = ("stale", "nan", "encoder_jump", "encoder_frozen", "current_spike")
 PLANT_KINDS = ("motor_stall",)
 RUNTIME_KINDS = ("overrun", "estop", "hang")
-IMU_KINDS = ("imu_nan", "imu_frozen", "imu_saturation")
+IMU_KINDS = ("imu_nan", "imu_frozen", "imu_saturation", "imu_gyro_stuck", "imu_gyro_bias")
 BUS_KINDS = ("can_lost", "can_late", "can_corrupt", "drive_silent", "drive_emcy", "mavlink_garbage", "mavlink_crc")
 HANG_MAX_S = 3600.0  #: the longest hang a scenario may inject (a run must end)
 KINDS = SENSOR_KINDS + PLANT_KINDS + RUNTIME_KINDS + BUS_KINDS + IMU_KINDS
@@ -99,6 +101,8 @@ FIELDS = {
     "imu_nan": ("t_start", "duration_s"),
     "imu_frozen": ("t_start", "duration_s"),
     "imu_saturation": ("t_start", "duration_s", "accel_ms2"),
+    "imu_gyro_stuck": ("t_start", "duration_s"),
+    "imu_gyro_bias": ("t_start", "duration_s", "gyro_rad_s"),
 }
 
 
@@ -117,6 +121,7 @@ class Fault:
     emcy: str = "general"  #: drive_emcy: the error (cia402.EMCY_CODES)
     garbage_bytes: int = 0  #: mavlink_garbage
     accel_ms2: float = 0.0  #: imu_saturation: what the accelerometer's x axis reads
+    gyro_rad_s: float = 0.0  #: imu_gyro_bias: added to the gyro's z axis
 
     def hits(self, node: int) -> bool:
         return self.node in (0, node)
@@ -138,6 +143,7 @@ class Fault:
             "overrun": f" +{self.delay_ms:g} ms",
             "can_late": f" +{self.delay_ms:g} ms",
             "drive_emcy": f" {self.emcy}",
+            "imu_gyro_bias": f" {self.gyro_rad_s:+g} rad/s",
         }.get(self.kind, "")
         if self.kind in BUS_KINDS and "node" in FIELDS[self.kind]:
             extra += f" node {self.node or 'all'}"
@@ -224,6 +230,11 @@ def from_mapping(d: Mapping[str, Any], source: str) -> Fault:
         kw["emcy"] = emcy
     elif kind == "imu_saturation":
         kw["accel_ms2"] = _number(d, source, "accel_ms2", positive=True)
+    elif kind == "imu_gyro_bias":
+        v = d.get("gyro_rad_s")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v == 0:
+            raise _err(source, "gyro_rad_s", v, "expected a non-zero finite rate, rad/s")
+        kw["gyro_rad_s"] = float(v)
     elif kind == "mavlink_garbage":
         kw["garbage_bytes"] = _int(d, source, "garbage_bytes", None, 1, 4096)
     elif kind == "overrun":
@@ -337,6 +348,7 @@ class ImuFaultInjector(FaultInjector):
         super().__init__(faults)
         self.imu = tuple(f for f in faults if f.kind in IMU_KINDS)
         self._frozen = None
+        self._stuck: dict[int, float] = {}  # imu_gyro_stuck: the z rate each fault holds
 
     def __bool__(self) -> bool:
         return bool(self.imu) or super().__bool__()
@@ -354,6 +366,10 @@ class ImuFaultInjector(FaultInjector):
                 frozen = True
             elif f.kind == "imu_nan":
                 s = replace(s, accel=(math.nan,) * 3, gyro=(math.nan,) * 3, valid=False)
+            elif f.kind == "imu_gyro_stuck":
+                s = replace(s, gyro=(*s.gyro[:2], self._stuck.setdefault(id(f), s.gyro[2])))
+            elif f.kind == "imu_gyro_bias":
+                s = replace(s, gyro=(*s.gyro[:2], s.gyro[2] + f.gyro_rad_s))
             else:
                 s = replace(s, accel=(f.accel_ms2, *s.accel[1:]))
         if frozen:

@@ -17,7 +17,11 @@ Each period the watchdog checks the reading the loop is about to use. Any of
                    ``stall_speed_rad_s`` for ``stall_s`` seconds
 ``imu``            the IMU's sample is invalid (NaN, a bad packet's values), saturated
                    (an axis at ``imu_accel_range`` / ``imu_gyro_range``) or older than
-                   ``imu_stale_s`` (a frozen or silent IMU); where the robot has one
+                   ``imu_stale_s`` (a frozen or silent IMU); or inconsistent: its
+                   accelerometer's tilt does not follow its gyro's beyond
+                   ``imu_consistency_deg`` over ``imu_consistency_s`` windows (the
+                   kind's ``imu_consistency`` check, the pendulum's
+                   ``controller.pendulum.consistency``); where the robot has one
 ``deadline``       ``deadline_streak`` deadlines in a row missed
 ``hang``           a period ran past ``hang_periods`` periods (lockstep: ``hang_lockstep_s``
                    of wall time): the supervisor's, from its own thread
@@ -36,7 +40,9 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from drivers.interface import Measurement
 from rig.runtime.bounds import bound, check
@@ -85,6 +91,12 @@ class SafetyConfig:
     imu_stale_s: float = bound(_INF, gt=0)  #: an IMU sample received longer ago than this is stale (inf: off)
     imu_accel_range: float = bound(_INF, gt=0)  #: |a| on any axis at or beyond this: saturated, m/s^2
     imu_gyro_range: float = bound(_INF, gt=0)  #: |w| on any axis at or beyond this: saturated, rad/s
+    #: the IMU consistency check (controller.pendulum.consistency) on, where the robot has one: the
+    #: accelerometer's and the gyro's tilt changes (means over consecutive windows) disagreeing by more
+    #: than imu_consistency_deg is inconsistent; the window, s
+    imu_consistency: bool = bound(True)
+    imu_consistency_deg: float = bound(8.0, gt=0)
+    imu_consistency_s: float = bound(2.0, gt=0)
     hang_periods: float = bound(10.0, gt=0)  #: a real-time period running longer than this many periods is hung
     hang_lockstep_s: float = bound(1.0, gt=0)  #: a lockstep period running longer than this wall time is hung
     stop_timeout_s: float = bound(2.0, gt=0)  #: a stop the loop has not obeyed by then ends the process
@@ -145,6 +157,9 @@ class Watchdog:
         #: above the stall current with the encoder at rest; None while it is not stalling
         self._stall: list = [None, None]
         self.missed_streak = 0  #: deadlines missed in a row
+        #: the kind's IMU consistency check (an ``ImuSample`` in, why it is inconsistent or
+        #: None out), after the sample's own checks; None: the robot has none
+        self.imu_consistency: Callable[[Any], str | None] | None = None
 
     # ------------------------------------------------------------------ inputs
     def rearm(self) -> None:
@@ -233,7 +248,7 @@ class Watchdog:
             return f"IMU sample {1e3 * (now - s.rx):.1f} ms old (limit {1e3 * cfg.imu_stale_s:g} ms)"
         if max(abs(v) for v in a) >= cfg.imu_accel_range or max(abs(v) for v in w) >= cfg.imu_gyro_range:
             return f"IMU saturated (accel {a}, gyro {w})"
-        return None
+        return self.imu_consistency(s) if self.imu_consistency is not None else None
 
     def _motion(self, m: Measurement) -> list:
         """Encoder jump, overcurrent and stall checks of a finite, valid reading: the

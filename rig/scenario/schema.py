@@ -232,6 +232,7 @@ _FAULT_TYPES: dict[str, tuple[Any, dict]] = {
     "emcy": (choice(EMCY_CODES), {}),
     "garbage_bytes": (Integer, {"ge": 1, "le": 4096}),
     "accel_ms2": (Real, {"gt": 0}),
+    "gyro_rad_s": (Real, {}),
 }
 #: fields a kind needs (every kind: t_start)
 _FAULT_REQUIRED = {
@@ -241,6 +242,7 @@ _FAULT_REQUIRED = {
     "overrun": ("delay_ms", "duration_s"),
     "mavlink_garbage": ("garbage_bytes",),
     "imu_saturation": ("accel_ms2",),
+    "imu_gyro_bias": ("gyro_rad_s",),
 }
 
 
@@ -252,6 +254,8 @@ class FaultTable(Section):
     def _nonzero_jump(self) -> FaultTable:
         if getattr(self, "kind", None) == "encoder_jump" and getattr(self, "counts", 0.0) == 0:
             raise _why("expected a non-zero finite number of counts", key="counts", value=0)
+        if getattr(self, "kind", None) == "imu_gyro_bias" and getattr(self, "gyro_rad_s", 0.0) == 0:
+            raise _why("expected a non-zero finite rate, rad/s", key="gyro_rad_s", value=0)
         return self
 
 

@@ -13,8 +13,10 @@ capture); ``[lq]`` the Bryson bounds (``LqWeights``), ``[fuzzy]`` FLC1-FLC3's un
 robot (``PendulumEmulatorConfig``: ``[emulator.robot]`` Table VI, ``[emulator.imu]``,
 ``[emulator.encoder]``, ``[emulator.current_sensor]``, supply_v, imu_l, seed);
 ``[safety]`` any ``SafetyConfig`` field (the IMU checks: imu_stale_s, imu_accel_range,
-imu_gyro_range); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan, imu_frozen,
-imu_saturation, the encoder/current faults, overrun, estop). Errors name the file, the
+imu_gyro_range, and imu_consistency(_deg, _s): ``controller.pendulum.consistency``, fed
+the stationary capture first); ``[realtime]``; ``[[fault]]`` (the IMU faults imu_nan,
+imu_frozen, imu_saturation, imu_gyro_stuck, imu_gyro_bias, the encoder/current faults,
+overrun, estop). Errors name the file, the
 field and the value.
 """
 
@@ -79,6 +81,7 @@ def load(path: Path):
 
 def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float | None = None, realtime=None):
     """(hardware, ControlLoop) for the scenario; the hardware is open: close it (``with hw``)."""
+    from controller.pendulum.consistency import TiltConsistency
     from controller.pendulum.controllers import PendulumControllerConfig
     from controller.pendulum.runtime import PendulumSteps, RuntimePendulumController
 
@@ -115,12 +118,23 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
         ctrl.calibrate(hw.capture)
         rad_per_count = 2 * math.pi / (cfg.counts_per_motor_rev * cfg.robot.k)
         duration = duration_s if duration_s is not None else run.duration_s
+        watchdog = Watchdog(sc.safety, period, rad_per_count)
+        if sc.safety.imu_consistency:
+            tilt = ctrl.inner.estimator.tilt
+            consistency = TiltConsistency(
+                sc.safety.imu_consistency_s,
+                math.radians(sc.safety.imu_consistency_deg),
+                cfg.tilt.rate_hz,
+                lambda: tilt.bias,
+            )
+            consistency.prime(hw.capture)
+            watchdog.imu_consistency = consistency.check
         loop = make_loop(
             hw,
             ctrl,
             PendulumSteps(run.step_s, run.v_steps, run.sigma_steps),
             clock=ticker,
-            watchdog=Watchdog(sc.safety, period, rad_per_count),
+            watchdog=watchdog,
             duration_s=duration,
             faults=sc.faults,
             monitor=PlanarTracking(run.max_position_error_m),
