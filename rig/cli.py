@@ -283,6 +283,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="--mavlink: the gyro's resolution, rad/s a digit (0: not quantised)",
     )
     cal.add_argument("--seed", type=int, help="the emulated pendulum's noise seed (default: the scenario's)")
+    cal.add_argument(
+        "--rocked-seconds",
+        type=float,
+        default=0.0,
+        help="a second capture this long with the robot rocked about its axle, forward first: the IMU's "
+        "mounting, printed as [hardware.imu] (the emulated robot is rocked; --mavlink: a prompt on stderr)",
+    )
+    cal.add_argument("--rock-deg", type=float, default=15.0, help="the emulated rocking's amplitude, deg (default 15)")
+    cal.add_argument("--rock-hz", type=float, default=0.5, help="the emulated rocking's frequency, Hz (default 0.5)")
     cal.add_argument("--json", action="store_true", help="print the estimate as JSON")
     cal.set_defaults(func=_lazy("rig.commands.calibrate:main"))
 

@@ -17,6 +17,15 @@ R from a capture is the sensor's noise at rest. In motion the accelerometer angl
 error is the robot's own acceleration, far larger, so a filter with the capture's R
 follows the accelerometer through every speed step; the bundled default R, (5 deg)^2,
 is that judgement (docs/reproduction-pendulum.md). The command prints both.
+
+The IMU's mounting (``controller.pendulum.mounting``): gravity in the stationary capture
+gives it but for a turn about the body's axis (printed as a comment); ``--rocked-seconds
+N`` takes a second capture with the robot rocked about its axle, forward first (the
+emulated robot: ``--rock-deg`` at ``--rock-hz``, a sinusoid; an IMU on MAVLink: a prompt
+on stderr, then N s of its samples), whose gyro axis gives the rest, printed as the
+``[hardware.imu]`` section (``mount_rpy_deg``: R = Rz(yaw) Ry(pitch) Rx(roll), sensor to
+the filter's frame). A capture that does not rock, rocks about two axes, or whose
+accelerometer does not follow its gyro is refused, saying which.
 """
 
 from __future__ import annotations
@@ -32,14 +41,21 @@ from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
-def capture_emulated(seconds: float, cfg) -> tuple[list, float, dict]:
-    """(samples, rate, the digits) of the emulated pendulum (``PendulumEmulatorConfig``)
-    held at rest."""
+def capture_emulated(
+    seconds: float, cfg, rocked_seconds: float = 0.0, rock_deg: float = 15.0, rock_hz: float = 0.5
+) -> tuple[list, float, dict, list | None]:
+    """(samples, rate, the digits, the rocked samples or None) of the emulated pendulum
+    (``PendulumEmulatorConfig``) held at rest, then (``rocked_seconds``) rocked about its
+    axle by ``rock_deg`` at ``rock_hz``."""
 
     emu = VirtualPendulum(cfg)
     rate = cfg.imu.rate_hz
     samples = emu.capture_at_rest(int(round(seconds * rate)), 1.0 / rate)
-    return samples, rate, {"accel_digit_rad": cfg.imu.accel_resolution / G, "gyro_digit": cfg.imu.gyro_resolution}
+    rocked = None
+    if rocked_seconds > 0:
+        rocked = emu.capture_rocked(int(round(rocked_seconds * rate)), 1.0 / rate, math.radians(rock_deg), rock_hz)
+    digits = {"accel_digit_rad": cfg.imu.accel_resolution / G, "gyro_digit": cfg.imu.gyro_resolution}
+    return samples, rate, digits, rocked
 
 
 def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0) -> tuple[list, float]:
@@ -62,7 +78,24 @@ def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0
     return samples, (len(samples) - 1) / span
 
 
-def estimate(samples, rate_hz: float, **digits) -> dict:
+def mounting(samples, rocked=None) -> dict:
+    """The IMU's mounting from the stationary capture and, if given, the rocked one."""
+    from controller.pendulum.mounting import estimate_mount, vectors
+
+    _, gyro, accel = vectors(samples)
+    est = estimate_mount(accel, vectors(rocked) if rocked else None, gyro_bias=gyro.mean(axis=0))
+    return {
+        "mount_rpy_deg": est.rpy_deg,
+        "determined": est.determined,
+        "gravity_sensor": list(est.gravity_sensor),
+        "axle_sensor": list(est.axle_sensor) if est.axle_sensor else None,
+        "follow": est.follow,
+        "rocking_rad_s": est.rocking_rad_s,
+        "rocked_seconds": (rocked[-1].t - rocked[0].t) if rocked else 0.0,
+    }
+
+
+def estimate(samples, rate_hz: float, rocked=None, **digits) -> dict:
     from controller.pendulum.tilt import (
         TiltConfig,
         capture_signals,
@@ -88,6 +121,7 @@ def estimate(samples, rate_hz: float, **digits) -> dict:
             "gyro_sd_rad_s": math.sqrt(cfg.q_angle) * rate_hz,
         },
         "default": {"q_angle": default.q_angle, "q_bias": default.q_bias, "r_angle": default.r_angle},
+        "mount": mounting(samples, rocked),
     }
 
 
@@ -107,18 +141,57 @@ def section(result: dict, source: str) -> str:
             f"q_angle = {t['q_angle']!r}",
             f"q_bias = {t['q_bias']!r}",
             f"r_angle = {t['r_angle']!r}",
+            *_mount_lines(result["mount"]),
             "",
         ]
     )
 
 
+def _mount_lines(m: dict) -> list:
+    rpy = "[" + ", ".join(f"{v:.3f}" for v in m["mount_rpy_deg"]) + "]"
+    if not m["determined"]:
+        return [
+            f"# the IMU's mounting from gravity alone: mount_rpy_deg = {rpy} (its turn about the body's "
+            "x axis not measured: --rocked-seconds rocks the robot about its axle for it)"
+        ]
+    return [
+        "",
+        f"# the IMU's mounting: gravity at rest, the axle from {m['rocked_seconds']:.1f} s rocked (its rate "
+        f"{m['rocking_rad_s']:.2f} rad/s RMS, the accelerometer's tilt following the gyro's by {m['follow']:.3f})",
+        "[hardware.imu]",
+        f"mount_rpy_deg = {rpy}",
+    ]
+
+
+ROCK_PROMPT_S = 3.0  #: --mavlink --rocked-seconds: the time between the prompt and the second capture
+
+
+def stationary(samples, rate_hz: float) -> str | None:
+    from controller.pendulum.tilt import stationary_problem
+
+    return stationary_problem(samples, rate_hz)
+
+
 def main(args) -> int:
 
     try:
+        rocked_s = args.rocked_seconds
         if args.mavlink:
             samples, rate = capture_mavlink(args.mavlink, args.seconds)
             digits = {"accel_digit_rad": args.accel_digit / G, "gyro_digit": args.gyro_digit}
             source = f"the IMU on {args.mavlink}"
+            rocked = None
+            if rocked_s > 0:
+                if (why := stationary(samples, rate)) is not None:  # before the operator rocks it
+                    raise ValueError(f"refused: {why}")
+                print(
+                    f"rig calibrate tilt: now rock the robot about its axle, forward first, wheels still, "
+                    f"for {rocked_s:g} s (starting in {ROCK_PROMPT_S:g} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                time.sleep(ROCK_PROMPT_S)
+                rocked, _ = capture_mavlink(args.mavlink, rocked_s)
         else:
             from dataclasses import replace
 
@@ -130,9 +203,9 @@ def main(args) -> int:
             sc = load(path)
             cfg = sc.sections["emulator"]
             cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
-            samples, rate, digits = capture_emulated(args.seconds, cfg)
+            samples, rate, digits, rocked = capture_emulated(args.seconds, cfg, rocked_s, args.rock_deg, args.rock_hz)
             source = f"the emulated pendulum of {sc.name}"
-        result = estimate(samples, rate, **digits)
+        result = estimate(samples, rate, rocked, **digits)
     except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED

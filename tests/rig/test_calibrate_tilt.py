@@ -168,3 +168,49 @@ def test_a_capture_that_is_not_stationary_or_reads_a_stuck_axis_is_refused(kw, s
         assert why is not None and said in why, why
         with pytest.raises(ValueError, match="refused: "):
             estimate(samples, 100.0)
+
+
+def test_the_rocked_emulated_capture_prints_the_mounting(capsys):
+    """The emulated IMU is mounted in the filter's frame: the mounting printed is the
+    identity, within the accelerometer's 18 mg digit (0.1 deg)."""
+    import tomllib
+
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "[tilt]" in text and "\n[hardware.imu]\nmount_rpy_deg = [" in text
+    mount = tomllib.loads(text)["hardware"]["imu"]["mount_rpy_deg"]
+    assert len(mount) == 3 and max(abs(v) for v in mount) < 0.1, mount
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4", "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)["mount"]
+    assert (
+        m["determined"]
+        and m["follow"] > 0.99
+        and m["rocking_rad_s"] == pytest.approx(math.radians(15.0) * math.pi / math.sqrt(2), rel=0.02)
+    )  # the RMS of A w cos(w t), w = pi at 0.5 Hz
+    # no rocking: refused, one line, saying so
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4", "--rock-deg", "0.5"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("rig calibrate tilt: no rocking: the gyro's largest rate is") and "Traceback" not in err
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_mounted_emulated_imu_is_recovered(seed):
+    """The emulated robot's captures (its IMU model's noise, bias and digits) as an IMU
+    mounted by a random rotation reads them: the estimate within 0.1 deg of it (20 seeds
+    measured: at most 0.004 deg; the rotated gravity's noise dithers the 18 mg digit)."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from rig.commands.calibrate import capture_emulated, estimate
+
+    mount = Rotation.random(random_state=seed)
+    inv = mount.inv()
+    still, rate, digits, rocked = capture_emulated(4.0, PendulumEmulatorConfig(), 6.0)
+
+    def turned(samples):
+        return [replace(s, accel=tuple(inv.apply(s.accel)), gyro=tuple(inv.apply(s.gyro))) for s in samples]
+
+    r = estimate(turned(still), rate, turned(rocked), **digits)["mount"]
+    got = Rotation.from_euler("xyz", r["mount_rpy_deg"], degrees=True)
+    assert r["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.1, (r, mount.as_euler("xyz", True))

@@ -189,6 +189,31 @@ class VirtualPendulum:
             out.append(self.imu_sample)
         return out
 
+    def capture_rocked(self, periods: int, period: float, amplitude_rad: float, hz: float) -> list:
+        """The body rocked about the axle by hand, the wheels held still: theta3 = A sin(2 pi
+        f t) from the present time, forward first, prescribed (not integrated) at each plant
+        substep, and the IMU's newest sample after each of ``periods`` periods (its model's
+        noise, bias, range and digits, through its decimation filter): the capture the
+        mounting's axle comes from (``controller.pendulum.mounting``)."""
+        h = period / self.config.substeps
+        t0, w = self.t, 2.0 * math.pi * hz
+        out = []
+        for p in range(periods):
+            for i in range(self.config.substeps):
+                self.t = t0 + p * period + (i + 1) * h  # afresh each substep, never summed (see _imu_k)
+                s, c = math.sin(w * (self.t - t0)), math.cos(w * (self.t - t0))
+                self.x[2], self.x[3:6] = amplitude_rad * s, (0.0, 0.0, amplitude_rad * w * c)
+                f, g = self.specific_force(np.array([0.0, 0.0, -amplitude_rad * w * w * s]))
+                self._acc_sum += f
+                self._rate_sum += g
+                self._acc_n += 1
+                if self.t + 1e-12 >= self._imu_k * self.imu.dt:
+                    self._sample_imu()
+                    self._imu_k += 1
+            out.append(self.imu_sample)
+        self.x[2], self.x[3:6] = 0.0, 0.0
+        return out
+
     # ------------------------------------------------------------------ sensors
     def specific_force(self, qdd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(accelerometer, gyro) truth at the IMU's mounting point, its own axes (``qdd``:
