@@ -45,8 +45,8 @@ TWO_PI = 2.0 * math.pi
 
 
 class TiltConsistency:
-    """The windowed comparison above, fed one IMU sample a period (``check``); the same
-    sample again (no new one arrived) is not counted twice.
+    """The windowed comparison above, fed one IMU sample a period (``check``, or the
+    object called); the same sample again (no new one arrived) is not counted twice.
 
     ``window_s``: W; ``bound_rad``: the largest |dA - dG| a healthy IMU shows;
     ``rate_hz``: the IMU's sample rate f_s; ``bias``: the filter's gyro bias estimate
@@ -73,6 +73,7 @@ class TiltConsistency:
         self._rho = 0.0  #: the last sample's pitch rate
         self.gyro_change = 0.0  #: dG, rad
         self.accel_change = 0.0  #: dA, rad
+        self.peak = 0.0  #: the largest disagreement judged since the reset, rad
 
     def step(self, t: float, rho: float, accel_angle: float, bias: float) -> None:
         """One sample at time ``t``: the pitch rate, the accelerometer's tilt, the bias."""
@@ -120,10 +121,15 @@ class TiltConsistency:
         """Feed an IMU sample (``drivers.interface.ImuSample``: ``t``, ``accel``, ``gyro``);
         why the IMU is inconsistent, or None."""
         self.step(sample.t, pitch_rate(sample.gyro), accel_tilt(sample.accel), self.bias())
-        if self.disagreement <= self.bound:
+        d = self.disagreement
+        if d > self.peak:
+            self.peak = d
+        if d <= self.bound:
             return None
         return (
             f"IMU inconsistent: over {self.window_s:g} s windows the gyro-propagated tilt changed "
             f"{math.degrees(self.gyro_change):+.1f} deg and the accelerometer's {math.degrees(self.accel_change):+.1f} "
             f"deg (bound {math.degrees(self.bound):g} deg): a wrong mounting, a stuck or biased gyro"
         )
+
+    __call__ = check  #: the watchdog's ``imu_consistency``

@@ -5,7 +5,6 @@ a wrongly mounted IMU, a stuck pitch-rate axis and a gyro bias step each latch a
 IMU on the bundled steps latches nothing, its disagreement far inside the bound."""
 
 import dataclasses
-import math
 import re
 
 import pytest
@@ -74,7 +73,7 @@ def test_a_wrongly_mounted_imu_latches_imu(tmp_path):
     hw, loop = prepare(_scenario(tmp_path), "lockstep", duration_s=W + 0.5)
     capture = [_rotated(s, inv) for s in hw.capture]
     loop.ctrl.calibrate(capture)
-    check = loop.wd.imu_consistency.__self__
+    check = loop.wd.imu_consistency
     check.reset()
     check.prime(capture)
     read = hw.read
@@ -99,14 +98,15 @@ def test_consistency_off_and_bad_values(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_healthy_imu_on_the_bundled_steps_latches_nothing():
-    """21 s, every step of section VII: the disagreement stays below a quarter of the bound."""
-    hw, loop = prepare(load(STEPS), "lockstep")
-    check = loop.wd.imu_consistency.__self__
-    worst = []
-    inner = loop.wd.imu_consistency
-    loop.wd.imu_consistency = lambda s: (inner(s), worst.append(check.disagreement))[0]
-    with hw:
-        result = loop.run()
-    assert result.faults == [] and result.latched is None and len(worst) == 2100
-    assert math.degrees(max(worst)) < BOUND / 4, math.degrees(max(worst))
+def test_a_healthy_imu_on_the_bundled_steps_latches_nothing(capsys):
+    """21 s, every step of section VII: the run summary's peak disagreement (measured: 1.5
+    deg) below a quarter of the bound."""
+    import json
+
+    from rig.cli import main
+
+    assert main(["control", "pendulum-steps", "--clock", "lockstep", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    c = s["pendulum"]["imu_consistency"]
+    assert s["faults"] == [] and s["periods"] == 2100 and (c["bound_deg"], c["window_s"]) == (BOUND, W)
+    assert 0.0 < c["peak_deg"] < BOUND / 4, c

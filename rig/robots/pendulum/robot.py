@@ -128,7 +128,7 @@ def prepare(sc, clock: str, *, controller: str | None = None, duration_s: float 
                 lambda: tilt.bias,
             )
             consistency.prime(hw.capture)
-            watchdog.imu_consistency = consistency.check
+            watchdog.imu_consistency = consistency
         loop = make_loop(
             hw,
             ctrl,
@@ -182,7 +182,18 @@ def _report(loop, hw, result) -> dict:
             "bias_rad_s": d.bias,
             "truth_tilt_deg": math.degrees(hw.emulator.truth().theta3),
             "tilt_rms_error_deg": result.extra["tilt_rms_error_deg"],
+            **({"imu_consistency": _consistency(loop.wd.imu_consistency)} if loop.wd.imu_consistency else {}),
         }
+    }
+
+
+def _consistency(check) -> dict:
+    """The IMU consistency check's figures over the run: its largest disagreement, its
+    bound and window (``controller.pendulum.consistency``)."""
+    return {
+        "peak_deg": math.degrees(check.peak),
+        "bound_deg": math.degrees(check.bound),
+        "window_s": check.window_s,
     }
 
 
