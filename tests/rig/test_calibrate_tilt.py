@@ -214,3 +214,55 @@ def test_a_mounted_emulated_imu_is_recovered(seed):
     r = estimate(turned(still), rate, turned(rocked), **digits)["mount"]
     got = Rotation.from_euler("xyz", r["mount_rpy_deg"], degrees=True)
     assert r["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.1, (r, mount.as_euler("xyz", True))
+
+
+@pytest.mark.realtime
+def test_an_imu_on_mavlink_rocked_after_the_prompt_gives_its_mounting(capsys, monkeypatch):
+    """An IMU mounted by a known rotation (its noise model, a bias) sending HIGHRES_IMU at
+    twice real time: held still, then, after the prompt, rocked about the axle forward
+    first. The two timed captures give the mounting within 0.5 deg."""
+    import socket
+
+    from scipy.spatial.transform import Rotation
+
+    import rig.commands.calibrate as calibrate
+
+    monkeypatch.setattr(calibrate, "ROCK_PROMPT_S", 0.1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    mount = Rotation.from_euler("xyz", [25.0, -10.0, 40.0], degrees=True)
+    inv = mount.inv()
+    model = ImuModel(ImuParams(gyro_bias=(0.01, -0.02, 0.02), seed=5))
+    done = threading.Event()
+    rock_from, amp, w = 6.0, math.radians(15.0), math.pi  # the IMU's own time, s; 0.5 Hz
+
+    def send():
+        threading.Event().wait(0.5)  # the capture binds its port first
+        with ImuSender(f"udpout:127.0.0.1:{port}") as tx:
+            k = 0
+            while not done.is_set() and k < 4000:
+                for _ in range(20):  # 0.2 s of samples each 0.1 s
+                    t = k / 100.0
+                    th = amp * math.sin(w * (t - rock_from)) if t > rock_from else 0.0
+                    dth = amp * w * math.cos(w * (t - rock_from)) if t > rock_from else 0.0
+                    f = inv.apply([G * math.cos(th), G * math.sin(th), 0.0])
+                    acc, gyr = model.sample(f, inv.apply([0.0, 0.0, -dth]))
+                    tx.send(tx.encoder.highres_imu(t, acc, gyr))
+                    k += 1
+                threading.Event().wait(0.1)
+
+    th = threading.Thread(target=send)
+    th.start()
+    try:
+        args = ["calibrate", "tilt", "--mavlink", f"udpin:127.0.0.1:{port}", "--seconds", "3", "--json"]
+        code = main([*args, "--rocked-seconds", "5"])
+    finally:
+        done.set()
+        th.join()
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "now rock the robot about its axle, forward first" in out.err
+    m = json.loads(out.out)["mount"]
+    got = Rotation.from_euler("xyz", m["mount_rpy_deg"], degrees=True)
+    assert m["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.5, m
