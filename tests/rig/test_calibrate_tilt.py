@@ -168,3 +168,101 @@ def test_a_capture_that_is_not_stationary_or_reads_a_stuck_axis_is_refused(kw, s
         assert why is not None and said in why, why
         with pytest.raises(ValueError, match="refused: "):
             estimate(samples, 100.0)
+
+
+def test_the_rocked_emulated_capture_prints_the_mounting(capsys):
+    """The emulated IMU is mounted in the filter's frame: the mounting printed is the
+    identity, within the accelerometer's 18 mg digit (0.1 deg)."""
+    import tomllib
+
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "[tilt]" in text and "\n[hardware.imu]\nmount_rpy_deg = [" in text
+    mount = tomllib.loads(text)["hardware"]["imu"]["mount_rpy_deg"]
+    assert len(mount) == 3 and max(abs(v) for v in mount) < 0.1, mount
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4", "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)["mount"]
+    assert (
+        m["determined"]
+        and m["follow"] > 0.99
+        and m["rocking_rad_s"] == pytest.approx(math.radians(15.0) * math.pi / math.sqrt(2), rel=0.02)
+    )  # the RMS of A w cos(w t), w = pi at 0.5 Hz
+    # no rocking: refused, one line, saying so
+    assert main(["calibrate", "tilt", "--seconds", "4", "--rocked-seconds", "4", "--rock-deg", "0.5"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("rig calibrate tilt: no rocking: the gyro's largest rate is") and "Traceback" not in err
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_mounted_emulated_imu_is_recovered(seed):
+    """The emulated robot's captures (its IMU model's noise, bias and digits) as an IMU
+    mounted by a random rotation reads them: the estimate within 0.1 deg of it (20 seeds
+    measured: at most 0.004 deg; the rotated gravity's noise dithers the 18 mg digit)."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from rig.commands.calibrate import capture_emulated, estimate
+
+    mount = Rotation.random(random_state=seed)
+    inv = mount.inv()
+    still, rate, digits, rocked = capture_emulated(4.0, PendulumEmulatorConfig(), 6.0)
+
+    def turned(samples):
+        return [replace(s, accel=tuple(inv.apply(s.accel)), gyro=tuple(inv.apply(s.gyro))) for s in samples]
+
+    r = estimate(turned(still), rate, turned(rocked), **digits)["mount"]
+    got = Rotation.from_euler("xyz", r["mount_rpy_deg"], degrees=True)
+    assert r["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.1, (r, mount.as_euler("xyz", True))
+
+
+@pytest.mark.realtime
+def test_an_imu_on_mavlink_rocked_after_the_prompt_gives_its_mounting(capsys, monkeypatch):
+    """An IMU mounted by a known rotation (its noise model, a bias) sending HIGHRES_IMU at
+    twice real time: held still, then, after the prompt, rocked about the axle forward
+    first. The two timed captures give the mounting within 0.5 deg."""
+    import socket
+
+    from scipy.spatial.transform import Rotation
+
+    import rig.commands.calibrate as calibrate
+
+    monkeypatch.setattr(calibrate, "ROCK_PROMPT_S", 0.1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    mount = Rotation.from_euler("xyz", [25.0, -10.0, 40.0], degrees=True)
+    inv = mount.inv()
+    model = ImuModel(ImuParams(gyro_bias=(0.01, -0.02, 0.02), seed=5))
+    done = threading.Event()
+    rock_from, amp, w = 6.0, math.radians(15.0), math.pi  # the IMU's own time, s; 0.5 Hz
+
+    def send():
+        threading.Event().wait(0.5)  # the capture binds its port first
+        with ImuSender(f"udpout:127.0.0.1:{port}") as tx:
+            k = 0
+            while not done.is_set() and k < 4000:
+                for _ in range(20):  # 0.2 s of samples each 0.1 s
+                    t = k / 100.0
+                    th = amp * math.sin(w * (t - rock_from)) if t > rock_from else 0.0
+                    dth = amp * w * math.cos(w * (t - rock_from)) if t > rock_from else 0.0
+                    f = inv.apply([G * math.cos(th), G * math.sin(th), 0.0])
+                    acc, gyr = model.sample(f, inv.apply([0.0, 0.0, -dth]))
+                    tx.send(tx.encoder.highres_imu(t, acc, gyr))
+                    k += 1
+                threading.Event().wait(0.1)
+
+    th = threading.Thread(target=send)
+    th.start()
+    try:
+        args = ["calibrate", "tilt", "--mavlink", f"udpin:127.0.0.1:{port}", "--seconds", "3", "--json"]
+        code = main([*args, "--rocked-seconds", "5"])
+    finally:
+        done.set()
+        th.join()
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "now rock the robot about its axle, forward first" in out.err
+    m = json.loads(out.out)["mount"]
+    got = Rotation.from_euler("xyz", m["mount_rpy_deg"], degrees=True)
+    assert m["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.5, m
