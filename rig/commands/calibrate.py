@@ -35,6 +35,7 @@ import sys
 import time
 from pathlib import Path
 
+from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
 from rig.analysis.results import dumps
@@ -58,13 +59,14 @@ def capture_emulated(
     return samples, rate, digits, rocked
 
 
-def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0) -> tuple[list, float]:
+def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0, source=None) -> tuple[list, float]:
     """(samples, rate) of an IMU on MAVLink over ``seconds`` of its own time stamps; the
-    rate from those stamps."""
+    rate from those stamps. ``source``: the ``ImuConfig`` whose one source is read (the
+    scenario's ``[hardware.imu]``; None: the default, HIGHRES_IMU from system 1)."""
     from drivers.mavlink.link import ImuLink
 
     samples: list = []
-    with ImuLink(device) as link:
+    with ImuLink(device, source=source) as link:
         first = link.wait_first(start_timeout_s)
         samples.append(first)
         end = time.monotonic() + seconds + start_timeout_s
@@ -95,7 +97,11 @@ def mounting(samples, rocked=None) -> dict:
     }
 
 
-def estimate(samples, rate_hz: float, rocked=None, **digits) -> dict:
+def estimate(samples, rate_hz: float, rocked=None, mount=NO_MOUNT, **digits) -> dict:
+    """The tilt's covariances and initial state, and the IMU's mounting. The samples are
+    the sensor's own; the tilt is estimated on them turned into the robot's frame, by the
+    mounting measured here where the rocked capture determines it, else by ``mount`` (the
+    scenario's ``[hardware.imu]``, as the driver will turn them)."""
     from controller.pendulum.tilt import (
         TiltConfig,
         capture_signals,
@@ -104,6 +110,10 @@ def estimate(samples, rate_hz: float, rocked=None, **digits) -> dict:
         stationary_problem,
     )
 
+    measured = mounting(samples, rocked)
+    if measured["determined"]:
+        mount = ImuMount(tuple(measured["mount_rpy_deg"]))
+    samples = [mount.apply(s) for s in samples]
     if (why := stationary_problem(samples, rate_hz)) is not None:
         raise ValueError(f"refused: {why}")
     gyro, acc = capture_signals(samples)
@@ -121,7 +131,9 @@ def estimate(samples, rate_hz: float, rocked=None, **digits) -> dict:
             "gyro_sd_rad_s": math.sqrt(cfg.q_angle) * rate_hz,
         },
         "default": {"q_angle": default.q_angle, "q_bias": default.q_bias, "r_angle": default.r_angle},
-        "mount": mounting(samples, rocked),
+        "mount": measured,
+        "applied_mount_rpy_deg": list(mount.rpy_deg) if not mount.axes else None,
+        "applied_mount_axes": list(mount.axes) or None,
     }
 
 
@@ -175,14 +187,23 @@ def stationary(samples, rate_hz: float) -> str | None:
 def main(args) -> int:
 
     try:
+        from dataclasses import replace
+
+        from rig.robots.pendulum.robot import find, load
+
         rocked_s = args.rocked_seconds
+        path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
+        if path is None:  # a file that is there is loaded, so its own error names the field
+            raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
+        sc = load(path)
+        imu = sc.sections["hardware"].imu  # [hardware.imu]: the source read, the mount applied
         if args.mavlink:
-            samples, rate = capture_mavlink(args.mavlink, args.seconds)
+            samples, rate = capture_mavlink(args.mavlink, args.seconds, source=imu)
             digits = {"accel_digit_rad": args.accel_digit / G, "gyro_digit": args.gyro_digit}
             source = f"the IMU on {args.mavlink}"
             rocked = None
             if rocked_s > 0:
-                if (why := stationary(samples, rate)) is not None:  # before the operator rocks it
+                if (why := stationary([imu.mount.apply(x) for x in samples], rate)) is not None:  # before the rocking
                     raise ValueError(f"refused: {why}")
                 print(
                     f"rig calibrate tilt: now rock the robot about its axle, forward first, wheels still, "
@@ -191,21 +212,13 @@ def main(args) -> int:
                     flush=True,
                 )
                 time.sleep(ROCK_PROMPT_S)
-                rocked, _ = capture_mavlink(args.mavlink, rocked_s)
+                rocked, _ = capture_mavlink(args.mavlink, rocked_s, source=imu)
         else:
-            from dataclasses import replace
-
-            from rig.robots.pendulum.robot import find, load
-
-            path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
-            if path is None:  # a file that is there is loaded, so its own error names the field
-                raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
-            sc = load(path)
             cfg = sc.sections["emulator"]
             cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
             samples, rate, digits, rocked = capture_emulated(args.seconds, cfg, rocked_s, args.rock_deg, args.rock_hz)
             source = f"the emulated pendulum of {sc.name}"
-        result = estimate(samples, rate, rocked, **digits)
+        result = estimate(samples, rate, rocked, imu.mount, **digits)
     except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED

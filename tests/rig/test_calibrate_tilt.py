@@ -266,3 +266,37 @@ def test_an_imu_on_mavlink_rocked_after_the_prompt_gives_its_mounting(capsys, mo
     m = json.loads(out.out)["mount"]
     got = Rotation.from_euler("xyz", m["mount_rpy_deg"], degrees=True)
     assert m["determined"] and math.degrees((got * mount.inv()).magnitude()) < 0.5, m
+
+
+def test_the_tilt_is_estimated_in_the_robots_frame_by_the_scenarios_mount(capsys, tmp_path):
+    """An emulated IMU mounted turned ([emulator.imu] mount_rpy_deg): read by a scenario
+    whose [hardware.imu] names that mount, the capture's tilt and gyro bias are the
+    straight IMU's (the same seed: the same sensor noise, turned and back, quantised along
+    the turned axes); without it,
+    the tilt at rest is off by the turn. With a rocked capture the measured mount is the
+    one applied, whatever [hardware.imu] says."""
+    base = f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n'
+    turn = "mount_rpy_deg = [0.0, 0.0, 20.0]\n"  # 20 deg about the axle: a tilt offset, still stationary
+    cases = {
+        "straight": "",
+        "turned": f"[emulator.imu]\n{turn}",
+        "mounted": f"[emulator.imu]\n{turn}[hardware.imu]\n{turn}",
+    }
+    got = {}
+    for name, text in cases.items():
+        p = tmp_path / f"{name}.toml"
+        p.write_text(base + text)
+        assert main(["calibrate", "tilt", str(p), "--seconds", "4", "--json"]) == 0
+        got[name] = json.loads(capsys.readouterr().out)
+    s, t, m = (got[k]["initial"] for k in ("straight", "turned", "mounted"))
+    assert math.degrees(abs(t["theta3_rad"] - s["theta3_rad"])) == pytest.approx(20.0, abs=0.5)
+    # within one 18 mg digit (0.105 deg): the turned sensor quantises along its own axes
+    assert m["theta3_rad"] == pytest.approx(s["theta3_rad"], abs=math.radians(0.105))
+    assert m["gyro_bias_rad_s"] == pytest.approx(s["gyro_bias_rad_s"], abs=1e-9)
+    assert got["mounted"]["applied_mount_rpy_deg"] == [0.0, 0.0, 20.0]
+    assert (
+        main(["calibrate", "tilt", str(tmp_path / "turned.toml"), "--seconds", "4", "--rocked-seconds", "4", "--json"])
+        == 0
+    )
+    r = json.loads(capsys.readouterr().out)
+    assert r["applied_mount_rpy_deg"] == r["mount"]["mount_rpy_deg"] and r["mount"]["determined"]
