@@ -50,7 +50,7 @@ from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.metrics import overall_quality, quality_metrics
 from rig.reproduce import SecondsError, finish, loop_record, loop_summary, need_seconds, run_loop
 from rig.robots.kind import KindScenario
-from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR, PendulumRun
+from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR, PendulumHardwareSection, PendulumRun
 from rig.runtime.clock import RealtimeSettings
 from rig.runtime.safety import SafetyConfig
 
@@ -167,6 +167,7 @@ def scenario(
         "fuzzy": controller.fuzzy,
         "afc": controller.afc,
         "emulator": emulator,
+        "hardware": PendulumHardwareSection(),  # the emulated IMU read as mounted: no turn
     }
     return KindScenario(
         PENDULUM,
