@@ -276,6 +276,22 @@ def test_the_foxglove_bridge_under_a_flood_forwards_every_good_message_with_boun
         with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
             subscribed = threading.Event()
 
+            def subscribe(channel_id: int) -> None:
+                """Subscribe, and call it done once 0.3 s pass with no error status: foxglove-sdk
+                can advertise a channel before it takes subscriptions to it ("Unknown channel
+                ID", seen once under CI load), then the subscription is sent again."""
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channel_id}]}))
+                quiet = time.monotonic() + 0.3
+                while time.monotonic() < quiet:
+                    try:
+                        frame = ws.recv(timeout=quiet - time.monotonic())
+                    except TimeoutError:
+                        break
+                    if isinstance(frame, str) and "Unknown channel" in frame:
+                        time.sleep(0.05)
+                        return subscribe(channel_id)
+                subscribed.set()
+
             def client():  # subscribe to good-bot/state once it is advertised; keep what arrives
                 chans: dict = {}
                 end = time.monotonic() + 60
@@ -289,10 +305,7 @@ def test_the_foxglove_bridge_under_a_flood_forwards_every_good_message_with_boun
                         if msg.get("op") == "advertise":
                             chans.update({c["topic"]: c["id"] for c in msg["channels"]})
                             if not subscribed.is_set() and f"{ROBOT}/state" in chans:
-                                sub = [{"id": 1, "channelId": chans[f"{ROBOT}/state"]}]
-                                ws.send(json.dumps({"op": "subscribe", "subscriptions": sub}))
-                                time.sleep(0.3)
-                                subscribed.set()
+                                subscribe(chans[f"{ROBOT}/state"])
                     elif frame[0] == 0x01 and struct.unpack_from("<I", frame, 1)[0] == 1:
                         got.append(bytes(frame[13:]))
 
