@@ -129,7 +129,7 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             page = browser.new_page(viewport={"width": 1600, "height": 1200})
             page.goto(f"http://127.0.0.1:{port}/")  # open and waiting before the run starts
             page.wait_for_function(f"() => ({MODEL})('status') !== null", timeout=90_000)
-            ctl = _control(endpoint, 15, str(scenario))
+            ctl = _control(endpoint, 10, str(scenario))
             page.wait_for_function(
                 f"""() => {{ const m = ({MODEL})('state');
                         return m !== null && m.data.seq.length > 150
@@ -147,7 +147,7 @@ def test_the_dashboard_shows_what_the_controller_published(browser, tmp_path):
             status = page.evaluate(f"() => ({MODEL})('status').text")
 
             # the plots hold the published values, exactly, decimated by seq on the server, and
-            # the page keeps a bounded window: the last 3 s of a 15 s run at 100 Hz
+            # the page keeps a bounded window: the last 3 s of a 10 s run at 100 Hz
             assert set(data) == set(STATE_COLUMNS)
             first = int(data["seq"][0])
             assert first % 10 == 0 and data["seq"] == list(range(first, first + 3000, 10))

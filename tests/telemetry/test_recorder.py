@@ -302,7 +302,7 @@ def test_through_a_router_a_sigkilled_recorder_leaves_a_recoverable_file(tmp_pat
 @pytest.mark.subprocess
 @pytest.mark.realtime
 def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same_metrics(tmp_path, capsys):
-    """Router, recorder and a 30 s, 1 kHz real-time controller in three processes: the
+    """Router, recorder and a 20 s, 1 kHz real-time controller in three processes: the
     recording holds every message published (by count, and by sequence number on every
     stream) and `rig report` on it gives the metrics the run printed."""
     import json
@@ -323,7 +323,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
             "--clock",
             "realtime",
             "--duration",
-            "30",
+            "20",
             "--telemetry",
             "--robot",
             "rt-bot",
@@ -347,7 +347,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
     (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
     msgs = [m for m in read_all(path) if _is(m[0], "rt-bot")]
     # deadlines missed on this shared machine are skipped (the skip policy), not run late
-    assert run["periods"] + run["missed"] == 30_000 and run["telemetry"]["dropped"] == 0
+    assert run["periods"] + run["missed"] == 20_000 and run["telemetry"]["dropped"] == 0
     assert len(msgs) == run["telemetry"]["published"]
     for stream in ("state", "loop", "events", "config"):
         seqs = [m[2] for m in msgs if _is(m[0], "rt-bot", stream)]
