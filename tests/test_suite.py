@@ -37,7 +37,7 @@ def test_every_tier_is_declared_and_named_in_the_readme():
 
 def test_tests_run_has_the_static_checks_before_the_tests():
     script = (ROOT / "tests" / "run").read_text()
-    steps = ("step ruff check", "step ruff format --check", "step mypy", 'step pytest -q -n 2 --dist loadgroup -m "not')
+    steps = ("step ruff check", "step ruff format --check", "step mypy", 'step pytest -q -n 3 --dist loadgroup -m "not')
     order = [script.index(step) for step in steps]
     assert order == sorted(order)
     assert '-m "not exclusive"' in script and "-m exclusive" in script
