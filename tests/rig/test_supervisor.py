@@ -231,7 +231,9 @@ def test_sigterm_ends_a_hung_realtime_run_with_zero_torque_and_its_summary(tmp_p
     trips = s["hardware_stats"]["trips"]
     faults = {f["reason"]: f for f in s["faults"]}  # a machine pause at the start may add a stale one
     if bound.endswith("100"):
-        assert faults["hang"]["period"] == 500 and any(t.startswith("hung period") for t in trips)
+        # the hang begins in the first period at or after 0.5 s: 500, or a few later where the
+        # machine's load made the loop skip the periods before it (the skip policy)
+        assert 500 <= faults["hang"]["period"] <= 510 and any(t.startswith("hung period") for t in trips)
     else:
         assert "hang" not in faults and trips[-1] == "a stop during a period that does not end"
 
