@@ -71,7 +71,9 @@ def test_the_token_lives_while_the_recorder_runs_and_the_publisher_counts_it(tmp
         try:
             assert _until(lambda: seen == [("t-live/@recorder/first", "SampleKind.PUT")])
             with TelemetryPublisher("bot", WmrRows(0.1), namespace="t-live", connect=endpoint) as pub:
-                assert pub.recorders_alive() == 1  # known before the run starts
+                # the worker asks at its start, but a session just connected may not have the
+                # token yet: its history subscriber brings it (rig control waits, recorder_wait_s)
+                assert _until(lambda: pub.recorders_alive() == 1)
                 second = Recorder(rec_s, tmp_path / "b", flush_ms=20, namespace="t-live", recorder_id="second")
                 other = threading.Thread(target=second.run)
                 other.start()
