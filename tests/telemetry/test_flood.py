@@ -26,6 +26,8 @@ from rig.robots.wmr.telemetry import STATE
 from telemetry.schemas import CONFIG, EVENT
 from telemetry.session import free_endpoint, key, open_session
 
+from .collecting import Collecting
+
 N_FLOOD, N_ZENOH, N_WARM = 100_000, 10_000, 20_000
 N_GOOD = 1_000  #: the good run's state messages (with its config and five events)
 RUN = "20260101T000000.000Z-aaaa"
@@ -330,22 +332,6 @@ def test_the_foxglove_bridge_under_a_flood_forwards_every_good_message_with_boun
     print(f"bridge: {N_FLOOD} flood payloads in {r['took_s']:.1f} s; rss {r['warm'][1]:.0f} -> {r['end'][1]:.0f} MB")
 
 
-class _Collecting:
-    """The session side replay uses: publishers that keep what was put on them."""
-
-    def __init__(self) -> None:
-        self.put: list[tuple[str, bytes]] = []
-
-    def publisher(self, k):
-        collected = self.put
-
-        class P:
-            def put(self, payload):
-                collected.append((k, payload))
-
-        return P()
-
-
 def _recording(path, runs: dict, items: list) -> None:
     """The good run with ``items`` between its state messages, as a recorder of before
     the intake kept them."""
@@ -395,7 +381,7 @@ def test_replay_and_report_on_a_flooded_recording_keep_the_good_run_and_say_what
     ns = "t-flood-file"
     runs, items = good(ns), flood(ns)
     _recording(tmp_path / "flooded.mcap", runs, items)
-    s = _Collecting()
+    s = Collecting()
     intake = Intake()
     published = replay(s, tmp_path / "flooded.mcap", speed=None, intake=intake)
     for k, payloads in runs.items():

@@ -16,6 +16,7 @@ from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
 from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace
 
+from .collecting import Collecting
 from .processes import record_rig_control
 
 
@@ -513,22 +514,6 @@ def test_the_recorder_takes_a_namespace_or_one_run_and_replay_moves_a_run(tmp_pa
     assert sorted((m[0], m[2], m[4]) for m in read_all(moved.files[0])) == a  # same run id, streams, payloads
 
 
-class _Collecting:
-    """The session side replay uses: publishers that keep what was put on them."""
-
-    def __init__(self) -> None:
-        self.put: list[tuple[str, bytes]] = []
-
-    def publisher(self, k):
-        collected = self.put
-
-        class P:
-            def put(self, payload):
-                collected.append((k, payload))
-
-        return P()
-
-
 def test_a_recording_made_before_run_ids_still_reads_and_replays_into_a_namespace(tmp_path):
     from rig.robots.wmr.telemetry import STATE
     from telemetry.recorder import McapSink
@@ -543,7 +528,7 @@ def test_a_recording_made_before_run_ids_still_reads_and_replays_into_a_namespac
     rows, counts = stream_messages(path, "state")
     assert [m["seq"] for m in rows] == list(range(5))
     assert (counts["namespace"], counts["robot"], counts["run"]) == ("rig", "old-bot", "")
-    s = _Collecting()
+    s = Collecting()
     assert replay(s, path, speed=None, namespace="t-legacy") == 5
     (k,) = {k for k, _ in s.put}
     rk, stream = parse_key(k)

@@ -8,23 +8,9 @@ from telemetry.recorder import McapSink
 from telemetry.replay import replay
 from telemetry.session import key, parse_key
 
+from .collecting import Collecting
+
 RUN = "20260101T000000.000Z-aaaa"
-
-
-class _Collecting:
-    """The session side replay uses: publishers that keep what was put on them."""
-
-    def __init__(self) -> None:
-        self.put: list[tuple[str, bytes]] = []
-
-    def publisher(self, k):
-        collected = self.put
-
-        class P:
-            def put(self, payload):
-                collected.append((k, payload))
-
-        return P()
 
 
 @pytest.mark.realtime  # a pass within the millisecond of the last waits for the next one (new_run_id)
@@ -35,7 +21,7 @@ def test_a_looped_replay_gives_each_pass_a_new_run_id_and_a_consumer_takes_every
     for k in range(5):
         sink.write(cid, k, k * 1_000_000, 0, STATE.encode(STATE.blank(seq=k, t=k * 1e-3)))
     sink.close()
-    s = _Collecting()
+    s = Collecting()
     assert replay(s, path, speed=None, loop=True, stop=lambda: len(s.put) >= 15) == 15
     runs = [parse_key(k)[0] for k, _ in s.put]
     assert [r.run for r in runs[:5]] == [RUN] * 5  # the first pass on the recorded keys
