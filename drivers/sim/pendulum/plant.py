@@ -164,13 +164,7 @@ class VirtualPendulum:
             psi = p.r * (self.x[1] - self.x[0]) / p.d
             self.pose[0] += speed * math.cos(psi) * h
             self.pose[1] += speed * math.sin(psi) * h
-            f, w = self.specific_force(fx[3:])
-            self._acc_sum += f
-            self._rate_sum += w
-            self._acc_n += 1
-            if self.t + 1e-12 >= self._imu_k * self.imu.dt:
-                self._sample_imu()
-                self._imu_k += 1
+            self._sense(*self.specific_force(fx[3:]))
         self._periods += 1
         self.t = self._periods * period
 
@@ -205,18 +199,22 @@ class VirtualPendulum:
                 self.t = t0 + p * period + (i + 1) * h  # afresh each substep, never summed (see _imu_k)
                 s, c = math.sin(w * (self.t - t0)), math.cos(w * (self.t - t0))
                 self.x[2], self.x[3:6] = amplitude_rad * s, (0.0, 0.0, amplitude_rad * w * c)
-                f, g = self.specific_force(np.array([0.0, 0.0, -amplitude_rad * w * w * s]))
-                self._acc_sum += f
-                self._rate_sum += g
-                self._acc_n += 1
-                if self.t + 1e-12 >= self._imu_k * self.imu.dt:
-                    self._sample_imu()
-                    self._imu_k += 1
+                self._sense(*self.specific_force(np.array([0.0, 0.0, -amplitude_rad * w * w * s])))
             out.append(self.imu_sample)
         self.x[2], self.x[3:6] = 0.0, 0.0
         return out
 
     # ------------------------------------------------------------------ sensors
+    def _sense(self, force: np.ndarray, rate: np.ndarray) -> None:
+        """One plant substep's specific force and rate into the IMU's decimation sums; a
+        sample taken when its time has come."""
+        self._acc_sum += force
+        self._rate_sum += rate
+        self._acc_n += 1
+        if self.t + 1e-12 >= self._imu_k * self.imu.dt:
+            self._sample_imu()
+            self._imu_k += 1
+
     def specific_force(self, qdd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(accelerometer, gyro) truth at the IMU's mounting point, its own axes (``qdd``:
         the accelerations at the present state, if known)."""
