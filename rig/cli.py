@@ -222,6 +222,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--mlock", action="store_true", help="lock the process's memory (mlockall)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     c.add_argument(
+        "--wait-arm",
+        action="store_true",
+        help="start disarmed (zero torque) until an operator arms the run: 'rig command arm' (with --telemetry), "
+        "the web dashboard, or SIGUSR2",
+    )
+    c.add_argument(
         "--hardware",
         choices=("emulator", "can+mavlink", "emulator+mavlink"),
         help="the backend (default: the scenario's [hardware] backend); can+mavlink: CiA 402 drives "
@@ -361,6 +367,21 @@ def build_parser() -> argparse.ArgumentParser:
     _intake_args(rc)
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.commands.record:main"))
+
+    cm = sub.add_parser(
+        "command", help="an operator's command to a running robot over Zenoh: estop, rearm, arm, stop, heartbeat"
+    )
+    cm.add_argument("command", choices=("estop", "rearm", "arm", "stop", "heartbeat"))
+    cm.add_argument("--robot", required=True, help="the robot's name in the key space (wmr, pendulum, arm or its own)")
+    cm.add_argument("--reason", default="", help="why, said in the run's event (the e-stop, the stop)")
+    cm.add_argument("--timeout", type=_positive_seconds, default=2.0, help="wait this long for the reply (default 2)")
+    cm.add_argument(
+        "--every", type=_positive_seconds, metavar="S", help="heartbeat: keep sending every S s (the dead man)"
+    )
+    cm.add_argument("--duration", type=_positive_seconds, help="heartbeat --every: stop after this long")
+    cm.add_argument("--json", action="store_true", help="print the replies as JSON")
+    _session_args(cm, "the robot's namespace")
+    cm.set_defaults(func=_lazy("rig.commands.command:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
     ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")

@@ -3,12 +3,18 @@
 Signals: SIGINT and SIGTERM end the run (the last command written is zero torque;
 exit 130 / 143), a hung one too (``rig.runtime.supervisor``); SIGUSR1 presses the
 emergency stop (the supervisor trips the hardware at once, hung or not); SIGUSR2 re-arms
-the watchdog.
+the watchdog (or arms a run started with ``--wait-arm``).
+
+With ``--telemetry`` the run also serves its operators' commands on
+``<ns>/<robot>/@cmd/*`` (``telemetry.commands.CommandServer`` on a session of its own in
+this process, ``rig.runtime.operator.OperatorChannel``): e-stop, re-arm, arm, stop and
+the heartbeat of the dead man (``[safety] operator_timeout_ms``).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import signal
 import sys
@@ -24,6 +30,7 @@ from rig.commands.options import telemetry_options
 from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.robots import registry
 from rig.robots.kind import Kind, UsageError
+from rig.runtime.operator import OperatorChannel
 from rig.runtime.recording import watch_recorders
 from rig.runtime.summary import exit_code, print_summary, recorder_lines, summary, telemetry_summary
 from telemetry.publisher import TelemetryError, publish_run
@@ -129,6 +136,13 @@ def run(args, router, kind: Kind, path: Path) -> int:
     except UsageError as exc:
         print(f"rig control: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if math.isfinite(sc.safety.operator_timeout_ms) and not args.telemetry:
+        print(
+            f"rig control: {sc.source}: [safety] operator_timeout_ms: no operator can be heard without "
+            f"--telemetry (the commands are served on its Zenoh session)",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     if sc.telemetry.require_recorder and not args.telemetry:
         print(
             f"rig control: {sc.source}: [telemetry] require_recorder: the run publishes nothing "
@@ -153,7 +167,7 @@ def run(args, router, kind: Kind, path: Path) -> int:
     except ValueError as exc:  # --cpu, --fifo out of range
         print(f"rig control: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    pub = None
+    pub = operator = None
     with ExitStack() as stack:
         try:
             hw, loop = kind.prepare(sc, args.clock, controller=name, duration_s=args.duration, realtime=rt)
@@ -182,10 +196,15 @@ def run(args, router, kind: Kind, path: Path) -> int:
             _, not_armed = watch_recorders(loop, pub, sc.telemetry)
             if not_armed is not None:
                 print(f"rig control: the run does not arm: {not_armed}", file=sys.stderr, flush=True)
+            operator = serve_commands(stack, loop, pub, sc, telemetry_options(args))
+        if args.wait_arm:
+            loop.wd.disarm("started with --wait-arm: zero torque until an operator arms the run")
         router.attach(loop)
         print(
             f"rig control: running {name} on {sc.name} ({args.clock} clock, {sc.run.rate_hz:g} Hz); "
-            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})",
+            f"SIGINT/SIGTERM stop, SIGUSR1 e-stop, SIGUSR2 re-arm (pid {os.getpid()})"
+            + (f"; commands on {pub.run_key.namespace}/{pub.run_key.robot}/@cmd/*" if pub and operator else "")
+            + ("; disarmed until armed" if args.wait_arm else ""),
             file=sys.stderr,
             flush=True,
         )
@@ -198,6 +217,8 @@ def run(args, router, kind: Kind, path: Path) -> int:
         s["interfaces"] = {"state": kind.interfaces.state_names(), "command": kind.interfaces.command_names()}
     if pub is not None:  # closed with the stack: its worker's final counts
         s["telemetry"] = telemetry_summary(pub)
+    if operator is not None:
+        s["operator"] = operator.summary()
     s.update(kind.report(loop, hw, result))
     # a bus already gone as the hardware closed; one line each (python-can's receive
     # errors carry the receive thread's whole traceback in their message)
@@ -213,6 +234,21 @@ def run(args, router, kind: Kind, path: Path) -> int:
     for why in s["close_errors"]:
         print(f"rig control: {why}", file=sys.stderr)
     return EXIT_FAILED if hw.close_errors else exit_code(result)
+
+
+def serve_commands(stack, loop, pub, sc, options: dict):
+    """Serve the run's operator commands on a Zenoh session of this process, beside its
+    publisher's (closed with ``stack``): the ``OperatorChannel``."""
+    from telemetry.commands import CommandServer
+    from telemetry.session import open_session
+
+    channel = OperatorChannel(loop, timeout_ms=sc.safety.operator_timeout_ms)
+    # the publisher's session listens where --listen says: this one joins it there
+    connect = options["connect"] or options["listen"]
+    session = stack.enter_context(open_session(connect=connect, config_file=options["config_file"]))
+    key = pub.run_key
+    stack.enter_context(CommandServer(session, key.namespace, key.robot, key.run, channel))
+    return channel
 
 
 def _first_line(text: str) -> str:

@@ -174,6 +174,11 @@ class ControlLoop:
             if sup.must_interrupt:
                 raise Interrupted(why)
 
+    @property
+    def stopping(self) -> bool:
+        """A stop was asked: the run ends at its next period."""
+        return self._stop is not None
+
     def run(self) -> LoopResult:
         hw, ctrl, traj, clock, wd = self.hw, self.ctrl, self.traj, self.clock, self.wd
         period, n = self.period, self.n_periods

@@ -30,6 +30,8 @@ Each period the watchdog checks the reading the loop is about to use. Any of
 ``recorder``       the run requires a recorder (``[telemetry] require_recorder``) and
                    none is alive: before the first period, or (``recorder_lost =
                    "fault"``) the last one went mid-run (``rig.runtime.recording``)
+``operator``       no authorised operator has been heard for ``operator_timeout_ms``
+                   (the dead man, where the scenario sets it: ``rig.runtime.operator``)
 ``exception``      the loop's own code raised
 =================  ===============================================================
 
@@ -38,6 +40,10 @@ reason; later faults are recorded too. Leaving the safe state takes an explicit
 ``rearm()``, judged at the next period: honoured if its reading passes every check,
 refused (and recorded) otherwise. A re-arm is also refused while one of the
 ``arming_checks`` says why not (the hardware's pre-arm check is the loop's).
+
+A run started disarmed (``rig control --wait-arm``) holds the safe state as
+``disarmed`` (``disarm()``: an event, not a fault) until it is armed: a re-arm judged
+like any other, said as ``armed``.
 """
 
 from __future__ import annotations
@@ -64,8 +70,10 @@ REASONS = (
     "hang",  #: a period ran past its bound (the supervisor, rig.runtime.supervisor)
     "hardware",  #: the bus, the link or the device failed under a read or a write (its ``errors``)
     "recorder",  #: a run that requires a recorder has none alive (rig.runtime.recording)
+    "operator",  #: no authorised operator heard for operator_timeout_ms (rig.runtime.operator)
     "exception",
 )
+DISARMED = "disarmed"  #: the safe state held before a run started disarmed is armed (not a fault)
 _INF = math.inf
 _isfinite = math.isfinite
 MAX_RECORDED = 1000  #: faults and events kept per run (counted beyond that)
@@ -105,6 +113,9 @@ class SafetyConfig:
     hang_periods: float = bound(10.0, gt=0)  #: a real-time period running longer than this many periods is hung
     hang_lockstep_s: float = bound(1.0, gt=0)  #: a lockstep period running longer than this wall time is hung
     stop_timeout_s: float = bound(2.0, gt=0)  #: a stop the loop has not obeyed by then ends the process
+    #: the dead man: no authorised operator heard (a heartbeat or any command) for this long
+    #: latches ``operator`` (inf: off; rig.runtime.operator)
+    operator_timeout_ms: float = bound(_INF, gt=0)
 
     def __post_init__(self) -> None:
         check(self)
@@ -174,10 +185,20 @@ class Watchdog:
         reading passes every check; refused and forgotten otherwise)."""
         self._rearm_requested = True
 
+    def withdraw_rearm(self) -> None:
+        """Forget a re-arm not yet judged (its asker stopped waiting)."""
+        self._rearm_requested = False
+
     @property
     def rearm_pending(self) -> bool:
         """A re-arm was asked and will be judged at this period's check."""
         return self._rearm_requested
+
+    def disarm(self, detail: str) -> None:
+        """Hold the safe state until the run is armed (before its first period; an event)."""
+        self.latched, self.latched_detail, self.latched_at = DISARMED, detail, (0, 0.0)
+        self._reasons_in_latch = {DISARMED}
+        self.event({"event": DISARMED, "t": 0.0, "period": 0, "reason": DISARMED, "detail": detail})
 
     def refuse_rearm(self, why: str, now: float, k: int) -> None:
         """The pre-arm check failed (the hardware is not ready: a drive in FAULT, a lost
@@ -234,7 +255,8 @@ class Watchdog:
             self.reading_ok = True
             self._last = m
             if rearm and self.latched is not None:
-                self.event({"event": "rearmed", "t": now, "period": k, "cleared": self.latched})
+                said = "armed" if self.latched == DISARMED else "rearmed"
+                self.event({"event": said, "t": now, "period": k, "cleared": self.latched})
                 self.latched = self.latched_at = None
                 self.rearmed = True
             return None

@@ -1,0 +1,171 @@
+"""The operator's channel over Zenoh, in one process: a real lockstep run in a thread,
+its commands served by ``CommandServer`` on a loopback session, sent by ``send_command``
+from another: arm, e-stop, re-arm (refused while a fault persists), stop, the dead man,
+and garbage requests counted and refused."""
+
+import textwrap
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from controller.contract import ZERO_COMMAND
+from rig.robots.wmr.robot import prepared
+from rig.runtime.operator import OperatorChannel
+from rig.scenario.wmr import load_scenario
+from telemetry.commands import REPLY, CommandServer, send_command
+from telemetry.session import command_key, free_endpoint, open_session
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.realtime
+NS = "optest"
+
+
+def _scenario(tmp_path, extra: str = ""):
+    path = tmp_path / "op.toml"
+    path.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n' + textwrap.dedent(extra))
+    return load_scenario(path)
+
+
+@contextmanager
+def running(sc, *, wait_arm: bool = False, duration_s: float = 3000.0):
+    """A lockstep run of the scenario in a thread, serving its commands on a loopback
+    peer; yields (loop, the operator's session, the channel, the server, the commands
+    seen by the hardware: every written command's torques)."""
+    ep = free_endpoint()
+    written: list = []
+    with open_session(listen=ep) as robot_side, open_session(connect=ep) as operator:
+        sinks = (lambda s: written.append(s.command),)
+        with prepared(sc, clock="lockstep", duration_s=duration_s, sinks=sinks) as loop:
+            channel = OperatorChannel(loop, timeout_ms=sc.safety.operator_timeout_ms)
+            if wait_arm:
+                loop.wd.disarm("test: started disarmed")
+            with CommandServer(robot_side, NS, "wmr", "run-1", channel) as server:
+                out: dict = {}
+                th = threading.Thread(target=lambda: out.setdefault("result", loop.run()), daemon=True)
+                th.start()
+                try:
+                    yield loop, operator, channel, server, written, out
+                finally:
+                    loop.stop("test over")
+                    th.join(10.0)
+
+
+def _until(cond, timeout_s: float = 5.0) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+def _send(session, name, **kw):
+    return send_command(session, NS, "wmr", name, by="alice", timeout_s=3.0, **kw)
+
+
+def test_arm_estop_rearm_and_stop_over_zenoh_each_replied_and_an_event_with_who(tmp_path):
+    sc = _scenario(tmp_path)
+    with running(sc, wait_arm=True) as (loop, op, channel, server, written, out):
+        assert _until(lambda: len(written) > 50)
+        assert all(c == ZERO_COMMAND for c in written[:50])  # disarmed: zero torque, motors disabled
+        r = _send(op, "rearm")
+        assert not r["accepted"] and "send arm" in r["detail"] and r["state"]["latched"] == "disarmed"
+        r = _send(op, "arm")
+        assert r["accepted"] and r["state"]["armed"], r
+        armed_at = int(r["detail"].split("period ")[1].split(" ")[0])
+        assert _until(lambda: len(written) > armed_at + 50)
+        assert any(c.enable and c != ZERO_COMMAND for c in written[armed_at : armed_at + 50])
+        r = _send(op, "estop", reason="hand in the way")
+        assert r["accepted"]
+        assert _until(lambda: loop.wd.latched == "estop")
+        latch = next(f for f in loop.wd.faults if f["reason"] == "estop")
+        assert latch["detail"] == "emergency stop (operator alice)"
+        n = len(written)
+        assert _until(lambda: len(written) > n + 20)
+        assert all(c == ZERO_COMMAND for c in written[latch["period"] : latch["period"] + 20])
+        r = _send(op, "rearm")
+        assert r["accepted"] and r["detail"].startswith("rearmed at period"), r
+        r = _send(op, "stop")
+        assert r["accepted"]
+        assert _until(lambda: "result" in out)
+    res = out["result"]
+    assert res.stopped_by == "operator stop (alice)" and res.last_command == ZERO_COMMAND
+    cmds = [e for e in res.events if e["event"] == "command"]
+    assert [(e["reason"], e["accepted"], e["by"]) for e in cmds] == [
+        ("rearm", False, "alice"),
+        ("arm", True, "alice"),
+        ("estop", True, "alice"),
+        ("rearm", True, "alice"),
+        ("stop", True, "alice"),
+    ]
+    assert cmds[2]["why"] == "hand in the way"
+    assert channel.summary()["commands"]["arm"] == {"accepted": 1, "refused": 0}
+    assert server.served == {"rearm": 2, "arm": 1, "estop": 1, "stop": 1}
+
+
+def test_a_rearm_is_refused_while_the_fault_persists(tmp_path):
+    sc = _scenario(
+        tmp_path,
+        """
+        [[fault]]
+        kind = "nan"
+        sensor = "encoder"
+        wheel = "right"
+        t_start = 0.5
+        duration_s = 1e9
+        """,
+    )
+    with running(sc) as (loop, op, *_):
+        assert _until(lambda: loop.wd.latched == "non_finite")
+        r = _send(op, "rearm")
+        assert not r["accepted"] and "non_finite" in r["detail"], r
+        assert r["state"]["latched"] == "non_finite"
+        r = _send(op, "arm")
+        assert not r["accepted"] and "send rearm" in r["detail"]
+
+
+def test_the_dead_man_latches_when_no_operator_is_heard_and_heartbeats_allow_the_rearm(tmp_path):
+    sc = _scenario(tmp_path, "[safety]\noperator_timeout_ms = 200\n")
+    with running(sc) as (loop, op, channel, *_):
+        assert _until(lambda: loop.wd.latched == "operator", 3.0)
+        fault = next(f for f in loop.wd.faults if f["reason"] == "operator")
+        assert "no operator heard for 200 ms" in fault["detail"] and "none since the run started" in fault["detail"]
+        for _ in range(3):  # heartbeats: heard again, and the re-arm is judged by the loop
+            r = _send(op, "heartbeat")
+            assert r["accepted"] and r["state"]["operator"]["by"] == "alice"
+        r = _send(op, "rearm")
+        assert r["accepted"], r
+        assert _until(lambda: loop.wd.latched == "operator", 3.0)  # silent again: latched again
+        r = _send(op, "heartbeat")
+        assert r["state"]["latched"] == "operator" and not r["state"]["armed"]
+    heard = [e for e in loop.wd.events if e["event"] == "operator heard"]
+    assert [e["reason"] for e in heard] == ["alice", "alice"]  # the first, and again after being lost
+
+
+def test_garbage_requests_and_unknown_commands_are_counted_and_refused(tmp_path):
+    sc = _scenario(tmp_path)
+    with running(sc) as (loop, op, channel, server, *_):
+        replies = {}
+        for name, payload in (
+            ("estop", b"\xff\x00 not json"),
+            ("estop", b'{"by": "x"}'),
+            ("estop", b"x" * 5000),
+            ("launch", b'{"by": "x", "reason": "", "id": "1", "sent_unix_ns": 0}'),
+        ):
+            got = list(op.z.get(command_key(NS, "wmr", name), payload=payload, timeout=3.0))
+            replies.setdefault(name, []).append(REPLY.decode(got[0].ok.payload.to_bytes()))
+        assert all(not r["accepted"] for rs in replies.values() for r in rs)
+        assert "malformed request" in replies["estop"][0]["detail"]
+        assert "unknown command 'launch'" in replies["launch"][0]["detail"]
+        assert server.refused == {"malformed": 3, "unknown": 1}
+        assert loop.wd.latched is None and not loop.wd.estop.pressed  # none of it pressed the e-stop
+
+
+def test_no_robot_answers_is_a_refusal_that_says_so():
+    ep = free_endpoint()
+    with open_session(listen=ep) as s:
+        r = send_command(s, NS, "nobody", "estop", by="alice", timeout_s=0.3)
+    assert not r["accepted"] and "no reply from optest/nobody/@cmd/estop" in r["detail"]
