@@ -31,7 +31,10 @@ the loop's thread. ``estop`` and ``heartbeat`` are answered in Zenoh's callback,
 come (they only set flags: an e-stop never waits behind another command); the others, which
 wait for the loop to judge them at its next period, on the server's own thread. A
 malformed request (not JSON, too large, a field missing) or an unknown command is counted
-and refused in its reply, never raised.
+and refused in its reply, never raised. The server's thread also watches its session's
+link (its routers and peers, every ``LINK_POLL_S``) and tells the handler when the robot
+becomes unreachable by its operators and when it is back (``link(up)``): a router
+restarted under an armed run is said in the run's events.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ COMMAND_NAMES = ("estop", "rearm", "arm", "stop", "heartbeat")
 #: answered in Zenoh's callback as they arrive (they never wait for the loop)
 IMMEDIATE = ("estop", "heartbeat")
 MAX_REQUEST_BYTES = 4096
+LINK_POLL_S = 0.1  #: how often the server's thread looks at its session's link
 USER_VARIABLE = "RIG_ZENOH_USER"  #: the Zenoh user a process authenticates as (telemetry.session)
 
 REQUEST = MessageType(
@@ -137,6 +141,7 @@ class CommandServer:
 
     def __init__(self, session, ns: str, robot: str, run: str, handler) -> None:
         self.handler, self.robot, self.run = handler, robot, run
+        self.info = session.z.info
         self.key = commands_expr(ns, robot)
         self.refused: dict[str, int] = {}  #: malformed or unknown requests, by why
         self.served: dict[str, int] = {}  #: requests answered, by command
@@ -177,8 +182,27 @@ class CommandServer:
             self._queue.put((query, command, req))
 
     def _serve(self) -> None:
-        while (item := self._queue.get()) is not None:
-            self._answer(*item)
+        up, due = self._linked(), time.monotonic() + LINK_POLL_S
+        while True:
+            try:
+                item = self._queue.get(timeout=max(0.0, due - time.monotonic()))
+            except queue.Empty:
+                item = ()
+            if item is None:
+                return
+            if item:
+                self._answer(*item)
+            if time.monotonic() >= due:
+                due = time.monotonic() + LINK_POLL_S
+                if (now := self._linked()) != up:
+                    up = now
+                    link = getattr(self.handler, "link", None)
+                    if link is not None:
+                        link(up)
+
+    def _linked(self) -> bool:
+        """The session reaches a router or a peer (a lone peer that listens: nobody yet)."""
+        return bool(list(self.info.routers_zid())) or bool(list(self.info.peers_zid()))
 
     def _answer(self, query, command: str, req: dict) -> None:
         try:

@@ -16,7 +16,8 @@ what the loop and the supervisor read:
 
 Every command but the heartbeat is an event of the run (``command``: who sent it, whether
 it was accepted, why), so it is in the telemetry and the recording; so is an operator
-heard for the first time, or again after being lost.
+heard for the first time, or again after being lost, and the command session losing
+its router and finding it again (``link``).
 
 The dead man: with ``[safety] operator_timeout_ms`` set, the channel is a sink of the
 loop that latches ``operator`` when no operator has been heard for that long (the run's
@@ -160,6 +161,14 @@ class OperatorChannel:
             self.lost = False
             k = self.loop.supervisor.k
             self.wd.event({"event": "operator heard", "t": k * self.loop.period, "period": k, "reason": by})
+
+    def link(self, up: bool) -> None:
+        """The command server's session lost its router (no operator can reach the run) or
+        found it again: an event (the dead man, where set, acts on the silence)."""
+        k = self.loop.supervisor.k
+        what = "commands reachable" if up else "commands unreachable"
+        detail = "the command session's router is back" if up else "the command session lost its router"
+        self.wd.event({"event": what, "t": k * self.loop.period, "period": k, "reason": "router", "detail": detail})
 
     def state(self) -> dict:
         """The run's safety state, as a command's reply carries it."""

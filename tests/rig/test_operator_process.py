@@ -1,0 +1,121 @@
+"""The field set-up on loopback, each part its own process: a router, ``rig control
+--telemetry --wait-arm`` with the dead man set, an operator's heartbeats and commands;
+the router restarted while the run is armed."""
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from telemetry.commands import send_command
+from telemetry.session import free_endpoint, open_session
+
+ROOT = Path(__file__).resolve().parents[2]
+NS = "field20"
+
+
+def _rig(*args):
+    env = {**__import__("os").environ, "RIG_NAMESPACE": NS}
+    return subprocess.Popen(
+        [sys.executable, "-m", "rig.cli", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+
+
+def _line(proc, text: str, timeout_s: float = 30.0) -> str:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if text in line:
+            return line
+        if not line and proc.poll() is not None:
+            break
+    raise AssertionError(f"no {text!r} from {proc.args}")
+
+
+def _until(send, cond, timeout_s: float = 10.0) -> dict:
+    end = time.monotonic() + timeout_s
+    while True:
+        r = send()
+        if cond(r) or time.monotonic() > end:
+            return r
+        time.sleep(0.05)
+
+
+@pytest.mark.subprocess
+@pytest.mark.realtime
+def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(tmp_path):
+    scenario = tmp_path / "field.toml"
+    scenario.write_text(
+        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        "[run]\nduration_s = 60.0\n"
+        # the dead man under test; the timing checks wide, as this shared machine needs
+        "[safety]\noperator_timeout_ms = 600\ndeadline_streak = 100000\nstale_periods = 100\n"
+    )
+    ep = free_endpoint()
+    router = _rig("router", "--listen", ep)
+    ctl = None
+    beating = threading.Event()
+    try:
+        _line(router, "listening")
+        ctl = _rig(
+            "control", str(scenario), "--rate", "200", "--telemetry", "--connect", ep, "--robot", "field-bot",
+            "--wait-arm", "--wait-subscribers", "0", "--json",
+        )  # fmt: skip
+        _line(ctl, "disarmed until armed")
+        with open_session(connect=ep) as op:
+
+            def send(name):
+                return send_command(op, NS, "field-bot", name, by="op1", timeout_s=1.0)
+
+            r = _until(lambda: send("arm"), lambda r: r["accepted"])
+            assert r["accepted"] and r["state"]["armed"], r
+            beating.set()
+
+            def beat():
+                while beating.is_set():
+                    send("heartbeat")
+                    time.sleep(0.1)
+
+            th = threading.Thread(target=beat, daemon=True)
+            th.start()
+            time.sleep(1.0)
+            assert send("heartbeat")["state"]["armed"]  # heard: armed past the timeout
+            router.send_signal(signal.SIGKILL)
+            router.communicate(timeout=10)
+            time.sleep(1.5)  # the timeout (0.6 s) and more without a router
+            router = _rig("router", "--listen", ep)
+            _line(router, "listening")
+            r = _until(lambda: send("heartbeat"), lambda r: r["accepted"])
+            assert r["accepted"] and r["state"]["latched"] == "operator", r
+            r = _until(lambda: send("rearm"), lambda r: r["accepted"], 5.0)
+            assert r["accepted"], r
+            beating.clear()
+            th.join(5)
+            assert send("stop")["accepted"]
+        out, err = ctl.communicate(timeout=30)
+    finally:
+        beating.clear()
+        for p in (ctl, router):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                p.communicate(timeout=20)
+    s = json.loads(out)
+    assert s["stopped_by"] == "operator stop (op1)" and s["last_command"]["enable"] is False, err
+    (lost,) = [f for f in s["faults"] if f["reason"] == "operator"]
+    assert lost["latched"] and "no operator heard for 600 ms" in lost["detail"] and "op1" in lost["detail"]
+    kinds = [e["event"] for e in s["events"]]
+    assert kinds.index("armed") < kinds.index("commands unreachable") < kinds.index("commands reachable")
+    assert kinds.index("commands unreachable") < kinds.index("rearmed")
+    assert s["telemetry"]["lost_without_router"]["disconnects"] >= 1
+    assert s["operator"]["operators"] == ["op1"] and s["operator"]["timeout_ms"] == 600
+    assert ctl.returncode == 1  # a fault was latched in the run
