@@ -7,8 +7,9 @@ interpreter lock or its CPU:
   period it packs one row of numbers (the robot's layout, ``telemetry.rows``) into a
   shared-memory ring (``telemetry.ring``) and returns, a couple of microseconds. A watchdog fault or event
   is encoded as it happens (the watchdog calls the publisher) and put in a second, small
-  ring. Nothing else runs in this process:
-  no thread, no Zenoh session.
+  ring. Nothing else of the publisher's runs in this process: no thread, no Zenoh
+  session (the operator's commands have a session of their own there,
+  ``telemetry.commands``, when a run serves them).
 * the worker (``_worker_main``, a process started with ``spawn``) owns the Zenoh session:
   every ``flush_s`` it reads the rows it has not seen, builds the layout's per-period
   messages (the WMR's ``state``, the pendulum's ``balance`` and ``imu``; their ``seq`` is
@@ -26,7 +27,12 @@ The worker watches its session's router (``RouterWatch``): a Zenoh client reconn
 itself when a router listens on its endpoint again, and what was published meanwhile
 reached nobody; it is counted (the run's telemetry summary, ``lost_without_router``) and
 said in a ``telemetry reconnected`` event once the events stream has subscribers again.
-The loop never waits on any of it.
+The run's events (a fault, a re-arm, an operator's command) are not lost with it: from
+the poll that finds the router gone until the events stream has subscribers again (or
+``RECONNECT_EVENT_WAIT_S`` after the router is back), they are held (at most
+``MAX_HELD_EVENTS``) and published then, in order, before the reconnection's own event;
+only those of the poll interval before the router was found gone can be lost. The loop
+never waits on any of it.
 
 The worker also follows the recorders of its namespace (their liveliness tokens,
 ``telemetry.recorders``; a subscriber with history whose callback only sets state): how
@@ -59,6 +65,7 @@ from telemetry.stats import LatencyHistogram
 _LEN = struct.Struct("<I")
 EVENT_SLOTS, EVENT_SLOT_SIZE = 256, 2048
 RECONNECT_EVENT_WAIT_S = 2.0  #: how long a reconnection's event waits for a subscriber to be back
+MAX_HELD_EVENTS = 1000  #: events held while the router is gone (beyond: published into the void, counted)
 T0_WORD = 3  #: the state ring's header word holding the run's t = 0 in Unix ns (0: unknown)
 #: the state ring's header words the worker keeps the recorders' presence in (``Presence``):
 #: how many are alive, how many went, and every change (written last: read it first)
@@ -380,6 +387,7 @@ class _Worker:
         self.queryable = None
         self.event_seq = 0  #: the events stream's seq: the loop's events and the worker's own
         self.reconnected: list = []  #: (publish by, event): reconnections waiting for their subscribers
+        self.held: list[bytes] | None = None  #: events held while the router is gone (None: not holding)
         self.router = RouterWatch(session.z.info) if hasattr(session, "z") else None
         self.sent: dict[str, int] = {}  #: messages put per stream
         self.presence = Presence()  #: the recorders alive (their liveliness tokens), set by Zenoh's thread
@@ -465,7 +473,10 @@ class _Worker:
             self.last = rows[-1]
         for payload in self.event_ring.read(_event_payload):
             self._event(EVENT.decode(payload))
-        if self.router is not None and (back := self.router.poll(self.published)) is not None:
+        back = self.router.poll(self.published) if self.router is not None else None
+        if self.held is None and self.router is not None and self.router.watching and not self.router.connected:
+            self.held = []  # the router is gone: the events wait for it
+        if back is not None:
             t = float(dict(zip(self.layout.FIELDS, self.last))["t"]) if self.last is not None else 0.0
             event = {
                 "t": t,
@@ -479,12 +490,24 @@ class _Worker:
         while self.reconnected and (
             self.pubs["events"].matching_status.matching or time.monotonic() >= self.reconnected[0][0]
         ):  # said once the subscribers are back (they reconnect on their own), or after a while anyway
+            self.release_held()
             self._event(self.reconnected.pop(0)[1])
 
     def _event(self, m: dict) -> None:
-        """An event on the events stream, numbered in the order it is published."""
-        self._put("events", EVENT.encode({**m, "seq": self.event_seq}))
+        """An event on the events stream, numbered in the order it happened (held while
+        the router is gone)."""
+        payload = EVENT.encode({**m, "seq": self.event_seq})
         self.event_seq += 1
+        if self.held is not None and len(self.held) < MAX_HELD_EVENTS:
+            self.held.append(payload)
+        else:
+            self._put("events", payload)
+
+    def release_held(self) -> None:
+        """Publish the events held while the router was gone, in order."""
+        held, self.held = self.held, None
+        for payload in held or ():
+            self._put("events", payload)
 
     def loop_stats(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -570,6 +593,7 @@ def _worker_main(
                     return  # the loop's process is gone
                 if msg[0] == "close":  # everything is in the rings by now
                     w.drain()
+                    w.release_held()  # the router still gone: they reach nobody, as the rest
                     while w.reconnected:
                         w._event(w.reconnected.pop(0)[1])
                     w.recorder_words()

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from telemetry.commands import send_command
 from telemetry.session import free_endpoint, open_session
@@ -63,10 +64,12 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
     )
     ep = free_endpoint()
     router = _rig("router", "--listen", ep)
-    ctl = None
+    ctl = rec = None
     beating = threading.Event()
     try:
         _line(router, "listening")
+        rec = _rig("record", "--out", str(tmp_path / "rec"), "--flush-ms", "50", "--connect", ep)
+        _line(rec, "recording")
         ctl = _rig(
             "control", str(scenario), "--rate", "200", "--telemetry", "--connect", ep, "--robot", "field-bot",
             "--wait-arm", "--wait-subscribers", "0", "--json",
@@ -103,9 +106,11 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
             th.join(5)
             assert send("stop")["accepted"]
         out, err = ctl.communicate(timeout=30)
+        rec.send_signal(signal.SIGTERM)
+        rec.communicate(timeout=20)
     finally:
         beating.clear()
-        for p in (ctl, router):
+        for p in (ctl, rec, router):
             if p is not None and p.poll() is None:
                 p.send_signal(signal.SIGTERM)
                 p.communicate(timeout=20)
@@ -119,3 +124,19 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
     assert s["telemetry"]["lost_without_router"]["disconnects"] >= 1
     assert s["operator"]["operators"] == ["op1"] and s["operator"]["timeout_ms"] == 600
     assert ctl.returncode == 1  # a fault was latched in the run
+    # the commands, with who sent them, are in the recording: the run's events stream
+    # (the arm, and the re-arm and stop sent once the restarted router was back)
+    (path,) = sorted((tmp_path / "rec").glob("*.mcap"))
+    with open(path, "rb") as f:
+        events = [
+            json.loads(m.data)
+            for _, ch, m in make_reader(f, validate_crcs=True).iter_messages()
+            if ch.topic.startswith(f"{NS}/field-bot/") and ch.topic.endswith("/events")
+        ]
+    commands = [
+        (e["reason"], "'by': 'op1'" in e["detail"], "'accepted': True" in e["detail"])
+        for e in events
+        if e["kind"] == "command"
+    ]
+    assert ("arm", True, True) in commands and ("rearm", True, True) in commands and ("stop", True, True) in commands
+    assert "operator" in [e["reason"] for e in events if e["kind"] == "fault"]
