@@ -653,6 +653,43 @@ def _judge_recording(entry, out: Outcome, do: str, s, rec, rec_code, rec_dir: Pa
             out.detail += f"; {lost.get('messages')} messages lost over {lost.get('seconds', 0):.2f} s without router"
 
 
+def operator_lost(entry) -> Outcome:
+    """The operator's laptop dies: a router, ``rig command heartbeat --every`` as the
+    operator and ``rig control --telemetry`` with ``[safety] operator_timeout_ms``
+    (``params.timeout_ms``) through it; the operator SIGKILLed at ``after_s``: the dead
+    man latches ``operator`` (zero torque), its reaction timed from the kill."""
+    prm = entry.params
+    duration = entry.duration_s or 3.0
+    robot = "campaign-op"
+    stack, tmp = _temp()
+    with stack:
+        endpoint = f"tcp/127.0.0.1:{free_port()}"
+        stack.enter_context(_router(endpoint))
+        beat = ("command", "heartbeat", "--robot", robot, "--every", f"{prm.get('every_s', 0.1):g}")
+        op = stack.enter_context(Proc(*beat, "--connect", endpoint))
+        text = WIDE_TIMING + f"operator_timeout_ms = {prm.get('timeout_ms', 300):g}\n"
+        sc = _scenario_file(tmp, entry.scenario, text)
+        ctl = stack.enter_context(
+            Proc(
+                "control", sc, "--rate", f"{prm.get('rate_hz', 250):g}", "--duration", f"{duration:g}",
+                "--telemetry", "--robot", robot, "--connect", endpoint, "--wait-subscribers", "0", "--json",
+            )
+        )  # fmt: skip
+        op.wait_line("heartbeat accepted")  # heard by the run
+        t0 = ctl.wait_line("running")
+        time.sleep(max(0.0, t0 + float(prm.get("after_s", 1.0)) - time.monotonic()))
+        at_ns = op.kill()
+        code = ctl.wait(duration + WAIT_S)
+        out = Outcome(exit=code, wall_s=time.monotonic() - ctl.t_start)
+        s = ctl.json()
+        _from_summary(out, s, at_ns=at_ns)
+        out.checks.append(_no_traceback(ctl))
+        if s is not None:
+            heard = (s.get("operator") or {}).get("operators", [])
+            out.checks.append(("the run heard its operator before the kill", bool(heard), str(heard)))
+    return out
+
+
 def router_absent(entry) -> Outcome:
     """``rig control --telemetry --connect`` an endpoint where no router listens: refused
     before the first period, the message naming the endpoint, no traceback."""
@@ -677,6 +714,7 @@ ACTIONS = {
     "emulator_killed": emulator_killed,
     "telemetry_run": telemetry_run,
     "router_absent": router_absent,
+    "operator_lost": operator_lost,
 }
 
 

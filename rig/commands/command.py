@@ -4,7 +4,8 @@
 ``<ns>/<robot>/@cmd/<command>`` (``telemetry.commands``) and prints the robot's reply:
 accepted or refused, why, and its safety state. ``heartbeat --every S`` keeps sending
 (the dead man's heartbeat, ``[safety] operator_timeout_ms``) until SIGINT/SIGTERM or
-``--duration``, saying each change of the state. Exit 0 accepted, 1 refused or no reply.
+``--duration``, saying each change of the state (on stderr; ``--json``: each reply that
+changed, on stdout). Exit 0 accepted, 1 refused or no reply.
 """
 
 from __future__ import annotations
@@ -59,8 +60,12 @@ def _heartbeats(session, ns: str, args, by: str, stop: list) -> int:
         r = send_command(session, ns, args.robot, "heartbeat", by=by, timeout_s=min(args.timeout, args.every * 5))
         st = r.get("state") or {}
         now = (r["accepted"], st.get("armed"), st.get("latched"), r.get("run"))
-        if now != last:
-            print(dumps(r) if args.json else f"rig command: {_line(r)}", flush=True)
+        if now != last:  # each change: JSON on stdout with --json, else a line on stderr
+            print(
+                dumps(r) if args.json else f"rig command: {_line(r)}",
+                file=None if args.json else sys.stderr,
+                flush=True,
+            )
             last = now
         time.sleep(max(0.0, args.every - (time.monotonic() - t)))
     return EXIT_OK if last is not None and last[0] else EXIT_FAILED
