@@ -3,6 +3,7 @@ its commands served by ``CommandServer`` on a loopback session, sent by ``send_c
 from another: arm, e-stop, re-arm (refused while a fault persists), stop, the dead man,
 and garbage requests counted and refused."""
 
+import json
 import textwrap
 import threading
 import time
@@ -33,7 +34,7 @@ def _scenario(tmp_path, extra: str = ""):
 def running(sc, *, wait_arm: bool = False, duration_s: float = 3000.0):
     """A lockstep run of the scenario in a thread, serving its commands on a loopback
     peer; yields (loop, the operator's session, the channel, the server, the commands
-    seen by the hardware: every written command's torques)."""
+    the loop wrote, the run's result once it ends, the peer's endpoint)."""
     ep = free_endpoint()
     written: list = []
     with open_session(listen=ep) as robot_side, open_session(connect=ep) as operator:
@@ -47,7 +48,7 @@ def running(sc, *, wait_arm: bool = False, duration_s: float = 3000.0):
                 th = threading.Thread(target=lambda: out.setdefault("result", loop.run()), daemon=True)
                 th.start()
                 try:
-                    yield loop, operator, channel, server, written, out
+                    yield loop, operator, channel, server, written, out, ep
                 finally:
                     loop.stop("test over")
                     th.join(10.0)
@@ -68,7 +69,7 @@ def _send(session, name, **kw):
 
 def test_arm_estop_rearm_and_stop_over_zenoh_each_replied_and_an_event_with_who(tmp_path):
     sc = _scenario(tmp_path)
-    with running(sc, wait_arm=True) as (loop, op, channel, server, written, out):
+    with running(sc, wait_arm=True) as (loop, op, channel, server, written, out, _):
         assert _until(lambda: len(written) > 50)
         assert all(c == ZERO_COMMAND for c in written[:50])  # disarmed: zero torque, motors disabled
         r = _send(op, "rearm")
@@ -164,8 +165,51 @@ def test_garbage_requests_and_unknown_commands_are_counted_and_refused(tmp_path)
         assert loop.wd.latched is None and not loop.wd.estop.pressed  # none of it pressed the e-stop
 
 
+def test_rig_command_prints_the_reply_and_exits_by_it(tmp_path, capsys):
+    from rig.cli import main
+
+    sc = _scenario(tmp_path)
+    with running(sc) as (loop, op, channel, server, written, out, ep):
+        connect = ["--connect", ep, "--namespace", NS, "--robot", "wmr"]
+        assert main(["command", "arm", *connect]) == 1  # armed already: refused, exit 1
+        assert "arm refused by wmr (run run-1): the run is armed already; armed" in capsys.readouterr().out
+        assert main(["command", "stop", *connect, "--reason", "done", "--json"]) == 0
+        reply = json.loads(capsys.readouterr().out)
+        assert reply["accepted"] and reply["command"] == "stop" and reply["run"] == "run-1"
+        assert _until(lambda: "result" in out)
+    assert out["result"].stopped_by.startswith("operator stop (")
+
+
 def test_no_robot_answers_is_a_refusal_that_says_so():
     ep = free_endpoint()
     with open_session(listen=ep) as s:
         r = send_command(s, NS, "nobody", "estop", by="alice", timeout_s=0.3)
     assert not r["accepted"] and "no reply from optest/nobody/@cmd/estop" in r["detail"]
+
+
+def test_an_estop_from_the_network_trips_a_hung_loop_through_the_supervisor(tmp_path):
+    """The period at 0.5 s blocks for 0.8 s (a driver call that hangs) and the hang bound
+    is longer: only the supervisor can act on the operator's e-stop, from its own thread,
+    while the call is still blocked."""
+    sc = _scenario(
+        tmp_path,
+        """
+        [safety]
+        hang_lockstep_s = 5.0
+        [[fault]]
+        kind = "hang"
+        t_start = 0.5
+        duration_s = 0.8
+        """,
+    )
+    with running(sc) as (loop, op, *_):
+        sup = loop.supervisor
+        assert _until(lambda: sup.started_ns and sup.time.now_ns() - sup.started_ns > 100_000_000)
+        hung_k = sup.k
+        assert _send(op, "estop")["accepted"]
+        assert _until(lambda: loop.hw.tripped is not None, 1.0)
+        assert sup.k == hung_k and sup.started_ns  # still inside the hung period
+        assert loop.hw.tripped == "emergency stop (operator alice)"
+        assert loop.hw.hardware_torque_target() == (0.0, 0.0)
+        latch = next(f for f in loop.wd.faults if f["reason"] == "estop")
+        assert latch["detail"] == f"emergency stop (operator alice), the loop's period {hung_k} running"

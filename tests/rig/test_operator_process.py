@@ -3,6 +3,7 @@
 the router restarted while the run is armed."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -21,7 +22,7 @@ NS = "field20"
 
 
 def _rig(*args):
-    env = {**__import__("os").environ, "RIG_NAMESPACE": NS}
+    env = {**os.environ, "RIG_NAMESPACE": NS}
     return subprocess.Popen(
         [sys.executable, "-m", "rig.cli", *args],
         cwd=ROOT,
@@ -102,9 +103,9 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
             assert r["accepted"] and r["state"]["latched"] == "operator", r
             r = _until(lambda: send("rearm"), lambda r: r["accepted"], 5.0)
             assert r["accepted"], r
+            assert send("stop")["accepted"]
             beating.clear()
             th.join(5)
-            assert send("stop")["accepted"]
         out, err = ctl.communicate(timeout=30)
         rec.send_signal(signal.SIGTERM)
         rec.communicate(timeout=20)
