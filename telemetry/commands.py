@@ -232,23 +232,40 @@ def send_command(
     """Send ``command`` to ``robot`` over ``session`` and wait for its reply (at most
     ``timeout_s``): the reply (``REPLY``'s fields), or one with ``accepted`` false and
     ``detail`` saying that none came (no such robot running, the router refused the
-    query, the network)."""
+    query, the network). The query goes to every queryable of the robot (target all, no
+    consolidation: two runs under one name both get the e-stop); where several answer, the
+    first reply says so and names the others' runs (``also``)."""
+    import zenoh
+
     key = command_key(ns, robot, command)
     req = request(by or identity(), reason)
-    for reply_ in session.z.get(key, payload=REQUEST.encode(req), timeout=timeout_s):
-        if reply_.ok is None:
+    got: list[dict] = []
+    for r in session.z.get(
+        key,
+        payload=REQUEST.encode(req),
+        timeout=timeout_s,
+        target=zenoh.QueryTarget.ALL,
+        consolidation=zenoh.ConsolidationMode.NONE,
+    ):
+        if r.ok is None:
             continue
         try:
-            return REPLY.decode(reply_.ok.payload.to_bytes())
+            got.append(REPLY.decode(r.ok.payload.to_bytes()))
         except MalformedPayload as exc:
-            return reply(command, req, False, f"a malformed reply from {key}: {exc}", robot, "", {})
-    return reply(
-        command,
-        req,
-        False,
-        f"no reply from {key} within {timeout_s:g} s (no run of {robot!r} in namespace {ns!r}, "
-        "the router refused the query, or the network)",
-        robot,
-        "",
-        {},
-    )
+            got.append(reply(command, req, False, f"a malformed reply from {key}: {exc}", robot, "", {}))
+    if not got:
+        return reply(
+            command,
+            req,
+            False,
+            f"no reply from {key} within {timeout_s:g} s (no run of {robot!r} in namespace {ns!r}, "
+            "the router refused the query, or the network)",
+            robot,
+            "",
+            {},
+        )
+    first = got[0]
+    if len(got) > 1:
+        first["also"] = [{"run": g["run"], "accepted": g["accepted"], "detail": g["detail"]} for g in got[1:]]
+        first["detail"] += f" (and {len(got) - 1} more run(s) of {robot!r} answered)"
+    return first

@@ -213,3 +213,28 @@ def test_an_estop_from_the_network_trips_a_hung_loop_through_the_supervisor(tmp_
         assert loop.hw.hardware_torque_target() == (0.0, 0.0)
         latch = next(f for f in loop.wd.faults if f["reason"] == "estop")
         assert latch["detail"] == f"emergency stop (operator alice), the loop's period {hung_k} running"
+
+
+def test_two_runs_under_one_robot_name_both_get_the_estop():
+    """A stale run left behind under the same name must not take the e-stop for itself."""
+    from rig.runtime.safety import EStop
+
+    class Pressed:
+        def __init__(self):
+            self.estop = EStop()
+
+        def handle(self, command, req):
+            self.estop.trigger(req["by"])
+            return True, "pressed"
+
+        def state(self):
+            return {"armed": not self.estop.pressed}
+
+    ep = free_endpoint()
+    a, b = Pressed(), Pressed()
+    with open_session(listen=ep) as robot_a, open_session(connect=ep) as robot_b, open_session(connect=ep) as op:
+        with CommandServer(robot_a, NS, "wmr", "run-a", a), CommandServer(robot_b, NS, "wmr", "run-b", b):
+            time.sleep(0.2)  # both queryables declared at the peer
+            r = _send(op, "estop")
+    assert a.estop.pressed and b.estop.pressed
+    assert r["accepted"] and "1 more run(s)" in r["detail"] and {r["run"], r["also"][0]["run"]} == {"run-a", "run-b"}
