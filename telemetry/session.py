@@ -229,16 +229,86 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+_VARIABLE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)(?::-([^}]*))?\}")
+USER_VARIABLE = "RIG_ZENOH_USER"
+PASSWORD_VARIABLE = "RIG_ZENOH_PASSWORD"
+PASSWORD_FILE_VARIABLE = "RIG_ZENOH_PASSWORD_FILE"
+
+
+class ZenohConfigError(SessionError, ValueError):
+    """A Zenoh configuration file, or the credentials of the environment, that cannot be
+    used: the message names the file (or variable) and what is wrong, in one line."""
+
+
+def expand_variables(text: str, source: str = "<config>") -> str:
+    """``text`` with ``${VAR}`` and ``${VAR:-default}`` replaced by the environment's
+    values (a shell's syntax; ``default`` when VAR is unset or empty). Lines that are
+    ``//`` comments are left as they are, so a comment may show the syntax. An unset
+    variable without a default: ``ZenohConfigError`` naming ``source`` and the variable."""
+
+    def one(m: re.Match) -> str:
+        name, default = m.group(1), m.group(2)
+        value = os.environ.get(name)
+        if value:
+            return value
+        if default is not None:
+            return default
+        raise ZenohConfigError(f"{source}: ${{{name}}} is not set in the environment (and has no :-default)")
+
+    return "".join(
+        line if line.lstrip().startswith("//") else _VARIABLE.sub(one, line) for line in text.splitlines(keepends=True)
+    )
+
+
+def credentials() -> tuple[str, str] | None:
+    """(user, password) from the environment: ``RIG_ZENOH_USER`` with ``RIG_ZENOH_PASSWORD``
+    or ``RIG_ZENOH_PASSWORD_FILE`` (that file's content, stripped: a compose secret), or
+    None when no user is set. Never read from a file in the repository."""
+    user = os.environ.get(USER_VARIABLE)
+    if not user:
+        return None
+    password = os.environ.get(PASSWORD_VARIABLE)
+    path = os.environ.get(PASSWORD_FILE_VARIABLE)
+    if not password and path:
+        try:
+            password = Path(path).read_text().strip()
+        except OSError as exc:
+            raise ZenohConfigError(f"{PASSWORD_FILE_VARIABLE}={path}: cannot read it ({exc.strerror})") from None
+    if not password:
+        raise ZenohConfigError(
+            f"{USER_VARIABLE}={user} is set but {PASSWORD_VARIABLE} and {PASSWORD_FILE_VARIABLE} are not (or are empty)"
+        )
+    return user, password
+
+
+def _from_file(config_file: str | Path) -> zenoh.Config:
+    try:
+        text = Path(config_file).read_text()
+    except OSError as exc:
+        raise ZenohConfigError(f"{config_file}: cannot read it ({exc.strerror})") from None
+    text = expand_variables(text, str(config_file))
+    try:
+        return zenoh.Config.from_json5(text)
+    except Exception as exc:  # zenoh raises its own error type for a bad file
+        why = " ".join(str(exc).split())
+        raise ZenohConfigError(f"{config_file}: not a usable Zenoh configuration ({why})") from None
+
+
 def make_config(
     connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
 ) -> zenoh.Config:
     """A Zenoh configuration with scouting off. Without ``connect``/``config_file`` it is
-    the embedded default: listen on ``default_endpoint()`` if free, else connect to it."""
+    the embedded default: listen on ``default_endpoint()`` if free, else connect to it.
+    A ``config_file`` is read with ``${VAR}`` expanded (``expand_variables``); ``connect``
+    and ``listen`` (the command line's) replace its endpoints. The environment's
+    ``credentials()``, if any, become ``transport/auth/usrpwd`` (user/password
+    authentication; docs/deployment.md)."""
     if config_file is not None:
-        try:
-            cfg = zenoh.Config.from_file(str(config_file))
-        except Exception as exc:  # zenoh raises its own error type for a bad file
-            raise ValueError(f"{config_file}: not a usable Zenoh configuration ({exc})") from None
+        cfg = _from_file(config_file)
+        if connect:
+            cfg.insert_json5("connect/endpoints", json.dumps([connect]))
+        if listen:
+            cfg.insert_json5("listen/endpoints", json.dumps([listen]))
     else:
         cfg = zenoh.Config()
         if connect is None and listen is None:
@@ -254,9 +324,46 @@ def make_config(
         cfg.insert_json5("connect/endpoints", json.dumps([connect] if connect else []))
         if connect:  # a router gone and back: found again within a second (RECONNECT)
             cfg.insert_json5("connect/retry", json.dumps(RECONNECT))
+    creds = credentials()
+    if creds is not None:
+        cfg.insert_json5("transport/auth/usrpwd/user", json.dumps(creds[0]))
+        cfg.insert_json5("transport/auth/usrpwd/password", json.dumps(creds[1]))
     cfg.insert_json5("scouting/multicast/enabled", "false")
     cfg.insert_json5("scouting/gossip/enabled", "false")
     return cfg
+
+
+def _endpoints(cfg: zenoh.Config, what: str) -> list[str]:
+    """A configuration's ``connect``/``listen`` endpoints (a list, or one per mode)."""
+    try:
+        e = json.loads(cfg.get_json(f"{what}/endpoints"))
+        mode = json.loads(cfg.get_json("mode"))
+    except Exception:
+        return []
+    e = e.get(mode, []) if isinstance(e, dict) else e
+    return [str(x) for x in e] if isinstance(e, list) else []
+
+
+def _open_error(cfg: zenoh.Config, mode: str | None, exc: Exception) -> SessionError:
+    """One line for a session zenoh would not open: where, and why in zenoh's words; a
+    client that reached no router may have been refused for its credentials or
+    certificate (zenoh says only "Unable to connect"). ``mode`` None: the file's."""
+    if mode is None:
+        try:
+            mode = str(json.loads(cfg.get_json("mode")))
+        except Exception:
+            mode = "peer"
+    connect, listen = _endpoints(cfg, "connect"), _endpoints(cfg, "listen")
+    where = ", ".join(f"{w} {' '.join(e)}" for w, e in (("connecting to", connect), ("listening on", listen)) if e)
+    why = " ".join(str(exc).split("  at ", 1)[0].split())  # zenoh's own words, without its source location
+    if connect and "unable to connect" in why.lower():
+        user = credentials()
+        who = f"user {user[0]!r}" if user else f"no user ({USER_VARIABLE} unset)"
+        tls = any(e.startswith(("tls/", "quic/")) for e in connect)
+        why += f": no router answered there, or it refused this session's credentials ({who})" + (
+            " or its certificate (or the router's was not trusted)" if tls else ""
+        )
+    return SessionError(f"cannot open a Zenoh {mode} session{' ' + where if where else ''}: {why}")
 
 
 class Session:
@@ -327,12 +434,11 @@ class Session:
 def open_session(
     connect: str | None = None, config_file: str | Path | None = None, listen: str | None = None, mode: str = "peer"
 ):
+    cfg = make_config(connect, config_file, listen, mode)
     try:
-        s = Session(zenoh.open(make_config(connect, config_file, listen, mode)))
+        s = Session(zenoh.open(cfg))
     except zenoh.ZError as exc:
-        where = ", ".join(f"{w} {e}" for w, e in (("connecting to", connect), ("listening on", listen)) if e)
-        why = str(exc).split("  at ", 1)[0].strip()  # zenoh's own words, without its source location
-        raise SessionError(f"cannot open a Zenoh {mode} session{' ' + where if where else ''}: {why}") from None
+        raise _open_error(cfg, None if config_file else mode, exc) from None
     try:
         yield s
     finally:

@@ -117,3 +117,75 @@ def test_no_router_at_the_endpoint_is_one_line_not_a_traceback(tmp_path, capsys)
     assert err.startswith(f"rig record: cannot open a Zenoh peer session connecting to {endpoint}: "), err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not list(tmp_path.glob("rec/*.mcap"))
+
+
+def test_a_config_files_variables_are_the_environments_and_an_unset_one_is_named(tmp_path, monkeypatch):
+    from telemetry.session import ZenohConfigError, expand_variables, make_config
+
+    monkeypatch.setenv("RIG_T_PORT", "7999")
+    monkeypatch.delenv("RIG_T_UNSET", raising=False)
+    monkeypatch.setenv("RIG_T_EMPTY", "")
+    text = '// ${RIG_T_UNSET} in a comment stays\n{ a: "${RIG_T_PORT}", b: "${RIG_T_UNSET:-x/y}", '
+    text += 'c: "${RIG_T_EMPTY:-d}" }\n'
+    out = expand_variables(text, "f.json5")
+    assert out.splitlines() == ["// ${RIG_T_UNSET} in a comment stays", '{ a: "7999", b: "x/y", c: "d" }']
+    f = tmp_path / "c.json5"
+    f.write_text('{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:${RIG_T_UNSET}"] } }')
+    with pytest.raises(ZenohConfigError) as exc:
+        make_config(config_file=f)
+    assert str(exc.value) == f"{f}: ${{RIG_T_UNSET}} is not set in the environment (and has no :-default)"
+    assert isinstance(exc.value, ValueError)  # a bad file, as before
+    f.write_text("{ mode: ")
+    with pytest.raises(ZenohConfigError, match=re.escape(f"{f}: not a usable Zenoh configuration")) as exc:
+        make_config(config_file=f)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_config_files_endpoints_give_way_to_the_command_line_and_scouting_stays_off(tmp_path, monkeypatch):
+    import json
+
+    from telemetry.session import make_config
+
+    for v in ("RIG_ZENOH_USER", "RIG_ZENOH_PASSWORD", "RIG_ZENOH_PASSWORD_FILE"):
+        monkeypatch.delenv(v, raising=False)
+    f = tmp_path / "c.json5"
+    f.write_text(
+        '{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:1"] }, listen: { endpoints: ["tcp/127.0.0.1:2"] },'
+        " scouting: { multicast: { enabled: true }, gossip: { enabled: true } } }"
+    )
+
+    def get(cfg, path):
+        return json.loads(cfg.get_json(path))
+
+    cfg = make_config(config_file=f)
+    assert get(cfg, "connect/endpoints") == ["tcp/127.0.0.1:1"] and get(cfg, "listen/endpoints") == ["tcp/127.0.0.1:2"]
+    assert get(cfg, "scouting/multicast/enabled") is False and get(cfg, "scouting/gossip/enabled") is False
+    assert get(cfg, "transport/auth/usrpwd/user") is None  # no identity in the environment: none
+    cfg = make_config("tcp/127.0.0.1:3", f, "tcp/127.0.0.1:4")
+    assert get(cfg, "connect/endpoints") == ["tcp/127.0.0.1:3"] and get(cfg, "listen/endpoints") == ["tcp/127.0.0.1:4"]
+
+
+def test_credentials_come_from_the_environment_or_a_password_file(tmp_path, monkeypatch):
+    import json
+
+    from telemetry.session import ZenohConfigError, credentials, make_config
+
+    for v in ("RIG_ZENOH_USER", "RIG_ZENOH_PASSWORD", "RIG_ZENOH_PASSWORD_FILE"):
+        monkeypatch.delenv(v, raising=False)
+    assert credentials() is None
+    monkeypatch.setenv("RIG_ZENOH_USER", "viewer")
+    with pytest.raises(ZenohConfigError, match="RIG_ZENOH_USER=viewer is set but RIG_ZENOH_PASSWORD and"):
+        credentials()
+    secret = tmp_path / "viewer"
+    secret.write_text("s3cret-from-file\n")  # a compose secret ends in a newline
+    monkeypatch.setenv("RIG_ZENOH_PASSWORD_FILE", str(secret))
+    assert credentials() == ("viewer", "s3cret-from-file")
+    cfg = make_config(connect="tcp/127.0.0.1:5")  # the embedded default's configuration too
+    assert json.loads(cfg.get_json("transport/auth/usrpwd/user")) == "viewer"
+    assert json.loads(cfg.get_json("transport/auth/usrpwd/password")) == "s3cret-from-file"
+    monkeypatch.setenv("RIG_ZENOH_PASSWORD", "from-env")  # the variable before the file
+    assert credentials() == ("viewer", "from-env")
+    monkeypatch.delenv("RIG_ZENOH_PASSWORD")
+    monkeypatch.setenv("RIG_ZENOH_PASSWORD_FILE", str(tmp_path / "missing"))
+    with pytest.raises(ZenohConfigError, match=r"RIG_ZENOH_PASSWORD_FILE=.*missing: cannot read it"):
+        credentials()
