@@ -363,7 +363,15 @@ def build_parser() -> argparse.ArgumentParser:
     rc.set_defaults(func=_lazy("rig.commands.record:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
-    ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")
+    ro.add_argument(
+        "--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT; replaces --config's)"
+    )
+    ro.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a Zenoh JSON5 router configuration, ${VAR} expanded from the environment, e.g. "
+        "docker/zenoh/router.json5 (users and access control; docs/deployment.md)",
+    )
     ro.set_defaults(func=_lazy("rig.commands.record:router"))
 
     rr = sub.add_parser("report", help="a run's metrics and plots from a recording (the WMR, the pendulum, the arm)")

@@ -33,6 +33,7 @@ HEAVY = frozenset(
         "pymavlink",
         "pydantic",
         "jsonschema",
+        "cryptography",
     }
 )
 

@@ -71,16 +71,37 @@ def main(args) -> int:
 
 def router(args) -> int:
     """``rig router``: a Zenoh router on loopback (zenoh-python in router mode), for runs
-    whose controller, recorders and dashboards are separate processes."""
+    whose controller, recorders and dashboards are separate processes; ``--config`` a
+    router configuration of its own (docker/zenoh/router.json5: users and access control),
+    whose endpoints ``--listen`` replaces. A file that cannot be used: one line, exit 2."""
+    import json
     import time
 
-    from telemetry.session import default_endpoint, open_session
+    from telemetry.session import ZenohConfigError, default_endpoint, make_config, open_session
 
-    listen = args.listen or default_endpoint()
+    config = getattr(args, "config", None)
+    if config is not None:
+        try:
+            cfg = make_config(config_file=config, listen=args.listen)
+            mode, where = (json.loads(cfg.get_json(k)) for k in ("mode", "listen/endpoints"))
+        except ZenohConfigError as exc:
+            print(f"rig router: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        if mode != "router":
+            print(f"rig router: {config}: mode is {mode!r}, not 'router'", file=sys.stderr)
+            return EXIT_USAGE
+        listen = ", ".join(where.get("router", []) if isinstance(where, dict) else where)
+    else:
+        listen = args.listen or default_endpoint()
     stop = []
     old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with open_session(listen=listen, mode="router"):
+        opened = (
+            open_session(config_file=config, listen=args.listen, mode="router")
+            if config is not None
+            else open_session(listen=listen, mode="router")
+        )
+        with opened:
             print(f"rig router: listening on {listen}; SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
             while not stop:
                 time.sleep(0.1)
