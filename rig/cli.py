@@ -374,6 +374,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ro.set_defaults(func=_lazy("rig.commands.record:router"))
 
+    hc = sub.add_parser("health", help="a service's healthcheck: a port, a URL, a Zenoh token or queryable answers")
+    hc.add_argument("--tcp", action="append", metavar="HOST:PORT", help="something accepts a TCP connection there")
+    hc.add_argument("--http", action="append", metavar="URL", help="the URL answers below status 400")
+    hc.add_argument("--liveliness", action="append", metavar="KEYEXPR", help="a Zenoh liveliness token is alive on it")
+    hc.add_argument("--query", action="append", metavar="SELECTOR", help="a Zenoh query on it is answered")
+    hc.add_argument("--timeout", type=_positive_seconds, default=2.0, help="seconds per check (default 2)")
+    _session_args(hc)
+    hc.set_defaults(func=_lazy("rig.commands.health:main"))
+
     rr = sub.add_parser("report", help="a run's metrics and plots from a recording (the WMR, the pendulum, the arm)")
     rr.add_argument("file", help="an MCAP recording (rig record)")
     rr.add_argument("--robot", help="the robot, if several publish in the recording")

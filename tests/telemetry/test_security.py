@@ -56,6 +56,11 @@ class Lab:
         mp.setenv("RIG_ZENOH_USERS_FILE", str(users))
 
     def client(self, user: str | None, password: str | None = None, cert=None):
+        self.identity(user, password, cert)
+        return open_session(config_file=ZENOH / self.client_file)
+
+    def identity(self, user: str | None, password: str | None = None, cert=None) -> None:
+        """The environment of a process that runs as ``user`` (None: no credentials)."""
         _clear_identity(self.mp)
         if user is not None:
             self.mp.setenv("RIG_ZENOH_USER", user)
@@ -64,7 +69,6 @@ class Lab:
             self.mp.setenv("RIG_ZENOH_MTLS", "true")
             self.mp.setenv("RIG_ZENOH_TLS_CERT", str(cert.cert))
             self.mp.setenv("RIG_ZENOH_TLS_KEY", str(cert.key))
-        return open_session(config_file=ZENOH / self.client_file)
 
 
 @pytest.fixture(scope="module")
@@ -291,3 +295,25 @@ def test_rig_router_refuses_a_config_it_cannot_use_in_one_line(monkeypatch, tmp_
     assert main(["router", "--config", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"rig router: {bad}: not a usable Zenoh configuration (") and err.count("\n") == 1
+
+
+@pytest.mark.realtime
+def test_rig_health_checks_a_recorders_token_and_a_runs_config_with_the_services_identity(acl_lab, capsys):
+    """The compose file's healthchecks: the recorder's (its token, as the recorder) and
+    the controller's (its run's config queryable, as the robot); a viewer sees neither."""
+    from rig.cli import main
+
+    cfg = ["--zenoh-config", str(ZENOH / "client.json5"), "--timeout", "0.5"]
+    with acl_lab.client("recorder") as rec, acl_lab.client("robot") as robot:
+        acl_lab.identity("recorder")  # the check's identity: the environment's, as in the container
+        assert main(["health", *cfg, "--liveliness", f"{NS}/@recorder/*"]) == 1  # none yet
+        assert capsys.readouterr().err == f"rig health: no liveliness token on {NS}/@recorder/*\n"
+        rec.liveliness_token(f"{NS}/@recorder/rec-1")
+        assert _until(lambda: main(["health", *cfg, "--liveliness", f"{NS}/@recorder/*"]) == 0)
+        robot.queryable(CONFIG, lambda q: q.reply(CONFIG, b"the-config"))
+        acl_lab.identity("robot")
+        assert _until(lambda: main(["health", *cfg, "--query", f"{NS}/*/*/config"]) == 0)
+        acl_lab.identity("viewer")
+        assert main(["health", *cfg, "--liveliness", f"{NS}/@recorder/*"]) == 1
+    assert main(["health", "--tcp", acl_lab.endpoint, "--timeout", "0.5"]) == 0  # the router's port
+    assert main(["health", "--tcp", free_endpoint(), "--timeout", "0.5"]) == 1
