@@ -1,6 +1,9 @@
-"""docker/: every ``rig`` command its compose file and its Dockerfile's usage name is one the
-command line accepts, and every scenario it names loads (Docker cannot run here; this
-keeps the image's commands those the tests run)."""
+"""docker/: every ``rig`` command its compose file (commands and healthchecks) and its
+Dockerfile's usage name is one the command line accepts, and every scenario it names
+loads; the compose file's deployment is the secured one (the router on the shipped
+configuration, an identity and a secret per Zenoh service, healthchecks, recordings on a
+volume, no secret in the repository). Docker cannot run here; this keeps the image's
+commands those the tests run."""
 
 import glob
 import re
@@ -15,23 +18,41 @@ from rig.robots.registry import find
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _compose() -> dict:
+    return yaml.safe_load((ROOT / "docker" / "compose.yaml").read_text())
+
+
+def _text(cmd: list[str]) -> str | list[str]:
+    """A command as the shell's text (``sh -c``, a healthcheck's CMD-SHELL), or its words
+    (the exec form)."""
+    cmd = cmd[1:] if cmd[:1] in (["CMD"], ["CMD-SHELL"]) else cmd
+    return cmd[-1] if cmd[:2] == ["sh", "-c"] or len(cmd) == 1 else cmd
+
+
+def _rig_args(text: str | list[str]) -> list[list[str]]:
+    """The ``rig ...`` invocations in a command, as their arguments after ``rig`` (a glob
+    that names files expanded, as the shell would)."""
+    out = []
+    parts = [text] if isinstance(text, list) else [shlex.split(p) for p in re.split(r"&&|;|'", text.replace("\\", " "))]
+    for words in parts:
+        if "rig" in words and words[words.index("rig") - 1 : words.index("rig")] in (["run"], []):
+            args = words[words.index("rig") + 1 :]
+            args = [a for g in args for a in ((sorted(glob.glob(str(ROOT / g))) or [g]) if "*" in g else [g])]
+            out.append(args)
+    return out
+
+
 def _rig_commands() -> list[list[str]]:
-    """Each ``rig ...`` invocation, as its arguments after ``rig`` (globs expanded)."""
+    """Each ``rig ...`` invocation of the compose file (commands and healthchecks) and the
+    Dockerfile's usage lines."""
     texts = []
-    for service in yaml.safe_load((ROOT / "docker" / "compose.yaml").read_text())["services"].values():
-        cmd = service["command"]
-        texts.append(cmd[-1] if cmd[:2] == ["sh", "-c"] else shlex.join(cmd))
+    for service in _compose()["services"].values():
+        texts.append(_text(service["command"]))
+        if "healthcheck" in service:
+            texts.append(_text(service["healthcheck"]["test"]))
     usage = [line.lstrip("# ") for line in (ROOT / "docker" / "Dockerfile").read_text().splitlines() if line[:1] == "#"]
     texts += [re.split(r"\s#", line, maxsplit=1)[0] for line in usage]  # a usage line's own comment cut
-    out = []
-    for text in texts:
-        for part in re.split(r"&&|;|'", text.replace("\\", " ")):
-            words = shlex.split(part)
-            if "rig" in words and words[words.index("rig") - 1 : words.index("rig")] in (["run"], []):
-                args = words[words.index("rig") + 1 :]
-                args = [a for g in args for a in (sorted(glob.glob(str(ROOT / g))) if "*" in g else [g])]
-                out.append(args)
-    return out
+    return [args for text in texts for args in _rig_args(text)]
 
 
 def test_every_rig_command_in_docker_parses_and_its_scenarios_load():
@@ -44,3 +65,94 @@ def test_every_rig_command_in_docker_parses_and_its_scenarios_load():
         for scenario in [parsed.scenario] if isinstance(getattr(parsed, "scenario", None), str) else []:
             kind, path = find(scenario)
             assert kind.load(path).name
+
+
+#: rig commands that do their work and exit (no healthcheck: nothing to watch)
+BATCH = {"demo", "check", "reproduce", "run", "report", "campaign", "bench", "scenario", "calibrate"}
+ZENOH_CLIENTS = {"record", "dashboard", "foxglove", "replay"}  #: and control/run/demo with telemetry
+
+
+def _services() -> dict[str, tuple[dict, object | None]]:
+    """Each service and its ``rig`` command parsed (None: not a rig command)."""
+    parser = build_parser()
+    out = {}
+    for name, service in _compose()["services"].items():
+        commands = _rig_args(_text(service["command"]))
+        out[name] = (service, parser.parse_args(commands[0]) if commands else None)
+    return out
+
+
+def _opens_a_session(parsed) -> bool:
+    return parsed.command in ZENOH_CLIENTS or bool(getattr(parsed, "telemetry", False))
+
+
+def _env(service: dict) -> dict[str, str]:
+    return dict(e.split("=", 1) for e in service.get("environment", []))
+
+
+def test_the_router_runs_the_shipped_configuration_with_its_users_file_a_secret():
+    service, parsed = _services()["router"]
+    assert parsed.command == "router" and parsed.config == "docker/zenoh/router.json5"
+    assert (ROOT / parsed.config).is_file() and parsed.listen is None
+    env = _env(service)
+    assert env["RIG_ZENOH_USERS_FILE"] == "/run/secrets/zenoh-users" and service["secrets"] == ["zenoh-users"]
+    assert env["RIG_ZENOH_LISTEN"].startswith("tcp/127.0.0.1:")
+
+
+def test_every_zenoh_service_has_the_client_config_its_own_identity_and_secret():
+    compose, users = _compose(), []
+    for name, (service, parsed) in _services().items():
+        if parsed is None or parsed.command == "router" or not _opens_a_session(parsed):
+            continue
+        assert parsed.zenoh_config == "docker/zenoh/client.json5" and parsed.connect is None, name
+        env = _env(service)
+        assert "RIG_ZENOH_PASSWORD" not in env, f"{name}: a password in the compose file"
+        user, secret = env["RIG_ZENOH_USER"], service["secrets"]
+        assert secret == [user] and env["RIG_ZENOH_PASSWORD_FILE"] == f"/run/secrets/{user}", name
+        assert user in compose["secrets"], name
+        users.append(user)
+    assert sorted(users) == sorted(set(users)) == ["dashboard", "foxglove", "recorder", "robot"]  # one each
+    router = (ROOT / "docker" / "zenoh" / "router.json5").read_text()
+    assert all(f'"{u}"' in router for u in users)  # each a user the router's access control names
+
+
+def test_every_long_running_service_has_a_healthcheck_that_runs_rig_health():
+    long_running = [n for n, (_, p) in _services().items() if p is not None and p.command not in BATCH]
+    assert {"router", "record", "control", "dashboard", "foxglove", "emulate", "control-hil"} <= set(long_running)
+    parser = build_parser()
+    for name in long_running:
+        test = _compose()["services"][name]["healthcheck"]["test"]
+        (args,) = _rig_args(_text(test))
+        health = parser.parse_args(args)
+        assert health.command == "health" and (health.tcp or health.http or health.liveliness or health.query), name
+        if health.liveliness or health.query:  # through Zenoh: with the service's own identity and config
+            assert health.zenoh_config == "docker/zenoh/client.json5", name
+
+
+def test_recordings_are_on_a_named_volume():
+    compose = _compose()
+    service, parsed = _services()["record"]
+    targets = {v.split(":")[1]: v.split(":")[0] for v in service["volumes"]}
+    where = "/rig/" + parsed.out
+    (volume,) = [src for target, src in targets.items() if where == target or where.startswith(target + "/")]
+    assert volume in compose["volumes"]
+
+
+def test_no_secret_is_in_the_repository():
+    """The secrets are files outside the checkout (the lab makes them), none is tracked,
+    and no tracked file is a users file (``user:password`` lines for the shipped users)."""
+    import os
+
+    compose = _compose()
+    for name, secret in compose["secrets"].items():
+        path = re.sub(r"\$\{RIG_SECRETS_DIR:-([^}]*)\}", r"\1", secret["file"])
+        resolved = Path(os.path.normpath(ROOT / "docker" / path))
+        assert not resolved.is_relative_to(ROOT), f"secret {name}: {resolved} is inside the repository"
+    user_line = re.compile(r"^(robot|operator|dashboard|viewer|foxglove|recorder):\S+$", re.MULTILINE)
+    skip = {".git", ".venv", "out", "node_modules", "__pycache__", ".mypy_cache", ".ruff_cache", ".pytest_cache"}
+    for top, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in skip and not d.endswith(".egg-info")]
+        for f in files:
+            p = Path(top) / f
+            if p.suffix in ("", ".txt", ".users", ".json5", ".yaml", ".env") and p.stat().st_size < 65536:
+                assert not user_line.search(p.read_text(errors="replace")), f"{p}: looks like a users file"
