@@ -498,6 +498,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry",
     )
     b.add_argument(
+        "--telemetry-security",
+        action="store_true",
+        help="telemetry through a router: plain, with users and access control, over TLS and mutual TLS "
+        "(the shipped docker/zenoh configurations), puts/s as a ratio to plain",
+    )
+    b.add_argument(
         "--dashboard",
         action="store_true",
         help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU",

@@ -7,7 +7,9 @@ import importlib
 
 def main(args) -> int:
     module = (
-        "rig.bench.dashboard"
+        "rig.bench.security"
+        if getattr(args, "telemetry_security", False)
+        else "rig.bench.dashboard"
         if args.dashboard
         else "rig.bench.telemetry"
         if args.telemetry

@@ -317,3 +317,15 @@ def test_rig_health_checks_a_recorders_token_and_a_runs_config_with_the_services
         assert main(["health", *cfg, "--liveliness", f"{NS}/@recorder/*"]) == 1
     assert main(["health", "--tcp", acl_lab.endpoint, "--timeout", "0.5"]) == 0  # the router's port
     assert main(["health", "--tcp", free_endpoint(), "--timeout", "0.5"]) == 1
+
+
+@pytest.mark.realtime
+def test_the_security_bench_delivers_every_message_in_every_variant():
+    """``rig bench --telemetry-security`` on a few messages: every variant's router and
+    clients are the shipped configurations, and a put the ACL refused would be lost."""
+    from rig.bench.security import VARIANTS, measure
+
+    res = measure(300, 1)
+    for v in VARIANTS:
+        assert res[v]["lost"] == 0 and res[v]["put_per_s"] > 0, v
+        assert res[v]["put_ratio_to_plain"] == pytest.approx(res[v]["put_per_s"] / res["plain"]["put_per_s"])
