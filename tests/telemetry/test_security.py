@@ -329,3 +329,21 @@ def test_the_security_bench_delivers_every_message_in_every_variant():
     for v in VARIANTS:
         assert res[v]["lost"] == 0 and res[v]["put_per_s"] > 0, v
         assert res[v]["put_ratio_to_plain"] == pytest.approx(res[v]["put_per_s"] / res["plain"]["put_per_s"])
+
+
+@pytest.mark.subprocess
+def test_rig_control_publishes_through_the_acl_router_with_its_zenoh_config_and_identity(acl_lab):
+    """``rig control --telemetry --zenoh-config client.json5`` as the robot: its spawned
+    publishing process takes the file and the environment's identity (a process without
+    them could not connect), and its run reaches a viewer. About 4 s, nearly all of it the
+    pendulum's imports and the spawned process's: the one test of the real processes."""
+    from rig.cli import main
+
+    with acl_lab.client("viewer") as view:
+        got = _log(view, f"{NS}/*/*/*")
+        acl_lab.identity("robot")
+        argv = ["control", "pendulum-steps", "--clock", "lockstep", "--duration", "0.2", "--telemetry"]
+        argv += ["--namespace", NS, "--zenoh-config", str(ZENOH / "client.json5"), "--wait-subscribers", "2"]
+        assert main(argv) == 0
+        assert _until(lambda: any(k.endswith("/config") for k, _ in got))
+    assert {k.rsplit("/", 1)[1] for k, _ in got} >= {"balance", "imu", "config"}
