@@ -30,6 +30,7 @@ from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 from rig.analysis.results import dumps
+from rig.bench.certs import make_ca
 from rig.bench.telemetry import _state_payload
 from rig.exits import EXIT_OK
 from telemetry.session import free_endpoint, open_session
@@ -66,8 +67,6 @@ class _Lab:
     """The users file and certificates of a run, and each variant's sessions."""
 
     def __init__(self, folder: Path) -> None:
-        from rig.bench.certs import make_ca
-
         self.passwords = {u: secrets.token_hex(8) for u in ("robot", "viewer")}
         self.users = folder / "users"
         self.users.write_text("".join(f"{u}:{p}\n" for u, p in self.passwords.items()))
