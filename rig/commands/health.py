@@ -36,7 +36,9 @@ def _http(url: str, timeout_s: float) -> str | None:
     try:
         with urllib.request.urlopen(url, timeout=timeout_s) as r:
             return None if r.status < 400 else f"{url} answered {r.status}"
-    except (OSError, ValueError, urllib.error.URLError) as exc:
+    except urllib.error.HTTPError as exc:  # a status of 400 or more
+        return f"{url} answered {exc.code}"
+    except (OSError, ValueError) as exc:  # URLError is an OSError
         return f"{url} did not answer ({exc})"
 
 
