@@ -206,7 +206,8 @@ def test_the_tls_router_has_router_json5s_users_and_access_control(monkeypatch, 
 
 @pytest.fixture(scope="module")
 def certs(tmp_path_factory):
-    """A lab CA with a router certificate, an expired one and a client's; another CA's."""
+    """A lab CA with a router certificate, an expired one, a client's and an expired
+    client's; another CA's router and client certificates."""
     from rig.bench.certs import make_ca
 
     folder = tmp_path_factory.mktemp("certs")
@@ -218,6 +219,8 @@ def certs(tmp_path_factory):
         "expired": ca.issue(folder, "expired", days=1, not_before=long_ago),
         "foreign": other.issue(folder, "foreign"),
         "client": ca.issue(folder, "robot", client=True),
+        "expired-client": ca.issue(folder, "old-robot", days=1, not_before=long_ago, client=True),
+        "foreign-client": other.issue(folder, "foreign-robot", client=True),
     }
 
 
@@ -267,10 +270,11 @@ def test_over_tls_an_expired_router_certificate_or_another_cas_is_refused(tls_la
 
 
 @pytest.mark.realtime
-def test_mutual_tls_refuses_a_client_without_a_certificate_and_takes_one_with(tls_lab, certs):
+def test_mutual_tls_refuses_a_client_without_a_good_certificate_and_takes_one_with(tls_lab, certs):
     lab = tls_lab(mtls=True)
-    with pytest.raises(SessionError, match="or its certificate"), lab.client("robot"):
-        pass
+    for cert in (None, certs["expired-client"], certs["foreign-client"]):
+        with pytest.raises(SessionError, match="or its certificate"), lab.client("robot", cert=cert):
+            pass
     with lab.client("robot", cert=certs["client"]) as robot, lab.client("viewer", cert=certs["client"]) as view:
         got = _log(view, f"{NS}/*/*/*")
         pub = robot.publisher(STATE)
