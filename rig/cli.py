@@ -384,8 +384,25 @@ def build_parser() -> argparse.ArgumentParser:
     cm.set_defaults(func=_lazy("rig.commands.command:main"))
 
     ro = sub.add_parser("router", help="a Zenoh router on loopback for multi-process runs")
-    ro.add_argument("--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT)")
+    ro.add_argument(
+        "--listen", help="endpoint (default tcp/127.0.0.1:7447, or $RIG_ZENOH_ENDPOINT; replaces --config's)"
+    )
+    ro.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a Zenoh JSON5 router configuration, ${VAR} expanded from the environment, e.g. "
+        "docker/zenoh/router.json5 (users and access control; docs/deployment.md)",
+    )
     ro.set_defaults(func=_lazy("rig.commands.record:router"))
+
+    hc = sub.add_parser("health", help="a service's healthcheck: a port, a URL, a Zenoh token or queryable answers")
+    hc.add_argument("--tcp", action="append", metavar="HOST:PORT", help="something accepts a TCP connection there")
+    hc.add_argument("--http", action="append", metavar="URL", help="the URL answers below status 400")
+    hc.add_argument("--liveliness", action="append", metavar="KEYEXPR", help="a Zenoh liveliness token is alive on it")
+    hc.add_argument("--query", action="append", metavar="SELECTOR", help="a Zenoh query on it is answered")
+    hc.add_argument("--timeout", type=_positive_seconds, default=2.0, help="seconds per check (default 2)")
+    _session_args(hc)
+    hc.set_defaults(func=_lazy("rig.commands.health:main"))
 
     rr = sub.add_parser("report", help="a run's metrics and plots from a recording (the WMR, the pendulum, the arm)")
     rr.add_argument("file", help="an MCAP recording (rig record)")
@@ -500,6 +517,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--telemetry",
         action="store_true",
         help="publisher, recorder and raw Zenoh put rates, latency, the loop with and without telemetry",
+    )
+    b.add_argument(
+        "--telemetry-security",
+        action="store_true",
+        help="telemetry through a router: plain, with users and access control, over TLS and mutual TLS "
+        "(the shipped docker/zenoh configurations), puts/s as a ratio to plain",
     )
     b.add_argument(
         "--dashboard",
