@@ -351,3 +351,25 @@ def test_rig_control_publishes_through_the_acl_router_with_its_zenoh_config_and_
         assert main(argv) == 0
         assert _until(lambda: any(k.endswith("/config") for k, _ in got))
     assert {k.rsplit("/", 1)[1] for k, _ in got} >= {"balance", "imu", "config"}
+
+
+@pytest.mark.realtime
+def test_through_the_acl_router_the_operators_estop_latches_the_run_and_the_viewers_never_arrives(acl_lab):
+    """The rig's own command server and client (telemetry.commands) under the shipped
+    roles: an operator's e-stop is answered and presses the run's e-stop, with who sent
+    it; a viewer's gets no reply at all and presses nothing."""
+    from rig.robots.wmr.robot import prepared
+    from rig.runtime.operator import OperatorChannel
+    from rig.scenario.wmr import load_scenario
+    from telemetry.commands import CommandServer, send_command
+
+    with prepared(load_scenario("robot-circle"), clock="lockstep", duration_s=1.0) as loop:
+        channel = OperatorChannel(loop)
+        with acl_lab.client("robot") as robot, CommandServer(robot, NS, "r1", "run-1", channel):
+            with acl_lab.client("viewer") as view:
+                r = send_command(view, NS, "r1", "estop", by="viewer", timeout_s=QUERY_S)
+            assert not r["accepted"] and r["detail"].startswith("no reply from") and not loop.wd.estop.pressed
+            with acl_lab.client("dashboard") as op:
+                r = send_command(op, NS, "r1", "estop", by="dashboard", timeout_s=WAIT_S)
+    assert r["accepted"] and r["run"] == "run-1" and loop.wd.estop.source == "operator dashboard"
+    assert [(e["reason"], e["by"]) for e in loop.wd.events if e["event"] == "command"] == [("estop", "dashboard")]
