@@ -412,8 +412,35 @@ def build_parser() -> argparse.ArgumentParser:
     _session_args(db)
     _run_arg(db, "show this run (default: follow the newest run of each robot in the namespace, and say so)")
     db.add_argument("--robot", help="the robot to show first (default: the first that publishes)")
-    db.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    db.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on (default 127.0.0.1); any other requires a login (--token-file or "
+        "$RIG_DASHBOARD_TOKEN)",
+    )
     db.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    db.add_argument(
+        "--token-file",
+        metavar="FILE",
+        help="the login's token (default $RIG_DASHBOARD_TOKEN; required beyond 127.0.0.1; given, always asked)",
+    )
+    db.add_argument(
+        "--view-only",
+        action="store_true",
+        help="no operator panel: no e-stop, re-arm or arm buttons, and the pages send no heartbeat",
+    )
+    db.add_argument(
+        "--heartbeat-ms",
+        type=_positive_int,
+        default=250,
+        help="an open page's heartbeat interval, ms (the dead man, [safety] operator_timeout_ms; default 250)",
+    )
+    db.add_argument(
+        "--command-timeout-s",
+        type=_positive_seconds,
+        default=2.0,
+        help="how long a command waits for the robot's reply (default 2)",
+    )
     db.add_argument("--refresh-ms", type=int, default=100, help="page refresh interval (default 100)")
     db.add_argument(
         "--display-hz",
@@ -505,6 +532,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--dashboard",
         action="store_true",
         help="the loop with and without the web dashboard and the Foxglove bridge watching; their CPU",
+    )
+    b.add_argument(
+        "--estop-click",
+        action="store_true",
+        help="a click on the web dashboard's E-STOP (headless Chromium) to the zero-torque write: p50/p99 over "
+        "--clicks on a real-time robot-circle run",
+    )
+    b.add_argument(
+        "--clicks",
+        type=_positive_int,
+        default=20,
+        help="--estop-click: clicks timed (default 20, at least 20: the p99 of fewer says little)",
     )
     b.add_argument(
         "--hil",

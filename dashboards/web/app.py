@@ -10,11 +10,12 @@ gets the view given for its pulse stream (``views``: ``rig dashboard`` passes th
 kinds'), or else its pulse stream raw (``raw_view``: every number, a plot each). The
 models a test or a person can inspect by name: one source per stream the view draws,
 named as the stream (``state``; ``balance`` and ``imu``; ``joints``), their published
-values; ``events`` (faults, re-arms and refusals; overruns are counted, not listed; a
-switch to a newer run is listed, as a ``run`` event), ``lateness_hist``, ``status`` (the
-run's state as text: it starts with the namespace, the robot and the run shown, says
-whether that run is pinned or the newest followed, and names the run it switched from)
-and ``robot`` (the chooser).
+values; the operator panel's (``dashboards.web.operator``: ``estop``, ``rearm``, ``arm``,
+``safety``, ``reply``, ``beat``) unless the dashboard is view-only; ``events`` (faults,
+re-arms and refusals; overruns are counted, not listed; a switch to a newer run is listed,
+as a ``run`` event), ``lateness_hist``, ``status`` (the run's state as text: it starts
+with the namespace, the robot and the run shown, says whether that run is pinned or the
+newest followed, and names the run it switched from) and ``robot`` (the chooser).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from bokeh.models import ColumnDataSource, DataTable, Div, Select, TableColumn
 from bokeh.plotting import figure
 
 from dashboards.hub import LATENESS_BINS_US
+from dashboards.web.operator import OperatorPanel
 from telemetry.schemas import MESSAGE_TYPES
 from telemetry.view import Plot, Series, View
 
@@ -96,7 +98,16 @@ class DashboardSession:
     """One browser tab's document."""
 
     def __init__(
-        self, doc, hub, *, robot: str | None, refresh_ms: int, window_points: int, views: dict | None = None
+        self,
+        doc,
+        hub,
+        *,
+        robot: str | None,
+        refresh_ms: int,
+        window_points: int,
+        views: dict | None = None,
+        operator=None,
+        beat_ms: int = 250,
     ) -> None:
         self.doc, self.hub = doc, hub
         #: pulse stream -> the view shown when a run's config has none (older recordings)
@@ -141,9 +152,14 @@ class DashboardSession:
             ],
         )
         header = row(self.chooser, self.status, sizing_mode="stretch_width")
-        self.root = column(
-            Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header, Div(), sizing_mode="stretch_width"
-        )  # the plots come with the robot's kind
+        #: the e-stop, re-arm and arm buttons and the safety state (``operator``: the server's
+        #: ``OperatorLink``; None: a view-only dashboard)
+        self.panel = None if operator is None else OperatorPanel(doc, operator, lambda: self.robot, beat_ms=beat_ms)
+        top = [Div(text="<h2 style='margin:4px 0'>afc-rig</h2>"), header]
+        if self.panel is not None:
+            top.append(self.panel.root)
+        self.fixed = len(top)  #: the children above the plots
+        self.root = column(*top, Div(), sizing_mode="stretch_width")  # the plots come with the robot's kind
         doc.title = "afc-rig dashboard"
         doc.add_root(self.root)
         doc.add_periodic_callback(self.refresh, refresh_ms)
@@ -171,7 +187,7 @@ class DashboardSession:
 
     def _clear(self, view: View | None) -> None:
         if view != self.view:
-            self.root.children = [*self.root.children[:2], self._grid(view) if view is not None else Div()]
+            self.root.children = [*self.root.children[: self.fixed], self._grid(view) if view is not None else Div()]
             if view is None:
                 self.view, self.sources, self.columns, self.degrees = None, {}, {}, {}
         else:

@@ -7,7 +7,9 @@ import importlib
 
 def main(args) -> int:
     module = (
-        "rig.bench.dashboard"
+        "rig.bench.estop"
+        if args.estop_click
+        else "rig.bench.dashboard"
         if args.dashboard
         else "rig.bench.telemetry"
         if args.telemetry
