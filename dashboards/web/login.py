@@ -6,7 +6,8 @@ any other address it refuses to start without a token (``--token-file FILE``, el
 environment's ``RIG_DASHBOARD_TOKEN``), and every request must carry the signed cookie
 that ``/login`` sets once the token is given. ``token_auth`` is a Bokeh ``AuthProvider``:
 Bokeh's page handler and its WebSocket handler are both ``tornado.web.authenticated``,
-so neither the page nor a session's WebSocket is served without it. The cookie is signed
+so neither the page nor a session's WebSocket is served without it (the page redirects
+to ``/login``; a WebSocket is refused with 403 before its handshake). The cookie is signed
 with a secret drawn at the server's start (a restart logs everyone out).
 """
 
@@ -61,7 +62,7 @@ def token_auth(token: str):
     cookie's, set by ``/login`` when the token given matches (compared in constant time);
     its ``cookie_secret`` signs the cookie (the server's ``cookie_secret``)."""
     from bokeh.server.auth_provider import AuthProvider
-    from tornado.web import RequestHandler
+    from tornado.web import HTTPError, RequestHandler
 
     secret, want = secrets.token_hex(32), token.encode()
 
@@ -82,15 +83,19 @@ def token_auth(token: str):
             nxt = self.get_argument("next", "/")
             return nxt if nxt.startswith("/") and not nxt.startswith("//") else "/"
 
-    def user(handler) -> str | None:
+    async def user(handler) -> str | None:
+        """The cookie's user; a WebSocket without it is refused (403) before its
+        handshake (Bokeh's check, after it, could only drop the connection)."""
         value = handler.get_secure_cookie(COOKIE)
+        if not value and handler.request.headers.get("Upgrade", "").lower() == "websocket":
+            raise HTTPError(403)
         return value.decode() if value else None
 
     class TokenAuth(AuthProvider):
         cookie_secret = secret
 
         @property
-        def get_user(self):
+        def get_user_async(self):
             return user
 
         @property

@@ -133,7 +133,7 @@ def operator_dashboard(ns: str, *, listen: str, robot: str = ROBOT, host: str = 
             hub.close()
 
 
-def _until(cond, timeout_s: float, poll_s: float = 0.002) -> bool:
+def wait_until(cond, timeout_s: float, poll_s: float = 0.002) -> bool:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if cond():
@@ -157,11 +157,11 @@ def _rearmed(page, run: ServedRun, attempts: int = 10) -> None:
     """Click RE-ARM until the run is armed and driving (a timing fault on a loaded machine
     latches it too: the bench re-arms it the same way)."""
     for _ in range(attempts):
-        if _until(lambda: _driving(run), 0.5):
+        if wait_until(lambda: _driving(run), 0.5):
             return
         if run.loop.wd.latched is not None:
             page.evaluate(f"() => {{ ({MODEL})('reply').text = '' }}")
-            page.click("button:has-text('RE-ARM')")
+            page.click("button:text-is('RE-ARM')")
             page.wait_for_function(f"() => ({MODEL})('reply').text.startsWith('rearm')", timeout=10_000)
     raise RuntimeError(f"the run does not re-arm: latched {run.loop.wd.latched} ({run.loop.wd.latched_detail})")
 
@@ -190,8 +190,8 @@ def measure(clicks: int = CLICKS, rate_hz: float | None = None) -> dict:
                 while len(latencies) + untimed < clicks:
                     _rearmed(page, run)
                     mark, faults, before = len(run.writes), len(run.loop.wd.faults), time.time_ns()
-                    page.click("button:has-text('E-STOP')")
-                    if not _until(lambda b=before, m=mark, n=faults: _estopped(run, b, m, n), 10.0):
+                    page.click("button:text-is('E-STOP')")
+                    if not wait_until(lambda b=before, m=mark, n=faults: _estopped(run, b, m, n), 10.0):
                         raise RuntimeError(f"the e-stop did not latch: {run.loop.wd.latched}")
                     clicked_ns = int(page.evaluate("() => window.rigEstopClicks.at(-1)") * 1e6)
                     zero = run.zero_after(clicked_ns, mark)
