@@ -164,3 +164,29 @@ def test_a_query_nobody_answers_reads_not_allowed_or_not_running():
         r = send_command(s, "nobody-ns", "nobody", "estop", by="viewer", timeout_s=0.2)
     assert "no reply: not allowed or not running" in reply_html(r)
     assert "accepted" not in reply_html(r)
+
+
+def test_a_view_only_page_has_no_panel_and_an_operators_page_beats_from_the_browser():
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    from dashboards.web.app import DashboardSession
+    from dashboards.web.operator import OperatorLink
+
+    hub = SimpleNamespace(namespace="ns")  # the page's constructor reads only its namespace
+    viewer = Document()
+    DashboardSession(viewer, hub, robot="wmr", refresh_ms=100, window_points=10)
+    assert all(viewer.get_model_by_name(n) is None for n in ("estop", "rearm", "arm", "safety", "beat"))
+    page = Document()
+    link = OperatorLink(None, "ns", by="operator-1")  # never sends here: no button is pressed
+    try:
+        DashboardSession(page, hub, robot="wmr", refresh_ms=100, window_points=10, operator=link, beat_ms=180)
+        assert all(page.get_model_by_name(n) is not None for n in ("estop", "rearm", "arm", "safety", "reply"))
+        assert not page.get_model_by_name("arm").visible  # until the run says it waits to be armed
+        (timer,) = page.callbacks._js_event_callbacks["document_ready"]
+        assert "setInterval" in timer.code and timer.args["ms"] == 180 and timer.args["beat"].name == "beat"
+        assert page.session_callbacks[0].period == 100  # the refresh; no server-side heartbeat timer
+        assert len(page.session_callbacks) == 1
+    finally:
+        link.close()
