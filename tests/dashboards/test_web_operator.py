@@ -77,6 +77,10 @@ def test_the_page_arms_estops_rearms_and_its_heartbeat_is_the_dead_man(browser, 
             assert run.channel.heard_by == "operator-1" and any(c != ZERO_COMMAND for _, c in run.writes[n:])
             page.wait_for_function(f"() => ({MODEL})('safety').text.includes('ARMED')", timeout=20_000)
             assert f"dead man {TIMEOUT_MS} ms" in _text(page, "safety")
+            assert "from <b>operator-1</b>" in _text(page, "safety")  # heard, as the page's identity
+            page.click("button:text-is('RE-ARM')")  # armed already: refused, and the page says why
+            assert "rearm <b style='color:#b00'>refused</b>" in _reply(page, "rearm")
+            assert "the run is armed already" in _text(page, "reply")
 
             page.click("button:text-is('E-STOP')")
             assert wait_until(lambda: "estop" in _reasons(wd), 10.0), wd.faults
@@ -103,7 +107,12 @@ def test_the_page_arms_estops_rearms_and_its_heartbeat_is_the_dead_man(browser, 
             assert link.sent["heartbeat"] == beats  # the server never beats on its own
             assert all(c == ZERO_COMMAND for _, c in run.writes[n:])
     cmds = [(e["reason"], e["accepted"], e["by"]) for e in wd.events if e["event"] == "command"]
-    assert cmds == [("arm", True, "operator-1"), ("estop", True, "operator-1"), ("rearm", True, "operator-1")]
+    assert cmds == [
+        ("arm", True, "operator-1"),
+        ("rearm", False, "operator-1"),
+        ("estop", True, "operator-1"),
+        ("rearm", True, "operator-1"),
+    ]
 
 
 @pytest.mark.browser
