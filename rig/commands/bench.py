@@ -4,21 +4,18 @@ from __future__ import annotations
 
 import importlib
 
+#: each flag and its bench, the first given wins; no flag: the suite
+BENCHES = (
+    ("telemetry_security", "rig.bench.security"),
+    ("estop_click", "rig.bench.estop"),
+    ("dashboard", "rig.bench.dashboard"),
+    ("telemetry", "rig.bench.telemetry"),
+    ("hil", "rig.bench.hil"),
+    ("failsafe", "rig.bench.failsafe"),
+    ("realtime", "rig.bench.realtime"),
+)
+
 
 def main(args) -> int:
-    module = (
-        "rig.bench.security"
-        if getattr(args, "telemetry_security", False)
-        else "rig.bench.dashboard"
-        if args.dashboard
-        else "rig.bench.telemetry"
-        if args.telemetry
-        else "rig.bench.hil"
-        if args.hil
-        else "rig.bench.failsafe"
-        if args.failsafe
-        else "rig.bench.realtime"
-        if args.realtime
-        else "rig.bench.suite"
-    )
+    module = next((m for flag, m in BENCHES if getattr(args, flag, False)), "rig.bench.suite")
     return importlib.import_module(module).main(args)
