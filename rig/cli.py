@@ -449,6 +449,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="Foxglove channels opened at most (a robot's run and one a stream); a key that would need one "
         "more is refused and counted (default 256: dashboards.foxglove.bridge.MAX_CHANNELS)",
     )
+    fx.add_argument(
+        "--operator",
+        action="store_true",
+        help="forward operator commands Foxglove clients publish on <robot>/command (estop, rearm, arm, stop, "
+        "heartbeat) as this process's identity: the Zenoh user in $RIG_ZENOH_USER (with --zenoh-config), else "
+        "login@host; replies on <robot>/command_reply (default: no client publish, commands refused)",
+    )
+    fx.add_argument(
+        "--command-timeout",
+        dest="command_timeout_s",
+        type=_positive_seconds,
+        metavar="S",
+        help="--operator: how long a forwarded command waits for the robot's reply (default 2 s: "
+        "dashboards.foxglove.operator.COMMAND_TIMEOUT_S)",
+    )
     _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 

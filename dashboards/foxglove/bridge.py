@@ -17,6 +17,11 @@ dropped. A channel lives as long as the bridge, so there are at most ``max_chann
 robot or stream that would need one more is refused (``too many channels``). The log time
 is the receive time (Unix ns), as Foxglove expects of a live source; the layout plots
 against each message's own ``t``. The server binds to 127.0.0.1 unless told otherwise.
+
+Started with an operator identity (``operator``; ``rig foxglove --operator``), the bridge
+also forwards operator commands a Foxglove client publishes on ``<robot>/command`` and
+publishes the robot's reply on ``<robot>/command_reply`` (``dashboards.foxglove.operator``);
+without it, it advertises no client publish and forwards nothing.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import time
 
 import orjson
 
+from dashboards.foxglove.operator import COMMAND_TIMEOUT_S, MAX_PENDING, CommandRelay
 from telemetry.intake import KEY_IDLE_S, MAX_KEYS, Intake, bounds
 from telemetry.session import resolve_namespace, run_expr, runs_expr
 
@@ -68,8 +74,12 @@ class FoxgloveBridge:
         max_channels: int = MAX_CHANNELS,
         max_keys: int = MAX_KEYS,
         key_idle_s: float | None = KEY_IDLE_S,
+        operator: str | None = None,
+        command_timeout_s: float = COMMAND_TIMEOUT_S,
+        max_pending: int = MAX_PENDING,
     ) -> None:
         import foxglove
+        from foxglove.websocket import Capability
 
         if max_channels < 2:
             raise ValueError(f"max_channels {max_channels!r}: must be >= 2 (a robot's run and one stream)")
@@ -82,26 +92,56 @@ class FoxgloveBridge:
         self.pinned_run = run
         self.key_expr = key_expr or (run_expr(self.namespace, "*", run) if run else runs_expr(self.namespace))
         self.context = foxglove.Context()  # its own: several bridges (tests) never share channels
-        self.server = foxglove.start_server(name="afc-rig", host=host, port=port, context=self.context)
-        self.port = self.server.port
         self.channels: dict[str, object] = {}
+        self.operator = operator
+        self.commands = CommandRelay(
+            session,
+            self.namespace,
+            operator,
+            self._command_channel,
+            self._status,
+            timeout_s=command_timeout_s,
+            max_pending=max_pending,
+        )
+        self.server = foxglove.start_server(
+            name="afc-rig",
+            host=host,
+            port=port,
+            context=self.context,
+            capabilities=[Capability.ClientPublish] if operator is not None else [],
+            supported_encodings=["json"],
+            server_listener=self.commands,
+        )
+        self.port = self.server.port
         self.runs: dict[str, dict] = {}  #: robot -> what its <robot>/run topic says
         self.forwarded = self.other_runs = 0
         self.lock = threading.Lock()
         session.subscriber(self.key_expr, self._on_sample)
 
     def _channel(self, name: str, mt=None):
+        """The channel of topic ``name``: its schema ``mt``'s (a ``MessageType``), or a
+        JSON Schema dict (None: ``RUN_SCHEMA``). Under the lock."""
         ch = self.channels.get(name)
         if ch is None:
-            if mt is None:
-                data = orjson.dumps(RUN_SCHEMA)
-                schema = self._foxglove.Schema(name=RUN_SCHEMA["title"], encoding="jsonschema", data=data)
+            if mt is None or isinstance(mt, dict):
+                js = mt or RUN_SCHEMA
+                schema = self._foxglove.Schema(name=js["title"], encoding="jsonschema", data=orjson.dumps(js))
             else:
                 schema = self._foxglove.Schema(name=mt.name, encoding="jsonschema", data=mt.schema_bytes())
             ch = self.channels[name] = self._foxglove.Channel(
                 name, schema=schema, message_encoding="json", context=self.context
             )
         return ch
+
+    def _command_channel(self, name: str, schema: dict):
+        """A command topic's channel (``CommandRelay``), or None past ``max_channels``."""
+        with self.lock:
+            if name not in self.channels and len(self.channels) >= self.max_channels:
+                return None
+            return self._channel(name, schema)
+
+    def _status(self, message: str) -> None:
+        self.server.publish_status(message, self._foxglove.StatusLevel.Warning)
 
     def _on_sample(self, sample) -> None:
         key = str(sample.key_expr)
@@ -113,6 +153,8 @@ class FoxgloveBridge:
         ch, announce = got
         if announce is not None:
             self._log_run(announce)
+            if self.operator is not None and announce["switched_from"] is None:
+                self.commands.open(announce["robot"])  # its command topics, advertised
             was = f" (was {announce['switched_from']})" if announce["switched_from"] else ""
             print(
                 f"rig foxglove: {announce['robot']}/* shows run {announce['run']} of namespace "
@@ -177,13 +219,30 @@ class FoxgloveBridge:
             self._log_run(info)
 
     def close(self) -> None:
+        self.commands.close()
         for ch in self.channels.values():
             ch.close()
         self.server.stop()
 
 
 def main(args) -> int:
+    from telemetry.commands import USER_VARIABLE, identity
     from telemetry.session import open_session, resolve_connect
+
+    operator = identity() if args.operator else None
+    if operator is not None:
+        import os
+
+        how = (
+            f"the Zenoh user {operator!r} ({USER_VARIABLE})"
+            if os.environ.get(USER_VARIABLE)
+            else f"{operator!r}, unauthenticated (no {USER_VARIABLE}: the router cannot tell who it is)"
+        )
+        print(
+            f"rig foxglove: operator commands on <robot>/command forwarded as {how}; replies on <robot>/command_reply",
+            file=sys.stderr,
+            flush=True,
+        )
 
     stopped = threading.Event()
     for s in (signal.SIGINT, signal.SIGTERM):
@@ -196,7 +255,8 @@ def main(args) -> int:
             key_expr=args.key,
             host=args.host,
             port=args.port,
-            **bounds(args, "max_channels"),
+            operator=operator,
+            **bounds(args, "max_channels", "command_timeout_s"),
         )
         try:
             which = f"run {args.run}" if args.run else "the newest run of each robot"
@@ -213,7 +273,7 @@ def main(args) -> int:
             bridge.close()
     print(
         f"rig foxglove: forwarded {bridge.forwarded} messages; {bridge.intake.summary()} and "
-        f"{bridge.other_runs} of older runs dropped",
+        f"{bridge.other_runs} of older runs dropped; {bridge.commands.summary()}",
         file=sys.stderr,
     )
     return 0

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from controller.contract import ZERO_COMMAND
 from dashboards.foxglove.bridge import RUN, FoxgloveBridge, topic
 from dashboards.foxglove.layout import paths, render
 from rig.robots.layouts import layouts
@@ -117,3 +118,151 @@ def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, str
     served = {topic(kind, s) for s in (*MESSAGE_TYPES, RUN)}
     topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path)": "([^".]+)"', text))
     assert f"{kind}/run" in topics and topics <= served, topics - served
+
+
+# ---------------------------------------------------------------- operator commands from Foxglove
+class _Client:
+    """What the SDK passes its listener: the client (its ``id``) and the channel it advertised."""
+
+    def __init__(self, id_: int, topic_: str = "") -> None:
+        self.id, self.topic, self.encoding = id_, topic_, "json"
+
+
+def _advertise(ws, cid: int, topic_: str, encoding: str = "json") -> None:
+    chan = {"id": cid, "topic": topic_, "encoding": encoding, "schemaName": "afc_rig.OperatorCommand"}
+    ws.send(json.dumps({"op": "advertise", "channels": [chan]}))
+
+
+def _publish(ws, cid: int, payload: bytes) -> None:
+    ws.send(b"\x01" + struct.pack("<I", cid) + payload)  # ClientMessageData
+
+
+def _subscribe(ws, wanted: set[str], timeout=5.0) -> dict[int, str]:
+    """Subscribe to the server's channels on ``wanted`` as they are advertised: sub id -> topic."""
+    chans: dict[str, int] = {}
+    end = time.monotonic() + timeout
+    while not wanted <= set(chans):
+        adv = _recv_json(ws, "advertise", end - time.monotonic())
+        chans.update({c["topic"]: c["id"] for c in adv["channels"]})
+    subs = {i: t for i, t in enumerate(sorted(wanted), start=1)}
+    ws.send(
+        json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": chans[t]} for i, t in subs.items()]})
+    )
+    return subs
+
+
+def _messages(ws, subs: dict[int, str], n: int, timeout=5.0) -> list[tuple[str, dict]]:
+    got: list[tuple[str, dict]] = []
+    end = time.monotonic() + timeout
+    while len(got) < n and time.monotonic() < end:
+        try:
+            frame = ws.recv(timeout=end - time.monotonic())
+        except TimeoutError:
+            break
+        if isinstance(frame, bytes) and frame[0] == 0x01:
+            got.append((subs[struct.unpack_from("<I", frame, 1)[0]], json.loads(frame[13:])))
+    return got
+
+
+@pytest.mark.realtime
+def test_an_operator_bridge_forwards_a_foxglove_estop_and_publishes_the_reply(tmp_path):
+    """A real lockstep run serving its commands (tests/rig/test_operator.py's ``running``),
+    the bridge on the operator's session as fx-alice, a Foxglove client publishing on
+    wmr/command: the e-stop latches the run with fx-alice in its detail, zero torque is
+    written, the robot's reply arrives on wmr/command_reply; a re-arm is judged by the
+    loop; garbage is counted and answered, never forwarded."""
+    from websockets.sync.client import connect
+
+    from tests.rig.test_operator import NS, _scenario, _until, running
+
+    port = int(free_endpoint().rsplit(":", 1)[1])
+    with running(_scenario(tmp_path)) as (loop, op, channel, server, written, out):
+        bridge = FoxgloveBridge(op, namespace=NS, port=port, operator="fx-alice")
+        try:
+            with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                info = _recv_json(ws, "serverInfo")
+                assert "clientPublish" in info["capabilities"] and info["supportedEncodings"] == ["json"]
+                _advertise(ws, 3, "wmr/command")
+                subs = _subscribe(ws, {"wmr/command", "wmr/command_reply"})
+                time.sleep(0.2)  # the subscription reaches the server
+                assert _until(lambda: len(written) > 50) and loop.wd.latched is None
+                _publish(ws, 3, b'{"command": "estop", "reason": "hand in the way"}')
+                got = _messages(ws, subs, 2)
+                assert _until(lambda: loop.wd.latched == "estop")
+                replies = [m for t, m in got if t == "wmr/command_reply"]
+                assert len(replies) == 1 and replies[0]["accepted"] and replies[0]["command"] == "estop"
+                assert replies[0]["by"] == "fx-alice" and replies[0]["run"] == "run-1"
+                echo = next(m for t, m in got if t == "wmr/command")
+                assert echo == {
+                    "command": "estop",
+                    "reason": "hand in the way",
+                    "by": "fx-alice",
+                    "id": replies[0]["id"],
+                }
+                latch = next(f for f in loop.wd.faults if f["reason"] == "estop")
+                assert latch["detail"].startswith(
+                    "emergency stop (operator fx-alice)"
+                )  # or the supervisor's, in a period
+                n = len(written)
+                assert _until(lambda: len(written) > n + 20)
+                assert all(c == ZERO_COMMAND for c in written[latch["period"] : latch["period"] + 20])
+
+                _publish(ws, 3, b'{"command": "rearm"}')
+                r = [m for t, m in _messages(ws, subs, 2) if t == "wmr/command_reply"]
+                assert r and r[0]["accepted"] and r[0]["detail"].startswith("rearmed at period"), r
+                assert loop.wd.latched is None
+
+                _advertise(ws, 4, "wmr/state")  # not a command topic
+                _advertise(ws, 5, "/wmr/command", encoding="cbor")
+                time.sleep(0.2)
+                for cid, payload in (
+                    (3, b"not json"),
+                    (3, b'{"command": "launch"}'),
+                    (3, b'{"command": "estop", "by": "mallory"}'),
+                    (4, b'{"command": "estop"}'),
+                    (5, b'{"command": "estop"}'),
+                ):
+                    _publish(ws, cid, payload)
+                refusals = [m for t, m in _messages(ws, subs, 4) if t == "wmr/command_reply"]
+        finally:
+            bridge.close()
+        assert loop.wd.latched is None and not loop.wd.estop.pressed  # none of the garbage reached it
+    assert len(refusals) == 4 and not any(m["accepted"] for m in refusals)
+    why = [m["detail"] for m in refusals]
+    assert "not JSON" in why[0] and "unknown command 'launch'" in why[1] and "'by'" in why[2]
+    assert "cbor" in why[3]
+    assert bridge.commands.refused == {"malformed": 3, "wrong topic": 1, "encoding": 1}
+    assert bridge.commands.forwarded == {"estop": 1, "rearm": 1}
+    assert server.served == {"estop": 1, "rearm": 1}
+    cmds = [(e["reason"], e["by"], e.get("why", "")) for e in out["result"].events if e["event"] == "command"]
+    assert [c[:2] for c in cmds] == [("estop", "fx-alice"), ("rearm", "fx-alice")]
+    assert re.fullmatch(r"via Foxglove client \d+: hand in the way", cmds[0][2]), cmds  # ids: the process's
+    assert re.fullmatch(r"via Foxglove client \d+", cmds[1][2]), cmds
+
+
+@pytest.mark.realtime
+def test_a_bridge_without_an_operator_identity_forwards_no_command(tmp_path):
+    """No --operator: no clientPublish in serverInfo, the SDK refuses the client's advertise
+    and publish, and a message that reaches the relay anyway is counted, never forwarded:
+    the run is never latched and its server answered nothing."""
+    from websockets.sync.client import connect
+
+    from tests.rig.test_operator import NS, _scenario, _until, running
+
+    port = int(free_endpoint().rsplit(":", 1)[1])
+    with running(_scenario(tmp_path)) as (loop, op, channel, server, written, out):
+        bridge = FoxgloveBridge(op, namespace=NS, port=port)
+        try:
+            with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                assert "clientPublish" not in _recv_json(ws, "serverInfo")["capabilities"]
+                _advertise(ws, 3, "wmr/command")
+                _publish(ws, 3, b'{"command": "estop"}')
+                assert "clientPublish" in _recv_json(ws, "status", 3.0)["message"]
+            bridge.commands.on_client_advertise(_Client(9), _Client(3, "wmr/command"))
+            bridge.commands.on_message_data(_Client(9), 3, b'{"command": "estop"}')
+            assert _until(lambda: len(written) > 200)
+        finally:
+            bridge.close()
+        assert loop.wd.latched is None and not loop.wd.estop.pressed
+    assert bridge.commands.refused == {"no operator identity": 2} and bridge.commands.forwarded == {}
+    assert server.served == {} and not [e for e in out.get("result").events if e["event"] == "command"]
