@@ -533,7 +533,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the bench HIL's controller killed with SIGKILL, --trials times: how long until both drives stop "
         "on their own (wall and drive time, p50 / max, against the bound)",
     )
-    b.add_argument("--trials", type=int, default=20, help="--failsafe: trials (default 20)")
+    b.add_argument(
+        "--estop",
+        action="store_true",
+        help="an operator's e-stop over Zenoh at 1 kHz, --trials times (at least 20): from the command's query "
+        "to the zero-torque write, p50 / p99 in ms and periods, against a bare query of the same run",
+    )
+    b.add_argument("--trials", type=int, default=20, help="--failsafe, --estop: trials (default 20)")
     b.add_argument(
         "--heartbeat-only",
         action="store_true",

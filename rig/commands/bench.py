@@ -15,6 +15,8 @@ def main(args) -> int:
         if args.hil
         else "rig.bench.failsafe"
         if args.failsafe
+        else "rig.bench.estop"
+        if getattr(args, "estop", False)
         else "rig.bench.realtime"
         if args.realtime
         else "rig.bench.suite"

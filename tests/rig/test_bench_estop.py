@@ -1,0 +1,58 @@
+"""``rig bench --estop``'s measurement, short: a real 1 kHz run on the real-time clock, its
+e-stops sent over loopback Zenoh; the probe's zero-torque writes against the hardware's
+own last command and the run's own record of the commands."""
+
+import pytest
+
+from controller.contract import ZERO_COMMAND
+from rig.bench.estop import ZeroWriteProbe, measure, report
+
+pytestmark = pytest.mark.realtime
+
+
+class _Hardware:
+    """A backend's write path: ``_write`` records what reached it."""
+
+    def __init__(self) -> None:
+        self.sent: list = []
+
+    def _write(self, cmd) -> None:
+        self.sent.append(cmd)
+
+
+def test_the_probe_times_the_first_zero_write_since_reset_and_passes_every_write_on():
+    hw = _Hardware()
+    probe = ZeroWriteProbe(hw)
+    driving = ZERO_COMMAND._replace(torque=(0.1, -0.1), enable=True)
+    hw._write(driving)
+    assert probe.first_zero(0.01) is None  # no zero write yet
+    hw._write(ZERO_COMMAND)
+    first = probe.first_zero(0.01)
+    hw._write(ZERO_COMMAND)
+    assert probe.first_zero(0.01) == first  # the first, not the latest
+    probe.reset()
+    assert probe.first_zero(0.01) is None
+    hw._write(driving)
+    hw._write(ZERO_COMMAND)
+    assert probe.first_zero(0.01) > first
+    assert hw.sent == [driving, ZERO_COMMAND, ZERO_COMMAND, driving, ZERO_COMMAND]
+
+
+def test_three_estops_are_timed_from_the_query_to_the_zero_write_and_each_rearmed(load_skip):
+    r = measure(3)
+    if r["timed"] < 3 or r["refused_rearms"]:  # the machine paused the run (a hang, stale readings)
+        assert r["skipped"] or r["refused_rearms"], r  # said, not silent
+        load_skip(f"rig bench --estop: {r['timed']} of 3 timed, skipped {r['skipped']}")
+        return
+    for k in ("ping_one_way", "ping_round_trip", "estop", "transport", "rig", "estop_reply"):
+        f = r[k]
+        assert f["n"] >= 3 if k != "ping_one_way" else f["n"] >= 1
+        assert 0 < f["p50_ms"] <= f["p99_ms"] <= f["max_ms"] < 2000, (k, f)
+        assert f["p99_periods"] == pytest.approx(f["p99_ms"] / (1e3 / r["rate_hz"]))
+    # the e-stop's path is the transport then the rig: each part shorter than the whole
+    assert r["transport"]["max_ms"] <= r["estop"]["max_ms"] and r["rig"]["p50_ms"] <= r["estop"]["max_ms"]
+    # the run latched on each, and was re-armed each time: its operator channel counted them
+    assert r["commands"]["estop"]["accepted"] >= 3 and r["commands"]["rearm"]["accepted"] >= 3
+    assert r["loop"]["periods"] > 500
+    assert r["target_ms"] == pytest.approx(2.0 + r["ping_one_way"]["p99_ms"])
+    assert "e-stop: send_command called -> zero-torque write" in report(r)
