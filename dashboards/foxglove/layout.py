@@ -10,7 +10,8 @@ builds one from a view in a file (a run's config carries its view). A test check
 committed files are what this builds, that every message path names a field of the
 rig's schemas and every topic one the bridge serves. The topics are the bridge's stable
 ``<robot>/<stream>`` (``dashboards.foxglove.bridge.topic``: the run it follows,
-whichever that is) and ``<robot>/run`` (which run that is, in a panel). Time plots use
+whichever that is), ``<robot>/run`` (which run that is, in a panel) and the operator's
+``<robot>/command`` and ``<robot>/command_reply`` (``dashboards.foxglove.operator``). Time plots use
 each message's own ``t`` as the x axis (log time is the receive time on a live bridge).
 An MCAP recording keeps the Zenoh keys, ``<ns>/<robot>/<run>/<stream>``: for these
 layouts, ``rig replay`` it with ``rig foxglove`` running.
@@ -25,6 +26,7 @@ from pathlib import Path
 import foxglove.layouts as fl
 
 from dashboards.foxglove.bridge import RUN, topic
+from dashboards.foxglove.operator import COMMAND, COMMAND_TOPIC, REPLY_TOPIC
 from telemetry.view import View
 
 HERE = Path(__file__).resolve().parent  #: where the committed layouts are
@@ -108,9 +110,37 @@ def _run_panels(robot: str, pulse: str) -> tuple:
     return status, _split("column", run, config), event_log, lat
 
 
+def _operator_panels(robot: str):
+    """The operator's buttons (Publish panels on ``<robot>/command``: they work with a
+    bridge started ``--operator``) and the robot's replies (``<robot>/command_reply``)."""
+
+    def button(command: str, text: str, color: str, why: str) -> fl.PublishPanel:
+        return fl.PublishPanel(
+            title=text,
+            config=fl.PublishConfig(
+                topic_name=topic(robot, COMMAND_TOPIC),
+                datatype=COMMAND.name,
+                button_text=text,
+                button_tooltip=f"{command} (rig foxglove --operator forwards it; the reply is below)",
+                button_color=color,
+                advanced_view=False,
+                value=json.dumps({"command": command, "reason": why}),
+            ),
+        )
+
+    replies = fl.RawMessagesPanel(
+        title="the robot's replies (accepted or refused, why)",
+        config=fl.RawMessagesConfig(topic_path=topic(robot, REPLY_TOPIC)),
+    )
+    estop = button("estop", "E-STOP", "#b00000", "the Foxglove e-stop button")
+    rearm = button("rearm", "re-arm", "#406080", "the Foxglove re-arm button")
+    return _split("column", _split("row", estop, rearm), replies)
+
+
 def build(view: View, robot: str) -> fl.Layout:
     """A kind's layout from its view (``telemetry.view``): the panels every robot has
-    (motors, the run shown and its configuration, the event log), then the view's plots
+    (motors, the run shown and its configuration, the event log, the operator's e-stop and
+    re-arm buttons with the replies), then the view's plots
     three to a row, then the lateness of each period (from the pulse stream) and the
     run's."""
     plots = [
@@ -123,7 +153,8 @@ def build(view: View, robot: str) -> fl.Layout:
     status, config, event_log, lat = _run_panels(robot, view.pulse)
     panels = [*plots, per_period, lat]
     rows = [_split("row", *panels[i : i + 3]) for i in range(0, len(panels), 3)]
-    return fl.Layout(content=_split("column", _split("row", status, config, event_log), *rows))
+    top = _split("row", status, config, event_log, _operator_panels(robot))
+    return fl.Layout(content=_split("column", top, *rows))
 
 
 def render(view: View, robot: str) -> str:

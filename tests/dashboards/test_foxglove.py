@@ -11,6 +11,7 @@ import pytest
 from controller.contract import ZERO_COMMAND
 from dashboards.foxglove.bridge import RUN, FoxgloveBridge, topic
 from dashboards.foxglove.layout import paths, render
+from dashboards.foxglove.operator import COMMAND, COMMAND_TOPIC, REPLY_TOPIC, parse
 from rig.robots.layouts import layouts
 from rig.robots.registry import KINDS
 from rig.robots.wmr.telemetry import STATE
@@ -114,10 +115,27 @@ def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, str
         stream = name.rsplit("/", 1)[1]
         assert field in MESSAGE_TYPES[stream].field_names, (name, field)
     assert {f"{kind}/{s}" for s in streams} <= {t for t, _ in named}
-    # every topic the layout names is one the bridge serves: <robot>/<stream> and <robot>/run
-    served = {topic(kind, s) for s in (*MESSAGE_TYPES, RUN)}
+    # every topic the layout names is one the bridge serves: <robot>/<stream>, <robot>/run and
+    # the operator's (the buttons publish on <robot>/command; the replies on <robot>/command_reply)
+    served = {topic(kind, s) for s in (*MESSAGE_TYPES, RUN, COMMAND_TOPIC, REPLY_TOPIC)}
     topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path)": "([^".]+)"', text))
     assert f"{kind}/run" in topics and topics <= served, topics - served
+    buttons = list(_publish_panels(json.loads(text)))
+    assert [(b["topicName"], b["datatype"]) for b in buttons] == [(f"{kind}/command", COMMAND.name)] * 2
+    # what each button publishes is a command the bridge forwards
+    assert [parse(b["value"].encode())["command"] for b in buttons] == ["estop", "rearm"]
+
+
+def _publish_panels(node):
+    """The configs of a layout's Publish panels."""
+    if isinstance(node, dict):
+        if node.get("panelType") == "Publish":
+            yield node["config"]
+        for v in node.values():
+            yield from _publish_panels(v)
+    elif isinstance(node, list):
+        for v in node:
+            yield from _publish_panels(v)
 
 
 # ---------------------------------------------------------------- operator commands from Foxglove
