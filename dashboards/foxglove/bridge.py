@@ -243,6 +243,13 @@ def main(args) -> int:
             file=sys.stderr,
             flush=True,
         )
+        if args.host not in ("127.0.0.1", "localhost", "::1"):
+            print(
+                f"rig foxglove: warning: --host {args.host} with --operator: whoever reaches ws://{args.host}:"
+                f"{args.port}/ commands the robots as {operator!r} (the WebSocket has no login of its own)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     stopped = threading.Event()
     for s in (signal.SIGINT, signal.SIGTERM):
