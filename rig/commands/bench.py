@@ -16,7 +16,7 @@ def main(args) -> int:
         else "rig.bench.failsafe"
         if args.failsafe
         else "rig.bench.estop"
-        if getattr(args, "estop", False)
+        if args.estop
         else "rig.bench.realtime"
         if args.realtime
         else "rig.bench.suite"
