@@ -493,6 +493,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="Foxglove channels opened at most (a robot's run and one a stream); a key that would need one "
         "more is refused and counted (default 256: dashboards.foxglove.bridge.MAX_CHANNELS)",
     )
+    fx.add_argument(
+        "--operator",
+        action="store_true",
+        help="forward operator commands Foxglove clients publish on <robot>/command (estop, rearm, arm, stop, "
+        "heartbeat) as this process's identity: the Zenoh user in $RIG_ZENOH_USER (with --zenoh-config), else "
+        "login@host; replies on <robot>/command_reply (default: no client publish, commands refused)",
+    )
+    fx.add_argument(
+        "--command-timeout",
+        dest="command_timeout_s",
+        type=_positive_seconds,
+        metavar="S",
+        help="--operator: how long a forwarded command waits for the robot's reply (default 2 s: "
+        "dashboards.foxglove.operator.COMMAND_TIMEOUT_S)",
+    )
     _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 
@@ -580,7 +595,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the bench HIL's controller killed with SIGKILL, --trials times: how long until both drives stop "
         "on their own (wall and drive time, p50 / max, against the bound)",
     )
-    b.add_argument("--trials", type=int, default=20, help="--failsafe: trials (default 20)")
+    b.add_argument(
+        "--estop",
+        action="store_true",
+        help="an operator's e-stop over Zenoh at 1 kHz, --trials times (at least 20): from the command's query "
+        "to the zero-torque write, p50 / p99 in ms and periods, against a bare query of the same run",
+    )
+    b.add_argument("--trials", type=int, default=20, help="--failsafe, --estop: trials (default 20)")
     b.add_argument(
         "--heartbeat-only",
         action="store_true",

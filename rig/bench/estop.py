@@ -1,26 +1,37 @@
-"""``rig bench --estop-click``: from a click on the web dashboard's E-STOP to the
-hardware's write of zero torque (issue 20).
+"""``rig bench --estop``: an operator's e-stop, from the command's query to the
+zero-torque write at the hardware (issue 20), against the bare transport of the same run.
 
-One process: a real-time ``robot-circle`` run (1 kHz, the threaded emulator) serving its
-operator commands (``telemetry.commands.CommandServer``, ``rig.runtime.operator``) on a
-loopback Zenoh peer; the web dashboard (``dashboards.web.server.dashboard_thread``, the
-operator panel of ``dashboards.web.operator``) on another session of this process; a
-headless Chromium page on it. Each of ``--clicks`` rounds (20 by default, at least 20) waits for the
-run to be armed and driving, clicks E-STOP, waits for the latch, and then clicks RE-ARM.
+In one process, all on ``time.time_ns``: robot-circle at 1 kHz on the real-time
+clock with its emulator in its own thread (``clock = "realtime"``), the run's commands
+served by ``telemetry.commands.CommandServer`` and ``rig.runtime.operator.OperatorChannel``
+on a Zenoh peer listening on loopback, as ``rig control --telemetry`` serves them; the
+operator is a second session connected to it, as ``rig command`` is. Each of ``trials``
+trials (after a random wait of ``WAIT_S``, so the e-stop falls anywhere in a period):
 
-The click's time is the page's (``performance.timeOrigin + performance.now()``, recorded
-by the button's own JavaScript as it is clicked: Unix time, on this machine's clock); the
-zero torque's is ``time.time_ns()`` as the backend's ``_write`` of it returns (the
-supervisor's trip or the loop's next period, whichever comes first). The same clock, so
-their difference is the latency: the browser's WebSocket message, Bokeh's callback, the
-dashboard's Zenoh query, the robot's queryable, the supervisor. A round whose run was not
-driving at the click (a timing fault latched it first) is counted, not timed. Reported:
-p50, p99 and max over the timed clicks, and the reply as the page showed it.
+* ``ping``: the bare transport, a query to a trivial queryable on the robot's session
+  (``<ns>/bench/ping``): one way (the query sent to its callback) and the round trip;
+* ``estop``: ``send_command(..., "estop")`` called, to the first zero-torque write the
+  hardware's backend gets (``ServedRun.writes``); split into the transport (the query
+  sent to ``OperatorChannel.handle``) and the rig (``handle`` to the write: the e-stop
+  waits for the loop's next period, or the supervisor's trip);
+  its reply's round trip too; then a re-arm (accepted before the next trial).
+
+A trial in which the run was latched before its e-stop (a fault of a loaded machine) is
+re-armed and counted by why, not timed; trials go on until ``trials`` are timed (at most
+``MAX_ATTEMPTS`` times as many tried). A bare 1 kHz loop (``rig.bench.realtime``) runs
+just before, for what the machine gives any loop now. The target (the issue): p99 within two periods plus
+the transport's p99 (one way). Figures are wall-clock measurements on a shared machine:
+compare the e-stop with the ping of the same run.
+
+The module also holds what both e-stop benches (this one and ``rig bench
+--estop-click``, ``rig.bench.estop_click``) and their tests run: ``served_run``, a
+real-time run in a thread of this process serving its commands with every write of its
+hardware timed, and ``operator_dashboard``, the web dashboard with its operator panel.
 """
 
 from __future__ import annotations
 
-import statistics
+import random
 import sys
 import tempfile
 import threading
@@ -29,10 +40,13 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from controller.contract import ZERO_COMMAND
 from dashboards.hub import TelemetryHub
 from rig.analysis.results import dumps
-from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.bench.realtime import bare_loop
+from rig.exits import EXIT_FAILED, EXIT_OK
 from rig.robots.wmr.robot import prepare
 from rig.runtime.operator import OperatorChannel
 from rig.scenario.wmr import SCENARIO_DIR, Scenario, load_scenario
@@ -40,27 +54,45 @@ from telemetry.commands import CommandServer
 from telemetry.session import free_endpoint, open_session
 
 ROBOT = "wmr"
-#: robot-circle's timing checks widened (a browser, the dashboard and the run share the
-#: machine's cores: a missed deadline would latch the run before the click, and that
+NS = "bench-estop"
+RATE_HZ = 1000.0
+#: robot-circle's timing checks widened (a browser, a dashboard and the run share the
+#: machine's cores: a missed deadline would latch the run before the e-stop, and that
 #: round would not be timed); the e-stop path is the one of every run
 TIMING = """[safety]
 deadline_streak = 50
 stale_periods = 20
 hang_periods = 50
 """
-CLICKS = 20  #: rounds of the bench (at least 20: p99 over fewer means little)
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = (
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-)
-#: a Bokeh model of the page by name (null before the document is there)
-MODEL = "name => window.Bokeh && Bokeh.documents.length ? Bokeh.documents[0].get_model_by_name(name) : null"
+WAIT_S = (0.05, 0.1)  #: before each trial, uniform: the robot driving again, the e-stop at any phase
+WARMUP_S = 0.5  #: the run's first periods (its start), before the first trial
+TIMEOUT_S = 2.0  #: each query's
+TARGET_PERIODS = 2.0  #: the issue's target: within two periods, plus the transport
+MAX_ATTEMPTS = 2  #: trials tried at most, per trial asked for (some are not timed: skipped)
+
+
+def bench_scenario(rate_hz: float | None = None) -> Scenario:
+    """robot-circle on the real-time clock, its timing checks widened (``TIMING``)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "estop.toml"
+        path.write_text(f'extends = "{SCENARIO_DIR / "robot-circle.toml"}"\n{TIMING}')
+        sc = load_scenario(path)
+    return sc.with_run(rate_hz=rate_hz) if rate_hz is not None else sc
+
+
+class _Timed:
+    """The run's ``OperatorChannel`` as the command server's handler, noting when each
+    command reached it (the transport's part of a command's latency)."""
+
+    def __init__(self, channel: OperatorChannel, handled: dict) -> None:
+        self.channel, self.handled = channel, handled
+
+    def handle(self, command: str, req: dict):
+        self.handled[command] = time.time_ns()
+        return self.channel.handle(command, req)
+
+    def state(self) -> dict:
+        return self.channel.state()
 
 
 @dataclass
@@ -70,8 +102,11 @@ class ServedRun:
     loop: object
     channel: OperatorChannel
     server: CommandServer
+    session: object  #: the robot's Zenoh session (a bench's own queryables beside the run's)
     #: every backend write: (time.time_ns() as it returned, the command written)
     writes: list = field(default_factory=list)
+    #: per command, when it last reached OperatorChannel.handle (time.time_ns())
+    handled: dict = field(default_factory=dict)
     out: dict = field(default_factory=dict)  #: "result": the run's, once it ended
 
     def zero_after(self, t_ns: int, start: int = 0) -> int | None:
@@ -103,8 +138,10 @@ def served_run(
             channel = OperatorChannel(loop, timeout_ms=sc.safety.operator_timeout_ms)
             if wait_arm:
                 loop.wd.disarm("started disarmed: zero torque until an operator arms the run")
-            with CommandServer(robot_side, ns, ROBOT, "bench", channel) as server:
-                run = ServedRun(loop, channel, server, writes)
+            handled: dict = {}
+            timed = _Timed(channel, handled)
+            with CommandServer(robot_side, ns, ROBOT, "bench", timed) as server:
+                run = ServedRun(loop, channel, server, robot_side, writes, handled)
                 th = threading.Thread(target=lambda: run.out.setdefault("result", loop.run()), daemon=True)
                 th.start()
                 try:
@@ -142,117 +179,153 @@ def wait_until(cond, timeout_s: float, poll_s: float = 0.002) -> bool:
     return False
 
 
-def _driving(run: ServedRun) -> bool:
+def driving(run: ServedRun) -> bool:
     """Armed, and the last write carries torque."""
     return run.loop.wd.latched is None and len(run.writes) > 5 and run.writes[-1][1] != ZERO_COMMAND
 
 
-def _estopped(run: ServedRun, after_ns: int, mark: int, faults: int) -> bool:
+def estopped(run: ServedRun, after_ns: int, mark: int, faults: int) -> bool:
     """The e-stop latched (a fault since the ``faults``-th) and zero torque was written."""
     latched = any(f["reason"] == "estop" for f in run.loop.wd.faults[faults:])
     return latched and run.zero_after(after_ns, mark) is not None
 
 
-def _rearmed(page, run: ServedRun, attempts: int = 10) -> None:
-    """Click RE-ARM until the run is armed and driving (a timing fault on a loaded machine
-    latches it too: the bench re-arms it the same way)."""
-    for _ in range(attempts):
-        if wait_until(lambda: _driving(run), 0.5):
-            return
-        if run.loop.wd.latched is not None:
-            page.evaluate(f"() => {{ ({MODEL})('reply').text = '' }}")
-            page.click("button:text-is('RE-ARM')")
-            page.wait_for_function(f"() => ({MODEL})('reply').text.startsWith('rearm')", timeout=10_000)
-    raise RuntimeError(f"the run does not re-arm: latched {run.loop.wd.latched} ({run.loop.wd.latched_detail})")
-
-
-def measure(clicks: int = CLICKS, rate_hz: float | None = None) -> dict:
-    """The bench: ``clicks`` e-stop clicks on a real-time robot-circle run."""
-    from playwright.sync_api import sync_playwright
-
-    from telemetry.session import resolve_namespace
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "estop-click.toml"
-        path.write_text(f'extends = "{SCENARIO_DIR / "robot-circle.toml"}"\n{TIMING}')
-        sc = load_scenario(path)
-    if rate_hz is not None:
-        sc = sc.with_run(rate_hz=rate_hz)
-    ns, ep = f"{resolve_namespace()}-estop", free_endpoint()
-    latencies, bench_side, untimed, replies = [], [], 0, []
-    with sync_playwright() as p, operator_dashboard(ns, listen=ep) as (url, link):
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS), headless=True)
-        try:
-            page = browser.new_page()
-            page.goto(url)
-            page.wait_for_function(f"() => ({MODEL})('estop') !== null", timeout=60_000)
-            with served_run(sc, ns, connect=ep) as run:
-                while len(latencies) + untimed < clicks:
-                    _rearmed(page, run)
-                    mark, faults, before = len(run.writes), len(run.loop.wd.faults), time.time_ns()
-                    page.click("button:text-is('E-STOP')")
-                    if not wait_until(lambda b=before, m=mark, n=faults: _estopped(run, b, m, n), 10.0):
-                        raise RuntimeError(f"the e-stop did not latch: {run.loop.wd.latched}")
-                    clicked_ns = int(page.evaluate("() => window.rigEstopClicks.at(-1)") * 1e6)
-                    zero = run.zero_after(clicked_ns, mark)
-                    prior = [c for t, c in run.writes[mark - 1 :] if t < clicked_ns]
-                    if zero is None or not prior or prior[-1] == ZERO_COMMAND:  # not driving at the click
-                        untimed += 1
-                    else:
-                        latencies.append((zero - clicked_ns) * 1e-6)
-                        bench_side.append((zero - before) * 1e-6)
-                    page.wait_for_function(f"() => ({MODEL})('reply').text.startsWith('estop')", timeout=10_000)
-                    replies.append(page.evaluate(f"() => ({MODEL})('reply').text"))
-        finally:
-            browser.close()
+def _pct(values: list[float], period_ms: float) -> dict:
+    if not values:
+        return {"n": 0}
+    p50, p99 = (float(np.percentile(values, q)) for q in (50, 99))
     return {
-        "clicks": clicks,
-        "timed": len(latencies),
-        "untimed": untimed,
-        "rate_hz": sc.run.rate_hz,
-        "by": link.by,
-        "click_to_zero_torque_ms": _stats(latencies),
-        "playwright_click_to_zero_torque_ms": _stats(bench_side),
-        "latencies_ms": latencies,
-        "first_reply": replies[0] if replies else "",
+        "n": len(values),
+        "p50_ms": p50,
+        "p99_ms": p99,
+        "max_ms": max(values),
+        "p50_periods": p50 / period_ms,
+        "p99_periods": p99 / period_ms,
     }
 
 
-def _stats(xs: list[float]) -> dict:
-    if not xs:
-        return {}
-    s = sorted(xs)
-    p99 = s[min(len(s) - 1, int(round(0.99 * (len(s) - 1))))]
-    return {"p50": statistics.median(s), "p99": p99, "max": s[-1], "min": s[0]}
+def measure(trials: int) -> dict:
+    """The bench: ``trials`` e-stops timed (module doc)."""
+    from telemetry.commands import send_command
+
+    rng = random.Random(20)
+    period_ms = 1e3 / RATE_HZ
+    got: dict[str, list[float]] = {k: [] for k in ("ping_one_way", "ping_round_trip", "estop", "transport", "rig")}
+    got["estop_reply"] = []
+    skipped: dict[str, int] = {}  #: trials not timed, by why
+    refused_rearms = 0
+    pinged: list[int] = []
+    ep = free_endpoint()
+    sc = bench_scenario(RATE_HZ)
+    with open_session(listen=ep) as operator, served_run(sc, NS, connect=ep) as run:
+        loop, channel = run.loop, run.channel
+        run.session.queryable(f"{NS}/bench/ping", lambda q: _pong(q, pinged))
+        time.sleep(WARMUP_S)
+        for _ in range(trials * MAX_ATTEMPTS):
+            if len(got["estop"]) >= trials:
+                break
+            time.sleep(rng.uniform(*WAIT_S))
+            if loop.wd.latched is not None:  # latched by something else: not timed
+                why = f"latched before ({loop.wd.latched})"
+                skipped[why] = skipped.get(why, 0) + 1
+                send_command(operator, NS, ROBOT, "rearm", by="bench", timeout_s=TIMEOUT_S)
+                continue
+            t0 = time.time_ns()
+            list(operator.z.get(f"{NS}/bench/ping", timeout=TIMEOUT_S))
+            t1 = time.time_ns()
+            if pinged:
+                got["ping_one_way"].append((pinged.pop() - t0) * 1e-6)
+            got["ping_round_trip"].append((t1 - t0) * 1e-6)
+            time.sleep(rng.uniform(0, period_ms * 1e-3))
+            mark = len(run.writes)
+            t0 = time.time_ns()
+            r = send_command(operator, NS, ROBOT, "estop", by="bench", timeout_s=TIMEOUT_S)
+            t1 = time.time_ns()
+            done = wait_until(lambda m=mark, t=t0: run.zero_after(t, m) is not None, TIMEOUT_S)
+            if not r["accepted"] or not done:
+                why = "no zero-torque write" if r["accepted"] else f"refused: {r['detail']}"
+                skipped[why] = skipped.get(why, 0) + 1
+                continue
+            zero = run.zero_after(t0, mark)
+            handled = run.handled["estop"]
+            got["estop"].append((zero - t0) * 1e-6)
+            got["transport"].append((handled - t0) * 1e-6)
+            got["rig"].append((zero - handled) * 1e-6)
+            got["estop_reply"].append((t1 - t0) * 1e-6)
+            wait_until(lambda: loop.wd.latched == "estop", TIMEOUT_S)
+            r = send_command(operator, NS, ROBOT, "rearm", by="bench", timeout_s=TIMEOUT_S)
+            refused_rearms += not r["accepted"]
+    out = run.out
+    res = out.get("result")
+    figures = {k: _pct(v, period_ms) for k, v in got.items()}
+    ping_p99 = figures["ping_one_way"].get("p99_ms", 0.0)
+    bound_ms = TARGET_PERIODS * period_ms + ping_p99
+    return {
+        "scenario": "robot-circle",
+        "rate_hz": RATE_HZ,
+        "trials": trials,
+        "timed": len(got["estop"]),
+        "skipped": skipped,
+        "refused_rearms": refused_rearms,
+        **figures,
+        "target_ms": bound_ms,
+        "within_target": bool(got["estop"]) and figures["estop"]["p99_ms"] <= bound_ms,
+        "loop": res.loop_stats() if res is not None else None,
+        "commands": channel.summary()["commands"],  #: the run's own count: accepted, refused
+    }
+
+
+def _pong(query, pinged: list[int]) -> None:
+    pinged.append(time.time_ns())
+    query.reply(query.key_expr, b"")
+    query.drop()
+
+
+LINES = (
+    ("ping_one_way", "transport alone, one way (a query to a trivial queryable)"),
+    ("ping_round_trip", "transport alone, round trip"),
+    ("estop", "e-stop: send_command called -> zero-torque write"),
+    ("transport", "  of which the query -> OperatorChannel.handle"),
+    ("rig", "  of which handle -> the zero-torque write (the rig)"),
+    ("estop_reply", "e-stop's reply, round trip"),
+)
+
+
+def report(r: dict) -> str:
+    out = [
+        f"rig bench --estop: {r['scenario']} at {r['rate_hz']:g} Hz, real-time clock, threaded emulator; "
+        f"{r['timed']} e-stops timed (skipped: {r['skipped'] or 'none'}; {r['refused_rearms']} re-arms refused)"
+    ]
+    for k, what in LINES:
+        f = r[k]
+        if f.get("n"):
+            out.append(
+                f"  {what:55s} p50 {f['p50_ms']:7.3f} ms ({f['p50_periods']:4.2f} periods)  "
+                f"p99 {f['p99_ms']:7.3f} ms ({f['p99_periods']:4.2f})  max {f['max_ms']:.3f} ms"
+            )
+    verdict = "within" if r["within_target"] else "NOT within"
+    out.append(
+        f"  target: p99 within {TARGET_PERIODS:g} periods + the transport's p99 = {r['target_ms']:.3f} ms: {verdict}"
+    )
+    if r.get("bare"):
+        b = r["bare"]["lateness_us"]
+        out.append(f"  a bare 1 kHz loop's lateness just before: p50 {b['p50']:.1f} us, p99 {b['p99']:.1f} us")
+    if r.get("loop"):
+        lat = r["loop"]["lateness_us"]
+        out.append(f"  the run's lateness: p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, max {lat['max']:.0f} us")
+    return "\n".join(out)
 
 
 def main(args) -> int:
-    import importlib.util
-
-    if importlib.util.find_spec("playwright") is None or not Path(CHROMIUM).exists():
-        print(
-            "rig bench --estop-click: needs playwright (the 'bench' extra: python3 -m uv sync --extra bench) "
-            f"and {CHROMIUM} (tests/dashboards/install-chromium.sh)",
-            file=sys.stderr,
-        )
-        return EXIT_USAGE
-    if args.clicks < CLICKS:
-        print(f"rig bench --estop-click: --clicks {args.clicks}: at least {CLICKS}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        res = measure(args.clicks)
-    except RuntimeError as exc:
-        print(f"rig bench --estop-click: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    trials = max(int(args.trials), 20)
+    bare = bare_loop(RATE_HZ, 1.0 if args.quick else 3.0)
+    r = measure(trials)
+    r["bare"] = bare
     if args.json:
-        print(dumps(res))
-        return EXIT_OK
-    st, pw = res["click_to_zero_torque_ms"], res["playwright_click_to_zero_torque_ms"]
-    print(
-        f"click on E-STOP to the zero-torque write, {res['timed']} of {res['clicks']} clicks timed "
-        f"(robot-circle, real time, {res['rate_hz']:g} Hz, commands as {res['by']}):"
-    )
-    if st:
-        print(f"  from the page's click:  p50 {st['p50']:.1f} ms, p99 {st['p99']:.1f} ms, max {st['max']:.1f} ms")
-        print(f"  from Playwright's call: p50 {pw['p50']:.1f} ms, p99 {pw['p99']:.1f} ms (adds the CDP round trip)")
+        print(dumps(r))
+    else:
+        print(report(r))
+    if not r["timed"]:
+        print("rig bench --estop: no e-stop could be timed", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK

@@ -7,7 +7,8 @@ import importlib
 #: each flag and its bench, the first given wins; no flag: the suite
 BENCHES = (
     ("telemetry_security", "rig.bench.security"),
-    ("estop_click", "rig.bench.estop"),
+    ("estop", "rig.bench.estop"),
+    ("estop_click", "rig.bench.estop_click"),
     ("dashboard", "rig.bench.dashboard"),
     ("telemetry", "rig.bench.telemetry"),
     ("hil", "rig.bench.hil"),

@@ -13,7 +13,8 @@ import pytest
 from controller.contract import ZERO_COMMAND
 from dashboards.web.login import TOKEN_VARIABLE, LoginError, resolve_token
 from dashboards.web.operator import reply_html
-from rig.bench.estop import MODEL, TIMING, operator_dashboard, served_run, wait_until
+from rig.bench.estop import TIMING, operator_dashboard, served_run, wait_until
+from rig.bench.estop_click import MODEL
 from rig.scenario.wmr import SCENARIO_DIR, load_scenario
 from telemetry.commands import send_command
 from telemetry.session import free_endpoint, open_session, resolve_namespace
