@@ -49,11 +49,13 @@ services:
   control:
     # 1 kHz real time against the threaded emulator, published over the router; SCHED_FIFO
     # and mlock need these capabilities (without them the run says so and goes on
-    # without). `docker compose stop` sends SIGTERM: zero torque, exit 143.
+    # without). It starts disarmed (zero torque) until an operator arms it: the
+    # dashboard's ARM, or `rig command arm --robot wmr` as an operator-role user.
+    # `docker compose stop` sends SIGTERM: zero torque, exit 143.
     build: {context: .., dockerfile: docker/Dockerfile}
     command: ["python3", "-m", "uv", "run", "rig", "control", "robot-circle", "--clock", "realtime",
               "--fifo", "50", "--mlock", "--telemetry", "--zenoh-config", "docker/zenoh/client.json5",
-              "--wait-subscribers", "10", "--json"]
+              "--wait-subscribers", "10", "--wait-arm", "--json"]
     environment: [RIG_NAMESPACE=bench, RIG_ZENOH_USER=robot, RIG_ZENOH_PASSWORD_FILE=/run/secrets/robot]
     secrets: [robot]
     network_mode: host
