@@ -371,7 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     cm = sub.add_parser(
         "command", help="an operator's command to a running robot over Zenoh: estop, rearm, arm, stop, heartbeat"
     )
-    cm.add_argument("command", choices=("estop", "rearm", "arm", "stop", "heartbeat"))
+    cm.add_argument("order", metavar="command", choices=("estop", "rearm", "arm", "stop", "heartbeat"))
     cm.add_argument("--robot", required=True, help="the robot's name in the key space (wmr, pendulum, arm or its own)")
     cm.add_argument("--reason", default="", help="why, said in the run's event (the e-stop, the stop)")
     cm.add_argument("--timeout", type=_positive_seconds, default=2.0, help="wait this long for the reply (default 2)")

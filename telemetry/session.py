@@ -348,21 +348,20 @@ def _open_error(cfg: zenoh.Config, mode: str | None, exc: Exception) -> SessionE
     """One line for a session zenoh would not open: where, and why in zenoh's words; a
     client that reached no router may have been refused for its credentials or
     certificate (zenoh says only "Unable to connect"). ``mode`` None: the file's."""
-    if mode is None:
-        try:
-            mode = str(json.loads(cfg.get_json("mode")))
-        except Exception:
-            mode = "peer"
+    try:  # the mode in effect (a peer joining someone is made a client: make_config)
+        mode = str(json.loads(cfg.get_json("mode")))
+    except Exception:
+        mode = mode or "peer"
     connect, listen = _endpoints(cfg, "connect"), _endpoints(cfg, "listen")
     where = ", ".join(f"{w} {' '.join(e)}" for w, e in (("connecting to", connect), ("listening on", listen)) if e)
     why = " ".join(str(exc).split("  at ", 1)[0].split())  # zenoh's own words, without its source location
     if connect and "unable to connect" in why.lower():
         user = credentials()
-        who = f"user {user[0]!r}" if user else f"no user ({USER_VARIABLE} unset)"
         tls = any(e.startswith(("tls/", "quic/")) for e in connect)
-        why += f": no router answered there, or it refused this session's credentials ({who})" + (
-            " or its certificate (or the router's was not trusted)" if tls else ""
-        )
+        who = f"user {user[0]!r}" if user else f"none: {USER_VARIABLE} unset"
+        why += f": no router answered there, or it refused this session's credentials ({who})"
+        if tls:
+            why += " or its certificate (or the router's was not trusted)"
     return SessionError(f"cannot open a Zenoh {mode} session{' ' + where if where else ''}: {why}")
 
 

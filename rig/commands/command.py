@@ -36,10 +36,8 @@ def main(args) -> int:
     old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
-            if not (args.command == "heartbeat" and args.every):
-                r = send_command(
-                    session, ns, args.robot, args.command, by=by, reason=args.reason, timeout_s=args.timeout
-                )
+            if not (args.order == "heartbeat" and args.every):
+                r = send_command(session, ns, args.robot, args.order, by=by, reason=args.reason, timeout_s=args.timeout)
                 print(dumps(r) if args.json else f"rig command: {_line(r)}")
                 return EXIT_OK if r["accepted"] else EXIT_FAILED
             return _heartbeats(session, ns, args, by, stop)

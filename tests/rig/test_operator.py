@@ -178,6 +178,11 @@ def test_rig_command_prints_the_reply_and_exits_by_it(tmp_path, capsys):
         assert reply["accepted"] and reply["command"] == "stop" and reply["run"] == "run-1"
         assert _until(lambda: "result" in out)
     assert out["result"].stopped_by.startswith("operator stop (")
+    # a session that cannot open is one line naming the subcommand, exit 1
+    assert main(["command", "estop", "--robot", "wmr", "--connect", free_endpoint()]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("rig command: cannot open a Zenoh client session connecting to"), err
+    assert "credentials (none: RIG_ZENOH_USER unset)" in err
 
 
 def test_no_robot_answers_is_a_refusal_that_says_so():

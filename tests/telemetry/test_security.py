@@ -179,7 +179,7 @@ def test_a_wrong_password_an_unknown_user_or_no_credentials_cannot_connect(acl_l
     msg = str(exc.value)
     assert msg.startswith(f"cannot open a Zenoh client session connecting to {acl_lab.endpoint}: ")
     assert "refused this session's credentials" in msg and "\n" not in msg
-    assert ("no user (RIG_ZENOH_USER unset)" if user is None else f"user {user!r}") in msg
+    assert ("credentials (none: RIG_ZENOH_USER unset)" if user is None else f"user {user!r}") in msg
     with acl_lab.client("robot"):  # the same router takes the right password
         pass
 

@@ -114,7 +114,7 @@ def test_no_router_at_the_endpoint_is_one_line_not_a_traceback(tmp_path, capsys)
     endpoint = free_endpoint()  # a free port: nobody listens there
     assert main(["record", "--connect", endpoint, "--out", str(tmp_path / "rec")]) == 1
     err = capsys.readouterr().err
-    assert err.startswith(f"rig record: cannot open a Zenoh peer session connecting to {endpoint}: "), err
+    assert err.startswith(f"rig record: cannot open a Zenoh client session connecting to {endpoint}: "), err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not list(tmp_path.glob("rec/*.mcap"))
 
