@@ -26,6 +26,7 @@ from telemetry.session import free_endpoint
 _CLIENTS = r"""
 import json, sys, threading
 from playwright.sync_api import sync_playwright
+from rig.bench.browser import launch
 from websockets.sync.client import connect
 dash, fox, browser = sys.argv[1], sys.argv[2], sys.argv[3] == "browser"
 def foxglove():
@@ -47,8 +48,7 @@ if not browser:
     sys.stdin.read()
     sys.exit(0)
 with sync_playwright() as p:
-    b = p.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox", "--disable-gpu",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"])
+    b = launch(p)
     page = b.new_page()
     page.goto(dash)
     print("open", flush=True)

@@ -27,23 +27,12 @@ from pathlib import Path
 
 from controller.contract import ZERO_COMMAND
 from rig.analysis.results import dumps
+from rig.bench.browser import CHROMIUM, MODEL, launch
 from rig.bench.estop import ServedRun, bench_scenario, driving, estopped, operator_dashboard, served_run, wait_until
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from telemetry.session import free_endpoint
 
 CLICKS = 20  #: rounds of the bench (at least 20: p99 over fewer means little)
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = (
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-)
-#: a Bokeh model of the page by name (null before the document is there)
-MODEL = "name => window.Bokeh && Bokeh.documents.length ? Bokeh.documents[0].get_model_by_name(name) : null"
 
 
 def _rearmed(page, run: ServedRun, attempts: int = 10) -> None:
@@ -69,7 +58,7 @@ def measure(clicks: int = CLICKS, rate_hz: float | None = None) -> dict:
     ns, ep = f"{resolve_namespace()}-estop", free_endpoint()
     latencies, bench_side, untimed, replies = [], [], 0, []
     with sync_playwright() as p, operator_dashboard(ns, listen=ep) as (url, link):
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS), headless=True)
+        browser = launch(p)
         try:
             page = browser.new_page()
             page.goto(url)

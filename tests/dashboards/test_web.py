@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from rig.bench.browser import CHROMIUM, MODEL, launch
 from rig.robots.wmr.telemetry import STATE
 from rig.robots.wmr.view import VIEW as WMR_VIEW
 from telemetry.schemas import EVENT
@@ -29,20 +30,6 @@ SHOTS = ROOT / "out" / "screenshots"
 # the waits below are for a page to show a state, not timing assertions: on a loaded
 # 2-vCPU machine the browser, the dashboard and the run crawl (a CI run here took 40 min),
 # so they are generous (90 s; 60 s for NO DATA once a run ends)
-CHROMIUM = "/usr/bin/chromium"
-#: as root on these machines; without the background-networking flags Chromium keeps
-#: trying to reach the (closed) network
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-MODEL = "name => Bokeh.documents.length ? Bokeh.documents[0].get_model_by_name(name) : null"
 READ_SOURCE = f"""name => {{
     const m = ({MODEL})(name);
     return Object.fromEntries(Object.entries(m.data).map(([k, v]) => [k, Array.from(v)]));
@@ -106,7 +93,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        b = launch(p)
         yield b
         b.close()
 

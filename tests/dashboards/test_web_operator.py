@@ -13,12 +13,11 @@ import pytest
 from controller.contract import ZERO_COMMAND
 from dashboards.web.login import TOKEN_VARIABLE, LoginError, resolve_token
 from dashboards.web.operator import reply_html
+from rig.bench.browser import CHROMIUM, MODEL, launch
 from rig.bench.estop import TIMING, operator_dashboard, served_run, wait_until
-from rig.bench.estop_click import MODEL
 from rig.scenario.wmr import SCENARIO_DIR, load_scenario
 from telemetry.commands import send_command
 from telemetry.session import free_endpoint, open_session, resolve_namespace
-from tests.dashboards.test_web import CHROMIUM, CHROMIUM_ARGS
 
 TIMEOUT_MS = 750  #: the dead man of the run below (the page beats every 250 ms: three beats)
 TOKEN = "a-token-for-the-test"
@@ -31,7 +30,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        b = launch(p)
         yield b
         b.close()
 
