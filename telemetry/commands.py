@@ -27,11 +27,12 @@ the ``by`` it carries is the sender's own word (Zenoh 1.10 does not tell a query
 authenticated user; docs/deployment.md).
 
 ``CommandServer`` is the robot's side: one queryable on ``<ns>/<robot>/@cmd/*``, never on
-the loop's thread. ``estop`` and ``heartbeat`` are answered in Zenoh's callback, as they
+the loop's thread. ``estop``, ``stop`` and ``heartbeat`` are answered in Zenoh's callback, as they
 come (they only set flags: an e-stop never waits behind another command); the others, which
-wait for the loop to judge them at its next period, on the server's own thread. A
-malformed request (not JSON, too large, a field missing) or an unknown command is counted
-and refused in its reply, never raised. The server's thread also watches its session's
+wait for the loop to judge them at its next period, on the server's own thread (at most
+``MAX_PENDING`` waiting; beyond, refused as busy). A malformed request (not JSON, too
+large, a field missing) or an unknown command is counted and refused in its reply, never
+raised. The server's thread also watches its session's
 link (its routers and peers, every ``LINK_POLL_S``) and tells the handler when the robot
 becomes unreachable by its operators and when it is back (``link(up)``): a router
 restarted under an armed run is said in the run's events.
@@ -51,8 +52,9 @@ from telemetry.schemas import Field, MalformedPayload, MessageType
 from telemetry.session import COMMANDS, check_chunk, command_key
 
 COMMAND_NAMES = ("estop", "rearm", "arm", "stop", "heartbeat")
-#: answered in Zenoh's callback as they arrive (they never wait for the loop)
-IMMEDIATE = ("estop", "heartbeat")
+#: answered in Zenoh's callback as they arrive (they only set flags: never wait for the loop)
+IMMEDIATE = ("estop", "stop", "heartbeat")
+MAX_PENDING = 16  #: re-arms and arms waiting for the loop's judgment; beyond, refused as busy
 MAX_REQUEST_BYTES = 4096
 LINK_POLL_S = 0.1  #: how often the server's thread looks at its session's link
 USER_VARIABLE = "RIG_ZENOH_USER"  #: the Zenoh user a process authenticates as (telemetry.session)
@@ -178,6 +180,8 @@ class CommandServer:
             return
         if command in IMMEDIATE:
             self._answer(query, command, req)
+        elif self._queue.qsize() >= MAX_PENDING:
+            self._refuse(query, command, req, "busy", f"{MAX_PENDING} commands already wait for the loop's judgment")
         else:
             self._queue.put((query, command, req))
 

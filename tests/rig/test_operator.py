@@ -243,3 +243,37 @@ def test_two_runs_under_one_robot_name_both_get_the_estop():
             r = _send(op, "estop")
     assert a.estop.pressed and b.estop.pressed
     assert r["accepted"] and "1 more run(s)" in r["detail"] and {r["run"], r["also"][0]["run"]} == {"run-a", "run-b"}
+
+
+def test_commands_waiting_for_the_loop_are_bounded_and_an_estop_never_waits_behind_them():
+    """The loop does not judge (hung): re-arms queue up to MAX_PENDING, the next is refused
+    as busy, and an e-stop and a stop are still answered at once."""
+    from telemetry.commands import MAX_PENDING, REQUEST, request
+
+    release = threading.Event()
+
+    class Stuck:
+        def handle(self, command, req):
+            if command == "rearm":
+                release.wait(5.0)
+            return True, command
+
+        def state(self):
+            return {}
+
+    ep = free_endpoint()
+    with open_session(listen=ep) as robot, open_session(connect=ep) as op:
+        with CommandServer(robot, NS, "wmr", "run-1", Stuck()) as server:
+            time.sleep(0.2)  # the queryable declared at the peer
+            pending = [
+                op.z.get(command_key(NS, "wmr", "rearm"), payload=REQUEST.encode(request("alice")), timeout=5.0)
+                for _ in range(MAX_PENDING + 2)  # one being judged, MAX_PENDING waiting, one too many
+            ]
+            assert _until(lambda: server.refused.get("busy") == 1)
+            t0 = time.monotonic()
+            assert _send(op, "estop")["accepted"] and _send(op, "stop")["accepted"]
+            assert time.monotonic() - t0 < 2.0  # not behind the re-arms (each waits up to 5 s)
+            release.set()
+            replies = [REPLY.decode(r.ok.payload.to_bytes()) for p in pending for r in p if r.ok is not None]
+    assert sorted(r["accepted"] for r in replies) == [False] + [True] * (MAX_PENDING + 1)
+    assert next(r for r in replies if not r["accepted"])["detail"].endswith("wait for the loop's judgment")
