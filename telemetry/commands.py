@@ -34,8 +34,9 @@ wait for the loop to judge them at its next period, on the server's own thread (
 large, a field missing) or an unknown command is counted and refused in its reply, never
 raised. The server's thread also watches its session's
 link (its routers and peers, every ``LINK_POLL_S``) and tells the handler when the robot
-becomes unreachable by its operators and when it is back (``link(up)``): a router
-restarted under an armed run is said in the run's events.
+becomes unreachable by its operators and when it is back (``link(up)``; back at once
+when a query comes): a router restarted under an armed run is said in the run's events,
+before the first command that comes through it.
 """
 
 from __future__ import annotations
@@ -148,6 +149,9 @@ class CommandServer:
         self.refused: dict[str, int] = {}  #: malformed or unknown requests, by why
         self.served: dict[str, int] = {}  #: requests answered, by command
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._link_lock = threading.Lock()
+        self._up = self._linked()  #: the session reaches a router or a peer, as last seen
+        self._lost = False  #: the link was lost and is not back yet (said to the handler)
         self._thread = threading.Thread(target=self._serve, name="commands", daemon=True)
         self._thread.start()
         self._queryable = session.queryable(self.key, self._on_query)
@@ -168,6 +172,8 @@ class CommandServer:
 
     def _on_query(self, query) -> None:
         """Zenoh's callback: decode, answer the immediate ones, queue the rest."""
+        if self._lost:  # a query came: the robot is reachable again (before the next poll)
+            self._link(True)
         command = str(query.key_expr).rsplit("/", 1)[-1]
         try:
             payload = query.payload.to_bytes() if query.payload is not None else b""
@@ -186,7 +192,7 @@ class CommandServer:
             self._queue.put((query, command, req))
 
     def _serve(self) -> None:
-        up, due = self._linked(), time.monotonic() + LINK_POLL_S
+        due = time.monotonic() + LINK_POLL_S
         while True:
             try:
                 item = self._queue.get(timeout=max(0.0, due - time.monotonic()))
@@ -198,11 +204,20 @@ class CommandServer:
                 self._answer(*item)
             if time.monotonic() >= due:
                 due = time.monotonic() + LINK_POLL_S
-                if (now := self._linked()) != up:
-                    up = now
-                    link = getattr(self.handler, "link", None)
-                    if link is not None:
-                        link(up)
+                self._link(self._linked())
+
+    def _link(self, up: bool) -> None:
+        """The link is ``up`` (a poll's finding, or a query that came): tell the handler
+        when a link it had is lost, and when it is back (once each, from whichever thread
+        sees it first; a lone peer that nobody has joined yet has lost nothing)."""
+        with self._link_lock:
+            was, self._up = self._up, up
+            if up == was or (up and not self._lost) or (not up and not was):
+                return
+            self._lost = not up
+        link = getattr(self.handler, "link", None)
+        if link is not None:
+            link(up)
 
     def _linked(self) -> bool:
         """The session reaches a router or a peer (a lone peer that listens: nobody yet)."""

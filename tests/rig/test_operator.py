@@ -269,11 +269,16 @@ def test_commands_waiting_for_the_loop_are_bounded_and_an_estop_never_waits_behi
                 op.z.get(command_key(NS, "wmr", "rearm"), payload=REQUEST.encode(request("alice")), timeout=5.0)
                 for _ in range(MAX_PENDING + 2)  # one being judged, MAX_PENDING waiting, one too many
             ]
-            assert _until(lambda: server.refused.get("busy") == 1)
+            assert _until(lambda: server.refused.get("busy", 0) >= 1)
             t0 = time.monotonic()
             assert _send(op, "estop")["accepted"] and _send(op, "stop")["accepted"]
             assert time.monotonic() - t0 < 2.0  # not behind the re-arms (each waits up to 5 s)
             release.set()
             replies = [REPLY.decode(r.ok.payload.to_bytes()) for p in pending for r in p if r.ok is not None]
-    assert sorted(r["accepted"] for r in replies) == [False] + [True] * (MAX_PENDING + 1)
-    assert next(r for r in replies if not r["accepted"])["detail"].endswith("wait for the loop's judgment")
+    # every one answered: at most MAX_PENDING waited (one more if the server's thread had
+    # taken the first before the queue filled), the rest refused as busy
+    accepted = [r for r in replies if r["accepted"]]
+    assert len(replies) == MAX_PENDING + 2 and MAX_PENDING <= len(accepted) <= MAX_PENDING + 1
+    busy = [r for r in replies if not r["accepted"]]
+    assert all(r["detail"].endswith("wait for the loop's judgment") for r in busy)
+    assert server.refused == {"busy": len(busy)}

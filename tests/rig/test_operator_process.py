@@ -121,7 +121,8 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
     assert lost["latched"] and "no operator heard for 600 ms" in lost["detail"] and "op1" in lost["detail"]
     kinds = [e["event"] for e in s["events"]]
     assert kinds.index("armed") < kinds.index("commands unreachable") < kinds.index("commands reachable")
-    assert kinds.index("commands unreachable") < kinds.index("rearmed")
+    # back at the first query through the restarted router, before the re-arm it allowed
+    assert kinds.index("commands reachable") < kinds.index("rearmed")
     assert s["telemetry"]["lost_without_router"]["disconnects"] >= 1
     assert s["operator"]["operators"] == ["op1"] and s["operator"]["timeout_ms"] == 600
     assert ctl.returncode == 1  # a fault was latched in the run
