@@ -209,7 +209,8 @@ def test_an_estop_from_the_network_trips_a_hung_loop_through_the_supervisor(tmp_
     )
     with running(sc) as (loop, op, *_):
         sup = loop.supervisor
-        assert _until(lambda: sup.started_ns and sup.time.now_ns() - sup.started_ns > 100_000_000)
+        hung_at = round(0.5 / loop.period)  # the period the hang fault blocks
+        assert _until(lambda: sup.k == hung_at and sup.started_ns and sup.time.now_ns() - sup.started_ns > 100_000_000)
         hung_k = sup.k
         assert _send(op, "estop")["accepted"]
         assert _until(lambda: loop.hw.tripped is not None, 1.0)
