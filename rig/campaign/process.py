@@ -412,6 +412,7 @@ def _hil_scenario(tmp: Path, entry, faults: str = "") -> str:
     text = (
         f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = {prm.get("imu_timeout_ms", 250)}\n'
         f"sync_loss_periods = {stale}\nheartbeat_consumer_ms = 400\n"  # the drives' watch, widened alike
+        f"heartbeat_timeout_ms = {prm.get('heartbeat_timeout_ms', 350)}\n"  # the master's watch of the drives
         f"[safety]\ndeadline_streak = 1000\nstale_periods = {stale}\nhang_periods = {prm.get('hang_periods', stale)}\n"
         f"{faults}"
     )
