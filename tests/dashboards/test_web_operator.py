@@ -19,7 +19,8 @@ from rig.scenario.wmr import SCENARIO_DIR, load_scenario
 from telemetry.commands import send_command
 from telemetry.session import free_endpoint, open_session, resolve_namespace
 
-TIMEOUT_MS = 750  #: the dead man of the run below (the page beats every 250 ms: three beats)
+TIMEOUT_MS = 1500  #: the dead man of the run below (the page beats every 250 ms: six beats; a loaded
+#: machine may pause the browser, the dashboard or the run for a few hundred ms)
 TOKEN = "a-token-for-the-test"
 
 

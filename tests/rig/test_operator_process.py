@@ -61,7 +61,7 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
         f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
         "[run]\nduration_s = 60.0\n"
         # the dead man under test; the timing checks wide, as this shared machine needs
-        "[safety]\noperator_timeout_ms = 600\ndeadline_streak = 100000\nstale_periods = 100\n"
+        "[safety]\noperator_timeout_ms = 1000\ndeadline_streak = 100000\nstale_periods = 100\n"
     )
     ep = free_endpoint()
     router = _rig("router", "--listen", ep)
@@ -92,11 +92,11 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
 
             th = threading.Thread(target=beat, daemon=True)
             th.start()
-            time.sleep(1.0)
+            time.sleep(1.2)
             assert send("heartbeat")["state"]["armed"]  # heard: armed past the timeout
             router.send_signal(signal.SIGKILL)
             router.communicate(timeout=10)
-            time.sleep(1.5)  # the timeout (0.6 s) and more without a router
+            time.sleep(2.0)  # the timeout (1 s) and more without a router
             router = _rig("router", "--listen", ep)
             _line(router, "listening")
             r = _until(lambda: send("heartbeat"), lambda r: r["accepted"])
@@ -118,13 +118,13 @@ def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(
     s = json.loads(out)
     assert s["stopped_by"] == "operator stop (op1)" and s["last_command"]["enable"] is False, err
     (lost,) = [f for f in s["faults"] if f["reason"] == "operator"]
-    assert lost["latched"] and "no operator heard for 600 ms" in lost["detail"] and "op1" in lost["detail"]
+    assert lost["latched"] and "no operator heard for 1000 ms" in lost["detail"] and "op1" in lost["detail"]
     kinds = [e["event"] for e in s["events"]]
     assert kinds.index("armed") < kinds.index("commands unreachable") < kinds.index("commands reachable")
     # back at the first query through the restarted router, before the re-arm it allowed
     assert kinds.index("commands reachable") < kinds.index("rearmed")
     assert s["telemetry"]["lost_without_router"]["disconnects"] >= 1
-    assert s["operator"]["operators"] == ["op1"] and s["operator"]["timeout_ms"] == 600
+    assert s["operator"]["operators"] == ["op1"] and s["operator"]["timeout_ms"] == 1000
     assert ctl.returncode == 1  # a fault was latched in the run
     # the commands, with who sent them, are in the recording: the run's events stream
     # (the arm, and the re-arm and stop sent once the restarted router was back)

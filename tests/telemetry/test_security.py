@@ -167,10 +167,11 @@ def test_the_robot_sees_the_recorders_token_and_ack_and_not_a_viewers_fake_recor
         robot.liveliness_subscriber(f"{NS}/@recorder/*", lambda s: seen.append(str(s.key_expr)), history=True)
         assert _until(lambda: token in seen)
         # the tokens alive, asked (a query the router answers; on a loaded machine its
-        # first may come back empty: asked again until the deadline)
+        # answer came back empty once, and once with the token twice: asked again until
+        # the deadline, and judged as a set)
         alive: list = []
         assert _until(lambda: alive.append(robot.liveliness_get(f"{NS}/@recorder/*", timeout_s=WAIT_S)) or alive[-1])
-        assert alive[-1] == [token], alive
+        assert set(alive[-1]) == {token}, alive
         assert robot.get(f"{NS}/@recorder/*/received?run=x", timeout_s=WAIT_S) == [(received, b"ack")]
         assert seen == [token]  # the viewer's token, declared first, never arrived
 
