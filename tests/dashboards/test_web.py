@@ -47,9 +47,14 @@ def _rig(*args, **kw):
 
 
 #: robot-circle with a current spike at 3 s long enough (200 ms) to be read even when a
-#: loaded machine makes the loop skip periods (the checks' own spike lasts 5 ms)
+#: loaded machine makes the loop skip periods (the checks' own spike lasts 5 ms), and the
+#: staleness limit wide: once on a loaded CI machine the page never showed the
+#: overcurrent, and a reading judged stale is not checked for its current
 FAULT_SCENARIO = """name = "dashboard-fault"
 extends = "{root}/scenarios/robot-circle.toml"
+
+[safety]
+stale_periods = 50
 
 [[fault]]
 kind = "current_spike"

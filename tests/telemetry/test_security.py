@@ -118,8 +118,7 @@ def test_a_viewer_watches_but_its_spoofed_state_and_its_estop_never_arrive(acl_l
         pub = robot.publisher(STATE)
         assert _until(lambda: pub.matching_status.matching)  # the robot learns of its subscribers
         pub.put(b"robot-1")
-        assert _until(lambda: (STATE, b"robot-1") in at_recorder and (STATE, b"robot-1") in at_operator)
-        assert (STATE, b"robot-1") in at_viewer
+        assert _until(lambda: all((STATE, b"robot-1") in got for got in (at_recorder, at_operator, at_viewer)))
         view.z.put(STATE, b"spoofed-by-viewer")  # then a message that does arrive, on the same path
         op.z.put(STATE, b"spoofed-by-operator")
         pub.put(b"robot-2")
