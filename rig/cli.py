@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
@@ -145,6 +146,49 @@ def _session_args(p: argparse.ArgumentParser, namespace: str = "the namespace wh
     p.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 configuration (scouting is turned off)")
 
 
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
+
+
+def version() -> str:
+    """The installed distribution's version (``afc-rig``), or "unknown" outside an install."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("afc-rig")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _logging_args(p: argparse.ArgumentParser, *, suppress: bool) -> None:
+    """``-v``/``-q`` (each repeatable) and ``--log-level`` on ``p``: the diagnostics of
+    Python's ``logging`` (the libraries' and the rig's), on stderr. On the subcommands their
+    defaults are suppressed, so ``rig -v control ...`` and ``rig control -v ...`` both count."""
+    default = {"default": argparse.SUPPRESS} if suppress else {}
+    p.add_argument(
+        "-v", "--verbose", action="count", help="more diagnostics (repeatable: -vv)", **(default or {"default": 0})
+    )
+    p.add_argument(
+        "-q", "--quiet", action="count", help="fewer diagnostics (repeatable)", **(default or {"default": 0})
+    )
+    p.add_argument(
+        "--log-level",
+        type=str.upper,
+        choices=LOG_LEVELS,
+        help="the diagnostics' level, overriding -v/-q (default WARNING)",
+        **(default or {"default": None}),
+    )
+
+
+def log_level(args) -> int:
+    """The level ``args`` ask for: ``--log-level``, else WARNING, 10 lower per ``-v`` and
+    10 higher per ``-q``, within DEBUG..CRITICAL."""
+    if getattr(args, "log_level", None):
+        return getattr(logging, args.log_level)
+    step = getattr(args, "quiet", 0) - getattr(args, "verbose", 0)
+    return min(logging.CRITICAL, max(logging.DEBUG, logging.WARNING + 10 * step))
+
+
 def build_parser() -> argparse.ArgumentParser:
     controller_help = (
         "override the scenario's controller: one of its kind's (an unknown name is refused with the list), "
@@ -156,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rig",
         description="afc-rig: PD-AFC-LS-QC test rig for robot motion control (the WMR, the pendulum, the arm)",
     )
+    p.add_argument("--version", action="version", version=f"rig (afc-rig) {version()}")
+    _logging_args(p, suppress=False)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")
@@ -609,12 +655,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--out", help="--realtime: JSON file, written after every step (default out/bench-realtime.json)")
     b.set_defaults(func=_lazy("rig.commands.bench:main"))
+    for command in sub.choices.values():
+        _logging_args(command, suppress=True)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    logging.basicConfig(level=log_level(args), format="rig %(name)s: %(levelname)s: %(message)s", stream=sys.stderr)
+    logging.getLogger().setLevel(log_level(args))  # a second main() in one process (tests) sets it too
     if args.command == "control":  # a stop while its modules load is the run's (rig.signals)
         install_early()
     from rig.scenario.wmr import ScenarioError

@@ -113,3 +113,39 @@ def test_the_runtime_dependencies_hold_no_test_or_bench_client():
     names = {d.split("=")[0].split(">")[0].split("[")[0].strip() for d in project["dependencies"]}
     assert not names & {"playwright", "websockets", "pytest", "scikit-fuzzy", "hypothesis"}
     assert {d.split("=")[0] for d in project["optional-dependencies"]["bench"]} == {"playwright", "websockets"}
+
+
+def test_version_is_the_installed_distributions(capsys):
+    from importlib.metadata import version
+
+    from rig.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rig (afc-rig) {version('afc-rig')}"
+
+
+def test_every_command_takes_the_logging_options_before_or_after_its_name():
+    import argparse
+    import logging
+
+    from rig.cli import build_parser, log_level
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, command in sub.choices.items():
+        options = set(command._option_string_actions)
+        assert {"-v", "--verbose", "-q", "--quiet", "--log-level"} <= options, name
+    for argv, level in (
+        (["router"], logging.WARNING),
+        (["-vv", "router"], logging.DEBUG),
+        (["router", "-v"], logging.INFO),
+        (["-q", "router"], logging.ERROR),
+        (["router", "-qqqq"], logging.CRITICAL),
+        (["-vvvv", "router"], logging.DEBUG),
+        (["-q", "router", "--log-level", "info"], logging.INFO),
+    ):
+        assert log_level(parser.parse_args(argv)) == level, argv
+    with pytest.raises(SystemExit):
+        parser.parse_args(["router", "--log-level", "loud"])
