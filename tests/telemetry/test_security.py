@@ -172,7 +172,9 @@ def test_the_robot_sees_the_recorders_token_and_ack_and_not_a_viewers_fake_recor
         assert _until(lambda: alive.append(robot.liveliness_get(f"{NS}/@recorder/*", timeout_s=WAIT_S)) or alive[-1])
         assert set(alive[-1]) == {token}, alive
         assert robot.get(f"{NS}/@recorder/*/received?run=x", timeout_s=WAIT_S) == [(received, b"ack")]
-        assert seen == [token]  # the viewer's token, declared first, never arrived
+        # the viewer's token, declared first, never arrived (the recorder's may come twice:
+        # from the subscriber's history and as its declaration, as it did once under load)
+        assert set(seen) == {token}, seen
 
 
 @pytest.mark.realtime
