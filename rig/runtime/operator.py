@@ -118,12 +118,10 @@ class OperatorChannel:
             out = (False, f"unknown command {command!r}")
         counts = self.commands.setdefault(command, {"accepted": 0, "refused": 0})
         counts["accepted" if out[0] else "refused"] += 1
-        k = self.loop.supervisor.k
         self.wd.event(
             {
                 "event": "command",
-                "t": k * self.loop.period,
-                "period": k,
+                **self._now(),
                 "reason": command,
                 "by": by,
                 "id": req.get("id", ""),
@@ -159,26 +157,28 @@ class OperatorChannel:
         if by not in self.operators or self.lost:
             self.operators.add(by)
             self.lost = False
-            k = self.loop.supervisor.k
-            self.wd.event({"event": "operator heard", "t": k * self.loop.period, "period": k, "reason": by})
+            self.wd.event({"event": "operator heard", **self._now(), "reason": by})
 
     def link(self, up: bool) -> None:
         """The command server's session lost its router (no operator can reach the run) or
         found it again: an event (the dead man, where set, acts on the silence)."""
-        k = self.loop.supervisor.k
         what = "commands reachable" if up else "commands unreachable"
         detail = "the command session's router is back" if up else "the command session lost its router"
-        self.wd.event({"event": what, "t": k * self.loop.period, "period": k, "reason": "router", "detail": detail})
+        self.wd.event({"event": what, **self._now(), "reason": "router", "detail": detail})
+
+    def _now(self) -> dict:
+        """Where the run is: the period in progress (the supervisor's view) and its time."""
+        k = self.loop.supervisor.k
+        return {"t": k * self.loop.period, "period": k}
 
     def state(self) -> dict:
         """The run's safety state, as a command's reply carries it."""
-        wd, k = self.wd, self.loop.supervisor.k
+        wd = self.wd
         return {
             "armed": wd.latched is None,
             "latched": wd.latched,
             "detail": wd.latched_detail if wd.latched is not None else "",
-            "period": k,
-            "t": k * self.loop.period,
+            **self._now(),
             "stopping": self.loop.stopping,
             "operator": {
                 "timeout_ms": self.timeout_ms if self.timeout_ns else None,

@@ -5,8 +5,6 @@ the router restarted while the run is armed."""
 import json
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -16,32 +14,19 @@ from mcap.reader import make_reader
 
 from telemetry.commands import send_command
 from telemetry.session import free_endpoint, open_session
+from tests.rig.test_supervisor import _rig as rig_process
+from tests.rig.test_supervisor import _wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 NS = "field20"
 
 
 def _rig(*args):
-    env = {**os.environ, "RIG_NAMESPACE": NS}
-    return subprocess.Popen(
-        [sys.executable, "-m", "rig.cli", *args],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    return rig_process(*args, env={**os.environ, "RIG_NAMESPACE": NS})
 
 
-def _line(proc, text: str, timeout_s: float = 30.0) -> str:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if text in line:
-            return line
-        if not line and proc.poll() is not None:
-            break
-    raise AssertionError(f"no {text!r} from {proc.args}")
+def _line(proc, text: str) -> None:
+    _wait_for(proc, text, timeout_s=30.0)
 
 
 def _until(send, cond, timeout_s: float = 10.0) -> dict:
