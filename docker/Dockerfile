@@ -6,7 +6,7 @@
 #   docker run --rm -v "$PWD/out:/rig/out" afc-rig python3 -m uv run rig reproduce wmr
 #   docker run --rm --cap-add SYS_NICE --ulimit rtprio=99 afc-rig \
 #       python3 -m uv run rig control robot-circle --clock realtime --fifo 50   # 1 kHz real time
-#   docker run --rm afc-rig sh -c 'python3 -m uv run rig check scenarios/*.toml scenarios/checks/*.toml'
+#   docker run --rm afc-rig sh -c 'python3 -m uv run rig check rig/scenarios/*.toml rig/scenarios/checks/*.toml'
 FROM python:3.11-slim
 WORKDIR /rig
 COPY pyproject.toml uv.lock README.md ./

@@ -130,7 +130,7 @@ services:
       start_period: 20s
   check:
     build: {context: .., dockerfile: docker/Dockerfile}
-    command: ["sh", "-c", "python3 -m uv run rig check scenarios/*.toml scenarios/checks/*.toml --junit out/check-junit.xml"]
+    command: ["sh", "-c", "python3 -m uv run rig check rig/scenarios/*.toml rig/scenarios/checks/*.toml --junit out/check-junit.xml"]
     volumes: ["../out:/rig/out"]
   reproduce-wmr:
     build: {context: .., dockerfile: docker/Dockerfile}

@@ -205,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a scenario in lockstep, write results.json and plots")
-    r.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    r.add_argument("scenario", help="a scenario file, or the name of one in rig/scenarios/")
     r.add_argument("--controller", help=controller_help)
     r.add_argument("--profile", choices=("paper", "realistic"), help="override the fidelity profile")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
@@ -244,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=_lazy("rig.commands.reproduce:main"))
 
     c = sub.add_parser("control", help="run a scenario's controller at a fixed rate, in real time or lockstep")
-    c.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    c.add_argument("scenario", help="a scenario file, or the name of one in rig/scenarios/")
     c.add_argument("--rate", type=_positive_hz, help="control rate, Hz (default: the scenario's)")
     c.add_argument("--duration", type=_positive_seconds, help="run length, s (default: the scenario's)")
     c.add_argument(
@@ -298,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the scenario's robot as its own process: CiA 402 drives on CAN "
         "(socketcand on 127.0.0.1), an IMU on MAVLink",
     )
-    em.add_argument("scenario", help="a scenario file, or the name of one in scenarios/")
+    em.add_argument("scenario", help="a scenario file, or the name of one in rig/scenarios/")
     em.add_argument(
         "--rate",
         type=_positive_hz,

@@ -20,12 +20,13 @@ off (``drive_failsafe = false``, ``sync_loss_periods = 0``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 
 import canopen
 from canopen.objectdictionary import datatypes as dt
 
-SHIPPED_EDS = Path(__file__).resolve().parent / "afc-rig-drive.eds"
+SHIPPED_EDS = Path(str(files("drivers.can").joinpath("afc-rig-drive.eds")))  #: package data of drivers.can
 
 _TYPE_NAMES = {
     dt.INTEGER8: "INTEGER8",

@@ -37,6 +37,7 @@ from drivers.bus_hardware import BusSettings
 from rig.analysis.results import dumps
 from rig.bench.hil import ROOT, control_args, emulate_args, free_port
 from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.scenario.wmr import SCENARIO_DIR
 
 SCENARIO = "robot-circle"
 RATE_HZ = 500.0
@@ -52,7 +53,7 @@ def scenario_file(folder: Path, *, heartbeat_only: bool = False) -> Path:
     p = folder / "failsafe.toml"
     extra = "sync_loss_periods = 0\n" if heartbeat_only else ""
     p.write_text(
-        f'extends = "{ROOT / "scenarios" / f"{SCENARIO}.toml"}"\n'
+        f'extends = "{SCENARIO_DIR / f"{SCENARIO}.toml"}"\n'
         f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = 250\n{extra}'
         "[safety]\ndeadline_streak = 1000\nstale_periods = 100\n"
     )

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import secrets
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -32,9 +33,11 @@ from pathlib import Path
 from rig.analysis.results import dumps
 from rig.bench.certs import make_ca
 from rig.bench.telemetry import _state_payload
-from rig.exits import EXIT_OK
+from rig.exits import EXIT_OK, EXIT_USAGE
 from telemetry.session import free_endpoint, open_session
 
+#: the shipped router and client configurations: a checkout's (or the image's) docker/zenoh/,
+#: not in the wheel (deployment files); the bench refuses to run without them
 ZENOH = Path(__file__).resolve().parents[2] / "docker" / "zenoh"
 VARIANTS = ("plain", "auth", "tls", "mtls")
 N_MESSAGES = 50_000  #: puts per variant and round (--quick: 10,000)
@@ -147,6 +150,10 @@ def measure(n: int, rounds: int, variants: tuple[str, ...] = VARIANTS) -> dict:
 
 
 def main(args) -> int:
+    if not (ZENOH / "router.json5").is_file():
+        where = f"the repository's docker/zenoh/ ({ZENOH})"
+        print(f"rig bench: --telemetry-security needs {where}: run it from a checkout", file=sys.stderr)
+        return EXIT_USAGE
     res = measure(10_000 if args.quick else N_MESSAGES, 1 if args.quick else ROUNDS)
     if args.json:
         print(dumps(res))

@@ -30,6 +30,7 @@ from rig.bench.failsafe import RATE_HZ, reaction, scenario_file, trial
 from rig.bench.hil import control_args, emulate_args
 from rig.campaign.outcome import Outcome
 from rig.robots import registry  # importing the kinds registers their message types (the recordings)
+from rig.scenario.wmr import SCENARIO_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = (sys.executable, "-m", "rig")
@@ -187,7 +188,7 @@ def _scenario_file(tmp: Path, base: str, text: str) -> str:
     """``base`` (a bundled scenario's name or a path) with ``text`` appended, as a file."""
     _, path = registry.find(base)
     if not path.is_absolute():
-        path = (ROOT / "scenarios" / f"{base}.toml") if not path.exists() else path.resolve()
+        path = (SCENARIO_DIR / f"{base}.toml") if not path.exists() else path.resolve()
     p = tmp / f"{base.replace('/', '-')}-campaign.toml"
     p.write_text(f'extends = "{path}"\n{text}\n')
     return str(p)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+from importlib.resources import files
 from pathlib import Path
 from typing import Any, Literal
 
@@ -34,7 +35,7 @@ from rig.runtime.safety import REASONS
 
 LAYERS = ("sensor", "plant", "runtime", "bus", "imu", "process", "telemetry", "recorder", "scenario")
 TIERS = ("lockstep", "process")
-DEFAULT_FILE = Path(__file__).resolve().parent / "campaign.toml"
+DEFAULT_FILE = Path(str(files("rig.campaign").joinpath("campaign.toml")))  #: package data of rig.campaign
 
 
 class CampaignError(ValueError):

@@ -133,7 +133,7 @@ class PendulumLog:
 
 def safety() -> SafetyConfig:
     """The watchdog's thresholds of ``rig control``'s pendulum scenario
-    (scenarios/pendulum/pendulum-steps.toml: staleness, the IMU's validity, range and
+    (rig/scenarios/pendulum/pendulum-steps.toml: staleness, the IMU's validity, range and
     freshness)."""
     return PENDULUM.load(PENDULUM_DIR / "pendulum-steps.toml").safety
 

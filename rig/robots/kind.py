@@ -60,7 +60,7 @@ class Kind:
     #: (scenario, args) -> the scenario with ``rig control``'s kind-specific options
     #: applied (``UsageError`` for one it cannot honour); None: ``configure``
     configure: Callable | None = None
-    scenario_dir: Path | None = None  #: where its bundled scenarios are (default scenarios/<name>)
+    scenario_dir: Path | None = None  #: where its bundled scenarios are (default rig/scenarios/<name>)
     #: (name) -> why it names none of the kind's controllers, or None; None: ``schemes``
     controller_check: Callable | None = None
     #: the pydantic model of its scenario files; None: ``model(kind)`` builds it from the

@@ -15,6 +15,7 @@ import copy
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from importlib.resources import files
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -59,7 +60,9 @@ from rig.scenario.schema import (
     validate,
 )
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+#: the bundled scenarios: package data of ``rig`` (rig/scenarios/), found from a checkout
+#: and from an installed wheel alike
+SCENARIO_DIR = Path(str(files("rig").joinpath("scenarios")))
 
 #: Filters the realistic profile uses unless a scenario says otherwise (see docs).
 REALISTIC_SPEED_FILTER = FilterSpec(order=2, cutoff_hz=30.0)
@@ -540,6 +543,7 @@ def _read_document(p: Path, chain: tuple = ()) -> dict:
 
 
 def load_scenario(path: str | Path, profile: str | None = None) -> Scenario:
-    """Load a scenario by path, or by name from the repository's ``scenarios/``."""
+    """Load a scenario by path, or by name from the bundled ones (``SCENARIO_DIR``:
+    ``robot-circle``, ``checks/stale``)."""
     p = _resolve(path)
     return parse_scenario(_read_document(p), str(p), profile=profile)

@@ -51,7 +51,7 @@ def _rig(*args, **kw):
 #: staleness limit wide: once on a loaded CI machine the page never showed the
 #: overcurrent, and a reading judged stale is not checked for its current
 FAULT_SCENARIO = """name = "dashboard-fault"
-extends = "{root}/scenarios/robot-circle.toml"
+extends = "{root}/rig/scenarios/robot-circle.toml"
 
 [safety]
 stale_periods = 50
@@ -217,7 +217,7 @@ def test_the_pendulum_shows_its_imu_and_tilt_as_published(browser, tmp_path):
             # pendulum-steps with the watchdog's timing limits widened to 200 ms: a browser, a
             # dashboard and the run share two vCPUs here, and a latched fault would drop the body
             scenario = tmp_path / "pendulum-dashboard.toml"
-            text = (ROOT / "scenarios" / "pendulum" / "pendulum-steps.toml").read_text()
+            text = (ROOT / "rig" / "scenarios" / "pendulum" / "pendulum-steps.toml").read_text()
             scenario.write_text(
                 text.replace(
                     "stale_periods = 3", "stale_periods = 20\ndeadline_streak = 20\nhang_periods = 20"

@@ -17,7 +17,7 @@ from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
-CHECKS = ROOT / "scenarios" / "checks"
+CHECKS = ROOT / "rig" / "scenarios" / "checks"
 NONDETERMINISTIC = ("compute_us", "wall_s", "rss_kb")  # wall-clock measurements
 
 
@@ -28,7 +28,7 @@ def tolerant(tmp_path):
     clock, the emulator thread and the signals, not about the machine's quietness."""
     p = tmp_path / "tolerant.toml"
     p.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         "[safety]\nstale_periods = 200\ndeadline_streak = 1000\nhang_periods = 200\n"
     )
     return str(p)
@@ -166,7 +166,7 @@ def test_check_passes_on_the_fault_scenarios_and_writes_junit(tmp_path, capsys):
 def test_check_fails_readably_on_an_unmet_criterion(tmp_path, capsys):
     bad = tmp_path / "too-strict.toml"
     bad.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         "[run]\nduration_s = 2.0\n"
         '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 0.001\n'
         '[[acceptance]]\nkind = "no_fault"\n'
@@ -186,7 +186,7 @@ def test_check_fails_readably_on_an_unmet_criterion(tmp_path, capsys):
 def test_check_names_the_file_field_and_value_of_a_bad_criterion(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         '[[acceptance]]\nkind = "fault"\nreason = "gremlins"\nwithin_s = 1.0\n'
     )
     assert main(["check", str(bad)]) == 2

@@ -31,7 +31,7 @@ def _scenario(tmp_path, faults=""):
     default accepts, is tested in tests/drivers/test_can_master.py.)"""
     p = tmp_path / "hil.toml"
     p.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         f'[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = {IMU_TIMEOUT_MS}\n'
         f"sync_loss_periods = {STALE_PERIODS}\nheartbeat_consumer_ms = 400\n"
         f"[safety]\ndeadline_streak = 1000\nstale_periods = {STALE_PERIODS}\nhang_periods = {STALE_PERIODS}\n{faults}"

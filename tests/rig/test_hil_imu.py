@@ -20,7 +20,7 @@ def _scenario(tmp_path, imu: str) -> str:
     """robot-circle on the buses, the timing checks widened as in test_hil (a shared VM pauses)."""
     p = tmp_path / "hil.toml"
     p.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         '[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = 250\nsync_loss_periods = 100\n'
         "heartbeat_consumer_ms = 400\n"
         "[safety]\ndeadline_streak = 1000\nstale_periods = 100\nhang_periods = 100\n"

@@ -26,7 +26,7 @@ NS = "optest"
 
 def _scenario(tmp_path, extra: str = ""):
     path = tmp_path / "op.toml"
-    path.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n' + textwrap.dedent(extra))
+    path.write_text(f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n' + textwrap.dedent(extra))
     return load_scenario(path)
 
 

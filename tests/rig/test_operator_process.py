@@ -43,7 +43,7 @@ def _until(send, cond, timeout_s: float = 10.0) -> dict:
 def test_a_router_restarted_under_an_armed_run_latches_the_dead_man_and_says_so(tmp_path):
     scenario = tmp_path / "field.toml"
     scenario.write_text(
-        f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n'
+        f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         "[run]\nduration_s = 60.0\n"
         # the dead man under test; the timing checks wide, as this shared machine needs
         "[safety]\noperator_timeout_ms = 1000\ndeadline_streak = 100000\nstale_periods = 100\n"

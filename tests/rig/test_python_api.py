@@ -28,7 +28,7 @@ def test_module_class_on_the_command_line_and_in_a_scenario(tmp_path, capsys):
     assert main(["control", "robot-circle", "--clock", "lockstep", "--duration", "1", "--controller", EXAMPLE]) == 0
     assert f"running {EXAMPLE} on robot-circle" in capsys.readouterr().err
     sc = tmp_path / "mine.toml"
-    sc.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n[run]\ncontroller = "{EXAMPLE}"\n')
+    sc.write_text(f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n[run]\ncontroller = "{EXAMPLE}"\n')
     by_file = run(str(sc), duration_s=1.0)
     by_flag = run("robot-circle", controller=EXAMPLE, duration_s=1.0)
     assert by_file.metrics == by_flag.metrics  # the same controller, the same run
@@ -49,7 +49,7 @@ def test_a_controller_that_is_not_there_is_refused_when_the_scenario_loads(tmp_p
     broken.write_text("1 / 0\n")  # a user's module that fails as it imports
     spec, why = spec.replace("BROKEN", str(broken)), why.replace("BROKEN", str(broken))
     sc = tmp_path / "bad.toml"
-    sc.write_text(f'extends = "{ROOT / "scenarios" / "robot-circle.toml"}"\n[run]\ncontroller = "{spec}"\n')
+    sc.write_text(f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n[run]\ncontroller = "{spec}"\n')
     with pytest.raises(ScenarioError) as exc:
         load_scenario(str(sc))
     assert str(sc) in str(exc.value) and "run.controller" in str(exc.value) and spec in str(exc.value)

@@ -27,8 +27,8 @@ from telemetry.recorders import Presence
 from telemetry.session import free_endpoint, open_session, parse_key, runs_expr
 
 ROOT = Path(__file__).resolve().parents[2]
-CIRCLE = ROOT / "scenarios" / "robot-circle.toml"
-PENDULUM = ROOT / "scenarios" / "pendulum" / "pendulum-steps.toml"
+CIRCLE = ROOT / "rig" / "scenarios" / "robot-circle.toml"
+PENDULUM = ROOT / "rig" / "scenarios" / "pendulum" / "pendulum-steps.toml"
 
 
 @pytest.mark.parametrize(

@@ -130,7 +130,7 @@ def _hung_scenario(tmp_path, *, hang_s, clock_bound=None, t_hang=0.5):
     safety = "" if clock_bound is None else f"\n[safety]\n{clock_bound}\n"
     text = textwrap.dedent(
         f"""
-        extends = "{ROOT / "scenarios" / "robot-circle.toml"}"
+        extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"
         [run]
         duration_s = 3.0
         [[fault]]

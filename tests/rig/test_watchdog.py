@@ -12,7 +12,7 @@ from drivers.timebase import ManualTime
 from rig.robots.wmr.robot import prepared
 from rig.scenario.wmr import load_scenario
 
-CHECKS = Path(__file__).resolve().parents[2] / "scenarios" / "checks"
+CHECKS = Path(__file__).resolve().parents[2] / "rig" / "scenarios" / "checks"
 T = 1e-3
 
 

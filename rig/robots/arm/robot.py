@@ -1,5 +1,5 @@
 """``rig control`` for the 2-DOF arm of paper 002 (scenario files with ``kind = "arm"``,
-bundled in ``scenarios/arm/``): the same runtime as the WMR's (``rig.robots.registry``), over the
+bundled in ``rig/scenarios/arm/``): the same runtime as the WMR's (``rig.robots.registry``), over the
 emulated arm (``drivers.sim.arm.backend``) and the arm's controllers
 (``controller.arm.runtime``).
 

@@ -1,5 +1,5 @@
 """``rig control`` for the pendulum robot (scenario files with ``kind = "pendulum"``,
-bundled in ``scenarios/pendulum/``): the same runtime as the WMR's, its clocks, watchdog
+bundled in ``rig/scenarios/pendulum/``): the same runtime as the WMR's, its clocks, watchdog
 and limits (``rig.runtime.loop.ControlLoop``), over the emulated pendulum
 (``drivers.sim.pendulum.backend``) and the pendulum's controllers
 (``controller.pendulum.runtime``).
