@@ -588,6 +588,12 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="short realistic zigzag: PD-AFC-LS-QC against PD")
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--json", action="store_true")
+    d.add_argument(
+        "--duration",
+        type=_positive_seconds,
+        metavar="S",
+        help="simulated seconds of each run (default: the scenario's, 32 s; the payload step is at 12 s)",
+    )
     _telemetry_args(d, default=True)
     d.set_defaults(func=_lazy("rig.commands.demo:main"))
 

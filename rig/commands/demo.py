@@ -5,7 +5,7 @@ hardware. Prints the comparison and writes results.json and plots into ``--out``
 publishes both runs over Zenoh on ``<ns>/wmr/<run>/*`` (two run ids) from an embedded
 loopback peer (a ``rig record`` or dashboard of the same namespace started before it sees
 them, nothing of another namespace does; ``--namespace``, ``RIG_NAMESPACE``;
-``--no-telemetry`` to skip).
+``--no-telemetry`` to skip). ``--duration S`` shortens both runs (a smoke test).
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ DEMO_CONTROLLERS = ("PD", "PD-AFC-LS-QC")
 def main(args) -> int:
     out = Path(args.out)
     sc = load_scenario(DEMO_SCENARIO)
+    if getattr(args, "duration", None):  # a shorter smoke run (the wheel's test)
+        sc = sc.with_run(duration_s=args.duration)
     t0 = time.perf_counter()
 
     telemetry = telemetry_options(args) if hasattr(args, "telemetry") else None
