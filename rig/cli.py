@@ -458,6 +458,24 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--json", action="store_true")
     rr.set_defaults(func=_lazy("rig.commands.report:report"))
 
+    ex = sub.add_parser("export", help="a recording's run in another format: a ROS 2 bag")
+    ex_sub = ex.add_subparsers(dest="export_format", required=True, metavar="FORMAT")
+    e2 = ex_sub.add_parser(
+        "ros2",
+        help="a rosbag2 bag (MCAP storage, CDR, standard message types: nav_msgs/Odometry, sensor_msgs/JointState "
+        "and Imu, rcl_interfaces/Log on /rosout, diagnostic_msgs/DiagnosticArray on /diagnostics; docs/ros2.md)",
+    )
+    e2.add_argument("file", help="an MCAP recording (rig record)")
+    e2.add_argument(
+        "-o", "--out", metavar="DIR", help="the bag's directory (default: the recording's name without .mcap, -ros2)"
+    )
+    e2.add_argument("--robot", help="the robot, if several publish in the recording")
+    _run_arg(e2, "the run, if the recording holds several (whatever their namespace)")
+    e2.add_argument("--force", action="store_true", help="replace the bag at --out if there is one")
+    e2.add_argument("--json", action="store_true", help="print what was written as JSON on stdout")
+    _logging_args(e2, suppress=True)
+    e2.set_defaults(func=_lazy("rig.commands.export:ros2"))
+
     ry = sub.add_parser("replay", help="republish a recording on its keys with its original timing")
     ry.add_argument("file", help="an MCAP recording")
     ry.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: the original timing)")

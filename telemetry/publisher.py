@@ -98,6 +98,15 @@ class _Idle:
         listeners: list = []
 
 
+def event_message(kind: str, r: dict) -> dict:
+    """An events message's fields (but ``seq``) from a watchdog's record (``kind``
+    "fault" or "event"), as the publisher sends it."""
+    if kind == "fault":
+        return {"t": r["t"], "kind": "fault", "reason": r["reason"], "detail": r["detail"], "period": r["period"]}
+    reason = r.get("cleared") or r.get("reason") or (f"{r['missed']} missed" if "missed" in r else "")
+    return {"t": r["t"], "kind": r["event"], "reason": str(reason), "detail": str(r), "period": r["period"]}
+
+
 class TelemetryPublisher:
     def __init__(
         self,
@@ -196,11 +205,7 @@ class TelemetryPublisher:
     def _on_record(self, kind: str, r: dict) -> None:
         """A watchdog fault or event, as it happens (rare: a fault, a re-arm, an overrun):
         encoded here and put in the event ring."""
-        if kind == "fault":
-            m = {"t": r["t"], "kind": "fault", "reason": r["reason"], "detail": r["detail"], "period": r["period"]}
-        else:
-            reason = r.get("cleared") or r.get("reason") or (f"{r['missed']} missed" if "missed" in r else "")
-            m = {"t": r["t"], "kind": r["event"], "reason": str(reason), "detail": str(r), "period": r["period"]}
+        m = event_message(kind, r)
         payload = EVENT.encode({"seq": self._event_seq, **m})
         room = EVENT_SLOT_SIZE - _LEN.size
         if len(payload) > room:  # a long traceback: keep what fits, still valid JSON

@@ -37,16 +37,15 @@ def readable(path: str | Path, tmp_dir: Path):
     from telemetry.recorder import recover
 
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
+    with open(path, "rb") as f:  # OSError: it cannot be opened
+        try:
             for _ in make_reader(f, validate_crcs=True).iter_messages():
                 pass
-        return path, None
-    except OSError:
-        raise
-    except Exception:  # the mcap reader's errors, struct's, the decompressor's: the file is damaged
-        r = recover(path, tmp_dir / f"{path.stem}-recovered.mcap")
-        return r.path, r
+            return path, None
+        except Exception:  # the mcap reader's errors, struct's, the decompressor's, a seek before its start
+            pass  # the file is damaged (or shorter than an MCAP file's header and footer)
+    r = recover(path, tmp_dir / f"{path.stem}-recovered.mcap")
+    return r.path, r
 
 
 def messages(path: str | Path, key_expr: str | None = None, *, log_time_order: bool = False):

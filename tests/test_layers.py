@@ -34,6 +34,7 @@ HEAVY = frozenset(
         "pydantic",
         "jsonschema",
         "cryptography",
+        "rosbags",
     }
 )
 

@@ -74,6 +74,9 @@ class Kind:
     view: View | None = None
     #: its Foxglove layout's file in dashboards/foxglove/ (default afc-rig-<name>-layout.json)
     foxglove_file: str = ""
+    #: (bag, stamps, streams) -> None: its recorded streams as ROS 2 messages for ``rig export
+    #: ros2`` (``rig/robots/<kind>/ros2.py`` on ``telemetry.ros2``); None: not exported
+    ros2: Callable | None = None
 
     @property
     def foxglove_layout(self) -> str:

@@ -34,6 +34,7 @@ from drivers.sim.arm.plant import ArmDisturbance, ArmEmulatorConfig
 from drivers.sim.faults import RUNTIME_KINDS
 from drivers.sim.wmr.emulator import FIDELITY_PROFILES
 from rig.analysis.tracking import JointTracking, joint_rmse_rad
+from rig.robots.arm import ros2
 from rig.robots.arm.telemetry import ArmRows
 from rig.robots.arm.view import VIEW
 from rig.robots.kind import Kind, closed_on_error
@@ -159,4 +160,5 @@ ARM = Kind(
     FAULT_KINDS + RUNTIME_KINDS,
     interfaces=INTERFACES,
     view=VIEW,
+    ros2=ros2.convert,
 )

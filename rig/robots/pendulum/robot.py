@@ -43,6 +43,7 @@ from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import Kind, closed_on_error, find_in
 from rig.robots.kind import load as load_kind
+from rig.robots.pendulum import ros2
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.pendulum.view import VIEW
 from rig.runtime.bounds import bound, check
@@ -239,4 +240,5 @@ PENDULUM = Kind(
     backends=("emulator", "emulator+mavlink"),
     interfaces=INTERFACES,
     view=VIEW,
+    ros2=ros2.convert,
 )

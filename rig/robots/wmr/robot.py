@@ -18,6 +18,7 @@ from drivers.interface import HardwareContext, Limits
 from drivers.timebase import MONOTONIC, TimeSource
 from rig.analysis.tracking import PlanarTracking
 from rig.robots.kind import BUS_OPTIONS, Kind, UsageError
+from rig.robots.wmr import ros2
 from rig.robots.wmr.telemetry import WmrRows
 from rig.robots.wmr.view import VIEW
 from rig.runtime.clock import RealtimeSettings, make_clock
@@ -160,5 +161,6 @@ WMR = Kind(
     interfaces=INTERFACES,
     document_model=WmrScenario,
     view=VIEW,
+    ros2=ros2.convert,
     foxglove_file="afc-rig-layout.json",
 )
