@@ -118,8 +118,11 @@ class Bag:
             raise ExportError(f"cannot write {self.path}: {exc}") from None
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.writer.close()
+    def __exit__(self, exc_type, *_) -> None:
+        if exc_type is None:
+            self.writer.close()
+        else:  # no metadata for a bag cut short: the caller removes it
+            self.writer.abort()
 
     def msg(self, msgtype: str, **fields):
         """A message of a standard type (``std_msgs/msg/Header``...) from its fields."""

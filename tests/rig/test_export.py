@@ -193,7 +193,8 @@ def test_pendulum_imu_and_odometry_are_the_recorded_streams_stamped_from_t0(pend
         )
         assert _same_rotation(p.orientation, m["psi_est"])
     for m, (ts, msg) in zip(samples, got["/pendulum/imu"], strict=True):
-        assert ts == T0_REALTIME + round(m["t"] * 1e9) == _stamp(msg.header) and msg.header.frame_id == "imu_link"
+        assert ts == T0_REALTIME + round(m["t"] * 1e9) and msg.header.frame_id == "imu_link"
+        assert _stamp(msg.header) == T0_REALTIME + round(m["imu_t"] * 1e9)  # the sample's own time
         w, a = msg.angular_velocity, msg.linear_acceleration
         assert (w.x, w.y, w.z) == (m["gyro_x"], m["gyro_y"], m["gyro_z"])
         assert (a.x, a.y, a.z) == (m["accel_x"], m["accel_y"], m["accel_z"])

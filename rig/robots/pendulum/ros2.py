@@ -13,7 +13,8 @@
 - ``/<robot>/imu`` (``sensor_msgs/msg/Imu``, frame ``imu_link``: the sensor's own axes,
   x along the body toward the axle, y forward, z to the left, as
   ``drivers/sim/pendulum/plant.py`` says): angular velocity and linear acceleration the
-  sample as the controller saw it (covariances unknown: zeros); orientation the Kalman
+  sample as the controller saw it (covariances unknown: zeros), the header stamped at
+  the sample's own time (imu_t), the bag's time the period's; orientation the Kalman
   tilt theta3 (Eq. 13) as the sensor's attitude in a gravity-aligned frame that turns
   with the robot (x forward, y left, z up; ``imu_orientation``), its variance
   tilt_sd^2 on the pitch (roll and yaw 0 by construction: the model is planar); no tilt:
@@ -65,11 +66,13 @@ def convert(bag: Bag, stamps: Stamps, streams: Streams) -> None:
     if samples:
         bag.topic(imu_topic, IMU)
     for m in samples:
-        ns = stamps(m["t"])
+        ns = stamps(m["t"])  # the bag's time: the period that saw the sample
+        taken = m["imu_t"]
+        at = stamps(taken) if taken is not None and math.isfinite(taken) and taken >= 0 else ns  # its header's
         tilt, sd = m["tilt_est"], m["tilt_sd"]
         known = tilt is not None and math.isfinite(tilt)
         var = num(sd) ** 2
         cov = (0.0, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 0.0)
         gyro = (num(m["gyro_x"]), num(m["gyro_y"]), num(m["gyro_z"]))
         accel = (num(m["accel_x"]), num(m["accel_y"]), num(m["accel_z"]))
-        bag.write(imu_topic, ns, imu(bag, ns, "imu_link", imu_orientation(tilt) if known else None, cov, gyro, accel))
+        bag.write(imu_topic, ns, imu(bag, at, "imu_link", imu_orientation(tilt) if known else None, cov, gyro, accel))
