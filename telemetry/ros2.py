@@ -37,7 +37,7 @@ import numpy as np
 from telemetry.replay import _stream
 
 DISTRO = "ROS2_HUMBLE"  #: the typestore the message definitions come from (rosbags.typesys.Stores)
-BAG_VERSION: Literal[8] = 8  #: the rosbag2 metadata version written (Humble reads 5-8; Jazzy 9)
+BAG_VERSION: Literal[8] = 8  #: the rosbag2 metadata version written (rosbags writes 8 or 9)
 
 DEBUG, INFO, WARN, ERROR, FATAL = 10, 20, 30, 40, 50  #: rcl_interfaces/msg/Log's levels
 #: an event's level on /rosout by its kind (the rest INFO)

@@ -180,6 +180,17 @@ def test_pendulum_imu_and_odometry_are_the_recorded_streams_stamped_from_t0(pend
     assert len(balance) == len(samples) == 100
     assert len(got["/pendulum/odom"]) == len(got["/pendulum/joint_states"]) == len(balance)
     assert len(got["/pendulum/imu"]) == len(samples)
+    assert len(got["/pendulum/ground_truth/odom"]) == len(got["/pendulum/reference/odom"]) == len(balance)
+    for m, (_, truth), (_, ref) in zip(balance, got["/pendulum/ground_truth/odom"], got["/pendulum/reference/odom"]):
+        tp, tt = truth.pose.pose, truth.twist.twist
+        assert (tp.position.x, tp.position.y, tt.linear.x, tt.angular.z) == (
+            m["x_true"],
+            m["y_true"],
+            m["v_true"],
+            m["sigma_true"],
+        )
+        assert _same_rotation(tp.orientation, m["psi_true"])
+        assert (ref.twist.twist.linear.x, ref.twist.twist.angular.z) == (m["v_ref"], m["sigma_ref"])
     # the IMU's axes at zero tilt: x (up) -> z, y (forward) -> x, z (left) -> y; then -theta3 about its z
     mount = Rotation.from_matrix([[0, 1, 0], [0, 0, 1], [1, 0, 0]])
     for m, (ts, odom) in zip(balance, got["/pendulum/odom"], strict=True):
@@ -238,16 +249,34 @@ def test_arm_joint_states_efforts_are_the_applied_torques(arm):
     assert any(m["u1"] != 0 for m in joints)
 
 
-def _hand_made(path: Path, junk_at: int | None = None, periods: int = 20) -> None:
-    """A small WMR recording written by hand: a config, state messages (one replaced by
-    junk), no loop, no events."""
+def _hand_made(path: Path, junk_at: int | None = None, periods: int = 20, runs: tuple[str, ...] = (RUN,)) -> None:
+    """A small WMR recording written by hand: per run a config and state messages (one
+    replaced by junk; the second run's x_est 1 m on), no loop, no events."""
     sink = McapSink(path, {})
-    ch = {s: sink.channel(key(NS, "wmr", RUN, s), s) for s in ("config", "state")}
-    sink.write(ch["config"], 0, 0, 0, CONFIG.encode(CONFIG.blank(scenario="hand", controller="PD", rate_hz=1000.0)))
-    for k in range(periods):
-        payload = b"\x00junk" if k == junk_at else STATE.encode(STATE.blank(seq=k, t=k * 1e-3, x_est=k * 1e-2))
-        sink.write(ch["state"], k, k * 1_000_000, k * 1_000_000, payload)
+    for i, run in enumerate(runs):
+        ch = {s: sink.channel(key(NS, "wmr", run, s), s) for s in ("config", "state")}
+        cfg = CONFIG.blank(scenario="hand", controller="PD", rate_hz=1000.0)
+        sink.write(ch["config"], 0, 0, 0, CONFIG.encode(cfg))
+        for k in range(periods):
+            state = STATE.blank(seq=k, t=k * 1e-3, x_est=i + k * 1e-2)
+            payload = b"\x00junk" if k == junk_at else STATE.encode(state)
+            sink.write(ch["state"], k, k * 1_000_000, k * 1_000_000, payload)
     sink.close()
+
+
+def test_run_picks_one_of_several_and_without_it_the_choice_is_asked_for(tmp_path, capsys):
+    other = "20261218T020000.000Z-beef"
+    rec = tmp_path / "two.mcap"
+    _hand_made(rec, periods=5, runs=(RUN, other))
+    assert main(["export", "ros2", str(rec), "-o", str(tmp_path / "both")]) == 2
+    err = capsys.readouterr().err
+    assert "several runs of wmr" in err and "name one (--run)" in err and err.count("\n") == 1
+    assert not (tmp_path / "both").exists()
+    rc, summary = _export(rec, tmp_path / "second", "--run", other)
+    assert rc == 0 and summary["run"] == other
+    start = round(datetime(2026, 12, 18, 2, 0, 0, tzinfo=UTC).timestamp()) * 1_000_000_000
+    odom = _bag(tmp_path / "second")["/wmr/odom"]
+    assert [(ts, o.pose.pose.position.x) for ts, o in odom] == [(start + k * 1_000_000, 1 + k * 1e-2) for k in range(5)]
 
 
 def test_a_skipped_message_is_said_and_exit_1_and_the_rest_is_exported(tmp_path, capsys):
@@ -282,7 +311,11 @@ def test_an_existing_output_is_refused_unless_force_and_never_a_directory_that_i
     assert "is not a rosbag2 bag" in capsys.readouterr().err and (other / "notes.txt").read_text() == "keep"
 
 
-@pytest.mark.parametrize("content", [b"", b"not an mcap file at all", b"\x89MCAP0\r\n" + b"\xff" * 64])
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"not an mcap file at all", b"\x89MCAP0\r\n" + b"\xff" * 64],
+    ids=["empty", "text", "magic-then-junk"],
+)
 def test_a_garbage_file_is_exit_2_in_one_line(tmp_path, capsys, content):
     rec = tmp_path / "garbage.mcap"
     rec.write_bytes(content)
