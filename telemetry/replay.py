@@ -203,7 +203,17 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
     stream gives no rows (the counts' topic, namespace, robot and run then None where
     nothing was seen). Counts: ``malformed``, and every refusal of the intake by why
     (``refused``, malformed ones too) and by key (``refused_keys``)."""
-    rows, topic_seen, gaps, last_seq = [], None, 0, None
+    counts: dict = {}
+    rows = list(iter_stream(path, stream, robot, run, counts))
+    return rows, counts
+
+
+def iter_stream(path, stream: str, robot: str | None = None, run: str | None = None, counts: dict | None = None):
+    """The decoded messages of one robot's ``stream`` in one run, one at a time (memory
+    flat whatever the recording's length), read as ``stream_messages`` reads them;
+    ``counts`` (a dict, if given) holds ``_stream``'s counts once the messages are all
+    taken."""
+    n, topic_seen, gaps, last_seq = 0, None, 0, None
     intake = Intake()  # a file is read once: no key gives its place
     seen: RunKey | None = None
     for rk, _, topic, _, _, payload in run_messages(path, (stream,), robot, run):
@@ -218,18 +228,22 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
         if last_seq is not None and m["seq"] != last_seq + 1:
             gaps += 1
         last_seq = m["seq"]
-        rows.append(m)
-    return rows, {
-        "messages": len(rows),
-        "malformed": intake.refused.get("malformed", 0),
-        "refused": dict(intake.refused),
-        "refused_keys": intake.by_key,
-        "sequence_gaps": gaps,
-        "topic": topic_seen,
-        "namespace": None if seen is None else seen.namespace,
-        "robot": None if seen is None else seen.robot,
-        "run": None if seen is None else seen.run,
-    }
+        n += 1
+        yield m
+    if counts is not None:
+        counts.update(
+            {
+                "messages": n,
+                "malformed": intake.refused.get("malformed", 0),
+                "refused": dict(intake.refused),
+                "refused_keys": intake.by_key,
+                "sequence_gaps": gaps,
+                "topic": topic_seen,
+                "namespace": None if seen is None else seen.namespace,
+                "robot": None if seen is None else seen.robot,
+                "run": None if seen is None else seen.run,
+            }
+        )
 
 
 def faults(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[list[dict], bool, dict]:

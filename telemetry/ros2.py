@@ -34,7 +34,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from telemetry.replay import _stream
+from telemetry.replay import iter_stream
 
 DISTRO = "ROS2_HUMBLE"  #: the typestore the message definitions come from (rosbags.typesys.Stores)
 BAG_VERSION: Literal[8] = 8  #: the rosbag2 metadata version written (rosbags writes 8 or 9)
@@ -303,33 +303,37 @@ def write_events(bag: Bag, stamps: Stamps, events: list[dict]) -> None:
 
 # ------------------------------------------------------------------ a recording
 class Streams:
-    """One run's streams of a recording, read through the intake (``telemetry.replay``):
-    ``streams(name)`` the decoded messages of a stream (the first call fixes the robot
-    and the run the rest are read for), ``counts`` what each stream gave and skipped,
-    ``document`` the run's scenario document (its config message; {} if none)."""
+    """One run's streams of a recording, read through the intake (``telemetry.replay``)
+    one message at a time (memory flat whatever the recording's length):
+    ``streams(name)`` iterates over a stream's decoded messages, ``counts`` what each
+    stream gave and skipped once read through, ``document`` the run's scenario document
+    (its config message; {} if none). ``resolve`` fixes the robot and the run first."""
 
     def __init__(self, path, robot: str | None = None, run: str | None = None) -> None:
         self.path, self.robot, self.run = path, robot, run
         self.counts: dict[str, dict] = {}
-        self._rows: dict[str, list[dict]] = {}
 
-    def __call__(self, stream: str) -> list[dict]:
-        if stream not in self._rows:
-            rows, counts = _stream(self.path, stream, self.robot, self.run)
-            if not self._rows and not rows:
-                robot = f" for robot {self.robot!r}" if self.robot else ""
-                raise ValueError(
-                    f"{self.path}: no {stream} messages{robot}" + (f" in run {self.run!r}" if self.run else "")
-                )
-            if not self._rows:
-                self.robot, self.run = counts["robot"], counts["run"]
-            self._rows[stream] = rows
-            self.counts[stream] = {k: counts[k] for k in ("messages", "refused", "refused_keys", "sequence_gaps")}
-        return self._rows[stream]
+    def __call__(self, stream: str):
+        counts = self.counts.setdefault(stream, {})
+        yield from iter_stream(self.path, stream, self.robot, self.run, counts)
+
+    def resolve(self, stream: str) -> None:
+        """Read ``stream`` through (a recording with several robots or runs of it, and
+        none named, is a ValueError here, before anything is written) and take its
+        robot and run for the rest; ValueError if it has no message."""
+        for _ in self(stream):
+            pass
+        counts = self.counts[stream]
+        if not counts["messages"]:
+            robot = f" for robot {self.robot!r}" if self.robot else ""
+            raise ValueError(
+                f"{self.path}: no {stream} messages{robot}" + (f" in run {self.run!r}" if self.run else "")
+            )
+        self.robot, self.run = counts["robot"], counts["run"]
 
     @property
     def config(self) -> dict:
-        rows = self("config")
+        rows = list(self("config"))
         return rows[0] if rows else {}
 
     @property
@@ -344,13 +348,13 @@ def export(path, out: Path, stream: str, convert, robot: str | None = None, run:
     first (it names the robot and the run), then ``convert(bag, stamps, streams)`` (the
     kind's topics), then the events (/rosout, /diagnostics). What it wrote and skipped."""
     streams = Streams(path, robot, run)
-    streams(stream)
-    start_ns, source = run_start_ns(streams("loop"), streams.run)
+    streams.resolve(stream)
+    start_ns, source = run_start_ns(list(streams("loop")), streams.run)
     stamps = Stamps(start_ns, source)
     cfg = streams.config
     with Bag(out, streams.robot or "robot") as bag:
         convert(bag, stamps, streams)
-        write_events(bag, stamps, streams("events"))
+        write_events(bag, stamps, list(streams("events")))
         for k, v in (
             ("recording", str(path)),
             ("robot", streams.robot),
@@ -378,6 +382,9 @@ def export(path, out: Path, stream: str, convert, robot: str | None = None, run:
         "stamps_from": source,
         "topics": {t: {"type": bag.types[t], "messages": n} for t, n in bag.counts.items()},
         "messages": sum(bag.counts.values()),
-        "streams": streams.counts,
+        "streams": {
+            name: {k: c[k] for k in ("messages", "refused", "refused_keys", "sequence_gaps")}
+            for name, c in streams.counts.items()
+        },
         "skipped": {"messages": sum(skipped.values()), "by_why": skipped},
     }

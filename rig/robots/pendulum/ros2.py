@@ -63,9 +63,8 @@ def convert(bag: Bag, stamps: Stamps, streams: Streams) -> None:
             bag.write(truth, ns, odometry(bag, ns, m["x_true"], m["y_true"], m["psi_true"], twist))
         bag.write(ref, ns, odometry(bag, ns, m["x_ref"], m["y_ref"], m["psi_ref"], (m["v_ref"], 0.0, m["sigma_ref"])))
         bag.write(js, ns, joint_state(bag, ns, wheels, velocity=(m["w_r"], m["w_l"])))
-    if samples:
-        bag.topic(imu_topic, IMU)
     for m in samples:
+        bag.topic(imu_topic, IMU)
         ns = stamps(m["t"])  # the bag's time: the period that saw the sample
         taken = m["imu_t"]
         at = stamps(taken) if taken is not None and math.isfinite(taken) and taken >= 0 else ns  # its header's
