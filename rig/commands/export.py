@@ -29,16 +29,16 @@ def _out(args) -> Path:
     return rec.with_name(f"{rec.stem if rec.suffix == '.mcap' else rec.name}-ros2")
 
 
-def _clear(out: Path, force: bool) -> str | None:
-    """Why ``out`` cannot be written (None: it can): it exists, and is no bag ``--force``
-    may replace (a directory with a metadata.yaml) or ``--force`` was not given."""
+def _in_the_way(out: Path, force: bool) -> str | None:
+    """Why ``out`` cannot be written (None: it can, once a bag there is removed): it
+    exists, and ``--force`` was not given or it is no bag (a directory with a
+    metadata.yaml) ``--force`` may replace."""
     if not out.exists() and not out.is_symlink():
         return None
     if not force:
         return f"{out} exists (give --force to replace it)"
     if not out.is_dir() or out.is_symlink() or not (out / "metadata.yaml").is_file():
         return f"{out} exists and is not a rosbag2 bag (no metadata.yaml): not replaced, even with --force"
-    shutil.rmtree(out)
     return None
 
 
@@ -51,11 +51,12 @@ def ros2(args) -> int:
     from telemetry.ros2 import ExportError, export
 
     out = _out(args)
-    why = _clear(out, args.force)
+    why = _in_the_way(out, args.force)
     if why is not None:
         print(f"rig export ros2: {why}", file=sys.stderr)
         return EXIT_USAGE
     stream_of = {kind: stream for stream, kind in PULSES.items()}
+    begun = False  #: the bag at out is this command's (removed if it fails)
     with tempfile.TemporaryDirectory(prefix="rig-export-") as tmp:
         try:
             path, damage = readable(args.file, Path(tmp))
@@ -65,14 +66,17 @@ def ros2(args) -> int:
             convert = KINDS[kind].ros2
             if convert is None:
                 raise ValueError(f"{args.file}: the {kind} has no ROS 2 export")
+            if out.exists():  # --force, on a bag: replaced once the recording reads
+                shutil.rmtree(out)
+            begun = True
             summary = export(path, out, stream_of[kind], convert, args.robot, args.run)
         except OSError as exc:  # it cannot be opened, the bag cannot be written
-            if out.exists():
+            if begun:
                 shutil.rmtree(out, ignore_errors=True)
             print(f"rig export ros2: {exc.filename or args.file}: {exc.strerror or exc}", file=sys.stderr)
             return EXIT_USAGE
         except (ValueError, McapError, RecorderError, ExportError) as exc:
-            if out.exists():  # a bag begun here (out was clear): not left half written
+            if begun:  # not left half written
                 shutil.rmtree(out, ignore_errors=True)
             print(f"rig export ros2: {exc}", file=sys.stderr)
             return EXIT_USAGE

@@ -303,6 +303,9 @@ def test_an_existing_output_is_refused_unless_force_and_never_a_directory_that_i
     err = capsys.readouterr().err
     assert err == f"rig export ros2: {bag} exists (give --force to replace it)\n"
     assert main(["export", "ros2", str(rec), "--force"]) == 0
+    (tmp_path / "garbage.mcap").write_bytes(b"junk")  # --force keeps the bag when the recording is unreadable
+    assert main(["export", "ros2", str(tmp_path / "garbage.mcap"), "-o", str(bag), "--force"]) == 2
+    assert (bag / "metadata.yaml").is_file()
     other = tmp_path / "mine"
     other.mkdir()
     (other / "notes.txt").write_text("keep")
