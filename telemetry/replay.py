@@ -37,16 +37,15 @@ def readable(path: str | Path, tmp_dir: Path):
     from telemetry.recorder import recover
 
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
+    with open(path, "rb") as f:  # OSError: it cannot be opened
+        try:
             for _ in make_reader(f, validate_crcs=True).iter_messages():
                 pass
-        return path, None
-    except OSError:
-        raise
-    except Exception:  # the mcap reader's errors, struct's, the decompressor's: the file is damaged
-        r = recover(path, tmp_dir / f"{path.stem}-recovered.mcap")
-        return r.path, r
+            return path, None
+        except Exception:  # the mcap reader's errors, struct's, the decompressor's, a seek before its start
+            pass  # the file is damaged (or shorter than an MCAP file's header and footer)
+    r = recover(path, tmp_dir / f"{path.stem}-recovered.mcap")
+    return r.path, r
 
 
 def messages(path: str | Path, key_expr: str | None = None, *, log_time_order: bool = False):
@@ -204,7 +203,17 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
     stream gives no rows (the counts' topic, namespace, robot and run then None where
     nothing was seen). Counts: ``malformed``, and every refusal of the intake by why
     (``refused``, malformed ones too) and by key (``refused_keys``)."""
-    rows, topic_seen, gaps, last_seq = [], None, 0, None
+    counts: dict = {}
+    rows = list(iter_stream(path, stream, robot, run, counts))
+    return rows, counts
+
+
+def iter_stream(path, stream: str, robot: str | None = None, run: str | None = None, counts: dict | None = None):
+    """The decoded messages of one robot's ``stream`` in one run, one at a time (memory
+    flat whatever the recording's length), read as ``stream_messages`` reads them;
+    ``counts`` (a dict, if given) holds ``_stream``'s counts once the messages are all
+    taken."""
+    n, topic_seen, gaps, last_seq = 0, None, 0, None
     intake = Intake()  # a file is read once: no key gives its place
     seen: RunKey | None = None
     for rk, _, topic, _, _, payload in run_messages(path, (stream,), robot, run):
@@ -219,18 +228,22 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
         if last_seq is not None and m["seq"] != last_seq + 1:
             gaps += 1
         last_seq = m["seq"]
-        rows.append(m)
-    return rows, {
-        "messages": len(rows),
-        "malformed": intake.refused.get("malformed", 0),
-        "refused": dict(intake.refused),
-        "refused_keys": intake.by_key,
-        "sequence_gaps": gaps,
-        "topic": topic_seen,
-        "namespace": None if seen is None else seen.namespace,
-        "robot": None if seen is None else seen.robot,
-        "run": None if seen is None else seen.run,
-    }
+        n += 1
+        yield m
+    if counts is not None:
+        counts.update(
+            {
+                "messages": n,
+                "malformed": intake.refused.get("malformed", 0),
+                "refused": dict(intake.refused),
+                "refused_keys": intake.by_key,
+                "sequence_gaps": gaps,
+                "topic": topic_seen,
+                "namespace": None if seen is None else seen.namespace,
+                "robot": None if seen is None else seen.robot,
+                "run": None if seen is None else seen.run,
+            }
+        )
 
 
 def faults(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[list[dict], bool, dict]:
