@@ -233,11 +233,17 @@ def _stream(path, stream: str, robot: str | None, run: str | None) -> tuple[list
     }
 
 
+def events(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[list[dict], dict]:
+    """One run's events stream (faults, re-arms, arming, overruns...): its well-formed
+    messages (none if it has no events stream) and ``stream_messages``' counts."""
+    return _stream(path, "events", robot, run)
+
+
 def faults(path: str | Path, robot: str | None = None, run: str | None = None) -> tuple[list[dict], bool, dict]:
     """The faults one run latched (its ``events`` stream's ``fault`` events: t, reason,
     detail, period), whether it was still latched at its last event (no ``rearmed``
     after the last fault), and the events stream's counts (``stream_messages``')."""
-    rows, counts = _stream(path, "events", robot, run)
+    rows, counts = events(path, robot, run)
     found = [{k: e[k] for k in ("t", "reason", "detail", "period")} for e in rows if e["kind"] == "fault"]
     latched = False
     for e in rows:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rig.analysis.marks import marks
 from rig.analysis.plots import plot_comparison, plot_run
 from rig.analysis.results import dumps, write_json
 from rig.commands.options import telemetry_options
@@ -32,7 +33,8 @@ def main(args) -> int:
     results = [run_lockstep(sc, name, telemetry=telemetry) for name in DEMO_CONTROLLERS]
     figures = []
     for r in results:
-        figures += plot_run(r, out, prefix=f"{r.controller}-")
+        mk = marks(r.faults, r.events, r.data["t"], sc.disturbance(r.disturbance))
+        figures += plot_run(r, out, prefix=f"{r.controller}-", marks=mk)
     figures += plot_comparison(results, out, "comparison", f"{sc.name}: realistic profile, payload step at 12 s")
     summary = {
         "scenario": sc.name,

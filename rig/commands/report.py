@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drivers.sim import disturbances
+from rig.analysis.marks import marks
 from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps, write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
@@ -86,6 +88,42 @@ def _verdict(args, summary: dict, counts: list[dict]) -> tuple[int, list[str]]:
             + ("; still latched at the end" if latched else "; re-armed after")
         )
     return (EXIT_FAILED if why or found or damage is not None else EXIT_OK), lines
+
+
+def _marks(args, counts: dict, t, disturbance):
+    """What the report's plots mark (``rig.analysis.marks``): the run's faults and safe
+    state from its events stream, where ``disturbance`` acted over the recorded times ``t``."""
+    from telemetry.replay import events
+
+    rows, _ = events(args.file, counts["robot"], counts["run"])
+    return marks([e for e in rows if e["kind"] == "fault"], rows, t, disturbance)
+
+
+def _disturbance(args, build, table):
+    """The recorded scenario's disturbance (``build(table)``: its config document's
+    table), None where it has none; one that does not build is said, and not shaded."""
+    if table is None:
+        return None
+    try:
+        return build(table)
+    except (TypeError, ValueError) as exc:
+        print(f"rig report: {args.recording}: the recorded disturbance is not shaded: {exc}", file=sys.stderr)
+        return None
+
+
+def _intervals(summary: dict, mk) -> list[str]:
+    """Put the plots' shaded intervals in ``summary`` (``intervals``); the text lines
+    that say them."""
+    summary["intervals"] = mk.intervals()
+
+    def spans(name):
+        return ", ".join(f"{a:.4g}-{b:.4g} s" for a, b in getattr(mk, name))
+
+    return [
+        f"  {what}: {spans(name)}"
+        for name, what in (("safe_state", "safe state"), ("disturbance", "disturbance active"))
+        if getattr(mk, name)
+    ]
 
 
 #: the per-period stream that says which robot a recording holds
@@ -160,11 +198,14 @@ def _wmr_report(args) -> int:
     ):
         acc.add(*row)
     cfg = _config(args.file, counts)
+    table = (cfg.get("document") or {}).get("disturbance")
+    dist = _disturbance(args, lambda d: disturbances.from_mapping(d, "config [[disturbance]]"), table or None)
+    mk = _marks(args, counts, data["t"], dist)
     result = RunResult(
         cfg.get("scenario", Path(args.file).stem),
         cfg.get("controller", "?"),
         cfg.get("profile", "?"),
-        False,
+        bool(mk.disturbance),
         data,
         acc.result(),
     )
@@ -175,9 +216,10 @@ def _wmr_report(args) -> int:
         "counts": counts,
         "metrics_from": "truth" if counts["truth"] else "estimate",
         "delivery_latency": delivery_latency(args.file, counts["robot"], counts["run"]),
-        "figures": [str(p) for p in plot_run(result, out)],
+        "figures": [str(p) for p in plot_run(result, out, marks=mk, applied="measured (Kt i)")],
     }
     code, said = _verdict(args, summary, [counts])
+    said += _intervals(summary, mk)
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
@@ -230,9 +272,12 @@ def _pendulum_report(args) -> int:
         "tilt": rp.tilt_quality(log) if counts["truth"] else None,
         "max_abs_tilt_deg": float(np.degrees(np.nanmax(np.abs(log["theta3"])))),
         "delivery_latency": delivery_latency(args.file, counts["balance"]["robot"], counts["balance"]["run"]),
-        "figures": [str(rp.plot({name: log}, out))],
+        "figures": [],
     }
+    mk = _marks(args, counts["balance"], log["t"], None)  # the pendulum's emulator has no disturbance
+    summary["figures"].append(str(rp.plot({name: log}, out, mk)))
     code, said = _verdict(args, summary, [counts["balance"], counts["imu"]])
+    said += _intervals(summary, mk)
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
@@ -280,6 +325,7 @@ def _arm_report(args) -> int:
     norms (the fuzzy controllers'), the run's config, the loop stream's final statistics
     and a plot like that reproduction's, from the recorded joints stream."""
     from rig.reproduce import manipulator as rm
+    from rig.robots.arm.robot import DisturbanceSection
     from rig.robots.arm.telemetry import recorded
     from telemetry.replay import delivery_latency, last_message
 
@@ -332,11 +378,16 @@ def _arm_report(args) -> int:
         "delivery_latency": delivery_latency(args.file, robot, run),
         "figures": [],
     }
+    # the [disturbance] table's defaults where it has none (the sinusoid acts), none without a document
+    table = document.get("disturbance", {}) if document else None
+    dist = _disturbance(args, lambda d: DisturbanceSection(**d).disturbance(), table)
+    mk = _marks(args, counts, t, dist)
     with warnings.catch_warnings():  # AFC: no observer to plot, an empty legend
         warnings.filterwarnings("ignore", "No artists with labels", UserWarning)
         noise = float(document.get("run", {}).get("noise_variance", 0.0))
-        summary["figures"].append(str(rm.plot({name: log}, noise, out)))
+        summary["figures"].append(str(rm.plot({name: log}, noise, out, mk)))
     code, said = _verdict(args, summary, [counts, loop_counts])
+    said += _intervals(summary, mk)
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))

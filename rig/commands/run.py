@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from rig.analysis.marks import marks
 from rig.analysis.plots import plot_run
 from rig.analysis.results import dumps, write_json
 from rig.commands.options import telemetry_options
@@ -29,7 +30,9 @@ def main(args) -> int:
     )
     out = Path(args.out)
     summary = result.summary()
-    summary["figures"] = [str(p) for p in plot_run(result, out)]
+    mk = marks(result.faults, result.events, result.data["t"], sc.disturbance(result.disturbance))
+    summary["intervals"] = mk.intervals()
+    summary["figures"] = [str(p) for p in plot_run(result, out, marks=mk)]
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))

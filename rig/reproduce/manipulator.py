@@ -205,11 +205,18 @@ def _one(job) -> tuple:
     return name, var, measures(run), run["log"]
 
 
-def plot(logs: dict, var: float, out: Path) -> Path:
-    import matplotlib
+def plot(logs: dict, var: float, out: Path, marks=None) -> Path:
+    """``figure`` written as ``arm-noise-{var}.png`` in ``out``."""
+    from rig.analysis.plots import save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return save(figure(logs, var, marks), out / f"arm-noise-{var:g}.png", dpi=100, tight=False)
+
+
+def figure(logs: dict, var: float, marks=None):
+    """Each joint's angle, error, torque and observer error for each run in ``logs``
+    (cf. paper 002 Figs. 4-15); every axis marked with ``marks`` (a run's faults and
+    intervals, ``rig.analysis.marks``: ``rig report``'s one run)."""
+    from rig.analysis.plots import mark_events, plt, titled
 
     fig, ax = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
     for j in range(2):
@@ -223,16 +230,15 @@ def plot(logs: dict, var: float, out: Path) -> Path:
             if not np.isnan(log[f"est{j + 1}"]).all():
                 ax[3, j].plot(log["t"], log[f"est{j + 1}"] - q, label=name)
         for a, label in zip(ax[:, j], (f"q{j + 1} (rad)", "error (rad)", f"u{j + 1} (N m)", "observer error (rad)")):
+            mark_events(a, marks)
             a.set_ylabel(label)
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7)
         ax[2, j].set_ylim(*np.clip(ax[2, j].get_ylim(), -200, 200))
         ax[3, j].set_xlabel("t (s)")
-    fig.suptitle(f"2-DOF arm, y_r = sin t, measurement noise variance {var:g} rad^2 (cf. paper 002 Figs. 4-15)")
-    path = out / f"arm-noise-{var:g}.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    title = f"2-DOF arm, y_r = sin t, measurement noise variance {var:g} rad^2 (cf. paper 002 Figs. 4-15)"
+    fig.suptitle(titled(title, marks))
+    return fig
 
 
 def reproduce(

@@ -285,11 +285,18 @@ def tilt_quality(log: dict) -> dict:
     return out
 
 
-def plot(logs: dict, out: Path) -> Path:
-    import matplotlib
+def plot(logs: dict, out: Path, marks=None) -> Path:
+    """``figure`` written as ``fig5-steps.png`` in ``out``."""
+    from rig.analysis.plots import save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return save(figure(logs, marks), out / "fig5-steps.png", tight=False)
+
+
+def figure(logs: dict, marks=None):
+    """Speed, yaw rate, tilt and voltages of each run in ``logs`` over section VII's
+    steps (cf. paper 004 Fig. 5); every axis marked with ``marks`` (a run's faults and
+    intervals, ``rig.analysis.marks``: ``rig report``'s one run)."""
+    from rig.analysis.plots import mark_events, plt, titled
 
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     first = next(iter(logs.values()))
@@ -302,15 +309,13 @@ def plot(logs: dict, out: Path) -> Path:
         ax[3].plot(log["t"], log["u1"], label=f"{name} u1")
         ax[3].plot(log["t"], log["u2"], "--", label=f"{name} u2")
     for a, label in zip(ax, ("speed s' (m/s)", "yaw rate psi' (rad/s)", "tilt theta3 (deg)", "voltage (V)")):
+        mark_events(a, marks)
         a.set_ylabel(label)
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
     ax[3].set_xlabel("t (s)")
-    fig.suptitle("Pendulum robot, section VII's steps (cf. paper 004 Fig. 5)")
-    path = out / "fig5-steps.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    fig.suptitle(titled("Pendulum robot, section VII's steps (cf. paper 004 Fig. 5)", marks))
+    return fig
 
 
 def fmt(x) -> str:

@@ -64,6 +64,7 @@ class RunResult:
     wall_s: float = 0.0
     rejected: int = 0  #: readings or commands the controller refused (invalid, NaN, Inf)
     faults: list = field(default_factory=list)  #: the watchdog's faults (see rig/runtime/safety.py)
+    events: list = field(default_factory=list)  #: the watchdog's events: re-arms, arming (not in the summary)
 
     def summary(self) -> dict:
         return {
@@ -196,4 +197,5 @@ def run_lockstep(
         res.wall_s,
         res.rejected,
         res.faults,
+        res.events,
     )
