@@ -303,3 +303,139 @@ def test_spoofed_messages_are_skipped_and_named_and_a_latched_fault_is_exit_1(tm
     assert "1 fault latched; first at t = 1 s (period 100): stale: encoder silent; re-armed after" in (
         capsys.readouterr().out
     )
+
+
+def _saved(monkeypatch, write: bool = True) -> dict:
+    """The figures ``rig report`` writes, by file name, as it writes them (every figure
+    goes through ``rig.analysis.plots.save``); not written unless ``write``."""
+    import matplotlib.pyplot as plt
+
+    import rig.analysis.plots as plots
+
+    seen, real = {}, plots.save
+
+    def save(fig, path, *a, **kw):
+        seen[path.name] = fig
+        if write:
+            return real(fig, path, *a, **kw)
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr(plots, "save", save)
+    return seen
+
+
+def _marked(ax) -> tuple[list, list, list]:
+    """An axis's fault lines (t), fault labels and safe-state spans."""
+    lines = [float(x.get_xdata()[0]) for x in ax.lines if x.get_gid() == "fault"]
+    labels = [x.get_text() for x in ax.texts if x.get_gid() == "fault"]
+    spans = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches if p.get_gid() == "safe_state"]
+    return lines, labels, spans
+
+
+def _events(sink, robot: str, run: str) -> None:
+    """A stale fault at 1 s and a deadline streak at 2.5 s, never re-armed."""
+    from telemetry.schemas import EVENT
+
+    ev = sink.channel(key("t-rep", robot, run, "events"), "events")
+    for seq, (t, reason, detail) in enumerate(
+        ((1.0, "stale", "reading 4.00 ms old (limit 3 periods)"), (2.5, "deadline", "5 deadlines in a row missed"))
+    ):
+        fault = EVENT.blank(seq=seq, t=t, kind="fault", reason=reason, detail=detail, period=round(t / T))
+        sink.write(ev, seq, int(t * 1e9), int(t * 1e9), EVENT.encode(fault))
+
+
+STALE_AND_DEADLINE = [
+    {"t": 1.0, "reason": "stale", "detail": "reading 4.00 ms old (limit 3 periods)", "period": 100},
+    {"t": 2.5, "reason": "deadline", "detail": "5 deadlines in a row missed", "period": 250},
+]
+
+
+def test_a_run_that_latched_stale_and_deadline_is_exit_1_and_every_figure_marks_them(tmp_path, capsys, monkeypatch):
+    """The arm's figure: on each of its 8 axes a line and a label at each fault, the safe
+    state shaded from the first to the end (never re-armed); the JSON lists both faults
+    and the interval; the text says them."""
+    seen = _saved(monkeypatch)
+    path = tmp_path / "faulted-arm.mcap"
+    sink = McapSink(path, {})
+    _write(sink, "arm-bot", RA)
+    _events(sink, "arm-bot", RA)
+    sink.close()
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 1, err
+    assert out["faults"] == STALE_AND_DEADLINE and out["latched"] is True
+    end = (N - 1) * T
+    assert out["intervals"] == {"disturbance": [], "safe_state": [[1.0, pytest.approx(end)]]}
+    (name,) = seen
+    fig = seen[name]
+    assert str(tmp_path / "out" / name) in out["figures"] and (tmp_path / "out" / name).stat().st_size > 0
+    assert len(fig.axes) == 8 and "FAULTED: stale at t = 1 s (+1 more)" in fig.get_suptitle()
+    for ax in fig.axes:
+        lines, labels, spans = _marked(ax)
+        assert lines == [1.0, 2.5] and labels == ["stale at 1 s ", "deadline at 2.5 s "]
+        assert spans == [(1.0, pytest.approx(end))]
+    assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 1
+    text = capsys.readouterr().out
+    assert "2 faults latched; first at t = 1 s (period 100): stale: " in text and "still latched at the end" in text
+    assert f"  safe state: 1-{end:.4g} s" in text
+
+
+def _state(k: int) -> dict:
+    """Period k of a made-up WMR run: a unit circle, the robot 0.05 s behind; the
+    measured torque 90 % of the commanded."""
+    t, lag = k * T, 0.05
+    return STATE.blank(
+        seq=k,
+        t=t,
+        x_ref=math.sin(t),
+        y_ref=1 - math.cos(t),
+        x_est=math.sin(t - lag),
+        y_est=1 - math.cos(t - lag),
+        x_true=math.sin(t - lag),
+        y_true=1 - math.cos(t - lag),
+        tau_cmd_r=math.sin(2 * t),
+        tau_cmd_l=math.cos(2 * t),
+        tau_meas_r=0.9 * math.sin(2 * t),
+        tau_meas_l=0.9 * math.cos(2 * t),
+        enable=True,
+    )
+
+
+def test_a_wmr_recording_marks_its_faults_on_the_path_and_shades_its_disturbance(tmp_path, capsys, monkeypatch):
+    """The WMR's five figures: the time axes marked, the path crossed where the robot was
+    at each fault (the closed-form circle at the fault's t), the step disturbance of the
+    recorded scenario shaded over its window and said in the JSON (``disturbance``
+    true); the torques commanded and measured."""
+    seen = _saved(monkeypatch, write=False)
+    path = tmp_path / "faulted-wmr.mcap"
+    sink = McapSink(path, {})
+    ch = {s: sink.channel(key("t-rep", "wmr-bot", RA, s), s) for s in ("config", "state")}
+    step = {"kind": "step", "t_start": 0.5, "t_end": 1.5, "torque": [0.1, 0.0]}
+    cfg = CONFIG.blank(scenario="made-up", controller="PD", profile="paper", clock="lockstep", rate_hz=1 / T)
+    cfg["document"] = {"disturbance": [step]}
+    sink.write(ch["config"], 0, 0, 0, CONFIG.encode(cfg))
+    for k in range(N):
+        sink.write(ch["state"], k, round(k * T * 1e9), round(k * T * 1e9), STATE.encode(_state(k)))
+    _events(sink, "wmr-bot", RA)
+    sink.close()
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 1, err
+    assert out["faults"] == STALE_AND_DEADLINE and out["disturbance"] is True
+    assert out["intervals"]["disturbance"] == [[pytest.approx(0.5), pytest.approx(1.5)]]
+    assert sorted(seen) == ["disturbance.png", "errors.png", "inertia.png", "path.png", "torques.png"]
+    for name, fig in seen.items():
+        if name == "path.png":
+            continue
+        for ax in fig.axes:
+            lines, labels, spans = _marked(ax)
+            assert lines == [1.0, 2.5] and len(labels) == 2 and spans == [(1.0, pytest.approx(4.0))]
+            ((a, b),) = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches if p.get_gid() == "disturbance"]
+            assert (a, b) == (pytest.approx(0.5), pytest.approx(1.5))
+    (ax,) = seen["path.png"].axes
+    crosses = [x for x in ax.lines if x.get_gid() == "fault"]
+    for t, cross in zip((1.0, 2.5), crosses):
+        want = (math.sin(t - 0.05), 1 - math.cos(t - 0.05))
+        assert (cross.get_xdata()[0], cross.get_ydata()[0]) == pytest.approx(want, abs=1e-9)
+    assert len(crosses) == 2 and "FAULTED" in ax.get_title()
+    for ax in seen["torques.png"].axes:
+        assert {"commanded", "measured (Kt i)"} <= {t.get_text() for t in ax.get_legend().get_texts()}
