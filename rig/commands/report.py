@@ -7,7 +7,10 @@ FILE``: the recording republished on its keys with its timing.
 Both read what they can and say what they skipped (``telemetry.intake``'s refusals by
 why and by key; a damaged file's lost chunks). ``rig report`` exits 2 when nothing can
 be read, 1 when it skipped anything or the run latched a fault (its ``events`` stream's
-faults are listed: ``faults`` in the JSON), 0 when the recording is clean.
+faults are listed: ``faults`` in the JSON), 0 when the recording is clean. Every figure
+marks the faults (a line and a label each; on the WMR's path, where the robot was) and
+shades the safe state and the recorded scenario's disturbance (``rig.analysis.marks``;
+``intervals`` in the JSON).
 """
 
 from __future__ import annotations

@@ -115,6 +115,14 @@ class Scenario:
         specs = self.disturbance_specs
         return disturbances.from_mapping(specs[0] if len(specs) == 1 else specs, f"{self.source}: [[disturbance]]")
 
+    def without_disturbance(self) -> Scenario:
+        """The scenario with no disturbance (``--no-disturbance``), its document too: a
+        recording of the run (its config message) says none acted, and ``rig report``
+        shades none."""
+        return replace(
+            self, disturbance_specs=[], document={k: v for k, v in self.document.items() if k != "disturbance"}
+        )
+
     def with_profile(self, profile: str) -> Scenario:
         """The same scenario file re-read for another fidelity profile."""
         return parse_scenario(self.document, self.source, profile=profile)

@@ -178,3 +178,14 @@ def test_a_plant_whose_cost_per_period_would_not_fit_is_refused_at_load(tmp_path
         kind.load(path)
     msg = str(exc.value)
     assert str(sc) in msg and field in msg and "steps a second" in msg and "1e+06" in msg, msg
+
+
+def test_without_disturbance_drops_it_from_the_document_too():
+    """--no-disturbance: the run's config message (the document) says no disturbance
+    acted, so rig report shades none; the scenario it came from keeps its own."""
+    sc = load_scenario("robot-circle")
+    assert sc.disturbance() is not None and "disturbance" in sc.document
+    off = sc.without_disturbance()
+    assert off.disturbance() is None and "disturbance" not in off.document
+    assert {k: v for k, v in sc.document.items() if k != "disturbance"} == off.document
+    assert "disturbance" in sc.document and sc.disturbance_specs

@@ -175,7 +175,7 @@ def run_lockstep(
             pub = publish_run(
                 stack,
                 loop,
-                scenario,
+                scenario if disturbance else scenario.without_disturbance(),  # the config says what acted
                 name,
                 "lockstep",
                 layout=WmrRows(scenario.controller.torque_constant),

@@ -10,7 +10,6 @@ writes zero torque with the motors disabled.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import replace
 
 from controller.wmr.schemes import INTERFACES, SCHEME_NAMES
 from drivers import backend_class
@@ -136,7 +135,7 @@ def configure(kind: Kind, sc: Scenario, args) -> Scenario:
             raise UsageError(f"the WMR's backends are {', '.join(kind.backends)}")
         sc = sc.with_hardware(args.hardware or sc.backend, **bus)
     if args.no_disturbance:
-        sc = replace(sc, disturbance_specs=[])
+        sc = sc.without_disturbance()
     return sc
 
 
