@@ -96,11 +96,12 @@ def _line(ax, t, y, label: str, missing: str, **kw) -> None:
         ax.plot([], [], label=missing, **kw)
 
 
-def run_figures(result, marks: Marks | None = None, applied: str = "applied (motor)") -> dict:
+def run_figures(result, marks: Marks | None = None, applied: str = "applied (motor)", truth: bool = True) -> dict:
     """The figures of ``plot_run`` by file name (unsaved): path against reference, x/y
     errors, torques (commanded, and ``applied``: what the data's ``tau_r``/``tau_l``
     are), inertia and disturbance estimates; every time axis marked with ``marks``, the
-    path where each fault latched."""
+    path where each fault latched. ``truth``: the data's x, y are the emulator's truth
+    (else the estimate, drawn once and the truth said missing: a real robot's recording)."""
     d = _decimate(result.data)
     t = d["t"]
     label = f"{result.controller} ({result.profile}{', disturbed' if result.disturbance else ''})"
@@ -108,7 +109,10 @@ def run_figures(result, marks: Marks | None = None, applied: str = "applied (mot
 
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot(d["x_ref"], d["y_ref"], "k--", lw=1.2, label="reference")
-    ax.plot(d["x"], d["y"], lw=1.0, label="actual (emulator truth)")
+    if truth:
+        ax.plot(d["x"], d["y"], lw=1.0, label="actual (emulator truth)")
+    else:
+        ax.plot([], [], lw=1.0, label="truth: not in the recording")
     ax.plot(d["x_est"], d["y_est"], lw=0.8, alpha=0.7, label="odometry estimate")
     mark_path(ax, marks, result.data["t"], result.data["x"], result.data["y"])
     ax.set_xlabel("x [m]")
@@ -125,7 +129,8 @@ def run_figures(result, marks: Marks | None = None, applied: str = "applied (mot
         mark_events(ax, marks)
         ax.set_ylabel(f"{k} error [mm]")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title(titled(f"Tracking error (reference - actual): {label}", marks))
+    actual = "actual" if truth else "estimate"
+    axes[0].set_title(titled(f"Tracking error (reference - {actual}): {label}", marks))
     axes[1].set_xlabel("t [s]")
     figs["errors"] = fig
 
@@ -176,11 +181,17 @@ def run_figures(result, marks: Marks | None = None, applied: str = "applied (mot
 
 
 def plot_run(
-    result, out: Path, prefix: str = "", marks: Marks | None = None, applied: str = "applied (motor)"
+    result,
+    out: Path,
+    prefix: str = "",
+    marks: Marks | None = None,
+    applied: str = "applied (motor)",
+    truth: bool = True,
 ) -> list[Path]:
     """``run_figures`` written as PNGs in ``out`` (``{prefix}path.png``, ...)."""
     out.mkdir(parents=True, exist_ok=True)
-    return [save(fig, out / f"{prefix}{name}.png") for name, fig in run_figures(result, marks, applied).items()]
+    figs = run_figures(result, marks, applied, truth)
+    return [save(fig, out / f"{prefix}{name}.png") for name, fig in figs.items()]
 
 
 def plot_comparison(results: list, out: Path, name: str, title: str) -> list[Path]:

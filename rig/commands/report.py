@@ -219,7 +219,7 @@ def _wmr_report(args) -> int:
         "counts": counts,
         "metrics_from": "truth" if counts["truth"] else "estimate",
         "delivery_latency": delivery_latency(args.file, counts["robot"], counts["run"]),
-        "figures": [str(p) for p in plot_run(result, out, marks=mk, applied="measured (Kt i)")],
+        "figures": [str(p) for p in plot_run(result, out, marks=mk, applied="measured (Kt i)", truth=counts["truth"])],
     }
     code, said = _verdict(args, summary, [counts])
     said += _intervals(summary, mk)

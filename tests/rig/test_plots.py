@@ -123,6 +123,20 @@ def test_commanded_and_applied_torques_are_both_drawn_and_a_missing_one_is_said(
         plt.close("all")
 
 
+def test_without_the_truth_the_path_draws_the_estimate_once_and_says_the_truth_is_missing():
+    r = _result()
+    r.data["x"], r.data["y"] = r.data["x_est"], r.data["y_est"]  # as rig report's data has it
+    figs = run_figures(r, None, truth=False)
+    try:
+        (ax,) = figs["path"].axes
+        drawn = [x for x in ax.lines if len(x.get_xdata())]
+        assert [x.get_label() for x in drawn] == ["reference", "odometry estimate"]
+        assert "truth: not in the recording" in [t.get_text() for t in ax.get_legend().get_texts()]
+        assert "(reference - estimate)" in figs["errors"].axes[0].get_title()
+    finally:
+        plt.close("all")
+
+
 def test_the_log_error_axis_starts_where_the_error_is_not_zero():
     a, b = _result(), _result()
     for r, gain in ((a, 1e-3), (b, 1e-2)):  # on the reference at t = 0: no error there
