@@ -6,10 +6,14 @@ per-period log with a sink (``run_loop``, ``loop_record``)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from rig.analysis.results import dumps, write_json
 from rig.exits import EXIT_OK
+
+#: a stopped reproduction's runs that finished, beside (never over) a whole run's results.json
+PARTIAL = "results-partial.json"
 
 
 class SecondsError(ValueError):
@@ -40,6 +44,24 @@ def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None =
         print(report if shown is None else shown)
         print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and the figures in {res['wall_s']:.0f} s")
     return EXIT_OK
+
+
+def keep_finished(out: Path, stop, finished: list[dict], total: int, what: str) -> Path:
+    """A reproduction stopped by a signal (``stop``, a ``rig.jobs.Stopped``): write the
+    runs that ``finished`` (of ``total``) into ``out/results-partial.json`` and say so on
+    stderr, naming the file."""
+    path = write_json(
+        out / PARTIAL,
+        {"reproduction": what, "stopped_by": stop.signal, "finished": finished, "total": total},
+    )
+    print(
+        f"rig reproduce {what}: stopped by {stop.signal}: kept the {len(finished)} of {total} runs that finished "
+        f"in {path}",
+        file=sys.stderr,
+        flush=True,
+    )
+    stop.kept = path
+    return path
 
 
 def run_loop(hardware, loop, what: str):

@@ -28,14 +28,15 @@ from __future__ import annotations
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from controller.arm.adaptive import AdaptiveFuzzyConfig
 from controller.arm.afc import ArmAfcConfig
-from rig.reproduce import finish, loop_record, loop_summary, run_loop
+from rig.jobs import Stopped, WorkerPool
+from rig.progress import Progress
+from rig.reproduce import finish, keep_finished, loop_record, loop_summary, run_loop
 from rig.robots.arm.robot import ARM, ArmRun, DisturbanceSection
 from rig.robots.kind import KindScenario
 from rig.runtime.clock import RealtimeSettings
@@ -238,10 +239,24 @@ def plot(logs: dict, var: float, out: Path) -> Path:
 def reproduce(
     out: Path, seconds: float = 20.0, controllers=CONTROLLERS, variances=NOISE_VARIANCES, workers: int = 2
 ) -> dict:
+    """Every controller at every variance on ``workers`` processes (``rig.jobs.WorkerPool``),
+    the progress on stderr. Stopped by a signal: the runs that finished are kept
+    (``rig.reproduce.keep_finished``)."""
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(c, v, seconds) for v in variances for c in controllers]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        done = list(pool.map(_one, jobs))
+    finished: dict = {}
+    try:
+        with Progress(len(jobs), "manipulator") as progress, WorkerPool(workers) as pool:
+            for job, r, took in pool.completed(_one, jobs):
+                finished[job] = r
+                m = r[2]
+                diverged = "" if m["diverged_at_s"] is None else f", diverged at {m['diverged_at_s']:.2f} s"
+                progress.done(f"{job[0]} noise variance {job[1]:g}: RMSE {m['rmse_mean_rad']:.4g} rad{diverged}", took)
+    except Stopped as stop:
+        rows = [{"controller": n, "noise_variance": v, "seconds": s, **finished[(n, v, s)][2]} for n, v, s in finished]
+        keep_finished(out, stop, rows, len(jobs), "manipulator")
+        raise
+    done = [finished[job] for job in jobs]  # the jobs' order: the results' keys in it
     res = {
         "seconds": seconds,
         "rate_hz": 1000.0,

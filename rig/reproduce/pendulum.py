@@ -48,7 +48,9 @@ from controller.pendulum.tilt import capture_signals, estimate_covariances
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import PendulumEmulatorConfig
 from rig.analysis.metrics import overall_quality, quality_metrics
-from rig.reproduce import SecondsError, finish, loop_record, loop_summary, need_seconds, run_loop
+from rig.jobs import Stopped
+from rig.progress import Progress
+from rig.reproduce import SecondsError, finish, keep_finished, loop_record, loop_summary, need_seconds, run_loop
 from rig.robots.kind import KindScenario
 from rig.robots.pendulum.robot import PENDULUM, PENDULUM_DIR, PendulumHardwareSection, PendulumRun
 from rig.runtime.clock import RealtimeSettings
@@ -513,22 +515,40 @@ def reproduce(out: Path, step_s: float = 5.0, seconds: float | None = None) -> d
     out.mkdir(parents=True, exist_ok=True)
     rate_hz = PendulumControllerConfig().rate_hz
     logs, res = {}, {"step_s": step_s, "seconds": steps * step_s, "rate_hz": rate_hz, "schemes": {}}
-    for scheme in SCHEMES:
-        log = simulate(scheme, step_s=step_s, steps=steps)
-        logs[scheme] = log
-        off = simulate(scheme, step_s=step_s, steps=steps, emulator=mismatched_robot())
-        res["schemes"][scheme] = {
-            **_outcome(log),
-            "tilt": tilt_quality(log),
-            "measured_covariances": log["measured_covariances"],
-            "mismatch": _outcome(off),
-        }
     # the ablation: AFC's outer loop and QC without the AFC loop proper (Q_i = 0)
     no_q = PendulumControllerConfig(afc=AfcConfig(disturbance_feedback=False))
-    res["afc_without_disturbance_feedback"] = {
-        robot: _outcome(simulate("AFC", step_s=step_s, steps=steps, emulator=emu, controller=no_q))
-        for robot, emu in (("nominal", None), ("mismatched", mismatched_robot()))
-    }
+    robots = (("nominal", None), ("mismatched", mismatched_robot()))
+    finished: list[dict] = []  # each run's outcome as it ends: what a stop keeps
+    total = 2 * len(SCHEMES) + len(robots)
+    progress = Progress(total, "pendulum")
+
+    def run(scheme: str, robot: str, emulator=None, controller=None, label: str = "") -> dict:
+        t0 = time.perf_counter()
+        log = simulate(scheme, step_s=step_s, steps=steps, emulator=emulator, controller=controller)
+        outcome = _outcome(log)
+        finished.append({"scheme": label or scheme, "robot": robot, **outcome})
+        progress.done(f"{label or scheme} on the {robot} robot", time.perf_counter() - t0)
+        return {"log": log, "outcome": outcome}
+
+    try:
+        with progress:
+            for scheme in SCHEMES:
+                nominal = run(scheme, "nominal")
+                logs[scheme] = nominal["log"]
+                off = run(scheme, "mismatched", emulator=mismatched_robot())
+                res["schemes"][scheme] = {
+                    **nominal["outcome"],
+                    "tilt": tilt_quality(nominal["log"]),
+                    "measured_covariances": nominal["log"]["measured_covariances"],
+                    "mismatch": off["outcome"],
+                }
+            res["afc_without_disturbance_feedback"] = {
+                robot: run("AFC", robot, emulator=emu, controller=no_q, label="AFC without Q_i")["outcome"]
+                for robot, emu in robots
+            }
+    except Stopped as stop:
+        keep_finished(out, stop, finished, total, "pendulum")
+        raise
     d = design()
     res["design"] = {
         "K": np.round(d.k, 3).tolist(),

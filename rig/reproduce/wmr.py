@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import itertools
 import os
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from rig.analysis.metrics import tracking_metrics
 from rig.analysis.plots import plot_comparison
-from rig.reproduce import finish, need_seconds
+from rig.jobs import Stopped, WorkerPool
+from rig.progress import Progress
+from rig.reproduce import finish, keep_finished, need_seconds
 from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario, parse_scenario
 
@@ -109,9 +109,12 @@ def _entry(result, metrics) -> dict:
     return entry
 
 
-def _progress(msg: str, quiet: bool) -> None:
-    if not quiet:
-        print(msg, file=sys.stderr, flush=True)
+def _label(spec, r) -> str:
+    scen, controller, disturbance, algebraic = spec[:4]
+    return (
+        f"{scen} {'disturbed' if disturbance else 'nominal'} {'algebraic ' if algebraic else ''}{controller}: "
+        f"mean|e| {r.metrics['mean_abs_mm']:.4g} mm{' DIVERGED' if r.diverged else ''}"
+    )
 
 
 def _job(spec):
@@ -126,31 +129,37 @@ def _job(spec):
     )
 
 
-def run_jobs(specs: list, quiet: bool, workers: int | None = None) -> dict:
-    """Run every spec, on all cores; returns {spec: RunResult}."""
+def _finished_row(spec, r) -> dict:
+    """What the partial results keep of one finished run."""
+    scen, controller, disturbance, algebraic, seconds = spec
+    return {
+        "scenario": scen,
+        "controller": controller,
+        "disturbance": disturbance,
+        "afc": "algebraic" if algebraic else "sampled",
+        "seconds": seconds,
+        **_entry(r, r.metrics),
+    }
+
+
+def run_jobs(specs: list, out: Path, what: str, workers: int | None = None) -> dict:
+    """Run every spec, on all cores (``rig.jobs.WorkerPool``), the progress on stderr;
+    returns {spec: RunResult}. Stopped by a signal (``rig.jobs.Stopped``): the runs that
+    finished are kept in ``out``'s partial results (``rig.reproduce.keep_finished``)."""
     workers = workers or min(len(specs), os.cpu_count() or 1)
-    out = {}
-    if workers <= 1:
-        results = map(_job, specs)
-    else:
-        pool = ProcessPoolExecutor(max_workers=workers)
-        results = pool.map(_job, specs)
+    runs = {}
     try:
-        for spec, r in zip(specs, results):
-            out[spec] = r
-            _progress(
-                f"  {spec[0]:13s} {'disturbed' if spec[2] else 'nominal  '} "
-                f"{'algebraic ' if spec[3] else ''}{spec[1]:13s} mean|e| {r.metrics['mean_abs_mm']:.4g} mm"
-                f"{' DIVERGED' if r.diverged else ''} ({r.wall_s:.1f} s)",
-                quiet,
-            )
-    finally:
-        if workers > 1:
-            pool.shutdown(cancel_futures=True)
-    return out
+        with Progress(len(specs), what) as progress, WorkerPool(workers) as pool:
+            for spec, r, took in pool.completed(_job, specs):
+                runs[spec] = r
+                progress.done(_label(spec, r), took)
+    except Stopped as stop:
+        keep_finished(out, stop, [_finished_row(s, r) for s, r in runs.items()], len(specs), what)
+        raise
+    return runs
 
 
-def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False, seconds: float | None = None) -> dict:
+def reproduce_paper(out: Path, *, algebraic: bool = False, seconds: float | None = None) -> dict:
     """``seconds``: stop each path's runs there instead of at the path's end (zigzag 56 s,
     circle 66 s): Tables 6-7 are then the mean errors over that first part of each path,
     which must hold the zigzag's first corner (``PAPER_MIN_S``)."""
@@ -167,7 +176,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False, 
         for dist in (False, True)
         for name in PAPER_SCHEMES
     ]
-    runs = run_jobs(specs, quiet)
+    runs = run_jobs(specs, out, "wmr")
     for path, scen_name in PAPER_SCENARIOS.items():
         for alg in modes:
             for dist in (False, True):
@@ -206,7 +215,7 @@ def reproduce_paper(out: Path, *, algebraic: bool = False, quiet: bool = False, 
     return {"paper": "000", "cases": cases, "seconds": seconds}  # None: each path to its end
 
 
-def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = None) -> dict:
+def reproduce_thesis(out: Path, *, seconds: float | None = None) -> dict:
     """``seconds``: each run's length instead of the scenarios' 360 s. The ATE windows
     end by 50 s, so any length past them gives the same ATE tables (the whole-run errors,
     mean |e| and the rest, are of the shorter run)."""
@@ -219,7 +228,7 @@ def reproduce_thesis(out: Path, *, quiet: bool = False, seconds: float | None = 
         for dist in (False, True)
         for name in THESIS_SCHEMES.values()
     ]
-    runs = run_jobs(specs, quiet)
+    runs = run_jobs(specs, out, "wmr-thesis")
     for path, scen_name in THESIS_SCENARIOS.items():
         for dist in (False, True):
             wx, wy = THESIS_WINDOWS[path][dist]
@@ -338,9 +347,9 @@ def main(args) -> int:
     out = Path(args.out or f"out/reproduce-{args.paper}")
     t0 = time.perf_counter()
     res = (
-        reproduce_thesis(out, quiet=args.json, seconds=args.seconds)
+        reproduce_thesis(out, seconds=args.seconds)
         if thesis
-        else reproduce_paper(out, algebraic=args.algebraic, quiet=args.json, seconds=args.seconds)
+        else reproduce_paper(out, algebraic=args.algebraic, seconds=args.seconds)
     )
     res["wall_s"] = time.perf_counter() - t0
     notes = Path(__file__).resolve().parents[2] / "docs" / "reproduction-wmr.md"
