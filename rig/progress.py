@@ -23,6 +23,8 @@ from typing import TextIO
 
 from tqdm import tqdm
 
+tqdm.monitor_interval = 0  # no monitor thread: the benches time loops in this process
+
 #: a continuous quantity's plain lines: one each 1/PLAIN_STEPS of the total
 PLAIN_STEPS = 10
 
@@ -102,6 +104,13 @@ class Progress:
             self.bar.update(1)
         else:
             print(self.line(label, seconds), file=self.stream, flush=True)
+
+    def run(self, label: str, fn: Callable, *args, **kwargs):
+        """``fn(*args, **kwargs)`` as one item named ``label``: timed, counted, its value returned."""
+        t0 = self.clock()
+        value = fn(*args, **kwargs)
+        self.done(label, self.clock() - t0)
+        return value
 
     def advance_to(self, value: float) -> None:
         """A continuous quantity (a capture's seconds) has reached ``value`` of the total."""

@@ -19,6 +19,8 @@ import time
 from rig.analysis.results import dumps
 from rig.bench.telemetry import _control, _cpu_s, _elsewhere
 from rig.exits import EXIT_OK, EXIT_USAGE
+from rig.progress import Progress
+from rig.tables import stats_table
 from telemetry.session import free_endpoint
 
 #: the watchers' client side: a Chromium page on the dashboard and a Foxglove client on
@@ -134,10 +136,11 @@ def main(args) -> int:
         return EXIT_USAGE
     d, rounds = (5.0, 1) if args.quick else (10.0, 5)
     runs = {"off": [], "watched": [], "watched_browser": []}
-    for _ in range(rounds):
-        runs["off"].append(_control(d, True))
-        runs["watched"].append(_watched(d, browser=False))
-        runs["watched_browser"].append(_watched(d, browser=True))
+    with Progress(rounds * len(runs), "bench --dashboard") as progress:
+        for k in range(rounds):
+            runs["off"].append(progress.run(f"round {k + 1} off", _control, d, True))
+            runs["watched"].append(progress.run(f"round {k + 1} watched", _watched, d, browser=False))
+            runs["watched_browser"].append(progress.run(f"round {k + 1} watched_browser", _watched, d, browser=True))
     res = {"rounds": rounds, "seconds_per_run": d, "runs": runs}
     for side, rs in runs.items():
         res[side] = {
@@ -153,11 +156,8 @@ def main(args) -> int:
         print(dumps(res))
         return EXIT_OK
     print(f"loop, medians of {rounds} alternating rounds of {d:g} s (loop on CPU 0, watchers on the other):")
-    for side in runs:
-        print(
-            f"  {side:15s}: lateness {res[side]['lateness_us']}, compute {res[side]['compute_us']}, "
-            f"missed {res[side]['missed']}"
-        )
+    groups = (("lateness_us", "lateness us"), ("compute_us", "compute us"))
+    print(stats_table("watchers", {side: res[side] for side in runs}, groups, (("missed", "missed"),)))
     for side in ("watched", "watched_browser"):
         w = res[side]
         print(

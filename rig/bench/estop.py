@@ -292,9 +292,10 @@ LINES = (
 
 
 def report(r: dict) -> str:
+    skipped = ", ".join(f"{n} {why}" for why, n in r["skipped"].items()) or "none"
     out = [
         f"rig bench --estop: {r['scenario']} at {r['rate_hz']:g} Hz, real-time clock, threaded emulator; "
-        f"{r['timed']} e-stops timed (skipped: {r['skipped'] or 'none'}; {r['refused_rearms']} re-arms refused)"
+        f"{r['timed']} e-stops timed (skipped: {skipped}; {r['refused_rearms']} re-arms refused)"
     ]
     for k, what in LINES:
         f = r[k]

@@ -23,6 +23,7 @@ from pathlib import Path
 from rig.analysis.results import dumps
 from rig.bench.realtime import control as in_process
 from rig.exits import EXIT_OK
+from rig.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = "robot-circle"
@@ -142,7 +143,8 @@ def measure(rate_hz: float, duration_s: float) -> dict:
 def main(args) -> int:
 
     d = 5.0 if args.quick else 15.0
-    res = {"duration_s": d, "rates": [measure(r, d) for r in RATES]}
+    with Progress(len(RATES), "bench --hil", unit="rate") as progress:
+        res = {"duration_s": d, "rates": [progress.run(f"{r:g} Hz", measure, r, d) for r in RATES]}
     ok = [r["rate_hz"] for r in res["rates"] if r["sustained"] and r["fits_the_bus"]]
     res["highest_sustained_hz"] = max(ok) if ok else None
     if args.json:
@@ -153,7 +155,8 @@ def main(args) -> int:
         rt, lat, cmp_, base = r["round_trip_us"], r["lateness_us"], r["compute_us"], r["in_process"]
         print(
             f"  {r['rate_hz']:6g} Hz  {'sustained' if r['sustained'] else 'NOT sustained':13s} "
-            f"complete {100 * r['complete_samples']:.2f} %  overruns {r['overruns']}  faults {r['faults'] or 'none'}"
+            f"complete {100 * r['complete_samples']:.2f} %  overruns {r['overruns']}  "
+            f"faults {', '.join(r['faults']) or 'none'}"
         )
         print(
             f"           round trip p50 {rt['p50']:.0f} us p99 {rt['p99']:.0f} us max {rt['max']:.0f} us; "

@@ -23,7 +23,10 @@ from contextlib import contextmanager
 from controller.wmr.schemes import SCHEME_NAMES
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
+from rig.jobs import Stopped
+from rig.progress import Progress
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
+from rig.tables import cell_text
 from telemetry.stats import LatencyHistogram
 
 SCENARIO = "robot-circle"
@@ -119,16 +122,32 @@ def main(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     res: dict = {"duration_s": d}
 
+    controls = ((1000.0, False), (1000.0, True), (200.0, False), (2000.0, False))
+    progress = Progress(2 + len(controls) + len(SCHEME_NAMES) + bool(args.long), "bench --realtime")
+
     def keep(key, value):  # written after every step: a long benchmark cut short keeps its figures
         res[key] = value
         out.write_text(dumps(res))
 
-    keep("bare_1khz_before", bare_loop(1000.0, d))
-    keep("control", [control(1000.0, d), control(1000.0, d, hog=True), control(200.0, d), control(2000.0, d)])
-    keep("bare_1khz_after", bare_loop(1000.0, d))
-    keep("by_scheme", [control(1000.0, min(d, 10.0), name) for name in SCHEME_NAMES])
-    if args.long:
-        keep("long", control(1000.0, 600.0))
+    try:
+        with progress:
+            keep("bare_1khz_before", progress.run("bare loop 1 kHz", bare_loop, 1000.0, d))
+            for r, h in controls:  # each run kept as it ends
+                keep(
+                    "control",
+                    [
+                        *res.get("control", []),
+                        progress.run(f"control {r:g} Hz" + " + CPU hog" * h, control, r, d, hog=h),
+                    ],
+                )
+            keep("bare_1khz_after", progress.run("bare loop 1 kHz", bare_loop, 1000.0, d))
+            for name in SCHEME_NAMES:
+                keep("by_scheme", [*res.get("by_scheme", []), progress.run(name, control, 1000.0, min(d, 10.0), name)])
+            if args.long:
+                keep("long", progress.run("10 min run", control, 1000.0, 600.0))
+    except Stopped as stop:
+        print(f"rig bench --realtime: stopped by {stop.signal}; the steps that ended are in {out}", file=sys.stderr)
+        return stop.exit
     if args.json:
         print(dumps(res))
         return EXIT_OK
@@ -137,7 +156,7 @@ def main(args) -> int:
         lat = s["lateness_us"]
         extra = (
             f"  compute p50 {s['compute_us']['p50']:.1f} us ({100 * s['compute_share_p50']:.1f} %)"
-            f"  faults {s['faults'] or 'none'}"
+            f"  faults {', '.join(s['faults']) or 'none'}"
             if "compute_us" in s
             else ""
         )
@@ -158,8 +177,7 @@ def main(args) -> int:
             f"  {s['controller']:14s} p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us"
             f"  ({100 * s['compute_share_p50']:.1f} %)"
         )
-    if "long" in res:
-        print(f"resident memory of a 10 min run: {res['long']['rss_kb']}")
-    else:
-        print(f"resident memory (1 kHz run): {res['control'][0]['rss_kb']}")
+    rss = res["long"]["rss_kb"] if "long" in res else res["control"][0]["rss_kb"]
+    what = "of a 10 min run" if "long" in res else "(1 kHz run)"
+    print(f"resident memory {what}: " + ", ".join(f"{k} {cell_text(v)} kB" for k, v in rss.items()))
     return EXIT_OK

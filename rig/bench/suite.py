@@ -8,6 +8,7 @@ multiply-adds in a loop), timed the same way.
 from __future__ import annotations
 
 import platform
+import sys
 import time
 import warnings
 
@@ -18,8 +19,11 @@ from controller.wmr.schemes import SCHEME_NAMES, Controller
 from drivers.sim.wmr.emulator import VirtualWMR
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
+from rig.jobs import Stopped
+from rig.progress import Progress
 from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
+from rig.tables import table
 
 
 def _baseline_kernel() -> float:
@@ -133,42 +137,70 @@ def lockstep_speed(duration: float) -> dict:
     return out
 
 
-def main(args) -> int:
-    quick = getattr(args, "quick", False)
-    baseline = float(np.median(_time_calls(_baseline_kernel, 2000 if quick else 20000)))
-    res = {
-        "machine": {"python": platform.python_version(), "processor": platform.machine()},
-        "baseline_us": baseline,
-        "controller_step": controller_step_times(3000 if quick else 20000, baseline),
-        "inference": inference_times(2000 if quick else 20000, baseline),
-        "lockstep": lockstep_speed(5.0 if quick else 20.0),
-    }
-    if args.json:
-        print(dumps(res))
-        return EXIT_OK
-    print(f"baseline kernel: {baseline:.2f} us (ratios below are against it)")
-    print("controller step (us):")
-    for name, s in res["controller_step"].items():
-        print(
-            f"  {name:14s} median {s['median_us']:7.2f}  p99 {s['p99_us']:7.2f}"
-            f"  ({s['ratio_to_baseline']:.2f} x baseline)"
-        )
-    inf = res["inference"]
-    print("inertia inference on the Table 4/5 estimator (us):")
-    for name in ("ls", "type1_mamdani", "scikit_fuzzy"):
-        s = inf[name]
-        if "error" in s:
-            print(f"  {name:14s} {s['error']}")
-        else:
-            print(f"  {name:14s} median {s['median_us']:8.2f}  p99 {s['p99_us']:8.2f}")
+def controller_table(res: dict) -> str:
+    rows = [(name, s["median_us"], s["p99_us"], s["ratio_to_baseline"]) for name, s in res.items()]
+    return "controller step (us):\n" + table(("scheme", "median", "p99", "x baseline"), rows, indent="  ")
+
+
+def inference_table(inf: dict) -> str:
+    names = ("ls", "type1_mamdani", "scikit_fuzzy")
+    rows = [(n, inf[n]["median_us"], inf[n]["p99_us"]) for n in names if "error" not in inf[n]]
+    lines = [
+        "inertia inference on the Table 4/5 estimator (us):",
+        table(("estimator", "median", "p99"), rows, indent="  "),
+    ]
+    lines += [f"  {n}: {inf[n]['error']}" for n in names if "error" in inf[n]]
     if "ls_speedup_vs_scikit_fuzzy" in inf:
-        print(
+        lines.append(
             f"  LS is {inf['ls_speedup_vs_scikit_fuzzy']:.0f} x and type-1"
             f" {inf['type1_speedup_vs_scikit_fuzzy']:.0f} x faster than scikit-fuzzy"
         )
-    for profile, s in res["lockstep"].items():
+    return "\n".join(lines)
+
+
+def lockstep_table(res: dict) -> str:
+    rows = [
+        (profile, s["scenario"], s["controller"], s["rate_hz"], s["simulated_s"], s["wall_s"], s["realtime_factor"])
+        for profile, s in res.items()
+    ]
+    header = ("profile", "scenario", "controller", "Hz", "simulated s", "wall s", "x real time")
+    return "lockstep runs:\n" + table(header, rows, indent="  ")
+
+
+def main(args) -> int:
+    """Each part timed in turn, its table printed as it ends (``--json``: the whole at the
+    end); stopped by a signal (``rig.jobs.Stopped``), the parts that ended are kept:
+    printed already, or in the JSON printed then."""
+    quick = getattr(args, "quick", False)
+    baseline = float(np.median(_time_calls(_baseline_kernel, 2000 if quick else 20000)))
+    res: dict = {
+        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        "baseline_us": baseline,
+    }
+    parts = (
+        ("controller_step", "controller step", lambda: controller_step_times(3000 if quick else 20000, baseline)),
+        ("inference", "inference", lambda: inference_times(2000 if quick else 20000, baseline)),
+        ("lockstep", "lockstep speed", lambda: lockstep_speed(5.0 if quick else 20.0)),
+    )
+    shown = {"controller_step": controller_table, "inference": inference_table, "lockstep": lockstep_table}
+    if not args.json:
+        print(f"baseline kernel: {baseline:.2f} us (ratios below are against it)", flush=True)
+    try:
+        with Progress(len(parts), "bench", unit="part") as progress:
+            for key, what, fn in parts:
+                res[key] = progress.run(what, fn)
+                if not args.json:
+                    print(shown[key](res[key]), flush=True)
+    except Stopped as stop:
+        done = [what for key, what, _ in parts if key in res]
+        if args.json:
+            print(dumps(res))
         print(
-            f"lockstep {profile:9s}: {s['realtime_factor']:.1f} x real time"
-            f" ({s['controller']} at {s['rate_hz']:.0f} Hz)"
+            f"rig bench: stopped by {stop.signal}; kept {', '.join(done) or 'nothing'} (printed above"
+            f"{' as JSON' if args.json else ''})",
+            file=sys.stderr,
         )
+        return stop.exit
+    if args.json:
+        print(dumps(res))
     return EXIT_OK

@@ -30,6 +30,7 @@ from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.wmr.telemetry import STATE, WmrRows
+from rig.tables import stats_table
 from telemetry.publisher import TelemetryPublisher
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 from telemetry.stats import LatencyHistogram
@@ -328,11 +329,9 @@ def main(args) -> int:
         f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
         f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:"
     )
-    for k in ("off", "on", "off_beside_hog"):
-        print(
-            f"  telemetry {k:14s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
-            f"missed {lo[k]['missed']}"
-        )
+    groups = (("lateness_us", "lateness us"), ("compute_us", "compute us"))
+    sides = {k: lo[k] for k in ("off", "on", "off_beside_hog")}
+    print(stats_table("telemetry", sides, groups, (("missed", "missed"),)))
     print(
         f"  publishing process {lo['on']['publisher_cpu_pct']:.1f} % of a core, recorder "
         f"{lo['on']['recorder_cpu_pct']:.1f} %"

@@ -40,6 +40,7 @@ from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
 from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.progress import Progress
 
 
 def capture_emulated(
@@ -59,10 +60,13 @@ def capture_emulated(
     return samples, rate, digits, rocked
 
 
-def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0, source=None) -> tuple[list, float]:
+def capture_mavlink(
+    device: str, seconds: float, *, start_timeout_s: float = 5.0, source=None, what: str = "capture"
+) -> tuple[list, float]:
     """(samples, rate) of an IMU on MAVLink over ``seconds`` of its own time stamps; the
     rate from those stamps. ``source``: the ``ImuConfig`` whose one source is read (the
-    scenario's ``[hardware.imu]``; None: the default, HIGHRES_IMU from system 1)."""
+    scenario's ``[hardware.imu]``; None: the default, HIGHRES_IMU from system 1). The
+    seconds captured are a progress on stderr (``rig.progress``, ``what`` naming it)."""
     from drivers.mavlink.link import ImuLink
 
     samples: list = []
@@ -70,9 +74,11 @@ def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0
         first = link.wait_first(start_timeout_s)
         samples.append(first)
         end = time.monotonic() + seconds + start_timeout_s
-        while samples[-1].t - first.t < seconds and time.monotonic() < end:
-            link.poll(time.monotonic(), samples)
-            time.sleep(0.002)
+        with Progress(seconds, f"rig calibrate tilt: {what}", unit="s") as progress:
+            while samples[-1].t - first.t < seconds and time.monotonic() < end:
+                link.poll(time.monotonic(), samples)
+                progress.advance_to(samples[-1].t - first.t)
+                time.sleep(0.002)
     samples = [s for s in samples if s.t - first.t < seconds]
     span = samples[-1].t - samples[0].t
     if len(samples) < 2 or span <= 0:
@@ -212,7 +218,7 @@ def main(args) -> int:
                     flush=True,
                 )
                 time.sleep(ROCK_PROMPT_S)
-                rocked, _ = capture_mavlink(args.mavlink, rocked_s, source=imu)
+                rocked, _ = capture_mavlink(args.mavlink, rocked_s, source=imu, what="rocked capture")
         else:
             cfg = sc.sections["emulator"]
             cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)

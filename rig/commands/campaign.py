@@ -4,6 +4,11 @@ judge its outcome, print the table; exit 1 if an entry fails, 2 for a bad file.
 
 ``--table`` writes the markdown table (``docs/fault-campaign.md``), headed by the
 command and the date it ran: its figures are this run's.
+
+Each entry's verdict is a progress line on stderr as it ends (``rig.progress``). SIGINT or
+SIGTERM stops the campaign at once (``rig.jobs``; the processes an entry started are
+killed): the entries that ended are printed (their table, or JSON), no ``--table`` is
+written from a cut run, exit 130 or 143.
 """
 
 from __future__ import annotations
@@ -18,6 +23,9 @@ from rig.campaign import lockstep, process
 from rig.campaign.outcome import HEADER, judge, markdown, table_rows
 from rig.campaign.schema import CampaignError, load_campaign
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.jobs import Stopped, stopping
+from rig.progress import Progress
+from rig.tables import table
 
 NOTE = (
     'The lockstep entries (`inject = "lockstep"`, the fast test tier) run the entry\'s scenario with its '
@@ -40,27 +48,10 @@ def run_one(entry):
     return entry, out, judge(entry, out)
 
 
-def main(args) -> int:
-    try:
-        campaign = load_campaign(args.file)
-    except CampaignError as exc:
-        print(f"rig campaign: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    entries = [e for e in campaign.entry if args.tier in ("all", e.inject)]
-    if args.only:
-        unknown = sorted(set(args.only) - {e.id for e in campaign.entry})
-        if unknown:
-            ids = ", ".join(e.id for e in campaign.entry)
-            print(f"rig campaign: --only {' '.join(unknown)}: no such entry (the entries: {ids})", file=sys.stderr)
-            return EXIT_USAGE
-        entries = [e for e in entries if e.id in args.only]
-    results = []
-    for e in entries:
-        if not args.json:
-            print(f"  {e.id} ...", file=sys.stderr, flush=True)
-        results.append(run_one(e))
+def _show(results: list, as_json: bool) -> None:
+    """The outcomes on stdout: JSON, or the table and the count passed."""
     rows = table_rows(results)
-    if args.json:
+    if as_json:
         print(
             dumps(
                 [
@@ -80,13 +71,42 @@ def main(args) -> int:
                 ]
             )
         )
-    else:
-        widths = [max(len(str(r[i])) for r in [HEADER, *rows]) for i in range(len(HEADER))]
-        widths[2] = min(widths[2], 48)
-        for r in [HEADER, *rows]:
-            print("  ".join(str(c)[: widths[i]].ljust(widths[i]) for i, c in enumerate(r)).rstrip())
-        n_ok = sum(v.passed for _, _, v in results)
-        print(f"{n_ok} of {len(results)} entries passed")
+        return
+    print(table(HEADER, rows, max_widths={2: 48}))
+    print(f"{sum(v.passed for _, _, v in results)} of {len(results)} entries passed")
+
+
+def main(args) -> int:
+    try:
+        campaign = load_campaign(args.file)
+    except CampaignError as exc:
+        print(f"rig campaign: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    entries = [e for e in campaign.entry if args.tier in ("all", e.inject)]
+    if args.only:
+        unknown = sorted(set(args.only) - {e.id for e in campaign.entry})
+        if unknown:
+            ids = ", ".join(e.id for e in campaign.entry)
+            print(f"rig campaign: --only {' '.join(unknown)}: no such entry (the entries: {ids})", file=sys.stderr)
+            return EXIT_USAGE
+        entries = [e for e in entries if e.id in args.only]
+    results: list = []
+    try:
+        with stopping(), Progress(len(entries), "campaign", unit="entry") as progress:
+            for e in entries:
+                t0 = time.perf_counter()
+                results.append(run_one(e))
+                v = results[-1][2]
+                progress.done(f"{e.id}: {'pass' if v.passed else 'FAIL'}", time.perf_counter() - t0)
+    except Stopped as stop:
+        _show(results, args.json)
+        print(
+            f"rig campaign: stopped by {stop.signal} after {len(results)} of {len(entries)} entries "
+            f"(their outcomes printed above{'; no --table written' if args.table else ''})",
+            file=sys.stderr,
+        )
+        return stop.exit
+    _show(results, args.json)
     if args.table:
         command = "rig campaign " + " ".join(shlex.quote(a) for a in sys.argv[2:])
         if not sys.argv[1:2] == ["campaign"]:

@@ -53,7 +53,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.realtime
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_a_stopped_reproduction_ends_its_workers_and_keeps_what_finished(tmp_path, sig, code):
-    cmd = [sys.executable, "-m", "rig", "reproduce", "manipulator", "--seconds", "3", "--out", str(tmp_path)]
+    cmd = [sys.executable, "-m", "rig", "reproduce", "manipulator", "--seconds", "2", "--out", str(tmp_path)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         first = ""
@@ -85,6 +85,38 @@ def test_a_stopped_reproduction_ends_its_workers_and_keeps_what_finished(tmp_pat
     # the first line's run is kept with the figure it printed (the others that finished too)
     name, var, rmse = re.match(r"1/24 manipulator: (\S+) noise variance (\S+): RMSE (\S+) rad", first).groups()
     (row,) = [r for r in kept["finished"] if r["controller"] == name and f"{r['noise_variance']:g}" == var]
-    assert f"{row['rmse_mean_rad']:.4g}" == rmse and row["seconds"] == 3.0
+    assert f"{row['rmse_mean_rad']:.4g}" == rmse and row["seconds"] == 2.0
     assert 1 <= len(kept["finished"]) < 24
+    assert "Traceback" not in err
+
+
+@pytest.mark.subprocess
+@pytest.mark.realtime
+def test_a_stopped_campaign_prints_the_entries_that_ended_and_exits_130():
+    """A serial long job: ``rig campaign --tier lockstep`` interrupted after its first
+    entry's progress line prints the table of the entries that ended, and says how many."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "rig", "campaign", "--tier", "lockstep"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = p.stderr.readline()
+        assert re.match(r"1/\d+ campaign: \S+: pass done in ", first), first
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=STOP_S + 20)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 130 and took < STOP_S, (p.returncode, took, err)
+    ended = int(re.search(r"stopped by SIGINT after (\d+) of (\d+) entries", err).group(1))
+    assert ended >= 1
+    lines = out.splitlines()
+    assert lines[0].split() == ["id", "layer", "fault", "expected", "outcome", "periods", "ms", "verdict"]
+    assert len(lines) == 1 + ended + 1 and lines[-1] == f"{ended} of {ended} entries passed"
+    assert lines[1].split()[0] == first.split()[2].rstrip(":")  # the first entry's row
     assert "Traceback" not in err
