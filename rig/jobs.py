@@ -6,7 +6,8 @@ second signal during the clean-up is noted, not raised again); the command keeps
 finished and exits ``128 + the signal`` (``rig.exits``: 130, 143). ``WorkerPool`` runs
 jobs on processes of its own multiprocessing context (spawn: fresh interpreters, no
 inherited threads or handlers) whose initializer ignores SIGINT, so only the parent
-decides (a terminal's Ctrl-C reaches the whole process group); leaving its block by an
+decides (a terminal's Ctrl-C reaches the whole process group), and (Linux) asks for a
+SIGTERM when the parent ends, even by SIGKILL; leaving its block by an
 exception cancels what has not started and terminates its workers (SIGTERM, then
 SIGKILL after ``grace_s``), joined, instead of waiting for the running jobs to end.
 """
@@ -14,7 +15,9 @@ SIGKILL after ``grace_s``), joined, instead of waiting for the running jobs to e
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -65,10 +68,22 @@ def stopping() -> Iterator[list[str]]:
             signal.signal(s, h)
 
 
-def _worker_init() -> None:
-    """A worker's first act: SIGINT is the parent's to act on; SIGTERM ends it."""
+#: Linux's prctl(2) option: the signal a process gets when its parent ends
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent: int) -> None:
+    """A worker's first act: SIGINT is the parent's to act on; SIGTERM ends it, and on
+    Linux it comes when the parent ends however it ends (even SIGKILL: prctl(2)
+    PR_SET_PDEATHSIG), so no worker outlives its job's process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:  # the parent ended before the request was made
+            os._exit(1)
 
 
 def _timed(fn: Callable, job) -> tuple:
@@ -93,7 +108,9 @@ class WorkerPool:
     def __enter__(self) -> WorkerPool:
         if self.workers > 1:
             self._before = set(multiprocessing.active_children())
-            self.pool = ProcessPoolExecutor(self.workers, mp_context=self.context, initializer=_worker_init)
+            self.pool = ProcessPoolExecutor(
+                self.workers, mp_context=self.context, initializer=_worker_init, initargs=(os.getpid(),)
+            )
         return self
 
     def completed(self, fn: Callable, jobs: Iterable) -> Iterator[tuple]:

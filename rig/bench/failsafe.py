@@ -37,6 +37,7 @@ from drivers.bus_hardware import BusSettings
 from rig.analysis.results import dumps
 from rig.bench.hil import ROOT, control_args, emulate_args, free_port
 from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.progress import Progress
 
 SCENARIO = "robot-circle"
 RATE_HZ = 500.0
@@ -174,7 +175,8 @@ def run(trials: int, *, heartbeat_only: bool = False, rate_hz: float = RATE_HZ) 
         bounds["sync_ms"] = 1e3 * (s.sync_loss_periods + 1) * T
     with tempfile.TemporaryDirectory(prefix="afc-rig-failsafe-") as tmp:
         sc = scenario_file(Path(tmp), heartbeat_only=heartbeat_only)
-        results = [reaction(trial(sc, rate_hz)) for _ in range(trials)]
+        with Progress(trials, "bench --failsafe", unit="trial") as progress:
+            results = [reaction(progress.run(f"trial {k + 1}", trial, sc, rate_hz)) for k in range(trials)]
     timed = [r for r in results if r is not None]
     return {
         "scenario": SCENARIO,

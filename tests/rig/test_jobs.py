@@ -5,6 +5,9 @@ workers (their pids no longer exist), and gives the jobs' results as they finish
 
 import os
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -61,3 +64,47 @@ def test_a_pool_left_by_an_exception_has_ended_its_workers():
     for pid in pool.pids:  # joined, so gone (not even a zombie)
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+#: a job's process whose pool runs two minute-long jobs once a short one has finished
+KILLED_PARENT = """
+import time
+from rig.jobs import WorkerPool
+with WorkerPool(2) as pool:
+    jobs = pool.completed(time.sleep, [0.1, 60, 60])
+    next(jobs)
+    print(*pool.pids, flush=True)
+    next(jobs)
+"""
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:  # a zombie not reaped yet runs nothing
+        stat = open(f"/proc/{pid}/stat").read()
+        return stat[stat.rindex(")") + 2] == "Z"
+    except OSError:
+        return True
+
+
+@pytest.mark.subprocess
+@pytest.mark.realtime
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl(PR_SET_PDEATHSIG) is Linux's")
+def test_the_workers_end_with_their_parent_even_when_it_is_killed():
+    p = subprocess.Popen([sys.executable, "-c", KILLED_PARENT], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(x) for x in p.stdout.readline().split()]
+        assert len(pids) == 2 and not any(_gone(pid) for pid in pids)
+        p.kill()  # SIGKILL: no handler of ours runs
+        p.wait(10)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not all(_gone(pid) for pid in pids):
+            time.sleep(0.05)
+        assert [pid for pid in pids if not _gone(pid)] == []
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
