@@ -75,7 +75,8 @@ PR_SET_PDEATHSIG = 1
 def _worker_init(parent: int) -> None:
     """A worker's first act: SIGINT is the parent's to act on; SIGTERM ends it, and on
     Linux it comes when the parent ends however it ends (even SIGKILL: prctl(2)
-    PR_SET_PDEATHSIG), so no worker outlives its job's process."""
+    PR_SET_PDEATHSIG), so no worker outlives its job's process. (Linux sends it when the
+    thread that started the worker ends: the one in the pool's ``with`` block.)"""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):

@@ -16,6 +16,7 @@ seconds: ``advance_to``) gets a plain line each ``plain_steps``-th of its total.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -41,6 +42,15 @@ def duration_text(seconds: float) -> str:
         return f"{m} min {sec:02d} s"
     h, m = divmod(m, 60)
     return f"{h} h {m:02d} min"
+
+
+def _columns(stream) -> int:
+    """The terminal's width (0 when it says none, as a pty without a size: tqdm would draw
+    nothing there, so the plain lines are used)."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
 
 
 class Progress:
@@ -72,7 +82,7 @@ class Progress:
         self.count: float = 0
         self._step = 0  # advance_to: the plain lines printed
         if tty is None:
-            tty = bool(getattr(self.stream, "isatty", lambda: False)())
+            tty = bool(getattr(self.stream, "isatty", lambda: False)()) and _columns(self.stream) > 0
         self.bar: tqdm | None = None
         if tty and not quiet:
             self.bar = tqdm(total=total, desc=what, unit=unit, file=self.stream, dynamic_ncols=True, leave=True)
