@@ -19,7 +19,8 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import TextIO
 
 from tqdm import tqdm
@@ -115,12 +116,14 @@ class Progress:
         else:
             print(self.line(label, seconds), file=self.stream, flush=True)
 
-    def run(self, label: str, fn: Callable, *args, **kwargs):
-        """``fn(*args, **kwargs)`` as one item named ``label``: timed, counted, its value returned."""
+    @contextmanager
+    def item(self, label: str) -> Iterator[None]:
+        """A ``with`` block as one item named ``label``: timed, and said done when the
+        block ends without an exception (so a job that keeps its result in the block
+        has kept it before its line says so)."""
         t0 = self.clock()
-        value = fn(*args, **kwargs)
+        yield
         self.done(label, self.clock() - t0)
-        return value
 
     def advance_to(self, value: float) -> None:
         """A continuous quantity (a capture's seconds) has reached ``value`` of the total."""

@@ -138,9 +138,13 @@ def main(args) -> int:
     runs = {"off": [], "watched": [], "watched_browser": []}
     with Progress(rounds * len(runs), "bench --dashboard") as progress:
         for k in range(rounds):
-            runs["off"].append(progress.run(f"round {k + 1} off", _control, d, True))
-            runs["watched"].append(progress.run(f"round {k + 1} watched", _watched, d, browser=False))
-            runs["watched_browser"].append(progress.run(f"round {k + 1} watched_browser", _watched, d, browser=True))
+            for side, run in (
+                ("off", lambda: _control(d, True)),
+                ("watched", lambda: _watched(d, browser=False)),
+                ("watched_browser", lambda: _watched(d, browser=True)),
+            ):
+                with progress.item(f"round {k + 1} {side}"):
+                    runs[side].append(run())
     res = {"rounds": rounds, "seconds_per_run": d, "runs": runs}
     for side, rs in runs.items():
         res[side] = {

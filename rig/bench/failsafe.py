@@ -176,7 +176,10 @@ def run(trials: int, *, heartbeat_only: bool = False, rate_hz: float = RATE_HZ) 
     with tempfile.TemporaryDirectory(prefix="afc-rig-failsafe-") as tmp:
         sc = scenario_file(Path(tmp), heartbeat_only=heartbeat_only)
         with Progress(trials, "bench --failsafe", unit="trial") as progress:
-            results = [reaction(progress.run(f"trial {k + 1}", trial, sc, rate_hz)) for k in range(trials)]
+            results = []
+            for k in range(trials):
+                with progress.item(f"trial {k + 1}"):
+                    results.append(reaction(trial(sc, rate_hz)))
     timed = [r for r in results if r is not None]
     return {
         "scenario": SCENARIO,

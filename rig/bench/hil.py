@@ -144,7 +144,10 @@ def main(args) -> int:
 
     d = 5.0 if args.quick else 15.0
     with Progress(len(RATES), "bench --hil", unit="rate") as progress:
-        res = {"duration_s": d, "rates": [progress.run(f"{r:g} Hz", measure, r, d) for r in RATES]}
+        res: dict = {"duration_s": d, "rates": []}
+        for r in RATES:
+            with progress.item(f"{r:g} Hz"):
+                res["rates"].append(measure(r, d))
     ok = [r["rate_hz"] for r in res["rates"] if r["sustained"] and r["fits_the_bus"]]
     res["highest_sustained_hz"] = max(ok) if ok else None
     if args.json:

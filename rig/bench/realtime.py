@@ -125,26 +125,23 @@ def main(args) -> int:
     controls = ((1000.0, False), (1000.0, True), (200.0, False), (2000.0, False))
     progress = Progress(2 + len(controls) + len(SCHEME_NAMES) + bool(args.long), "bench --realtime")
 
-    def keep(key, value):  # written after every step: a long benchmark cut short keeps its figures
-        res[key] = value
-        out.write_text(dumps(res))
+    def step(label: str, key: str, fn, *a, append: bool = False, **kw) -> None:
+        """One step, its figures written to ``out`` as it ends (a benchmark cut short keeps them)."""
+        with progress.item(label):
+            value = fn(*a, **kw)
+            res[key] = [*res.get(key, []), value] if append else value
+            out.write_text(dumps(res))
 
     try:
         with progress:
-            keep("bare_1khz_before", progress.run("bare loop 1 kHz", bare_loop, 1000.0, d))
-            for r, h in controls:  # each run kept as it ends
-                keep(
-                    "control",
-                    [
-                        *res.get("control", []),
-                        progress.run(f"control {r:g} Hz" + " + CPU hog" * h, control, r, d, hog=h),
-                    ],
-                )
-            keep("bare_1khz_after", progress.run("bare loop 1 kHz", bare_loop, 1000.0, d))
+            step("bare loop 1 kHz", "bare_1khz_before", bare_loop, 1000.0, d)
+            for r, h in controls:
+                step(f"control {r:g} Hz" + " + CPU hog" * h, "control", control, r, d, hog=h, append=True)
+            step("bare loop 1 kHz", "bare_1khz_after", bare_loop, 1000.0, d)
             for name in SCHEME_NAMES:
-                keep("by_scheme", [*res.get("by_scheme", []), progress.run(name, control, 1000.0, min(d, 10.0), name)])
+                step(name, "by_scheme", control, 1000.0, min(d, 10.0), name, append=True)
             if args.long:
-                keep("long", progress.run("10 min run", control, 1000.0, 600.0))
+                step("10 min run", "long", control, 1000.0, 600.0)
     except Stopped as stop:
         print(f"rig bench --realtime: stopped by {stop.signal}; the steps that ended are in {out}", file=sys.stderr)
         return stop.exit

@@ -188,9 +188,10 @@ def main(args) -> int:
     try:
         with Progress(len(parts), "bench", unit="part") as progress:
             for key, what, fn in parts:
-                res[key] = progress.run(what, fn)
-                if not args.json:
-                    print(shown[key](res[key]), flush=True)
+                with progress.item(what):
+                    res[key] = fn()
+                    if not args.json:
+                        print(shown[key](res[key]), flush=True)
     except Stopped as stop:
         done = [what for key, what, _ in parts if key in res]
         if args.json:

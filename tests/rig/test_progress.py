@@ -97,3 +97,14 @@ def test_on_a_terminal_it_is_tqdms_bar_with_the_count():
         assert p.bar is not None and p.bar.n == 1 and p.bar.total == 4
     text = out.getvalue()
     assert "circle PD done in 1.0 s" in text and "1/4" in text
+
+
+def test_an_item_is_done_only_when_its_block_ends_without_an_exception():
+    p, clock, out = plain(3, "bench")
+    with p.item("controller step"):
+        clock.t += 2.5
+    with pytest.raises(KeyboardInterrupt), p.item("inference"):
+        clock.t += 1.0
+        raise KeyboardInterrupt
+    assert p.count == 1
+    assert out.getvalue().splitlines() == [f"1/3 bench: controller step done in 2.5 s, ETA {duration_text(2.5 * 2)}"]
