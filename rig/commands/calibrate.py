@@ -40,6 +40,7 @@ from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
 from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.jobs import Stopped, stopping
 from rig.progress import Progress
 
 
@@ -191,7 +192,17 @@ def stationary(samples, rate_hz: float) -> str | None:
 
 
 def main(args) -> int:
+    """SIGINT or SIGTERM during a capture stops it at once (``rig.jobs``): nothing is
+    printed but the stop, exit 130 or 143."""
+    try:
+        with stopping():
+            return _calibrate(args)
+    except Stopped as stop:
+        print(f"rig calibrate tilt: stopped by {stop.signal}; nothing estimated", file=sys.stderr)
+        return stop.exit
 
+
+def _calibrate(args) -> int:
     try:
         from dataclasses import replace
 
