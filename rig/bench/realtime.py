@@ -23,7 +23,10 @@ from contextlib import contextmanager
 from controller.wmr.schemes import SCHEME_NAMES
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
+from rig.jobs import Stopped
+from rig.progress import Progress
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
+from rig.tables import cell_text
 from telemetry.stats import LatencyHistogram
 
 SCENARIO = "robot-circle"
@@ -119,16 +122,29 @@ def main(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     res: dict = {"duration_s": d}
 
-    def keep(key, value):  # written after every step: a long benchmark cut short keeps its figures
-        res[key] = value
-        out.write_text(dumps(res))
+    controls = ((1000.0, False), (1000.0, True), (200.0, False), (2000.0, False))
+    progress = Progress(2 + len(controls) + len(SCHEME_NAMES) + bool(args.long), "bench --realtime")
 
-    keep("bare_1khz_before", bare_loop(1000.0, d))
-    keep("control", [control(1000.0, d), control(1000.0, d, hog=True), control(200.0, d), control(2000.0, d)])
-    keep("bare_1khz_after", bare_loop(1000.0, d))
-    keep("by_scheme", [control(1000.0, min(d, 10.0), name) for name in SCHEME_NAMES])
-    if args.long:
-        keep("long", control(1000.0, 600.0))
+    def step(label: str, key: str, fn, *a, append: bool = False, **kw) -> None:
+        """One step, its figures written to ``out`` as it ends (a benchmark cut short keeps them)."""
+        with progress.item(label):
+            value = fn(*a, **kw)
+            res[key] = [*res.get(key, []), value] if append else value
+            out.write_text(dumps(res))
+
+    try:
+        with progress:
+            step("bare loop 1 kHz", "bare_1khz_before", bare_loop, 1000.0, d)
+            for r, h in controls:
+                step(f"control {r:g} Hz" + " + CPU hog" * h, "control", control, r, d, hog=h, append=True)
+            step("bare loop 1 kHz", "bare_1khz_after", bare_loop, 1000.0, d)
+            for name in SCHEME_NAMES:
+                step(name, "by_scheme", control, 1000.0, min(d, 10.0), name, append=True)
+            if args.long:
+                step("10 min run", "long", control, 1000.0, 600.0)
+    except Stopped as stop:
+        print(f"rig bench --realtime: stopped by {stop.signal}; the steps that ended are in {out}", file=sys.stderr)
+        return stop.exit
     if args.json:
         print(dumps(res))
         return EXIT_OK
@@ -137,7 +153,7 @@ def main(args) -> int:
         lat = s["lateness_us"]
         extra = (
             f"  compute p50 {s['compute_us']['p50']:.1f} us ({100 * s['compute_share_p50']:.1f} %)"
-            f"  faults {s['faults'] or 'none'}"
+            f"  faults {', '.join(s['faults']) or 'none'}"
             if "compute_us" in s
             else ""
         )
@@ -158,8 +174,7 @@ def main(args) -> int:
             f"  {s['controller']:14s} p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us"
             f"  ({100 * s['compute_share_p50']:.1f} %)"
         )
-    if "long" in res:
-        print(f"resident memory of a 10 min run: {res['long']['rss_kb']}")
-    else:
-        print(f"resident memory (1 kHz run): {res['control'][0]['rss_kb']}")
+    rss = res["long"]["rss_kb"] if "long" in res else res["control"][0]["rss_kb"]
+    what = "of a 10 min run" if "long" in res else "(1 kHz run)"
+    print(f"resident memory {what}: " + ", ".join(f"{k} {cell_text(v)} kB" for k, v in rss.items()))
     return EXIT_OK
