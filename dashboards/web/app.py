@@ -230,13 +230,21 @@ class DashboardSession:
         lat = snap["lateness_us"]
         counts, _ = np.histogram(np.clip(lat, LATENESS_BINS_US[0], LATENESS_BINS_US[-1]), bins=LATENESS_BINS_US)
         self.hist.data = {**self.hist.data, "count": counts.astype(float)}
-        p99 = float(np.percentile(lat, 99)) if len(lat) else math.nan
-        loop = snap["loop"] or {}
-        self.lat_fig.title.text = (
-            f"wake-up lateness: window p99 {p99:.1f} us; run p99 "
-            f"{loop.get('lateness_p99_us') or math.nan:.1f} us, missed {loop.get('missed', 0)}"
-        )
+        self.lat_fig.title.text = lateness_title(snap, lat)
         self.status.text = _status_html(snap)
+
+
+def lateness_title(snap: dict, lat) -> str:
+    """The lateness histogram's title: the window's and the run's p99 wake-up lateness and
+    the deadlines missed; a lockstep run has no wake-ups (its lateness is 0 by
+    definition), so it says so instead of a figure; a figure not known yet is "n/a"."""
+    cfg, loop = snap["config"] or {}, snap["loop"] or {}
+    if cfg.get("clock") == "lockstep":
+        return "wake-up lateness: lockstep clock (no wake-ups)"
+    window = f"{float(np.percentile(lat, 99)):.1f} us" if len(lat) else "n/a"
+    run = loop.get("lateness_p99_us")
+    run_text = f"{run:.1f} us" if isinstance(run, (int, float)) and math.isfinite(run) else "n/a"
+    return f"wake-up lateness: window p99 {window}; run p99 {run_text}, missed {loop.get('missed', 0)}"
 
 
 def _status_html(snap: dict) -> str:
