@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.telemetry import _control, _cpu_s, _elsewhere
 from rig.exits import EXIT_OK, EXIT_USAGE
 from telemetry.session import free_endpoint
@@ -150,7 +150,7 @@ def main(args) -> int:
         off99, on99 = res["off"]["lateness_us"]["p99"], res[side]["lateness_us"]["p99"]
         res[side]["lateness_p99_within"] = on99 - off99 <= max(10.0, 0.1 * off99)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-dashboard", res))
         return EXIT_OK
     print(f"loop, medians of {rounds} alternating rounds of {d:g} s (loop on CPU 0, watchers on the other):")
     for side in runs:

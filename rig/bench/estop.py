@@ -44,7 +44,7 @@ import numpy as np
 
 from controller.contract import ZERO_COMMAND
 from dashboards.hub import TelemetryHub
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.realtime import bare_loop
 from rig.exits import EXIT_FAILED, EXIT_OK
 from rig.robots.wmr.robot import prepare
@@ -322,7 +322,7 @@ def main(args) -> int:
     r = measure(trials)
     r["bare"] = bare
     if args.json:
-        print(dumps(r))
+        print(jsonout.dumps("bench-estop", r))
     else:
         print(report(r))
     if not r["timed"]:

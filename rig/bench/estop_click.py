@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from controller.contract import ZERO_COMMAND
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.browser import CHROMIUM, MODEL, launch
 from rig.bench.estop import ServedRun, bench_scenario, driving, estopped, operator_dashboard, served_run, wait_until
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
@@ -122,7 +122,7 @@ def main(args) -> int:
         print(f"rig bench --estop-click: {exc}", file=sys.stderr)
         return EXIT_FAILED
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-estop-click", res))
         return EXIT_OK
     st, pw = res["click_to_zero_torque_ms"], res["playwright_click_to_zero_torque_ms"]
     print(

@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 from drivers.bus_hardware import BusSettings
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.hil import ROOT, control_args, emulate_args, free_port
 from rig.exits import EXIT_FAILED, EXIT_OK
 
@@ -204,7 +204,7 @@ def run(trials: int, *, heartbeat_only: bool = False, rate_hz: float = RATE_HZ) 
 def main(args) -> int:
     res = run(args.trials, heartbeat_only=args.heartbeat_only)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-failsafe", res))
         return EXIT_OK if res["within_bound"] else EXIT_FAILED
     b = res["bounds_ms"]
     print(

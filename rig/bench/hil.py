@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.realtime import control as in_process
 from rig.exits import EXIT_OK
 
@@ -146,7 +146,7 @@ def main(args) -> int:
     ok = [r["rate_hz"] for r in res["rates"] if r["sustained"] and r["fits_the_bus"]]
     res["highest_sustained_hz"] = max(ok) if ok else None
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-hil", res))
         return EXIT_OK
     print(f"bench HIL ({SCENARIO}, {d:g} s per rate; in-process = the same run with the threaded emulator):")
     for r in res["rates"]:

@@ -21,6 +21,7 @@ import sys
 from contextlib import contextmanager
 
 from controller.wmr.schemes import SCHEME_NAMES
+from rig import jsonout
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
 from rig.runtime.clock import RealtimeClock, RealtimeSettings
@@ -130,7 +131,7 @@ def main(args) -> int:
     if args.long:
         keep("long", control(1000.0, 600.0))
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-realtime", res))
         return EXIT_OK
 
     def row(label, s):

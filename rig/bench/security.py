@@ -29,7 +29,7 @@ from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.certs import make_ca
 from rig.bench.telemetry import _state_payload
 from rig.exits import EXIT_OK
@@ -149,7 +149,7 @@ def measure(n: int, rounds: int, variants: tuple[str, ...] = VARIANTS) -> dict:
 def main(args) -> int:
     res = measure(10_000 if args.quick else N_MESSAGES, 1 if args.quick else ROUNDS)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-telemetry-security", res))
         return EXIT_OK
     print(
         f"telemetry through a router on loopback, {res['bytes']} B state payloads, {res['messages']:,} a variant, "

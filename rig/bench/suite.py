@@ -16,7 +16,7 @@ import numpy as np
 from controller.estimators.inertia import FuzzyInertia, InertiaConfig, LaserSimulatorInertia
 from controller.wmr.schemes import SCHEME_NAMES, Controller
 from drivers.sim.wmr.emulator import VirtualWMR
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_OK
 from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
@@ -144,7 +144,7 @@ def main(args) -> int:
         "lockstep": lockstep_speed(5.0 if quick else 20.0),
     }
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-suite", res))
         return EXIT_OK
     print(f"baseline kernel: {baseline:.2f} us (ratios below are against it)")
     print("controller step (us):")

@@ -26,7 +26,7 @@ from dataclasses import replace
 from controller.contract import Sample
 from controller.wmr.trajectories import Reference
 from drivers.interface import Command, Measurement
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_OK
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.wmr.telemetry import STATE, WmrRows
@@ -307,7 +307,7 @@ def main(args) -> int:
     res["latency"] = latency(min(d, 10.0))
     res["loop"] = loop_side_by_side(min(d, 10.0), rounds)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-telemetry", res))
         return EXIT_OK
     print(f"raw put ({res['raw_put']['bytes']} B): {raw:,.0f}/s")
     p, r = res["publisher"], res["recorder"]

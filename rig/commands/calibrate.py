@@ -38,7 +38,7 @@ from pathlib import Path
 from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
@@ -222,7 +222,8 @@ def main(args) -> int:
     except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    print(
-        dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
-    )
+    if args.json:
+        print(jsonout.dumps("calibrate-tilt", {**result, "source": source}))
+    else:
+        print(section(result, source), end="")
     return EXIT_OK

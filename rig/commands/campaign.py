@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.campaign import lockstep, process
 from rig.campaign.outcome import HEADER, judge, markdown, table_rows
 from rig.campaign.schema import CampaignError, load_campaign
@@ -62,22 +62,26 @@ def main(args) -> int:
     rows = table_rows(results)
     if args.json:
         print(
-            dumps(
-                [
-                    {
-                        **dict(zip(HEADER, row)),
-                        "passed": v.passed,
-                        "failures": list(v.failures),
-                        "tier": e.inject,
-                        "exit": out.exit,
-                        "reason": out.reason,
-                        "reaction_periods": out.reaction_periods,
-                        "reaction_ms": out.reaction_ms,
-                        "checks": [list(c) for c in out.checks],
-                        "wall_s": out.wall_s,
-                    }
-                    for row, (e, out, v) in zip(rows, results)
-                ]
+            jsonout.dumps(
+                "campaign",
+                {
+                    "passed": all(v.passed for _, _, v in results),
+                    "entries": [
+                        {
+                            **dict(zip(HEADER, row)),
+                            "passed": v.passed,
+                            "failures": list(v.failures),
+                            "tier": e.inject,
+                            "exit": out.exit,
+                            "reason": out.reason,
+                            "reaction_periods": out.reaction_periods,
+                            "reaction_ms": out.reaction_ms,
+                            "checks": [list(c) for c in out.checks],
+                            "wall_s": out.wall_s,
+                        }
+                        for row, (e, out, v) in zip(rows, results)
+                    ],
+                },
             )
         )
     else:

@@ -14,7 +14,7 @@ import signal
 import sys
 import time
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_FAILED, EXIT_OK
 
 
@@ -38,7 +38,7 @@ def main(args) -> int:
         with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
             if not (args.order == "heartbeat" and args.every):
                 r = send_command(session, ns, args.robot, args.order, by=by, reason=args.reason, timeout_s=args.timeout)
-                print(dumps(r) if args.json else f"rig command: {_line(r)}")
+                print(jsonout.dumps("command", r) if args.json else f"rig command: {_line(r)}")
                 return EXIT_OK if r["accepted"] else EXIT_FAILED
             return _heartbeats(session, ns, args, by, stop)
     finally:
@@ -60,7 +60,7 @@ def _heartbeats(session, ns: str, args, by: str, stop: list) -> int:
         now = (r["accepted"], st.get("armed"), st.get("latched"), r.get("run"))
         if now != last:  # each change: JSON on stdout with --json, else a line on stderr
             print(
-                dumps(r) if args.json else f"rig command: {_line(r)}",
+                jsonout.dumps("command", r) if args.json else f"rig command: {_line(r)}",
                 file=None if args.json else sys.stderr,
                 flush=True,
             )

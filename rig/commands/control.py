@@ -24,8 +24,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import replace
 from pathlib import Path
 
-from rig import signals
-from rig.analysis.results import dumps
+from rig import jsonout, signals
 from rig.commands.options import telemetry_options
 from rig.exits import EXIT_FAILED, EXIT_USAGE
 from rig.robots import registry
@@ -224,7 +223,7 @@ def run(args, router, kind: Kind, path: Path) -> int:
     # errors carry the receive thread's whole traceback in their message)
     s["close_errors"] = [_first_line(why) for why in hw.close_errors]
     if args.json:
-        print(dumps(s))
+        print(jsonout.dumps("control", s))
         for line in recorder_lines(s.get("telemetry")):  # what the recorders acknowledged, said anyway
             print(f"rig control: {line}", file=sys.stderr)
     else:

@@ -13,8 +13,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rig import jsonout
 from rig.analysis.plots import plot_comparison, plot_run
-from rig.analysis.results import dumps, write_json
+from rig.analysis.results import write_json
 from rig.commands.options import telemetry_options
 from rig.robots.wmr.record import run_lockstep
 from rig.scenario.wmr import load_scenario
@@ -43,7 +44,7 @@ def main(args) -> int:
     }
     write_json(out / "results.json", summary)
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("demo", summary))
         return 1 if any(r.diverged or r.rejected for r in results) else 0
     print(
         f"rig demo: {sc.name} ({sc.run.profile} profile: DC motors with friction, quantised "

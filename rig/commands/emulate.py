@@ -28,8 +28,8 @@ import time
 
 from drivers.imu_config import RAW_SCALE_PAPER_004, ImuConfig
 from drivers.sim.components.imu import ImuParams
+from rig import jsonout
 from rig.analysis.metrics import TrackingAccumulator
-from rig.analysis.results import dumps
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 #: ``--imu-message`` -> the MAVLink message
@@ -151,7 +151,7 @@ def main(args) -> int:
         }
     )
     if args.json:
-        print(dumps(s))
+        print(jsonout.dumps("emulate", s))
     else:
         m = s["metrics"]
         fmt = {k: "n/a" if m.get(k) is None else f"{m[k]:.4g}" for k in ("mean_abs_mm", "max_mm", "rms_mm")}

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rig import jsonout
 from rig.analysis.metrics import TrackingAccumulator
-from rig.analysis.results import dumps, write_json
+from rig.analysis.results import write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
@@ -180,7 +181,7 @@ def _wmr_report(args) -> int:
     code, said = _verdict(args, summary, [counts])
     write_json(out / "results.json", summary)
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("report", summary))
     else:
         m = result.metrics
         print(
@@ -235,7 +236,7 @@ def _pendulum_report(args) -> int:
     code, said = _verdict(args, summary, [counts["balance"], counts["imu"]])
     write_json(out / "results.json", summary)
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("report", summary))
         return code
     iv, v = summary["table_iv"], summary["table_v"]
     print(
@@ -339,7 +340,7 @@ def _arm_report(args) -> int:
     code, said = _verdict(args, summary, [counts, loop_counts])
     write_json(out / "results.json", summary)
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("report", summary))
         return code
     m, arm = metrics, summary["arm"]
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from rig import jsonout
 from rig.analysis.plots import plot_run
-from rig.analysis.results import dumps, write_json
+from rig.analysis.results import write_json
 from rig.commands.options import telemetry_options
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots.wmr.record import run_lockstep
@@ -32,7 +33,7 @@ def main(args) -> int:
     summary["figures"] = [str(p) for p in plot_run(result, out)]
     write_json(out / "results.json", summary)
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("run", summary))
     else:
         m = {k: ("n/a" if v is None else f"{v:.4g}") for k, v in result.metrics.items() if not isinstance(v, dict)}
         print(

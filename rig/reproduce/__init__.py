@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rig.analysis.results import dumps, write_json
+from rig import jsonout
+from rig.analysis.results import write_json
 from rig.exits import EXIT_OK
 
 
@@ -28,14 +29,15 @@ def need_seconds(seconds: float | None, need: float, why: str) -> None:
         raise SecondsError(seconds, why)
 
 
-def finish(out: Path, res: dict, report: str, as_json: bool, shown: str | None = None) -> int:
-    """Write ``results.json`` and ``report.md`` into ``out`` and print the results (JSON,
-    or ``shown``, by default the report, and where they went); ``res["wall_s"]`` is set."""
+def finish(out: Path, res: dict, report: str, as_json: bool, paper: str, shown: str | None = None) -> int:
+    """Write ``results.json`` and ``report.md`` into ``out`` and print the results (JSON of
+    the kind ``reproduce-<paper>``, or ``shown``, by default the report, and where they
+    went); ``res["wall_s"]`` is set."""
 
     write_json(out / "results.json", res)
     (out / "report.md").write_text(report + "\n")
     if as_json:
-        print(dumps(res))
+        print(jsonout.dumps(f"reproduce-{paper}", res))
     else:
         print(report if shown is None else shown)
         print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and the figures in {res['wall_s']:.0f} s")

@@ -315,4 +315,4 @@ def main(args) -> int:
     t0 = time.perf_counter()
     res = reproduce(out, seconds=getattr(args, "seconds", None) or 20.0)
     res["wall_s"] = time.perf_counter() - t0
-    return finish(out, res, markdown(res), args.json)
+    return finish(out, res, markdown(res), args.json, "manipulator")

@@ -550,4 +550,4 @@ def main(args) -> int:
     t0 = time.perf_counter()
     res = reproduce(out, seconds=args.seconds)
     res["wall_s"] = time.perf_counter() - t0
-    return finish(out, res, markdown(res), args.json)
+    return finish(out, res, markdown(res), args.json, "pendulum")

@@ -349,4 +349,4 @@ def main(args) -> int:
     if notes.exists():
         md += "\n\n---\n\nWhy the numbers differ (docs/reproduction-wmr.md):\n\n" + notes.read_text()
     # a diverged PD under the paper's disturbance is part of the reproduction, not a failure
-    return finish(out, res, md, args.json, shown=tables)
+    return finish(out, res, md, args.json, args.paper, shown=tables)

@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from tests.schemas import validate
+
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -24,7 +26,7 @@ def test_help_everywhere(sub):
 def test_run_writes_results_and_plots(tmp_path):
     r = rig("run", "paper-circle", "--duration", "5", "--controller", "PD-AFC-LS", "--json", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    out = validate(json.loads(r.stdout), "run")
     assert out["controller"] == "PD-AFC-LS" and out["profile"] == "paper" and out["diverged"] is False
     assert out["simulated_s"] == pytest.approx(5.0, abs=0.002)
     for key in ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm", "ate_pct"):
@@ -71,7 +73,7 @@ def test_bad_scenario_exits_2_naming_file_field_value(tmp_path):
 def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
     r = rig("demo", "--json", "--out", str(tmp_path), timeout=600)  # a hang guard only: a loaded machine takes minutes
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    out = validate(json.loads(r.stdout), "demo")
     assert out["profile"] == "realistic"
     pd = out["controllers"]["PD"]["metrics"]["mean_abs_mm"]
     qc = out["controllers"]["PD-AFC-LS-QC"]["metrics"]["mean_abs_mm"]
@@ -83,7 +85,7 @@ def test_demo_compares_pd_afc_ls_qc_with_pd(tmp_path):
 def test_bench_reports_every_figure(tmp_path):
     r = rig("bench", "--quick", "--json", timeout=900)  # a hang guard only
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    out = validate(json.loads(r.stdout), "bench-suite")
     assert set(out["controller_step"]) == {"PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC"}
     for s in out["controller_step"].values():
         assert s["median_us"] > 0 and s["p99_us"] >= s["median_us"] and s["ratio_to_baseline"] > 0

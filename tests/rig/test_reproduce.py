@@ -22,6 +22,7 @@ import sys
 import pytest
 
 from rig.cli import main
+from tests.schemas import main_json
 
 SCHEMES = ("PD", "AFC-FL", "AFC-LS", "PD-AFC-FL", "PD-AFC-LS", "PD-AFC-LS-QC")
 KEYS = ("mean_x_mm", "mean_y_mm", "mean_abs_mm", "max_mm", "rms_mm")
@@ -30,7 +31,7 @@ THESIS_SECONDS = 51.0
 
 
 def _reproduce(which, out, *extra):
-    assert main(["reproduce", which, "--json", "--out", str(out), *extra]) == 0
+    main_json(["reproduce", which, "--json", "--out", str(out), *extra], f"reproduce-{which}")
     return json.loads((out / "results.json").read_text())
 
 

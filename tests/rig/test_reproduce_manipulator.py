@@ -11,15 +11,15 @@ import numpy as np
 import pytest
 
 from drivers.sim.faults import Fault
-from rig.cli import main
 from rig.reproduce.manipulator import CONTROLLERS, NOISE_VARIANCES, PAPER_TABLE_1, markdown, measures, simulate
 from rig.runtime.safety import SafetyConfig
+from tests.schemas import main_json
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     out = tmp_path_factory.mktemp("manipulator")
-    assert main(["reproduce", "manipulator", "--seconds", "3", "--json", "--out", str(out)]) == 0
+    main_json(["reproduce", "manipulator", "--seconds", "3", "--json", "--out", str(out)], "reproduce-manipulator")
     return json.loads((out / "results.json").read_text()), out
 
 

@@ -17,6 +17,7 @@ import pytest
 from drivers.sim.faults import Fault
 from rig.cli import main
 from rig.reproduce.pendulum import PAPER_TABLE_IV, runs, simulate, table_iv, table_v
+from tests.schemas import main_json
 
 SECONDS = 10.0
 
@@ -24,7 +25,7 @@ SECONDS = 10.0
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     out = tmp_path_factory.mktemp("pendulum")
-    assert main(["reproduce", "pendulum", "--seconds", f"{SECONDS:g}", "--json", "--out", str(out)]) == 0
+    main_json(["reproduce", "pendulum", "--seconds", f"{SECONDS:g}", "--json", "--out", str(out)], "reproduce-pendulum")
     return json.loads((out / "results.json").read_text()), out
 
 
