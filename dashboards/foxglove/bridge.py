@@ -225,7 +225,9 @@ class FoxgloveBridge:
         self.server.stop()
 
 
-def main(args) -> int:
+def main(args) -> str | None:
+    """``rig foxglove``: bridge until SIGINT or SIGTERM; the name of the signal that stopped
+    it (``rig.commands.foxglove`` makes it the exit code, 130 / 143)."""
     from telemetry.commands import USER_VARIABLE, identity
     from telemetry.session import open_session, resolve_connect
 
@@ -252,8 +254,14 @@ def main(args) -> int:
             )
 
     stopped = threading.Event()
+    by: list[str] = []
+
+    def stop(signum, _frame) -> None:
+        by.append(signal.Signals(signum).name)
+        stopped.set()
+
     for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stopped.set())
+        signal.signal(s, stop)
     with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
         bridge = FoxgloveBridge(
             session,
@@ -283,4 +291,4 @@ def main(args) -> int:
         f"{bridge.other_runs} of older runs dropped; {bridge.commands.summary()}",
         file=sys.stderr,
     )
-    return 0
+    return by[0] if by else None

@@ -115,8 +115,10 @@ def dashboard_thread(hub, **options):
         th.join(30.0)
 
 
-def main(args, views: dict | None = None) -> int:
-    """``rig dashboard`` (``rig.commands.dashboard`` passes the known kinds' ``views``)."""
+def main(args, views: dict | None = None) -> str | None:
+    """``rig dashboard`` (``rig.commands.dashboard`` passes the known kinds' ``views``),
+    until SIGINT or SIGTERM: the name of the signal that stopped it (the command makes it
+    the exit code, 130 / 143)."""
     from dashboards.web.operator import OperatorLink
     from telemetry.session import open_session, resolve_connect, resolve_namespace
 
@@ -124,6 +126,7 @@ def main(args, views: dict | None = None) -> int:
         print("rig dashboard: --refresh-ms above 100 refreshes less than ten times a second", file=sys.stderr)
     token = resolve_token(args.host, args.token_file)  # LoginError: rig.commands.dashboard says it
     ns = resolve_namespace(args.namespace)
+    by: list[str] = []
     with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
         hub = TelemetryHub(
             session,
@@ -149,7 +152,8 @@ def main(args, views: dict | None = None) -> int:
             ) as server:
                 loop = server.io_loop
 
-                def stop(*_):
+                def stop(signum, _frame):
+                    by.append(signal.Signals(signum).name)
                     loop.add_callback_from_signal(loop.stop)
 
                 for s in (signal.SIGINT, signal.SIGTERM):
@@ -168,4 +172,4 @@ def main(args, views: dict | None = None) -> int:
             if link is not None:
                 link.close()
             hub.close()
-    return 0
+    return by[0] if by else None

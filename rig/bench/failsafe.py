@@ -36,7 +36,7 @@ from pathlib import Path
 from drivers.bus_hardware import BusSettings
 from rig import jsonout
 from rig.bench.hil import ROOT, control_args, emulate_args, free_port
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 
 SCENARIO = "robot-circle"
 RATE_HZ = 500.0
@@ -126,7 +126,7 @@ def trial(
             time.sleep(settle_s)  # it ended too: its drives stop, the robot comes to rest again
         emu.send_signal(signal.SIGINT)
         out, err = emu.communicate(timeout=START_TIMEOUT_S)
-        if emu.returncode != 0:
+        if emu.returncode != EXIT_INTERRUPTED:  # stopped by the SIGINT above, cleanly
             raise RuntimeError(f"rig emulate failed ({emu.returncode}): {err[-2000:]}")
         report = json.loads(out)
         report["killed_wall"] = killed

@@ -29,6 +29,7 @@ from drivers.bus_hardware import BusSettings
 from rig.bench.failsafe import RATE_HZ, reaction, scenario_file, trial
 from rig.bench.hil import control_args, emulate_args
 from rig.campaign.outcome import Outcome
+from rig.exits import EXIT_OK, EXIT_TERMINATED
 from rig.robots import registry  # importing the kinds registers their message types (the recordings)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -636,7 +637,8 @@ def _judge_recording(entry, out: Outcome, do: str, s, rec, rec_code, rec_dir: Pa
         said = rec.stderr if rec is not None else ""
         plain = "disk full" in said.lower() or "EFBIG" in said
         out.checks.append(("the recorder says the disk is full", plain, said.strip()[-200:]))
-        out.checks.append(("the recorder exits non-zero", rec_code not in (0, None), f"exit {rec_code}"))
+        failed = rec_code not in (EXIT_OK, EXIT_TERMINATED, None)  # 143: stopped by the SIGTERM above
+        out.checks.append(("the recorder exits non-zero", failed, f"exit {rec_code}"))
         out.checks.append(("it leaves a readable file", bool(files) and got["n"] > 0, f"{len(files)} files"))
         out.detail += f"; recorder exit {rec_code}"
     elif do == "late_recorder":

@@ -39,7 +39,8 @@ from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
 from rig import jsonout
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.scenario.schema import ScenarioError
 
 
 def capture_emulated(
@@ -194,7 +195,7 @@ def main(args) -> int:
         rocked_s = args.rocked_seconds
         path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
         if path is None:  # a file that is there is loaded, so its own error names the field
-            raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
+            raise ScenarioError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
         sc = load(path)
         imu = sc.sections["hardware"].imu  # [hardware.imu]: the source read, the mount applied
         if args.mavlink:
@@ -219,7 +220,10 @@ def main(args) -> int:
             samples, rate, digits, rocked = capture_emulated(args.seconds, cfg, rocked_s, args.rock_deg, args.rock_hz)
             source = f"the emulated pendulum of {sc.name}"
         result = estimate(samples, rate, rocked, imu.mount, **digits)
-    except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
+    except ScenarioError as exc:  # a scenario that is not there, not a pendulum's or malformed: bad usage
+        print(f"rig calibrate tilt: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (TimeoutError, ValueError, OSError) as exc:
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED
     if args.json:

@@ -8,6 +8,7 @@ criterion, a ``<failure>`` with the readable reason where it failed, and a
 
 from __future__ import annotations
 
+import sys
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -74,7 +75,7 @@ def main(args) -> int:
         try:
             sc, verdicts, wall = check_scenario(path)
         except ScenarioError as exc:
-            print(f"rig check: {exc}")
+            print(f"rig check: {exc}", file=sys.stderr)
             bad_input = True
             continue
         if not verdicts:

@@ -5,17 +5,18 @@
 accepted or refused, why, and its safety state. ``heartbeat --every S`` keeps sending
 (the dead man's heartbeat, ``[safety] operator_timeout_ms``) until SIGINT/SIGTERM or
 ``--duration``, saying each change of the state (on stderr; ``--json``: each reply that
-changed, on stdout). Exit 0 accepted, 1 refused or no reply.
+changed, on stdout). Exit 0 accepted, 1 refused or no reply; 130 / 143 when a signal
+stopped it (the heartbeat's Ctrl-C).
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 
 from rig import jsonout
 from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.signals import StopSignals
 
 
 def _line(r: dict) -> str:
@@ -32,21 +33,15 @@ def main(args) -> int:
 
     ns = resolve_namespace(args.namespace)
     by = identity()
-    stop: list[int] = []
-    old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
-            if not (args.order == "heartbeat" and args.every):
-                r = send_command(session, ns, args.robot, args.order, by=by, reason=args.reason, timeout_s=args.timeout)
-                print(jsonout.dumps("command", r) if args.json else f"rig command: {_line(r)}")
-                return EXIT_OK if r["accepted"] else EXIT_FAILED
-            return _heartbeats(session, ns, args, by, stop)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    with StopSignals() as stop, open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
+        if not (args.order == "heartbeat" and args.every):
+            r = send_command(session, ns, args.robot, args.order, by=by, reason=args.reason, timeout_s=args.timeout)
+            print(jsonout.dumps("command", r) if args.json else f"rig command: {_line(r)}")
+            return stop.exit_code(EXIT_OK if r["accepted"] else EXIT_FAILED)
+        return stop.exit_code(_heartbeats(session, ns, args, by, stop))
 
 
-def _heartbeats(session, ns: str, args, by: str, stop: list) -> int:
+def _heartbeats(session, ns: str, args, by: str, stop: StopSignals) -> int:
     """Send a heartbeat every ``--every`` s; print each change of the robot's answer."""
     from telemetry.commands import send_command
 

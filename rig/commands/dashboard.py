@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 
 from dashboards.web.login import LoginError
-from rig.exits import EXIT_USAGE
+from rig.exits import EXIT_OK, EXIT_USAGE, SIGNAL_EXIT
 
 
 def main(args) -> int:
@@ -16,7 +16,8 @@ def main(args) -> int:
     from rig.robots.registry import KINDS
 
     try:
-        return serve(args, views={k.view.pulse: k.view for k in KINDS.values() if k.view is not None})
+        by = serve(args, views={k.view.pulse: k.view for k in KINDS.values() if k.view is not None})
     except LoginError as exc:
         print(f"rig dashboard: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    return SIGNAL_EXIT.get(by or "", EXIT_OK)  # stopped cleanly by a signal: 130 / 143

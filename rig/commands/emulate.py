@@ -16,7 +16,8 @@ without a SYNC once it has run, or ``--duration`` seconds of emulated time. It t
 prints what it saw: periods, the tracking metrics of the true robot against the
 scenario's reference (what ``rig run`` reports in-process), bus and drive counters,
 per drive the loss of its master and its reaction (drive and wall time, why, the state
-entered, the EMCY), the wheel speeds at the end, and exits 1 if its own code failed.
+entered, the EMCY), the wheel speeds at the end, and exits 1 if its own code failed,
+130 / 143 when a signal stopped it, else 0.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from drivers.imu_config import RAW_SCALE_PAPER_004, ImuConfig
 from drivers.sim.components.imu import ImuParams
 from rig import jsonout
 from rig.analysis.metrics import TrackingAccumulator
-from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE, SIGNAL_EXIT
 
 #: ``--imu-message`` -> the MAVLink message
 IMU_MESSAGES = {
@@ -171,4 +172,6 @@ def main(args) -> int:
         print(f"  wheel speeds at the end: {w[0]:.4f}, {w[1]:.4f} rad/s; at rest after a loss: {s['rest']}")
         if s["error"]:
             print(f"  ERROR: {s['error']}")
-    return EXIT_FAILED if s["error"] else EXIT_OK
+    if s["error"]:
+        return EXIT_FAILED
+    return SIGNAL_EXIT.get(s["stopped_by"] or "", EXIT_OK)  # stopped by a signal: 130 / 143

@@ -3,10 +3,11 @@ the kinds' message types registered (``rig.robots.registry``) so it knows their 
 
 from __future__ import annotations
 
+from rig.exits import EXIT_OK, SIGNAL_EXIT
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
 
 
 def main(args) -> int:
     from dashboards.foxglove.bridge import main as bridge
 
-    return bridge(args)
+    return SIGNAL_EXIT.get(bridge(args) or "", EXIT_OK)  # stopped cleanly by a signal: 130 / 143

@@ -17,7 +17,7 @@ from __future__ import annotations
 import socket
 import sys
 
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 
 def _tcp(endpoint: str, timeout_s: float) -> str | None:
@@ -43,6 +43,9 @@ def _http(url: str, timeout_s: float) -> str | None:
 
 
 def main(args) -> int:
+    if not (args.tcp or args.http or args.liveliness or args.query):  # nothing to check is not healthy
+        print("rig health: give what to check: --tcp, --http, --liveliness or --query", file=sys.stderr)
+        return EXIT_USAGE
     failed = [why for why in (_tcp(e, args.timeout) for e in args.tcp or []) if why]
     failed += [why for why in (_http(u, args.timeout) for u in args.http or []) if why]
     if not failed and (args.liveliness or args.query):

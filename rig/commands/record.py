@@ -1,16 +1,17 @@
 """``rig record``: the MCAP recorder as its own process; ``rig record recover FILE``.
 
-SIGINT and SIGTERM end the recording cleanly (the file is finished); a SIGKILL leaves a
-file whose closed chunks ``rig record recover`` keeps.
+SIGINT and SIGTERM end the recording cleanly (the file is finished), then exit 130 / 143
+(``rig.signals.StopSignals``); a SIGKILL leaves a file whose closed chunks ``rig record
+recover`` keeps.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
+from rig.signals import StopSignals
 
 
 def main(args) -> int:
@@ -34,6 +35,7 @@ def main(args) -> int:
 
     ns = resolve_namespace(args.namespace)
     key = args.key or (run_expr(ns, "*", args.run) if args.run else runs_expr(ns))
+    stopped = StopSignals()
     try:
         with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
             rec = Recorder(
@@ -47,18 +49,15 @@ def main(args) -> int:
                 namespace=None if args.key else ns,  # a key of its own: announced in its namespace
                 **bounds(args),
             )
-            old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
-            print(
-                f"rig record: recording {key} to {args.out} (chunks closed every {args.flush_ms:g} ms) "
-                f"as recorder {rec.id}; SIGINT/SIGTERM to stop",
-                file=sys.stderr,
-                flush=True,
-            )
-            try:
+            stopped.on_stop = rec.stop
+            with stopped:
+                print(
+                    f"rig record: recording {key} to {args.out} (chunks closed every {args.flush_ms:g} ms) "
+                    f"as recorder {rec.id}; SIGINT/SIGTERM to stop",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 rec.run(args.duration)
-            finally:
-                for s, h in old.items():
-                    signal.signal(s, h)
     except RecorderError as exc:
         print(f"rig record: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -66,7 +65,7 @@ def main(args) -> int:
         f"recorded {rec.recorded} messages of {rec.received} received ({rec.intake.summary()} and skipped) "
         f"to {', '.join(str(p) for p in rec.files) or 'no file (nothing arrived)'}"
     )
-    return EXIT_OK
+    return stopped.exit_code(EXIT_OK)  # the files finished: 130 / 143 after a signal, as the README says
 
 
 def router(args) -> int:
@@ -93,9 +92,7 @@ def router(args) -> int:
         listen = ", ".join(where.get("router", []) if isinstance(where, dict) else where)
     else:
         listen = args.listen or default_endpoint()
-    stop = []
-    old = {s: signal.signal(s, lambda *_: stop.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with StopSignals() as stop:
         opened = (
             open_session(config_file=config, listen=args.listen, mode="router")
             if config is not None
@@ -105,7 +102,4 @@ def router(args) -> int:
             print(f"rig router: listening on {listen}; SIGINT/SIGTERM to stop", file=sys.stderr, flush=True)
             while not stop:
                 time.sleep(0.1)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    return EXIT_OK
+    return stop.exit_code(EXIT_OK)

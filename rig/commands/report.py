@@ -12,7 +12,6 @@ faults are listed: ``faults`` in the JSON), 0 when the recording is clean.
 
 from __future__ import annotations
 
-import signal
 import sys
 import tempfile
 import warnings
@@ -26,6 +25,7 @@ from rig.analysis.results import write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
+from rig.signals import StopSignals
 
 
 def _config(path, counts: dict) -> dict:
@@ -394,7 +394,8 @@ def _arm_report(args) -> int:
 
 def replay(args) -> int:
     """Exit 2 when nothing can be read, 1 when something was skipped (damage, refused
-    messages: said in a line), 0 when everything was replayed."""
+    messages: said in a line), 0 when everything was replayed; stopped by SIGINT or
+    SIGTERM (``--loop`` runs until one), 130 / 143."""
     from telemetry.intake import Intake
     from telemetry.recorder import RecorderError
     from telemetry.replay import readable
@@ -410,11 +411,12 @@ def replay(args) -> int:
         return EXIT_USAGE
     if damage is not None:
         print(f"rig replay: {args.file}: {damage.summary()}; replaying what survives", file=sys.stderr)
-    stopped = []
     intake = Intake()
-    old = {s: signal.signal(s, lambda *_: stopped.append(1)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session:
+        with (
+            StopSignals() as stopped,
+            open_session(resolve_connect(args.connect), args.zenoh_config, args.listen) as session,
+        ):
             n = run_replay(
                 session,
                 path,
@@ -430,10 +432,8 @@ def replay(args) -> int:
         return EXIT_FAILED
     finally:
         tmp.cleanup()
-        for s, h in old.items():
-            signal.signal(s, h)
     print(f"replayed {n} messages from {args.file}")
     if intake.refused:
         keys = ", ".join(sorted(intake.by_key)[:8]) + (", ..." if len(intake.by_key) > 8 else "")
         print(f"rig replay: {args.file}: {intake.summary()}, skipped (on {keys})", file=sys.stderr)
-    return EXIT_FAILED if damage is not None or intake.refused else EXIT_OK
+    return stopped.exit_code(EXIT_FAILED if damage is not None or intake.refused else EXIT_OK)

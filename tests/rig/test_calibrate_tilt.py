@@ -121,10 +121,10 @@ def test_the_capture_is_of_the_scenarios_emulated_robot(capsys, tmp_path):
     r = json.loads(capsys.readouterr().out)
     assert r["initial"]["gyro_bias_rad_s"] == pytest.approx(-0.05, abs=1e-3)
     assert r["tilt"]["q_angle"] == pytest.approx((0.001 * 10.0 / 100.0) ** 2, rel=0.15)
-    assert main(["calibrate", "tilt", "robot-circle"]) == 1
+    assert main(["calibrate", "tilt", "robot-circle"]) == 2  # bad usage: not a pendulum's scenario
     assert "robot-circle: not a pendulum scenario" in capsys.readouterr().err
     p.write_text(f'extends = "{PENDULUM_DIR / "pendulum-steps.toml"}"\n[emulator.imu]\ngyro_range = -1\n')
-    assert main(["calibrate", "tilt", str(p)]) == 1
+    assert main(["calibrate", "tilt", str(p)]) == 2  # a malformed scenario file
     assert "'emulator.imu'" in capsys.readouterr().err
 
 

@@ -18,7 +18,7 @@ def record_rig_control(out: Path, *control: str, timeout_s: float = 60.0) -> dic
     """``rig record`` into ``out`` (flushed every 50 ms, listening on a free loopback
     endpoint) while ``rig control CONTROL... --connect it --wait-subscribers 10 --json``
     runs (within ``timeout_s``); the recorder is then stopped with SIGTERM. The control's
-    JSON summary (both processes must exit 0)."""
+    JSON summary (the control must exit 0, the recorder 143: SIGTERM)."""
     endpoint = free_endpoint()
     rec = subprocess.Popen(
         [*RIG, "record", "--out", str(out), "--flush-ms", "50", "--listen", endpoint],
@@ -42,5 +42,5 @@ def record_rig_control(out: Path, *control: str, timeout_s: float = 60.0) -> dic
     finally:
         rec.send_signal(signal.SIGTERM)
         _, err = rec.communicate(timeout=20)
-    assert rec.returncode == 0, err
+    assert rec.returncode == 143, err  # stopped by SIGTERM, its files finished (the README's exit codes)
     return summary

@@ -339,7 +339,7 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
         time.sleep(1.0)
         rec.send_signal(signal.SIGTERM)
         rec.communicate(timeout=20)
-        assert rec.returncode == 0
+        assert rec.returncode == 143  # SIGTERM, after a clean shutdown
     finally:
         for p in (rec, router):
             if p is not None and p.poll() is None:
