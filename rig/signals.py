@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import signal
 
+from rig.exits import SIGNAL_EXIT
+
 #: the names of the stop signals received before the command took over, in order
 EARLY: list[str] = []
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -52,6 +54,4 @@ class StopSignals:
             signal.signal(s, h)
 
     def exit_code(self, default: int) -> int:
-        from rig.exits import SIGNAL_EXIT
-
         return SIGNAL_EXIT[self.received[0]] if self.received else default

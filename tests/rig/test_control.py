@@ -190,5 +190,5 @@ def test_check_names_the_file_field_and_value_of_a_bad_criterion(tmp_path, capsy
         '[[acceptance]]\nkind = "fault"\nreason = "gremlins"\nwithin_s = 1.0\n'
     )
     assert main(["check", str(bad)]) == 2
-    out = capsys.readouterr().out
+    out = capsys.readouterr().err  # a diagnostic: on stderr
     assert f"{bad}: field 'acceptance[0].reason': bad value 'gremlins': expected one of 'estop'," in out
