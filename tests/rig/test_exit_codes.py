@@ -9,10 +9,12 @@ grouped tests, the six commands at once."""
 
 import argparse
 import json
+import os
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -201,3 +203,48 @@ def test_the_commands_that_run_until_stopped_exit_128_plus_the_signal(sig, code,
     assert "recorded" in got["record"][1]  # the recorder said what it wrote, after finishing its files
     assert validate(json.loads(got["emulate"][1]), "emulate")["stopped_by"] == sig.name  # its --json, as documented
     assert all("Traceback" not in e for _, _, e in got.values())
+
+
+class _SignalOnceHandled(threading.Thread):
+    """``sig`` to this process once the command being tested has taken it (its handler is
+    no longer the one it had: never the default, which would end the tests), and
+    ``after_s`` later (the handler then runs in the main thread, in the command)."""
+
+    def __init__(self, sig: int, after_s: float = 0.2) -> None:
+        super().__init__(daemon=True)
+        self.sig, self.after_s, self.before = sig, after_s, signal.getsignal(sig)
+        self.cancelled = threading.Event()
+
+    def run(self) -> None:
+        deadline = time.monotonic() + 30.0
+        while signal.getsignal(self.sig) == self.before and time.monotonic() < deadline:
+            if self.cancelled.wait(0.01):
+                return
+        if not self.cancelled.wait(self.after_s) and signal.getsignal(self.sig) != self.before:
+            os.kill(os.getpid(), self.sig)
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.cancelled.set()
+        self.join()
+
+
+@pytest.mark.realtime  # a Zenoh session on loopback, a signal once it runs
+def test_a_heartbeat_until_ctrl_c_exits_130(capsys):
+    with _SignalOnceHandled(signal.SIGINT):
+        code = main(["command", "heartbeat", "--robot", "nobody", "--every", "0.05", "--timeout", "0.05",
+                     "--duration", "10"])  # fmt: skip
+    assert code == EXIT_INTERRUPTED
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # its handlers given back
+
+
+@pytest.mark.realtime  # a Zenoh session on loopback, a signal once it runs
+def test_a_replay_looping_until_sigterm_exits_143(tmp_path, capsys):
+    path = _recording(tmp_path)
+    with _SignalOnceHandled(signal.SIGTERM):
+        code = main(["replay", path, "--loop", "--speed", "1"])
+    assert code == EXIT_TERMINATED
+    assert "replayed" in capsys.readouterr().out  # it said what it replayed, then exited 143
