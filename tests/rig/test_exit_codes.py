@@ -73,8 +73,8 @@ MISSED = SHORT + '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 1e-6
 
 #: (the case, its arguments (``{s}``: a scenario file of that text in tmp_path; ``{mcap}``,
 #: ``{junk}``: a clean and a damaged recording; ``{out}``: a folder), the exit code)
+#: (rig run's and rig calibrate tilt's 0: tests/rig/test_json_schemas.py, which runs them)
 TABLE = [
-    ("run ok", ["run", "{s:" + SHORT + "}", "--out", "{out}"], EXIT_OK),
     ("run faulted", ["run", "{s:" + FAULTED + "}", "--out", "{out}"], EXIT_FAILED),
     ("run malformed scenario", ["run", "{s:" + MALFORMED + "}", "--out", "{out}"], EXIT_USAGE),
     ("run no such scenario", ["run", "no-such-scenario", "--out", "{out}"], EXIT_USAGE),
@@ -85,7 +85,6 @@ TABLE = [
     ("check misses a criterion", ["check", "{s:" + MISSED + "}"], EXIT_FAILED),
     ("check malformed scenario", ["check", "{s:" + MALFORMED + "}"], EXIT_USAGE),
     ("emulate malformed scenario", ["emulate", "{s:" + MALFORMED + "}", "--can-port", "1"], EXIT_USAGE),
-    ("calibrate ok", ["calibrate", "tilt", "--seconds", "3"], EXIT_OK),
     ("calibrate capture too short", ["calibrate", "tilt", "--seconds", "2"], EXIT_FAILED),
     ("calibrate not a pendulum's", ["calibrate", "tilt", "robot-circle"], EXIT_USAGE),
     ("report ok", ["report", "{mcap}", "--out", "{out}"], EXIT_OK),
