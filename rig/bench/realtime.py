@@ -21,6 +21,7 @@ import sys
 from contextlib import contextmanager
 
 from controller.wmr.schemes import SCHEME_NAMES
+from rig import jsonout
 from rig.analysis.results import dumps
 from rig.exits import EXIT_OK
 from rig.jobs import Stopped
@@ -146,7 +147,7 @@ def main(args) -> int:
         print(f"rig bench --realtime: stopped by {stop.signal}; the steps that ended are in {out}", file=sys.stderr)
         return stop.exit
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-realtime", res))
         return EXIT_OK
 
     def row(label, s):

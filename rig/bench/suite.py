@@ -17,7 +17,7 @@ import numpy as np
 from controller.estimators.inertia import FuzzyInertia, InertiaConfig, LaserSimulatorInertia
 from controller.wmr.schemes import SCHEME_NAMES, Controller
 from drivers.sim.wmr.emulator import VirtualWMR
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_OK
 from rig.jobs import Stopped
 from rig.progress import Progress
@@ -195,7 +195,7 @@ def main(args) -> int:
     except Stopped as stop:
         done = [what for key, what, _ in parts if key in res]
         if args.json:
-            print(dumps(res))
+            print(jsonout.dumps("bench-suite", res))
         print(
             f"rig bench: stopped by {stop.signal}; kept {', '.join(done) or 'nothing'} (printed above"
             f"{' as JSON' if args.json else ''})",
@@ -203,5 +203,5 @@ def main(args) -> int:
         )
         return stop.exit
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-suite", res))
     return EXIT_OK

@@ -38,10 +38,11 @@ from pathlib import Path
 from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
-from rig.analysis.results import dumps
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig import jsonout
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.jobs import Stopped, stopping
 from rig.progress import Progress
+from rig.scenario.schema import ScenarioError
 
 
 def capture_emulated(
@@ -211,7 +212,7 @@ def _calibrate(args) -> int:
         rocked_s = args.rocked_seconds
         path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
         if path is None:  # a file that is there is loaded, so its own error names the field
-            raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
+            raise ScenarioError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
         sc = load(path)
         imu = sc.sections["hardware"].imu  # [hardware.imu]: the source read, the mount applied
         if args.mavlink:
@@ -236,10 +237,14 @@ def _calibrate(args) -> int:
             samples, rate, digits, rocked = capture_emulated(args.seconds, cfg, rocked_s, args.rock_deg, args.rock_hz)
             source = f"the emulated pendulum of {sc.name}"
         result = estimate(samples, rate, rocked, imu.mount, **digits)
-    except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
+    except ScenarioError as exc:  # a scenario that is not there, not a pendulum's or malformed: bad usage
+        print(f"rig calibrate tilt: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (TimeoutError, ValueError, OSError) as exc:
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    print(
-        dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
-    )
+    if args.json:
+        print(jsonout.dumps("calibrate-tilt", {**result, "source": source}))
+    else:
+        print(section(result, source), end="")
     return EXIT_OK

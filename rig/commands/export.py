@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots.registry import KINDS
 
@@ -83,7 +83,7 @@ def ros2(args) -> int:
     summary = {"recording": str(args.file), "kind": kind, **summary, "damage": damage and damage.summary()}
     skipped = summary["skipped"]
     if args.json:
-        print(dumps(summary))
+        print(jsonout.dumps("export-ros2", summary))
     else:
         print(
             f"wrote {out}: {summary['messages']} messages on {len(summary['topics'])} topics from {args.file} "
