@@ -84,7 +84,7 @@ def main(args) -> int:
             any_failed |= not ok
             print(f"{'PASS' if ok else 'FAIL'}  {sc.name} ({sc.source}, {wall:.1f} s)")
             for v in verdicts:
-                print(f"    {'ok  ' if v.passed else 'FAIL'}  {v.criterion}: {v.detail}")
+                print(f"    {criteria.line(v)}")
         suites.append((sc.name, sc.source, verdicts, wall))
     if args.junit:
         junit(suites, Path(args.junit))

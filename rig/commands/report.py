@@ -6,8 +6,10 @@ FILE``: the recording republished on its keys with its timing.
 
 Both read what they can and say what they skipped (``telemetry.intake``'s refusals by
 why and by key; a damaged file's lost chunks). ``rig report`` exits 2 when nothing can
-be read, 1 when it skipped anything or the run latched a fault (its ``events`` stream's
-faults are listed: ``faults`` in the JSON), 0 when the recording is clean. Every figure
+be read, 1 when it skipped anything, the run latched a fault (its ``events`` stream's
+faults are listed: ``faults`` in the JSON) or missed one of the recorded scenario's
+``[[acceptance]]`` criteria (a WMR recording's, judged as ``rig check`` judges a run:
+``criteria`` in the JSON), 0 when the recording is clean. Every figure
 marks the faults (a line and a label each; on the WMR's path, where the robot was) and
 shades the safe state and the recorded scenario's disturbance (``rig.analysis.marks``;
 ``intervals`` in the JSON).
@@ -223,6 +225,9 @@ def _wmr_report(args) -> int:
     }
     code, said = _verdict(args, summary, [counts])
     said += _intervals(summary, mk)
+    judged, failed = _acceptance(args, cfg, data, counts, summary)
+    said += judged
+    code = EXIT_FAILED if failed else code
     write_json(out / "results.json", summary)
     if args.json:
         print(dumps(summary))
@@ -247,6 +252,44 @@ def _wmr_report(args) -> int:
             print(line)
         print(f"  wrote {out / 'results.json'} and {len(summary['figures'])} figures")
     return code
+
+
+def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tuple[list[str], bool]:
+    """Judge the recorded scenario's ``[[acceptance]]`` criteria on the recording
+    (``rig.analysis.criteria.from_recording``: the verdicts ``rig check`` gives a run) and
+    put them in ``summary`` (``criteria``: criterion, passed, detail each); the text lines
+    and whether one failed. A recorded scenario that no longer loads is a failed verdict
+    that says why."""
+    from rig.analysis import criteria
+    from rig.scenario.wmr import ScenarioError, parse_scenario
+    from telemetry.replay import last_message
+
+    summary["criteria"] = []
+    document = cfg.get("document") or {}
+    if not document.get("acceptance"):
+        return ["  no [[acceptance]] criteria"], False
+    try:
+        sc = parse_scenario(document, str(cfg.get("source") or args.recording), profile=cfg.get("profile") or None)
+    except ScenarioError as exc:
+        verdicts = [criteria.Verdict("the recorded scenario loads", False, str(exc))]
+    else:
+        loop, _ = last_message(args.file, "loop", counts["robot"], counts["run"])
+        cols = ("k", "t", "x_ref", "y_ref", "x", "y", "enable", "tau_cmd_r", "tau_cmd_l")
+        periods = zip(*(data[c].tolist() for c in cols))
+        ev = criteria.from_recording(
+            sc.acceptance,
+            ((int(k), *rest) for k, *rest in periods),
+            metrics=summary["metrics"],
+            faults=summary["faults"],
+            rate_hz=sc.run.rate_hz,
+            duration_s=sc.run.duration_s,
+            loop=loop,
+        )
+        verdicts = criteria.judge(sc.acceptance, ev)
+    summary["criteria"] = [{"criterion": v.criterion, "passed": v.passed, "detail": v.detail} for v in verdicts]
+    ok = all(v.passed for v in verdicts)
+    head = f"  {'PASS' if ok else 'FAIL'}  the recorded scenario's [[acceptance]] criteria ({len(verdicts)})"
+    return [head, *(f"    {criteria.line(v)}" for v in verdicts)], not ok
 
 
 def _pendulum_report(args) -> int:

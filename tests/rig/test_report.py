@@ -5,6 +5,7 @@ payloads counted and skipped, the estimate where there is no truth, ``--robot`` 
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -439,3 +440,166 @@ def test_a_wmr_recording_marks_its_faults_on_the_path_and_shades_its_disturbance
     assert len(crosses) == 2 and "FAULTED" in ax.get_title()
     for ax in seen["torques.png"].axes:
         assert {"commanded", "measured (Kt i)"} <= {t.get_text() for t in ax.get_legend().get_texts()}
+
+
+# ---------------------------------------------------------------- [[acceptance]] from a recording
+SCENARIOS = Path(__file__).resolve().parents[2] / "rig" / "scenarios"
+
+
+def _scenario(tmp_path, name: str, base: str, duration_s: float, body: str) -> Path:
+    """A short scenario extending a bundled one: its run cut to ``duration_s``, ``body``
+    its [[fault]] and [[acceptance]] tables (which replace the base's)."""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(
+        f'name = "{name}"\nextends = "{SCENARIOS / base}"\n\n[run]\nduration_s = {duration_s}\n\n{body}',
+        encoding="utf-8",
+    )
+    return path
+
+
+def _judged(tmp_path, scenario: Path, capsys, monkeypatch, duration_s: float | None = None):
+    """``rig check``'s verdicts on ``scenario`` (in process) and ``rig report --json`` on a
+    lockstep recording of it (``duration_s`` of it: all of it when None): the report's
+    exit code, JSON and the two verdict lists as (criterion, passed, detail)."""
+    from rig.commands.check import check_scenario
+    from tests.rig.lockstep_recording import record_lockstep
+
+    _saved(monkeypatch, write=False)
+    sc, verdicts, _ = check_scenario(str(scenario))
+    path = tmp_path / f"{scenario.stem}.mcap"
+    record_lockstep(path, str(scenario), duration_s=duration_s or sc.run.duration_s)
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert out is not None and "Traceback" not in err, err
+    checked = [(v.criterion, v.passed, v.detail) for v in verdicts]
+    reported = [(c["criterion"], c["passed"], c["detail"]) for c in out["criteria"]]
+    return rc, out, checked, reported
+
+
+STALE_CRITERIA = """[[fault]]
+kind = "stale"
+t_start = 0.1
+
+[[acceptance]]
+kind = "fault"
+reason = "stale"
+after_s = 0.1
+within_periods = 3
+
+[[acceptance]]
+kind = "fault"
+reason = "stale"
+after_s = 0.1
+within_periods = 2
+
+[[acceptance]]
+kind = "no_fault"
+
+[[acceptance]]
+kind = "metric"
+metric = "max_mm"
+max = 30.0
+
+[[acceptance]]
+kind = "metric"
+metric = "quality.x.SAE"
+max = 1e-9
+
+[[acceptance]]
+kind = "settling"
+band_mm = 0.5
+max_s = 0.02
+after_s = 0.0
+
+[[acceptance]]
+kind = "settling"
+band_mm = 5.0
+max_s = 0.01
+after_s = 0.05
+
+[[acceptance]]
+kind = "loop"
+stat = "periods"
+min = 200
+
+[[acceptance]]
+kind = "loop"
+stat = "overruns"
+max = 0
+"""
+
+
+def test_report_judges_the_recorded_criteria_as_rig_check_does(tmp_path, capsys, monkeypatch):
+    """checks/stale cut to 0.2 s (the sensors frozen at 0.1 s), with criteria of every
+    kind, some met and some missed: the report's verdicts on its recording are rig
+    check's on the live run, text, flag and detail (the recording keeps every float)."""
+    scenario = _scenario(tmp_path, "stale-short", "checks/stale.toml", 0.2, STALE_CRITERIA)
+    rc, out, checked, reported = _judged(tmp_path, scenario, capsys, monkeypatch)
+    assert rc == 1
+    assert reported == checked
+    passed = [p for _, p, _ in checked]
+    assert passed == [True, True, False, False, True, False, False, True, True, True]  # met and missed, both
+
+
+def test_a_missed_criterion_is_exit_1_with_a_fail_line_naming_it(tmp_path, capsys, monkeypatch):
+    """robot-circle cut to 0.15 s, no fault: with max_mm's bound too tight the report
+    exits 1 and prints the FAIL line; with it loose, 0. A loop statistic the recording's
+    loop stream lacks (compute_max_us, rejected) fails and says so where rig check passes
+    it; a recording shorter than its scenario did not run to the end."""
+    tight = '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 1e-6\n'
+    rc, out, checked, reported = _judged(
+        tmp_path, _scenario(tmp_path, "tight", "robot-circle.toml", 0.15, tight), capsys, monkeypatch
+    )
+    assert rc == 1 and out["faults"] == [] and out["skipped"]["messages"] == 0
+    assert reported == checked and [p for _, p, _ in reported] == [True, False]
+    assert main(["report", str(tmp_path / "tight.mcap"), "--out", str(tmp_path / "text")]) == 1
+    text = capsys.readouterr().out
+    assert "  FAIL  the recorded scenario's [[acceptance]] criteria (2)" in text
+    assert f"    FAIL  max_mm <= 1e-06: max_mm = {out['metrics']['max_mm']:.6g}" in text
+
+    loose = (
+        '[[acceptance]]\nkind = "metric"\nmetric = "max_mm"\nmax = 30\n\n'
+        '[[acceptance]]\nkind = "loop"\nstat = "missed"\nmax = 0\n'
+    )
+    rc, out, checked, reported = _judged(
+        tmp_path, _scenario(tmp_path, "loose", "robot-circle.toml", 0.15, loose), capsys, monkeypatch
+    )
+    assert rc == 0 and reported == checked and all(c["passed"] for c in out["criteria"])
+
+    lacking = '[[acceptance]]\nkind = "loop"\nstat = "compute_max_us"\nmax = 1e9\n\n'
+    lacking += '[[acceptance]]\nkind = "loop"\nstat = "rejected"\nmax = 0\n'
+    rc, out, checked, reported = _judged(
+        tmp_path, _scenario(tmp_path, "lacking", "robot-circle.toml", 0.15, lacking), capsys, monkeypatch
+    )
+    assert rc == 1 and all(p for _, p, _ in checked)
+    assert reported[1:] == [
+        ("compute_max_us <= 1e+09", False, "the recording's loop stream does not carry compute_max_us"),
+        ("rejected <= 0", False, "the recording's loop stream does not carry rejected"),
+    ]
+
+    rc, out, checked, reported = _judged(
+        tmp_path, _scenario(tmp_path, "cut", "robot-circle.toml", 0.15, loose), capsys, monkeypatch, duration_s=0.1
+    )
+    assert rc == 1 and checked[0][1] and [c for c, _, _ in reported] == [c for c, _, _ in checked]
+    assert reported[0] == (
+        "run completes (no divergence, no exception)",
+        False,
+        "the recording ends at period 99 (t = 0.099 s) of 150 (0.15 s): the run diverged, was stopped or ran "
+        "shorter than its scenario",
+    )
+
+
+def test_a_recording_without_criteria_judges_nothing(tmp_path, capsys, monkeypatch):
+    """A WMR recording whose scenario declares no [[acceptance]]: none judged, said."""
+    _saved(monkeypatch, write=False)
+    path = tmp_path / "plain.mcap"
+    sink = McapSink(path, {})
+    ch = {s: sink.channel(key("t-rep", "wmr-bot", RA, s), s) for s in ("config", "state")}
+    cfg = CONFIG.blank(scenario="made-up", controller="PD", profile="paper", clock="lockstep", rate_hz=1 / T)
+    sink.write(ch["config"], 0, 0, 0, CONFIG.encode(cfg))
+    for k in range(N):
+        sink.write(ch["state"], k, round(k * T * 1e9), round(k * T * 1e9), STATE.encode(_state(k)))
+    sink.close()
+    rc, out, err = _report(path, tmp_path, capsys=capsys)
+    assert rc == 0 and out["criteria"] == [], err
+    assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 0
+    assert "  no [[acceptance]] criteria\n" in capsys.readouterr().out

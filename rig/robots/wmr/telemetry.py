@@ -250,9 +250,12 @@ def recorded(path: str | Path, robot: str | None = None, run: str | None = None)
 
     x, y, phi are the truth where the recording has it, else the controller's estimate:
     what the run's own metrics used. ``td_r``/``td_l`` (the emulator's true disturbance)
-    are not published and come back as NaN."""
+    are not published and come back as NaN. ``k`` (the message's seq: the period) and
+    ``enable`` (1.0 where the command enabled the motors) are what the acceptance
+    criteria read besides (``rig.analysis.criteria.from_recording``)."""
     rows, counts = stream_messages(path, "state", robot, run)
     data = {c: column(rows, f) for c, f in _FROM_STATE.items()}
+    data["k"], data["enable"] = column(rows, "seq"), column(rows, "enable")
     truth = rows[0]["x_true"] is not None
     for ax in ("x", "y", "phi"):
         data[ax] = column(rows, f"{ax}_true") if truth else data[f"{ax}_est"]
