@@ -266,13 +266,17 @@ def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tup
 
     summary["criteria"] = []
     document = cfg.get("document") or {}
-    if not document.get("acceptance"):
+    overrides = document.get("profile_overrides")
+    tables = [document, *(overrides.values() if isinstance(overrides, dict) else ())]
+    if not any(isinstance(d, dict) and d.get("acceptance") for d in tables):
         return ["  no [[acceptance]] criteria"], False
     try:
         sc = parse_scenario(document, str(cfg.get("source") or args.recording), profile=cfg.get("profile") or None)
     except ScenarioError as exc:
         verdicts = [criteria.Verdict("the recorded scenario loads", False, str(exc))]
     else:
+        if not sc.acceptance:  # its profile's overrides declare none
+            return ["  no [[acceptance]] criteria"], False
         loop, _ = last_message(args.file, "loop", counts["robot"], counts["run"])
         cols = ("k", "t", "x_ref", "y_ref", "x", "y", "enable", "tau_cmd_r", "tau_cmd_l")
         periods = zip(*(data[c].tolist() for c in cols))

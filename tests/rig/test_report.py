@@ -588,18 +588,34 @@ def test_a_missed_criterion_is_exit_1_with_a_fail_line_naming_it(tmp_path, capsy
     )
 
 
-def test_a_recording_without_criteria_judges_nothing(tmp_path, capsys, monkeypatch):
-    """A WMR recording whose scenario declares no [[acceptance]]: none judged, said."""
-    _saved(monkeypatch, write=False)
-    path = tmp_path / "plain.mcap"
+def _made_up_wmr(path, document: dict) -> None:
+    """A made-up WMR recording (``_state``'s circle) whose config holds ``document``."""
     sink = McapSink(path, {})
     ch = {s: sink.channel(key("t-rep", "wmr-bot", RA, s), s) for s in ("config", "state")}
     cfg = CONFIG.blank(scenario="made-up", controller="PD", profile="paper", clock="lockstep", rate_hz=1 / T)
-    sink.write(ch["config"], 0, 0, 0, CONFIG.encode(cfg))
+    sink.write(ch["config"], 0, 0, 0, CONFIG.encode({**cfg, "document": document}))
     for k in range(N):
         sink.write(ch["state"], k, round(k * T * 1e9), round(k * T * 1e9), STATE.encode(_state(k)))
     sink.close()
+
+
+def test_a_recording_without_criteria_judges_nothing(tmp_path, capsys, monkeypatch):
+    """A WMR recording whose scenario declares no [[acceptance]]: none judged, said, exit
+    0. One whose document declares criteria (at the top or in a profile's overrides) but
+    no longer loads as a scenario: a failed verdict naming why, exit 1, never a pass."""
+    _saved(monkeypatch, write=False)
+    path = tmp_path / "plain.mcap"
+    _made_up_wmr(path, {})
     rc, out, err = _report(path, tmp_path, capsys=capsys)
     assert rc == 0 and out["criteria"] == [], err
     assert main(["report", str(path), "--out", str(tmp_path / "text")]) == 0
     assert "  no [[acceptance]] criteria\n" in capsys.readouterr().out
+    declared = {"acceptance": [{"kind": "no_fault"}]}
+    for i, document in enumerate((declared, {"profile_overrides": {"paper": declared}})):
+        path = tmp_path / f"unloadable-{i}.mcap"
+        _made_up_wmr(path, document)
+        rc, out, err = _report(path, tmp_path, capsys=capsys)
+        assert rc == 1, err
+        (c,) = out["criteria"]
+        assert (c["criterion"], c["passed"]) == ("the recorded scenario loads", False)
+        assert "field 'trajectory': bad value None: required section is missing" in c["detail"]
