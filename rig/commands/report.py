@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from drivers.sim import disturbances
+from rig.analysis import criteria
 from rig.analysis.marks import marks
 from rig.analysis.metrics import TrackingAccumulator
 from rig.analysis.results import dumps, write_json
@@ -260,7 +261,6 @@ def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tup
     put them in ``summary`` (``criteria``: criterion, passed, detail each); the text lines
     and whether one failed. A recorded scenario that no longer loads is a failed verdict
     that says why."""
-    from rig.analysis import criteria
     from rig.scenario.wmr import ScenarioError, parse_scenario
     from telemetry.replay import last_message
 
