@@ -1,7 +1,9 @@
 """``rig report`` on arm recordings written here with the recorder's MCAP sink (no Zenoh,
 no loop): the figures against computations by hand on the same numbers, malformed joints
 payloads counted and skipped, the estimate where there is no truth, ``--robot`` and
-``--run``, and exit 2 with a message for what it cannot report."""
+``--run``, and exit 2 with a message for what it cannot report; on WMR lockstep runs
+recorded in process (``tests/rig/lockstep_recording.py``), the ``[[acceptance]]``
+verdicts against ``rig check``'s on the same scenario."""
 
 import json
 import math
@@ -538,6 +540,29 @@ def test_report_judges_the_recorded_criteria_as_rig_check_does(tmp_path, capsys,
     assert reported == checked
     passed = [p for _, p, _ in checked]
     assert passed == [True, True, False, False, True, False, False, True, True, True]  # met and missed, both
+
+
+def _tables(name: str, rows: list[dict]) -> str:
+    """``[[name]]`` tables of scalar fields, as TOML (JSON's strings and numbers are TOML's)."""
+    return "".join(f"[[{name}]]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in r.items()) + "\n" for r in rows)
+
+
+@pytest.mark.parametrize("check", ["estop", "overrun", "current-spike", "nan", "encoder-jump"])
+def test_report_passes_a_bundled_check_as_rig_check_does(tmp_path, capsys, monkeypatch, check):
+    """A bundled check, its fault and criteria moved from t = 3 s to 0.1 s of a 0.2 s run:
+    rig check passes it, and the report on its recording gives the same verdicts."""
+    import tomllib
+
+    with open(SCENARIOS / "checks" / f"{check}.toml", "rb") as f:
+        doc = tomllib.load(f)
+    ((fault,), accept) = doc["fault"], doc["acceptance"]
+    assert all(c["after_s"] == fault["t_start"] for c in accept)  # judged from the fault's start
+    faults, accept = [{**fault, "t_start": 0.1}], [{**c, "after_s": 0.1} for c in accept]
+    body = _tables("fault", faults) + _tables("acceptance", accept)
+    scenario = _scenario(tmp_path, f"{check}-short", f"checks/{check}.toml", 0.2, body)
+    rc, out, checked, reported = _judged(tmp_path, scenario, capsys, monkeypatch)
+    assert rc == 1 and out["faults"]  # the fault latched: exit 1 whatever the criteria
+    assert reported == checked and len(checked) == 1 + len(accept) and all(p for _, p, _ in checked)
 
 
 def test_a_missed_criterion_is_exit_1_with_a_fail_line_naming_it(tmp_path, capsys, monkeypatch):
