@@ -16,9 +16,11 @@ import subprocess
 import sys
 import time
 
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.telemetry import _control, _cpu_s, _elsewhere
 from rig.exits import EXIT_OK, EXIT_USAGE
+from rig.progress import Progress
+from rig.tables import stats_table
 from telemetry.session import free_endpoint
 
 #: the watchers' client side: a Chromium page on the dashboard and a Foxglove client on
@@ -134,10 +136,15 @@ def main(args) -> int:
         return EXIT_USAGE
     d, rounds = (5.0, 1) if args.quick else (10.0, 5)
     runs = {"off": [], "watched": [], "watched_browser": []}
-    for _ in range(rounds):
-        runs["off"].append(_control(d, True))
-        runs["watched"].append(_watched(d, browser=False))
-        runs["watched_browser"].append(_watched(d, browser=True))
+    with Progress(rounds * len(runs), "bench --dashboard") as progress:
+        for k in range(rounds):
+            for side, run in (
+                ("off", lambda: _control(d, True)),
+                ("watched", lambda: _watched(d, browser=False)),
+                ("watched_browser", lambda: _watched(d, browser=True)),
+            ):
+                with progress.item(f"round {k + 1} {side}"):
+                    runs[side].append(run())
     res = {"rounds": rounds, "seconds_per_run": d, "runs": runs}
     for side, rs in runs.items():
         res[side] = {
@@ -150,14 +157,11 @@ def main(args) -> int:
         off99, on99 = res["off"]["lateness_us"]["p99"], res[side]["lateness_us"]["p99"]
         res[side]["lateness_p99_within"] = on99 - off99 <= max(10.0, 0.1 * off99)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-dashboard", res))
         return EXIT_OK
     print(f"loop, medians of {rounds} alternating rounds of {d:g} s (loop on CPU 0, watchers on the other):")
-    for side in runs:
-        print(
-            f"  {side:15s}: lateness {res[side]['lateness_us']}, compute {res[side]['compute_us']}, "
-            f"missed {res[side]['missed']}"
-        )
+    groups = (("lateness_us", "lateness us"), ("compute_us", "compute us"))
+    print(stats_table("watchers", {side: res[side] for side in runs}, groups, (("missed", "missed"),)))
     for side in ("watched", "watched_browser"):
         w = res[side]
         print(

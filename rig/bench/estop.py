@@ -44,7 +44,7 @@ import numpy as np
 
 from controller.contract import ZERO_COMMAND
 from dashboards.hub import TelemetryHub
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.realtime import bare_loop
 from rig.exits import EXIT_FAILED, EXIT_OK
 from rig.robots.wmr.robot import prepare
@@ -292,9 +292,10 @@ LINES = (
 
 
 def report(r: dict) -> str:
+    skipped = ", ".join(f"{n} {why}" for why, n in r["skipped"].items()) or "none"
     out = [
         f"rig bench --estop: {r['scenario']} at {r['rate_hz']:g} Hz, real-time clock, threaded emulator; "
-        f"{r['timed']} e-stops timed (skipped: {r['skipped'] or 'none'}; {r['refused_rearms']} re-arms refused)"
+        f"{r['timed']} e-stops timed (skipped: {skipped}; {r['refused_rearms']} re-arms refused)"
     ]
     for k, what in LINES:
         f = r[k]
@@ -322,7 +323,7 @@ def main(args) -> int:
     r = measure(trials)
     r["bare"] = bare
     if args.json:
-        print(dumps(r))
+        print(jsonout.dumps("bench-estop", r))
     else:
         print(report(r))
     if not r["timed"]:

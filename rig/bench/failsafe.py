@@ -34,9 +34,10 @@ import time
 from pathlib import Path
 
 from drivers.bus_hardware import BusSettings
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.bench.hil import ROOT, control_args, emulate_args, free_port
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+from rig.progress import Progress
 from rig.scenario.wmr import SCENARIO_DIR
 
 SCENARIO = "robot-circle"
@@ -127,7 +128,7 @@ def trial(
             time.sleep(settle_s)  # it ended too: its drives stop, the robot comes to rest again
         emu.send_signal(signal.SIGINT)
         out, err = emu.communicate(timeout=START_TIMEOUT_S)
-        if emu.returncode != 0:
+        if emu.returncode != EXIT_INTERRUPTED:  # stopped by the SIGINT above, cleanly
             raise RuntimeError(f"rig emulate failed ({emu.returncode}): {err[-2000:]}")
         report = json.loads(out)
         report["killed_wall"] = killed
@@ -175,7 +176,11 @@ def run(trials: int, *, heartbeat_only: bool = False, rate_hz: float = RATE_HZ) 
         bounds["sync_ms"] = 1e3 * (s.sync_loss_periods + 1) * T
     with tempfile.TemporaryDirectory(prefix="afc-rig-failsafe-") as tmp:
         sc = scenario_file(Path(tmp), heartbeat_only=heartbeat_only)
-        results = [reaction(trial(sc, rate_hz)) for _ in range(trials)]
+        with Progress(trials, "bench --failsafe", unit="trial") as progress:
+            results = []
+            for k in range(trials):
+                with progress.item(f"trial {k + 1}"):
+                    results.append(reaction(trial(sc, rate_hz)))
     timed = [r for r in results if r is not None]
     return {
         "scenario": SCENARIO,
@@ -205,7 +210,7 @@ def run(trials: int, *, heartbeat_only: bool = False, rate_hz: float = RATE_HZ) 
 def main(args) -> int:
     res = run(args.trials, heartbeat_only=args.heartbeat_only)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-failsafe", res))
         return EXIT_OK if res["within_bound"] else EXIT_FAILED
     b = res["bounds_ms"]
     print(

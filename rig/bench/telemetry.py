@@ -26,10 +26,11 @@ from dataclasses import replace
 from controller.contract import Sample
 from controller.wmr.trajectories import Reference
 from drivers.interface import Command, Measurement
-from rig.analysis.results import dumps
+from rig import jsonout
 from rig.exits import EXIT_OK
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.wmr.telemetry import STATE, WmrRows
+from rig.tables import stats_table
 from telemetry.publisher import TelemetryPublisher
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 from telemetry.stats import LatencyHistogram
@@ -307,7 +308,7 @@ def main(args) -> int:
     res["latency"] = latency(min(d, 10.0))
     res["loop"] = loop_side_by_side(min(d, 10.0), rounds)
     if args.json:
-        print(dumps(res))
+        print(jsonout.dumps("bench-telemetry", res))
         return EXIT_OK
     print(f"raw put ({res['raw_put']['bytes']} B): {raw:,.0f}/s")
     p, r = res["publisher"], res["recorder"]
@@ -328,11 +329,9 @@ def main(args) -> int:
         f"loop, medians of {lo['rounds']} alternating rounds of {lo['seconds_per_run']:g} s"
         f"{' (loop pinned to CPU 0)' if lo['pinned'] else ''}:"
     )
-    for k in ("off", "on", "off_beside_hog"):
-        print(
-            f"  telemetry {k:14s}: lateness {lo[k]['lateness_us']}, compute {lo[k]['compute_us']}, "
-            f"missed {lo[k]['missed']}"
-        )
+    groups = (("lateness_us", "lateness us"), ("compute_us", "compute us"))
+    sides = {k: lo[k] for k in ("off", "on", "off_beside_hog")}
+    print(stats_table("telemetry", sides, groups, (("missed", "missed"),)))
     print(
         f"  publishing process {lo['on']['publisher_cpu_pct']:.1f} % of a core, recorder "
         f"{lo['on']['recorder_cpu_pct']:.1f} %"

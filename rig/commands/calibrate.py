@@ -38,8 +38,11 @@ from pathlib import Path
 from drivers.imu_mount import NO_MOUNT, ImuMount
 from drivers.sim.components.imu import G
 from drivers.sim.pendulum.plant import VirtualPendulum
-from rig.analysis.results import dumps
-from rig.exits import EXIT_FAILED, EXIT_OK
+from rig import jsonout
+from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from rig.jobs import Stopped, stopping
+from rig.progress import Progress
+from rig.scenario.schema import ScenarioError
 
 
 def capture_emulated(
@@ -59,10 +62,13 @@ def capture_emulated(
     return samples, rate, digits, rocked
 
 
-def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0, source=None) -> tuple[list, float]:
+def capture_mavlink(
+    device: str, seconds: float, *, start_timeout_s: float = 5.0, source=None, what: str = "capture"
+) -> tuple[list, float]:
     """(samples, rate) of an IMU on MAVLink over ``seconds`` of its own time stamps; the
     rate from those stamps. ``source``: the ``ImuConfig`` whose one source is read (the
-    scenario's ``[hardware.imu]``; None: the default, HIGHRES_IMU from system 1)."""
+    scenario's ``[hardware.imu]``; None: the default, HIGHRES_IMU from system 1). The
+    seconds captured are a progress on stderr (``rig.progress``, ``what`` naming it)."""
     from drivers.mavlink.link import ImuLink
 
     samples: list = []
@@ -70,9 +76,11 @@ def capture_mavlink(device: str, seconds: float, *, start_timeout_s: float = 5.0
         first = link.wait_first(start_timeout_s)
         samples.append(first)
         end = time.monotonic() + seconds + start_timeout_s
-        while samples[-1].t - first.t < seconds and time.monotonic() < end:
-            link.poll(time.monotonic(), samples)
-            time.sleep(0.002)
+        with Progress(seconds, f"rig calibrate tilt: {what}", unit="s") as progress:
+            while samples[-1].t - first.t < seconds and time.monotonic() < end:
+                link.poll(time.monotonic(), samples)
+                progress.advance_to(samples[-1].t - first.t)
+                time.sleep(0.002)
     samples = [s for s in samples if s.t - first.t < seconds]
     span = samples[-1].t - samples[0].t
     if len(samples) < 2 or span <= 0:
@@ -185,7 +193,17 @@ def stationary(samples, rate_hz: float) -> str | None:
 
 
 def main(args) -> int:
+    """SIGINT or SIGTERM during a capture stops it at once (``rig.jobs``): nothing is
+    printed but the stop, exit 130 or 143."""
+    try:
+        with stopping():
+            return _calibrate(args)
+    except Stopped as stop:
+        print(f"rig calibrate tilt: stopped by {stop.signal}; nothing estimated", file=sys.stderr)
+        return stop.exit
 
+
+def _calibrate(args) -> int:
     try:
         from dataclasses import replace
 
@@ -194,7 +212,7 @@ def main(args) -> int:
         rocked_s = args.rocked_seconds
         path = find(args.scenario) or (Path(args.scenario) if Path(args.scenario).is_file() else None)
         if path is None:  # a file that is there is loaded, so its own error names the field
-            raise ValueError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
+            raise ScenarioError(f'{args.scenario}: not a pendulum scenario (kind = "pendulum")')
         sc = load(path)
         imu = sc.sections["hardware"].imu  # [hardware.imu]: the source read, the mount applied
         if args.mavlink:
@@ -212,17 +230,21 @@ def main(args) -> int:
                     flush=True,
                 )
                 time.sleep(ROCK_PROMPT_S)
-                rocked, _ = capture_mavlink(args.mavlink, rocked_s, source=imu)
+                rocked, _ = capture_mavlink(args.mavlink, rocked_s, source=imu, what="rocked capture")
         else:
             cfg = sc.sections["emulator"]
             cfg = cfg if args.seed is None else replace(cfg, seed=args.seed)
             samples, rate, digits, rocked = capture_emulated(args.seconds, cfg, rocked_s, args.rock_deg, args.rock_hz)
             source = f"the emulated pendulum of {sc.name}"
         result = estimate(samples, rate, rocked, imu.mount, **digits)
-    except (TimeoutError, ValueError, OSError) as exc:  # ScenarioError is a ValueError
+    except ScenarioError as exc:  # a scenario that is not there, not a pendulum's or malformed: bad usage
+        print(f"rig calibrate tilt: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (TimeoutError, ValueError, OSError) as exc:
         print(f"rig calibrate tilt: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    print(
-        dumps({**result, "source": source}) if args.json else section(result, source), end="" if not args.json else "\n"
-    )
+    if args.json:
+        print(jsonout.dumps("calibrate-tilt", {**result, "source": source}))
+    else:
+        print(section(result, source), end="")
     return EXIT_OK

@@ -24,6 +24,7 @@ from telemetry.recorder import McapSink
 from telemetry.schemas import CONFIG
 from telemetry.session import key
 from tests.rig.lockstep_recording import NS, RUN, record_lockstep
+from tests.schemas import validate
 
 ROOT = Path(__file__).resolve().parents[2]
 TYPES = get_typestore(Stores.ROS2_HUMBLE)
@@ -113,6 +114,7 @@ def test_the_bag_is_rosbag2_mcap_with_cdr_and_says_the_run(wmr):
     assert int(meta["custom_data"]["afc_rig.t0_unix_ns"]) == RUN_START_NS
     assert meta["starting_time"]["nanoseconds_since_epoch"] == RUN_START_NS  # t = 0 is the first period
     assert summary["t0_unix_ns"] == RUN_START_NS and summary["skipped"]["messages"] == 0
+    validate(summary, "export-ros2")
 
 
 def test_wmr_odometry_joint_states_and_commands_are_the_recorded_state(wmr):

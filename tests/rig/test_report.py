@@ -465,6 +465,7 @@ def _judged(tmp_path, scenario: Path, capsys, monkeypatch, duration_s: float | N
     exit code, JSON and the two verdict lists as (criterion, passed, detail)."""
     from rig.commands.check import check_scenario
     from tests.rig.lockstep_recording import record_lockstep
+    from tests.schemas import validate
 
     _saved(monkeypatch, write=False)
     sc, verdicts, _ = check_scenario(str(scenario))
@@ -472,6 +473,7 @@ def _judged(tmp_path, scenario: Path, capsys, monkeypatch, duration_s: float | N
     record_lockstep(path, str(scenario), duration_s=duration_s or sc.run.duration_s)
     rc, out, err = _report(path, tmp_path, capsys=capsys)
     assert out is not None and "Traceback" not in err, err
+    validate(out, "report")  # criteria's shape as docs/schemas/report.schema.json says
     checked = [(v.criterion, v.passed, v.detail) for v in verdicts]
     reported = [(c["criterion"], c["passed"], c["detail"]) for c in out["criteria"]]
     return rc, out, checked, reported
