@@ -61,7 +61,7 @@ KEY_IDLE_S = 60.0  #: live consumers: a key silent this long gives its place to 
 #: what a consumer computes with, beyond ``seq`` and ``t``, by stream (``*pulse``: every
 #: pulse stream): field -> (lowest, highest, null allowed)
 RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    "config": {"rate_hz": (1e-9, MAX_RATE_HZ, True)},
+    "config": {"rate_hz": (1e-9, MAX_RATE_HZ, True), "periods": (0, MAX_SEQ, True)},
     "loop": {"t0_unix_ns": (0, MAX_SEQ, True)},
     "*pulse": {"lateness_us": (-1e12, 1e12, False), "compute_us": (-1e12, 1e12, False)},
 }

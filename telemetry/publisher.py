@@ -272,6 +272,7 @@ class TelemetryPublisher:
                         "profile": scenario.run.profile,
                         "clock": clock,
                         "rate_hz": scenario.run.rate_hz,
+                        "periods": loop.n_periods,
                         "document": redacted(scenario.document),
                         "namespace": self.run_key.namespace,
                         "robot": self.run_key.robot,

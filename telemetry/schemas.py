@@ -207,6 +207,13 @@ CONFIG = MessageType(
         Field("profile", "string", "fidelity profile"),
         Field("clock", "string", "realtime or lockstep"),
         Field("rate_hz", "number", "control rate, Hz"),
+        Field(
+            "periods",
+            "integer",
+            "the periods the run was to take (its duration in effect: --duration's or the scenario's); "
+            "0 or missing in older recordings",
+            optional=True,
+        ),
         Field("document", "object", "the scenario document as loaded (extends merged)"),
         Field("namespace", "string", "the key space's namespace the run publishes in", optional=True),
         Field("robot", "string", "the robot's name in the key space", optional=True),

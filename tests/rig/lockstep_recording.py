@@ -29,11 +29,13 @@ def record_lockstep(
     t0_unix_ns: int | None = None,
     estop_at: int | None = None,
     rearm_at: int | None = None,
+    periods: int | None | str = "loop",
 ):
     """Run ``scenario`` in lockstep for ``duration_s`` and record it to ``path``; the
     e-stop pressed at period ``estop_at`` and a re-arm asked at ``rearm_at`` (events);
-    the loop message's ``t0_unix_ns`` as given (a lockstep run's is None). The run's
-    result."""
+    the loop message's ``t0_unix_ns`` as given (a lockstep run's is None); the config's
+    ``periods`` as the publisher writes it (the loop's count, ``"loop"``), as given (a run
+    stopped before its end), or none (None: an older recording). The run's result."""
     kind, p = registry.find(scenario)
     sc = kind.load(p)
     layout = kind.layout(sc)
@@ -58,6 +60,8 @@ def record_lockstep(
         rate_hz=sc.run.rate_hz,
         document=sc.document,
     )
+    if periods is not None:
+        config["periods"] = loop.n_periods if periods == "loop" else periods
     write("config", 0, 0.0, CONFIG.encode({**config, "namespace": NS, "robot": robot, "run": run}))
     buf = bytearray(layout.ROW.size)
     events: list[int] = []

@@ -128,6 +128,7 @@ def test_a_run_published_over_loopback_arrives_whole():
         run,
     )
     assert got["config"][0]["document"]["run"]["rate_hz"] == 1000.0
+    assert got["config"][0]["periods"] == res.periods == 1000  # --duration's 1 s, not the scenario's
     assert [e["reason"] for e in got["events"]] == ["estop"]
     last = got["loop"][-1]
     assert last["periods"] == res.periods and last["dropped"] == 0
