@@ -410,6 +410,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="close the chunk and fsync at least this often (the most a crash loses)",
     )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
+    rc.add_argument(
+        "--no-foxglove-schemas",
+        dest="foxglove_schemas",
+        action="store_false",
+        help="record the rig's own streams only (default: also Foxglove's standard FrameTransform, PoseInFrame, "
+        "Log and SceneUpdate on <robot>/tf, pose, log, scene: telemetry.standard)",
+    )
     _intake_args(rc)
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.commands.record:main"))

@@ -8,9 +8,15 @@ the file as is. By default the recorder takes every run of its namespace
 Chunks are zstd-compressed and closed at least every ``flush_ms`` (then the file is
 flushed and fsynced): a SIGKILL or a power cut loses at most that window, and
 ``recover()`` turns the truncated or damaged file into a valid one, resynchronising
-past a corrupt chunk and saying what it lost. A message's log time is its own
-timestamp ``t`` (the run's clock, in ns) and its publish time the receive time (Unix
-ns). What ``telemetry.intake`` refuses (a payload that is not a valid message of its
+past a corrupt chunk and saying what it lost. A message's log time is Unix time: its
+run's t = 0 (``RunClock``: the loop stream's ``t0_unix_ns``; a lockstep run's wall-clock
+start, its run id's time) plus its own ``t``, so a recording lines up with a rosbag2 or
+PX4 log; its publish time is the receive time (Unix ns). Each file has one metadata
+record ``afc-rig.run`` per run (run, robot, namespace, start_unix_ns, clock). Beside
+the rig's streams, unless ``foxglove_schemas=False`` (``rig record
+--no-foxglove-schemas``), each run's Foxglove standard messages (``telemetry.standard``:
+FrameTransform, PoseInFrame, Log, SceneUpdate on ``<robot>/tf``, ``pose``, ``log``,
+``scene``, protobuf, with the same log times). What ``telemetry.intake`` refuses (a payload that is not a valid message of its
 stream, a time no log time can hold, a sequence number that goes back on its key, a key
 beyond the ``max_keys`` the recorder keeps state for...) is counted by why and by key
 (``Recorder.intake``) and not recorded.
@@ -29,7 +35,7 @@ import io
 import os
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,6 +47,8 @@ from mcap.writer import CompressionType, Writer
 from telemetry.intake import KEY_IDLE_S, MAX_KEYS, OTHER_KEYS, Intake
 from telemetry.recorders import encode_ack, new_recorder_id, received_key, recorder_key
 from telemetry.schemas import MESSAGE_TYPES
+from telemetry.session import RunKey, run_start_ns
+from telemetry.standard import Standard, StandardConfig, schema, topic
 
 LIBRARY = "afc-rig"
 
@@ -70,6 +78,46 @@ def _said(exc: OSError) -> str:
     return f"{full}: {text}" if full else text
 
 
+RUN_METADATA = "afc-rig.run"  #: the metadata record of each run in a file: run, robot, start_unix_ns, clock
+T0_WAIT_S = 0.5  #: how long a run's messages wait for its loop stream's t0 (then: its run id's start)
+MAX_HELD = 20_000  #: messages held at most, all runs together, waiting for their run's t0
+MAX_HELD_BYTES = 16 << 20  #: and their payloads' bytes at most
+MAX_RUNS = 1024  #: runs whose clocks the recorder keeps (the least recently seen go first)
+
+
+@dataclass
+class RunClock:
+    """Where one run's messages go on the Unix time line: log time = ``t0_ns`` + t.
+
+    ``t0_ns`` is the run's t = 0 in Unix ns: the ``loop`` stream's ``t0_unix_ns`` for a
+    real-time run; for a lockstep run (the loop stream says null) its wall-clock start,
+    the run id's time (``telemetry.session.run_start_ns``), or where the id says none the
+    first message's receive time less its ``t``. Until the run's first loop message the
+    run's messages are ``held``; past ``T0_WAIT_S`` they are written on ``fallback_ns``."""
+
+    ident: str  #: the run's keys but the stream (``<ns>/<robot>/<run>``)
+    run: RunKey | None
+    fallback_ns: int
+    t0_ns: int | None = None
+    clock: str = ""  #: the config's ``clock``, else realtime (a t0 on the loop stream) or lockstep
+    held: list = field(default_factory=list)
+    since: float = 0.0
+    standard: Standard | None = None  #: the run's standard messages (``telemetry.standard``), when written
+
+    def log_ns(self, t: float) -> int:
+        return (self.fallback_ns if self.t0_ns is None else self.t0_ns) + int(round(t * 1e9))
+
+    def metadata(self) -> dict[str, str]:
+        rk = self.run
+        return {
+            "run": rk.run if rk else "",
+            "robot": rk.robot if rk else "",
+            "namespace": rk.namespace if rk else "",
+            "start_unix_ns": str(self.fallback_ns if self.t0_ns is None else self.t0_ns),
+            "clock": self.clock or "unknown",
+        }
+
+
 class McapSink:
     """Writes messages to one MCAP file; ``flush()`` closes the chunk and fsyncs."""
 
@@ -84,6 +132,7 @@ class McapSink:
         self.w.add_metadata("afc-rig", metadata)
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
+        self.described: set[str] = set()  #: the runs whose ``afc-rig.run`` metadata this file has
         self.messages = 0
         self.opened = time.monotonic()
 
@@ -104,6 +153,30 @@ class McapSink:
             )
             cid = self.channels[key] = self.w.register_channel(key, "json", sid, meta)
         return cid
+
+    def standard_channel(self, clock: RunClock, name: str) -> int:
+        """The channel of one run's standard topic ``name`` (``telemetry.standard``):
+        topic ``<robot>/<name>``, protobuf, the foxglove-sdk's schema."""
+        rk = clock.run
+        robot = rk.robot if rk is not None else "unknown"
+        ident = f"{clock.ident}\0{name}"  # never a key (a key holds no NUL)
+        cid = self.channels.get(ident)
+        if cid is None:
+            sname, encoding, data = schema(name)
+            sid = self.schemas.get(sname)
+            if sid is None:
+                sid = self.schemas[sname] = self.w.register_schema(sname, encoding, data)
+            meta = {"robot": robot, "run": rk.run if rk else "", "namespace": rk.namespace if rk else ""}
+            cid = self.channels[ident] = self.w.register_channel(
+                topic(robot, name), encoding, sid, {**meta, "standard": "foxglove"}
+            )
+        return cid
+
+    def describe(self, clock: RunClock) -> None:
+        """The run's start and clock, once per file: metadata ``afc-rig.run``."""
+        if clock.ident not in self.described:
+            self.described.add(clock.ident)
+            self.w.add_metadata(RUN_METADATA, clock.metadata())
 
     def write(self, cid: int, seq: int, log_ns: int, publish_ns: int, payload: bytes) -> None:
         self.w.add_message(cid, log_time=log_ns, data=payload, publish_time=publish_ns, sequence=seq)
@@ -148,12 +221,27 @@ class Recorder:
         key_idle_s: float | None = KEY_IDLE_S,
         namespace: str | None = None,
         recorder_id: str | None = None,
+        foxglove_schemas: bool = True,
+        standard: StandardConfig | None = None,
+        t0_wait_s: float = T0_WAIT_S,
     ) -> None:
-        if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0:
+        if not flush_ms > 0 or rotate_mb < 0 or rotate_s < 0 or not t0_wait_s >= 0:
             raise RecorderError(
                 f"flush_ms {flush_ms!r} must be > 0, rotate_mb {rotate_mb!r} and rotate_s "
-                f"{rotate_s!r} >= 0 (0: never rotate)"
+                f"{rotate_s!r} >= 0 (0: never rotate), t0_wait_s {t0_wait_s!r} >= 0"
             )
+        if foxglove_schemas:
+            self.standard = StandardConfig() if standard is None else standard
+            try:
+                self.standard.check("recorder")
+            except ValueError as exc:
+                raise RecorderError(str(exc)) from None
+        else:
+            self.standard = None
+        self.t0_wait_s = t0_wait_s
+        self.clocks: OrderedDict[str, RunClock] = OrderedDict()  #: run -> its clock (at most MAX_RUNS)
+        self.held = self.held_bytes = 0  #: messages held (and their bytes), all runs together
+        self.standard_written = 0  #: Foxglove standard messages written (``telemetry.standard``)
         if key_expr is None:
             from telemetry.session import resolve_namespace, runs_expr
 
@@ -263,19 +351,81 @@ class Recorder:
             taken = self.intake.take(key_expr, payload, key_expr.rsplit("/", 1)[-1])
             if taken is None:
                 continue
+            clock = self._clock(taken, rx_ns)
             stream, msg = taken.stream, taken.msg
-            if self.sink is None:
-                self.sink = self._open()
-            if stream == "config":  # the run's scenario and parameters, as MCAP metadata too
-                self.sink.metadata(
-                    "config",
-                    {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v) for k, v in msg.items()},
-                )
-            log_ns = int(round(msg["t"] * 1e9))  # t within [0, MAX_LOG_S]: the intake checked it
-            self.sink.write(self.sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
-            self.recorded += 1
-            k = key_expr if key_expr in self.counts or len(self.counts) < self.max_keys else OTHER_KEYS
-            self.counts[k] = self.counts.get(k, 0) + 1
+            if stream == "config" and isinstance(msg.get("clock"), str):
+                clock.clock = msg["clock"]
+            if clock.t0_ns is None and stream == "loop":  # the run's t = 0: what it held goes first
+                t0 = msg.get("t0_unix_ns")
+                clock.t0_ns = t0 or clock.fallback_ns
+                clock.clock = clock.clock or ("realtime" if t0 else "lockstep")
+                self._release(clock)
+            if clock.t0_ns is None and self.t0_wait_s > 0:  # 0: no wait, written on the fallback at once
+                if not clock.held:
+                    clock.since = time.monotonic()
+                clock.held.append((key_expr, stream, msg, payload, rx_ns))
+                self.held += 1
+                self.held_bytes += len(payload)
+                continue
+            self._write(clock, key_expr, stream, msg, payload, rx_ns)
+        self._release_waited()
+
+    def _clock(self, taken, rx_ns: int) -> RunClock:
+        """The clock of ``taken``'s run (made at its first message)."""
+        ident = taken.key.rsplit("/", 1)[0]
+        clock = self.clocks.get(ident)
+        if clock is None:
+            rk = taken.run
+            start = run_start_ns(rk.run) if rk is not None else None
+            if start is None:
+                start = max(0, rx_ns - int(round(taken.msg["t"] * 1e9)))
+            clock = self.clocks[ident] = RunClock(ident, rk, start)
+            if self.standard is not None:
+                clock.standard = Standard(rk.robot if rk is not None else "unknown", self.standard)
+            while len(self.clocks) > MAX_RUNS:
+                _, old = self.clocks.popitem(last=False)
+                self._release(old)
+        else:
+            self.clocks.move_to_end(ident)
+        return clock
+
+    def _release(self, clock: RunClock) -> None:
+        """Write what ``clock``'s run held (on its t0, or on the fallback if it has none yet)."""
+        held, clock.held = clock.held, []
+        self.held -= len(held)
+        self.held_bytes -= sum(len(h[3]) for h in held)
+        for key_expr, stream, msg, payload, rx_ns in held:
+            self._write(clock, key_expr, stream, msg, payload, rx_ns)
+
+    def _release_waited(self, everything: bool = False) -> None:
+        """Write the held messages that waited ``t0_wait_s`` (all of them when the
+        recording ends; the oldest runs' first when more than ``MAX_HELD`` wait)."""
+        now = time.monotonic()
+        for clock in list(self.clocks.values()):  # least recently seen first
+            full = self.held > MAX_HELD or self.held_bytes > MAX_HELD_BYTES
+            if clock.held and (everything or full or now - clock.since >= self.t0_wait_s):
+                self._release(clock)
+
+    def _write(self, clock: RunClock, key_expr: str, stream: str, msg: dict, payload: bytes, rx_ns: int) -> None:
+        if self.sink is None:
+            self.sink = self._open()
+        sink = self.sink
+        if clock.t0_ns is not None:
+            sink.describe(clock)
+        if stream == "config":  # the run's scenario and parameters, as MCAP metadata too
+            sink.metadata(
+                "config",
+                {k: orjson.dumps(v).decode() if isinstance(v, (dict, list)) else str(v) for k, v in msg.items()},
+            )
+        log_ns = clock.log_ns(msg["t"])  # t within [0, MAX_LOG_S]: the intake checked it
+        sink.write(sink.channel(key_expr, stream), msg["seq"] & 0xFFFFFFFF, log_ns, rx_ns, payload)
+        self.recorded += 1
+        k = key_expr if key_expr in self.counts or len(self.counts) < self.max_keys else OTHER_KEYS
+        self.counts[k] = self.counts.get(k, 0) + 1
+        if clock.standard is not None:
+            for name, data in clock.standard.convert(stream, msg, log_ns):
+                sink.write(sink.standard_channel(clock, name), 0, log_ns, rx_ns, data)
+                self.standard_written += 1
 
     @property
     def malformed(self) -> dict[str, int]:
@@ -307,6 +457,10 @@ class Recorder:
                     break
             asked = self._take_asked()
             self._write_pending()
+            self._release_waited(everything=True)
+            if self.sink is not None:
+                for clock in self.clocks.values():  # runs that never said their t0: on the fallback
+                    self.sink.describe(clock)
             self._acknowledge(asked)  # the file is closed (and so flushed) next
         except OSError as exc:
             raise RecorderError(f"recording to {self.out} failed: {_said(exc)}") from None

@@ -50,18 +50,21 @@ def readable(path: str | Path, tmp_dir: Path):
 
 
 def messages(path: str | Path, key_expr: str | None = None, *, log_time_order: bool = False):
-    """(topic, log_time_ns, publish_time_ns, payload) of every message, in the file's
-    order (the order received), or in log-time order."""
+    """(topic, log_time_ns, publish_time_ns, payload) of every message of the rig's own
+    streams (JSON; not Foxglove's standard messages the recorder writes beside them,
+    ``telemetry.standard``), in the file's order (the order received), or in log-time
+    order."""
     want = zenoh.KeyExpr(key_expr) if key_expr else None
-    wanted: dict[str, bool] = {}  # per topic, decided once
+    wanted: dict[int, bool] = {}  # per channel, decided once
     with open(path, "rb") as f:
         for _, channel, msg in make_reader(f).iter_messages(log_time_order=log_time_order):
-            topic = channel.topic
-            ok = wanted.get(topic)
+            ok = wanted.get(channel.id)
             if ok is None:
-                ok = wanted[topic] = want is None or want.intersects(zenoh.KeyExpr(topic))
+                ok = wanted[channel.id] = channel.message_encoding == "json" and (
+                    want is None or want.intersects(zenoh.KeyExpr(channel.topic))
+                )
             if ok:
-                yield topic, msg.log_time, msg.publish_time, msg.data
+                yield channel.topic, msg.log_time, msg.publish_time, msg.data
 
 
 def replay(
@@ -268,16 +271,20 @@ def delivery_latency(path: str | Path, robot: str | None = None, run: str | None
     ``t0_unix_ns``) to the recorder's receive time (the MCAP publish time), in us: p50,
     p99, max and the count. None when the recording cannot say (a lockstep run)."""
     t0, lat = None, []
-    for _, stream, _, log_ns, rx_ns, payload in run_messages(path, None, robot, run):
+    for _, stream, _, _, rx_ns, payload in run_messages(path, None, robot, run):
+        mt = MESSAGE_TYPES.get(stream)
         if stream == "loop" and t0 is None:
             try:
                 t0 = LOOP.decode(payload)["t0_unix_ns"]
             except MalformedPayload:
                 continue
-        elif getattr(MESSAGE_TYPES.get(stream), "periodic", "") == "pulse":  # state, balance
-            lat.append((log_ns, rx_ns))
+        elif mt is not None and mt.periodic == "pulse":  # state, balance: the sample's own t, not the log time
+            try:
+                lat.append((int(round(mt.decode(payload)["t"] * 1e9)), rx_ns))
+            except (MalformedPayload, TypeError, ValueError, OverflowError):  # a time no clock holds
+                continue
     if not t0 or not lat:
         return None
-    us = (np.array([rx for _, rx in lat], dtype=np.int64) - t0 - np.array([lg for lg, _ in lat], dtype=np.int64)) / 1e3
+    us = (np.array([rx for _, rx in lat], dtype=np.int64) - t0 - np.array([t for t, _ in lat], dtype=np.int64)) / 1e3
     p50, p99 = np.percentile(us, [50, 99])
     return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(us.max()), "messages": len(us)}

@@ -63,6 +63,7 @@ CONNECT_VARIABLE = "RIG_CONNECT"
 COMMANDS = "@cmd"  #: the per-robot command chunk (verbatim: no wildcard matches it)
 LEGACY_RUN = ""  #: the run of a ``rig/<robot>/<stream>`` key (recordings made before run ids)
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
+_RUN_ID = re.compile(r"^(\d{8}T\d{6})\.(\d{3})Z-[0-9a-f]+$")
 _FORBIDDEN = "/*$?#"
 
 
@@ -135,6 +136,21 @@ def new_run_id(unix_ns: int | None = None) -> str:
     ns = time.time_ns() if unix_ns is None else unix_ns
     s, ms = divmod(ns // 1_000_000, 1000)
     return f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime(s))}.{ms:03d}Z-{secrets.token_hex(2)}"
+
+
+def run_start_ns(run: str) -> int | None:
+    """The UTC start time (Unix ns, to the ms) a run id made by ``new_run_id`` says; None
+    for any other id (a run of an older recording, one given by hand)."""
+    import calendar
+
+    m = _RUN_ID.match(run)
+    if m is None:
+        return None
+    try:
+        s = calendar.timegm(time.strptime(m.group(1), "%Y%m%dT%H%M%S"))
+    except ValueError:
+        return None
+    return (s * 1000 + int(m.group(2))) * 1_000_000
 
 
 @dataclass(frozen=True, order=True)

@@ -31,6 +31,7 @@ from rig.exits import EXIT_OK
 from rig.robots.pendulum.telemetry import PendulumRows
 from rig.robots.wmr.telemetry import STATE, WmrRows
 from telemetry.publisher import TelemetryPublisher
+from telemetry.schemas import LOOP
 from telemetry.session import free_endpoint, key, new_run_id, open_session, resolve_namespace
 from telemetry.stats import LatencyHistogram
 
@@ -127,13 +128,17 @@ def publisher_rate(n: int, robot: str = "wmr") -> dict:
     }
 
 
-def recorder_rate(n: int) -> dict:
+def recorder_rate(n: int, foxglove_schemas: bool = True) -> dict:
+    """The recorder's writing thread fed ``n`` state messages of one real-time run (its
+    loop message first: the run's t0), with or without Foxglove's standard messages."""
     from telemetry.recorder import Recorder
 
     with tempfile.TemporaryDirectory() as tmp, open_session(listen=free_endpoint()) as s:
-        rec = Recorder(s, tmp, "bench/none")
+        rec = Recorder(s, tmp, "bench/none", foxglove_schemas=foxglove_schemas)
         now = time.time_ns()
-        state = key(resolve_namespace(), "bench", new_run_id(), "state")
+        run = (resolve_namespace(), "bench", new_run_id())
+        rec.inbox.append((key(*run, "loop"), LOOP.encode(LOOP.blank(t0_unix_ns=now)), now))
+        state = key(*run, "state")
         for k in range(n):
             rec.inbox.append((state, _state_payload(k), now))
         t0 = time.perf_counter()
@@ -142,7 +147,7 @@ def recorder_rate(n: int) -> dict:
         dt = time.perf_counter() - t0
         rec.sink.close()
         rec.sink = None
-    return {"messages": n, "recorded": rec.recorded, "recorded_per_s": n / dt}
+    return {"messages": n, "recorded": rec.recorded, "recorded_per_s": n / dt, "standard": rec.standard_written}
 
 
 def latency(duration_s: float) -> dict:
@@ -301,6 +306,9 @@ def main(args) -> int:
         res["publisher_pendulum"]["sink_call_us"] / res["publisher"]["sink_call_us"]
     )
     res["recorder"] = recorder_rate(n)
+    res["recorder"]["ratio_to_no_foxglove_schemas"] = (
+        res["recorder"]["recorded_per_s"] / recorder_rate(n, foxglove_schemas=False)["recorded_per_s"]
+    )
     raw = res["raw_put"]["put_per_s"]
     res["publisher"]["ratio_to_raw_put"] = res["publisher"]["published_per_s"] / raw
     res["recorder"]["ratio_to_raw_put"] = res["recorder"]["recorded_per_s"] / raw
@@ -320,7 +328,10 @@ def main(args) -> int:
         f"publisher, the pendulum (balance + imu a period): {pp['published_per_s']:,.0f} messages/s, sink call "
         f"{pp['sink_call_us']:.2f} us ({pp['sink_call_ratio_to_wmr']:.2f} x the WMR's), dropped {pp['dropped']}"
     )
-    print(f"recorder: {r['recorded_per_s']:,.0f}/s ({r['ratio_to_raw_put']:.2f} x raw)")
+    print(
+        f"recorder: {r['recorded_per_s']:,.0f}/s ({r['ratio_to_raw_put']:.2f} x raw; "
+        f"{r['ratio_to_no_foxglove_schemas']:.2f} x without Foxglove's standard schemas)"
+    )
     lat = res["latency"]
     print(f"latency deadline -> subscriber: p50 {lat['p50_us']:.0f} us, p99 {lat['p99_us']:.0f} us")
     lo = res["loop"]

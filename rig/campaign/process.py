@@ -526,6 +526,8 @@ def _recording(folder: Path) -> tuple[list[Path], dict]:
             with open(f, "rb") as fh:
                 msgs = list(make_reader(fh, validate_crcs=True).iter_messages())
         for _, ch, m in msgs:
+            if ch.message_encoding != "json":  # Foxglove's standard messages beside the rig's (telemetry.standard)
+                continue
             stream = ch.topic.rsplit("/", 1)[-1]
             d = streams.setdefault(stream, {"n": 0, "last_t": None, "messages": []})
             d["n"] += 1

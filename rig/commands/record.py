@@ -45,6 +45,7 @@ def main(args) -> int:
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
                 namespace=None if args.key else ns,  # a key of its own: announced in its namespace
+                foxglove_schemas=getattr(args, "foxglove_schemas", True),
                 **bounds(args),
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -190,7 +190,8 @@ def test_the_recorder_under_a_flood_records_every_good_message_and_only_those(se
 
     pub_s, sub_s = sessions
     ns, max_keys = "t-flood-rec", 256
-    rec = Recorder(sub_s, tmp_path, f"{ns}/*/*/*", max_keys=max_keys, key_idle_s=3600.0)
+    # t0_wait_s=0: the flood's runs have no loop stream; their messages are written as they come, not held
+    rec = Recorder(sub_s, tmp_path, f"{ns}/*/*/*", max_keys=max_keys, key_idle_s=3600.0, t0_wait_s=0)
     thread = threading.Thread(target=rec.run)
     thread.start()
     try:
@@ -210,7 +211,11 @@ def test_the_recorder_under_a_flood_records_every_good_message_and_only_those(se
     _flat(r)
     with open(rec.files[0], "rb") as f:
         reader = make_reader(f, validate_crcs=True)
-        msgs = [(ch.topic, m.data) for _, ch, m in reader.iter_messages(log_time_order=False)]
+        msgs = [  # the rig's own messages (Foxglove's standard ones beside them: test_standard.py)
+            (ch.topic, m.data)
+            for _, ch, m in reader.iter_messages(log_time_order=False)
+            if ch.message_encoding == "json"
+        ]
     for k, payloads in r["runs"].items():
         assert [d for t, d in msgs if t == k] == payloads, k  # every good message, in order, as sent
     others = [t for t, _ in msgs if t not in r["runs"]]

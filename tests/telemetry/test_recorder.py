@@ -14,7 +14,7 @@ from rig.robots.wmr.telemetry import WmrRows
 from rig.scenario.wmr import load_scenario
 from telemetry.publisher import TelemetryPublisher
 from telemetry.recorder import Recorder, RecorderError, recover
-from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace
+from telemetry.session import free_endpoint, key, open_session, parse_key, resolve_namespace, run_start_ns
 
 from .collecting import Collecting
 from .processes import record_rig_control
@@ -27,9 +27,15 @@ def _is(topic, robot, stream=None):
 
 
 def read_all(path):
+    """(topic, schema encoding, sequence, log time, payload) of the rig's own messages (not
+    Foxglove's standard ones beside them: tests/telemetry/test_standard.py)."""
     with open(path, "rb") as f:
         r = make_reader(f, validate_crcs=True)
-        return [(ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data) for sch, ch, msg in r.iter_messages()]
+        return [
+            (ch.topic, sch.encoding, msg.sequence, msg.log_time, msg.data)
+            for sch, ch, msg in r.iter_messages()
+            if ch.message_encoding == "json"
+        ]
 
 
 @pytest.mark.realtime
@@ -41,7 +47,8 @@ def test_a_run_is_recorded_whole_and_malformed_payloads_are_skipped(tmp_path):
     msgs = read_all(rec.files[0])
     states = [m for m in msgs if _is(m[0], "rec-bot", "state")]
     assert [m[2] for m in states] == list(range(res.periods))  # every one, in order
-    assert states[100][3] == 100_000_000  # log time = the sample's own t, ns
+    start = run_start_ns(parse_key(states[0][0])[0].run)  # a lockstep run: its wall-clock start, the run id's
+    assert states[100][3] == start + 100_000_000  # log time = the run's Unix start + the sample's own t, ns
     assert {m[1] for m in msgs} == {"jsonschema"}
     assert any(_is(m[0], "rec-bot", "config") for m in msgs)
 
@@ -373,7 +380,8 @@ def test_rotation_by_age_splits_the_recording_and_loses_nothing(tmp_path):
     endpoint = free_endpoint()
     row = STATE.blank(enable=True)
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as rec_s:
-        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20, rotate_s=0.3)
+        # keys of before run ids, no loop stream: no t0 to wait for (t0_wait_s), written as they come
+        rec = Recorder(rec_s, tmp_path, "rig/**", flush_ms=20, rotate_s=0.3, t0_wait_s=0)
         worker = threading.Thread(target=rec.run)
         worker.start()
         pub = pub_s.publisher("rig/rot-bot/state")
@@ -439,9 +447,8 @@ def test_a_full_disk_ends_the_recorder_with_a_clear_error_and_a_recoverable_file
     assert errors and "No space left on device" in errors[0]
     monkeypatch.undo()
     r = recover(rec.files[0])
-    fixed, n = r.path, r.messages
-    seqs = [m[2] for m in read_all(fixed)]
-    assert n > 0 and seqs == list(range(n))  # what reached the disk before it filled
+    seqs = [m[2] for m in read_all(r.path)]  # the rig's own (r.messages counts the standard ones too)
+    assert r.messages >= len(seqs) > 0 and seqs == list(range(len(seqs)))  # what reached the disk before it filled
 
 
 RA, RB, RC = "20260101T000000.000Z-aaaa", "20260101T000001.000Z-bbbb", "20260101T000002.000Z-cccc"
@@ -563,7 +570,7 @@ def test_well_typed_but_impossible_messages_are_refused_and_counted_with_flat_st
     is recorded; the recorder's per-key state stays within max_keys."""
     from rig.robots.wmr.telemetry import STATE
 
-    rec = Recorder(_NoZenoh(), tmp_path / "rec", max_keys=100)
+    rec = Recorder(_NoZenoh(), tmp_path / "rec", max_keys=100, t0_wait_s=0)  # no loop stream: written at once
     good = key("t-flood", "bot", "20260101T000000.000Z-aaaa", "state")
 
     def put(k, **fields):

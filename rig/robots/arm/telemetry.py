@@ -8,10 +8,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.models.arm import ArmParams
 from rig.robots.arm.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
 from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
+from telemetry.standard import BASE, Frames, Link
+from telemetry.standard import register as register_frames
 
 JOINTS = MessageType(
     "afc_rig.Joints",
@@ -76,6 +79,19 @@ JOINTS = MessageType(
 )
 
 register(JOINTS)
+#: where Foxglove's 3D panel puts the arm (``telemetry.standard``): its base at world's
+#: origin, link 1 turned by q1 about z, link 2 by q2 at link 1's end (l1 of the emulated
+#: arm, ``ArmParams``); the pose and the path are link 2's origin (the elbow)
+register_frames(
+    Frames(
+        "joints",
+        links=(
+            Link(BASE, "link1", ("q1_true", "q1_est"), angle_ref="q1_ref"),
+            Link("link1", "link2", ("q2_true", "q2_est"), offset=ArmParams().l1, angle_ref="q2_ref"),
+        ),
+        pose_frame="link2",
+    )
+)
 
 
 @dataclass(frozen=True)

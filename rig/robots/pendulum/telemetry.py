@@ -13,6 +13,8 @@ from rig.robots.pendulum.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
 from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
+from telemetry.standard import BASE, Frames, Link
+from telemetry.standard import register as register_frames
 
 BALANCE = MessageType(
     "afc_rig.Balance",
@@ -94,6 +96,19 @@ IMU = MessageType(
 )
 
 register(BALANCE, IMU)
+#: where Foxglove's 3D panel puts the robot (``telemetry.standard``): the axle midpoint's
+#: pose on the floor, and the body tilted by theta3 about the axle (base_link's y)
+register_frames(
+    Frames(
+        "balance",
+        ("x_true", "x_est"),
+        ("y_true", "y_est"),
+        ("psi_true", "psi_est"),
+        x_ref="x_ref",
+        y_ref="y_ref",
+        links=(Link(BASE, "body", ("theta3_true", "theta3_est"), axis="y"),),
+    )
+)
 
 
 @dataclass(frozen=True)

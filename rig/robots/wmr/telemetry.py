@@ -15,6 +15,8 @@ from rig.robots.wmr.view import VIEW
 from telemetry.replay import column, stream_messages
 from telemetry.rows import NAN, TIMING, row_struct
 from telemetry.schemas import PULSE_FIELDS, Field, MessageType, numbers, register
+from telemetry.standard import Frames
+from telemetry.standard import register as register_frames
 
 STATE = MessageType(
     "afc_rig.State",
@@ -58,6 +60,10 @@ STATE = MessageType(
 )
 
 register(STATE)
+#: where Foxglove's 3D panel puts the robot (``telemetry.standard``): C's pose on the floor
+register_frames(
+    Frames("state", ("x_true", "x_est"), ("y_true", "y_est"), ("phi_true", "phi_est"), x_ref="x_ref", y_ref="y_ref")
+)
 
 
 @dataclass(frozen=True)
