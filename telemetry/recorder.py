@@ -7,19 +7,19 @@ the file as is. By default the recorder takes every run of its namespace
 (``telemetry.session.runs_expr``), each run on its own keys.
 Chunks are zstd-compressed and closed at least every ``flush_ms`` (then the file is
 flushed and fsynced): a SIGKILL or a power cut loses at most that window, and
-``recover()`` turns the truncated or damaged file into a valid one, resynchronising
-past a corrupt chunk and saying what it lost. A message's log time is Unix time: its
-run's t = 0 (``RunClock``: the loop stream's ``t0_unix_ns``; a lockstep run's wall-clock
-start, its run id's time) plus its own ``t``, so a recording lines up with a rosbag2 or
-PX4 log; its publish time is the receive time (Unix ns). Each file has one metadata
-record ``afc-rig.run`` per run (run, robot, namespace, start_unix_ns, clock). Beside
-the rig's streams, unless ``foxglove_schemas=False`` (``rig record
---no-foxglove-schemas``), each run's Foxglove standard messages (``telemetry.standard``:
-FrameTransform, PoseInFrame, Log, SceneUpdate on ``<robot>/tf``, ``pose``, ``log``,
-``scene``, protobuf, with the same log times). What ``telemetry.intake`` refuses (a payload that is not a valid message of its
-stream, a time no log time can hold, a sequence number that goes back on its key, a key
-beyond the ``max_keys`` the recorder keeps state for...) is counted by why and by key
-(``Recorder.intake``) and not recorded.
+``recover()`` turns the truncated or damaged file into a valid one, resynchronising past
+a corrupt chunk and saying what it lost. A message's log time is Unix time: its run's t
+= 0 (``RunClock``: the loop stream's ``t0_unix_ns``; a lockstep run's wall-clock start,
+its run id's time) plus its own ``t``, so a recording lines up with a rosbag2 or PX4
+log; its publish time is the receive time (Unix ns). Each file has one metadata record
+``afc-rig.run`` per run (run, robot, namespace, start_unix_ns, clock). Beside the rig's
+streams, unless ``foxglove_schemas=False`` (``rig record --no-foxglove-schemas``), each
+run's Foxglove standard messages (``telemetry.standard``: FrameTransform, PoseInFrame,
+Log, SceneUpdate on ``<robot>/tf``, ``pose``, ``log``, ``scene``, protobuf, with the
+same log times). What ``telemetry.intake`` refuses (a payload that is not a valid
+message of its stream, a time no log time can hold, a sequence number that goes back on
+its key, a key beyond the ``max_keys`` the recorder keeps state for...) is counted by
+why and by key (``Recorder.intake``) and not recorded.
 
 While it records, a recorder announces itself (``telemetry.recorders``): a liveliness
 token on ``<ns>/@recorder/<id>``, gone when ``run()`` ends or the process dies, and a
