@@ -561,6 +561,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="--operator: how long a forwarded command waits for the robot's reply (default 2 s: "
         "dashboards.foxglove.operator.COMMAND_TIMEOUT_S)",
     )
+    fx.add_argument(
+        "--no-foxglove-schemas",
+        dest="foxglove_schemas",
+        action="store_false",
+        help="bridge the rig's own streams only (default: also Foxglove's standard FrameTransform, PoseInFrame, "
+        "Log and SceneUpdate on <robot>/tf, pose, log, scene: telemetry.standard)",
+    )
     _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 

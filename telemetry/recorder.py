@@ -449,6 +449,8 @@ class Recorder:
             while not self._stop.wait(self.flush_s):
                 asked = self._take_asked()  # before the write: what came before a query is written
                 self._write_pending()
+                if asked:  # held ones too (waiting for their run's t0): the answer counts them
+                    self._release_waited(everything=True)
                 if self.sink is not None:
                     self.sink.flush()
                 self._acknowledge(asked)

@@ -11,12 +11,17 @@ second for clients that connect later; a switch is printed too. Messages of a ro
 older runs are counted (``other_runs``) and dropped. Each topic has its stream's JSON
 Schema (``telemetry.schemas``: the same schema the MCAP recorder writes). Payloads are
 forwarded as they arrived (JSON, not decoded and re-encoded), after the checks of
-``telemetry.intake`` (``FoxgloveBridge.intake``: a valid message of its stream, fields in
-range, the sequence rising on its key): what fails them is counted by why and by key and
-dropped. A channel lives as long as the bridge, so there are at most ``max_channels``: a
-robot or stream that would need one more is refused (``too many channels``). The log time
-is the receive time (Unix ns), as Foxglove expects of a live source; the layout plots
-against each message's own ``t``. The server binds to 127.0.0.1 unless told otherwise.
+``telemetry.intake`` (``FoxgloveBridge.intake``: a valid message of its stream, fields
+in range, the sequence rising on its key): what fails them is counted by why and by key
+and dropped. Beside them, unless ``foxglove_schemas=False`` (``rig foxglove
+--no-foxglove-schemas``), each robot's run in Foxglove's standard schemas
+(``telemetry.standard``, the recorder's same messages: FrameTransform on ``<robot>/tf``,
+PoseInFrame on ``<robot>/pose``, Log on ``<robot>/log``, the path's SceneUpdate on
+``<robot>/scene``; protobuf), stamped with the receive time. A channel lives as long as
+the bridge, so there are at most ``max_channels``: a robot or stream that would need one
+more is refused (``too many channels``). The log time is the receive time (Unix ns), as
+Foxglove expects of a live source; the layout plots against each message's own ``t``.
+The server binds to 127.0.0.1 unless told otherwise.
 
 Started with an operator identity (``operator``; ``rig foxglove --operator``), the bridge
 also forwards operator commands a Foxglove client publishes on ``<robot>/command`` and
@@ -36,6 +41,9 @@ import orjson
 from dashboards.foxglove.operator import COMMAND_TIMEOUT_S, MAX_PENDING, CommandRelay
 from telemetry.intake import KEY_IDLE_S, MAX_KEYS, Intake, bounds
 from telemetry.session import resolve_namespace, run_expr, runs_expr
+from telemetry.standard import Standard, StandardConfig
+from telemetry.standard import schema as standard_schema
+from telemetry.standard import topic as standard_topic
 
 RUN = "run"  #: the topic ``<robot>/run``: the run the bridge shows for that robot
 MAX_CHANNELS = 256  #: Foxglove channels a bridge opens at most (a robot takes its run's and one a stream)
@@ -77,16 +85,23 @@ class FoxgloveBridge:
         operator: str | None = None,
         command_timeout_s: float = COMMAND_TIMEOUT_S,
         max_pending: int = MAX_PENDING,
+        foxglove_schemas: bool = True,
+        standard: StandardConfig | None = None,
     ) -> None:
         import foxglove
         from foxglove.websocket import Capability
 
         if max_channels < 2:
             raise ValueError(f"max_channels {max_channels!r}: must be >= 2 (a robot's run and one stream)")
+        self.standard = (StandardConfig() if standard is None else standard) if foxglove_schemas else None
+        if self.standard is not None:
+            self.standard.check("rig foxglove")
+        self._standard: dict[str, Standard] = {}  #: robot -> its run's standard messages (``telemetry.standard``)
         self.intake = Intake(max_keys=max_keys, key_idle_s=key_idle_s)
         self.refused = self.intake.refused  #: by why (``telemetry.intake``; and ``too many channels``)
         self.max_channels = max_channels
         self._keys: dict[str, set] = {}  #: robot -> the keys of the run shown (their sequence state)
+        self._refused_topics: set[str] = set()  #: standard topics refused past max_channels (said once)
         self._foxglove = foxglove
         self.namespace = resolve_namespace(namespace)
         self.pinned_run = run
@@ -119,10 +134,20 @@ class FoxgloveBridge:
         session.subscriber(self.key_expr, self._on_sample)
 
     def _channel(self, name: str, mt=None):
-        """The channel of topic ``name``: its schema ``mt``'s (a ``MessageType``), or a
-        JSON Schema dict (None: ``RUN_SCHEMA``). Under the lock."""
+        """The channel of topic ``name``: its schema ``mt``'s (a ``MessageType``), a
+        JSON Schema dict (None: ``RUN_SCHEMA``), or a standard topic's name
+        (``telemetry.standard``: protobuf). Under the lock."""
         ch = self.channels.get(name)
         if ch is None:
+            if isinstance(mt, str):
+                sname, encoding, data = standard_schema(mt)
+                ch = self.channels[name] = self._foxglove.Channel(
+                    name,
+                    schema=self._foxglove.Schema(name=sname, encoding=encoding, data=data),
+                    message_encoding=encoding,
+                    context=self.context,
+                )
+                return ch
             if mt is None or isinstance(mt, dict):
                 js = mt or RUN_SCHEMA
                 schema = self._foxglove.Schema(name=js["title"], encoding="jsonschema", data=orjson.dumps(js))
@@ -150,7 +175,7 @@ class FoxgloveBridge:
             got = self._admit(key, payload)
         if got is None:
             return
-        ch, announce = got
+        ch, announce, standard = got
         if announce is not None:
             self._log_run(announce)
             if self.operator is not None and announce["switched_from"] is None:
@@ -162,11 +187,15 @@ class FoxgloveBridge:
                 file=sys.stderr,
                 flush=True,
             )
-        ch.log(payload, log_time=time.time_ns())
+        now = time.time_ns()
+        ch.log(payload, log_time=now)
+        for sch, data in standard:
+            sch.log(data, log_time=now)
 
     def _admit(self, key: str, payload: bytes):
-        """(the channel to forward on, the run to announce or None), or None: the message
-        is refused (counted) or of an older run (``other_runs``). Under the lock."""
+        """(the channel to forward on, the run to announce or None, the standard messages
+        to log with their channels), or None: the message is refused (counted) or of an
+        older run (``other_runs``). Under the lock."""
         taken = self.intake.decode(key, payload)
         if taken is None:
             return None
@@ -204,7 +233,27 @@ class FoxgloveBridge:
         self._keys.setdefault(rk.robot, set()).add(key)
         ch = self._channel(name, taken.mt)
         self.forwarded += 1
-        return ch, announce
+        return ch, announce, self._standard_messages(rk.robot, taken, announce is not None)
+
+    def _standard_messages(self, robot: str, taken, new_run: bool) -> list:
+        """The run's Foxglove standard messages of this one, stamped with the receive time
+        (as the rig's on a live bridge), with their channels (``<robot>/tf``...); none
+        past ``max_channels`` (counted once per topic). Under the lock."""
+        if self.standard is None:
+            return []
+        conv = self._standard.get(robot)
+        if conv is None or new_run:  # a new run: its path starts again
+            conv = self._standard[robot] = Standard(robot, self.standard)
+        out = []
+        for name, data in conv.convert(taken.stream, taken.msg, time.time_ns()):
+            t = standard_topic(robot, name)
+            if t not in self.channels and len(self.channels) >= self.max_channels:
+                if t not in self._refused_topics:
+                    self._refused_topics.add(t)
+                    self.intake.refuse(t, "too many channels")
+                continue
+            out.append((self._channel(t, name), data))
+        return out
 
     def _log_run(self, info: dict) -> None:
         with self.lock:
@@ -263,6 +312,7 @@ def main(args) -> int:
             host=args.host,
             port=args.port,
             operator=operator,
+            foxglove_schemas=getattr(args, "foxglove_schemas", True),
             **bounds(args, "max_channels", "command_timeout_s"),
         )
         try:

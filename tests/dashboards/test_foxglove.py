@@ -42,7 +42,7 @@ def test_a_websocket_client_receives_the_newest_run_on_stable_topics():
     endpoint = free_endpoint()
     port = int(free_endpoint().rsplit(":", 1)[1])
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as bridge_s:
-        bridge = FoxgloveBridge(bridge_s, namespace="t-fx", port=port)
+        bridge = FoxgloveBridge(bridge_s, namespace="t-fx", port=port, foxglove_schemas=False)  # the rig's own
         try:
             old, new = (pub_s.publisher(key("t-fx", "fx-bot", run, "state")) for run in (OLD, NEW))
             elsewhere = pub_s.publisher(key("t-fx-other", "fx-bot", "20270101T000000.000Z-cccc", "state"))
@@ -284,3 +284,76 @@ def test_a_bridge_without_an_operator_identity_forwards_no_command(tmp_path):
         assert loop.wd.latched is None and not loop.wd.estop.pressed
     assert bridge.commands.refused == {"no operator identity": 2} and bridge.commands.forwarded == {}
     assert server.served == {} and not [e for e in out.get("result").events if e["event"] == "command"]
+
+
+@pytest.mark.realtime
+def test_the_bridge_publishes_the_runs_pose_and_events_in_foxglove_schemas():
+    """A pendulum's balance messages and a fault event: a WebSocket client decodes
+    fx-pend/pose (foxglove.PoseInFrame) and fx-pend/log (foxglove.Log) with protobuf from
+    the schemas the bridge advertises; the pose is the estimate each message says, the
+    fault an ERROR naming its reason."""
+    import base64
+
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+    from websockets.sync.client import connect
+
+    from rig.robots.pendulum.telemetry import BALANCE
+    from telemetry.schemas import EVENT
+
+    endpoint = free_endpoint()
+    port = int(free_endpoint().rsplit(":", 1)[1])
+    run = "20261218T000000.000Z-abcd"
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as bridge_s:
+        bridge = FoxgloveBridge(bridge_s, namespace="t-fxs", port=port)
+        try:
+            bal, ev = (pub_s.publisher(key("t-fxs", "fx-pend", run, s)) for s in ("balance", "events"))
+            while not (bal.matching_status.matching and ev.matching_status.matching):
+                time.sleep(0.01)
+            rows = [
+                BALANCE.blank(seq=k, t=k * 0.05, x_est=0.1 * k, y_est=-0.05 * k, x_true=None, y_true=None)
+                for k in range(30)
+            ]
+            bal.put(BALANCE.encode(rows[0]))  # the channels appear with it
+            with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                chans: dict = {}
+                while not {"fx-pend/pose", "fx-pend/tf", "fx-pend/scene"} <= set(chans):
+                    chans.update({c["topic"]: c for c in _recv_json(ws, "advertise")["channels"]})
+                bal.put(BALANCE.encode(rows[1]))
+                ev.put(EVENT.encode(EVENT.blank(seq=0, t=0.06, kind="fault", reason="stale", detail="3 periods")))
+                while "fx-pend/log" not in chans:
+                    chans.update({c["topic"]: c for c in _recv_json(ws, "advertise")["channels"]})
+                subs = {1: "fx-pend/pose", 2: "fx-pend/log"}
+                ws.send(
+                    json.dumps(
+                        {
+                            "op": "subscribe",
+                            "subscriptions": [{"id": i, "channelId": chans[t]["id"]} for i, t in subs.items()],
+                        }
+                    )
+                )
+                time.sleep(0.3)
+                for r in rows[2:]:
+                    bal.put(BALANCE.encode(r))
+                ev.put(EVENT.encode(EVENT.blank(seq=1, t=1.6, kind="fault", reason="nan", detail="NaN reading")))
+                decode = {}
+                for i, t in subs.items():
+                    c = chans[t]
+                    assert c["encoding"] == "protobuf" and c["schemaEncoding"] == "protobuf"
+                    schema = Schema(id=i, name=c["schemaName"], encoding="protobuf", data=base64.b64decode(c["schema"]))
+                    decode[i] = DecoderFactory().decoder_for("protobuf", schema)
+                assert (chans["fx-pend/pose"]["schemaName"], chans["fx-pend/log"]["schemaName"]) == (
+                    "foxglove.PoseInFrame",
+                    "foxglove.Log",
+                )
+                poses, logs = [], []
+                end = time.monotonic() + 10
+                while (len(poses) < len(rows) - 2 or not logs) and time.monotonic() < end:
+                    frame = ws.recv(timeout=end - time.monotonic())
+                    if isinstance(frame, bytes) and frame[0] == 0x01:  # MessageData
+                        sub_id, _ = struct.unpack_from("<IQ", frame, 1)
+                        (poses if sub_id == 1 else logs).append(decode[sub_id](frame[13:]))
+        finally:
+            bridge.close()
+    assert [(p.pose.position.x, p.pose.position.y) for p in poses] == [(r["x_est"], r["y_est"]) for r in rows[2:]]
+    assert [(lg.level, lg.name, lg.message) for lg in logs] == [(4, "fx-pend", "fault: nan: NaN reading")]

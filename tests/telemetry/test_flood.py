@@ -277,7 +277,15 @@ def test_the_foxglove_bridge_under_a_flood_forwards_every_good_message_with_boun
     pub_s, sub_s = sessions
     ns, max_channels = "t-flood-fx", 16
     port = int(free_endpoint().rsplit(":", 1)[1])
-    bridge = FoxgloveBridge(sub_s, namespace=ns, port=port, max_channels=max_channels, max_keys=256, key_idle_s=3600.0)
+    bridge = FoxgloveBridge(  # the rig's own streams: their channels are what the refusals below count
+        sub_s,
+        namespace=ns,
+        port=port,
+        max_channels=max_channels,
+        max_keys=256,
+        key_idle_s=3600.0,
+        foxglove_schemas=False,
+    )
     got: list[bytes] = []
     try:
         with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
