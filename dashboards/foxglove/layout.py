@@ -10,11 +10,14 @@ builds one from a view in a file (a run's config carries its view). A test check
 committed files are what this builds, that every message path names a field of the
 rig's schemas and every topic one the bridge serves. The topics are the bridge's stable
 ``<robot>/<stream>`` (``dashboards.foxglove.bridge.topic``: the run it follows,
-whichever that is), ``<robot>/run`` (which run that is, in a panel) and the operator's
-``<robot>/command`` and ``<robot>/command_reply`` (``dashboards.foxglove.operator``). Time plots use
+whichever that is), ``<robot>/run`` (which run that is, in a panel), the operator's
+``<robot>/command`` and ``<robot>/command_reply`` (``dashboards.foxglove.operator``),
+and the standard ``<robot>/tf``, ``pose``, ``log`` and ``scene`` (``telemetry.standard``:
+the 3D panel, following base_link in world, and the Log panel). Time plots use
 each message's own ``t`` as the x axis (log time is the receive time on a live bridge).
-An MCAP recording keeps the Zenoh keys, ``<ns>/<robot>/<run>/<stream>``: for these
-layouts, ``rig replay`` it with ``rig foxglove`` running.
+An MCAP recording keeps the Zenoh keys, ``<ns>/<robot>/<run>/<stream>``, for the rig's
+streams: for the plots, ``rig replay`` it with ``rig foxglove`` running; its standard
+topics are the bridge's, so the 3D and Log panels show a recording opened as it is.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ import foxglove.layouts as fl
 
 from dashboards.foxglove.bridge import RUN, topic
 from dashboards.foxglove.operator import COMMAND, COMMAND_TOPIC, REPLY_TOPIC
+from telemetry.standard import BASE, FRAMES, WORLD
+from telemetry.standard import topic as standard_topic
 from telemetry.view import View
 
 HERE = Path(__file__).resolve().parent  #: where the committed layouts are
@@ -137,10 +142,35 @@ def _operator_panels(robot: str):
     return _split("column", _split("row", estop, rearm), replies)
 
 
+def _standard_panels(robot: str, pulse: str) -> tuple:
+    """The robot in Foxglove's standard schemas (``telemetry.standard``): a 3D panel
+    following base_link in world, its frames (``<robot>/tf``), pose and path scene, where
+    the kind places its robot (its ``Frames``); and the Log panel of its events."""
+    log = fl.LogPanel(
+        title="faults and events (foxglove.Log: errors are faults)",
+        config=fl.LogConfig(topic_to_render=standard_topic(robot, "log"), show_name=True),
+    )
+    if pulse not in FRAMES:
+        return (log,)
+    three_d = fl.ThreeDeePanel(
+        title="the robot: its frames, pose and path (grey: reference)",
+        config=fl.ThreeDeeConfig(
+            fixed_frame=WORLD,
+            follow_tf=BASE,
+            follow_mode="follow-position",
+            topics={
+                standard_topic(robot, "scene"): fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                standard_topic(robot, "pose"): fl.BaseRendererPoseTopicSettings(visible=True, type="axis"),
+            },
+        ),
+    )
+    return three_d, log
+
+
 def build(view: View, robot: str) -> fl.Layout:
     """A kind's layout from its view (``telemetry.view``): the panels every robot has
     (motors, the run shown and its configuration, the event log, the operator's e-stop and
-    re-arm buttons with the replies), then the view's plots
+    re-arm buttons with the replies), the 3D and Log panels, then the view's plots
     three to a row, then the lateness of each period (from the pulse stream) and the
     run's."""
     plots = [
@@ -154,7 +184,7 @@ def build(view: View, robot: str) -> fl.Layout:
     panels = [*plots, per_period, lat]
     rows = [_split("row", *panels[i : i + 3]) for i in range(0, len(panels), 3)]
     top = _split("row", status, config, event_log, _operator_panels(robot))
-    return fl.Layout(content=_split("column", top, *rows))
+    return fl.Layout(content=_split("column", top, _split("row", *_standard_panels(robot, view.pulse)), *rows))
 
 
 def render(view: View, robot: str) -> str:

@@ -17,6 +17,8 @@ from rig.robots.registry import KINDS
 from rig.robots.wmr.telemetry import STATE
 from telemetry.schemas import MESSAGE_TYPES
 from telemetry.session import free_endpoint, key, open_session
+from telemetry.standard import TOPICS as STANDARD_TOPICS
+from telemetry.standard import topic as standard_topic
 
 
 def _recv_json(ws, op, timeout=10.0):
@@ -118,24 +120,35 @@ def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, str
     # every topic the layout names is one the bridge serves: <robot>/<stream>, <robot>/run and
     # the operator's (the buttons publish on <robot>/command; the replies on <robot>/command_reply)
     served = {topic(kind, s) for s in (*MESSAGE_TYPES, RUN, COMMAND_TOPIC, REPLY_TOPIC)}
-    topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path)": "([^".]+)"', text))
-    assert f"{kind}/run" in topics and topics <= served, topics - served
+    served |= {standard_topic(kind, n) for n in STANDARD_TOPICS}  # telemetry.standard's
+    topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path|topicToRender)": "([^".]+)"', text))
+    three_d = [p["config"] for p in _panels(json.loads(text), "ThreeDee")]
+    assert len(three_d) == 1 and three_d[0]["followTf"] == "base_link" and three_d[0]["fixedFrame"] == "world"
+    topics |= set(three_d[0]["topics"])
+    assert {f"{kind}/run", f"{kind}/log", f"{kind}/scene", f"{kind}/pose"} <= topics and topics <= served, (
+        topics - served
+    )
     buttons = list(_publish_panels(json.loads(text)))
     assert [(b["topicName"], b["datatype"]) for b in buttons] == [(f"{kind}/command", COMMAND.name)] * 2
     # what each button publishes is a command the bridge forwards
     assert [parse(b["value"].encode())["command"] for b in buttons] == ["estop", "rearm"]
 
 
-def _publish_panels(node):
-    """The configs of a layout's Publish panels."""
+def _panels(node, panel_type: str):
+    """A layout's panels of one type."""
     if isinstance(node, dict):
-        if node.get("panelType") == "Publish":
-            yield node["config"]
+        if node.get("panelType") == panel_type:
+            yield node
         for v in node.values():
-            yield from _publish_panels(v)
+            yield from _panels(v, panel_type)
     elif isinstance(node, list):
         for v in node:
-            yield from _publish_panels(v)
+            yield from _panels(v, panel_type)
+
+
+def _publish_panels(node):
+    """The configs of a layout's Publish panels."""
+    return (p["config"] for p in _panels(node, "Publish"))
 
 
 # ---------------------------------------------------------------- operator commands from Foxglove
