@@ -240,6 +240,7 @@ class Recorder:
             self.standard = None
         self.t0_wait_s = t0_wait_s
         self.clocks: OrderedDict[str, RunClock] = OrderedDict()  #: run -> its clock (at most MAX_RUNS)
+        self._last_clock: tuple[str, RunClock] | None = None  #: the last message's key and its run's clock
         self.held = self.held_bytes = 0  #: messages held (and their bytes), all runs together
         self.standard_written = 0  #: Foxglove standard messages written (``telemetry.standard``)
         if key_expr is None:
@@ -372,6 +373,9 @@ class Recorder:
 
     def _clock(self, taken, rx_ns: int) -> RunClock:
         """The clock of ``taken``'s run (made at its first message)."""
+        last = self._last_clock
+        if last is not None and last[0] == taken.key:  # most messages: the same key as the one before
+            return last[1]
         ident = taken.key.rsplit("/", 1)[0]
         clock = self.clocks.get(ident)
         if clock is None:
@@ -387,6 +391,7 @@ class Recorder:
                 self._release(old)
         else:
             self.clocks.move_to_end(ident)
+        self._last_clock = (taken.key, clock)
         return clock
 
     def _release(self, clock: RunClock) -> None:

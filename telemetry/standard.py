@@ -13,13 +13,15 @@ Per run of a robot (``Standard``), on the topics ``<robot>/<name>`` (``TOPICS``)
   message is ``kind: reason: detail``, the name the robot;
 * ``scene``: ``foxglove.SceneUpdate``, one entity ``path`` in world with two line strips,
   the reference path and the actual one, at ``path_rate_hz`` of the run's time and at
-  most ``path_points`` points each (past that, every other point is dropped: the whole
-  path, coarser).
+  most ``path_points`` points each (a point a pose; past that, every other point is
+  dropped and a point kept every second pose from then on: the whole path, evenly
+  coarser).
 
-The tf and pose messages follow the pulse stream at ``pose_rate_hz`` of the run's time
-(not every period: the 3D panel draws at the screen's rate, and the rig's own streams
-keep every period). Where a field has a truth and an estimate, the truth is used when
-the message has it (the emulator's), else the estimate, as the run's own tracking does.
+The tf and pose messages follow the pulse stream at ``pose_rate_hz`` of the run's time,
+the first period at or after each point of the grid k / ``pose_rate_hz`` (not every
+period: the 3D panel draws at the screen's rate, and the rig's own streams keep every
+period). Where a field has a truth and an estimate, the truth is used when the message
+has it (the emulator's), else the estimate, as the run's own tracking does.
 
 A kind says what of its pulse stream places it (``Frames``, registered beside its
 message types: ``register``); nothing here names a kind. The messages are encoded with
@@ -49,6 +51,7 @@ LEVELS = {
     "rearm refused": "Warning",
     "telemetry reconnected": "Warning",
 }
+_SLACK = 1e-6  #: of a grid step: a period's t that is a grid point in decimal is one in binary too
 _RGBA = {"reference": (0.6, 0.6, 0.6, 1.0), "actual": (0.1, 0.5, 1.0, 1.0)}
 
 
@@ -105,9 +108,9 @@ class StandardConfig:
     """How often and how much of the standard messages (the recorder's and the bridge's
     defaults; ``check`` says what is wrong)."""
 
-    pose_rate_hz: float = 50.0  #: tf and pose messages per second of the run's time
+    pose_rate_hz: float = 20.0  #: tf and pose messages per second of the run's time
     path_rate_hz: float = 2.0  #: path scenes per second of the run's time
-    path_points: int = 2000  #: points per line at most (then halved)
+    path_points: int = 1000  #: points per line at most (then halved)
 
     def check(self, where: str = "foxglove schemas") -> None:
         for name in ("pose_rate_hz", "path_rate_hz"):
@@ -160,9 +163,11 @@ class Standard:
 
     robot: str
     config: StandardConfig = field(default_factory=StandardConfig)
-    next_pose_t: float = -math.inf
-    next_path_t: float = -math.inf
-    path: dict = field(default_factory=lambda: {"reference": [], "actual": []})
+    next_pose: float = -math.inf  #: the next pose's index on the grid k / pose_rate_hz of the run's time
+    next_path: float = -math.inf  #: the next scene's, on k / path_rate_hz
+    path: dict = field(default_factory=lambda: {"reference": [], "actual": []})  #: foxglove Point3s per line
+    stride: dict = field(default_factory=lambda: {"reference": 1, "actual": 1})
+    poses_seen: dict = field(default_factory=lambda: {"reference": 0, "actual": 0})
 
     def __post_init__(self) -> None:
         import foxglove.messages as fm
@@ -182,16 +187,21 @@ class Standard:
     def convert(self, stream: str, msg: dict, stamp_ns: int) -> list[tuple[str, bytes]]:
         if stream == "events":
             return [("log", self.log(msg, stamp_ns))]
+        t, cfg = msg["t"], self.config
+        pose_k = math.floor(t * cfg.pose_rate_hz + _SLACK)  # the grid's last point at or before t
+        path_k = math.floor(t * cfg.path_rate_hz + _SLACK)
+        if pose_k < self.next_pose and path_k < self.next_path:  # most periods: nothing due (kept cheap)
+            return []
         frames = FRAMES.get(stream)
         if frames is None:
             return []
-        t, out = msg["t"], []
-        if t >= self.next_pose_t:
-            self.next_pose_t = t + 1.0 / self.config.pose_rate_hz
-            poses = self.poses(frames, msg)
-            for parent, child, origin, q in self.transforms(frames, msg):
+        out = []
+        if pose_k >= self.next_pose:
+            self.next_pose = pose_k + 1
+            transforms = self.transforms(frames, msg)
+            for parent, child, origin, q in transforms:
                 out.append(("tf", self.frame_transform(parent, child, origin, q, stamp_ns)))
-            origin, q = poses[frames.pose_frame]
+            origin, q = self.chain(transforms)[frames.pose_frame]
             out.append(
                 (
                     "pose",
@@ -206,8 +216,8 @@ class Standard:
             ref = self.reference(frames, msg)
             if ref is not None:
                 self._grow("reference", ref)
-        if t >= self.next_path_t:
-            self.next_path_t = t + 1.0 / self.config.path_rate_hz
+        if path_k >= self.next_path:
+            self.next_path = path_k + 1
             out.append(("scene", self.scene(stamp_ns)))
         return out
 
@@ -224,11 +234,19 @@ class Standard:
     @classmethod
     def poses(cls, frames: Frames, msg: dict) -> dict[str, tuple[tuple, tuple]]:
         """frame -> (its origin in world, its rotation in world)."""
-        poses: dict[str, tuple[tuple, tuple]] = {WORLD: ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))}
-        for parent, child, origin, q in cls.transforms(frames, msg):
+        return cls.chain(cls.transforms(frames, msg))
+
+    @staticmethod
+    def chain(transforms) -> dict[str, tuple[tuple, tuple]]:
+        """The frames' poses in world from their transforms (parents first)."""
+        poses: dict[str, tuple[tuple, tuple]] = {}
+        for parent, child, origin, q in transforms:
+            if parent == WORLD:
+                poses[child] = (origin, q)
+                continue
             p_origin, p_q = poses[parent]
             moved = _rotate(p_q, origin)
-            poses[child] = (tuple(a + b for a, b in zip(p_origin, moved)), _mul(p_q, q))
+            poses[child] = ((p_origin[0] + moved[0], p_origin[1] + moved[1], p_origin[2] + moved[2]), _mul(p_q, q))
         return poses
 
     @classmethod
@@ -268,10 +286,15 @@ class Standard:
         ).encode()
 
     def _grow(self, which: str, point: tuple) -> None:
-        pts = self.path[which]
-        pts.append(point)
-        if len(pts) > self.config.path_points:
-            del pts[1::2]  # the whole path, coarser; the first point stays
+        """Add a pose's point to a line, every ``stride``-th pose: past ``path_points``
+        every other point goes and the stride doubles (the whole path, evenly coarser)."""
+        if self.poses_seen[which] % self.stride[which] == 0:
+            pts = self.path[which]
+            pts.append(self.fm.Point3(x=point[0], y=point[1], z=point[2]))  # made once, drawn at every scene
+            if len(pts) > self.config.path_points:
+                del pts[1::2]  # the first point stays
+                self.stride[which] *= 2
+        self.poses_seen[which] += 1
 
     def scene(self, stamp_ns: int) -> bytes:
         fm = self.fm
@@ -280,7 +303,7 @@ class Standard:
                 type=fm.LinePrimitiveLineType.LineStrip,
                 thickness=2.0,
                 scale_invariant=True,
-                points=[fm.Point3(x=p[0], y=p[1], z=p[2]) for p in pts],
+                points=pts,
                 color=fm.Color(r=_RGBA[which][0], g=_RGBA[which][1], b=_RGBA[which][2], a=_RGBA[which][3]),
             )
             for which, pts in self.path.items()

@@ -337,15 +337,18 @@ def test_the_bridge_publishes_the_runs_pose_and_events_in_foxglove_schemas():
                 while "fx-pend/log" not in chans:
                     chans.update({c["topic"]: c for c in _recv_json(ws, "advertise")["channels"]})
                 subs = {1: "fx-pend/pose", 2: "fx-pend/log"}
-                ws.send(
-                    json.dumps(
-                        {
-                            "op": "subscribe",
-                            "subscriptions": [{"id": i, "channelId": chans[t]["id"]} for i, t in subs.items()],
-                        }
-                    )
-                )
-                time.sleep(0.3)
+                request = [{"id": i, "channelId": chans[t]["id"]} for i, t in subs.items()]
+                while True:  # foxglove-sdk may advertise a channel before it takes subscriptions to it
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": request}))
+                    quiet, again = time.monotonic() + 0.3, False
+                    while time.monotonic() < quiet and not again:
+                        try:
+                            frame = ws.recv(timeout=quiet - time.monotonic())
+                        except TimeoutError:
+                            break
+                        again = isinstance(frame, str) and "Unknown channel" in frame
+                    if not again:
+                        break
                 for r in rows[2:]:
                     bal.put(BALANCE.encode(r))
                 ev.put(EVENT.encode(EVENT.blank(seq=1, t=1.6, kind="fault", reason="nan", detail="NaN reading")))
@@ -368,5 +371,9 @@ def test_the_bridge_publishes_the_runs_pose_and_events_in_foxglove_schemas():
                         (poses if sub_id == 1 else logs).append(decode[sub_id](frame[13:]))
         finally:
             bridge.close()
-    assert [(p.pose.position.x, p.pose.position.y) for p in poses] == [(r["x_est"], r["y_est"]) for r in rows[2:]]
-    assert [(lg.level, lg.name, lg.message) for lg in logs] == [(4, "fx-pend", "fault: nan: NaN reading")]
+    # from the subscription on (the first two may still be on their way when it is made)
+    assert len(rows) - 2 <= len(poses) <= len(rows)
+    tail = rows[len(rows) - len(poses) :]
+    assert [(p.pose.position.x, p.pose.position.y) for p in poses] == [(r["x_est"], r["y_est"]) for r in tail]
+    assert [(lg.level, lg.name, lg.message) for lg in logs][-1] == (4, "fx-pend", "fault: nan: NaN reading")
+    assert {lg.level for lg in logs} == {4} and len(logs) <= 2

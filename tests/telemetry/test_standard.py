@@ -162,6 +162,8 @@ def test_pose_transforms_logs_and_path_are_the_runs_in_foxglove_schemas(tmp_path
     ref, actual = (list(line.points) for line in last.lines)
     assert 2 <= len(ref) <= 8 and len(actual) == len(ref)  # bounded: halved past path_points
     assert (ref[0].x, ref[0].y) == (0.0, 0.0)  # the first point stays
+    steps = [b.x - a.x for a, b in zip(actual, actual[1:])]
+    assert max(steps) - min(steps) < 1e-9  # evenly coarser: a point every stride-th pose, the stride doubled
     pose_at = {round(p.pose.position.x, 12): p for _, p in poses}
     for pt in actual:  # the actual path is made of the poses published
         assert round(pt.x, 12) in pose_at
