@@ -181,9 +181,9 @@ class TelemetryPublisher:
         if self.wait_when_full and ring.queued() >= ring.slots:
             ring.wait_for_room(5.0)  # a dead worker: drop after all rather than hang
         self._pack(ring.buf, ring.offset(ring.head), sample)
-        ring.commit()
-        if self._t0_pending:
+        if self._t0_pending:  # before the row is seen: the loop message that follows it says t0
             self._stamp_t0()
+        ring.commit()
 
     def _stamp_t0(self) -> None:
         """Once, at the first sample of a real-time run: the wall-clock time of its t = 0

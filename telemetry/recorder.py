@@ -356,9 +356,9 @@ class Recorder:
             stream, msg = taken.stream, taken.msg
             if stream == "config" and isinstance(msg.get("clock"), str):
                 clock.clock = msg["clock"]
-            if clock.t0_ns is None and stream == "loop":  # the run's t = 0: what it held goes first
-                t0 = msg.get("t0_unix_ns")
-                clock.t0_ns = t0 or clock.fallback_ns
+            t0 = msg.get("t0_unix_ns") if stream == "loop" else None
+            if clock.t0_ns is None and stream == "loop" and (t0 or clock.clock != "realtime"):
+                clock.t0_ns = t0 or clock.fallback_ns  # the run's t = 0: what it held goes first
                 clock.clock = clock.clock or ("realtime" if t0 else "lockstep")
                 self._release(clock)
             if clock.t0_ns is None and self.t0_wait_s > 0:  # 0: no wait, written on the fallback at once

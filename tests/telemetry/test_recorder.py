@@ -361,6 +361,11 @@ def test_a_real_time_run_through_a_router_is_recorded_whole_and_reports_the_same
         seqs = [m[2] for m in msgs if _is(m[0], "rt-bot", stream)]
         assert sorted(seqs) == list(range(len(seqs))), stream  # none missing (read in log-time order)
     assert len([m for m in msgs if _is(m[0], "rt-bot", "state")]) == run["periods"]
+    # log times are Unix time: the run's t0_unix_ns + t (the config, published before the
+    # run starts, may have waited past t0_wait_s and gone on the run id's start)
+    t0 = json.loads(next(m[4] for m in msgs if _is(m[0], "rt-bot", "loop")))["t0_unix_ns"]
+    timed = [m for m in msgs if not _is(m[0], "rt-bot", "config")]
+    assert t0 and all(m[3] == t0 + round(json.loads(m[4])["t"] * 1e9) for m in timed)
     # exit 1 when the run latched a fault (on this shared machine a real-time run may: a
     # deadline, a stale reading), else 0; the faults the report lists are the run's own
     rc = main(["report", str(path), "--out", str(tmp_path / "report"), "--json"])

@@ -213,3 +213,31 @@ def test_a_bad_standard_configuration_is_refused_with_its_field():
 
 def test_the_standard_topics_are_no_streams_of_the_rig():
     assert not set(TOPICS) & set(MESSAGE_TYPES)
+
+
+def test_rig_record_and_rig_foxglove_take_no_foxglove_schemas():
+    from rig.cli import build_parser
+
+    p = build_parser()
+    for command in ("record", "foxglove"):
+        assert p.parse_args([command]).foxglove_schemas is True
+        assert p.parse_args([command, "--no-foxglove-schemas"]).foxglove_schemas is False
+
+
+def test_a_real_time_runs_loop_message_without_t0_is_not_taken_for_lockstep(tmp_path):
+    """A real-time run (its config says so) whose first loop message has no t0 yet: its
+    messages wait for the loop message that has it."""
+    rec = Recorder(_NoZenoh(), tmp_path / "rec")
+    now = time.time_ns()
+    k_ = lambda s: key(NS, ROBOT, RUN, s)  # noqa: E731
+    rec.inbox.append((k_("config"), CONFIG.encode(CONFIG.blank(clock="realtime", rate_hz=100.0)), now))
+    rec.inbox.append((k_("loop"), LOOP.encode(LOOP.blank(seq=0, t=0.0, t0_unix_ns=None)), now))
+    rows = [_balance(k, False) for k in range(5)]
+    for r in rows:
+        rec.inbox.append((k_("balance"), BALANCE.encode(r), now))
+    rec.inbox.append((k_("loop"), LOOP.encode(LOOP.blank(seq=1, t=0.05, t0_unix_ns=T0)), now))
+    rec.stop()
+    rec.run()
+    with open(rec.files[0], "rb") as f:
+        logs = [m.log_time for _, ch, m in make_reader(f).iter_messages() if ch.topic.endswith("/balance")]
+    assert logs == [T0 + round(r["t"] * 1e9) for r in rows]
