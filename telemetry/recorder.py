@@ -243,6 +243,7 @@ class Recorder:
         self._last_clock: tuple[str, RunClock] | None = None  #: the last message's key and its run's clock
         self.held = self.held_bytes = 0  #: messages held (and their bytes), all runs together
         self.standard_written = 0  #: Foxglove standard messages written (``telemetry.standard``)
+        self.standard_failed = 0  #: rig messages no standard message could be made of (counted, skipped)
         if key_expr is None:
             from telemetry.session import resolve_namespace, runs_expr
 
@@ -428,7 +429,12 @@ class Recorder:
         k = key_expr if key_expr in self.counts or len(self.counts) < self.max_keys else OTHER_KEYS
         self.counts[k] = self.counts.get(k, 0) + 1
         if clock.standard is not None:
-            for name, data in clock.standard.convert(stream, msg, log_ns):
+            try:
+                standard = clock.standard.convert(stream, msg, log_ns)
+            except (ValueError, TypeError, OverflowError, KeyError):  # never a reason to stop recording
+                self.standard_failed += 1
+                return
+            for name, data in standard:
                 sink.write(sink.standard_channel(clock, name), 0, log_ns, rx_ns, data)
                 self.standard_written += 1
 

@@ -252,11 +252,13 @@ class Standard:
     @classmethod
     def reference(cls, frames: Frames, msg: dict) -> tuple | None:
         """The reference's point of ``pose_frame`` in world: the planar reference, or the
-        links turned by their reference angles; None where the kind has none."""
+        links turned by their reference angles; None where the kind has none or the
+        message has no number for it (a NaN is published as null)."""
+        names = (frames.x_ref, frames.y_ref) if frames.x_ref else tuple(k.angle_ref for k in frames.links)
+        if not any(names) or any(msg.get(n) is None for n in names if n):
+            return None
         if frames.x_ref:
             return (float(msg[frames.x_ref]), float(msg[frames.y_ref]), 0.0)
-        if not any(link.angle_ref for link in frames.links):
-            return None
         refd = Frames(
             frames.stream,
             links=tuple(Link(k.parent, k.child, (k.angle_ref,), k.axis, k.offset) for k in frames.links),

@@ -102,6 +102,7 @@ class FoxgloveBridge:
         self.max_channels = max_channels
         self._keys: dict[str, set] = {}  #: robot -> the keys of the run shown (their sequence state)
         self._refused_topics: set[str] = set()  #: standard topics refused past max_channels (said once)
+        self.standard_failed = 0  #: messages no standard message could be made of (counted, forwarded all the same)
         self._foxglove = foxglove
         self.namespace = resolve_namespace(namespace)
         self.pinned_run = run
@@ -245,7 +246,12 @@ class FoxgloveBridge:
         if conv is None or new_run:  # a new run: its path starts again
             conv = self._standard[robot] = Standard(robot, self.standard)
         out = []
-        for name, data in conv.convert(taken.stream, taken.msg, time.time_ns()):
+        try:
+            made = conv.convert(taken.stream, taken.msg, time.time_ns())
+        except (ValueError, TypeError, OverflowError, KeyError):  # the rig's message still goes out
+            self.standard_failed += 1
+            return out
+        for name, data in made:
             t = standard_topic(robot, name)
             if t not in self.channels and len(self.channels) >= self.max_channels:
                 if t not in self._refused_topics:

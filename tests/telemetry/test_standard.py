@@ -241,3 +241,13 @@ def test_a_real_time_runs_loop_message_without_t0_is_not_taken_for_lockstep(tmp_
     with open(rec.files[0], "rb") as f:
         logs = [m.log_time for _, ch, m in make_reader(f).iter_messages() if ch.topic.endswith("/balance")]
     assert logs == [T0 + round(r["t"] * 1e9) for r in rows]
+
+
+def test_a_message_with_nan_references_and_estimates_still_places_the_robot():
+    """NaN is published as null: no reference point then, and a frame with no number at
+    all sits at 0 (nothing raises)."""
+    s = Standard("pend")
+    m = {**_balance(3, truth=False), "x_ref": None, "x_est": None}
+    out = dict(s.convert("balance", m, 1))
+    assert {"tf", "pose", "scene"} <= set(out) and s.path["reference"] == []
+    assert s.poses(FRAMES["balance"], m)["base_link"][0][0] == 0.0
