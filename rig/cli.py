@@ -70,6 +70,36 @@ def _positive_hz(text: str) -> float:
     return value
 
 
+def _foxglove_schema_args(p: argparse.ArgumentParser) -> None:
+    """Foxglove's standard messages beside the rig's streams (``telemetry.standard``):
+    whether, and how often and how much (``StandardConfig``'s fields; its defaults)."""
+    p.add_argument(
+        "--no-foxglove-schemas",
+        dest="foxglove_schemas",
+        action="store_false",
+        help="the rig's own streams only (default: also Foxglove's standard FrameTransform, PoseInFrame, Log and "
+        "SceneUpdate on <robot>/tf, pose, log, scene: telemetry.standard)",
+    )
+    p.add_argument(
+        "--foxglove-pose-hz",
+        dest="pose_rate_hz",
+        type=_positive_hz,
+        help="tf and pose messages per second of the run's time (default 20: telemetry.standard.StandardConfig)",
+    )
+    p.add_argument(
+        "--foxglove-path-hz",
+        dest="path_rate_hz",
+        type=_positive_hz,
+        help="path scenes per second of the run's time (default 2)",
+    )
+    p.add_argument(
+        "--foxglove-path-points",
+        dest="path_points",
+        type=_positive_int,
+        help="points per path line at most, then halved (default 1000; at least 2)",
+    )
+
+
 def _telemetry_args(p: argparse.ArgumentParser, default: bool = False) -> None:
     if default:
         p.add_argument(
@@ -410,13 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="close the chunk and fsync at least this often (the most a crash loses)",
     )
     rc.add_argument("--duration", type=_positive_seconds, help="stop after this long (default: until a signal)")
-    rc.add_argument(
-        "--no-foxglove-schemas",
-        dest="foxglove_schemas",
-        action="store_false",
-        help="record the rig's own streams only (default: also Foxglove's standard FrameTransform, PoseInFrame, "
-        "Log and SceneUpdate on <robot>/tf, pose, log, scene: telemetry.standard)",
-    )
+    _foxglove_schema_args(rc)
     _intake_args(rc)
     _session_args(rc)
     rc.set_defaults(func=_lazy("rig.commands.record:main"))
@@ -561,13 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="--operator: how long a forwarded command waits for the robot's reply (default 2 s: "
         "dashboards.foxglove.operator.COMMAND_TIMEOUT_S)",
     )
-    fx.add_argument(
-        "--no-foxglove-schemas",
-        dest="foxglove_schemas",
-        action="store_false",
-        help="bridge the rig's own streams only (default: also Foxglove's standard FrameTransform, PoseInFrame, "
-        "Log and SceneUpdate on <robot>/tf, pose, log, scene: telemetry.standard)",
-    )
+    _foxglove_schema_args(fx)
     _intake_args(fx)
     fx.set_defaults(func=_lazy("rig.commands.foxglove:main"))
 

@@ -121,6 +121,18 @@ class StandardConfig:
             raise ValueError(f"{where}: path_points {self.path_points!r}: must be an integer >= 2")
 
 
+def from_args(args) -> StandardConfig | None:
+    """The configuration a command line asks for (``--no-foxglove-schemas``: None; the
+    ``--foxglove-*`` options given, the rest the defaults); ``ValueError`` naming the
+    option's field and value if it is not one."""
+    if not getattr(args, "foxglove_schemas", True):
+        return None
+    given = {k: getattr(args, k, None) for k in ("pose_rate_hz", "path_rate_hz", "path_points")}
+    cfg = StandardConfig(**{k: v for k, v in given.items() if v is not None})
+    cfg.check("--foxglove-* options")
+    return cfg
+
+
 # ------------------------------------------------------------------ small geometry
 def _quat(axis: str, a: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of a turn by ``a`` about ``axis``."""

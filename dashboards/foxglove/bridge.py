@@ -41,7 +41,7 @@ import orjson
 from dashboards.foxglove.operator import COMMAND_TIMEOUT_S, MAX_PENDING, CommandRelay
 from telemetry.intake import KEY_IDLE_S, MAX_KEYS, Intake, bounds
 from telemetry.session import resolve_namespace, run_expr, runs_expr
-from telemetry.standard import Standard, StandardConfig
+from telemetry.standard import Standard, StandardConfig, from_args
 from telemetry.standard import schema as standard_schema
 from telemetry.standard import topic as standard_topic
 
@@ -284,6 +284,11 @@ def main(args) -> int:
     from telemetry.commands import USER_VARIABLE, identity
     from telemetry.session import open_session, resolve_connect
 
+    try:
+        standard = from_args(args)
+    except ValueError as exc:
+        print(f"rig foxglove: {exc}", file=sys.stderr)
+        return 2  # a usage error (rig.exits.EXIT_USAGE)
     operator = identity() if args.operator else None
     if operator is not None:
         import os
@@ -318,7 +323,8 @@ def main(args) -> int:
             host=args.host,
             port=args.port,
             operator=operator,
-            foxglove_schemas=getattr(args, "foxglove_schemas", True),
+            foxglove_schemas=standard is not None,
+            standard=standard,
             **bounds(args, "max_channels", "command_timeout_s"),
         )
         try:

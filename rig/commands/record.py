@@ -11,6 +11,7 @@ import sys
 
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
+from telemetry.standard import from_args
 
 
 def main(args) -> int:
@@ -32,6 +33,11 @@ def main(args) -> int:
     from telemetry.intake import bounds
     from telemetry.session import open_session, resolve_connect, resolve_namespace, run_expr, runs_expr
 
+    try:
+        standard = from_args(args)
+    except ValueError as exc:
+        print(f"rig record: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     ns = resolve_namespace(args.namespace)
     key = args.key or (run_expr(ns, "*", args.run) if args.run else runs_expr(ns))
     try:
@@ -45,7 +51,8 @@ def main(args) -> int:
                 rotate_s=args.rotate_s,
                 metadata={"namespace": ns},
                 namespace=None if args.key else ns,  # a key of its own: announced in its namespace
-                foxglove_schemas=getattr(args, "foxglove_schemas", True),
+                foxglove_schemas=standard is not None,
+                standard=standard,
                 **bounds(args),
             )
             old = {s: signal.signal(s, lambda *_: rec.stop()) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -215,13 +215,20 @@ def test_the_standard_topics_are_no_streams_of_the_rig():
     assert not set(TOPICS) & set(MESSAGE_TYPES)
 
 
-def test_rig_record_and_rig_foxglove_take_no_foxglove_schemas():
-    from rig.cli import build_parser
+def test_rig_record_and_rig_foxglove_take_the_standard_configuration(capsys):
+    from rig.cli import build_parser, main
+    from telemetry.standard import from_args
 
     p = build_parser()
     for command in ("record", "foxglove"):
-        assert p.parse_args([command]).foxglove_schemas is True
-        assert p.parse_args([command, "--no-foxglove-schemas"]).foxglove_schemas is False
+        assert from_args(p.parse_args([command])) == StandardConfig()
+        assert from_args(p.parse_args([command, "--no-foxglove-schemas"])) is None
+        args = p.parse_args(
+            [command, "--foxglove-pose-hz", "5", "--foxglove-path-hz", "0.5", "--foxglove-path-points", "9"]
+        )
+        assert from_args(args) == StandardConfig(pose_rate_hz=5.0, path_rate_hz=0.5, path_points=9)
+        assert main([command, "--foxglove-path-points", "1"]) == 2  # refused before any session opens
+        assert f"rig {command}: --foxglove-* options: path_points 1: must be an integer >= 2" in capsys.readouterr().err
 
 
 def test_a_real_time_runs_loop_message_without_t0_is_not_taken_for_lockstep(tmp_path):
