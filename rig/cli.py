@@ -96,7 +96,7 @@ def _foxglove_schema_args(p: argparse.ArgumentParser) -> None:
         "--foxglove-path-points",
         dest="path_points",
         type=_positive_int,
-        help="points per path line at most, then halved (default 1000; at least 2)",
+        help="points per path line at most, then halved (default 500; at least 2)",
     )
 
 

@@ -110,7 +110,7 @@ class StandardConfig:
 
     pose_rate_hz: float = 20.0  #: tf and pose messages per second of the run's time
     path_rate_hz: float = 2.0  #: path scenes per second of the run's time
-    path_points: int = 1000  #: points per line at most (then halved)
+    path_points: int = 500  #: points per line at most (then halved)
 
     def check(self, where: str = "foxglove schemas") -> None:
         for name in ("pose_rate_hz", "path_rate_hz"):
@@ -177,6 +177,7 @@ class Standard:
     config: StandardConfig = field(default_factory=StandardConfig)
     next_pose: float = -math.inf  #: the next pose's index on the grid k / pose_rate_hz of the run's time
     next_path: float = -math.inf  #: the next scene's, on k / path_rate_hz
+    due_t: float = -math.inf  #: the run's time before which neither is due
     path: dict = field(default_factory=lambda: {"reference": [], "actual": []})  #: foxglove Point3s per line
     stride: dict = field(default_factory=lambda: {"reference": 1, "actual": 1})
     poses_seen: dict = field(default_factory=lambda: {"reference": 0, "actual": 0})
@@ -199,14 +200,15 @@ class Standard:
     def convert(self, stream: str, msg: dict, stamp_ns: int) -> list[tuple[str, bytes]]:
         if stream == "events":
             return [("log", self.log(msg, stamp_ns))]
-        t, cfg = msg["t"], self.config
-        pose_k = math.floor(t * cfg.pose_rate_hz + _SLACK)  # the grid's last point at or before t
-        path_k = math.floor(t * cfg.path_rate_hz + _SLACK)
-        if pose_k < self.next_pose and path_k < self.next_path:  # most periods: nothing due (kept cheap)
+        t = msg["t"]
+        if t < self.due_t:  # most periods: nothing due (one comparison)
             return []
         frames = FRAMES.get(stream)
         if frames is None:
             return []
+        cfg = self.config
+        pose_k = math.floor(t * cfg.pose_rate_hz + _SLACK)  # the grid's last point at or before t
+        path_k = math.floor(t * cfg.path_rate_hz + _SLACK)
         out = []
         if pose_k >= self.next_pose:
             self.next_pose = pose_k + 1
@@ -231,6 +233,7 @@ class Standard:
         if path_k >= self.next_path:
             self.next_path = path_k + 1
             out.append(("scene", self.scene(stamp_ns)))
+        self.due_t = min((self.next_pose - _SLACK) / cfg.pose_rate_hz, (self.next_path - _SLACK) / cfg.path_rate_hz)
         return out
 
     # -------------------------------------------------------------- the pieces
