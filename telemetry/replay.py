@@ -49,18 +49,21 @@ def readable(path: str | Path, tmp_dir: Path):
 
 
 def messages(path: str | Path, key_expr: str | None = None, *, log_time_order: bool = False):
-    """(topic, log_time_ns, publish_time_ns, payload) of every message, in the file's
-    order (the order received), or in log-time order."""
+    """(topic, log_time_ns, publish_time_ns, payload) of every message of the rig's own
+    streams (JSON; not Foxglove's standard messages the recorder writes beside them,
+    ``telemetry.standard``), in the file's order (the order received), or in log-time
+    order."""
     want = zenoh.KeyExpr(key_expr) if key_expr else None
-    wanted: dict[str, bool] = {}  # per topic, decided once
+    wanted: dict[int, bool] = {}  # per channel, decided once
     with open(path, "rb") as f:
         for _, channel, msg in make_reader(f).iter_messages(log_time_order=log_time_order):
-            topic = channel.topic
-            ok = wanted.get(topic)
+            ok = wanted.get(channel.id)
             if ok is None:
-                ok = wanted[topic] = want is None or want.intersects(zenoh.KeyExpr(topic))
+                ok = wanted[channel.id] = channel.message_encoding == "json" and (
+                    want is None or want.intersects(zenoh.KeyExpr(channel.topic))
+                )
             if ok:
-                yield topic, msg.log_time, msg.publish_time, msg.data
+                yield channel.topic, msg.log_time, msg.publish_time, msg.data
 
 
 def replay(
@@ -73,13 +76,15 @@ def replay(
     namespace: str | None = None,
     stop=lambda: False,
     intake: Intake | None = None,
+    max_gap_s: float = 1.0,
 ) -> int:
     """Republish a recording on its own keys (``key_expr`` selects among them), or in
     ``namespace`` (each run keeps its robot, run id and streams). A recording made
     before run ids (``rig/<robot>/<stream>``) goes to ``namespace`` (default: the
     resolved one, ``RIG_NAMESPACE`` or the default) under a run id made from its first
-    message's time. ``speed`` scales the original spacing of the messages (log times);
-    ``None`` publishes as fast as possible. ``loop``: each pass after the first is a new
+    message's time. ``speed`` scales the original spacing of the messages (log times:
+    Unix time), a silence longer than ``max_gap_s`` (between the runs a recorder kept
+    over a day) cut to it; ``None`` publishes as fast as possible. ``loop``: each pass after the first is a new
     run of each robot (a new run id: its sequence numbers start again, which on the same
     keys every consumer would refuse). What ``intake`` (default: a new one) refuses is
     skipped, and counted there. Returns the number of messages published."""
@@ -115,6 +120,7 @@ def replay(
     passes = 0
     while True:
         t_first = wall0 = None
+        latest = 0  #: the latest log time published so far, ns
         for topic, log_ns, rx_ns, payload in messages(path, key_expr):
             if stop():
                 return n
@@ -122,7 +128,10 @@ def replay(
                 continue
             if speed is not None:
                 if t_first is None:
-                    t_first, wall0 = log_ns, time.perf_counter()
+                    t_first, wall0, latest = log_ns, time.perf_counter(), log_ns
+                if log_ns - latest > max_gap_s * 1e9:  # a silence: cut to max_gap_s
+                    t_first += log_ns - latest - round(max_gap_s * 1e9)
+                latest = max(latest, log_ns)
                 delay = (log_ns - t_first) * 1e-9 / speed - (time.perf_counter() - wall0)
                 if delay > 0:
                     time.sleep(delay)
@@ -287,16 +296,20 @@ def delivery_latency(path: str | Path, robot: str | None = None, run: str | None
     ``t0_unix_ns``) to the recorder's receive time (the MCAP publish time), in us: p50,
     p99, max and the count. None when the recording cannot say (a lockstep run)."""
     t0, lat = None, []
-    for _, stream, _, log_ns, rx_ns, payload in run_messages(path, None, robot, run):
+    for _, stream, _, _, rx_ns, payload in run_messages(path, None, robot, run):
+        mt = MESSAGE_TYPES.get(stream)
         if stream == "loop" and t0 is None:
             try:
                 t0 = LOOP.decode(payload)["t0_unix_ns"]
             except MalformedPayload:
                 continue
-        elif getattr(MESSAGE_TYPES.get(stream), "periodic", "") == "pulse":  # state, balance
-            lat.append((log_ns, rx_ns))
+        elif mt is not None and mt.periodic == "pulse":  # state, balance: the sample's own t, not the log time
+            try:
+                lat.append((int(round(mt.decode(payload)["t"] * 1e9)), rx_ns))
+            except (MalformedPayload, TypeError, ValueError, OverflowError):  # a time no clock holds
+                continue
     if not t0 or not lat:
         return None
-    us = (np.array([rx for _, rx in lat], dtype=np.int64) - t0 - np.array([lg for lg, _ in lat], dtype=np.int64)) / 1e3
+    us = (np.array([rx for _, rx in lat], dtype=np.int64) - t0 - np.array([t for t, _ in lat], dtype=np.int64)) / 1e3
     p50, p99 = np.percentile(us, [50, 99])
     return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(us.max()), "messages": len(us)}

@@ -10,4 +10,5 @@ from rig.robots import registry  # noqa: F401  (importing the kinds registers th
 def main(args) -> int:
     from dashboards.foxglove.bridge import main as bridge
 
-    return SIGNAL_EXIT.get(bridge(args) or "", EXIT_OK)  # stopped cleanly by a signal: 130 / 143
+    ended = bridge(args)  # an exit code (a usage error), or the signal that stopped it cleanly
+    return ended if isinstance(ended, int) else SIGNAL_EXIT.get(ended or "", EXIT_OK)  # 130 / 143

@@ -528,6 +528,7 @@ def replay(args) -> int:
                 namespace=args.namespace,
                 stop=lambda: bool(stopped),
                 intake=intake,
+                max_gap_s=args.max_gap_s,
             )
     except (OSError, ValueError) as exc:
         print(f"rig replay: {exc}", file=sys.stderr)

@@ -17,6 +17,8 @@ from rig.robots.registry import KINDS
 from rig.robots.wmr.telemetry import STATE
 from telemetry.schemas import MESSAGE_TYPES
 from telemetry.session import free_endpoint, key, open_session
+from telemetry.standard import TOPICS as STANDARD_TOPICS
+from telemetry.standard import topic as standard_topic
 
 
 def _recv_json(ws, op, timeout=10.0):
@@ -42,7 +44,7 @@ def test_a_websocket_client_receives_the_newest_run_on_stable_topics():
     endpoint = free_endpoint()
     port = int(free_endpoint().rsplit(":", 1)[1])
     with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as bridge_s:
-        bridge = FoxgloveBridge(bridge_s, namespace="t-fx", port=port)
+        bridge = FoxgloveBridge(bridge_s, namespace="t-fx", port=port, foxglove_schemas=False)  # the rig's own
         try:
             old, new = (pub_s.publisher(key("t-fx", "fx-bot", run, "state")) for run in (OLD, NEW))
             elsewhere = pub_s.publisher(key("t-fx-other", "fx-bot", "20270101T000000.000Z-cccc", "state"))
@@ -118,24 +120,35 @@ def test_the_layout_file_is_what_the_code_builds_and_names_real_fields(kind, str
     # every topic the layout names is one the bridge serves: <robot>/<stream>, <robot>/run and
     # the operator's (the buttons publish on <robot>/command; the replies on <robot>/command_reply)
     served = {topic(kind, s) for s in (*MESSAGE_TYPES, RUN, COMMAND_TOPIC, REPLY_TOPIC)}
-    topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path)": "([^".]+)"', text))
-    assert f"{kind}/run" in topics and topics <= served, topics - served
+    served |= {standard_topic(kind, n) for n in STANDARD_TOPICS}  # telemetry.standard's
+    topics = {t for t, _ in named} | set(re.findall(r'"(?:topicPath|path|topicToRender)": "([^".]+)"', text))
+    three_d = [p["config"] for p in _panels(json.loads(text), "ThreeDee")]
+    assert len(three_d) == 1 and three_d[0]["followTf"] == "base_link" and three_d[0]["fixedFrame"] == "world"
+    topics |= set(three_d[0]["topics"])
+    assert {f"{kind}/run", f"{kind}/log", f"{kind}/scene", f"{kind}/pose"} <= topics and topics <= served, (
+        topics - served
+    )
     buttons = list(_publish_panels(json.loads(text)))
     assert [(b["topicName"], b["datatype"]) for b in buttons] == [(f"{kind}/command", COMMAND.name)] * 2
     # what each button publishes is a command the bridge forwards
     assert [parse(b["value"].encode())["command"] for b in buttons] == ["estop", "rearm"]
 
 
-def _publish_panels(node):
-    """The configs of a layout's Publish panels."""
+def _panels(node, panel_type: str):
+    """A layout's panels of one type."""
     if isinstance(node, dict):
-        if node.get("panelType") == "Publish":
-            yield node["config"]
+        if node.get("panelType") == panel_type:
+            yield node
         for v in node.values():
-            yield from _publish_panels(v)
+            yield from _panels(v, panel_type)
     elif isinstance(node, list):
         for v in node:
-            yield from _publish_panels(v)
+            yield from _panels(v, panel_type)
+
+
+def _publish_panels(node):
+    """The configs of a layout's Publish panels."""
+    return (p["config"] for p in _panels(node, "Publish"))
 
 
 # ---------------------------------------------------------------- operator commands from Foxglove
@@ -284,3 +297,83 @@ def test_a_bridge_without_an_operator_identity_forwards_no_command(tmp_path):
         assert loop.wd.latched is None and not loop.wd.estop.pressed
     assert bridge.commands.refused == {"no operator identity": 2} and bridge.commands.forwarded == {}
     assert server.served == {} and not [e for e in out.get("result").events if e["event"] == "command"]
+
+
+@pytest.mark.realtime
+def test_the_bridge_publishes_the_runs_pose_and_events_in_foxglove_schemas():
+    """A pendulum's balance messages and a fault event: a WebSocket client decodes
+    fx-pend/pose (foxglove.PoseInFrame) and fx-pend/log (foxglove.Log) with protobuf from
+    the schemas the bridge advertises; the pose is the estimate each message says, the
+    fault an ERROR naming its reason."""
+    import base64
+
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+    from websockets.sync.client import connect
+
+    from rig.robots.pendulum.telemetry import BALANCE
+    from telemetry.schemas import EVENT
+
+    endpoint = free_endpoint()
+    port = int(free_endpoint().rsplit(":", 1)[1])
+    run = "20261218T000000.000Z-abcd"
+    with open_session(listen=endpoint) as pub_s, open_session(connect=endpoint) as bridge_s:
+        bridge = FoxgloveBridge(bridge_s, namespace="t-fxs", port=port)
+        try:
+            bal, ev = (pub_s.publisher(key("t-fxs", "fx-pend", run, s)) for s in ("balance", "events"))
+            while not (bal.matching_status.matching and ev.matching_status.matching):
+                time.sleep(0.01)
+            rows = [
+                BALANCE.blank(seq=k, t=k * 0.05, x_est=0.1 * k, y_est=-0.05 * k, x_true=None, y_true=None)
+                for k in range(30)
+            ]
+            bal.put(BALANCE.encode(rows[0]))  # the channels appear with it
+            with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                chans: dict = {}
+                while not {"fx-pend/pose", "fx-pend/tf", "fx-pend/scene"} <= set(chans):
+                    chans.update({c["topic"]: c for c in _recv_json(ws, "advertise")["channels"]})
+                bal.put(BALANCE.encode(rows[1]))
+                ev.put(EVENT.encode(EVENT.blank(seq=0, t=0.06, kind="fault", reason="stale", detail="3 periods")))
+                while "fx-pend/log" not in chans:
+                    chans.update({c["topic"]: c for c in _recv_json(ws, "advertise")["channels"]})
+                subs = {1: "fx-pend/pose", 2: "fx-pend/log"}
+                request = [{"id": i, "channelId": chans[t]["id"]} for i, t in subs.items()]
+                while True:  # foxglove-sdk may advertise a channel before it takes subscriptions to it
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": request}))
+                    quiet, again = time.monotonic() + 0.3, False
+                    while time.monotonic() < quiet and not again:
+                        try:
+                            frame = ws.recv(timeout=quiet - time.monotonic())
+                        except TimeoutError:
+                            break
+                        again = isinstance(frame, str) and "Unknown channel" in frame
+                    if not again:
+                        break
+                for r in rows[2:]:
+                    bal.put(BALANCE.encode(r))
+                ev.put(EVENT.encode(EVENT.blank(seq=1, t=1.6, kind="fault", reason="nan", detail="NaN reading")))
+                decode = {}
+                for i, t in subs.items():
+                    c = chans[t]
+                    assert c["encoding"] == "protobuf" and c["schemaEncoding"] == "protobuf"
+                    schema = Schema(id=i, name=c["schemaName"], encoding="protobuf", data=base64.b64decode(c["schema"]))
+                    decode[i] = DecoderFactory().decoder_for("protobuf", schema)
+                assert (chans["fx-pend/pose"]["schemaName"], chans["fx-pend/log"]["schemaName"]) == (
+                    "foxglove.PoseInFrame",
+                    "foxglove.Log",
+                )
+                poses, logs = [], []
+                end = time.monotonic() + 10
+                while (len(poses) < len(rows) - 2 or not logs) and time.monotonic() < end:
+                    frame = ws.recv(timeout=end - time.monotonic())
+                    if isinstance(frame, bytes) and frame[0] == 0x01:  # MessageData
+                        sub_id, _ = struct.unpack_from("<IQ", frame, 1)
+                        (poses if sub_id == 1 else logs).append(decode[sub_id](frame[13:]))
+        finally:
+            bridge.close()
+    # from the subscription on (the first two may still be on their way when it is made)
+    assert len(rows) - 2 <= len(poses) <= len(rows)
+    tail = rows[len(rows) - len(poses) :]
+    assert [(p.pose.position.x, p.pose.position.y) for p in poses] == [(r["x_est"], r["y_est"]) for r in tail]
+    assert [(lg.level, lg.name, lg.message) for lg in logs][-1] == (4, "fx-pend", "fault: nan: NaN reading")
+    assert {lg.level for lg in logs} == {4} and len(logs) <= 2
