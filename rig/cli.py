@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
+import threading
 
 from rig.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
-from rig.signals import install_early
+from rig.signals import STOP_SIGNALS, install_early
 
 
 def _positive_seconds(text: str) -> float:
@@ -727,6 +729,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=log_level(args), format="rig %(name)s: %(levelname)s: %(message)s", stream=sys.stderr)
     logging.getLogger().setLevel(log_level(args))  # a second main() in one process (tests) sets it too
+    before = {s: signal.getsignal(s) for s in STOP_SIGNALS}  # given back at the end (main in-process)
     if args.command == "control":  # a stop while its modules load is the run's (rig.signals)
         install_early()
     from rig.scenario.wmr import ScenarioError
@@ -743,6 +746,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        if threading.current_thread() is threading.main_thread():  # only there can they be set
+            for s, handler in before.items():
+                if handler is not None and signal.getsignal(s) is not handler:  # None: not set from Python
+                    signal.signal(s, handler)
 
 
 if __name__ == "__main__":

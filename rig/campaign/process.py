@@ -645,8 +645,11 @@ def _judge_recording(entry, out: Outcome, do: str, s, rec, rec_code, rec_dir: Pa
         out.checks.append(("it leaves a readable file", bool(files) and got["n"] > 0, f"{len(files)} files"))
         out.detail += f"; recorder exit {rec_code}"
     elif do == "late_recorder":
-        ok = rec_code == 0 and got["n"] > 0 and (got["last_t"] or 0) >= (s["simulated_s"] if s else 0) - 0.05
-        out.checks.append(("the late recorder records the rest of the run", ok, f"last t {got['last_t']}"))
+        stopped = rec_code == EXIT_TERMINATED  # by the SIGTERM above, after finishing its files
+        ok = stopped and got["n"] > 0 and (got["last_t"] or 0) >= (s["simulated_s"] if s else 0) - 0.05
+        out.checks.append(
+            ("the late recorder records the rest of the run", ok, f"last t {got['last_t']}, exit {rec_code}")
+        )
         cfg = bool(streams.get("config", {}).get("messages"))
         out.checks.append(("it has the run's config", cfg, "yes" if cfg else "no config message"))
     elif do == "kill_router":

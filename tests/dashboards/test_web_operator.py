@@ -67,7 +67,9 @@ def test_the_page_arms_estops_rearms_and_its_heartbeat_is_the_dead_man(browser, 
                 f"() => ({MODEL})('safety').text.includes('LATCHED: disarmed') && ({MODEL})('arm').visible",
                 timeout=20_000,
             )
-            assert run.writes and all(c == ZERO_COMMAND for _, c in run.writes)
+            # the disarmed event is published before the loop's first write: wait for it
+            assert wait_until(lambda: len(run.writes) > 0, 10.0)
+            assert all(c == ZERO_COMMAND for _, c in run.writes)
             page.click("button:text-is('ARM')")
             assert "arm <b style='color:#080'>accepted</b> (as operator-1)" in _reply(page, "arm")
             assert wd.latched is None

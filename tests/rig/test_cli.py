@@ -151,3 +151,16 @@ def test_every_command_takes_the_logging_options_before_or_after_its_name():
         assert log_level(parser.parse_args(argv)) == level, argv
     with pytest.raises(SystemExit):
         parser.parse_args(["router", "--log-level", "loud"])
+
+
+def test_main_gives_back_the_stop_signals_handlers_it_found():
+    """``rig control`` takes SIGINT and SIGTERM while its modules load (``rig.signals``);
+    ``main`` run in-process (a test, a script) gives the handlers back when it returns,
+    whatever the command did with them."""
+    import signal
+
+    from rig.cli import main
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    assert main(["control", "no-such-scenario", "--clock", "lockstep"]) == 2
+    assert {s: signal.getsignal(s) for s in before} == before

@@ -233,11 +233,12 @@ class _SignalOnceHandled(threading.Thread):
 
 @pytest.mark.realtime  # a Zenoh session on loopback, a signal once it runs
 def test_a_heartbeat_until_ctrl_c_exits_130(capsys):
+    before = signal.getsignal(signal.SIGINT)
     with _SignalOnceHandled(signal.SIGINT):
         code = main(["command", "heartbeat", "--robot", "nobody", "--every", "0.05", "--timeout", "0.05",
                      "--duration", "10"])  # fmt: skip
     assert code == EXIT_INTERRUPTED
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # its handlers given back
+    assert signal.getsignal(signal.SIGINT) is before  # its handlers given back
 
 
 @pytest.mark.realtime  # a Zenoh session on loopback, a signal once it runs
