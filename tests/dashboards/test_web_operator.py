@@ -51,6 +51,7 @@ def _reply(page, command: str) -> str:
 
 @pytest.mark.browser
 @pytest.mark.realtime
+@pytest.mark.exclusive  # a 250 Hz run beside Chromium: beside the parallel phase, a reading went 81 ms stale
 def test_the_page_arms_estops_rearms_and_its_heartbeat_is_the_dead_man(browser, tmp_path):
     path = tmp_path / "operated.toml"
     path.write_text(f'extends = "{SCENARIO_DIR / "robot-circle.toml"}"\n{TIMING}operator_timeout_ms = {TIMEOUT_MS}\n')
