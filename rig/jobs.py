@@ -155,6 +155,10 @@ class WorkerPool:
             if p.is_alive():
                 p.kill()
                 p.join()
+        # its manager thread sees the workers gone and ends: joined here, or it closes its
+        # wake-up pipe while the interpreter's exit writes to it (a traceback at exit,
+        # "Bad file descriptor", seen once in CI)
+        self.pool.shutdown(wait=True)
         self.pool = None
 
     def __exit__(self, exc_type, _exc, _tb) -> None:
