@@ -17,12 +17,13 @@ EMULATE = ("--imu-message", "scaled2", "--imu-system-id", "3", "--imu-signing-ke
 
 
 def _scenario(tmp_path, imu: str) -> str:
-    """robot-circle on the buses, the timing checks widened as in test_hil (a shared VM pauses)."""
+    """robot-circle on the buses, the timing checks widened as in test_hil (a shared VM pauses),
+    and the start-up's waits for the IMU and the drives' SDOs."""
     p = tmp_path / "hil.toml"
     p.write_text(
         f'extends = "{ROOT / "rig" / "scenarios" / "robot-circle.toml"}"\n'
         '[hardware]\nbackend = "can+mavlink"\nimu_timeout_ms = 250\nsync_loss_periods = 100\n'
-        "heartbeat_consumer_ms = 400\n"
+        "heartbeat_consumer_ms = 400\nimu_start_timeout_ms = 5000\nsdo_timeout_ms = 2000\n"
         "[safety]\ndeadline_streak = 1000\nstale_periods = 100\nhang_periods = 100\n"
         f"[hardware.imu]\n{imu}"
     )
@@ -35,6 +36,7 @@ def test_a_signed_second_imu_of_another_system_is_read_as_configured(tmp_path):
         "mount_rpy_deg = [0.0, -90.0, 0.0]\n"
     )
     c, e = hil_pair(_scenario(tmp_path, imu), 100.0, 1.0, emulate=(*EMULATE, "--imu-mount-rpy", "0", "-90", "0"))
+    assert isinstance(c, dict), f"rig control exited {c} without a summary: {e[-2000:]}"
     assert c["error"] is None and e["error"] is None, (c["error"], e["error"])
     s = c["hardware_stats"]["imu"]
     assert s["messages"].get("SCALED_IMU2", 0) >= 90 and s["accepted"] == s["messages"]["SCALED_IMU2"], s
