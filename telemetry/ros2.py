@@ -34,6 +34,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from telemetry.quaternion import about
 from telemetry.replay import iter_stream
 
 DISTRO = "ROS2_HUMBLE"  #: the typestore the message definitions come from (rosbags.typesys.Stores)
@@ -163,23 +164,6 @@ def _array(values):
     return np.asarray([num(v) for v in values], dtype=np.float64)
 
 
-def planar_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a turn by ``yaw`` about z."""
-    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-
-
-def quaternion_product(a, b) -> tuple[float, float, float, float]:
-    """Hamilton product a b of (x, y, z, w) quaternions (the rotation b, then a)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
 def odometry(
     bag: Bag,
     stamp_ns: int,
@@ -198,7 +182,7 @@ def odometry(
     pose = bag.msg(
         "geometry_msgs/msg/Pose",
         position=bag.msg("geometry_msgs/msg/Point", x=num(x), y=num(y), z=0.0),
-        orientation=bag.quaternion(planar_quaternion(num(yaw))),
+        orientation=bag.quaternion(about("z", num(yaw))),
     )
     vx, vy, wz = twist if twist is not None else (0.0, 0.0, 0.0)
     tw_cov = np.zeros(36)

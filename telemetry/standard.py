@@ -34,6 +34,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from telemetry.quaternion import about, product, rotate
+
 #: the standard topics a robot's run gets (``<robot>/<name>``) and their classes in
 #: ``foxglove.messages`` (imported where a message is made: the kinds register their
 #: frames without loading the SDK)
@@ -133,31 +135,6 @@ def from_args(args) -> StandardConfig | None:
     return cfg
 
 
-# ------------------------------------------------------------------ small geometry
-def _quat(axis: str, a: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a turn by ``a`` about ``axis``."""
-    s, c = math.sin(a / 2), math.cos(a / 2)
-    return (0.0, s, 0.0, c) if axis == "y" else (0.0, 0.0, s, c)
-
-
-def _mul(p, q):
-    """The Hamilton product p q of (x, y, z, w) quaternions."""
-    px, py, pz, pw = p
-    qx, qy, qz, qw = q
-    return (
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-        pw * qw - px * qx - py * qy - pz * qz,
-    )
-
-
-def _rotate(q, v):
-    """``v`` turned by unit quaternion ``q``."""
-    x, y, z, _ = _mul(_mul(q, (*v, 0.0)), (-q[0], -q[1], -q[2], q[3]))
-    return x, y, z
-
-
 def _first(msg: dict, names: tuple[str, ...]) -> float:
     """The first of ``names`` the message has a number for (0 where none: a frame the
     kind does not place)."""
@@ -241,9 +218,9 @@ class Standard:
     def transforms(frames: Frames, msg: dict) -> list[tuple[str, str, tuple, tuple]]:
         """(parent, child, the child's origin in the parent, its rotation) of every frame."""
         origin = (_first(msg, frames.x), _first(msg, frames.y), 0.0)  # a fixed base: world's origin
-        out = [(WORLD, BASE, origin, _quat("z", _first(msg, frames.heading)))]
+        out = [(WORLD, BASE, origin, about("z", _first(msg, frames.heading)))]
         for link in frames.links:
-            out.append((link.parent, link.child, (link.offset, 0.0, 0.0), _quat(link.axis, _first(msg, link.angle))))
+            out.append((link.parent, link.child, (link.offset, 0.0, 0.0), about(link.axis, _first(msg, link.angle))))
         return out
 
     @classmethod
@@ -260,8 +237,8 @@ class Standard:
                 poses[child] = (origin, q)
                 continue
             p_origin, p_q = poses[parent]
-            moved = _rotate(p_q, origin)
-            poses[child] = ((p_origin[0] + moved[0], p_origin[1] + moved[1], p_origin[2] + moved[2]), _mul(p_q, q))
+            moved = rotate(p_q, origin)
+            poses[child] = ((p_origin[0] + moved[0], p_origin[1] + moved[1], p_origin[2] + moved[2]), product(p_q, q))
         return poses
 
     @classmethod

@@ -26,7 +26,8 @@ from __future__ import annotations
 import math
 
 from controller.pendulum.runtime import INTERFACES
-from telemetry.ros2 import Bag, Stamps, Streams, imu, joint_state, num, odometry, quaternion_product
+from telemetry.quaternion import about, product
+from telemetry.ros2 import Bag, Stamps, Streams, imu, joint_state, num, odometry
 
 ODOMETRY, JOINT_STATE, IMU = "nav_msgs/msg/Odometry", "sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu"
 #: the IMU's axes at zero tilt in the heading frame: x (up) -> z, y (forward) -> x, z (left) -> y;
@@ -38,7 +39,7 @@ def imu_orientation(tilt: float) -> tuple[float, float, float, float]:
     """The IMU's attitude at body tilt theta3: the mount, then -theta3 about the sensor's z
     (the axle; its gyro reads -theta3'), so that the rest reading (g cos theta3, g sin
     theta3, 0) turns to (0, 0, g)."""
-    return quaternion_product(MOUNT, (0.0, 0.0, math.sin(-0.5 * tilt), math.cos(-0.5 * tilt)))
+    return product(MOUNT, about("z", -tilt))
 
 
 def convert(bag: Bag, stamps: Stamps, streams: Streams) -> None:
