@@ -262,6 +262,7 @@ def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tup
     put them in ``summary`` (``criteria``: criterion, passed, detail each); the text lines
     and whether one failed. A recorded scenario that no longer loads is a failed verdict
     that says why."""
+    from rig.runtime.loop import period_count
     from rig.scenario.wmr import ScenarioError, parse_scenario
     from telemetry.replay import last_message
 
@@ -287,8 +288,8 @@ def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tup
             metrics=summary["metrics"],
             faults=summary["faults"],
             rate_hz=sc.run.rate_hz,
-            # the periods in effect (older recordings: the scenario's; rig.runtime.loop's count)
-            n_periods=int(cfg.get("periods") or max(2, round(sc.run.duration_s * sc.run.rate_hz))),
+            # the periods in effect (older recordings: the scenario's duration's, as the loop counts them)
+            n_periods=int(cfg.get("periods") or period_count(sc.run.duration_s, 1.0 / sc.run.rate_hz)),
             loop=loop,
         )
         verdicts = criteria.judge(sc.acceptance, ev)

@@ -309,6 +309,11 @@ class ControlLoop:
         return result
 
 
+def period_count(duration_s: float, period_s: float) -> int:
+    """The periods a run of ``duration_s`` takes: at least two."""
+    return max(2, int(round(duration_s / period_s)))
+
+
 def make_loop(
     hardware, controller, reference, *, clock, watchdog, duration_s: float, faults=(), monitor=None, sinks=()
 ) -> ControlLoop:
@@ -321,7 +326,7 @@ def make_loop(
         reference,
         clock=clock,
         watchdog=watchdog,
-        n_periods=max(2, int(round(duration_s / clock.period))),
+        n_periods=period_count(duration_s, clock.period),
         monitor=monitor,
         faults=FaultSchedule(faults),
         sinks=(MemorySampler(), *sinks),
