@@ -68,31 +68,31 @@ def _export(rec: Path, out: Path, *extra) -> tuple[int, dict]:
     return rc, json.loads(buf.getvalue())
 
 
-@pytest.fixture(scope="module")
-def wmr(tmp_path_factory):
-    d = tmp_path_factory.mktemp("wmr")
-    rec = d / "wmr.mcap"
-    record_lockstep(rec, "robot-circle", duration_s=0.5, estop_at=200, rearm_at=400)
+def _recorded_and_exported(factory, name: str, scenario: str, **record):
+    """A lockstep recording of ``scenario`` (``record_lockstep``'s ``record``) and its bag:
+    (recording, bag, exit code, --json summary)."""
+    d = factory.mktemp(name)
+    rec = d / f"{name}.mcap"
+    record_lockstep(rec, scenario, **record)
     rc, summary = _export(rec, d / "bag")
     return rec, d / "bag", rc, summary
+
+
+@pytest.fixture(scope="module")
+def wmr(tmp_path_factory):
+    return _recorded_and_exported(tmp_path_factory, "wmr", "robot-circle", duration_s=0.5, estop_at=200, rearm_at=400)
 
 
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory):
-    d = tmp_path_factory.mktemp("pendulum")
-    rec = d / "pendulum.mcap"
-    record_lockstep(rec, "pendulum-steps", duration_s=1.0, t0_unix_ns=T0_REALTIME)
-    rc, summary = _export(rec, d / "bag")
-    return rec, d / "bag", rc, summary
+    return _recorded_and_exported(
+        tmp_path_factory, "pendulum", "pendulum-steps", duration_s=1.0, t0_unix_ns=T0_REALTIME
+    )
 
 
 @pytest.fixture(scope="module")
 def arm(tmp_path_factory):
-    d = tmp_path_factory.mktemp("arm")
-    rec = d / "arm.mcap"
-    record_lockstep(rec, "arm-sine", duration_s=0.3, robot="arm-7")
-    rc, summary = _export(rec, d / "bag")
-    return rec, d / "bag", rc, summary
+    return _recorded_and_exported(tmp_path_factory, "arm", "arm-sine", duration_s=0.3, robot="arm-7")
 
 
 def _same_rotation(q, yaw: float) -> bool:
