@@ -33,6 +33,7 @@ from rig.analysis.results import write_json
 from rig.analysis.tracking import joint_metrics, joint_rmse_rad
 from rig.exits import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from rig.robots import registry  # noqa: F401  (importing the kinds registers their message types)
+from rig.runtime.loop import period_count
 from rig.signals import StopSignals
 
 
@@ -262,7 +263,6 @@ def _acceptance(args, cfg: dict, data: dict, counts: dict, summary: dict) -> tup
     put them in ``summary`` (``criteria``: criterion, passed, detail each); the text lines
     and whether one failed. A recorded scenario that no longer loads is a failed verdict
     that says why."""
-    from rig.runtime.loop import period_count
     from rig.scenario.wmr import ScenarioError, parse_scenario
     from telemetry.replay import last_message
 
