@@ -19,9 +19,16 @@ LIMIT_S = 60.0  #: no entry may take longer
 ALONE = ("controller_killed",)
 #: and the bench HIL's hung period, whose supervisor's reaction (within 40 periods at
 #: 250 Hz) a loaded CI machine once delayed to 56 periods beside the parallel phase, the
-#: killed emulator, whose reaction (within 10 periods) it once delayed to 13, and the
-#: drive's EMCY (within 3 periods), once 20
-ALONE_IDS = ("bus-hung-period", "emulator-kill-9", "bus-server-gone-and-back", "bus-drive-emcy")
+#: killed emulator, whose reaction (within 10 periods) it once delayed to 13, the
+#: drive's EMCY (within 3 periods), once 20, and the real-time hung period, where a
+#: reading once went stale 27 periods in, before the supervisor's hang
+ALONE_IDS = (
+    "bus-hung-period",
+    "emulator-kill-9",
+    "bus-server-gone-and-back",
+    "bus-drive-emcy",
+    "runtime-hang-realtime",
+)
 PROCESS = [
     pytest.param(e, id=e.id, marks=[pytest.mark.exclusive] if e.action in ALONE or e.id in ALONE_IDS else [])
     for e in load_campaign().entry
